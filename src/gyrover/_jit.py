@@ -1,0 +1,24 @@
+"""One definition, two executions.
+
+Every piece of physics and every control law in gyrover is written once, as a
+function of arrays in *component-first* layout (``s[3]`` is beta for one run or a
+whole batch), using only numpy ufuncs and arithmetic. Decorated with :func:`kernel`,
+such a function runs as ordinary numpy code when called from Python (vectorised over
+any trailing batch shape) and compiles to scalar machine code when called from a
+numba-compiled loop (see :mod:`gyrover.batch`). Both engines therefore execute the
+same definitions.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import TypeVar
+
+from numba.extending import register_jitable
+
+F = TypeVar("F", bound=Callable)
+
+
+def kernel(fn: F) -> F:
+    """Mark ``fn`` as an array-agnostic kernel usable from numpy and from numba."""
+    return register_jitable(fn)  # type: ignore[return-value]

@@ -1,0 +1,87 @@
+"""The controller interface and registry."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydantic import BaseModel
+
+__all__ = ["Controller", "register", "get_controller", "list_controllers", "UnknownControllerError"]
+
+
+class UnknownControllerError(KeyError, ValueError):
+    """No controller of that name for that task."""
+
+    def __str__(self) -> str:  # KeyError quotes its message; keep it plain
+        return str(self.args[0])
+
+
+@dataclass(frozen=True)
+class Controller:
+    """A control law bound to a plant type.
+
+    Attributes
+    ----------
+    task : str
+        ``"balance"``, ``"position"``, ``"line"`` or ``"route"``.
+    name : str
+        ``"paper"``, ``"paper-tanh"``, ``"improved"``, ...
+    plant : str
+        ``"torque"`` (u = [u1, u2] of eq. 1) or ``"velocity"`` (u = [u_alpha, u_gamma] of eq. 18).
+    gains : type[BaseModel]
+        Validated gain model; its fields, in order, form the gain vector ``g``.
+    law : callable
+        Kernel ``law(t, s, pc, g, ref, cs, u)``; writes ``u[0], u[1]``.
+    init : callable
+        Kernel ``init(s, pc, g, ref, cs)``; writes the controller memory at t = 0.
+    n_memory : int
+        Length of the memory vector ``cs``.
+    describe : str
+        One line for listings and reports.
+    """
+
+    task: str
+    name: str
+    plant: str
+    gains: type[BaseModel]
+    law: Callable
+    init: Callable
+    n_memory: int = 1
+    describe: str = ""
+    extra: dict = field(default_factory=dict)
+
+    def gain_vector(self, gains: BaseModel | None = None) -> np.ndarray:
+        gains = gains if gains is not None else self.gains()
+        return np.array([float(v) for v in gains.model_dump().values()], dtype=float)
+
+
+_REGISTRY: dict[tuple[str, str], Controller] = {}
+
+
+def register(c: Controller) -> Controller:
+    _REGISTRY[(c.task, c.name)] = c
+    return c
+
+
+def get_controller(task: str, name: str) -> Controller:
+    """The controller ``name`` for ``task``; raises :class:`UnknownControllerError`."""
+    from . import balance  # noqa: F401  (registers)
+
+    try:
+        from . import line, position  # noqa: F401
+    except ImportError:  # pragma: no cover - tracking laws not built yet
+        pass
+    try:
+        return _REGISTRY[(task, name)]
+    except KeyError:
+        names = sorted(n for t, n in _REGISTRY if t == task)
+        raise UnknownControllerError(
+            f"unknown controller {name!r} for task {task!r} (choose from {', '.join(names)})"
+        ) from None
+
+
+def list_controllers(task: str | None = None) -> list[Controller]:
+    get_controller("balance", "paper")
+    return [c for (t, _), c in sorted(_REGISTRY.items()) if task is None or t == task]
