@@ -231,12 +231,18 @@ def simulate(
     record_period: float = 0.01,
     rtol: float = 1e-11,
     atol: float = 1e-12,
+    distance: Callable | None = None,
+    goal_tolerance: float = 0.05,
 ) -> Result:
     """Simulate one closed loop and return its trajectory.
 
     ``control_period = 0`` evaluates the law continuously inside ``solve_ivp``
     (DOP853 at ``rtol``/``atol``); otherwise the law is sampled with zero-order hold and
     the plant integrated with RK4 (the engine of :func:`simulate_batch`, N = 1).
+
+    ``meta`` of the result holds ``max_abs_lean_error`` and, with a ``distance`` kernel,
+    ``time_to_goal`` (first control sample, or trajectory row when continuous, within
+    ``goal_tolerance``; None if never).
     """
     s0 = np.asarray(s0, dtype=float).reshape(8)
     ctrl_params = ctrl_params or plant_params
@@ -248,16 +254,27 @@ def simulate(
         b = simulate_batch(
             controller, s0[None], plant_params=pp, ctrl_params=pc, gains=gvec, ref=rvec,
             duration=duration, control_period=control_period, max_step=max_step,
-            beta_min=beta_min, record_period=record_period,
+            beta_min=beta_min, record_period=record_period, distance=distance,
+            goal_tolerance=goal_tolerance,
         )
         traj = b.trajectory[:, 0, :]
         fell = bool(b.fell[0])
+        tg = float(b.time_to_goal[0])
+        meta.update(max_abs_lean_error=float(b.max_abs_lean_error[0]),
+                    time_to_goal=None if math.isnan(tg) else tg)
         return Result(traj[:, 0], traj, COLUMNS, fell, float(b.t_fall[0]) if fell else None, meta)
     if controller.extra.get("stateful", False):
         raise ValueError(f"controller {controller.name!r} keeps memory; use control_period > 0")
-    return _simulate_continuous(
+    res = _simulate_continuous(
         controller, s0, pp, pc, gvec, rvec, duration, beta_min, record_period, rtol, atol, meta
     )
+    meta["max_abs_lean_error"] = float(np.max(np.abs(res["beta"] - 0.5 * np.pi)))
+    meta["time_to_goal"] = None
+    if distance is not None:
+        d = distance(np.ascontiguousarray(res.data[:, 1:9].T), rvec)
+        hit = np.flatnonzero(d <= goal_tolerance)
+        meta["time_to_goal"] = float(res.t[hit[0]]) if hit.size else None
+    return res
 
 
 def _simulate_continuous(controller, s0, pp, pc, g, rf, duration, beta_min, record_period,

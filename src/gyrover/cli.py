@@ -1,0 +1,135 @@
+"""Command line: ``gyrover run|reproduce ...`` (also ``python -m gyrover``).
+
+Bad input (unknown key, non-numeric or non-finite value, impossible parameter or
+state, unreadable file) prints one line on stderr and exits with status 2.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import click
+
+from .scenario import ScenarioError, load_scenario, parse_sets
+
+__all__ = ["cli", "main"]
+
+TASKS = ("balance", "position", "line", "route")
+
+
+class InputError(click.ClickException):
+    """Bad user input: reported on one line, exit status 2."""
+
+    exit_code = 2
+
+
+def _json_default(o):
+    import numpy as np
+
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    raise TypeError(type(o).__name__)
+
+
+def dumps(obj) -> str:
+    """JSON with numpy scalars and arrays converted."""
+    return json.dumps(obj, indent=2, default=_json_default)
+
+
+@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(package_name="gyrover")
+def cli() -> None:
+    """Gyrover: simulate the single-wheel robot of Ou & Xu and reproduce the paper."""
+
+
+@cli.command()
+@click.argument("task", type=click.Choice(TASKS))
+@click.option("--scenario", type=click.Path(path_type=Path), help="scenario file (TOML)")
+@click.option("--controller", default="paper", show_default=True,
+              help="paper | paper-tanh | improved")
+@click.option("--duration", type=float, help="run length [s]")
+@click.option("--set", "sets", multiple=True, metavar="KEY=VALUE", help="override a key")
+@click.option("--seed", type=int, help="random seed")
+@click.option("--waypoints", help='route waypoints "x1,y1 x2,y2 ..."')
+@click.option("--out", type=click.Path(path_type=Path), help="write trajectory.csv, summary.json")
+@click.option("--json", "as_json", is_flag=True, help="print the summary as JSON")
+def run(task, scenario, controller, duration, sets, seed, waypoints, out, as_json) -> None:
+    """Simulate one run of TASK and summarise it."""
+    from .run import run_scenario, write_outputs
+
+    try:
+        overrides: dict = parse_sets(list(sets))
+        if duration is not None:
+            overrides["duration"] = duration
+        if seed is not None:
+            overrides["seed"] = seed
+        if waypoints is not None:
+            overrides["waypoints"] = waypoints
+        sc = load_scenario(task, controller, file=scenario, overrides=overrides)
+    except ScenarioError as e:
+        raise InputError(str(e)) from None
+    result = run_scenario(sc)
+    if out is not None:
+        try:
+            write_outputs(result, out)
+        except OSError as e:
+            raise InputError(f"cannot write to {str(out)!r}: {e.strerror or e}") from None
+    if as_json:
+        click.echo(dumps(result.summary))
+    else:
+        _print_summary(result.summary)
+
+
+def _print_summary(s: dict) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    t = Table(title=f"{s['task']} / {s['controller']}", show_header=False)
+    for k, v in s.items():
+        if k in ("task", "controller"):
+            continue
+        if isinstance(v, dict):
+            v = ", ".join(f"{a}={b:.4g}" for a, b in v.items())
+        elif isinstance(v, float):
+            v = f"{v:.6g}"
+        t.add_row(k, str(v))
+    Console().print(t)
+
+
+@cli.command()
+@click.option("--out", type=click.Path(path_type=Path), default=Path("report"),
+              show_default=True, help="report directory")
+@click.option("--quick", is_flag=True, help="shorter runs (for tests)")
+def reproduce(out: Path, quick: bool) -> None:
+    """Run the paper's experiments (Sec. 7) and write report.md / report.html with figures."""
+    from .experiments import reproduce as _reproduce
+
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise InputError(f"cannot create {str(out)!r}: {e.strerror or e}") from None
+    path = _reproduce(out, quick=quick)
+    click.echo(f"report written to {path}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point; returns the exit status (2 for bad input, one line on stderr)."""
+    try:
+        cli.main(args=argv, prog_name="gyrover", standalone_mode=False)
+    except click.ClickException as e:  # includes usage errors and InputError
+        click.echo(f"gyrover: error: {e.format_message()}", err=True)
+        return 2
+    except click.exceptions.Abort:
+        click.echo("gyrover: aborted", err=True)
+        return 130
+    except click.exceptions.Exit as e:
+        return e.exit_code
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

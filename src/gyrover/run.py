@@ -1,0 +1,90 @@
+"""Run one scenario and summarise it (what ``gyrover run`` does)."""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .model import STATE_NAMES, lean_acceleration
+from .scenario import Scenario
+from .sim import Result, simulate
+
+__all__ = ["RunOutput", "run_scenario", "summarise", "write_outputs"]
+
+
+@dataclass
+class RunOutput:
+    scenario: Scenario
+    result: Result
+    summary: dict
+
+
+def _finite_or_none(x: float | None) -> float | None:
+    return None if x is None or not math.isfinite(x) else float(x)
+
+
+def summarise(sc: Scenario, res: Result) -> dict:
+    """The run summary; every figure is computed from the trajectory's last row or the run."""
+    final = res.final_state
+    sfinal = np.array([final[n] for n in STATE_NAMES])
+    e_final = final["beta"] - math.pi / 2
+    summary: dict = {
+        "task": sc.task.name,
+        "controller": sc.controller.name,
+        "plant": sc.controller.plant,
+        "fell": bool(res.fell),
+        "t_fall": _finite_or_none(res.t_fall),
+        "duration": float(res.t[-1]),
+        "control_period": sc.sim.control_period,
+        "seed": sc.sim.seed,
+        "final_state": final,
+        "final_lean_error": e_final,
+        "max_abs_lean_error": res.meta["max_abs_lean_error"],
+    }
+    if sc.task.name == "balance":
+        from .control.balance import in_domain_D
+
+        v = sc.values
+        sg, inside = in_domain_D(sc.params, v["beta0"], v["alpha_dot0"], v["beta_dot0"],
+                                 v["gamma_dot0"])
+        summary.update(
+            gamma_dot0=v["gamma_dot0"],
+            gamma_dot0_source=sc.notes.get("gamma_dot0", "given"),
+            beta_ddot0=float(lean_acceleration(sc.params, v["beta0"], v["alpha_dot0"],
+                                               v["gamma_dot0"])),
+            sigma=sg,
+            in_domain_D=inside,
+            upright_at_end=bool(not res.fell and abs(e_final) < 0.02),
+        )
+    if sc.task.distance is not None:
+        d = float(sc.task.distance(sfinal, sc.ref))
+        summary["final_distance_to_goal"] = d
+        summary["goal_tolerance"] = sc.values.get("goal_tolerance")
+        summary["time_to_goal"] = res.meta.get("time_to_goal")
+    if sc.task.summary is not None:
+        summary.update(sc.task.summary(sfinal, sc.ref))
+    return summary
+
+
+def run_scenario(sc: Scenario) -> RunOutput:
+    """Simulate a resolved scenario and summarise it."""
+    s = sc.sim
+    res = simulate(
+        sc.controller, sc.s0, plant_params=sc.params, gains=sc.gains, ref=sc.ref,
+        duration=s.duration, control_period=s.control_period, max_step=s.max_step,
+        beta_min=s.beta_min, record_period=s.record_period, distance=sc.task.distance,
+        goal_tolerance=float(sc.values.get("goal_tolerance") or 0.05),
+    )
+    return RunOutput(sc, res, summarise(sc, res))
+
+
+def write_outputs(out: RunOutput, directory: str | Path) -> None:
+    """Write ``trajectory.csv`` and ``summary.json`` into ``directory``."""
+    d = Path(directory)
+    d.mkdir(parents=True, exist_ok=True)
+    out.result.to_csv(d / "trajectory.csv")
+    (d / "summary.json").write_text(json.dumps(out.summary, indent=2) + "\n")

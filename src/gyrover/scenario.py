@@ -1,0 +1,225 @@
+"""Scenarios: every key a run accepts, validated, and the run summary.
+
+A scenario is a flat set of keys (from a TOML file, then ``--set KEY=VALUE``
+overrides). Keys, by group:
+
+* initial state: ``x0 y0 alpha0 beta0 gamma0 alpha_dot0 beta_dot0 gamma_dot0`` (SI, rad);
+  ``x0, y0`` is the contact point A;
+* simulation: ``duration control_period max_step record_period beta_min seed``
+  (``control_period = 0``: continuous control in an adaptive integrator);
+* model: ``m R Ix Iz g`` (:class:`gyrover.Params`);
+* controller gains: the fields of the controller's gain model (e.g. ``k1 k2 h3_min``);
+* task keys (e.g. ``goal_x goal_y goal_tolerance``, ``line_x2 line_y2``, ``waypoints``).
+
+Anything else is an error (:class:`ScenarioError`, a ``ValueError``).
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from .control import Controller, get_controller
+from .model import STATE_NAMES
+from .params import Params
+from .tasks import TaskSpec, get_task
+
+__all__ = ["ScenarioError", "SimSettings", "Scenario", "load_scenario", "STATE_KEYS"]
+
+STATE_KEYS: tuple[str, ...] = tuple(f"{n}0" for n in STATE_NAMES)
+PARAM_KEYS: tuple[str, ...] = ("m", "R", "Ix", "Iz", "g")
+
+
+class ScenarioError(ValueError):
+    """A scenario key or value is not acceptable (one-line message)."""
+
+
+class SimSettings(BaseModel):
+    """Simulation settings of a run."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+    duration: float = Field(15.0, gt=0, allow_inf_nan=False, description="run length [s]")
+    control_period: float = Field(
+        1e-3, ge=0, allow_inf_nan=False, description="controller sample period [s]; 0 = continuous"
+    )
+    max_step: float = Field(1e-3, gt=0, allow_inf_nan=False, description="max RK4 step [s]")
+    record_period: float = Field(0.01, gt=0, allow_inf_nan=False, description="trajectory rows [s]")
+    beta_min: float = Field(0.3, gt=0, lt=math.pi / 2, allow_inf_nan=False,
+                            description="fall when beta leaves (beta_min, pi - beta_min)")
+    seed: int = Field(0, ge=0, description="random seed")
+
+
+SIM_KEYS: tuple[str, ...] = tuple(SimSettings.model_fields)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A fully resolved, validated run description."""
+
+    task: TaskSpec
+    controller: Controller
+    params: Params
+    gains: BaseModel
+    sim: SimSettings
+    s0: np.ndarray
+    ref: np.ndarray
+    values: dict = field(default_factory=dict)  #: every resolved key
+    notes: dict = field(default_factory=dict)  #: e.g. whether gamma_dot0 was defaulted
+
+
+def _number(key: str, v: object) -> float:
+    if isinstance(v, bool):
+        raise ScenarioError(f"{key}: expected a number, got {v!r}")
+    if isinstance(v, str):
+        try:
+            v = float(v)
+        except ValueError:
+            raise ScenarioError(f"{key}: expected a number, got {v!r}") from None
+    if not isinstance(v, int | float):
+        raise ScenarioError(f"{key}: expected a number, got {v!r}")
+    x = float(v)
+    if not math.isfinite(x):
+        raise ScenarioError(f"{key}: value must be finite, got {v!r}")
+    return x
+
+
+def _validation_message(e: ValidationError) -> str:
+    err = e.errors()[0]
+    loc = ".".join(str(p) for p in err.get("loc", ())) or "value"
+    msg = err.get("msg", str(e)).removeprefix("Value error, ")
+    return f"{loc}: {msg}"
+
+
+def read_toml(path: str | Path) -> dict:
+    """Read a scenario file; raises :class:`ScenarioError` if unreadable or malformed."""
+    p = Path(path)
+    try:
+        with p.open("rb") as f:
+            data = tomllib.load(f)
+    except OSError as e:
+        raise ScenarioError(f"cannot read scenario file {str(p)!r}: {e.strerror or e}") from None
+    except tomllib.TOMLDecodeError as e:
+        raise ScenarioError(f"scenario file {str(p)!r} is not valid TOML: {e}") from None
+    flat: dict = {}
+    for k, v in data.items():
+        if isinstance(v, dict):  # allow [model] / [controller] style tables: flatten them
+            flat.update(v)
+        else:
+            flat[k] = v
+    return flat
+
+
+def parse_sets(items: list[str] | None) -> dict[str, str]:
+    """``["k=v", ...]`` -> dict; raises :class:`ScenarioError` for items without '='."""
+    out: dict[str, str] = {}
+    for it in items or []:
+        if "=" not in it:
+            raise ScenarioError(f"--set expects KEY=VALUE, got {it!r}")
+        k, v = it.split("=", 1)
+        out[k.strip()] = v.strip()
+    return out
+
+
+def load_scenario(
+    task: str,
+    controller: str = "paper",
+    *,
+    file: str | Path | None = None,
+    overrides: dict | None = None,
+    extra_keys: dict | None = None,
+) -> Scenario:
+    """Resolve a scenario: task defaults, then the file, then ``overrides``.
+
+    ``extra_keys`` lets a caller (e.g. the hardware layer) accept more keys with defaults.
+    Raises :class:`ScenarioError` for unknown keys, non-numeric or non-finite values and
+    physically impossible parameters or states.
+    """
+    try:
+        tspec = get_task(task)
+        ctrl = get_controller(task, controller)
+    except (ValueError, KeyError) as e:
+        raise ScenarioError(str(e).strip("'\"")) from None
+    raw: dict = {}
+    if file is not None:
+        raw.update(read_toml(file))
+    raw.update(overrides or {})
+
+    gain_keys = tuple(ctrl.gains.model_fields)
+    task_keys = dict(tspec.keys)
+    extra = dict(extra_keys or {})
+    known = set(STATE_KEYS) | set(SIM_KEYS) | set(PARAM_KEYS) | set(gain_keys) | set(task_keys)
+    known |= set(extra)
+    unknown = sorted(set(raw) - known)
+    if unknown:
+        raise ScenarioError(f"unknown key {unknown[0]!r} (known keys: {', '.join(sorted(known))})")
+
+    def num_or_none(k, v):
+        return None if v is None else _number(k, v)
+
+    # model parameters
+    pvals = {k: _number(k, raw[k]) for k in PARAM_KEYS if k in raw}
+    try:
+        params = Params(**pvals)
+    except ValidationError as e:
+        raise ScenarioError(_validation_message(e)) from None
+    # simulation settings
+    svals: dict = {"duration": tspec.duration}
+    for k in SIM_KEYS:
+        if k in raw:
+            x = _number(k, raw[k])
+            if k == "seed":
+                if x != int(x):
+                    raise ScenarioError(f"seed: expected an integer, got {raw[k]!r}")
+                x = int(x)
+            svals[k] = x
+    try:
+        sim = SimSettings(**svals)
+    except ValidationError as e:
+        raise ScenarioError(_validation_message(e)) from None
+    # gains
+    try:
+        gains = ctrl.gains(**{k: _number(k, raw[k]) for k in gain_keys if k in raw})
+    except ValidationError as e:
+        raise ScenarioError(_validation_message(e)) from None
+    # task keys (strings allowed only where the default is a string)
+    tvals = {}
+    for k, default in task_keys.items():
+        v = raw.get(k, default)
+        tvals[k] = v if isinstance(default, str) or default is None and isinstance(v, str) \
+            else num_or_none(k, v)
+    for k, default in extra.items():
+        v = raw.get(k, default)
+        extra[k] = v if isinstance(default, str) else num_or_none(k, v)
+    # initial state
+    st = {k: num_or_none(k, raw.get(k, tspec.start.get(k, 0.0))) for k in STATE_KEYS}
+    if not 0.0 < st["beta0"] < math.pi:
+        raise ScenarioError(f"beta0 must lie in (0, pi), got {st['beta0']!r}")
+    if not sim.beta_min < st["beta0"] < math.pi - sim.beta_min:
+        raise ScenarioError(
+            f"beta0 = {st['beta0']!r} is already fallen (beta_min = {sim.beta_min!r})"
+        )
+    notes: dict = {}
+    if st["gamma_dot0"] is None:
+        if task == "balance":
+            from .control.balance import steady_turn_gamma_dot
+
+            try:
+                st["gamma_dot0"] = steady_turn_gamma_dot(params, st["beta0"], st["alpha_dot0"])
+            except ValueError as e:
+                raise ScenarioError(f"gamma_dot0 not given and {e}") from None
+            notes["gamma_dot0"] = "steady turn (beta_ddot(0) = 0)"
+        else:
+            st["gamma_dot0"] = 0.0
+    try:
+        ref = np.asarray(tspec.make_ref(tvals), dtype=float)
+    except ValueError as e:
+        raise ScenarioError(str(e)) from None
+    s0 = np.array([st[k] for k in STATE_KEYS], dtype=float)
+    values = {**st, **sim.model_dump(), **params.model_dump(), **gains.model_dump(), **tvals,
+              **extra}
+    return Scenario(tspec, ctrl, params, gains, sim, s0, ref, values, notes)
