@@ -324,7 +324,7 @@ def velocity_model(params: Params | np.ndarray, s: np.ndarray, u: np.ndarray) ->
     The returned derivative of the ``alpha_dot``/``gamma_dot`` slots is zero.
     """
     sc, uc = _split(s, 8, "s"), _split(u, 2, "u")
-    ds = np.empty(np.broadcast_shapes(sc.shape, (8,) + uc.shape[1:]))
+    ds = np.empty((8,) + np.broadcast_shapes(sc.shape[1:], uc.shape[1:]))
     velocity_deriv_k(_p(params, sc[3]), sc, uc, ds)
     return np.moveaxis(ds, 0, -1)
 
@@ -332,7 +332,7 @@ def velocity_model(params: Params | np.ndarray, s: np.ndarray, u: np.ndarray) ->
 def torque_model(params: Params | np.ndarray, s: np.ndarray, u: np.ndarray) -> np.ndarray:
     """Time derivative of the 8-state under torques u = [u1, u2], eq. (1) with eq. (17)."""
     sc, uc = _split(s, 8, "s"), _split(u, 2, "u")
-    ds = np.empty(np.broadcast_shapes(sc.shape, (8,) + uc.shape[1:]))
+    ds = np.empty((8,) + np.broadcast_shapes(sc.shape[1:], uc.shape[1:]))
     torque_deriv_k(_p(params, sc[3]), sc, uc, ds)
     return np.moveaxis(ds, 0, -1)
 
