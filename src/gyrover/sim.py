@@ -23,11 +23,15 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from ._jit import kernel
 from .control.base import Controller
 from .model import STATE_NAMES, torque_deriv_k, velocity_deriv_k
 from .params import Params
 
-__all__ = ["Result", "BatchResult", "simulate", "simulate_batch", "COLUMNS", "DEFAULT_BETA_MIN"]
+__all__ = [
+    "Result", "BatchResult", "Robot", "ideal_robot", "simulate", "simulate_batch", "COLUMNS",
+    "DEFAULT_BETA_MIN",
+]
 
 #: Columns of a trajectory (x, y: the contact point A; u1, u2: the applied plant input).
 COLUMNS: tuple[str, ...] = ("t", *STATE_NAMES, "u1", "u2")
@@ -35,13 +39,92 @@ COLUMNS: tuple[str, ...] = ("t", *STATE_NAMES, "u1", "u2")
 DEFAULT_BETA_MIN = 0.3
 
 
-def plant_deriv(plant: str) -> Callable:
-    """The derivative kernel of a plant type (``"torque"``: eq. 1, ``"velocity"``: eq. 18)."""
-    if plant == "torque":
-        return torque_deriv_k
-    if plant == "velocity":
-        return velocity_deriv_k
-    raise ValueError(f"unknown plant {plant!r}")
+@kernel
+def _ideal_torque_deriv(pp, hp, s, u, ds):
+    torque_deriv_k(pp, s, u, ds)
+
+
+@kernel
+def _ideal_velocity_deriv(pp, hp, s, u, ds):
+    velocity_deriv_k(pp, s, u, ds)
+
+
+@kernel
+def _hold_nothing(t, s, u, hp):
+    return
+
+
+@kernel
+def _hold_rates(t, s, u, hp):
+    # eq. (18): the rates are the commands, exactly and at once
+    s[5] = u[0]
+    s[7] = u[1]
+
+
+@kernel
+def _observe_exact(t, k, s, hp, seed, em, sh):
+    for j in range(8):
+        sh[j] = s[j]
+
+
+@kernel
+def _no_disturbance(t0, t1, s, hp):
+    return
+
+
+@dataclass(frozen=True)
+class Robot:
+    """What a controller drives: plant, actuators, sensors and estimator, as kernels.
+
+    Attributes
+    ----------
+    name : str
+        ``"ideal"`` or the realism setting that built it.
+    kind : str
+        The input the controller gives: ``"torque"`` (eq. 1) or ``"velocity"`` (eq. 18).
+    deriv : kernel ``deriv(pp, hp, s, u, ds)``
+        Continuous dynamics of the full state ``s`` (first 8 components:
+        :data:`gyrover.model.STATE_NAMES`; further ones: actuator states) under the held
+        command ``u``, with true parameters ``pp`` and hardware parameters ``hp``.
+    on_sample : kernel ``on_sample(t, s, u, hp)``
+        Applied right after the law at each control sample (e.g. the ideal rate servo).
+    observe : kernel ``observe(t, k, s, hp, seed, em, sh)``
+        Sensors and estimator: writes the controller's state estimate ``sh`` (8,) at
+        sample ``k``; ``em`` is the estimator memory; ``seed`` the run's uint64 seed.
+    disturb : kernel ``disturb(t0, t1, s, hp)``
+        Instantaneous disturbances (pushes) falling in ``[t0, t1)``, applied to ``s``.
+    hp : array
+        Default hardware parameter vector.
+    n_state, n_em : int
+        Lengths of the full state and of the estimator memory.
+    """
+
+    name: str
+    kind: str
+    deriv: Callable
+    on_sample: Callable = _hold_nothing
+    observe: Callable = _observe_exact
+    disturb: Callable = _no_disturbance
+    hp: np.ndarray = field(default_factory=lambda: np.zeros(1))
+    n_state: int = 8
+    n_em: int = 1
+    continuous_ok: bool = True
+
+    def initial_state(self, s0: np.ndarray) -> np.ndarray:
+        """Full state from the 8 mechanical components (actuator states start at 0)."""
+        s0 = np.asarray(s0, dtype=float)
+        out = np.zeros(s0.shape[:-1] + (self.n_state,))
+        out[..., :8] = s0
+        return out
+
+
+def ideal_robot(kind: str) -> Robot:
+    """Exact state, no friction, instant actuators: eq. (1) or eq. (18) as they stand."""
+    if kind == "torque":
+        return Robot("ideal", "torque", _ideal_torque_deriv)
+    if kind == "velocity":
+        return Robot("ideal", "velocity", _ideal_velocity_deriv, on_sample=_hold_rates)
+    raise ValueError(f"unknown plant kind {kind!r}")
 
 
 @dataclass
@@ -86,24 +169,51 @@ class BatchResult:
     t: np.ndarray | None = None
 
 
-def _as_batch(x, n: int, width: int, name: str) -> np.ndarray:
-    a = np.asarray(x, dtype=float)
-    if a.ndim == 1:
-        a = np.broadcast_to(a, (n, a.shape[0]))
-    if a.shape != (n, width):
-        raise ValueError(f"{name} must have shape ({n}, {width}) or ({width},), got {a.shape}")
-    return np.ascontiguousarray(a.T)
-
-
-def _rk4(deriv, p, s, u, h, k1, k2, k3, k4):
-    deriv(p, s, u, k1)
-    deriv(p, s + 0.5 * h * k1, u, k2)
-    deriv(p, s + 0.5 * h * k2, u, k3)
-    deriv(p, s + h * k3, u, k4)
+def _rk4(deriv, p, hp, s, u, h, k1, k2, k3, k4):
+    deriv(p, hp, s, u, k1)
+    deriv(p, hp, s + 0.5 * h * k1, u, k2)
+    deriv(p, hp, s + 0.5 * h * k2, u, k3)
+    deriv(p, hp, s + h * k3, u, k4)
     return s + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
 
 
-def simulate_batch(
+@dataclass(frozen=True)
+class BatchSpec:
+    """Everything a batched rollout needs, validated and laid out component-first."""
+
+    controller: Controller
+    robot: Robot
+    s0: np.ndarray  #: (N, n_state)
+    pp: np.ndarray  #: (N, 5)
+    pc: np.ndarray  #: (N, 5)
+    hp: np.ndarray  #: (N, n_hp)
+    g: np.ndarray  #: (N, n_g)
+    ref: np.ndarray  #: (N, n_ref)
+    seed: np.ndarray  #: (N,) uint64
+    n_ctrl: int
+    n_sub: int
+    h: float
+    control_period: float
+    beta_min: float
+    goal_tolerance: float
+    distance: Callable | None
+    rec_every: int  #: 0: no trajectory
+
+    @property
+    def n(self) -> int:
+        return self.s0.shape[0]
+
+
+def _rows(x, n: int, name: str) -> np.ndarray:
+    a = np.atleast_1d(np.asarray(x, dtype=float))
+    if a.ndim == 1:
+        a = np.broadcast_to(a, (n, a.shape[0]))
+    if a.ndim != 2 or a.shape[0] != n:
+        raise ValueError(f"{name} must have shape ({n}, k) or (k,), got {a.shape}")
+    return np.array(a, dtype=float, order="C")  # a writable copy: one compiled signature
+
+
+def make_batch_spec(
     controller: Controller,
     s0: np.ndarray,
     *,
@@ -111,6 +221,9 @@ def simulate_batch(
     ctrl_params: np.ndarray | None = None,
     gains: np.ndarray | None = None,
     ref: np.ndarray | None = None,
+    robot: Robot | None = None,
+    hw_params: np.ndarray | None = None,
+    seeds: np.ndarray | None = None,
     duration: float,
     control_period: float = 1e-3,
     max_step: float = 1e-3,
@@ -118,44 +231,49 @@ def simulate_batch(
     distance: Callable | None = None,
     goal_tolerance: float = 0.05,
     record_period: float | None = None,
-) -> BatchResult:
-    """Run N sampled closed loops at once (numpy, vectorised over the batch).
-
-    Parameters
-    ----------
-    controller : Controller
-        The law; its ``plant`` selects eq. (1) or eq. (18).
-    s0 : array, shape (N, 8)
-        Initial states (:data:`gyrover.model.STATE_NAMES`).
-    plant_params, ctrl_params : array, shape (N, 5) or (5,)
-        True and controller-assumed physical parameters (default: equal).
-    gains, ref : array, shape (N, k) or (k,)
-        Gain vectors and task references.
-    distance : kernel ``distance(s, ref) -> d``, optional
-        Goal distance, monitored at every control sample.
-    record_period : float, optional
-        If given, record the trajectory every ``record_period`` s (rounded to samples).
-    """
+) -> BatchSpec:
+    """Validate and lay out the inputs of a batched rollout (see :func:`simulate_batch`)."""
+    robot = robot or ideal_robot(controller.plant)
+    if robot.kind != controller.plant:
+        raise ValueError(f"controller {controller.name!r} drives a {controller.plant} plant, "
+                         f"robot {robot.name!r} takes {robot.kind} commands")
+    if not control_period > 0:
+        raise ValueError("a batched rollout needs control_period > 0")
     s0 = np.atleast_2d(np.asarray(s0, dtype=float))
     n = s0.shape[0]
-    if not control_period > 0:
-        raise ValueError("simulate_batch needs control_period > 0")
-    s = _as_batch(s0, n, 8, "s0").copy()
-    pp = _as_batch(plant_params, n, 5, "plant_params")
-    pc = pp if ctrl_params is None else _as_batch(ctrl_params, n, 5, "ctrl_params")
-    g_ = controller.gain_vector() if gains is None else gains
-    g = _as_batch(np.atleast_1d(g_), n, np.atleast_1d(g_).shape[-1], "gains")
-    r_ = np.zeros(1) if ref is None else np.atleast_1d(ref)
-    rf = _as_batch(r_, n, r_.shape[-1], "ref")
-    deriv = plant_deriv(controller.plant)
-    velocity = controller.plant == "velocity"
+    if s0.shape[1] == 8 and robot.n_state != 8:
+        s0 = robot.initial_state(s0)
+    if s0.shape[1] != robot.n_state:
+        raise ValueError(f"s0 must have shape (N, 8) or (N, {robot.n_state}), got {s0.shape}")
+    pp = _rows(plant_params, n, "plant_params")
+    pc = pp if ctrl_params is None else _rows(ctrl_params, n, "ctrl_params")
+    if pp.shape[1] != 5 or pc.shape[1] != 5:
+        raise ValueError("physical parameter rows must have 5 entries (m, R, Ix, Iz, g)")
+    g = _rows(controller.gain_vector() if gains is None else gains, n, "gains")
+    rf = _rows(np.zeros(1) if ref is None else ref, n, "ref")
+    hp = _rows(robot.hp if hw_params is None else hw_params, n, "hw_params")
+    if seeds is None:
+        from ._rng import seed_for
 
+        seeds = seed_for(0, np.arange(n))
+    seeds = np.array(np.broadcast_to(np.asarray(seeds, dtype=np.uint64), (n,)), order="C")
     n_ctrl = int(round(duration / control_period))
     n_sub = max(1, math.ceil(control_period / max_step - 1e-9))
-    h = control_period / n_sub
-    rec_every = None if record_period is None else max(1, int(round(record_period / control_period)))
+    rec = 0 if record_period is None else max(1, int(round(record_period / control_period)))
+    return BatchSpec(controller, robot, np.array(s0, order="C"), pp, pc, hp, g, rf, seeds,
+                     n_ctrl, n_sub, control_period / n_sub, control_period, beta_min,
+                     goal_tolerance, distance, rec)
 
-    cs = np.zeros((controller.n_memory, n))
+
+def rollout_numpy(b: BatchSpec) -> BatchResult:
+    """The reference engine: a Python loop over time, numpy over the batch."""
+    c, rb, n = b.controller, b.robot, b.n
+    T = lambda a: np.ascontiguousarray(a.T)  # noqa: E731  (component-first views)
+    s, pp, pc, hp, g, rf = T(b.s0), T(b.pp), T(b.pc), T(b.hp), T(b.g), T(b.ref)
+    seed = b.seed
+    cs = np.zeros((c.n_memory, n))
+    em = np.zeros((rb.n_em, n))
+    sh = np.zeros((8, n))
     u = np.zeros((2, n))
     k1, k2, k3, k4 = (np.empty_like(s) for _ in range(4))
     alive = np.ones(n, dtype=bool)
@@ -168,45 +286,45 @@ def simulate_batch(
 
     def monitor(t: float) -> None:
         np.maximum(max_lean, np.abs(s[3] - 0.5 * np.pi), out=max_lean)
-        if distance is not None:
-            d = distance(s, rf)
+        if b.distance is not None:
+            d = b.distance(s, rf)
             np.fmin(dmin, d, out=dmin)
-            hit = np.isnan(t_goal) & (d <= goal_tolerance)
-            t_goal[hit] = t
+            t_goal[np.isnan(t_goal) & (d <= b.goal_tolerance)] = t
 
     def record(t: float) -> None:
         times.append(t)
-        rows.append(np.concatenate([np.full((1, n), t), s, u]).T.copy())
+        rows.append(np.concatenate([np.full((1, n), t), s[:8], u]).T.copy())
 
     with np.errstate(all="ignore"):
-        controller.init(s, pc, g, rf, cs)
-        for k in range(n_ctrl):
-            t = k * control_period
-            u_new = u.copy()
-            controller.law(t, s, pc, g, rf, cs, u_new)
-            u[:, alive] = u_new[:, alive]
-            if velocity:
-                s[5, alive] = u[0, alive]
-                s[7, alive] = u[1, alive]
+        for k in range(b.n_ctrl):
+            t = k * b.control_period
+            em_new, s_tmp, u_new = em.copy(), s.copy(), u.copy()
+            rb.observe(t, k, s, hp, seed, em_new, sh)
+            if k == 0:
+                c.init(sh, pc, g, rf, cs)
+            cs_new = cs.copy()
+            c.law(t, sh, pc, g, rf, cs_new, u_new)
+            rb.on_sample(t, s_tmp, u_new, hp)
+            for a, a_new in ((em, em_new), (cs, cs_new), (u, u_new), (s, s_tmp)):
+                a[:, alive] = a_new[:, alive]
             monitor(t)
-            if rec_every is not None and k % rec_every == 0:
+            if b.rec_every and k % b.rec_every == 0:
                 record(t)
             s_new = s
-            for _ in range(n_sub):
-                s_new = _rk4(deriv, pp, s_new, u, h, k1, k2, k3, k4)
-            fallen = alive & ~(
-                (s_new[3] > beta_min) & (s_new[3] < np.pi - beta_min)
-                & np.all(np.isfinite(s_new), axis=0)
-            )
-            ok = alive & ~fallen
-            s[:, ok] = s_new[:, ok]
-            t_fall[fallen] = t + control_period
-            alive &= ~fallen
+            for _ in range(b.n_sub):
+                s_new = _rk4(rb.deriv, pp, hp, s_new, u, b.h, k1, k2, k3, k4)
+            rb.disturb(t, t + b.control_period, s_new, hp)
+            ok = (s_new[3] > b.beta_min) & (s_new[3] < np.pi - b.beta_min)
+            ok &= np.all(np.isfinite(s_new), axis=0)
+            fallen = alive & ~ok
+            s[:, alive & ok] = s_new[:, alive & ok]
+            t_fall[fallen] = t + b.control_period
+            alive &= ok
             if not alive.any():
                 break
-        t_end = n_ctrl * control_period if alive.any() else float(np.nanmax(t_fall))
+        t_end = b.n_ctrl * b.control_period if alive.any() else float(np.nanmax(t_fall))
         monitor(t_end)
-        if rec_every is not None:
+        if b.rec_every:
             record(t_end)
     traj = np.stack(rows) if rows else None
     return BatchResult(
@@ -214,6 +332,37 @@ def simulate_batch(
         min_distance=dmin, time_to_goal=t_goal, final_input=u.T.copy(), trajectory=traj,
         t=np.array(times) if rows else None,
     )
+
+
+def simulate_batch(controller: Controller, s0: np.ndarray, *, engine: str = "numpy",
+                   **kwargs) -> BatchResult:
+    """Run N sampled closed loops at once.
+
+    Parameters
+    ----------
+    controller : Controller
+        The law; its ``plant`` selects eq. (1) or eq. (18).
+    s0 : array, shape (N, 8)
+        Initial states (:data:`gyrover.model.STATE_NAMES`).
+    engine : {"numpy", "numba"}
+        ``"numpy"``: the reference loop (vectorised over the batch);
+        ``"numba"``: the compiled parallel engine of :mod:`gyrover.batch`. Both execute
+        the same kernels.
+    **kwargs
+        See :func:`make_batch_spec`: ``plant_params`` and ``ctrl_params`` (N, 5) or (5,),
+        ``gains``, ``ref``, ``robot``, ``hw_params``, ``seeds``, ``duration``,
+        ``control_period``, ``max_step``, ``beta_min``, ``distance`` (kernel
+        ``distance(s, ref)``, monitored every sample), ``goal_tolerance``,
+        ``record_period`` (record the trajectory; None: summaries only).
+    """
+    spec = make_batch_spec(controller, s0, **kwargs)
+    if engine == "numpy":
+        return rollout_numpy(spec)
+    if engine == "numba":
+        from .batch import rollout_numba
+
+        return rollout_numba(spec)
+    raise ValueError(f"unknown engine {engine!r} (numpy or numba)")
 
 
 def simulate(
@@ -224,6 +373,9 @@ def simulate(
     ctrl_params: Params | None = None,
     gains=None,
     ref: np.ndarray | None = None,
+    robot: Robot | None = None,
+    hw_params: np.ndarray | None = None,
+    seed: int = 0,
     duration: float = 15.0,
     control_period: float = 1e-3,
     max_step: float = 1e-3,
@@ -233,26 +385,32 @@ def simulate(
     atol: float = 1e-12,
     distance: Callable | None = None,
     goal_tolerance: float = 0.05,
+    engine: str = "numba",
 ) -> Result:
     """Simulate one closed loop and return its trajectory.
 
     ``control_period = 0`` evaluates the law continuously inside ``solve_ivp``
-    (DOP853 at ``rtol``/``atol``); otherwise the law is sampled with zero-order hold and
-    the plant integrated with RK4 (the engine of :func:`simulate_batch`, N = 1).
+    (DOP853 at ``rtol``/``atol``; ideal robot only); otherwise the law is sampled with
+    zero-order hold and the plant integrated with RK4 by the batched engine with N = 1
+    (``engine="numba"``, compiled, or ``"numpy"``, the reference loop).
 
     ``meta`` of the result holds ``max_abs_lean_error`` and, with a ``distance`` kernel,
     ``time_to_goal`` (first control sample, or trajectory row when continuous, within
     ``goal_tolerance``; None if never).
     """
-    s0 = np.asarray(s0, dtype=float).reshape(8)
+    from ._rng import seed_for
+
+    s0 = np.asarray(s0, dtype=float).reshape(-1)
     ctrl_params = ctrl_params or plant_params
     gvec = controller.gain_vector(gains)
     rvec = np.zeros(1) if ref is None else np.atleast_1d(np.asarray(ref, dtype=float))
     pp, pc = plant_params.as_array(), ctrl_params.as_array()
-    meta = {"control_period": control_period, "plant": controller.plant}
+    robot = robot or ideal_robot(controller.plant)
+    meta = {"control_period": control_period, "plant": controller.plant, "robot": robot.name}
     if control_period > 0:
         b = simulate_batch(
-            controller, s0[None], plant_params=pp, ctrl_params=pc, gains=gvec, ref=rvec,
+            controller, s0[None], engine=engine, plant_params=pp, ctrl_params=pc, gains=gvec,
+            ref=rvec, robot=robot, hw_params=hw_params, seeds=seed_for(seed, 0)[None],
             duration=duration, control_period=control_period, max_step=max_step,
             beta_min=beta_min, record_period=record_period, distance=distance,
             goal_tolerance=goal_tolerance,
@@ -261,12 +419,15 @@ def simulate(
         fell = bool(b.fell[0])
         tg = float(b.time_to_goal[0])
         meta.update(max_abs_lean_error=float(b.max_abs_lean_error[0]),
-                    time_to_goal=None if math.isnan(tg) else tg)
+                    time_to_goal=None if math.isnan(tg) else tg, final_full_state=b.final_state[0])
         return Result(traj[:, 0], traj, COLUMNS, fell, float(b.t_fall[0]) if fell else None, meta)
     if controller.extra.get("stateful", False):
         raise ValueError(f"controller {controller.name!r} keeps memory; use control_period > 0")
+    if robot.name != "ideal":
+        raise ValueError("continuous control (control_period = 0) needs the ideal robot")
     res = _simulate_continuous(
-        controller, s0, pp, pc, gvec, rvec, duration, beta_min, record_period, rtol, atol, meta
+        controller, s0[:8], pp, pc, gvec, rvec, duration, beta_min, record_period, rtol, atol,
+        meta,
     )
     meta["max_abs_lean_error"] = float(np.max(np.abs(res["beta"] - 0.5 * np.pi)))
     meta["time_to_goal"] = None
@@ -279,7 +440,7 @@ def simulate(
 
 def _simulate_continuous(controller, s0, pp, pc, g, rf, duration, beta_min, record_period,
                          rtol, atol, meta) -> Result:
-    deriv = plant_deriv(controller.plant)
+    deriv = torque_deriv_k if controller.plant == "torque" else velocity_deriv_k
     cs = np.zeros(controller.n_memory)
     controller.init(s0, pc, g, rf, cs)
     u = np.zeros(2)

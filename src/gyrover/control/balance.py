@@ -34,7 +34,7 @@ import math
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from .._jit import kernel
+from .._jit import kernel, where
 from ..model import computed_torque_k, lean_acceleration_k, reduced_coefficients_k
 from .base import Controller, register
 
@@ -89,7 +89,7 @@ def balance_accelerations_k(pc, s, k1, k2, s0, h3_min):
     V = lyapunov_v_k(k1, e, bd, edd)
     u5 = -(ad - s0 * np.sqrt(np.sqrt(k2 * V)))
     h1, h2, h3 = lean_jerk_coefficients_k(pc, beta, ad, gd)
-    h3s = np.where(np.abs(h3) < h3_min, np.where(h3 >= 0.0, h3_min, -h3_min), h3)
+    h3s = where(np.abs(h3) < h3_min, where(h3 >= 0.0, h3_min, -h3_min), h3)
     num = (2.0 + k1) * e + (3.0 + 2.0 * k1) * bd + (2.0 + k1) * edd + h1 * bd + h2 * u5
     return u5, -num / h3s
 
@@ -104,7 +104,7 @@ def _law(t, s, pc, g, ref, cs, u):
 
 @kernel
 def _init(s, pc, g, ref, cs):
-    cs[0] = np.where(s[5] > 0.0, 1.0, -1.0)
+    cs[0] = where(s[5] > 0.0, 1.0, -1.0)
 
 
 PAPER = register(
