@@ -1,0 +1,146 @@
+"""The paper's experiments (Sec. 7) as scenarios, and the report (``gyrover reproduce``).
+
+Each ``*_section`` function runs one experiment, writes its figures into the report
+directory and returns a :class:`~gyrover.report.Section` with the measured outcomes.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from . import plots
+from .control.balance import closed_form_lean_error
+from .report import Report, Section
+from .run import RunOutput, run_scenario
+from .scenario import load_scenario
+
+__all__ = ["run", "balance_section", "reproduce"]
+
+
+def run(task: str, controller: str = "paper", **overrides) -> RunOutput:
+    """Run a scenario given as keyword overrides (the same keys as ``--set``)."""
+    return run_scenario(load_scenario(task, controller, overrides=overrides))
+
+
+def _progress(total: int, description: str):
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    p = Progress(TextColumn("[bold]{task.description}"), BarColumn(),
+                 TextColumn("{task.completed}/{task.total}"), TimeElapsedColumn(),
+                 transient=False)
+    return p, p.add_task(description, total=total)
+
+
+def balance_section(out: Path, quick: bool = False, progress=None) -> Section:
+    """Sec. 4 / Sec. 7.1: Prop. 1 against its closed form, sampled control, and k1."""
+    sec = Section("Balance control (Sec. 4, Prop. 1; Sec. 7.1)")
+    T = 8.0 if quick else 15.0
+    a = 0.1
+    start = dict(beta0=math.pi / 2 + a, alpha_dot0=0.5, beta_dot0=0.0)
+    cont = run("balance", duration=T, control_period=0.0, **start)
+    samp = run("balance", duration=T, control_period=1e-3, **start)
+    s = cont.summary
+    c0 = s["beta_ddot0"]
+    e_cf = closed_form_lean_error(cont.result.t, a, 0.0, c0)
+    dev = float(np.max(np.abs(cont.result["beta"] - math.pi / 2 - e_cf)))
+    e_cf_s = closed_form_lean_error(samp.result.t, a, 0.0, c0)
+    dev_s = float(np.max(np.abs(samp.result["beta"] - math.pi / 2 - e_cf_s)))
+    f1 = plots.save(plots.lean_vs_closed_form(
+        cont.result, e_cf, "Prop. 1: lean error against the closed form of Sec. 4",
+        sampled=samp.result), out / "balance_closed_form.png")
+    f2 = plots.save(plots.sensor_panels(
+        [("Prop. 1, 1 ms ZOH", samp.result)], "Balance control (cf. Fig. 8)"),
+        out / "fig08_balance.png")
+    sec.text(
+        f"Start: beta(0) = pi/2 + {a}, beta_dot(0) = 0, alpha_dot(0) = 0.5 rad/s and the "
+        f"rolling rate of a steady turn, gamma_dot(0) = {s['gamma_dot0']:.3f} rad/s "
+        f"(beta_ddot(0) = 0). sigma = {s['sigma']:.3f} < pi/2, so the start lies in D. "
+        f"With continuous control (adaptive DOP853) the lean error follows the closed-form "
+        f"solution of e''' = -(3e + 5e' + 3e'') to **{dev:.1e} rad** over {T:g} s. With the "
+        f"law sampled every 1 ms (zero-order hold, RK4) the deviation from the closed form "
+        f"is at most {dev_s:.1e} rad and the final lean error is "
+        f"{samp.summary['final_lean_error']:.1e} rad; the steering rate decays like "
+        f"e^(-t/2) to {samp.summary['final_state']['alpha_dot']:.2e} rad/s and the wheel "
+        f"rate to {samp.summary['final_state']['gamma_dot']:.2e} rad/s."
+    )
+    sec.figure(f1, "Lean error β − π/2: simulation against the closed form; the lower panel "
+                   "shows the deviation (continuous control, and 1 ms zero-order hold).")
+    sec.figure(f2, "Sensor data in the balance control (cf. the paper's Fig. 8): lean, lean "
+                   "rate, steering rate, wheel rate and the computed torques, 1 ms control.")
+    if progress:
+        progress()
+
+    # several starts inside D
+    rows = []
+    starts = [(0.1, 0.0, 0.5), (-0.2, 0.0, -0.8), (0.3, -0.1, 1.0), (-0.05, 0.05, 0.3)]
+    for a_, b_, ad_ in starts:
+        kw = dict(beta0=math.pi / 2 + a_, beta_dot0=b_, alpha_dot0=ad_, duration=T)
+        rc = run("balance", control_period=0.0, **kw)
+        rs = run("balance", control_period=1e-3, **kw)
+        ecf = closed_form_lean_error(rc.result.t, a_, b_, rc.summary["beta_ddot0"])
+        rows.append([a_, b_, ad_, rc.summary["sigma"], rc.summary["in_domain_D"],
+                     float(np.max(np.abs(rc.result["beta"] - math.pi / 2 - ecf))),
+                     abs(rs.summary["final_lean_error"]), rs.summary["fell"]])
+    sec.text("Several starts (gamma_dot(0) of the steady turn unless noted): deviation of the "
+             "continuous-control lean error from the closed form, and the final lean error "
+             "with 1 ms sampled control.")
+    sec.table(["β(0)−π/2", "β̇(0)", "α̇(0)", "σ", "in D", "max |e − closed form|",
+               f"|e({T:g} s)|, 1 ms", "fell"], rows)
+    if progress:
+        progress()
+
+    # Sec. 7.1: k1 widens the range of starts
+    rows = []
+    runs_k = []
+    for k1 in (1.0, 3.0, 10.0):
+        r = run("balance", beta0=math.pi / 2 + 0.2, alpha_dot0=1.0, gamma_dot0=0.0, k1=k1,
+                duration=T)
+        runs_k.append((f"k1 = {k1:g}", r.result))
+        rows.append([k1, r.summary["sigma"], r.summary["in_domain_D"],
+                     r.summary["max_abs_lean_error"], r.summary["fell"],
+                     abs(r.summary["final_lean_error"])])
+    f3 = plots.save(plots.sensor_panels(runs_k, "Sec. 7.1: modified u6 with gain k1, start "
+                                        "outside D"), out / "balance_k1.png")
+    k1_1, k1_hi = rows[0], rows[-1]
+
+    def outcome(r):
+        return "falls" if r[4] else f"converges (final |e| = {r[5]:.1e} rad)"
+
+    sec.text(
+        "Sec. 7.1 claims that the modified u6 (gain k1) works from a wider range of starts. "
+        "Start far outside D: beta(0) = pi/2 + 0.2, alpha_dot(0) = 1 rad/s, wheel at rest, so "
+        f"beta_ddot(0) = -G_m cos(beta) is large and sigma = {k1_1[1]:.2f} >> pi/2. "
+        f"Prop. 1 (k1 = 1) {outcome(k1_1)} with a largest lean excursion of "
+        f"{k1_1[3]:.2f} rad; with k1 = {k1_hi[0]:g} the law {outcome(k1_hi)} and the "
+        f"excursion is {k1_hi[3]:.2f} rad. D is a sufficient condition only."
+    )
+    sec.table(["k1", "σ", "in D", "max |β−π/2|", "fell", "final |β−π/2|"], rows)
+    sec.figure(f3, "Balance from a start outside D for k1 = 1 (Prop. 1), 3 and 10.")
+    if progress:
+        progress()
+    return sec
+
+
+INTRO = """
+Reproduction of Ou & Xu, "Gyroscopically Stabilized Robot: Balance and Tracking", with the
+`gyrover` package. Every figure below is simulated from the model of Sec. 3 as derived
+independently (Kane's method) and with the corrections listed in `docs/errata.md`.
+Default parameters: m = 7 kg, R = 0.17 m, thin disk (I_x = m R^2/4, I_z = 2 I_x), g = 9.81.
+Regenerate with `make demo` (or `gyrover reproduce --out report`).
+"""
+
+
+def reproduce(out: Path, quick: bool = False) -> Path:
+    """Run every experiment and write ``report.md`` and ``report.html`` into ``out``."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    report = Report("Gyrover: balance and tracking, reproduced", INTRO)
+    sections = [balance_section]
+    progress, task = _progress(3 * len(sections), "reproducing Sec. 7")
+    with progress:
+        for fn in sections:
+            report.add(fn(out, quick=quick, progress=lambda: progress.advance(task)))
+    return report.write(out)
