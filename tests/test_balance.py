@@ -294,8 +294,10 @@ def test_in_domain_D_hand_computed():
     assert not in_domain_D(p, H, 0.0, 0.0, 0.0)[1]
     assert not in_domain_D(p, -0.1, 0.5, 0.0, 0.0)[1]
     assert not in_domain_D(p, math.pi + 0.1, 0.5, 0.0, 0.0)[1]
-    # sigma just at pi/2 is outside (strict inequality): a = 0, b = 0, c = pi/2
-    assert sigma(0.0, 0.0, H) == pytest.approx(H)
+    # the boundary sigma = pi/2: upright, b = 0, so sigma = |c| = J_m |gamma_dot| (ad = 1)
+    for eps, expected in ((-1e-6, True), (1e-6, False)):
+        sg, inside = in_domain_D(p, H, 1.0, 0.0, -(H + eps) / p.Jm)
+        assert sg == pytest.approx(H + eps, abs=1e-12) and inside is expected
 
 
 @pytest.mark.parametrize("p", [THIN, GEN], ids=["thin", "general"])
