@@ -1,0 +1,96 @@
+"""The compiled batched engine executes the same kernels as the numpy reference engine."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from gyrover import Params
+from gyrover.control import list_controllers
+from gyrover.control.balance import steady_turn_gamma_dot
+from gyrover.scenario import load_scenario
+from gyrover.sim import simulate, simulate_batch
+
+P = Params()
+FIELDS = ("final_state", "fell", "t_fall", "max_abs_lean_error", "min_distance",
+          "time_to_goal", "final_input")
+
+
+def starts(task: str, n: int, rng: np.random.Generator) -> np.ndarray:
+    sc = load_scenario(task, "improved" if task == "route" else "paper")
+    s0 = np.repeat(sc.s0[None], n, 0)
+    s0[:, 3] += rng.uniform(-0.08, 0.08, n)
+    if task == "balance":
+        s0[:, 5] = rng.choice([-1, 1], n) * rng.uniform(0.3, 1.0, n)
+        s0[:, 7] = [steady_turn_gamma_dot(P, b, a) for b, a in zip(s0[:, 3], s0[:, 5],
+                                                                     strict=True)]
+    else:
+        s0[:, 0] += rng.uniform(-1, 1, n)
+        s0[:, 1] += rng.uniform(-1, 1, n)
+        s0[:, 2] = rng.uniform(-math.pi, math.pi, n)
+    return s0
+
+
+def controllers():
+    return [pytest.param(c, id=f"{c.task}-{c.name}") for c in list_controllers()]
+
+
+@pytest.mark.parametrize("c", controllers())
+def test_numba_engine_equals_numpy_engine(c):
+    rng = np.random.default_rng(11)
+    sc = load_scenario(c.task, c.name)
+    s0 = starts(c.task, 6, rng)
+    kw = dict(plant_params=P.as_array(), gains=c.gain_vector(sc.gains), ref=sc.ref,
+              duration=3.0, control_period=1e-3, distance=sc.task.distance,
+              record_period=0.05)
+    a = simulate_batch(c, s0, engine="numpy", **kw)
+    b = simulate_batch(c, s0, engine="numba", **kw)
+    for f in FIELDS:
+        x, y = np.asarray(getattr(a, f), dtype=float), np.asarray(getattr(b, f), dtype=float)
+        np.testing.assert_allclose(y, x, rtol=1e-12, atol=1e-12, err_msg=f)
+    # trajectories: a fallen run's rows stop at its fall in the compiled engine (NaN after),
+    # while the numpy engine keeps its frozen state; compare the runs that stayed up
+    up = ~a.fell
+    np.testing.assert_allclose(b.trajectory[:, up], a.trajectory[:, up], rtol=1e-12, atol=1e-12)
+
+
+def test_batch_equals_single_runs():
+    c = list_controllers("balance")[0]
+    rng = np.random.default_rng(3)
+    s0 = starts("balance", 5, rng)
+    b = simulate_batch(c, s0, engine="numba", plant_params=P.as_array(), duration=4.0)
+    for i in range(5):
+        r = simulate(c, s0[i], plant_params=P, duration=4.0)
+        np.testing.assert_array_equal(b.final_state[i, :8], [r.final_state[k] for k in
+                                                              r.final_state])
+
+
+def test_fallen_runs_are_masked_and_reported():
+    c = list_controllers("balance")[0]
+    s0 = np.array([[0, 0, 0, math.pi / 2 + 0.1, 0, 0.5, 0, 0.0],   # far outside D: may fall
+                   [0, 0, 0, math.pi / 2 + 0.1, 0, 0.5, 0,
+                    steady_turn_gamma_dot(P, math.pi / 2 + 0.1, 0.5)]])
+    g = c.gain_vector()
+    g_weak = g.copy()
+    # a huge guard makes u6 useless, so the first run falls while the second balances
+    pp = P.as_array()
+    for engine in ("numpy", "numba"):
+        b = simulate_batch(c, s0, engine=engine, plant_params=pp, gains=np.stack([g_weak, g]),
+                           duration=6.0, beta_min=1.4)
+        assert b.fell[0] and not b.fell[1]
+        assert 0 < b.t_fall[0] < 6 and math.isnan(b.t_fall[1])
+        assert 1.4 < b.final_state[0, 3] < math.pi - 1.4
+
+
+def test_engine_rejects_bad_arguments():
+    c = list_controllers("balance")[0]
+    with pytest.raises(ValueError):
+        simulate_batch(c, np.zeros((2, 8)), plant_params=np.ones(4), duration=1.0)
+    with pytest.raises(ValueError):
+        simulate_batch(c, np.zeros((2, 8)), plant_params=P.as_array(), duration=1.0,
+                       control_period=0.0)
+    with pytest.raises(ValueError):
+        simulate_batch(c, np.zeros((2, 8)), plant_params=P.as_array(), duration=1.0,
+                       engine="gpu")
