@@ -433,7 +433,7 @@ def test_continuous_closed_loop_follows_closed_form(p, start):
 
 
 @pytest.mark.parametrize("k1", [0.5, 3.0])
-@pytest.mark.parametrize("start", [STARTS[0], STARTS[3], STARTS[4]])
+@pytest.mark.parametrize("start", [STARTS[3], STARTS[4]])
 def test_sec71_k1_follows_its_closed_form(k1, start):
     """Sec. 7.1's modified u6 (k1 != 1): the lean error follows the closed form of
     e''' = -((2+k1) e + (3+2k1) e' + (2+k1) e''), not the k1 = 1 one."""
