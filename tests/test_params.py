@@ -60,12 +60,13 @@ def test_reduced_coefficients_general_iz():
     assert t.Jm == pytest.approx((0.2 + 0.5) / M22, rel=1e-15)
 
 
-@pytest.mark.parametrize("name", FIELDS)
-@pytest.mark.parametrize("bad", [-1.0, 0.0, -0.0, math.nan, math.inf, -math.inf, "1.0", "abc",
-                                 True, [1.0], None])
+BAD = [-1.0, 0.0, -0.0, math.nan, math.inf, -math.inf, "1.0", "abc", True, [1.0], None]
+
+
+# (Iz=None is not bad: it means the default 2*Ix)
+@pytest.mark.parametrize("name, bad", [(n, b) for n in FIELDS for b in BAD
+                                       if not (n == "Iz" and b is None)])
 def test_bad_values_raise(name, bad):
-    if name == "Iz" and bad is None:
-        pytest.skip("Iz=None means the default 2*Ix")
     with pytest.raises(ValueError):
         Params(**{name: bad})
 
