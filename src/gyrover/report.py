@@ -22,7 +22,7 @@ class Section:
         return self
 
     def figure(self, path: Path, caption: str) -> Section:
-        self.blocks.append(("figure", Path(path), caption))
+        self.blocks.append(("figure", Path(path).resolve(), caption))
         return self
 
     def table(self, headers: list[str], rows: list[list]) -> Section:
@@ -65,7 +65,7 @@ class Report:
                 if b[0] == "text":
                     out += [b[1], ""]
                 elif b[0] == "figure":
-                    rel = b[1].relative_to(base) if b[1].is_absolute() else b[1]
+                    rel = b[1].relative_to(Path(base).resolve())
                     out += [f"![{b[2]}]({rel.as_posix()})", "", f"*{b[2]}*", ""]
                 else:
                     _, headers, rows = b
@@ -100,8 +100,7 @@ class Report:
                         else:
                             parts.append(f"<p>{_inline_html(para)}</p>")
                 elif b[0] == "figure":
-                    p = b[1] if b[1].is_absolute() else base / b[1]
-                    data = base64.b64encode(p.read_bytes()).decode()
+                    data = base64.b64encode(b[1].read_bytes()).decode()
                     parts.append(f"<figure><img alt='{html.escape(b[2])}' "
                                  f"src='data:image/png;base64,{data}'><figcaption>"
                                  f"{_inline_html(b[2])}</figcaption></figure>")
