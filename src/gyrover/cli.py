@@ -116,8 +116,21 @@ def reproduce(out: Path, quick: bool) -> None:
     click.echo(f"report written to {path}")
 
 
+def _register_extensions() -> None:
+    """Commands defined in other modules (studies: roa, sweep, robustness)."""
+    import importlib
+
+    for mod in ("gyrover.cli_study",):
+        try:
+            importlib.import_module(mod)
+        except ModuleNotFoundError as e:
+            if e.name != mod:
+                raise
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point; returns the exit status (2 for bad input, one line on stderr)."""
+    _register_extensions()
     try:
         cli.main(args=argv, prog_name="gyrover", standalone_mode=False)
     except click.ClickException as e:  # includes usage errors and InputError
