@@ -124,6 +124,129 @@ def balance_section(out: Path, quick: bool = False, progress=None) -> Section:
     return sec
 
 
+def _tracking_row(name: str, r: RunOutput) -> list:
+    s = r.summary
+    return [name, s["time_to_goal"] is not None, s["time_to_goal"], s["final_distance_to_goal"],
+            s.get("final_distance_to_line"), s["max_abs_lean_error"], s["fell"], s["t_fall"]]
+
+
+TRACKING_HEADERS = ["controller", "reached 0.05 m", "time to goal [s]", "final distance [m]",
+                    "final distance to line [m]", "max |β−π/2| [rad]", "fell", "t_fall [s]"]
+
+
+def random_starts(task: str, n: int, seed: int, ref: np.ndarray) -> np.ndarray:
+    """Starts at 1-8 m from the goal (position) or the line's start (line), any heading,
+    lean within 0.1 rad of upright, at rest: the spread of the issue's acceptance test."""
+    rng = np.random.default_rng(seed)
+    d = rng.uniform(1.0, 8.0, n)
+    ang = rng.uniform(-math.pi, math.pi, n)
+    centre = ref[:2] if task == "position" else np.zeros(2)
+    s0 = np.zeros((n, 8))
+    s0[:, 0] = centre[0] + d * np.cos(ang)
+    s0[:, 1] = centre[1] + d * np.sin(ang)
+    s0[:, 2] = rng.uniform(-math.pi, math.pi, n)
+    s0[:, 3] = math.pi / 2 + rng.uniform(-0.1, 0.1, n)
+    return s0
+
+
+def spread_study(task: str, controller: str, n: int, seed: int = 2024,
+                 duration: float = 40.0) -> dict:
+    """Success of one controller over ``n`` random starts (compiled batch engine)."""
+    from .sim import simulate_batch
+
+    sc = load_scenario(task, controller)
+    s0 = random_starts(task, n, seed, sc.ref)
+    b = simulate_batch(sc.controller, s0, engine="numba", plant_params=sc.params.as_array(),
+                       gains=sc.controller.gain_vector(sc.gains), ref=sc.ref,
+                       duration=duration, control_period=1e-3, distance=sc.task.distance,
+                       goal_tolerance=float(sc.values["goal_tolerance"]))
+    reached = ~np.isnan(b.time_to_goal)
+    ok = reached & ~b.fell
+    return {
+        "task": task, "controller": controller, "runs": n, "success": int(ok.sum()),
+        "fell": int(b.fell.sum()), "reached": int(reached.sum()),
+        "time_to_goal_median": float(np.nanmedian(b.time_to_goal)) if reached.any() else None,
+        "time_to_goal_max": float(np.nanmax(b.time_to_goal)) if reached.any() else None,
+        "closest_median": float(np.nanmedian(b.min_distance)),
+    }
+
+
+def tracking_section(task: str, out: Path, quick: bool = False, progress=None) -> Section:
+    """Sec. 7.2 (position) or 7.3 (line): the paper's laws and the improved one, side by side."""
+    title = {"position": "Point-to-point control (Sec. 5, Prop. 2; Sec. 7.2)",
+             "line": "Line tracking (Sec. 6, Prop. 3; Sec. 7.3)"}[task]
+    fig_xy, fig_ts = {"position": ("fig09_position_xy.png", "fig10_position_sensors.png"),
+                      "line": ("fig12_line_xy.png", "fig13_line_sensors.png")}[task]
+    sec = Section(title)
+    T = 20.0 if quick else 40.0
+    names = ["paper", "paper-tanh", "improved"]
+    runs = {n: run(task, n, duration=T) for n in names}
+    if progress:
+        progress()
+    sc = runs["improved"].scenario
+    kw: dict = {}
+    if task == "position":
+        kw["goal"] = tuple(sc.ref[:2])
+        start = f"({sc.values['x0']:g} m, {sc.values['y0']:g} m)"
+        what = f"from {start} to the goal ({sc.ref[0]:g}, {sc.ref[1]:g})"
+    else:
+        kw["line"] = ((0.0, 0.0), (sc.values["line_x2"], sc.values["line_y2"]))
+        what = (f"along the line from the origin to ({sc.values['line_x2']:g} m, "
+                f"{sc.values['line_y2']:g} m), starting at ({sc.values['x0']:g}, "
+                f"{sc.values['y0']:g})")
+    f1 = plots.save(plots.xy_paths([(n, r.result) for n, r in runs.items()],
+                                   f"{task}: contact-point paths (cf. Fig. "
+                                   f"{9 if task == 'position' else 12})", **kw), out / fig_xy)
+    f2 = plots.save(plots.sensor_panels([(n, r.result) for n, r in runs.items()],
+                                        f"{task}: sensor data (cf. Fig. "
+                                        f"{10 if task == 'position' else 13})",
+                                        inputs="velocity"), out / fig_ts)
+    sec.text(f"The robot is driven {what} with the velocity-command model of eq. (18) "
+             f"(ideal rate tracking), control sampled every 1 ms, for {T:g} s. "
+             "`paper` is the published law with Sgn/Θ, `paper-tanh` the Sec. 7.2 variant "
+             "with Tanh/Uanh (eqs. 30-31), `improved` the controller of docs/controllers.md.")
+    sec.table(TRACKING_HEADERS, [_tracking_row(n, r) for n, r in runs.items()])
+    sec.figure(f1, "Contact-point paths; circles mark the start, squares the end.")
+    sec.figure(f2, "Lean, lean rate, steering rate, wheel rate and the rate commands.")
+    if progress:
+        progress()
+    n = 20 if quick else 100
+    rows = []
+    for name in names:
+        st = spread_study(task, name, n, duration=T)
+        rows.append([name, st["runs"], st["success"], st["fell"], st["time_to_goal_median"],
+                     st["time_to_goal_max"], st["closest_median"]])
+    sec.text(f"Spread: {n} random starts (seeded), 1-8 m from the "
+             f"{'goal' if task == 'position' else 'line start'}, any heading, lean within "
+             f"0.1 rad of upright, at rest; success = within 0.05 m of the goal within {T:g} s "
+             "and no fall.")
+    sec.table(["controller", "runs", "success", "fell", "median time to goal [s]",
+               "max time to goal [s]", "median closest approach [m]"], rows)
+    if progress:
+        progress()
+    return sec
+
+
+def route_section(out: Path, quick: bool = False, progress=None) -> Section:
+    """Fig. 5: a route of connected straight segments with right-angle turns."""
+    sec = Section("Routes along connected corridors (Fig. 5)")
+    wp = "0,0 4,0 4,4 0,4"
+    r = run("route", "improved", waypoints=wp, duration=30.0 if quick else 60.0)
+    pts = np.array([[float(v) for v in p.split(",")] for p in wp.split()])
+    f = plots.save(plots.xy_paths([("improved", r.result)], "route: contact-point path",
+                                  waypoints=pts), out / "route_xy.png")
+    s = r.summary
+    sec.text(f"Waypoints {wp} (three segments, two right-angle turns), improved line "
+             f"tracking per segment, switching at each end point. Final distance to the last "
+             f"waypoint: {s['final_distance_to_goal']:.3f} m; time to reach it: "
+             f"{s['time_to_goal']} s; fell: {s['fell']}; max lean error "
+             f"{s['max_abs_lean_error']:.3f} rad.")
+    sec.figure(f, "Route following: contact-point path and the waypoints.")
+    if progress:
+        progress()
+    return sec
+
+
 INTRO = """
 Reproduction of Ou & Xu, "Gyroscopically Stabilized Robot: Balance and Tracking", with the
 `gyrover` package. Every figure below is simulated from the model of Sec. 3 as derived
@@ -138,9 +261,12 @@ def reproduce(out: Path, quick: bool = False) -> Path:
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     report = Report("Gyrover: balance and tracking, reproduced", INTRO)
-    sections = [balance_section]
-    progress, task = _progress(3 * len(sections), "reproducing Sec. 7")
+    from functools import partial
+
+    sections = [(balance_section, 3), (partial(tracking_section, "position"), 3),
+                (partial(tracking_section, "line"), 3), (route_section, 1)]
+    progress, task = _progress(sum(k for _, k in sections), "reproducing Sec. 7")
     with progress:
-        for fn in sections:
+        for fn, _ in sections:
             report.add(fn(out, quick=quick, progress=lambda: progress.advance(task)))
     return report.write(out)
