@@ -41,6 +41,7 @@ def summarise(sc: Scenario, res: Result) -> dict:
         "duration": float(res.t[-1]),
         "control_period": sc.sim.control_period,
         "seed": sc.sim.seed,
+        "realism": sc.values.get("realism", "ideal"),
         "final_state": final,
         "final_lean_error": e_final,
         "max_abs_lean_error": res.meta["max_abs_lean_error"],
@@ -77,7 +78,8 @@ def run_scenario(sc: Scenario) -> RunOutput:
         sc.controller, sc.s0, plant_params=sc.params, gains=sc.gains, ref=sc.ref,
         duration=s.duration, control_period=s.control_period, max_step=s.max_step,
         beta_min=s.beta_min, record_period=s.record_period, distance=sc.task.distance,
-        goal_tolerance=float(sc.values.get("goal_tolerance") or 0.05),
+        goal_tolerance=float(sc.values.get("goal_tolerance") or 0.05), robot=sc.robot,
+        hw_params=None if sc.robot is None else sc.robot.hp, seed=s.seed,
     )
     return RunOutput(sc, res, summarise(sc, res))
 

@@ -27,6 +27,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 from .control import Controller, get_controller
 from .model import STATE_NAMES
 from .params import Params
+from .sim import Robot
 from .tasks import TaskSpec, get_task
 
 __all__ = ["ScenarioError", "SimSettings", "Scenario", "load_scenario", "STATE_KEYS"]
@@ -70,6 +71,8 @@ class Scenario:
     ref: np.ndarray
     values: dict = field(default_factory=dict)  #: every resolved key
     notes: dict = field(default_factory=dict)  #: e.g. whether gamma_dot0 was defaulted
+    robot: Robot | None = None  #: the simulated hardware (None: ideal)
+    realism: object | None = None  #: gyrover.hardware.Realism when realism != ideal
 
 
 def _number(key: str, v: object) -> float:
@@ -152,8 +155,9 @@ def load_scenario(
     gain_keys = tuple(ctrl.gains.model_fields)
     task_keys = dict(tspec.keys)
     extra = dict(extra_keys or {})
+    hw_keys = _hardware_keys()
     known = set(STATE_KEYS) | set(SIM_KEYS) | set(PARAM_KEYS) | set(gain_keys) | set(task_keys)
-    known |= set(extra)
+    known |= set(extra) | set(hw_keys)
     unknown = sorted(set(raw) - known)
     if unknown:
         raise ScenarioError(f"unknown key {unknown[0]!r} (known keys: {', '.join(sorted(known))})")
@@ -220,6 +224,39 @@ def load_scenario(
     except ValueError as e:
         raise ScenarioError(str(e)) from None
     s0 = np.array([st[k] for k in STATE_KEYS], dtype=float)
+    robot, realism, hw_values = _robot(ctrl.plant, {k: raw[k] for k in hw_keys if k in raw})
+    if sim.control_period == 0 and robot is not None:
+        raise ScenarioError("control_period = 0 (continuous control) needs realism = ideal")
+    if sim.control_period == 0 and ctrl.extra.get("stateful", False):
+        raise ScenarioError(f"controller {ctrl.name!r} for {task!r} keeps memory between "
+                            "samples: control_period must be > 0")
     values = {**st, **sim.model_dump(), **params.model_dump(), **gains.model_dump(), **tvals,
-              **extra}
-    return Scenario(tspec, ctrl, params, gains, sim, s0, ref, values, notes)
+              **extra, **hw_values}
+    return Scenario(tspec, ctrl, params, gains, sim, s0, ref, values, notes, robot, realism)
+
+
+def _hardware_keys() -> dict:
+    """Realism keys (``realism`` and one per hardware piece) with their defaults."""
+    try:
+        from .hardware import realism_keys
+    except ImportError:  # the hardware layer is optional
+        return {"realism": "ideal"}
+    return {"realism": "ideal", **realism_keys()}
+
+
+def _robot(kind: str, given: dict) -> tuple:
+    """Build the simulated robot from the realism keys that were given."""
+    name = str(given.pop("realism", "ideal")).strip()
+    if name == "ideal" and not given:
+        return None, None, {"realism": "ideal"}
+    try:
+        from .hardware import Realism, build_robot
+    except ImportError:
+        raise ScenarioError("realism settings need the gyrover.hardware layer") from None
+    try:
+        realism = Realism.from_values(name, given)
+    except ValidationError as e:
+        raise ScenarioError(_validation_message(e)) from None
+    except (ValueError, TypeError) as e:
+        raise ScenarioError(str(e)) from None
+    return build_robot(kind, realism), realism, {"realism": name, **realism.model_dump()}
