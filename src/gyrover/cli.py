@@ -93,7 +93,8 @@ def _print_summary(s: dict) -> None:
         if k in ("task", "controller"):
             continue
         if isinstance(v, dict):
-            v = ", ".join(f"{a}={b:.4g}" for a, b in v.items())
+            v = ", ".join(f"{a}={b:.4g}" if isinstance(b, float) else f"{a}={b}"
+                          for a, b in v.items())
         elif isinstance(v, float):
             v = f"{v:.6g}"
         t.add_row(k, str(v))
@@ -114,6 +115,36 @@ def reproduce(out: Path, quick: bool) -> None:
         raise InputError(f"cannot create {str(out)!r}: {e.strerror or e}") from None
     path = _reproduce(out, quick=quick)
     click.echo(f"report written to {path}")
+
+
+@cli.command()
+@click.argument("task", type=click.Choice(TASKS))
+@click.option("--controller", default="improved", show_default=True)
+@click.option("--runs", type=click.IntRange(min=1), default=100, show_default=True)
+@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True)
+@click.option("--mismatch", type=click.FloatRange(0, 1, max_open=True), default=0.1,
+              show_default=True, help="relative spread of m, R, Ix in the plant")
+@click.option("--set", "sets", multiple=True, metavar="KEY=VALUE",
+              help="scenario key (realism defaults to paper)")
+@click.option("--json", "as_json", is_flag=True, help="print the summary as JSON")
+def robustness(task, controller, runs, seed, mismatch, sets, as_json) -> None:
+    """Monte Carlo robustness: N seeded variations (noise, +-10 % m, R, Ix, start)."""
+    from rich.progress import Progress
+
+    from .robustness import robustness as _robustness
+
+    try:
+        overrides = parse_sets(list(sets))
+        with Progress(transient=True, disable=as_json) as prog:
+            bar = prog.add_task(f"{task}/{controller}", total=runs)
+            summary = _robustness(task, controller, runs=runs, seed=seed, overrides=overrides,
+                                  mismatch=mismatch, progress=lambda n: prog.advance(bar, n))
+    except ValueError as e:  # ScenarioError is a ValueError
+        raise InputError(str(e)) from None
+    if as_json:
+        click.echo(dumps(summary))
+    else:
+        _print_summary(summary)
 
 
 def _register_extensions() -> None:

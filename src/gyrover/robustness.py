@@ -1,0 +1,120 @@
+"""Monte Carlo robustness (``gyrover robustness``): seeded variations of one scenario.
+
+Each run ``i`` of a study with base seed ``S`` gets its own uint64 seed
+``seed_for(S, i)`` (sensor noise), its own plant parameters (m, R, Ix each scaled by a
+factor uniform in [1 - mismatch, 1 + mismatch]; the controller keeps the nominal model)
+and a perturbed start. Everything is drawn from ``numpy.random.default_rng([S, i])``, so a
+run does not depend on how many runs are made or how they are chunked.
+
+Success criteria:
+
+* position, line, route: within ``goal_tolerance`` of the goal at some time, and no fall;
+* balance: no fall, ``|beta - pi/2| < 0.02`` rad at the end, and both the steering and the
+  wheel rate below ``rate_fraction`` (default 0.5) of their starting magnitudes.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ._rng import seed_for
+from .scenario import Scenario, load_scenario
+from .sim import simulate_batch
+
+__all__ = ["variations", "robustness"]
+
+
+def variations(sc: Scenario, runs: int, seed: int, mismatch: float = 0.1,
+               start_spread: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """(s0 (runs, 8), plant parameters (runs, 5)) for a study; see the module docstring."""
+    from .control.balance import steady_turn_gamma_dot
+
+    p0 = sc.params
+    s0 = np.repeat(sc.s0[None], runs, 0)
+    pp = np.repeat(p0.as_array()[None], runs, 0)
+    for i in range(runs):
+        rng = np.random.default_rng([seed, i])
+        f = rng.uniform(1 - mismatch, 1 + mismatch, 3)
+        p = p0.replace(m=p0.m * f[0], R=p0.R * f[1], Ix=p0.Ix * f[2])
+        pp[i] = p.as_array()
+        z = rng.uniform(-1.0, 1.0, 4) * start_spread
+        s0[i, 3] += 0.05 * z[0]
+        if sc.task.name == "balance":
+            s0[i, 5] *= 1.0 + 0.2 * z[1]
+            if sc.notes.get("gamma_dot0"):  # it was the steady turn: keep it one
+                s0[i, 7] = steady_turn_gamma_dot(p0, s0[i, 3], s0[i, 5])
+            else:
+                s0[i, 7] *= 1.0 + 0.2 * z[2]
+        else:
+            s0[i, 0] += 0.5 * z[1]
+            s0[i, 1] += 0.5 * z[2]
+            s0[i, 2] += 0.3 * z[3]
+    return s0, pp
+
+
+def _pct(x: np.ndarray) -> dict:
+    x = x[np.isfinite(x)]
+    if x.size == 0:
+        return {"p50": None, "p90": None, "max": None}
+    return {"p50": float(np.percentile(x, 50)), "p90": float(np.percentile(x, 90)),
+            "max": float(x.max())}
+
+
+def robustness(task: str, controller: str = "improved", *, runs: int = 100, seed: int = 0,
+               overrides: dict | None = None, mismatch: float = 0.1,
+               rate_fraction: float = 0.5, engine: str = "numba", chunk: int = 20000,
+               progress=None) -> dict:
+    """Run a Monte Carlo robustness study and return its summary (a JSON-able dict).
+
+    ``overrides`` are scenario keys (as ``--set``); ``realism`` defaults to ``"paper"``.
+    """
+    if runs < 1:
+        raise ValueError("runs must be at least 1")
+    if not 0 <= mismatch < 1:
+        raise ValueError("mismatch must lie in [0, 1)")
+    ov = {"realism": "paper", **(overrides or {})}
+    sc = load_scenario(task, controller, overrides=ov)
+    if sc.sim.control_period == 0:
+        raise ValueError("robustness studies need control_period > 0")
+    s0, pp = variations(sc, runs, seed, mismatch)
+    seeds = seed_for(seed, np.arange(runs))
+    kw = dict(ctrl_params=sc.params.as_array(), gains=sc.controller.gain_vector(sc.gains),
+              ref=sc.ref, duration=sc.sim.duration, control_period=sc.sim.control_period,
+              max_step=sc.sim.max_step, beta_min=sc.sim.beta_min, distance=sc.task.distance,
+              goal_tolerance=float(sc.values.get("goal_tolerance") or 0.05), robot=sc.robot,
+              hw_params=None if sc.robot is None else sc.robot.hp)
+    parts = []
+    for a in range(0, runs, chunk):
+        b = min(runs, a + chunk)
+        parts.append(simulate_batch(sc.controller, s0[a:b], engine=engine, plant_params=pp[a:b],
+                                    seeds=seeds[a:b], **kw))
+        if progress:
+            progress(b - a)
+    cat = {f: np.concatenate([getattr(p, f) for p in parts])
+           for f in ("final_state", "fell", "t_fall", "max_abs_lean_error", "time_to_goal")}
+    fell = cat["fell"]
+    fs = cat["final_state"]
+    e_end = np.abs(fs[:, 3] - math.pi / 2)
+    if task == "balance":
+        ad_ratio = np.abs(fs[:, 5]) / np.maximum(np.abs(s0[:, 5]), 1e-12)
+        gd_ratio = np.abs(fs[:, 7]) / np.maximum(np.abs(s0[:, 7]), 1e-12)
+        ok = ~fell & (e_end < 0.02) & (ad_ratio < rate_fraction) & (gd_ratio < rate_fraction)
+        extra = {"criterion": f"no fall, |beta - pi/2| < 0.02 at {sc.sim.duration:g} s, "
+                              f"|alpha_dot|, |gamma_dot| < {rate_fraction:g} x start",
+                 "final_lean_error": _pct(e_end),
+                 "final_alpha_dot_ratio": _pct(ad_ratio), "final_gamma_dot_ratio": _pct(gd_ratio)}
+    else:
+        reached = ~np.isnan(cat["time_to_goal"])
+        ok = reached & ~fell
+        extra = {"criterion": f"within {kw['goal_tolerance']:g} m of the goal within "
+                              f"{sc.sim.duration:g} s and no fall",
+                 "reached": int(reached.sum()), "time_to_goal": _pct(cat["time_to_goal"])}
+    return {
+        "task": task, "controller": controller, "runs": runs, "seed": seed,
+        "realism": sc.values.get("realism", "ideal"), "mismatch": mismatch,
+        "duration": sc.sim.duration, "control_period": sc.sim.control_period,
+        "success": int(ok.sum()), "success_rate": float(ok.mean()), "fell": int(fell.sum()),
+        "max_abs_lean_error": _pct(cat["max_abs_lean_error"]), **extra,
+    }
