@@ -1,0 +1,68 @@
+"""Monte Carlo robustness studies: reproducible, chunking-independent, honest criteria."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from gyrover.cli import main
+from gyrover.robustness import robustness, variations
+from gyrover.scenario import load_scenario
+
+
+def test_variations_do_not_depend_on_the_number_of_runs():
+    sc = load_scenario("position", "improved")
+    a, pa = variations(sc, 5, seed=4)
+    b, pb = variations(sc, 9, seed=4)
+    np.testing.assert_array_equal(a, b[:5])
+    np.testing.assert_array_equal(pa, pb[:5])
+    c, _ = variations(sc, 5, seed=5)
+    assert not np.array_equal(a, c)
+    nominal = sc.params.as_array()
+    ratio = pb / nominal
+    assert np.all(np.abs(ratio[:, :3] - 1) <= 0.1 + 1e-12)  # m, R, Ix within +-10 %
+    assert np.any(np.abs(ratio[:, :3] - 1) > 0.01)
+
+
+def test_study_is_reproducible_and_chunking_independent():
+    kw = dict(runs=6, seed=3, overrides={"realism": "ideal", "duration": 4.0})
+    a = robustness("balance", "paper", **kw)
+    b = robustness("balance", "paper", chunk=4, **kw)
+    assert a == b
+    assert a["runs"] == 6 and 0 <= a["success"] <= 6
+
+
+def test_prop1_is_not_robust_to_model_mismatch():
+    """A finding, measured: with the computed-torque transform using the nominal model and
+    the plant's m, R, Ix off by up to 10 %, Prop. 1 (u6 ~ 1/alpha_dot) loses many runs even
+    with exact state knowledge."""
+    r = robustness("balance", "paper", runs=20, seed=0,
+                   overrides={"realism": "ideal", "duration": 10.0})
+    assert r["fell"] >= 4
+    assert r["success_rate"] < 0.9
+    exact = robustness("balance", "paper", runs=20, seed=0, mismatch=0.0,
+                       overrides={"realism": "ideal", "duration": 10.0})
+    assert exact["fell"] == 0  # without mismatch the same starts all balance
+
+
+def test_bad_arguments():
+    with pytest.raises(ValueError):
+        robustness("balance", "paper", runs=0)
+    with pytest.raises(ValueError):
+        robustness("balance", "paper", runs=2, mismatch=1.5)
+    with pytest.raises(ValueError):
+        robustness("balance", "paper", runs=2, overrides={"nonsense": 1})
+
+
+def test_cli_json(capsys):
+    code = main(["robustness", "position", "--controller", "improved", "--runs", "4",
+                 "--set", "realism=ideal", "--set", "duration=20", "--json"])
+    out = capsys.readouterr()
+    assert code == 0, out.err
+    s = json.loads(out.out)
+    assert s["runs"] == 4 and "time_to_goal" in s and "max_abs_lean_error" in s
+    code = main(["robustness", "position", "--runs", "2", "--set", "foo=1"])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1
