@@ -70,7 +70,7 @@ def get_controller(task: str, name: str) -> Controller:
     from . import balance  # noqa: F401  (registers)
 
     try:
-        from . import line, position  # noqa: F401
+        from . import line, position, route  # noqa: F401
     except ImportError:  # pragma: no cover - tracking laws not built yet
         pass
     try:

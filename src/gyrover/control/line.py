@@ -53,6 +53,7 @@ __all__ = [
     "PaperTanhLineGains",
     "line_distance_k",
     "line_offset_k",
+    "paper_line_inputs_k",
     "PAPER",
     "PAPER_TANH",
     "IMPROVED",
@@ -94,29 +95,35 @@ class PaperTanhLineGains(PaperLineGains):
 
 
 @kernel
-def _paper_terms(s, ref):
-    r, theta, phi, n, e, d, chi, p = line_error_k(s[0], s[1], s[2], ref[0], ref[1], ref[2],
-                                                  ref[3])
+def _paper_terms(s, x1, y1, x2, y2):
+    r, theta, phi, n, e, d, chi, p = line_error_k(s[0], s[1], s[2], x1, y1, x2, y2)
     S = np.sin(phi - s[2]) * np.sin(phi - theta)
     sig = s[3] - HALF_PI + s[6]
     return S, sig, p
 
 
 @kernel
-def _paper_law(t, s, pc, g, ref, cs, u):
+def paper_line_inputs_k(s, pc, g, x1, y1, x2, y2):
+    """(u_alpha, u_gamma) of Prop. 3, eq. (25), for the line P1 -> P2, saturated."""
     k3, k5 = g[0], g[1]
-    S, sig, p = _paper_terms(s, ref)
+    S, sig, p = _paper_terms(s, x1, y1, x2, y2)
     sw = sgn_k(S)
     uk = paper_uk_k(pc, s[3], sig, k3)
     f2 = k5 * step_k(p * sw)
-    u[0] = sat_k(-k3 * sw * sgn_k(sig), g[2])
-    u[1] = sat_k(-(f2 + uk) * sw, g[3])
+    return sat_k(-k3 * sw * sgn_k(sig), g[2]), sat_k(-(f2 + uk) * sw, g[3])
+
+
+@kernel
+def _paper_law(t, s, pc, g, ref, cs, u):
+    ua, ug = paper_line_inputs_k(s, pc, g, ref[0], ref[1], ref[2], ref[3])
+    u[0] = ua
+    u[1] = ug
 
 
 @kernel
 def _paper_tanh_law(t, s, pc, g, ref, cs, u):
     k3, k5, k6, k7 = g[0], g[1], g[4], g[5]
-    S, sig, p = _paper_terms(s, ref)
+    S, sig, p = _paper_terms(s, ref[0], ref[1], ref[2], ref[3])
     sw = tanh_k(S, k6)
     uk = paper_uk_k(pc, s[3], sig, k3)
     f2 = k5 * uanh_k(p * sw, k7)

@@ -1,0 +1,260 @@
+"""Routes: line tracking along a polyline of waypoints (paper Sec. 6, Fig. 5).
+
+A route is a chain of straight segments ``W_0 -> W_1 -> ... -> W_{n-1}``; the robot
+tracks one segment at a time with a line-tracking law and switches to the next segment
+when the end point of the current one is reached, as in the corridor example of Fig. 5.
+The goal is the last waypoint.
+
+Reference layout (``ref``, length :data:`REF_LEN`)::
+
+    ref = [n, x_last, y_last, x_0, y_0, x_1, y_1, ..., x_{M-1}, y_{M-1}]
+
+with ``n`` waypoints (``2 <= n <= M =`` :data:`MAX_WAYPOINTS`), the last one repeated
+in slots 1-2 (so the goal distance is cheap) and the unused slots padded with the last
+waypoint. Build it with :func:`route_ref`.
+
+Controllers registered here (task ``"route"``):
+
+``improved``
+    The improved line law of :mod:`gyrover.control.line` on the current segment; the
+    segment ends when the contact point passes the normal to the segment through its end
+    point, less ``switch_distance`` (0 by default: exactly at the end point). The speed
+    schedule uses the path length still to go. On the last segment it shuttles through
+    the last waypoint like the line law. Memory: ``[segment, latch, direction]``.
+``paper``
+    Proposition 3 (eqs. 25-27, as published) on the current segment, with P1 = W_i and
+    P2 = W_{i+1}; it switches when A comes within ``switch_radius`` of W_{i+1}.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydantic import Field
+
+from .._jit import kernel
+from ..tasks import TaskSpec, register_task
+from .base import Controller, register
+from .line import PaperLineGains, paper_line_inputs_k
+from .position import HALF_PI, ImprovedGains, improved_inputs_k, update_latch_k
+
+__all__ = [
+    "MAX_WAYPOINTS",
+    "REF_LEN",
+    "RouteGains",
+    "PaperRouteGains",
+    "route_ref",
+    "parse_waypoints",
+    "waypoints_of",
+    "route_distance_k",
+    "distance_to_polyline",
+    "IMPROVED",
+    "PAPER",
+    "TASK",
+]
+
+#: Largest number of waypoints a route may have.
+MAX_WAYPOINTS = 16
+#: Length of the route reference vector.
+REF_LEN = 3 + 2 * MAX_WAYPOINTS
+#: The default route: three 4 m segments with two right-angle turns.
+DEFAULT_WAYPOINTS = "0,0; 4,0; 4,4; 0,4"
+
+
+class RouteGains(ImprovedGains):
+    """Gains of the improved route law: those of the improved line law, plus switching."""
+
+    switch_distance: float = Field(
+        0.0, ge=0, allow_inf_nan=False,
+        description="switch segment this far before the end point's normal [m]",
+    )
+
+
+class PaperRouteGains(PaperLineGains):
+    """Gains of Prop. 3 per segment, plus the switching radius."""
+
+    switch_radius: float = Field(0.05, gt=0, allow_inf_nan=False,
+                                 description="switch segment within this distance of its end [m]")
+
+
+# ------------------------------------------------------------------------ reference
+def parse_waypoints(text: str) -> np.ndarray:
+    """``"x0,y0; x1,y1; ..."`` -> array of shape (n, 2); raises ``ValueError``."""
+    pts = []
+    for item in str(text).replace("\n", ";").split(";"):
+        item = item.strip()
+        if not item:
+            continue
+        parts = [p for p in item.replace(" ", ",").split(",") if p]
+        if len(parts) != 2:
+            raise ValueError(f"waypoints: expected 'x,y' pairs separated by ';', got {item!r}")
+        try:
+            pts.append((float(parts[0]), float(parts[1])))
+        except ValueError:
+            raise ValueError(f"waypoints: not a number in {item!r}") from None
+    return np.array(pts, dtype=float).reshape(-1, 2)
+
+
+def route_ref(waypoints: np.ndarray) -> np.ndarray:
+    """The reference vector (layout in the module doc) for waypoints of shape (n, 2).
+
+    Raises ``ValueError`` unless ``2 <= n <= MAX_WAYPOINTS``, all coordinates are finite
+    and consecutive waypoints are distinct.
+    """
+    w = np.asarray(waypoints, dtype=float)
+    if w.ndim != 2 or w.shape[1] != 2:
+        raise ValueError(f"waypoints must have shape (n, 2), got {w.shape}")
+    n = w.shape[0]
+    if not 2 <= n <= MAX_WAYPOINTS:
+        raise ValueError(f"waypoints: a route needs 2 to {MAX_WAYPOINTS} points, got {n}")
+    if not np.all(np.isfinite(w)):
+        raise ValueError("waypoints must be finite")
+    seg = np.hypot(*np.diff(w, axis=0).T)
+    if np.any(seg == 0.0):
+        i = int(np.flatnonzero(seg == 0.0)[0])
+        raise ValueError(f"waypoints {i} and {i + 1} coincide")
+    pad = np.vstack([w, np.repeat(w[-1:], MAX_WAYPOINTS - n, axis=0)])
+    return np.concatenate([[float(n)], w[-1], pad.ravel()])
+
+
+def waypoints_of(ref: np.ndarray) -> np.ndarray:
+    """The waypoints (n, 2) stored in a route reference vector."""
+    ref = np.asarray(ref, dtype=float)
+    n = int(ref[0])
+    return ref[3:3 + 2 * n].reshape(n, 2)
+
+
+def _route_make_ref(cfg: dict) -> np.ndarray:
+    w = cfg.get("waypoints", DEFAULT_WAYPOINTS)
+    pts = parse_waypoints(w) if isinstance(w, str) else np.asarray(w, dtype=float)
+    return route_ref(pts)
+
+
+def distance_to_polyline(xy: np.ndarray, waypoints: np.ndarray) -> float:
+    """Distance [m] from the point ``xy`` to the polyline through ``waypoints``."""
+    p = np.asarray(xy, dtype=float)
+    w = np.asarray(waypoints, dtype=float)
+    a, b = w[:-1], w[1:]
+    ab = b - a
+    tt = np.clip(np.einsum("ij,ij->i", p - a, ab) / np.einsum("ij,ij->i", ab, ab), 0.0, 1.0)
+    q = a + tt[:, None] * ab
+    return float(np.min(np.hypot(*(p - q).T)))
+
+
+# ------------------------------------------------------------------ segment selection
+@kernel
+def _segment_k(ref, seg):
+    """(x1, y1, x2, y2, rest, last): segment ``seg`` of the route, the path length after
+    its end point and whether it is the last segment (all component-first)."""
+    # selection by arithmetic (exactly one j matches): np.where would change the type of
+    # the loop variables under numba (it returns 0-d arrays for scalars)
+    n = ref[0]
+    x1 = 0.0 * seg
+    y1 = 0.0 * seg
+    x2 = 0.0 * seg
+    y2 = 0.0 * seg
+    rest = 0.0 * seg
+    for j in range(MAX_WAYPOINTS - 1):
+        ax = ref[3 + 2 * j]
+        ay = ref[4 + 2 * j]
+        bx = ref[5 + 2 * j]
+        by = ref[6 + 2 * j]
+        here = 1.0 * (seg == j)
+        x1 = x1 + here * ax
+        y1 = y1 + here * ay
+        x2 = x2 + here * bx
+        y2 = y2 + here * by
+        after = 1.0 * ((j > seg) & (j < n - 1.0))
+        rest = rest + after * np.hypot(bx - ax, by - ay)
+    return x1, y1, x2, y2, rest, seg >= n - 2.0
+
+
+# -------------------------------------------------------------------- improved route
+@kernel
+def _improved_init(s, pc, g, ref, cs):
+    cs[0] = 0.0 * s[0]
+    cs[2] = 1.0 + 0.0 * s[0]
+    x1, y1, x2, y2, rest, last = _segment_k(ref, cs[0])
+    ua, ug, err, s_t = improved_inputs_k(s, pc, g, x1, y1, x2, y2, cs[2], 1.0 + 0.0 * s[0],
+                                         rest)
+    cs[1] = np.where(err >= 0.0, 1.0, -1.0)
+
+
+@kernel
+def _improved_law(t, s, pc, g, ref, cs, u):
+    x1, y1, x2, y2, rest, last = _segment_k(ref, cs[0])
+    sd = np.where(last, cs[2], 1.0)
+    ua, ug, err, s_t = improved_inputs_k(s, pc, g, x1, y1, x2, y2, sd, cs[1], rest)
+    u[0] = ua
+    u[1] = ug
+    cs[1] = update_latch_k(err, cs[1], g[12])
+    # end point reached (its normal passed, less switch_distance): next segment
+    cs[0] = np.where(np.logical_not(last) & (s_t >= -g[14]), cs[0] + 1.0, cs[0])
+    # last segment: shuttle through the last waypoint as the line law does
+    cs[2] = np.where(last & (s_t > g[11]), -cs[2], cs[2])
+
+
+IMPROVED = register(
+    Controller(
+        task="route", name="improved", plant="velocity", gains=RouteGains,
+        law=_improved_law, init=_improved_init, n_memory=3,
+        describe="improved line law per segment, switching at each end point (Fig. 5)",
+        extra={"stateful": True},
+    )
+)
+
+
+# ----------------------------------------------------------------------- paper route
+@kernel
+def _paper_init(s, pc, g, ref, cs):
+    cs[0] = 0.0 * s[0]
+
+
+@kernel
+def _paper_law(t, s, pc, g, ref, cs, u):
+    x1, y1, x2, y2, rest, last = _segment_k(ref, cs[0])
+    ua, ug = paper_line_inputs_k(s, pc, g, x1, y1, x2, y2)
+    u[0] = ua
+    u[1] = ug
+    near = np.hypot(s[0] - x2, s[1] - y2) < g[4]
+    cs[0] = np.where(np.logical_not(last) & near, cs[0] + 1.0, cs[0])
+
+
+PAPER = register(
+    Controller(
+        task="route", name="paper", plant="velocity", gains=PaperRouteGains,
+        law=_paper_law, init=_paper_init, n_memory=1,
+        describe="Prop. 3 as published on each segment, switching within switch_radius",
+        extra={"stateful": True},
+    )
+)
+
+
+# ---------------------------------------------------------------------------- task
+@kernel
+def route_distance_k(s, ref):
+    """Distance [m] from the contact point A to the last waypoint."""
+    return np.hypot(s[0] - ref[1], s[1] - ref[2])
+
+
+def _route_summary(final_state: np.ndarray, ref: np.ndarray) -> dict:
+    s = np.asarray(final_state, dtype=float)
+    return {
+        "final_distance_to_goal": float(route_distance_k(s, ref)),
+        "final_distance_to_route": distance_to_polyline(s[:2], waypoints_of(ref)),
+    }
+
+
+TASK = register_task(
+    TaskSpec(
+        name="route",
+        keys={"waypoints": DEFAULT_WAYPOINTS, "goal_tolerance": 0.05},
+        make_ref=_route_make_ref,
+        distance=route_distance_k,
+        start={"x0": 0.0, "y0": -0.3, "alpha0": 0.0, "beta0": HALF_PI, "gamma0": 0.0,
+               "alpha_dot0": 0.0, "beta_dot0": 0.0, "gamma_dot0": 0.0},
+        duration=40.0,
+        summary=_route_summary,
+        describe="follow a polyline of waypoints segment by segment to its last point "
+                 "(Sec. 6, Fig. 5); waypoints as 'x,y; x,y; ...'",
+    )
+)
