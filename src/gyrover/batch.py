@@ -5,7 +5,8 @@ module whose body is fixed (:data:`_TEMPLATE`) and which imports the *same kerne
 the numpy engine (:func:`gyrover.sim.rollout_numpy`) calls; numba compiles them to
 scalar code inside a ``prange`` loop over runs. The generated module is written to a
 cache directory (``$GYROVER_CACHE_DIR``, default ``~/.cache/gyrover/jit``) named by a
-hash of the gyrover sources, so numba's on-disk cache (``cache=True``) is reused across
+hash of the gyrover sources (all but the front-end modules listed in
+:data:`_NOT_KERNEL_SOURCES`), so numba's on-disk cache (``cache=True``) is reused across
 processes and invalidated whenever any kernel changes.
 
 Semantics are those of :func:`gyrover.sim.rollout_numpy`: sample, observe, law, hold,
@@ -175,10 +176,20 @@ def cache_dir() -> Path:
     return Path(base) if base else Path.home() / ".cache" / "gyrover" / "jit"
 
 
+#: Front-end modules that define no kernels and that no kernel module imports from:
+#: editing them does not invalidate the compiled engines.
+_NOT_KERNEL_SOURCES = frozenset({
+    "__main__.py", "cli.py", "cli_study.py", "derivation.py", "distributed.py",
+    "experiments.py", "plots.py", "report.py", "run.py", "study.py",
+})
+
+
 def _source_hash() -> str:
     root = Path(__file__).resolve().parent
     h = hashlib.sha256(_TEMPLATE.encode())
     for p in sorted(root.rglob("*.py")):
+        if p.parent == root and p.name in _NOT_KERNEL_SOURCES:
+            continue
         h.update(p.relative_to(root).as_posix().encode())
         h.update(p.read_bytes())
     return h.hexdigest()[:16]
