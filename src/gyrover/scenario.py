@@ -224,7 +224,8 @@ def load_scenario(
     except ValueError as e:
         raise ScenarioError(str(e)) from None
     s0 = np.array([st[k] for k in STATE_KEYS], dtype=float)
-    robot, realism, hw_values = _robot(ctrl.plant, {k: raw[k] for k in hw_keys if k in raw})
+    robot, realism, hw_values = _robot(ctrl.plant, {k: raw[k] for k in hw_keys if k in raw},
+                                       params)
     if sim.control_period == 0 and robot is not None:
         raise ScenarioError("control_period = 0 (continuous control) needs realism = ideal")
     if sim.control_period == 0 and ctrl.extra.get("stateful", False):
@@ -244,7 +245,7 @@ def _hardware_keys() -> dict:
     return {"realism": "ideal", **realism_keys()}
 
 
-def _robot(kind: str, given: dict) -> tuple:
+def _robot(kind: str, given: dict, params: Params) -> tuple:
     """Build the simulated robot from the realism keys that were given."""
     name = str(given.pop("realism", "ideal")).strip()
     if name == "ideal" and not given:
@@ -259,4 +260,4 @@ def _robot(kind: str, given: dict) -> tuple:
         raise ScenarioError(_validation_message(e)) from None
     except (ValueError, TypeError) as e:
         raise ScenarioError(str(e)) from None
-    return build_robot(kind, realism), realism, {"realism": name, **realism.model_dump()}
+    return build_robot(kind, realism, params), realism, {"realism": name, **realism.model_dump()}
