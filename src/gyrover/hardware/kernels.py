@@ -1,0 +1,589 @@
+"""Hardware kernels: actuators, friction, sensors, estimator, disturbances.
+
+Every function here is a :func:`gyrover._jit.kernel`: component-first arrays, numpy
+ufuncs, arithmetic and :func:`gyrover._jit.where` only, so the numpy reference engine
+and the compiled numba engine execute the same code. Branches on the settings are
+``where`` selections on the hardware vector ``hp`` (layout: :mod:`.layout`); every
+division is guarded (numba raises on a float division by zero).
+
+Bit-exactness. Only correctly rounded operations (``+ - * /``, ``sqrt``, ``floor``,
+``min``/``max``) are used on the random path, so the noise is identical in both engines
+on every platform; ``np.tanh`` is avoided altogether (numpy's and numba's differ in the
+last bit for about half of all arguments on this machine). The plant terms use
+``sin``, ``cos``, ``exp`` like the rest of gyrover.
+
+Robot kernels (what :func:`gyrover.hardware.build_robot` puts in a
+:class:`gyrover.sim.Robot`):
+
+``deriv_torque``, ``on_sample_torque``
+    torque kind: torque limits + friction compensation at the sample, first-order motor
+    lag, friction eq. (29), slope, in the torque model eq. (1).
+``deriv_velocity_pi``, ``on_sample_velocity_pi``
+    velocity kind with actuators: rate limits, inner PI rate loops with torque limits
+    and anti-windup, motor lag, friction and feed-forward compensation, eq. (1).
+``deriv_velocity_instant``, ``on_sample_velocity_instant``
+    velocity kind without actuator dynamics: eq. (18) (rates imposed at each sample),
+    plus slope and lean friction on the beta row.
+``observe``
+    sensors and the state estimator.
+``disturb``
+    the lateral push.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .._jit import kernel, where
+from .._rng import _CH, _GOLDEN, _mix
+from ..model import lean_acceleration_k, torque_deriv_k, velocity_deriv_k
+from .layout import (
+    CAM_BUF,
+    CAM_SLOT,
+    CH_BASE,
+    CH_CAM_X,
+    CH_CAM_Y,
+    CH_GYRO_PITCH,
+    CH_GYRO_ROLL,
+    CH_GYRO_YAW,
+    CH_TILT,
+    E_ADOT,
+    E_ALPHA,
+    E_BETA,
+    E_CAM0,
+    E_CIDX,
+    E_CX,
+    E_CY,
+    E_GAM,
+    E_GAMD,
+    E_GIDX,
+    E_GX,
+    E_GY,
+    E_GZ,
+    E_RBIAS,
+    E_TIDX,
+    E_TILT,
+    E_TPREV,
+    E_X,
+    E_Y,
+    H_CAM,
+    H_CAM_LAT,
+    H_CAM_NOISE,
+    H_CAM_NX,
+    H_CAM_NY,
+    H_CAM_PX,
+    H_CAM_PY,
+    H_CAM_RATE,
+    H_CAM_X0,
+    H_CAM_Y0,
+    H_COMP,
+    H_ENC,
+    H_ENC_CPR,
+    H_EST,
+    H_EST_CAMK,
+    H_EST_KI,
+    H_EST_KP,
+    H_EST_L1,
+    H_EST_L2,
+    H_FRIC,
+    H_FRIC_D,
+    H_FRIC_EPS,
+    H_FRIC_LEAN,
+    H_GYRO,
+    H_GYRO_BX,
+    H_GYRO_BY,
+    H_GYRO_BZ,
+    H_GYRO_NOISE,
+    H_GYRO_RATE,
+    H_GYRO_RES,
+    H_KI_A,
+    H_KI_G,
+    H_KP_A,
+    H_KP_G,
+    H_LAG,
+    H_MUD_A,
+    H_MUD_B,
+    H_MUD_G,
+    H_MUS_A,
+    H_MUS_B,
+    H_MUS_G,
+    H_MUV_A,
+    H_MUV_B,
+    H_MUV_G,
+    H_PUSH,
+    H_PUSH_DAD,
+    H_PUSH_DBD,
+    H_PUSH_T,
+    H_R,
+    H_RMAX_A,
+    H_RMAX_G,
+    H_SLOPE,
+    H_SLOPE_DIR,
+    H_TILT,
+    H_TILT_BIAS,
+    H_TILT_NOISE,
+    H_TILT_RATE,
+    H_TILT_RES,
+    H_TMAX_A,
+    H_TMAX_G,
+    S_INT_A,
+    S_INT_G,
+    S_TAU_A,
+    S_TAU_G,
+)
+
+TWO_PI = 2.0 * np.pi
+SQRT3 = float(np.sqrt(3.0))
+#: tolerance on sample times when comparing with sensor periods and latencies [s, frames]
+T_EPS = 1e-9
+
+
+# ---------------------------------------------------------------------- primitives
+@kernel
+def sat_k(x, lim):
+    """x limited to [-lim, lim] (lim may be inf: then x exactly)."""
+    return np.minimum(np.maximum(x, -lim), lim)
+
+
+@kernel
+def smooth_sign_k(x, eps):
+    """sgn(x) smoothed: ``x / sqrt(x^2 + eps^2)`` (odd, slope 1/eps at 0, -> +-1).
+
+    Algebraic rather than tanh so that numpy and numba agree bit for bit.
+    """
+    return x / np.sqrt(x * x + eps * eps)
+
+
+@kernel
+def friction_k(qd, mu_v, mu_d, mu_s, D, eps):
+    """Joint friction of eq. (29) for one coordinate, with sgn smoothed over ``eps``::
+
+        F = mu_v qd + (mu_d + (mu_s - mu_d) exp(-|qd| / D)) sgn_eps(qd)
+    """
+    return mu_v * qd + (mu_d + (mu_s - mu_d) * np.exp(-np.abs(qd) / D)) * smooth_sign_k(qd, eps)
+
+
+_M16 = np.uint64(0xFFFF)
+_S16 = np.uint64(16)
+_S32 = np.uint64(32)
+_S48 = np.uint64(48)
+
+
+@kernel
+def bits_k(seed, k, channel):
+    """64 random bits for (seed, counter k, channel): the SplitMix64 counter hash of
+    :mod:`gyrover._rng` (``uniform_k`` keeps the top 53 of the same bits)."""
+    z = _mix(seed + _GOLDEN * (np.uint64(k) + np.uint64(1)))
+    return _mix(z ^ (_CH * (np.uint64(channel) + np.uint64(1))))
+
+
+@kernel
+def noise_k(seed, k, channel):
+    """Unit-variance, zero-mean noise draw for sample ``k`` on ``channel``.
+
+    The scaled sum of four uniforms (Irwin-Hall, n = 4), the four 16-bit fields of one
+    64-bit counter hash: approximately Gaussian, bounded at +-2 sqrt(3), in steps of
+    sqrt(3) 2^-16. Integer and exact float arithmetic only, so it is the same bit for bit
+    in numpy and numba on every platform (Box-Muller needs log and cos, whose last bit
+    differs between implementations).
+    """
+    z = bits_k(seed, k, CH_BASE + channel)
+    n = (z & _M16) + ((z >> _S16) & _M16) + ((z >> _S32) & _M16) + (z >> _S48)
+    return ((np.float64(n) + 2.0) * (1.0 / 65536.0) - 2.0) * SQRT3
+
+
+@kernel
+def quantize_k(x, q):
+    """x rounded to the nearest multiple of q (q = 0: x unchanged)."""
+    qs = where(q > 0.0, q, 1.0)
+    return where(q > 0.0, np.floor(x / qs + 0.5) * qs, x)
+
+
+@kernel
+def fresh_k(t, rate, last_index, first):
+    """Whether a sensor of ``rate`` [Hz] delivers a new reading at time t, and its index.
+
+    A sensor of rate f takes reading j at the first control sample with t >= j / f and
+    holds it until the next; ``rate = 0`` means a reading at every control sample.
+    """
+    idx = np.floor(t * rate + T_EPS)
+    fresh = first | (rate <= 0.0) | (idx > last_index)
+    return fresh, where(fresh, idx, last_index)
+
+
+# -------------------------------------------------------------------- plant pieces
+@kernel
+def slope_forces_k(pp, alpha, beta, slope, slope_dir):
+    """Extra generalized forces (Q_alpha, Q_beta, Q_gamma) of gravity on a plane slope.
+
+    The plane rises by ``slope`` along the in-plane azimuth ``slope_dir``; with
+    ``a = alpha - slope_dir`` the gravity forces for the speeds (alpha_dot, beta_dot,
+    gamma_dot) are ``-m g R (sin th cb ca, cos th cb - sin th sb sa, sin th ca)``; the flat
+    term ``-m g R cb`` is already in N2, so this returns the difference (all zero on the
+    flat, exactly).
+    """
+    m, R, g = pp[0], pp[1], pp[4]
+    mgR = m * g * R
+    st = np.sin(slope)
+    ct = np.cos(slope)
+    a = alpha - slope_dir
+    ca = np.cos(a)
+    sa = np.sin(a)
+    cb = np.cos(beta)
+    sb = np.sin(beta)
+    return -mgR * st * cb * ca, -mgR * (ct - 1.0) * cb + mgR * st * sb * sa, -mgR * st * ca
+
+
+@kernel
+def joint_friction_k(hp, ad, bd, gd):
+    """Friction (F_alpha, F_beta, F_gamma) of eq. (29) as it acts in the plant.
+
+    Zero (exactly) when friction is off; the beta entry only with ``friction_lean``.
+    """
+    D, eps = hp[H_FRIC_D], hp[H_FRIC_EPS]
+    on = hp[H_FRIC]
+    fa = on * friction_k(ad, hp[H_MUV_A], hp[H_MUD_A], hp[H_MUS_A], D, eps)
+    fb = on * hp[H_FRIC_LEAN] * friction_k(bd, hp[H_MUV_B], hp[H_MUD_B], hp[H_MUS_B], D, eps)
+    fg = on * friction_k(gd, hp[H_MUV_G], hp[H_MUD_G], hp[H_MUS_G], D, eps)
+    return fa, fb, fg
+
+
+@kernel
+def friction_model_k(hp, ad, gd):
+    """The controller's friction estimate (eq. 29, alpha and gamma) for compensation."""
+    D, eps = hp[H_FRIC_D], hp[H_FRIC_EPS]
+    fa = friction_k(ad, hp[H_MUV_A], hp[H_MUD_A], hp[H_MUS_A], D, eps)
+    fg = friction_k(gd, hp[H_MUV_G], hp[H_MUD_G], hp[H_MUS_G], D, eps)
+    return fa, fg
+
+
+@kernel
+def plant_deriv_k(pp, hp, s, ta, tg, ds):
+    """ds[0:8] of eq. (1) + contact kinematics eq. (17) under motor torques (ta, tg), with
+    friction and slope: :func:`gyrover.model.torque_deriv_k` itself, given the net joint
+    torques (a tuple serves as its input vector in both engines), plus the beta-row
+    terms. With friction and slope off the added terms are exact zeros, so this is
+    ``torque_deriv_k(pp, s, (ta, tg), ds)`` to the last bit."""
+    fa, fb, fg = joint_friction_k(hp, s[5], s[6], s[7])
+    qa, qb, qg = slope_forces_k(pp, s[2], s[3], hp[H_SLOPE], hp[H_SLOPE_DIR])
+    torque_deriv_k(pp, s, (ta - fa + qa, tg - fg + qg), ds)
+    M22 = pp[2] + pp[0] * pp[1] * pp[1]
+    ds[6] = ds[6] + (qb - fb) / M22
+
+
+@kernel
+def lag_k(hp, cmd, state):
+    """(applied torque, d state/dt) of the first-order motor lag (lag = 0: cmd at once)."""
+    lag = hp[H_LAG]
+    on = lag > 0.0
+    ls = where(on, lag, 1.0)
+    return where(on, state, cmd), where(on, (cmd - state) / ls, 0.0 * state)
+
+
+# ------------------------------------------------------------------ robot: torque kind
+@kernel
+def on_sample_torque(t, s, u, hp):
+    """Torque kind, at each sample: add the friction compensation (eq. 29 at the joint
+    rates of this sample) to the law's torques and saturate at the motor limits."""
+    fa, fg = friction_model_k(hp, s[5], s[7])
+    c = hp[H_COMP]
+    u[0] = sat_k(u[0] + c * fa, hp[H_TMAX_A])
+    u[1] = sat_k(u[1] + c * fg, hp[H_TMAX_G])
+
+
+@kernel
+def deriv_torque(pp, hp, s, u, ds):
+    """Torque kind: the held command through the motor lag into eq. (1) with friction."""
+    ta, dta = lag_k(hp, u[0], s[S_TAU_A])
+    tg, dtg = lag_k(hp, u[1], s[S_TAU_G])
+    plant_deriv_k(pp, hp, s, ta, tg, ds)
+    ds[S_TAU_A] = dta
+    ds[S_TAU_G] = dtg
+
+
+# ---------------------------------------------------------------- robot: velocity kind
+@kernel
+def on_sample_velocity_pi(t, s, u, hp):
+    """Velocity kind with actuators: the rate commands are limited; the loops run in deriv."""
+    u[0] = sat_k(u[0], hp[H_RMAX_A])
+    u[1] = sat_k(u[1], hp[H_RMAX_G])
+
+
+@kernel
+def pi_loop_k(err, integral, kp, ki, ff, tmax):
+    """Inner PI rate loop: (saturated torque command, d integral/dt) with anti-windup
+    (the integral stops while the command is saturated in the direction of the error)."""
+    raw = kp * err + ki * integral + ff
+    wind = ((raw > tmax) & (err > 0.0)) | ((raw < -tmax) & (err < 0.0))
+    return sat_k(raw, tmax), where(wind, 0.0 * err, err)
+
+
+@kernel
+def deriv_velocity_pi(pp, hp, s, u, ds):
+    """Velocity kind with actuators: PI loops on alpha_dot and gamma_dot drive the
+    torque model eq. (1) (with motor lag, friction and feed-forward compensation
+    ``friction_comp * F(u)`` at the commanded rates)."""
+    fa, fg = friction_model_k(hp, u[0], u[1])
+    c = hp[H_COMP]
+    ca, dia = pi_loop_k(u[0] - s[5], s[S_INT_A], hp[H_KP_A], hp[H_KI_A], c * fa, hp[H_TMAX_A])
+    cg, dig = pi_loop_k(u[1] - s[7], s[S_INT_G], hp[H_KP_G], hp[H_KI_G], c * fg, hp[H_TMAX_G])
+    ta, dta = lag_k(hp, ca, s[S_TAU_A])
+    tg, dtg = lag_k(hp, cg, s[S_TAU_G])
+    plant_deriv_k(pp, hp, s, ta, tg, ds)
+    ds[S_TAU_A] = dta
+    ds[S_TAU_G] = dtg
+    ds[S_INT_A] = dia
+    ds[S_INT_G] = dig
+
+
+@kernel
+def on_sample_velocity_instant(t, s, u, hp):
+    """Velocity kind without actuator dynamics: eq. (18), the rates are the commands."""
+    u[0] = sat_k(u[0], hp[H_RMAX_A])
+    u[1] = sat_k(u[1], hp[H_RMAX_G])
+    s[5] = u[0]
+    s[7] = u[1]
+
+
+@kernel
+def deriv_velocity_instant(pp, hp, s, u, ds):
+    """Eq. (18) (:func:`gyrover.model.velocity_deriv_k`), plus slope and lean friction
+    on the beta row (both exactly zero when off)."""
+    velocity_deriv_k(pp, s, u, ds)
+    fa, fb, fg = joint_friction_k(hp, s[5], s[6], s[7])
+    qa, qb, qg = slope_forces_k(pp, s[2], s[3], hp[H_SLOPE], hp[H_SLOPE_DIR])
+    M22 = pp[2] + pp[0] * pp[1] * pp[1]
+    ds[6] = ds[6] + (qb - fb) / M22
+
+
+# ----------------------------------------------------------------------- disturbance
+@kernel
+def disturb(t0, t1, s, hp):
+    """Lateral push: once, when ``push_time`` is in [t0, t1), beta_dot += push_dbeta_dot
+    (a lateral impulse at the centre, P = M22 dbd / (R sin b)); and a yaw impulse giving
+    alpha_dot += push_dalpha_dot, gamma_dot -= cos(beta) push_dalpha_dot (the change of
+    (alpha_dot, gamma_dot) that M^-1 gives for a pure alpha impulse: M13 / M33 = cos b)."""
+    pt = hp[H_PUSH_T]
+    hit = (hp[H_PUSH] > 0.5) & (pt >= t0) & (pt < t1)
+    dad = where(hit, hp[H_PUSH_DAD], 0.0)
+    s[6] = s[6] + where(hit, hp[H_PUSH_DBD], 0.0)
+    s[7] = s[7] - dad * np.cos(s[3])
+    s[5] = s[5] + dad
+
+
+# --------------------------------------------------------------------------- sensors
+@kernel
+def gyro_true_k(s):
+    """True body rates of the lean frame L: (yaw about L.z, roll about L.x, pitch about L.y).
+
+    The body (the robot's internal mechanism, which does not spin with the wheel) turns
+    with ``alpha_dot Z - beta_dot A.x``; with ``Z = sin b L.z + cos b L.y`` the yaw gyro
+    reads ``alpha_dot sin b``, the pitch axis ``alpha_dot cos b``, and the roll gyro
+    (mounted so that it reads +beta_dot) ``beta_dot``.
+    """
+    sb = np.sin(s[3])
+    cb = np.cos(s[3])
+    return s[5] * sb, s[6], s[5] * cb
+
+
+@kernel
+def gyro_reading_k(true_rate, bias, noise, res, seed, k, channel):
+    """One gyro reading: true rate + bias + noise, quantized to the resolution."""
+    return quantize_k(true_rate + bias + noise * noise_k(seed, k, channel), res)
+
+
+@kernel
+def tilt_true_k(s, slope, slope_dir):
+    """Lean the tilt sensor sees: the angle from the true vertical to the spin axis.
+
+    On the flat this is beta; on a slope, ``arccos(cos th cos b - sin th sin b sin a)``
+    with ``a = alpha - slope_dir`` (the sensor knows gravity, not the ground plane).
+    """
+    c = np.cos(slope) * np.cos(s[3]) - np.sin(slope) * np.sin(s[3]) * np.sin(s[2] - slope_dir)
+    c = np.minimum(np.maximum(c, -1.0), 1.0)
+    return where(slope != 0.0, np.arccos(c), s[3])
+
+
+@kernel
+def tilt_reading_k(true_lean, bias, noise, res, seed, k, channel):
+    """One tilt-sensor reading: lean + bias + noise, quantized to the resolution."""
+    return quantize_k(true_lean + bias + noise * noise_k(seed, k, channel), res)
+
+
+@kernel
+def encoder_reading_k(angle, cpr):
+    """Incremental encoder of ``cpr`` counts per revolution: the angle of the last count
+    passed (``floor(angle cpr / 2 pi) 2 pi / cpr``)."""
+    q = TWO_PI / cpr
+    return np.floor(angle / q) * q
+
+
+@kernel
+def camera_reading_k(X, Y, hp, seed, k):
+    """Calibrated overhead camera (Sec. 7.2): pixel of the wheel centre's ground
+    projection (X, Y), with ``camera_noise`` px of centroid noise, mapped back to the
+    ground at the pixel centre. Returns (x, y, in_view)."""
+    x0, y0, px, py = hp[H_CAM_X0], hp[H_CAM_Y0], hp[H_CAM_PX], hp[H_CAM_PY]
+    nz = hp[H_CAM_NOISE]
+    ix = np.floor((X - x0) / px + nz * noise_k(seed, k, CH_CAM_X))
+    iy = np.floor((Y - y0) / py + nz * noise_k(seed, k, CH_CAM_Y))
+    inside = (ix >= 0.0) & (ix < hp[H_CAM_NX]) & (iy >= 0.0) & (iy < hp[H_CAM_NY])
+    return x0 + (ix + 0.5) * px, y0 + (iy + 0.5) * py, inside
+
+
+# ------------------------------------------------------------------------- estimator
+@kernel
+def observe(t, k, s, hp, seed, em, sh):
+    """Sensors and state estimator at control sample ``k`` (time t).
+
+    Writes the controller's estimate ``sh`` = (x, y, alpha, beta, gamma, alpha_dot,
+    beta_dot, gamma_dot) and updates the memory ``em`` (layout in :mod:`.layout`). With
+    ``estimator`` off, ``sh`` is the true state exactly. A sensor switched off reads the
+    exact value at every sample; the estimator runs the same way.
+
+    * beta, beta_dot: complementary filter of the tilt sensor and the roll gyro, with the
+      roll-gyro bias estimated (gains kp = 2 wc, ki = wc^2);
+      ``beta_dot = roll gyro - estimated bias``.
+    * alpha_dot: projection of the body rates on the vertical,
+      ``yaw sin(beta_hat) + pitch cos(beta_hat)``; alpha: its trapezoidal integral (no
+      absolute heading reference).
+    * gamma, gamma_dot: second-order tracking observer on the encoder angle (gains
+      l1 = 2 we, l2 = we^2).
+    * x, y: dead reckoning with eq. (17) (trapezoidal), corrected by each camera frame
+      when it arrives (after the latency) with gain ``est_camera_gain``; the innovation
+      is taken against the estimate at the frame's exposure time.
+    """
+    first = k == 0
+    dt = where(first, 0.0, t - em[E_TPREV])
+    R = hp[H_R]
+
+    # --- gyros (yaw, roll, pitch), sampled at gyro_rate and held
+    wz_t, wx_t, wy_t = gyro_true_k(s)
+    g_on = hp[H_GYRO] > 0.5
+    nz, res = hp[H_GYRO_NOISE], hp[H_GYRO_RES]
+    g_fresh, g_idx = fresh_k(t, hp[H_GYRO_RATE], em[E_GIDX], first)
+    em[E_GIDX] = g_idx
+    em[E_GZ] = where(g_fresh, gyro_reading_k(wz_t, hp[H_GYRO_BZ], nz, res, seed, k, CH_GYRO_YAW),
+                     em[E_GZ])
+    em[E_GX] = where(g_fresh, gyro_reading_k(wx_t, hp[H_GYRO_BX], nz, res, seed, k,
+                                             CH_GYRO_ROLL), em[E_GX])
+    em[E_GY] = where(g_fresh, gyro_reading_k(wy_t, hp[H_GYRO_BY], nz, res, seed, k,
+                                             CH_GYRO_PITCH), em[E_GY])
+    wz = where(g_on, em[E_GZ], wz_t)
+    wx = where(g_on, em[E_GX], wx_t)
+    wy = where(g_on, em[E_GY], wy_t)
+
+    # --- tilt sensor (lean), sampled at tilt_rate and held
+    lean_t = tilt_true_k(s, hp[H_SLOPE], hp[H_SLOPE_DIR])
+    t_fresh, t_idx = fresh_k(t, hp[H_TILT_RATE], em[E_TIDX], first)
+    em[E_TIDX] = t_idx
+    em[E_TILT] = where(t_fresh, tilt_reading_k(lean_t, hp[H_TILT_BIAS], hp[H_TILT_NOISE],
+                                               hp[H_TILT_RES], seed, k, CH_TILT), em[E_TILT])
+    zb = where(hp[H_TILT] > 0.5, em[E_TILT], s[3])
+
+    # --- wheel encoder (every sample)
+    zg = where(hp[H_ENC] > 0.5, encoder_reading_k(s[4], hp[H_ENC_CPR]), s[4])
+
+    # --- encoder tracker: gamma, gamma_dot
+    gd_prev = em[E_GAMD]
+    pred = em[E_GAM] + dt * gd_prev
+    r = zg - pred
+    gam = where(first, zg, pred + dt * hp[H_EST_L1] * r)
+    gamd = where(first, s[7], gd_prev + dt * hp[H_EST_L2] * r)
+
+    # --- complementary filter: beta, beta_dot
+    b_prev = em[E_BETA]
+    bias = em[E_RBIAS]
+    innov = zb - b_prev
+    beta = where(first, zb, b_prev + dt * (wx - bias + hp[H_EST_KP] * innov))
+    bias = where(first, 0.0 * bias, bias - dt * hp[H_EST_KI] * innov)
+    bdot = wx - bias
+
+    # --- heading rate and heading
+    adot = wz * np.sin(beta) + wy * np.cos(beta)
+    a_prev = em[E_ALPHA]
+    alpha = where(first, s[2], a_prev + 0.5 * dt * (em[E_ADOT] + adot))
+
+    # --- dead reckoning of the contact point, eq. (17)
+    vx0 = R * gd_prev * np.cos(a_prev)
+    vy0 = R * gd_prev * np.sin(a_prev)
+    x = where(first, s[0], em[E_X] + 0.5 * dt * (vx0 + R * gamd * np.cos(alpha)))
+    y = where(first, s[1], em[E_Y] + 0.5 * dt * (vy0 + R * gamd * np.sin(alpha)))
+
+    # --- camera: expose a frame at camera_rate, deliver it camera_latency later
+    crate = hp[H_CAM_RATE]
+    c_idx = np.floor(t * crate + T_EPS)
+    expose = (crate > 0.0) & (first | (c_idx > em[E_CIDX]))
+    em[E_CIDX] = where(expose, c_idx, em[E_CIDX])
+    cb_t = np.cos(s[3])
+    Xc = s[0] + R * np.sin(s[2]) * cb_t
+    Yc = s[1] - R * np.cos(s[2]) * cb_t
+    zx, zy, inside = camera_reading_k(Xc, Yc, hp, seed, k)
+    cbe = np.cos(beta)
+    zx = zx - R * np.sin(alpha) * cbe  # centre projection -> contact point (estimated pose)
+    zy = zy + R * np.cos(alpha) * cbe
+    slot = c_idx - CAM_BUF * np.floor(c_idx / CAM_BUF)
+    cx, cy = em[E_CX], em[E_CY]
+    for j in range(CAM_BUF):
+        o = E_CAM0 + CAM_SLOT * j
+        w = expose & (slot == j)
+        em[o] = where(w, zx, em[o])
+        em[o + 1] = where(w, zy, em[o + 1])
+        em[o + 2] = where(w, x - cx, em[o + 2])
+        em[o + 3] = where(w, y - cy, em[o + 3])
+        em[o + 4] = where(w, t, em[o + 4])
+        em[o + 5] = where(w, where(inside, 1.0, 0.0), em[o + 5])
+    gain = hp[H_EST_CAMK]
+    lat = hp[H_CAM_LAT]
+    for j in range(CAM_BUF):
+        o = E_CAM0 + CAM_SLOT * j
+        due = (em[o + 5] > 0.5) & (t >= em[o + 4] + lat - T_EPS)
+        dx = where(due, gain * (em[o] - (em[o + 2] + cx)), 0.0 * x)
+        dy = where(due, gain * (em[o + 1] - (em[o + 3] + cy)), 0.0 * y)
+        x = x + dx
+        y = y + dy
+        cx = cx + dx
+        cy = cy + dy
+        em[o + 5] = where(due, 0.0, em[o + 5])
+    em[E_CX] = cx
+    em[E_CY] = cy
+    c_on = hp[H_CAM] > 0.5
+    x = where(c_on, x, s[0])
+    y = where(c_on, y, s[1])
+
+    # --- memory and output
+    em[E_TPREV] = t + 0.0 * x
+    em[E_GAM] = gam
+    em[E_GAMD] = gamd
+    em[E_BETA] = beta
+    em[E_RBIAS] = bias
+    em[E_ALPHA] = alpha
+    em[E_ADOT] = adot
+    em[E_X] = x
+    em[E_Y] = y
+    on = hp[H_EST] > 0.5
+    sh[0] = where(on, x, s[0])
+    sh[1] = where(on, y, s[1])
+    sh[2] = where(on, alpha, s[2])
+    sh[3] = where(on, beta, s[3])
+    sh[4] = where(on, gam, s[4])
+    sh[5] = where(on, adot, s[5])
+    sh[6] = where(on, bdot, s[6])
+    sh[7] = where(on, gamd, s[7])
+
+
+# --------------------------------------------------------------- inspection helpers
+@kernel
+def accelerometer_true_k(pp, s, slope, slope_dir):
+    """Specific force along the spin axis L.y at the wheel centre [m/s^2] (the lateral
+    accelerometer). With v_C = R((ad cb + gd) L.x + bd L.y) and the frame rate
+    ``ad Z - bd A.x``: ``f_y = R bdd + R ad sb (ad cb + gd) + g (up . L.y)``, where bdd
+    is the model's lean acceleration (it does not depend on the torques)."""
+    R, g = pp[1], pp[4]
+    sb = np.sin(s[3])
+    cb = np.cos(s[3])
+    qa, qb, qg = slope_forces_k(pp, s[2], s[3], slope, slope_dir)
+    M22 = pp[2] + pp[0] * pp[1] * pp[1]
+    bdd = lean_acceleration_k(pp, s[3], s[5], s[7]) + qb / M22
+    up_y = np.cos(slope) * cb - np.sin(slope) * sb * np.sin(s[2] - slope_dir)
+    return R * bdd + R * s[5] * sb * (s[5] * cb + s[7]) + g * up_y
