@@ -56,6 +56,7 @@ from .layout import (
     E_CY,
     E_GAM,
     E_GAMD,
+    E_GAMDD,
     E_GIDX,
     E_GX,
     E_GY,
@@ -85,6 +86,7 @@ from .layout import (
     H_EST_KP,
     H_EST_L1,
     H_EST_L2,
+    H_EST_L3,
     H_FRIC,
     H_FRIC_D,
     H_FRIC_EPS,
@@ -447,8 +449,9 @@ def observe(t, k, s, hp, seed, em, sh):
     * alpha_dot: projection of the body rates on the vertical,
       ``yaw sin(beta_hat) + pitch cos(beta_hat)``; alpha: its trapezoidal integral (no
       absolute heading reference).
-    * gamma, gamma_dot: second-order tracking observer on the encoder angle (gains
-      l1 = 2 we, l2 = we^2).
+    * gamma, gamma_dot: third-order tracking observer on the encoder angle (states gamma,
+      gamma_dot, gamma_ddot; gains l1 = 3 we, l2 = 3 we^2, l3 = we^3: a triple pole at
+      -we, no lag error at constant acceleration).
     * x, y: dead reckoning with eq. (17) (trapezoidal), corrected by each camera frame
       when it arrives (after the latency) with gain ``est_camera_gain``; the innovation
       is taken against the estimate at the frame's exposure time.
@@ -484,12 +487,14 @@ def observe(t, k, s, hp, seed, em, sh):
     # --- wheel encoder (every sample)
     zg = where(hp[H_ENC] > 0.5, encoder_reading_k(s[4], hp[H_ENC_CPR]), s[4])
 
-    # --- encoder tracker: gamma, gamma_dot
+    # --- encoder tracker (third order): gamma, gamma_dot, gamma_ddot
     gd_prev = em[E_GAMD]
-    pred = em[E_GAM] + dt * gd_prev
+    gdd = em[E_GAMDD]
+    pred = em[E_GAM] + dt * gd_prev + 0.5 * dt * dt * gdd
     r = zg - pred
     gam = where(first, zg, pred + dt * hp[H_EST_L1] * r)
-    gamd = where(first, s[7], gd_prev + dt * hp[H_EST_L2] * r)
+    gamd = where(first, s[7], gd_prev + dt * gdd + dt * hp[H_EST_L2] * r)
+    gdd = where(first, 0.0 * gdd, gdd + dt * hp[H_EST_L3] * r)
 
     # --- complementary filter: beta, beta_dot
     b_prev = em[E_BETA]
@@ -555,6 +560,7 @@ def observe(t, k, s, hp, seed, em, sh):
     em[E_TPREV] = t + 0.0 * x
     em[E_GAM] = gam
     em[E_GAMD] = gamd
+    em[E_GAMDD] = gdd
     em[E_BETA] = beta
     em[E_RBIAS] = bias
     em[E_ALPHA] = alpha

@@ -22,9 +22,9 @@ HP_NAMES: tuple[str, ...] = (
     # camera: rate [Hz], latency [s], field origin [m], pixel size [m], pixel counts, noise [px]
     "cam_rate", "cam_lat", "cam_x0", "cam_y0", "cam_px", "cam_py", "cam_nx", "cam_ny",
     "cam_noise",
-    # estimator: complementary filter gains kp [1/s], ki [1/s^2]; encoder tracker l1, l2;
-    # camera correction gain per frame
-    "est_kp", "est_ki", "est_l1", "est_l2", "est_camk",
+    # estimator: complementary filter gains kp [1/s], ki [1/s^2]; encoder tracker l1, l2,
+    # l3; camera correction gain per frame
+    "est_kp", "est_ki", "est_l1", "est_l2", "est_l3", "est_camk",
     # actuators: torque limits [N m], torque lag [s], inner PI gains, rate limits [rad/s]
     "tmax_a", "tmax_g", "lag", "kp_a", "ki_a", "kp_g", "ki_g", "rmax_a", "rmax_g",
     # friction, eq. (29): mu_v, mu_d, mu_s for alpha, beta, gamma; D, eps; compensation gain
@@ -50,8 +50,8 @@ H_CAM_RATE, H_CAM_LAT, H_CAM_X0, H_CAM_Y0 = (
     _I["cam_rate"], _I["cam_lat"], _I["cam_x0"], _I["cam_y0"])
 H_CAM_PX, H_CAM_PY, H_CAM_NX, H_CAM_NY, H_CAM_NOISE = (
     _I["cam_px"], _I["cam_py"], _I["cam_nx"], _I["cam_ny"], _I["cam_noise"])
-H_EST_KP, H_EST_KI, H_EST_L1, H_EST_L2, H_EST_CAMK = (
-    _I["est_kp"], _I["est_ki"], _I["est_l1"], _I["est_l2"], _I["est_camk"])
+H_EST_KP, H_EST_KI, H_EST_CAMK = _I["est_kp"], _I["est_ki"], _I["est_camk"]
+H_EST_L1, H_EST_L2, H_EST_L3 = _I["est_l1"], _I["est_l2"], _I["est_l3"]
 H_TMAX_A, H_TMAX_G, H_LAG = _I["tmax_a"], _I["tmax_g"], _I["lag"]
 H_KP_A, H_KI_A, H_KP_G, H_KI_G = _I["kp_a"], _I["ki_a"], _I["kp_g"], _I["ki_g"]
 H_RMAX_A, H_RMAX_G = _I["rmax_a"], _I["rmax_g"]
@@ -70,7 +70,7 @@ S_INT_A, S_INT_G = 10, 11
 
 # ----------------------------------------------------------------- estimator memory
 E_TPREV = 0  #: time of the previous sample [s]
-E_GAM, E_GAMD = 1, 2  #: encoder tracker: gamma, gamma_dot
+E_GAM, E_GAMD = 1, 2  #: encoder tracker: gamma, gamma_dot (gamma_ddot: E_GAMDD)
 E_BETA, E_RBIAS = 3, 4  #: complementary filter: beta, roll-gyro bias
 E_ALPHA, E_ADOT = 5, 6  #: heading and heading rate
 E_X, E_Y = 7, 8  #: contact point
@@ -78,7 +78,8 @@ E_GZ, E_GX, E_GY, E_GIDX = 9, 10, 11, 12  #: held gyro readings (yaw, roll, pitc
 E_TILT, E_TIDX = 13, 14  #: held tilt reading, update index
 E_CIDX = 15  #: index of the last camera frame exposed
 E_CX, E_CY = 16, 17  #: sum of the camera corrections applied so far
-E_CAM0 = 18  #: camera frame buffer: CAM_BUF slots of CAM_SLOT numbers
+E_GAMDD = 18  #: encoder tracker: gamma_ddot
+E_CAM0 = 19  #: camera frame buffer: CAM_BUF slots of CAM_SLOT numbers
 CAM_BUF = 8  #: frames in flight at most (latency * rate <= CAM_BUF - 2)
 CAM_SLOT = 6  #: per frame: z_x, z_y, x_hat - C_x, y_hat - C_y at exposure, t_exposure, pending
 N_EM = E_CAM0 + CAM_BUF * CAM_SLOT

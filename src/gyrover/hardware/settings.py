@@ -55,7 +55,7 @@ class Realism(BaseModel):
                             "(off: the exact state)")
     est_tilt_crossover: float = _f(1.0, "complementary-filter crossover of tilt sensor and "
                                    "roll gyro [rad/s]", gt=0)
-    est_enc_bandwidth: float = _f(60.0, "bandwidth of the encoder rate observer [rad/s]", gt=0)
+    est_enc_bandwidth: float = _f(100.0, "bandwidth of the encoder rate observer [rad/s]", gt=0)
     est_camera_gain: float = _f(0.3, "fraction of each camera innovation applied", gt=0, le=1)
     # ----------------------------------------------------------------- encoders
     enc: bool = Field(False, description="wheel encoder quantization (off: exact gamma)")
@@ -214,7 +214,8 @@ def hp_vector(realism: Realism, params: Params | None = None) -> np.ndarray:
         "cam_y0": r.camera_y0, "cam_px": r.camera_fov_x / r.camera_px_x,
         "cam_py": r.camera_fov_y / r.camera_px_y, "cam_nx": r.camera_px_x,
         "cam_ny": r.camera_px_y, "cam_noise": r.camera_noise,
-        "est_kp": 2.0 * wc, "est_ki": wc * wc, "est_l1": 2.0 * we, "est_l2": we * we,
+        "est_kp": 2.0 * wc, "est_ki": wc * wc,
+        "est_l1": 3.0 * we, "est_l2": 3.0 * we * we, "est_l3": we**3,
         "est_camk": r.est_camera_gain,
         "tmax_a": r.act_steer_torque_max if act else inf,
         "tmax_g": r.act_drive_torque_max if act else inf,
