@@ -147,6 +147,14 @@ def robustness(task, controller, runs, seed, mismatch, sets, as_json) -> None:
         _print_summary(summary)
 
 
+@cli.command()
+def keys() -> None:
+    """Print every scenario key with its default (the text of docs/scenarios.md)."""
+    from .keys import keys_markdown
+
+    click.echo(keys_markdown())
+
+
 def _register_extensions() -> None:
     """Commands defined in other modules (studies: roa, sweep, robustness)."""
     import importlib
