@@ -133,6 +133,10 @@ def test_friction_acts_on_alpha_gamma_only_and_compensation():
     u = np.array([0.1, 0.2])
     K.on_sample_torque(0.0, s, u, hp_vector(rf.model_copy(update={"friction_comp": 1.0})))
     assert u[0] == 0.1 + fa and u[1] == 0.2 + fg
+    # it compensates the robot's friction: nothing to compensate with friction off
+    u = np.array([0.1, 0.2])
+    K.on_sample_torque(0.0, s, u, hp_vector(Realism(friction_comp=1.0)))
+    assert u[0] == 0.1 and u[1] == 0.2
 
 
 # --------------------------------------------------------------------------- noise

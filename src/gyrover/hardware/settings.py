@@ -120,7 +120,7 @@ class Realism(BaseModel):
     friction_D: float = _f(0.1, "Stribeck velocity D of Gamma = exp(-|qd|/D) [rad/s]", gt=0)
     friction_eps: float = _f(0.01, "smoothing width of sgn: qd/sqrt(qd^2+eps^2) [rad/s]", gt=0)
     friction_comp: float = _f(0.0, "friction compensation gain in the controller (0 off, "
-                              "1 the eq. (29) model)", ge=0, le=2)
+                              "1 the eq. (29) model; acts only with friction on)", ge=0, le=2)
     # ------------------------------------------------------------- disturbances
     push: bool = Field(False, description="apply the lateral push")
     push_time: float = _f(2.0, "time of the push [s]", ge=0)
@@ -190,7 +190,8 @@ def hp_vector(realism: Realism, params: Params | None = None) -> np.ndarray:
     ``params`` is the nominal model (default :class:`gyrover.Params`): its R is the
     estimator's wheel radius, its inertias set the inner-loop gains. Switched-off pieces
     are laid out so that the kernels reduce exactly to the ideal plant: infinite limits,
-    zero lag, zero compensation.
+    zero lag; the friction compensation is zero unless friction is on (it compensates the
+    robot's friction; scale it with ``friction_comp`` to study a mismatch).
     """
     p = params or Params()
     r = realism
@@ -230,7 +231,8 @@ def hp_vector(realism: Realism, params: Params | None = None) -> np.ndarray:
         "mud_g": r.friction_mu_d_gamma,
         "mus_a": r.friction_mu_s_alpha, "mus_b": r.friction_mu_s_beta,
         "mus_g": r.friction_mu_s_gamma,
-        "fric_D": r.friction_D, "fric_eps": r.friction_eps, "comp": r.friction_comp,
+        "fric_D": r.friction_D, "fric_eps": r.friction_eps,
+        "comp": r.friction_comp if r.friction else 0.0,  # compensates the robot's friction
         "push_t": r.push_time, "push_dbd": r.push_dbeta_dot, "push_dad": r.push_dalpha_dot,
         "slope": r.slope, "slope_dir": r.slope_dir,
     }
