@@ -256,6 +256,11 @@ def lean_steering_k(pc, beta, beta_dot, ug, lean_ref, wn, zeta, ua_max):
     to ``|ua| <= ua_max``.
     """
     Gm, Im, Jm = reduced_coefficients_k(pc)
+    return _lean_steering_c(Gm, Im, Jm, beta, beta_dot, ug, lean_ref, wn, zeta, ua_max)
+
+
+@kernel
+def _lean_steering_c(Gm, Im, Jm, beta, beta_dot, ug, lean_ref, wn, zeta, ua_max):
     cb = np.cos(beta)
     sb = np.sin(beta)
     bdd = -wn * wn * (beta - HALF_PI - lean_ref) - 2.0 * zeta * wn * beta_dot
@@ -303,8 +308,9 @@ def improved_inputs_k(s, pc, g, x1, y1, x2, y2, sd, latch, dist_extra):
     phi_t = np.where(sd > 0.0, phi, phi + np.pi)
     s_t = sd * s_al
     lat_t = sd * lat
-    # line-of-sight guidance: aim at the point `look` ahead on the line, or at the goal
-    # itself once it is nearer than that (the lookahead shrinks to the distance to go)
+    # line-of-sight guidance: aim at the point `look` ahead on the line, or, once the
+    # goal is nearer than that, at the goal itself (the lookahead shrinks to the
+    # distance to go, down to look / 4)
     look_eff = np.minimum(np.maximum(-s_t, 0.25 * look), look)
     shrinking = (-s_t < look) & (-s_t > 0.25 * look)
     alpha_d = phi_t - np.arctan(lat_t / look_eff)
@@ -328,8 +334,8 @@ def improved_inputs_k(s, pc, g, x1, y1, x2, y2, sd, latch, dist_extra):
     w_ff = -(look_eff * lat_dot - lat_t * look_dot) / (look_eff * look_eff + lat_t * lat_t)
     w_g = sat_k(k_h * err_eff + w_ff, w_max)
     # lean reference for that turn, and the lean loop
-    lean_ref = sat_k(steady_lean_k(pc, w_g, ug), lean_max)
-    ua = lean_steering_k(pc, beta, beta_dot, ug, lean_ref, wn, zeta, ua_max)
+    lean_ref = sat_k(np.arctan(Jm * w_g * ug / (Gm + Im * w_g * w_g)), lean_max)
+    ua = _lean_steering_c(Gm, Im, Jm, beta, beta_dot, ug, lean_ref, wn, zeta, ua_max)
     return ua, ug, err, s_t
 
 
