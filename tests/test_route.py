@@ -34,12 +34,13 @@ def test_route_ref_layout_and_round_trip():
     pad = np.tile(w[-1], (rt.MAX_WAYPOINTS - 4, 1))
     np.testing.assert_array_equal(ref[11:].reshape(-1, 2), pad)
     np.testing.assert_array_equal(rt.waypoints_of(ref), w)
-    np.testing.assert_array_equal(rt.parse_waypoints("0,0; 4,0;4,4 ;0,4"), w)
+    np.testing.assert_array_equal(rt.parse_waypoints("0,0 4,0 4,4 0,4"), w)
+    np.testing.assert_array_equal(rt.parse_waypoints("0,0; 4, 0;4,4 ;0,4"), w)
 
 
 @pytest.mark.parametrize("bad", [
-    "0,0", "0,0; 1,1; 1,1", "0,0; 1", "0,0; a,1", ";".join(f"{i},0" for i in range(17)),
-    "0,0; nan,1",
+    "0,0", "0,0 1,1 1,1", "0,0 1", "0,0 a,1", " ".join(f"{i},0" for i in range(17)),
+    "0,0 nan,1", "0,0,1 2,2",
 ])
 def test_route_ref_rejects_bad_waypoints(bad):
     with pytest.raises(ValueError):
@@ -78,7 +79,7 @@ def test_task_spec():
     summ = t.summary(s, ref)
     assert summ["final_distance_to_goal"] == pytest.approx(np.hypot(1.0, 1.0))
     assert summ["final_distance_to_route"] == pytest.approx(1.0)
-    np.testing.assert_array_equal(t.make_ref({"waypoints": "1,1; 2,2"})[:3], [2.0, 2.0, 2.0])
+    np.testing.assert_array_equal(t.make_ref({"waypoints": "1,1 2,2"})[:3], [2.0, 2.0, 2.0])
 
 
 # ------------------------------------------------------------ numba vs numpy kernels

@@ -28,6 +28,8 @@ Controllers registered here (task ``"route"``):
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 from pydantic import Field
 
@@ -57,7 +59,7 @@ MAX_WAYPOINTS = 16
 #: Length of the route reference vector.
 REF_LEN = 3 + 2 * MAX_WAYPOINTS
 #: The default route: three 4 m segments with two right-angle turns.
-DEFAULT_WAYPOINTS = "0,0; 4,0; 4,4; 0,4"
+DEFAULT_WAYPOINTS = "0,0 4,0 4,4 0,4"
 
 
 class RouteGains(ImprovedGains):
@@ -78,15 +80,18 @@ class PaperRouteGains(PaperLineGains):
 
 # ------------------------------------------------------------------------ reference
 def parse_waypoints(text: str) -> np.ndarray:
-    """``"x0,y0; x1,y1; ..."`` -> array of shape (n, 2); raises ``ValueError``."""
+    """``"x0,y0 x1,y1 ..."`` (pairs separated by spaces or ';') -> array (n, 2).
+
+    Raises ``ValueError`` for an item that is not a pair of numbers.
+    """
+    norm = re.sub(r"\s*,\s*", ",", str(text).strip())
     pts = []
-    for item in str(text).replace("\n", ";").split(";"):
-        item = item.strip()
+    for item in re.split(r"[;\s]+", norm):
         if not item:
             continue
-        parts = [p for p in item.replace(" ", ",").split(",") if p]
+        parts = item.split(",")
         if len(parts) != 2:
-            raise ValueError(f"waypoints: expected 'x,y' pairs separated by ';', got {item!r}")
+            raise ValueError(f"waypoints: expected 'x,y' pairs separated by spaces, got {item!r}")
         try:
             pts.append((float(parts[0]), float(parts[1])))
         except ValueError:
@@ -255,6 +260,6 @@ TASK = register_task(
         duration=40.0,
         summary=_route_summary,
         describe="follow a polyline of waypoints segment by segment to its last point "
-                 "(Sec. 6, Fig. 5); waypoints as 'x,y; x,y; ...'",
+                 "(Sec. 6, Fig. 5); waypoints as 'x1,y1 x2,y2 ...'",
     )
 )
