@@ -1,10 +1,11 @@
 """The improved balance law (task "balance", name "improved"): robustness against Prop. 1.
 
 Robustness here means: parameter mismatch of +-10 % on m, R, I_x between the plant and the
-controller's model, sampled control at 1 ms and 5 ms, and initial conditions spread around
-the Sec. 7.1-style starts (lean error up to 0.15 rad, alpha_dot 0.3..1 rad/s of either sign,
-gamma_dot the steady-turn value or not, small or rolling backwards). Sensor noise, actuator
-lag, torque limits and friction belong to the hardware layer and are not tested here.
+controller's model, sampled control at 1 ms and 5 ms, initial conditions spread around the
+Sec. 7.1-style starts (lean error up to 0.15 rad, alpha_dot 0.3..1 rad/s of either sign,
+gamma_dot the steady-turn value or not, small or rolling backwards), and the hardware of
+``realism = paper`` (sensors and estimator, torque limits and motor lag, compensated joint
+friction) in the Monte Carlo study of :mod:`gyrover.robustness`.
 """
 
 from __future__ import annotations
@@ -63,8 +64,8 @@ def floor_of(gd0, g: ImprovedBalanceGains | None = None):
 def test_registered_as_torque_level_balance_law():
     c = get_controller("balance", "improved")
     assert c is IMPROVED
-    assert (c.task, c.plant, c.n_memory) == ("balance", "torque", 2)
-    assert not c.extra.get("stateful", False)  # memory is written at t = 0 only
+    assert (c.task, c.plant, c.n_memory) == ("balance", "torque", 5)
+    assert c.extra.get("stateful")  # the lean-offset estimate changes during the run
     assert list(c.gain_vector()) == [float(v) for v in ImprovedBalanceGains().model_dump()
                                      .values()]
 
@@ -106,12 +107,15 @@ def test_no_nan_at_edge_states():
             u5, u6 = improved_accelerations(P, S, s0=s0)
         assert np.all(np.isfinite(u5)) and np.all(np.isfinite(u6))
         assert np.all(np.abs(u5) <= g.u5_max) and np.all(np.abs(u6) <= g.u6_max)
-    cs = np.zeros(2)
+    cs = np.zeros(IMPROVED.n_memory)
     u = np.zeros(2)
+    g = IMPROVED.gain_vector()
     for s in S:
-        IMPROVED.init(s, P.as_array(), IMPROVED.gain_vector(), np.zeros(1), cs)
-        IMPROVED.law(0.0, s, P.as_array(), IMPROVED.gain_vector(), np.zeros(1), cs, u)
-        assert np.all(np.isfinite(u)) and np.all(np.isfinite(cs))
+        IMPROVED.init(s, P.as_array(), g, np.zeros(1), cs)
+        for t in (0.0, 1e-3, 2e-3):
+            IMPROVED.law(t, s, P.as_array(), g, np.zeros(1), cs, u)
+            assert np.all(np.isfinite(u)) and np.all(np.isfinite(cs))
+        assert abs(cs[2]) <= ImprovedBalanceGains().bias_max
 
 
 def test_torques_realise_the_accelerations():
@@ -121,7 +125,7 @@ def test_torques_realise_the_accelerations():
     S[:, 6] = rng.uniform(-0.5, 0.5, 30)
     u5, u6 = improved_accelerations(P, S)
     g, pc = IMPROVED.gain_vector(), P.as_array()[:, None]
-    cs, ut = np.zeros((2, 30)), np.zeros((2, 30))
+    cs, ut = np.zeros((IMPROVED.n_memory, 30)), np.zeros((2, 30))
     IMPROVED.init(S.T, pc, g, np.zeros(1), cs)
     IMPROVED.law(0.0, S.T, pc, g, np.zeros(1), cs, ut)
     u = ut.T
@@ -143,15 +147,19 @@ def test_standing_still_has_no_authority():
 
 
 # ---------------------------------------------------------------- closed loop
-def test_continuous_nominal_run_converges():
-    """Exact model, law evaluated continuously (adaptive DOP853): upright to 1e-8 rad,
-    alpha_dot -> 0, gamma_dot -> its floor with the sign it started with."""
+def test_nominal_run_converges_and_continuous_control_is_refused():
+    """Exact model, 1 ms sampling: upright to 1e-5 rad, alpha_dot -> 0, gamma_dot -> its
+    floor with its starting sign. The law keeps memory (the lean-offset estimate), so the
+    continuous engine refuses it."""
     s0 = np.array([0, 0, 0, H + 0.1, 0, 0.5, 0, steady_turn_gamma_dot(P, H + 0.1, 0.5)])
-    r = simulate(IMPROVED, s0, plant_params=P, duration=15.0, control_period=0)
+    r = simulate(IMPROVED, s0, plant_params=P, duration=15.0, control_period=1e-3)
     assert not r.fell
-    assert abs(r["beta"][-1] - H) < 1e-8 and abs(r["beta_dot"][-1]) < 1e-8
-    assert abs(r["alpha_dot"][-1]) < 1e-8
+    # slowest modes: the wheel rate and the offset observer
+    assert abs(r["beta"][-1] - H) < 1e-5 and abs(r["beta_dot"][-1]) < 1e-5
+    assert abs(r["alpha_dot"][-1]) < 1e-4
     assert r["gamma_dot"][-1] == pytest.approx(floor_of(s0[7]), rel=5e-3)
+    with pytest.raises(ValueError, match="memory"):
+        simulate(IMPROVED, s0, plant_params=P, duration=1.0, control_period=0)
 
 
 @pytest.mark.parametrize("gd_sign", [1.0, -1.0])
@@ -194,22 +202,23 @@ def robust_batch():
 @pytest.mark.parametrize("period", [1e-3, 5e-3])
 def test_mismatch_batch_all_upright_rates_reduced(robust_batch, period):
     """60 seeded random starts, +-10 % model mismatch: none falls, every run ends upright
-    (|beta - pi/2| < 0.02 rad, in fact < 1e-6), alpha_dot ends below 1e-3 of its start,
-    gamma_dot within 15 % of its floor -- which for |gamma_dot(0)| >= 1 rad/s is at most
-    0.3 * 1.15 of the start. Prop. 1 on the same runs, for the record."""
+    (|beta - pi/2| < 0.02 rad, in fact < 1e-4), alpha_dot ends below 1/100 of its start,
+    gamma_dot within 10 % of its floor -- which for |gamma_dot(0)| >= 1 rad/s is at most
+    0.33 of the start. Prop. 1 on the same runs, for the record."""
     s0, pp, pc = robust_batch
     kw = dict(plant_params=pp, ctrl_params=pc, duration=10.0, control_period=period)
     b = simulate_batch(IMPROVED, s0, engine="numba", **kw)
     fs = b.final_state
     e = np.abs(fs[:, 3] - H)
     assert not b.fell.any()
-    assert np.all(e < 0.02) and np.all(e < 1e-6)
-    assert np.all(np.abs(fs[:, 5]) < 1e-3 * np.abs(s0[:, 5]))
+    assert np.all(e < 0.02) and np.all(e < 1e-4)
+    assert np.all(np.abs(fs[:, 5]) < 1e-2 * np.abs(s0[:, 5]))
     fl = floor_of(s0[:, 7])
-    np.testing.assert_array_less(np.abs(np.abs(fs[:, 7]) - fl), 0.15 * fl)
+    np.testing.assert_array_less(np.abs(np.abs(fs[:, 7]) - fl), 0.1 * fl)
     big = np.abs(s0[:, 7]) >= 1.0
     assert big.sum() >= N_ROBUST // 2
-    assert np.all(np.abs(fs[big, 7]) < 0.35 * np.abs(s0[big, 7]))
+    assert np.all(np.abs(fs[big, 7]) < 0.33 * np.abs(s0[big, 7]))
+    assert np.all(np.sign(fs[big, 7]) == np.sign(s0[big, 7]))  # a rolling wheel keeps its way
     # Prop. 1 under the same mismatch and starts (reported, not required)
     a = simulate_batch(PAPER, s0, engine="numba", **kw)
     ea = np.abs(a.final_state[:, 3] - H)
@@ -229,3 +238,47 @@ def test_numba_engine_equals_numpy_engine(robust_batch):
         np.testing.assert_allclose(getattr(b, f), getattr(a, f), rtol=1e-12, atol=1e-12,
                                    err_msg=f)
     np.testing.assert_allclose(b.trajectory, a.trajectory, rtol=1e-12, atol=1e-12)
+
+
+# ---------------------------------------------------------------- with the hardware layer
+def test_lean_offset_estimate_removes_the_steady_turn_of_a_tilt_bias():
+    """A tilt sensor reading 0.005 rad too high (everything else exact): without the offset
+    observer (w_bias ~ 0) the robot settles leaning -(1 + G_m (k_steer + kd)/(k_steer kp)) b
+    in a steady turn J_m alpha_dot floor = G_m e; with it, upright and alpha_dot -> 0."""
+    from gyrover.hardware import Realism, build_robot
+
+    rz = Realism.from_values("ideal", {"estimator": True, "tilt": True, "tilt_noise": 0.0,
+                                       "tilt_resolution": 0.0})
+    robot = build_robot("torque", rz)
+    b = rz.tilt_bias
+    s0 = np.array([0, 0, 0, H + 0.1, 0, 0.5, 0, steady_turn_gamma_dot(P, H + 0.1, 0.5)])
+    g0 = ImprovedBalanceGains()
+    gains = np.stack([IMPROVED.gain_vector(g0),
+                      IMPROVED.gain_vector(ImprovedBalanceGains(w_bias=1e-9))])
+    res = simulate_batch(IMPROVED, np.stack([s0, s0]), engine="numba", plant_params=P.as_array(),
+                         gains=gains, robot=robot, hw_params=robot.hp, duration=15.0,
+                         control_period=1e-3)
+    fs = res.final_state
+    assert not res.fell.any()
+    lean_off = -(1 + P.Gm * (g0.k_steer + g0.kd) / (g0.k_steer * g0.kp)) * b
+    ad_off = P.Gm * lean_off / (P.Jm * floor_of(s0[7]))
+    assert fs[1, 3] - H == pytest.approx(lean_off, rel=0.05)
+    assert fs[1, 5] == pytest.approx(ad_off, rel=0.05)
+    assert abs(fs[0, 3] - H) < 2e-4 and abs(fs[0, 5]) < 0.01 * abs(ad_off)
+
+
+def test_paper_realism_robustness_study():
+    """The issue's criterion, on 40 runs of the Monte Carlo study (realism = paper: sensor
+    noise and biases, the estimator, torque limits and motor lag, compensated friction;
+    m, R, I_x of the plant within +-10 %; starts spread around the balance default):
+    no fall, upright within 0.02 rad at 10 s, both rates below half their start, in at
+    least 95 % of the runs (the full 100-run study: `gyrover robustness balance`)."""
+    from gyrover.robustness import robustness
+
+    r = robustness("balance", "improved", runs=40, seed=0, overrides={"duration": 10.0})
+    print(f"\npaper realism, 40 runs: success {100 * r['success_rate']:.0f} %, fell {r['fell']}, "
+          f"alpha_dot ratio p90 {r['final_alpha_dot_ratio']['p90']:.3f}, "
+          f"gamma_dot ratio p90 {r['final_gamma_dot_ratio']['p90']:.3f}")
+    assert r["realism"] == "paper" and r["fell"] == 0
+    assert r["success_rate"] >= 0.95
+    assert r["final_lean_error"]["max"] < 0.005

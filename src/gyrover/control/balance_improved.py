@@ -1,45 +1,69 @@
-"""Balance control, improved: exact lean linearisation steered by alpha_dot (task "balance").
+"""Balance control, improved (task "balance", name "improved"): robust to noise and mismatch.
 
 Plant: the torque model of eq. (1), like the paper law (:mod:`gyrover.control.balance`).
-The law computes the accelerations ``u5 = alpha_ddot``, ``u6 = gamma_ddot`` of eq. (6)
-and realises them with the computed-torque transform (:func:`gyrover.model.computed_torque_k`)
-using the *controller's* model parameters.
+The law computes accelerations ``u5 = alpha_ddot``, ``u6 = gamma_ddot`` of eq. (6) and
+realises them with the computed-torque transform (:func:`gyrover.model.computed_torque_k`)
+using the *controller's* model parameters. Notation: ``e = beta - pi/2``, ``ad, bd, gd``
+the rates, ``w = ad gd``; eq. (6), corrected::
 
-Why not Prop. 1. The lean is third-order in the inputs (eq. 7, corrected)::
+    e'' = -G_m cos b - I_m cos b sin b ad^2 - J_m sin b w
 
-    e = beta - pi/2,   e'' = -G_m cos b - I_m cos b sin b ad^2 - J_m sin b ad gd   (eq. 6)
-    e''' = h1 e' + h2 u5 + h3 u6
-    h2 = -I_m sin 2b ad - J_m sin b gd,      h3 = -J_m sin b ad
+The lean is steered by the product ``w`` (the centripetal term). Prop. 1 steers it with
+``gd`` and divides by ``h3 = -J_m sin b ad``, which it drives to zero: noise and model
+error are amplified by ``1/ad`` as the run proceeds. This law steers with ``ad`` and keeps
+the wheel rolling at a floor rate, so its authority ``J_m gd`` never vanishes.
 
-Prop. 1 lets ``alpha_dot`` decay and divides by ``h3``, which vanishes with it: the
-command grows without bound as the run proceeds and any noise is amplified by 1/ad.
+Law (all quantities from the estimated state and the controller's model)
+------------------------------------------------------------------------
+0. *Lean offset* ``b``: an estimate of the offset between the sensed and the true lean
+   (tilt-sensor bias), by an observer of the lean rate: ``z`` integrates the model's lean
+   acceleration at the corrected lean ``beta - b`` and both follow the prediction error
+   (:func:`lean_offset_update_k`, bandwidth ``w_bias``, ``|b| <= bias_max``). The law
+   uses ``beta - b`` as the lean. Without it a sensor bias ``b`` leaves the robot leaning
+   by ``-(1 + G_m (k_steer + kd) / (k_steer kp)) b`` (2.7 b for the defaults) in a steady
+   turn ``J_m w = G_m e``: alpha_dot does not decay.
+1. *Lean*: assign ``e'' = a_d = -kp e - kd e'`` and solve eq. (6) for the product that
+   gives it: ``w* = (-G_m cos b - I_m cos b sin b ad^2 - a_d) / (J_m sin b)``
+   (``sin b >= 0.2`` in the division; beyond the fall threshold only).
+2. *Wheel* (u6): the target ``gd* = s_g max(floor, |w*| / ad_cap)`` has a sign ``s_g``
+   and a floor fixed at t = 0; ``u6 = -k_roll (gd - gd*) + s_g (k_spin - k_roll) d`` with
+   ``d = max(s_g (gd* - gd) - floor, 0)``: the wheel relaxes smoothly to its target, and
+   spins up fast when it is more than a floor too slow (a barely rolling start whose lean
+   needs a product the steering could only give above ``ad_cap``); the dead band keeps
+   wheel-rate noise from being rectified near the target.
+   ``floor = max(gd_min, min(gd_floor, floor_frac |gd(0)|))``; ``s_g = sign(gd(0) +
+   gd_turn / 2)``, ``gd_turn`` the rolling rate of the lean's steady turn (with the lean's
+   growing mode ``e + e'/sqrt(G_m)``): the wheel keeps its direction (it may roll
+   backwards) unless it barely rolls the other way.
+3. *Steering* (u5): the rate ``ad* = w* / g`` that realises the product with the present
+   wheel rate ``g = gd`` (``g = s_g floor`` while the wheel is slower than the floor or
+   rolls the other way; never a division by a vanishing number), limited to ``ad_max``,
+   is tracked by backstepping: ``u5 = d(ad*)/dt - k_steer (ad - ad*)`` with ``d(ad*)/dt``
+   computed along the motion (``e''`` from the model, ``gd' = u6``).
+4. ``u5``, ``u6`` are limited to ``u5_max``, ``u6_max``.
 
-This law
---------
-1. *Roll schedule* (u6): the wheel rate relaxes to a floor of fixed sign,
-   ``u6_ref = -k_roll (gd - s_g floor)``, ``s_g = sign(gamma_dot(0))`` (+ at 0) and
-   ``floor = max(gd_min, min(gd_floor, floor_frac |gamma_dot(0)|))`` fixed at t = 0.
-   The floor is never zero: the lean is steered by the product ``ad gd`` and needs speed.
-2. *Lean* (u5): the lean jerk is assigned, ``e''' = v = -(c0 e + c1 e' + c2 e'')`` with
-   ``e''`` computed from the model (eq. 6), not measured, and characteristic polynomial
-   ``(s + p)(s^2 + 2 zeta w s + w^2)``.
-3. *Allocation*: ``h2 u5 + h3 u6 = v - h1 e'`` is solved in the damped least-squares
-   sense around ``(0, u6_ref)``::
+Why it converges. With the exact model and ``g = gd`` (no limit active), eq. (6) gives
+exactly ``e'' = -kp e - kd e' - J_m sin b gd eps`` with ``eps = ad - ad*``, and
+``eps' = -k_steer eps + 2 I_m cos b ad u5 / (J_m gd)``: a cascade, linear up to the last
+term, which is second order at the equilibrium (cos b -> 0). Linearised at the upright
+``(e, e', eps, gd - s_g floor) = 0`` the eigenvalues are ``-k_steer``, ``-k_roll`` and the
+roots of ``s^2 + kd s + kp`` (-6 +- 2j for the defaults); the offset observer adds a
+double root ``-w_bias`` (its errors obey ``x'' + 2 w_b x' + (h1 / G_m) w_b^2 x = 0``,
+h1 = G_m at the upright, whatever the controller does: separation). At the equilibrium
+``e = e' = 0`` and ``e'' = 0`` force ``w = 0``, hence ``alpha_dot -> 0``, while
+``gamma_dot -> s_g floor``. With model mismatch the lean equation becomes (linearised,
+``eps = 0``) ``e'' = -(r (kp + G_c) - G_t) e - r kd e'`` with ``r = J_t / J_c`` and G_t,
+G_c the plant's and the controller's G_m: for +-10 % on m, R, I_x in both
+(``0.90 <= r <= 1.11``, ``|G_t - r G_c| <= 9.4 s^-2``) the stiffness stays >= 30 s^-2
+(40 nominal), and the equilibrium is still ``e = w = 0``. Sensor noise and friction give
+bounded errors.
 
-       q   = v - h1 e' - h3 u6_ref
-       den = h2^2 + w_roll h3^2 + reg
-       u5  = h2 q / den,   u6 = u6_ref + w_roll h3 q / den
-
-   No division by a quantity that can vanish: ``den >= reg > 0``. When the wheel rolls
-   (|h2| = J_m |gd| >> sqrt(reg)) this is ``u5 = q / h2``, the exact linearisation of
-   the lean through the steering rate; when the wheel hardly rolls and alpha_dot is
-   large, the drive helps (the Prop. 1 mechanism); when both are small the command is
-   bounded instead of singular.
-4. ``u5``, ``u6`` are saturated at ``u5_max``, ``u6_max``.
-
-The lean subsystem is exactly linear when the model is exact (``reg`` only scales the
-loop gain by ``h2^2 / (h2^2 + reg)``). At the end e, e', e'' -> 0 and e'' = 0 forces
-``ad gd -> 0`` at upright, so ``alpha_dot -> 0`` while ``gamma_dot -> s_g floor``.
+Limits. The robot cannot stand still: upright with ``ad = gd = 0`` both inputs drop out of
+the lean jerk (eq. 7: ``h2 = h3 = 0``), so the wheel keeps rolling at the floor and the
+"rates well below their start" criterion is out of reach for starts that barely roll
+(``|gamma_dot(0)| < 2 gd_min``). Authority, and with it noise rejection, scales with the
+floor. Drive-torque limits bound how fast a barely rolling, strongly leaning start can
+be caught.
 """
 
 from __future__ import annotations
@@ -79,6 +103,8 @@ class ImprovedBalanceGains(BaseModel):
     ad_max: float = _pos(6.0, "limit on the steering-rate target [rad/s]")
     u5_max: float = _pos(40.0, "limit on |alpha_ddot| [rad/s^2]")
     u6_max: float = _pos(20.0, "limit on |gamma_ddot| [rad/s^2]")
+    w_bias: float = _pos(1.5, "bandwidth of the lean-offset observer (sensor bias) [rad/s]")
+    bias_max: float = _pos(0.05, "limit on the lean-offset estimate [rad]")
 
 
 @kernel
@@ -87,11 +113,12 @@ def _clip(x, lim):
 
 
 @kernel
-def improved_accelerations_k(pc, s, g, sg, floor):
-    """(u5, u6) of the improved law at (estimated) state s; sg, floor from the memory."""
+def improved_accelerations_k(pc, s, g, sg, floor, b_hat):
+    """(u5, u6) of the improved law at (estimated) state s, the lean taken as
+    ``s[3] - b_hat``; sg, floor, b_hat from the memory."""
     kp, kd, k_steer, k_roll, k_spin = g[0], g[1], g[2], g[3], g[4]
     ad_cap, ad_max, u5_max, u6_max = g[8], g[9], g[10], g[11]
-    beta, ad, bd, gd = s[3], s[5], s[6], s[7]
+    beta, ad, bd, gd = s[3] - b_hat, s[5], s[6], s[7]
     Gm, Im, Jm = reduced_coefficients_k(pc)
     sb = np.maximum(np.sin(beta), SIN_BETA_MIN)
     cb = np.cos(beta)
@@ -102,10 +129,12 @@ def improved_accelerations_k(pc, s, g, sg, floor):
     num = -Gm * cb - Im * cb * sb * ad * ad - a_d
     w_s = num / (Jm * sb)
     # 2. wheel: a target of fixed sign, at least the floor, raised when the product would
-    #    need a steering rate above ad_cap; fast towards the target from below, slow above
+    #    need a steering rate above ad_cap; relaxed at k_roll, plus k_spin on the part of a
+    #    shortfall beyond one floor (no rectification of wheel-rate noise near the target)
     gd_t = sg * np.maximum(floor, np.abs(w_s) / ad_cap)
     err_g = gd - gd_t
-    u6 = _clip(-where(sg * err_g < 0.0, k_spin, k_roll) * err_g, u6_max)
+    deficit = np.maximum(-sg * err_g - floor, 0.0)  # > 0: more than a floor too slow
+    u6 = _clip(-k_roll * err_g + sg * (k_spin - k_roll) * deficit, u6_max)
     # 3. steering: the rate that realises the product with the present wheel rate (the
     #    floor while the wheel is slower than that or rolls the other way)
     ok = sg * gd >= floor
@@ -123,9 +152,32 @@ def improved_accelerations_k(pc, s, g, sg, floor):
 
 
 @kernel
+def lean_offset_update_k(pc, s, g, b_hat, z, dt):
+    """One Euler step of the lean-offset observer: ``z`` predicts the lean rate from the
+    model (eq. 6 at the corrected lean ``beta - b_hat``), the prediction error moves both::
+
+        z' = e''_model(beta - b_hat) + 2 w_b (bd - z),   b_hat' = -(w_b^2 / G_m) (bd - z)
+
+    With the exact model and a constant offset b the errors (bd - z, b - b_hat) obey
+    ``x'' + 2 w_b x' + (h1 / G_m) w_b^2 x = 0`` (h1 of eq. 7, G_m at the upright) whatever
+    the controller does. Returns (b_hat, z)."""
+    Gm, Im, Jm = reduced_coefficients_k(pc)
+    wb = g[12]
+    r = s[6] - z
+    edd = lean_acceleration_k(pc, s[3] - b_hat, s[5], s[7])
+    z_new = z + dt * (edd + 2.0 * wb * r)
+    b_new = _clip(b_hat - dt * (wb * wb / Gm) * r, g[13])
+    return b_new, z_new
+
+
+@kernel
 def _law(t, s, pc, g, ref, cs, u):
-    u5, u6 = improved_accelerations_k(pc, s, g, cs[0], cs[1])
-    u1, u2 = computed_torque_k(pc, s[3], s[5], s[6], s[7], u5, u6)
+    b_hat, z = lean_offset_update_k(pc, s, g, cs[2], cs[4], t - cs[3])
+    cs[2] = b_hat
+    cs[3] = t
+    cs[4] = z
+    u5, u6 = improved_accelerations_k(pc, s, g, cs[0], cs[1], b_hat)
+    u1, u2 = computed_torque_k(pc, s[3] - b_hat, s[5], s[6], s[7], u5, u6)
     u[0] = u1
     u[1] = u2
 
@@ -145,6 +197,9 @@ def _init(s, pc, g, ref, cs):
     cs[0] = where(X >= 0.0, 1.0, -1.0)
     gd_floor, floor_frac, gd_min = g[5], g[6], g[7]
     cs[1] = np.maximum(gd_min, np.minimum(gd_floor, floor_frac * np.abs(gd0)))
+    cs[2] = 0.0 * gd0  # lean offset estimate
+    cs[3] = 0.0 * gd0  # time of the last sample
+    cs[4] = bd  # the observer's lean rate
 
 
 IMPROVED = register(
@@ -155,23 +210,25 @@ IMPROVED = register(
         gains=ImprovedBalanceGains,
         law=_law,
         init=_init,
-        n_memory=2,
-        describe="exact lean linearisation through alpha_dot, wheel rate relaxed to a floor, "
-                 "damped least-squares allocation (no singular division)",
+        n_memory=5,
+        describe="lean PD realised through alpha_dot*gamma_dot by a backstepped steering-rate "
+                 "loop; wheel rate relaxed to a floor; lean-offset (sensor bias) estimate",
+        extra={"stateful": True},
     )
 )
 
 
 # ----------------------------------------------------------------- analysis helpers
 def improved_accelerations(params, s: np.ndarray, gains: ImprovedBalanceGains | None = None,
-                           s0: np.ndarray | None = None):
-    """(u5, u6) of the law for states of shape (..., 8); memory from ``s0`` (default ``s``)."""
+                           s0: np.ndarray | None = None, lean_offset: float = 0.0):
+    """(u5, u6) of the law for states of shape (..., 8), with the memory written by the
+    law's init at ``s0`` (default ``s``) and the lean-offset estimate ``lean_offset``."""
     from ..model import phys_array
 
     g = IMPROVED.gain_vector(gains)
     sc = np.moveaxis(np.asarray(s, dtype=float), -1, 0)
     s0c = sc if s0 is None else np.moveaxis(np.asarray(s0, dtype=float), -1, 0)
     pc = phys_array(params)
-    cs = np.zeros((2,) + np.shape(s0c[7]))
+    cs = np.zeros((IMPROVED.n_memory,) + np.shape(s0c[7]))
     _init(s0c, pc, g, np.zeros(1), cs)
-    return improved_accelerations_k(pc, sc, g, cs[0], cs[1])
+    return improved_accelerations_k(pc, sc, g, cs[0], cs[1], lean_offset)
