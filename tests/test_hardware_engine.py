@@ -118,6 +118,13 @@ def test_numpy_and_numba_engines_agree_with_paper_realism(kind):
         np.testing.assert_allclose(np.asarray(getattr(b, f), float),
                                    np.asarray(getattr(a, f), float), rtol=0, atol=1e-12,
                                    err_msg=f)
+    # the limits hold in the runs: commands (recorded after on_sample) and motor torques
+    paper = Realism.preset("paper")
+    tmax = np.array([paper.act_steer_torque_max, paper.act_drive_torque_max])
+    lim = tmax if kind == "torque" else np.array([paper.act_steer_rate_max,
+                                                  paper.act_drive_rate_max])
+    assert np.all(np.abs(a.trajectory[:, up, 9:11]) <= lim)
+    assert np.all(np.abs(a.final_state[:, 8:10]) <= tmax)
     # they are in fact identical bit for bit on this platform (noise, friction smoothing,
     # sensor timing use only correctly rounded operations)
     np.testing.assert_array_equal(b.trajectory[:, up], a.trajectory[:, up])
