@@ -52,6 +52,14 @@ def test_presets_and_keys():
     assert (paper.camera_px_x, paper.camera_px_y) == (768, 576)
 
 
+def test_every_key_is_documented():
+    from pathlib import Path
+
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "hardware.md").read_text()
+    missing = [k for k in Realism.model_fields if f"`{k}`" not in doc]
+    assert not missing, f"keys missing from docs/hardware.md: {missing}"
+
+
 def test_from_values_overrides_and_errors():
     r = Realism.from_values("ideal", {"friction": "1", "gyro_noise": "0.01", "enc_wheel_cpr": 2048})
     assert r.friction is True and r.gyro_noise == 0.01 and r.enc_wheel_cpr == 2048
