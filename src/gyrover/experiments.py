@@ -247,6 +247,100 @@ def route_section(out: Path, quick: bool = False, progress=None) -> Section:
     return sec
 
 
+REALISM_CONTROLLERS = {"balance": ["paper", "improved"],
+                       "position": ["paper", "paper-tanh", "improved"],
+                       "line": ["paper", "paper-tanh", "improved"]}
+
+
+def realism_section(out: Path, quick: bool = False, progress=None) -> Section:
+    """Sec. 7 reproduced on the simulated hardware (``realism=paper``)."""
+    sec = Section("Sec. 7 on the simulated robot (realism = paper)")
+    sec.text("The same experiments with `realism=paper`: the controller sees the state "
+             "estimated from the encoders, gyros, tilt sensor and the 768 x 576 camera "
+             "(docs/hardware.md); the steering and drive motors have torque limits, a "
+             "torque lag and, for rate commands, inner PI velocity loops; joint friction of "
+             "eq. (29) acts in the torque model of eq. (1) and the controller compensates it "
+             "with the same model, as the paper does. One seeded run per law.")
+    rows = []
+    for task, names in REALISM_CONTROLLERS.items():
+        T = 10.0 if task == "balance" else (20.0 if quick else 40.0)
+        runs = {n: run(task, n, duration=T, realism="paper", seed=1) for n in names}
+        for n, r in runs.items():
+            s = r.summary
+            rows.append([task, n, s["fell"], s["t_fall"], s.get("time_to_goal"),
+                         s.get("final_distance_to_goal"), abs(s["final_lean_error"]),
+                         s["max_abs_lean_error"]])
+        fig = {"balance": "fig08_balance_realism.png", "position": "fig10_position_realism.png",
+               "line": "fig13_line_realism.png"}[task]
+        f = plots.save(plots.sensor_panels(
+            [(n, r.result) for n, r in runs.items()], f"{task}, realism = paper: true states "
+            "(sensor-data plot)", inputs=runs[names[0]].scenario.controller.plant), out / fig)
+        sec.figure(f, f"{task} with realism = paper: lean, lean rate, steering and wheel rates, "
+                      "and the commands.")
+        if task != "balance":
+            sc = runs["improved"].scenario
+            kw = ({"goal": tuple(sc.ref[:2])} if task == "position" else
+                  {"line": ((0.0, 0.0), (sc.values["line_x2"], sc.values["line_y2"]))})
+            f = plots.save(plots.xy_paths([(n, r.result) for n, r in runs.items()],
+                                          f"{task}, realism = paper: paths", **kw),
+                           out / fig.replace("realism", "realism_xy"))
+            sec.figure(f, f"{task} with realism = paper: contact-point paths.")
+        if progress:
+            progress()
+    sec.table(["task", "controller", "fell", "t_fall [s]", "time to goal [s]",
+               "final distance [m]", "final |β−π/2| [rad]", "max |β−π/2| [rad]"], rows)
+    return sec
+
+
+def robustness_section(out: Path, quick: bool = False, progress=None) -> Section:
+    """Monte Carlo robustness with realism = paper (``gyrover robustness``)."""
+    from .robustness import robustness
+
+    sec = Section("Robustness: 100 seeded variations per task (realism = paper)")
+    n = 20 if quick else 100
+    rows = []
+    for task, names in REALISM_CONTROLLERS.items():
+        ov = {"duration": 10.0} if task == "balance" else ({"duration": 20.0} if quick else {})
+        for name in names:
+            r = robustness(task, name, runs=n, seed=7, overrides=ov)
+            ttg = r.get("time_to_goal", {})
+            rows.append([task, name, r["runs"], r["success_rate"], r["fell"],
+                         ttg.get("p50"), ttg.get("p90"), r["max_abs_lean_error"]["p50"],
+                         r["max_abs_lean_error"]["p90"]])
+        if progress:
+            progress()
+    sec.text(f"Each run varies the sensor-noise seed, the plant's m, R and I_x (each by a "
+             f"factor uniform in [0.9, 1.1]; the controller keeps the nominal model) and the "
+             f"start (lean +-0.05 rad; tracking: position +-0.5 m, heading +-0.3 rad; balance: "
+             f"alpha_dot(0) +-20 %, gamma_dot(0) of the steady turn). Success: tracking, within "
+             f"0.05 m of the goal during the run and no fall; balance, no fall and, after 10 s, "
+             f"|beta - pi/2| < 0.02 rad with |alpha_dot| and |gamma_dot| below half their "
+             f"starting values. Reproduce one line with e.g. "
+             f"`gyrover robustness position --controller improved --runs {n} --seed 7`.")
+    sec.table(["task", "controller", "runs", "success rate", "fell", "time to goal p50 [s]",
+               "p90 [s]", "max |β−π/2| p50 [rad]", "p90 [rad]"], rows)
+    return sec
+
+
+def _warm_one(task: str, controller: str, realism: str) -> None:
+    run(task, controller, duration=0.002, realism=realism)
+
+
+def warm_engines(combos: list[tuple[str, str, str]], processes: int | None = None) -> None:
+    """Compile the engines of ``combos`` (task, controller, realism) in parallel processes;
+    they land in the on-disk JIT cache, so the runs that follow only load them."""
+    import os
+    from concurrent.futures import ProcessPoolExecutor
+
+    processes = processes or min(len(combos), os.cpu_count() or 1)
+    if processes <= 1:
+        for c in combos:
+            _warm_one(*c)
+        return
+    with ProcessPoolExecutor(processes) as ex:
+        list(ex.map(_warm_one, *zip(*combos, strict=True)))
+
+
 INTRO = """
 Reproduction of Ou & Xu, "Gyroscopically Stabilized Robot: Balance and Tracking", with the
 `gyrover` package. Every figure below is simulated from the model of Sec. 3 as derived
@@ -263,10 +357,18 @@ def reproduce(out: Path, quick: bool = False) -> Path:
     report = Report("Gyrover: balance and tracking, reproduced", INTRO)
     from functools import partial
 
+    from .study import reproduce_section as roa_section
+
     sections = [(balance_section, 3), (partial(tracking_section, "position"), 3),
-                (partial(tracking_section, "line"), 3), (route_section, 1)]
+                (partial(tracking_section, "line"), 3), (route_section, 1),
+                (realism_section, 3), (robustness_section, 3), (roa_section, 3)]
+    combos = [("balance", "paper", "ideal"), ("route", "improved", "ideal")]
+    for t, names in REALISM_CONTROLLERS.items():
+        combos += [(t, n, r) for n in names for r in ("ideal", "paper")]
     progress, task = _progress(sum(k for _, k in sections), "reproducing Sec. 7")
     with progress:
+        progress.console.print("compiling the simulation engines (cached after the first run)")
+        warm_engines(combos)
         for fn, _ in sections:
             report.add(fn(out, quick=quick, progress=lambda: progress.advance(task)))
     return report.write(out)
