@@ -282,3 +282,17 @@ def test_paper_realism_robustness_study():
     assert r["realism"] == "paper" and r["fell"] == 0
     assert r["success_rate"] >= 0.95
     assert r["final_lean_error"]["max"] < 0.005
+
+
+def test_uncompensated_friction_does_not_tip_the_lean_loop():
+    """Realism paper without friction compensation: the drive friction holds the wheel
+    below its floor. The steering target divides by the actual wheel rate (not by the
+    floor, which would scale the lean loop's gain by gd / floor and, below about
+    G_m / (kp + G_m) = 0.54, leave gravity uncompensated: a drift into a steady turn with
+    alpha_dot ~ 2 rad/s was the result). The criterion still holds in >= 90 % of runs."""
+    from gyrover.robustness import robustness
+
+    r = robustness("balance", "improved", runs=20, seed=1,
+                   overrides={"duration": 10.0, "friction_comp": 0.0})
+    assert r["fell"] == 0 and r["success_rate"] >= 0.9
+    assert r["final_lean_error"]["max"] < 0.01

@@ -36,8 +36,10 @@ Law (all quantities from the estimated state and the controller's model)
    growing mode ``e + e'/sqrt(G_m)``): the wheel keeps its direction (it may roll
    backwards) unless it barely rolls the other way.
 3. *Steering* (u5): the rate ``ad* = w* / g`` that realises the product with the present
-   wheel rate ``g = gd`` (``g = s_g floor`` while the wheel is slower than the floor or
-   rolls the other way; never a division by a vanishing number), limited to ``ad_max``,
+   wheel rate ``g = gd`` (``g = s_g gd_min / 2`` while the wheel is slower than that or
+   rolls the other way: never a division by a vanishing number; and never by more than
+   gd, which would scale the lean loop's gain by ``gd / g`` and, below about
+   ``G_m / (kp + G_m)``, leave gravity uncompensated), limited to ``ad_max``,
    is tracked by backstepping: ``u5 = d(ad*)/dt - k_steer (ad - ad*)`` with ``d(ad*)/dt``
    computed along the motion (``e''`` from the model, ``gd' = u6``).
 4. ``u5``, ``u6`` are limited to ``u5_max``, ``u6_max``.
@@ -135,10 +137,12 @@ def improved_accelerations_k(pc, s, g, sg, floor, b_hat):
     err_g = gd - gd_t
     deficit = np.maximum(-sg * err_g - floor, 0.0)  # > 0: more than a floor too slow
     u6 = _clip(-k_roll * err_g + sg * (k_spin - k_roll) * deficit, u6_max)
-    # 3. steering: the rate that realises the product with the present wheel rate (the
-    #    floor while the wheel is slower than that or rolls the other way)
-    ok = sg * gd >= floor
-    gdg = where(ok, gd, sg * floor)
+    # 3. steering: the rate that realises the product with the present wheel rate (half
+    #    gd_min while the wheel is slower than that or rolls the other way; dividing by
+    #    anything larger than gd would cut the lean loop's gain, and below about
+    #    G_m / (kp + G_m) of it gravity is no longer compensated)
+    ok = sg * gd >= 0.5 * g[7]
+    gdg = where(ok, gd, sg * 0.5 * g[7])
     dgdg = where(ok, u6, 0.0)
     ad_raw = w_s / gdg
     ad_t = _clip(ad_raw, ad_max)
@@ -172,7 +176,8 @@ def lean_offset_update_k(pc, s, g, b_hat, z, dt):
 
 @kernel
 def _law(t, s, pc, g, ref, cs, u):
-    b_hat, z = lean_offset_update_k(pc, s, g, cs[2], cs[4], t - cs[3])
+    dt = t - cs[3]
+    b_hat, z = lean_offset_update_k(pc, s, g, cs[2], cs[4], dt)
     cs[2] = b_hat
     cs[3] = t
     cs[4] = z
