@@ -240,6 +240,24 @@ def test_numba_engine_equals_numpy_engine(robust_batch):
     np.testing.assert_allclose(b.trajectory, a.trajectory, rtol=1e-12, atol=1e-12)
 
 
+def test_engines_agree_under_paper_realism(robust_batch):
+    """Sensors, estimator, motor lag, torque limits, friction and its compensation: the
+    compiled engine still runs the law exactly as the numpy engine does."""
+    from gyrover._rng import seed_for
+    from gyrover.hardware import Realism, build_robot
+
+    robot = build_robot("torque", Realism.preset("paper"))
+    s0, pp, pc = robust_batch
+    k = slice(0, 4)
+    kw = dict(plant_params=pp[k], ctrl_params=pc[k], robot=robot, hw_params=robot.hp,
+              seeds=seed_for(5, np.arange(4)), duration=1.0, control_period=5e-3)
+    a = simulate_batch(IMPROVED, s0[k], engine="numpy", **kw)
+    b = simulate_batch(IMPROVED, s0[k], engine="numba", **kw)
+    for f in ("final_state", "max_abs_lean_error", "final_input"):
+        np.testing.assert_allclose(getattr(b, f), getattr(a, f), rtol=1e-12, atol=1e-12,
+                                   err_msg=f)
+
+
 # ---------------------------------------------------------------- with the hardware layer
 def test_lean_offset_estimate_removes_the_steady_turn_of_a_tilt_bias():
     """A tilt sensor reading 0.005 rad too high (everything else exact): without the offset
