@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from gyrover import Params
-from gyrover.control import list_controllers
+from gyrover.control import get_controller, list_controllers
 from gyrover.control.balance import steady_turn_gamma_dot
 from gyrover.scenario import load_scenario
 from gyrover.sim import simulate, simulate_batch
@@ -57,7 +57,7 @@ def test_numba_engine_equals_numpy_engine(c):
 
 
 def test_batch_equals_single_runs():
-    c = list_controllers("balance")[0]
+    c = get_controller("balance", "paper")
     rng = np.random.default_rng(3)
     s0 = starts("balance", 5, rng)
     b = simulate_batch(c, s0, engine="numba", plant_params=P.as_array(), duration=4.0)
@@ -68,7 +68,7 @@ def test_batch_equals_single_runs():
 
 
 def test_fallen_runs_are_masked_and_reported():
-    c = list_controllers("balance")[0]
+    c = get_controller("balance", "paper")
     s0 = np.array([[0, 0, 0, math.pi / 2 + 0.1, 0, 0.5, 0, 0.0],   # far outside D: may fall
                    [0, 0, 0, math.pi / 2 + 0.1, 0, 0.5, 0,
                     steady_turn_gamma_dot(P, math.pi / 2 + 0.1, 0.5)]])
@@ -85,7 +85,7 @@ def test_fallen_runs_are_masked_and_reported():
 
 
 def test_engine_rejects_bad_arguments():
-    c = list_controllers("balance")[0]
+    c = get_controller("balance", "paper")
     with pytest.raises(ValueError):
         simulate_batch(c, np.zeros((2, 8)), plant_params=np.ones(4), duration=1.0)
     with pytest.raises(ValueError):
