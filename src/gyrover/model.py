@@ -40,7 +40,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._jit import kernel
+from ._jit import kernel, where
 from .params import Params
 
 __all__ = [
@@ -74,23 +74,73 @@ B.setflags(write=False)
 
 
 # --------------------------------------------------------------------------- kernels
+# sin and cos of one angle at once, in plain IEEE arithmetic: Cody-Waite reduction by
+# pi/2 (four-part constant, 26-bit parts: exact products for |k| < 2^27) and the fdlibm
+# minimax polynomials on [-pi/4, pi/4]. Error at most 2 ulp for |x| < 2e8 rad (degrading
+# beyond). No library call and no branch, so (i) the numpy and the numba engines compute
+# the same bits, (ii) a compiled loop over runs can use SIMD, and (iii) it costs a
+# fraction of two libm calls. Every trigonometric function of beta and alpha in the
+# kernels below goes through it, once per angle per evaluation.
+_TWO_OVER_PI = 6.36619772367581382433e-01
+_PIO2_1 = 1.5707963109016418  # 0x1.921fb5p+0: first 26 bits of pi/2
+_PIO2_2 = 1.5893254712295857e-08  # 0x1.110b46p-26: next 26 bits
+_PIO2_3 = 6.123233932053594e-17  # 0x1.1a6263p-54: next 26 bits
+_PIO2_4 = 6.36831716351095e-25  # the rest, rounded
+_S1, _S2, _S3 = -1.66666666666666324348e-01, 8.33333333332248946124e-03, -1.98412698298579493134e-04
+_S4, _S5, _S6 = 2.75573137070700676789e-06, -2.50507602534068634195e-08, 1.58969099521155010221e-10
+_C1, _C2, _C3 = 4.16666666666666019037e-02, -1.38888888888741095749e-03, 2.48015872894767294178e-05
+_C4, _C5, _C6 = -2.75573143513906633035e-07, 2.08757232129817482790e-09, -1.13596475577881948265e-11
+
+
 @kernel
-def mass_terms_k(p, beta):
-    """Entries (M11, M13, M22, M33) of M(q), eq. (1)."""
-    m, R, Ix, Iz = p[0], p[1], p[2], p[3]
+def sincos_k(x):
+    """(sin x, cos x) by one shared range reduction (about 1 ulp; see the note above)."""
+    k = np.rint(x * _TWO_OVER_PI)
+    r = (((x - k * _PIO2_1) - k * _PIO2_2) - k * _PIO2_3) - k * _PIO2_4
+    z = r * r
+    sp = r + r * z * (_S1 + z * (_S2 + z * (_S3 + z * (_S4 + z * (_S5 + z * _S6)))))
+    cp = 1.0 - 0.5 * z + z * z * (_C1 + z * (_C2 + z * (_C3 + z * (_C4 + z * (_C5 + z * _C6)))))
+    q = k - 4.0 * np.floor(0.25 * k)  # quadrant 0..3
+    odd = (q == 1.0) | (q == 3.0)
+    sn = where(odd, cp, sp)
+    cs = where(odd, sp, cp)
+    return where(q >= 2.0, -sn, sn), where((q == 1.0) | (q == 2.0), -cs, cs)
+
+
+# The ``*_s_k`` kernels take the physical parameters as scalars (m, R, Ix, Iz, g) and
+# sin/cos of beta precomputed: no array argument, so a compiled loop over runs inlines
+# and vectorises them (the fused engine of gyrover.batch); the array kernels below call
+# them, so every engine executes the same operations in the same order.
+@kernel
+def mass_terms_s_k(m, R, Ix, Iz, sb, cb):
+    """(M11, M13, M22, M33) from scalar parameters and sb = sin(beta), cb = cos(beta)."""
     J = Iz + m * R * R
-    cb = np.cos(beta)
-    sb = np.sin(beta)
     return Ix * sb * sb + J * cb * cb, J * cb, Ix + m * R * R, J
 
 
 @kernel
-def nonlinear_terms_k(p, beta, ad, bd, gd):
-    """Entries (N1, N2, N3) of N(q, qd), eq. (1)."""
-    m, R, Ix, Iz, g = p[0], p[1], p[2], p[3], p[4]
+def mass_terms_sc_k(p, sb, cb):
+    """(M11, M13, M22, M33) from sb = sin(beta), cb = cos(beta)."""
+    return mass_terms_s_k(p[0], p[1], p[2], p[3], sb, cb)
+
+
+@kernel
+def mass_terms_k(p, beta):
+    """Entries (M11, M13, M22, M33) of M(q), eq. (1)."""
+    sb, cb = sincos_k(beta)
+    return mass_terms_sc_k(p, sb, cb)
+
+
+@kernel
+def nonlinear_terms_sc_k(p, sb, cb, ad, bd, gd):
+    """(N1, N2, N3) from sb = sin(beta), cb = cos(beta)."""
+    return nonlinear_terms_s_k(p[0], p[1], p[2], p[3], p[4], sb, cb, ad, bd, gd)
+
+
+@kernel
+def nonlinear_terms_s_k(m, R, Ix, Iz, g, sb, cb, ad, bd, gd):
+    """(N1, N2, N3) from scalar parameters and sb, cb."""
     mR2 = m * R * R
-    sb = np.sin(beta)
-    cb = np.cos(beta)
     K = Iz - Ix + mR2
     n1 = K * 2.0 * sb * cb * ad * bd + Iz * sb * bd * gd
     n2 = -m * g * R * cb - (Iz + mR2) * sb * ad * gd - K * cb * sb * ad * ad
@@ -99,28 +149,51 @@ def nonlinear_terms_k(p, beta, ad, bd, gd):
 
 
 @kernel
+def nonlinear_terms_k(p, beta, ad, bd, gd):
+    """Entries (N1, N2, N3) of N(q, qd), eq. (1)."""
+    sb, cb = sincos_k(beta)
+    return nonlinear_terms_sc_k(p, sb, cb, ad, bd, gd)
+
+
+@kernel
 def reduced_coefficients_k(p):
     """(G_m, I_m, J_m) of eq. (6), general I_z."""
-    m, R, Ix, Iz, g = p[0], p[1], p[2], p[3], p[4]
+    return reduced_coefficients_s_k(p[0], p[1], p[2], p[3], p[4])
+
+
+@kernel
+def reduced_coefficients_s_k(m, R, Ix, Iz, g):
+    """(G_m, I_m, J_m) of eq. (6) from scalar parameters."""
     mR2 = m * R * R
     M22 = Ix + mR2
     return m * g * R / M22, (Iz - Ix + mR2) / M22, (Iz + mR2) / M22
 
 
 @kernel
-def lean_acceleration_k(p, beta, ad, gd):
-    """beta_ddot of eq. (6) (corrected: alpha_dot is squared in the I_m term)."""
-    Gm, Im, Jm = reduced_coefficients_k(p)
-    sb = np.sin(beta)
-    cb = np.cos(beta)
+def lean_acceleration_sc_k(Gm, Im, Jm, sb, cb, ad, gd):
+    """beta_ddot of eq. (6) from the reduced coefficients and sb, cb."""
     return -Gm * cb - Im * cb * sb * ad * ad - Jm * sb * ad * gd
 
 
 @kernel
-def accelerations_k(p, beta, ad, bd, gd, u1, u2):
-    """Solve eq. (1) for (alpha_ddot, beta_ddot, gamma_ddot) with torques (u1, u2)."""
-    M11, M13, M22, M33 = mass_terms_k(p, beta)
-    n1, n2, n3 = nonlinear_terms_k(p, beta, ad, bd, gd)
+def lean_acceleration_k(p, beta, ad, gd):
+    """beta_ddot of eq. (6) (corrected: alpha_dot is squared in the I_m term)."""
+    Gm, Im, Jm = reduced_coefficients_k(p)
+    sb, cb = sincos_k(beta)
+    return lean_acceleration_sc_k(Gm, Im, Jm, sb, cb, ad, gd)
+
+
+@kernel
+def accelerations_sc_k(p, sb, cb, ad, bd, gd, u1, u2):
+    """:func:`accelerations_k` from sb = sin(beta), cb = cos(beta)."""
+    return accelerations_s_k(p[0], p[1], p[2], p[3], p[4], sb, cb, ad, bd, gd, u1, u2)
+
+
+@kernel
+def accelerations_s_k(m, R, Ix, Iz, g, sb, cb, ad, bd, gd, u1, u2):
+    """:func:`accelerations_k` from scalar parameters and sb, cb."""
+    M11, M13, M22, M33 = mass_terms_s_k(m, R, Ix, Iz, sb, cb)
+    n1, n2, n3 = nonlinear_terms_s_k(m, R, Ix, Iz, g, sb, cb, ad, bd, gd)
     f1 = n1 + u1
     f3 = n3 + u2
     det = M11 * M33 - M13 * M13
@@ -128,22 +201,51 @@ def accelerations_k(p, beta, ad, bd, gd, u1, u2):
 
 
 @kernel
-def computed_torque_k(p, beta, ad, bd, gd, u5, u6):
-    """Torques (u1, u2) that give alpha_ddot = u5, gamma_ddot = u6 (inverse of eqs. 3-5)."""
-    M11, M13, M22, M33 = mass_terms_k(p, beta)
-    n1, n2, n3 = nonlinear_terms_k(p, beta, ad, bd, gd)
+def accelerations_k(p, beta, ad, bd, gd, u1, u2):
+    """Solve eq. (1) for (alpha_ddot, beta_ddot, gamma_ddot) with torques (u1, u2)."""
+    sb, cb = sincos_k(beta)
+    return accelerations_sc_k(p, sb, cb, ad, bd, gd, u1, u2)
+
+
+@kernel
+def computed_torque_sc_k(p, sb, cb, ad, bd, gd, u5, u6):
+    """:func:`computed_torque_k` from sb = sin(beta), cb = cos(beta)."""
+    return computed_torque_s_k(p[0], p[1], p[2], p[3], p[4], sb, cb, ad, bd, gd, u5, u6)
+
+
+@kernel
+def computed_torque_s_k(m, R, Ix, Iz, g, sb, cb, ad, bd, gd, u5, u6):
+    """:func:`computed_torque_k` from scalar parameters and sb, cb."""
+    M11, M13, M22, M33 = mass_terms_s_k(m, R, Ix, Iz, sb, cb)
+    n1, n2, n3 = nonlinear_terms_s_k(m, R, Ix, Iz, g, sb, cb, ad, bd, gd)
     u3 = M11 * u5 + M13 * u6
     u4 = M13 * u5 + M33 * u6
     return u3 - n1, u4 - n3
 
 
 @kernel
+def computed_torque_k(p, beta, ad, bd, gd, u5, u6):
+    """Torques (u1, u2) that give alpha_ddot = u5, gamma_ddot = u6 (inverse of eqs. 3-5)."""
+    sb, cb = sincos_k(beta)
+    return computed_torque_sc_k(p, sb, cb, ad, bd, gd, u5, u6)
+
+
+@kernel
+def torque_rates_s_k(m, R, Ix, Iz, g, alpha, beta, ad, bd, gd, u1, u2):
+    """(x_dot, y_dot, alpha_ddot, beta_ddot, gamma_ddot) of the torque model, scalar form."""
+    sa, ca = sincos_k(alpha)
+    sb, cb = sincos_k(beta)
+    aa, bb, gg = accelerations_s_k(m, R, Ix, Iz, g, sb, cb, ad, bd, gd, u1, u2)
+    return R * gd * ca, R * gd * sa, aa, bb, gg
+
+
+@kernel
 def torque_deriv_k(p, s, u, ds):
     """ds/dt of the 8-state under torques u (eq. 1 with the contact kinematics eq. 17)."""
-    R = p[1]
-    aa, bb, gg = accelerations_k(p, s[3], s[5], s[6], s[7], u[0], u[1])
-    ds[0] = R * s[7] * np.cos(s[2])
-    ds[1] = R * s[7] * np.sin(s[2])
+    xd, yd, aa, bb, gg = torque_rates_s_k(p[0], p[1], p[2], p[3], p[4], s[2], s[3], s[5],
+                                          s[6], s[7], u[0], u[1])
+    ds[0] = xd
+    ds[1] = yd
     ds[2] = s[5]
     ds[3] = s[6]
     ds[4] = s[7]
@@ -156,8 +258,9 @@ def torque_deriv_k(p, s, u, ds):
 def velocity_deriv_k(p, s, u, ds):
     """ds/dt of the 8-state under rate commands u = (u_alpha, u_gamma), eq. (18)."""
     R = p[1]
-    ds[0] = R * u[1] * np.cos(s[2])
-    ds[1] = R * u[1] * np.sin(s[2])
+    sa, ca = sincos_k(s[2])
+    ds[0] = R * u[1] * ca
+    ds[1] = R * u[1] * sa
     ds[2] = u[0]
     ds[3] = s[6]
     ds[4] = u[1]
@@ -169,9 +272,10 @@ def velocity_deriv_k(p, s, u, ds):
 @kernel
 def energy_k(p, beta, ad, bd, gd):
     """Total energy T + U, with T = qd^T M qd / 2 and U = m g R sin(beta)."""
-    M11, M13, M22, M33 = mass_terms_k(p, beta)
+    sb, cb = sincos_k(beta)
+    M11, M13, M22, M33 = mass_terms_sc_k(p, sb, cb)
     T = 0.5 * (M11 * ad * ad + 2.0 * M13 * ad * gd + M22 * bd * bd + M33 * gd * gd)
-    return T + p[0] * p[4] * p[1] * np.sin(beta)
+    return T + p[0] * p[4] * p[1] * sb
 
 
 # ------------------------------------------------------------------ public array API

@@ -35,7 +35,13 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from .._jit import kernel, where
-from ..model import computed_torque_k, lean_acceleration_k, reduced_coefficients_k
+from ..model import (
+    computed_torque_s_k,
+    lean_acceleration_sc_k,
+    reduced_coefficients_k,
+    reduced_coefficients_s_k,
+    sincos_k,
+)
 from .base import Controller, register
 
 __all__ = [
@@ -61,15 +67,20 @@ class BalanceGains(BaseModel):
 
 
 @kernel
-def lean_jerk_coefficients_k(p, beta, ad, gd):
-    """(h1, h2, h3) of eq. (7), corrected."""
-    Gm, Im, Jm = reduced_coefficients_k(p)
-    sb = np.sin(beta)
-    cb = np.cos(beta)
-    h1 = Gm * sb - Im * np.cos(2.0 * beta) * ad * ad - Jm * cb * ad * gd
+def lean_jerk_coefficients_sc_k(Gm, Im, Jm, sb, cb, ad, gd):
+    """(h1, h2, h3) of eq. (7) from the reduced coefficients and sb, cb."""
+    h1 = Gm * sb - Im * (cb * cb - sb * sb) * ad * ad - Jm * cb * ad * gd
     h2 = -Im * 2.0 * sb * cb * ad - Jm * sb * gd
     h3 = -Jm * sb * ad
     return h1, h2, h3
+
+
+@kernel
+def lean_jerk_coefficients_k(p, beta, ad, gd):
+    """(h1, h2, h3) of eq. (7), corrected."""
+    Gm, Im, Jm = reduced_coefficients_k(p)
+    sb, cb = sincos_k(beta)
+    return lean_jerk_coefficients_sc_k(Gm, Im, Jm, sb, cb, ad, gd)
 
 
 @kernel
@@ -81,23 +92,46 @@ def lyapunov_v_k(k1, e, ed, edd):
 
 
 @kernel
-def balance_accelerations_k(pc, s, k1, k2, s0, h3_min):
-    """(u5, u6) of eqs. (8)-(9) / Sec. 7.1 at state s."""
-    beta, ad, bd, gd = s[3], s[5], s[6], s[7]
+def balance_accelerations_sc_k(pc, s, sb, cb, k1, k2, s0, h3_min):
+    """:func:`balance_accelerations_k` with sb = sin(beta), cb = cos(beta) given."""
+    return balance_accelerations_s_k(pc[0], pc[1], pc[2], pc[3], pc[4], s[3], sb, cb, s[5],
+                                     s[6], s[7], k1, k2, s0, h3_min)
+
+
+@kernel
+def balance_accelerations_s_k(m, R, Ix, Iz, g, beta, sb, cb, ad, bd, gd, k1, k2, s0, h3_min):
+    """(u5, u6) of Prop. 1 from scalar parameters and state (sb, cb of beta given)."""
+    Gm, Im, Jm = reduced_coefficients_s_k(m, R, Ix, Iz, g)
     e = beta - 0.5 * np.pi
-    edd = lean_acceleration_k(pc, beta, ad, gd)
+    edd = lean_acceleration_sc_k(Gm, Im, Jm, sb, cb, ad, gd)
     V = lyapunov_v_k(k1, e, bd, edd)
     u5 = -(ad - s0 * np.sqrt(np.sqrt(k2 * V)))
-    h1, h2, h3 = lean_jerk_coefficients_k(pc, beta, ad, gd)
+    h1, h2, h3 = lean_jerk_coefficients_sc_k(Gm, Im, Jm, sb, cb, ad, gd)
     h3s = where(np.abs(h3) < h3_min, where(h3 >= 0.0, h3_min, -h3_min), h3)
     num = (2.0 + k1) * e + (3.0 + 2.0 * k1) * bd + (2.0 + k1) * edd + h1 * bd + h2 * u5
     return u5, -num / h3s
 
 
 @kernel
+def balance_accelerations_k(pc, s, k1, k2, s0, h3_min):
+    """(u5, u6) of eqs. (8)-(9) / Sec. 7.1 at state s."""
+    sb, cb = sincos_k(s[3])
+    return balance_accelerations_sc_k(pc, s, sb, cb, k1, k2, s0, h3_min)
+
+
+@kernel
+def balance_torques_s_k(m, R, Ix, Iz, g, beta, ad, bd, gd, k1, k2, s0, h3_min):
+    """Torques (u1, u2) of Prop. 1 realised by eqs. (3)-(5), scalar form (the whole law)."""
+    sb, cb = sincos_k(beta)
+    u5, u6 = balance_accelerations_s_k(m, R, Ix, Iz, g, beta, sb, cb, ad, bd, gd, k1, k2, s0,
+                                       h3_min)
+    return computed_torque_s_k(m, R, Ix, Iz, g, sb, cb, ad, bd, gd, u5, u6)
+
+
+@kernel
 def _law(t, s, pc, g, ref, cs, u):
-    u5, u6 = balance_accelerations_k(pc, s, g[0], g[1], cs[0], g[2])
-    u1, u2 = computed_torque_k(pc, s[3], s[5], s[6], s[7], u5, u6)
+    u1, u2 = balance_torques_s_k(pc[0], pc[1], pc[2], pc[3], pc[4], s[3], s[5], s[6], s[7],
+                                 g[0], g[1], cs[0], g[2])
     u[0] = u1
     u[1] = u2
 

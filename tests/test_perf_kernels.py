@@ -1,0 +1,154 @@
+"""Speed-motivated kernels and engines give the same numbers: polynomial sin/cos, the
+scalar-argument kernels, and the fused Prop. 1 engine (bit for bit with the generic one)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from numba import njit
+
+from gyrover import Params, model
+from gyrover.batch import _fused_template, compile_engine, rollout_numba
+from gyrover.control import balance as bal
+from gyrover.control import get_controller
+from gyrover.sim import make_batch_spec, rollout_numpy
+from gyrover.study import steady_turn_gamma_dot_v
+
+P = Params()
+FIELDS = ("final_state", "fell", "t_fall", "max_abs_lean_error", "final_input")
+
+
+@pytest.mark.parametrize("lo, hi", [(-1.0, 1.0), (0.3, 2.9), (-100.0, 100.0), (-1e5, 1e5),
+                                    (1e6, 1e8)])
+def test_sincos_within_two_ulp_of_libm(lo, hi):
+    x = np.random.default_rng(0).uniform(lo, hi, 200_000)
+    s, c = model.sincos_k(x)
+    for mine, ref in ((s, np.sin(x)), (c, np.cos(x))):
+        assert np.max(np.abs(mine - ref)) <= 2.3e-16
+        assert np.max(np.abs(mine - ref) / np.spacing(np.abs(ref))) <= 2.0
+
+
+def test_sincos_special_points():
+    for k in range(-8, 9):
+        s, c = model.sincos_k(k * math.pi / 2)
+        assert abs(s - math.sin(k * math.pi / 2)) < 1e-15
+        assert abs(c - math.cos(k * math.pi / 2)) < 1e-15
+    s, c = model.sincos_k(0.0)
+    assert s == 0.0 and c == 1.0
+
+
+@njit
+def _sincos_loop(x):
+    out = np.empty((2, x.size))
+    for i in range(x.size):
+        out[0, i], out[1, i] = model.sincos_k(x[i])
+    return out
+
+
+def test_sincos_numba_equals_numpy_bitwise():
+    x = np.random.default_rng(1).uniform(-60, 60, 50_000)
+    s, c = model.sincos_k(x)
+    o = _sincos_loop(x)
+    np.testing.assert_array_equal(o[0], s)
+    np.testing.assert_array_equal(o[1], c)
+
+
+def test_scalar_kernels_equal_array_kernels():
+    rng = np.random.default_rng(2)
+    n = 50
+    b, ad, bd, gd = (rng.uniform(0.3, 2.8, n), rng.normal(size=n), rng.normal(size=n),
+                     rng.normal(size=n) * 5)
+    u1, u2 = rng.normal(size=n), rng.normal(size=n)
+    p = P.as_array()
+    sb, cb = model.sincos_k(b)
+    args = (p[0], p[1], p[2], p[3], p[4])
+    for a, r in zip(model.accelerations_s_k(*args, sb, cb, ad, bd, gd, u1, u2),
+                    model.accelerations_k(p, b, ad, bd, gd, u1, u2), strict=True):
+        np.testing.assert_array_equal(a, r)
+    for a, r in zip(model.computed_torque_s_k(*args, sb, cb, ad, bd, gd, u1, u2),
+                    model.computed_torque_k(p, b, ad, bd, gd, u1, u2), strict=True):
+        np.testing.assert_array_equal(a, r)
+    s = np.stack([np.zeros(n), np.zeros(n), rng.normal(size=n), b, np.zeros(n), ad, bd, gd])
+    ds = np.empty_like(s)
+    model.torque_deriv_k(p[:, None], s, np.stack([u1, u2]), ds)
+    acc = model.accelerations_k(p[:, None], b, ad, bd, gd, u1, u2)
+    for j, a in zip((5, 6, 7), acc, strict=True):
+        np.testing.assert_array_equal(ds[j], a)
+    g = bal.BalanceGains(k1=2.0, k2=0.5)
+    s0 = np.where(ad > 0, 1.0, -1.0)
+    u = bal.balance_torques_s_k(*args, b, ad, bd, gd, g.k1, g.k2, s0, g.h3_min)
+    u5, u6 = bal.balance_accelerations_k(p[:, None], s, g.k1, g.k2, s0, g.h3_min)
+    ref = model.computed_torque_k(p[:, None], b, ad, bd, gd, u5, u6)
+    np.testing.assert_array_equal(u[0], ref[0])
+    np.testing.assert_array_equal(u[1], ref[1])
+    # cos 2b through sin/cos: the corrected h's agree with the closed form to rounding
+    h1, _, _ = bal.lean_jerk_coefficients(P, b, ad, gd)
+    Gm, Im, Jm = P.Gm, P.Im, P.Jm
+    ref_h1 = Gm * np.sin(b) - Im * np.cos(2 * b) * ad**2 - Jm * np.cos(b) * ad * gd
+    np.testing.assert_allclose(h1, ref_h1, rtol=1e-13, atol=1e-13)
+
+
+def _spec(n, duration=1.5, record=None, max_step=1e-3, seed=3, beta_min=0.3):
+    rng = np.random.default_rng(seed)
+    c = get_controller("balance", "paper")
+    s0 = np.zeros((n, 8))
+    s0[:, 2] = rng.uniform(-3, 3, n)
+    s0[:, 3] = math.pi / 2 + rng.uniform(-1.1, 1.1, n)  # some of them fall
+    s0[:, 5] = rng.choice([-1, 1], n) * rng.uniform(0.05, 1.5, n)
+    s0[:, 6] = rng.uniform(-1, 1, n)
+    s0[:, 7] = steady_turn_gamma_dot_v(P, s0[:, 3], s0[:, 5])
+    pp = np.repeat(P.as_array()[None], n, 0)
+    pp[:, 0] *= rng.uniform(0.9, 1.1, n)  # true mass differs from the controller's
+    g = np.repeat(c.gain_vector()[None], n, 0)
+    g[:, 0] = rng.uniform(1, 3, n)
+    g[:, 1] = rng.uniform(0.5, 2, n)
+    return make_batch_spec(c, s0, plant_params=pp, ctrl_params=P.as_array(), gains=g,
+                           duration=duration, record_period=record, max_step=max_step,
+                           beta_min=beta_min)
+
+
+@pytest.mark.parametrize("n, record, max_step", [(13, 0.1, 1e-3), (8, None, 5e-4),
+                                                 (1, 0.05, 1e-3), (29, None, 1e-3)])
+def test_fused_engine_equals_generic_bit_for_bit(n, record, max_step):
+    spec = _spec(n, record=record, max_step=max_step)
+    assert _fused_template(spec) is not None
+    a = rollout_numba(spec, fused=True)
+    b = rollout_numba(spec, fused=False)
+    for f in FIELDS:
+        np.testing.assert_array_equal(getattr(a, f), getattr(b, f), err_msg=f)
+    if record:
+        np.testing.assert_array_equal(a.trajectory, b.trajectory)
+        np.testing.assert_array_equal(a.t, b.t)
+    if n > 1:
+        assert a.fell.any() and not a.fell.all()  # both branches exercised
+
+
+def test_fused_engine_matches_numpy_reference():
+    spec = _spec(11, duration=1.0, record=0.1)
+    a = rollout_numba(spec, fused=True)
+    b = rollout_numpy(spec)
+    for f in FIELDS:
+        np.testing.assert_allclose(np.asarray(getattr(a, f), float),
+                                   np.asarray(getattr(b, f), float), rtol=1e-12, atol=1e-12,
+                                   err_msg=f)
+
+
+def test_fused_engine_only_for_what_it_covers(monkeypatch):
+    spec = _spec(3)
+    assert _fused_template(spec) is not None
+    from gyrover.tasks import get_task
+
+    c = get_controller("position", "paper")
+    other = make_batch_spec(c, np.zeros((2, 8)) + [0, 0, 0, math.pi / 2, 0, 0, 0, 0],
+                            plant_params=P.as_array(), duration=0.1,
+                            distance=get_task("position").distance, ref=[0.0, 0.0])
+    assert _fused_template(other) is None
+    with_goal = make_batch_spec(spec.controller, spec.s0, plant_params=P.as_array(),
+                                duration=0.1, distance=get_task("position").distance,
+                                ref=[0.0, 0.0])
+    assert _fused_template(with_goal) is None
+    monkeypatch.setenv("GYROVER_FUSED", "0")
+    assert "generated by gyrover.batch (fused" not in open(
+        __import__("sys").modules[compile_engine(spec).__module__].__file__).read()
