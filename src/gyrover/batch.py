@@ -396,9 +396,10 @@ def _block(b0, L, S0, PP, PC, G, n_ctrl, n_sub, h, Tc, beta_min, rec_every, o_fi
 def rollout(S0, PP, PC, HP, G, REF, SEED, n_ctrl, n_sub, h, Tc, beta_min, tol, rec_every,
             n_cs, n_em, o_final, o_fell, o_tfall, o_maxlean, o_dmin, o_tgoal, o_u, o_traj,
             o_nrec):
-    nb = (S0.shape[0] + LANES - 1) // LANES
+    lanes = min(LANES, S0.shape[0])  # no padding lanes for small batches (a single run)
+    nb = (S0.shape[0] + lanes - 1) // lanes
     for b in prange(nb):
-        _block(b, LANES, S0, PP, PC, G, n_ctrl, n_sub, h, Tc, beta_min, rec_every, o_final,
+        _block(b, lanes, S0, PP, PC, G, n_ctrl, n_sub, h, Tc, beta_min, rec_every, o_final,
                o_fell, o_tfall, o_maxlean, o_u, o_traj, o_nrec)
 '''
 
