@@ -1,0 +1,230 @@
+"""Benchmark table: trajectory-steps per second of every way gyrover can run a closed loop.
+
+    python benchmarks/run.py            # the full table (a few minutes on 2 cores)
+    python benchmarks/run.py --quick    # shorter runs (about a minute)
+    python benchmarks/run.py --sweep    # also the 100,000-run sweep (10 s, 1 ms) with its RSS
+
+A *trajectory-step* is one 1 ms control sample of one run (law + one RK4 step of the plant);
+runs that fall stop early and count only the steps they took. The closed loop is Prop. 1
+(balance/paper) on the ideal torque plant unless the row says otherwise, from random
+starts near upright (mostly inside D, steady-turn wheel rate). Each row is timed once
+after a warm-up call that compiles (or loads) its engine; JIT timings are measured in
+fresh subprocesses. Prints one Markdown table (and ``--json FILE`` writes the figures).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import platform
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import plain  # noqa: E402  (benchmarks/plain.py)
+
+from gyrover import Params  # noqa: E402
+from gyrover.batch import rollout_numba  # noqa: E402
+from gyrover.control import get_controller  # noqa: E402
+from gyrover.sim import make_batch_spec, rollout_numpy, simulate  # noqa: E402
+from gyrover.study import steady_turn_gamma_dot_v  # noqa: E402
+
+P = Params()
+PROP1 = get_controller("balance", "paper")
+H = 1e-3
+
+
+def balance_starts(n: int, seed: int = 0) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    s0 = np.zeros((n, 8))
+    s0[:, 3] = math.pi / 2 + rng.uniform(-0.3, 0.3, n)
+    s0[:, 6] = rng.uniform(-0.3, 0.3, n)
+    s0[:, 5] = rng.choice([-1.0, 1.0], n) * rng.uniform(0.2, 1.0, n)
+    s0[:, 7] = steady_turn_gamma_dot_v(P, s0[:, 3], s0[:, 5])
+    return s0
+
+
+def steps_of(r, duration: float) -> float:
+    t = np.where(r.fell, r.t_fall, duration)
+    return float(np.sum(np.round(t / H)))
+
+
+def timed(fn):
+    t0 = time.perf_counter()
+    out = fn()
+    return out, time.perf_counter() - t0
+
+
+def machine() -> dict:
+    import numba
+
+    model = platform.processor() or "?"
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                model = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return {"cpu": model, "cores": os.cpu_count(), "load_avg_1min": os.getloadavg()[0],
+            "python": platform.python_version(), "numpy": np.__version__,
+            "numba": numba.__version__, "numba_threads": numba.get_num_threads(),
+            "svml": bool(getattr(numba.config, "USING_SVML", False))}
+
+
+def run_balance_batch(n: int, duration: float, engine: str, fused: bool | None = None):
+    s0 = balance_starts(n)
+    spec = make_batch_spec(PROP1, s0, plant_params=P.as_array(), duration=duration)
+    warm = make_batch_spec(PROP1, s0[:8], plant_params=P.as_array(), duration=0.01)
+    if engine == "numba":
+        rollout_numba(warm, fused)
+        r, dt = timed(lambda: rollout_numba(spec, fused))
+    else:
+        r, dt = timed(lambda: rollout_numpy(spec))
+    return steps_of(r, duration), dt
+
+
+def run_tracking_batch(n: int, duration: float, realism: str):
+    from gyrover.scenario import load_scenario
+    from gyrover.study import batch_kwargs, default_vary
+
+    sc = load_scenario("position", "improved", overrides={"realism": realism})
+    rng = np.random.default_rng(1)
+    s0 = np.repeat(sc.s0[None], n, 0)
+    for k, (lo, hi) in default_vary("position", sc).items():
+        s0[:, ("x0", "y0", "alpha0").index(k)] = rng.uniform(lo, hi, n)
+    from gyrover.sim import simulate_batch
+
+    kw = batch_kwargs(sc, duration)
+    simulate_batch(sc.controller, s0[:4], engine="numba", **{**kw, "duration": 0.01})
+    r, dt = timed(lambda: simulate_batch(sc.controller, s0, engine="numba", **kw))
+    return steps_of(r, duration), dt
+
+
+def jit_times() -> dict:
+    """Cold (empty cache) and warm (cached) time to first result, in fresh processes."""
+    code = (
+        "import time; t=time.perf_counter();"
+        "import numpy as np, math;"
+        "from gyrover import Params; from gyrover.control import get_controller;"
+        "from gyrover.sim import simulate_batch;"
+        "P=Params(); c=get_controller('balance','paper');"
+        "s0=np.array([[0,0,0,math.pi/2+0.1,0,0.5,0,-8.0]]);"
+        "simulate_batch(c, s0, engine='numba', plant_params=P.as_array(), duration=0.01);"
+        "print(time.perf_counter()-t)"
+    )
+    out = {}
+    with tempfile.TemporaryDirectory() as d:
+        env = {**os.environ, "GYROVER_CACHE_DIR": d}
+        for label in ("cold", "warm"):
+            r = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                               text=True, check=True)
+            out[label] = float(r.stdout.strip().splitlines()[-1])
+    return out
+
+
+def sweep_100k() -> dict:
+    """The acceptance sweep: 100,000 runs of Prop. 1, 10 s at 1 ms, through the CLI."""
+    cmd = [sys.executable, "-m", "gyrover", "sweep", "balance", "--param", "k2=0.5:2:10",
+           "--runs-per-point", "10000", "--duration", "10", "--json", "--no-progress"]
+    t0 = time.perf_counter()
+    r = subprocess.run(cmd, capture_output=True, text=True, check=True)
+    wall = time.perf_counter() - t0
+    rss = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024  # KiB -> MiB
+    s = json.loads(r.stdout)
+    return {"wall_s": wall, "max_rss_mib": rss, "n_runs": s["n_runs"],
+            "steps_per_s": s["trajectory_steps_per_s"], "success": s["success_rate_overall"]}
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="shorter runs")
+    ap.add_argument("--sweep", action="store_true", help="also time the 100,000-run sweep")
+    ap.add_argument("--json", type=Path, help="write the figures to this JSON file")
+    a = ap.parse_args(argv)
+    q = 0.2 if a.quick else 1.0
+    mach = machine()
+    rows: list[dict] = []
+
+    def add(case, n, duration, steps, wall, note=""):
+        rows.append({"case": case, "N": n, "duration_s": duration, "wall_s": wall,
+                     "steps_per_s": steps / wall, "note": note})
+        print(f"  {case:<46} N={n:<7} {steps / wall / 1e6:9.3f} M steps/s", file=sys.stderr)
+
+    print("benchmarking (progress on stderr) ...", file=sys.stderr)
+    # plain Python
+    T = 2.0 * q
+    (s_end, nsteps), dt = timed(lambda: plain.rollout(P.as_array().tolist(),
+                                                      balance_starts(1)[0].tolist(), duration=T))
+    add("plain Python loop (math, RK4 1 ms)", 1, T, nsteps, dt)
+    # scipy, continuous control
+    T = 10.0 * q
+    s0 = balance_starts(1)[0]
+    simulate(PROP1, s0, plant_params=P, duration=0.1, control_period=0.0)
+    r, dt = timed(lambda: simulate(PROP1, s0, plant_params=P, duration=T, control_period=0.0))
+    add("scipy solve_ivp loop (DOP853, continuous law)", 1, T, T / H, dt,
+        "steps = simulated time / 1 ms")
+    # single run, compiled
+    T = 10.0
+    simulate(PROP1, s0, plant_params=P, duration=0.01)
+    best = min(timed(lambda: simulate(PROP1, s0, plant_params=P, duration=T))[1]
+               for _ in range(3))
+    add("single-run engine (numba, N = 1, trajectory)", 1, T, T / H, best,
+        f"one 10 s run: {best * 1e3:.1f} ms (target <= 20 ms)")
+    # numpy over a batch
+    T = 1.0 * q
+    steps, dt = run_balance_batch(1000, T, "numpy")
+    add("numpy batch engine", 1000, T, steps, dt)
+    # compiled generic template vs fused engine
+    T = 2.0 * q
+    steps, dt = run_balance_batch(10_000, T, "numba", fused=False)
+    add("batched numba, generic template", 10_000, T, steps, dt)
+    for n, T in ((1_000, 10.0 * q), (10_000, 2.0 * q), (100_000, 0.5 * q)):
+        steps, dt = run_balance_batch(n, T, "numba")
+        add("batched numba (fused Prop. 1 engine)", n, T, steps, dt, "target >= 50 M/s")
+    # tracking
+    T = 5.0 * q
+    for realism in ("ideal", "paper"):
+        try:
+            steps, dt = run_tracking_batch(1000, T, realism)
+        except Exception as e:  # noqa: BLE001  (the hardware layer may be absent)
+            print(f"  position/improved realism={realism}: skipped ({e})", file=sys.stderr)
+            continue
+        add(f"position/improved, realism={realism}", 1000, T, steps, dt,
+            "target >= 20 M/s" if realism == "paper" else "")
+    base = rows[0]["steps_per_s"]
+    jit = jit_times()
+    sweep = sweep_100k() if a.sweep else None
+
+    print(f"\nMachine: {mach['cpu']}, {mach['cores']} cores, load average "
+          f"{mach['load_avg_1min']:.2f} at start; Python {mach['python']}, numpy "
+          f"{mach['numpy']}, numba {mach['numba']} ({mach['numba_threads']} threads, "
+          f"SVML {'on' if mach['svml'] else 'off'})\n")
+    print("| case | N | simulated [s] | wall [s] | trajectory-steps/s | x plain Python | note |")
+    print("|---|---:|---:|---:|---:|---:|---|")
+    for r in rows:
+        print(f"| {r['case']} | {r['N']:,} | {r['duration_s']:g} | {r['wall_s']:.3f} | "
+              f"{r['steps_per_s'] / 1e6:.3f} M | {r['steps_per_s'] / base:,.3g} | {r['note']} |")
+    print(f"\nJIT (balance/paper engine, fresh process to first result): cold "
+          f"{jit['cold']:.1f} s (empty cache; target < 10 s), warm {jit['warm']:.1f} s (cached)")
+    if sweep:
+        print(f"Sweep of {sweep['n_runs']:,} runs (Prop. 1, 10 s, 1 ms) through `gyrover sweep`:"
+              f" {sweep['wall_s']:.1f} s wall ({sweep['steps_per_s'] / 1e6:.1f} M steps/s), "
+              f"max RSS {sweep['max_rss_mib']:.0f} MiB (targets: < 60 s, < 1024 MiB)")
+    if a.json:
+        a.json.write_text(json.dumps({"machine": mach, "rows": rows, "jit": jit,
+                                      "sweep": sweep}, indent=2) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
