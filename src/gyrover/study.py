@@ -337,7 +337,7 @@ def _default_tracking_axes(task: str, sc: Scenario) -> tuple[np.ndarray, np.ndar
     v = sc.values
     cx, cy = float(v.get("goal_x") or 0.0), float(v.get("goal_y") or 0.0)
     w = 6.0 if task == "position" else 3.0
-    return np.linspace(cx - w, cx + w, 17), np.linspace(cy - w, cy + w, 17)
+    return np.linspace(cx - w, cx + w, 13), np.linspace(cy - w, cy + w, 13)
 
 
 DEFAULT_HEADINGS: tuple[float, ...] = (-math.pi, -HALF_PI, 0.0, HALF_PI)
@@ -366,7 +366,7 @@ def roa_tracking(
     controller : str
         Registered controller of that task.
     x0, y0 : array_like, optional
-        Grid of the start contact point [m] (default: 17 points over +-6 m around the
+        Grid of the start contact point [m] (default: 13 points over +-6 m around the
         goal for position, +-3 m for line).
     alpha0 : array_like
         Start headings [rad] (default -pi, -pi/2, 0, pi/2).
