@@ -149,7 +149,8 @@ def paper_runs():
     # Sgn/Theta: the full 40 s; Tanh/Uanh: every leaning start falls within 5 s
     for name, duration in (("paper", 40.0), ("paper-tanh", 5.0)):
         c = get_controller("line", name)
-        out[name] = simulate_batch(c, s0, plant_params=PP, ref=REF, duration=duration,
+        out[name] = simulate_batch(c, s0, engine="numba", plant_params=PP, ref=REF,
+                                   duration=duration,
                                    distance=ln.line_distance_k, record_period=0.01)
     return s0, out
 
@@ -215,7 +216,8 @@ def test_improved_reaches_the_end_point_from_50_random_starts():
                                           (-1.0, 2.0, 0.0), (0.5, np.pi, -0.1),
                                           (-0.6, -2.5, 0.08))])
     s0 = np.vstack([random_starts(50, 20240602, goal), near])
-    r = simulate_batch(c, s0, plant_params=PP, ref=ref, duration=40.0, control_period=1e-3,
+    r = simulate_batch(c, s0, engine="numba", plant_params=PP, ref=ref, duration=40.0,
+                       control_period=1e-3,
                        distance=ln.line_distance_k, goal_tolerance=0.05, record_period=0.05)
     assert not r.fell.any()
     assert np.all(r.time_to_goal <= 40.0), np.flatnonzero(np.isnan(r.time_to_goal))

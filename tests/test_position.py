@@ -187,7 +187,8 @@ def paper_runs():
     # within 10 s (asserted below), so 10 s suffice
     for name, duration in (("paper", 40.0), ("paper-tanh", 10.0)):
         c = get_controller("position", name)
-        out[name] = simulate_batch(c, s0, plant_params=PP, ref=GOAL, duration=duration,
+        out[name] = simulate_batch(c, s0, engine="numba", plant_params=PP, ref=GOAL,
+                                   duration=duration,
                                    distance=pos.position_distance_k, record_period=0.01)
     return s0, out
 
@@ -245,7 +246,8 @@ def test_improved_reaches_the_goal_from_50_random_starts():
     c = get_controller("position", "improved")
     goal = np.array([0.5, -1.0])
     s0 = random_starts(50, 20240601, goal)
-    r = simulate_batch(c, s0, plant_params=PP, ref=goal, duration=40.0, control_period=1e-3,
+    r = simulate_batch(c, s0, engine="numba", plant_params=PP, ref=goal, duration=40.0,
+                       control_period=1e-3,
                        distance=pos.position_distance_k, goal_tolerance=0.05, record_period=0.05)
     assert not r.fell.any()
     assert np.all(r.time_to_goal <= 40.0), np.flatnonzero(np.isnan(r.time_to_goal))

@@ -153,7 +153,7 @@ def test_paper_route_stalls_on_its_first_segment():
     segment's line within a few seconds, and no progress towards its end point."""
     c = get_controller("route", "paper")
     ref = rt.route_ref(rt.parse_waypoints(ROUTES[0]))
-    r = simulate_batch(c, STARTS[:2], plant_params=PP, ref=ref, duration=8.0,
+    r = simulate_batch(c, STARTS[:2], engine="numba", plant_params=PP, ref=ref, duration=8.0,
                        distance=rt.route_distance_k, record_period=0.05)
     tr, t = r.trajectory, r.t
     late = t > 4.0
