@@ -1,0 +1,38 @@
+"""The report: Markdown and self-contained HTML with embedded figures; the balance section."""
+
+from __future__ import annotations
+
+import base64
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+from gyrover.experiments import balance_section  # noqa: E402
+from gyrover.report import Report, Section  # noqa: E402
+
+
+def test_report_markdown_and_html(tmp_path):
+    fig, ax = plt.subplots()
+    ax.plot([0, 1], [0, 1])
+    png = tmp_path / "f.png"
+    fig.savefig(png)
+    plt.close(fig)
+    r = Report("T", "intro `code`")
+    r.add(Section("S").text("para with |pipe|").figure(png, "cap").table(["a|b", "c"],
+                                                                          [[1.5, True]]))
+    md = r.write(tmp_path)
+    text = md.read_text()
+    assert "![cap](f.png)" in text and "a\\|b" in text and "| 1.5 | yes |" in text
+    html = (tmp_path / "report.html").read_text()
+    assert base64.b64encode(png.read_bytes()).decode()[:200] in html
+    assert "<code>code</code>" in html
+
+
+def test_balance_section_measures_the_closed_form(tmp_path):
+    sec = balance_section(tmp_path, quick=True)
+    figs = [b[1] for b in sec.blocks if b[0] == "figure"]
+    assert len(figs) == 3 and all(f.exists() and f.stat().st_size > 10_000 for f in figs)
+    text = " ".join(b[1] for b in sec.blocks if b[0] == "text")
+    assert "closed-form" in text and "sigma" in text
