@@ -94,6 +94,12 @@ def test_roa_balance_maps_and_summary(roa_b):
     assert conv[2, 2].all() and inD[2, 2].all()
     assert s["n_converged_outside_D"] > 0
     assert s["n_in_D_closed_form_reaches_beta_min"] is not None
+    by_ad = s["fraction_of_D_converged_by_alpha_dot0"]
+    assert len(by_ad) == 2
+    for k, (key, v) in enumerate(by_ad.items()):
+        assert float(key) == pytest.approx(Ad[k])
+        m = inD[..., k]
+        assert v == pytest.approx((conv[..., k] & m).sum() / m.sum())
 
 
 def test_roa_balance_equals_single_runs(roa_b):
