@@ -54,7 +54,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._jit import kernel
+from .._jit import kernel, where
 
 __all__ = [
     "wrap_k",
@@ -92,7 +92,7 @@ def polar_error_k(x, y, alpha, gx, gy):
     dy = y - gy
     e = np.hypot(dx, dy)
     theta = np.arctan2(dy, dx)
-    psi = np.where(e > 0.0, wrap_k(theta - alpha), 0.0 * e)
+    psi = where(e > 0.0, wrap_k(theta - alpha), 0.0 * e)
     return e, theta, psi
 
 

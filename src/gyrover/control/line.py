@@ -31,7 +31,7 @@ from __future__ import annotations
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from .._jit import kernel
+from .._jit import kernel, where
 from ..tasks import TaskSpec, register_task
 from .base import Controller, register
 from .geometry import line_error_k
@@ -157,7 +157,7 @@ def _improved_init(s, pc, g, ref, cs):
     cs[0] = 1.0 + 0.0 * s[0]
     ua, ug, err, s_t = improved_inputs_k(s, pc, g, ref[0], ref[1], ref[2], ref[3], cs[0],
                                          1.0 + 0.0 * s[0], 0.0)
-    cs[1] = np.where(err >= 0.0, 1.0, -1.0)
+    cs[1] = where(err >= 0.0, 1.0, -1.0)
 
 
 @kernel
@@ -168,7 +168,7 @@ def _improved_law(t, s, pc, g, ref, cs, u):
     u[1] = ug
     cs[1] = update_latch_k(err, cs[1], g[12])
     # past P2 by more than `overshoot` (in the travel direction): travel the line back
-    cs[0] = np.where(s_t > g[11], -cs[0], cs[0])
+    cs[0] = where(s_t > g[11], -cs[0], cs[0])
 
 
 IMPROVED = register(

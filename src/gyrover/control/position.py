@@ -40,7 +40,7 @@ from __future__ import annotations
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from .._jit import kernel
+from .._jit import kernel, where
 from ..model import reduced_coefficients_k
 from ..tasks import TaskSpec, register_task
 from .base import Controller, register
@@ -72,13 +72,13 @@ HALF_PI = 0.5 * np.pi
 @kernel
 def sgn_k(x):
     """``Sgn`` of eq. (21): 1 if x >= 0 else -1."""
-    return np.where(x >= 0.0, 1.0, -1.0)
+    return where(x >= 0.0, 1.0, -1.0)
 
 
 @kernel
 def step_k(x):
     """``Theta`` of eq. (26): 1 if x >= 0 else 0."""
-    return np.where(x >= 0.0, 1.0, 0.0)
+    return where(x >= 0.0, 1.0, 0.0)
 
 
 @kernel
@@ -269,10 +269,10 @@ def _lean_steering_c(Gm, Im, Jm, beta, beta_dot, ug, lean_ref, wn, zeta, ua_max)
     c = Gm * cb + bdd
     disc = b * b - 4.0 * a * c
     sq = np.sqrt(np.maximum(disc, 0.0))
-    bs = np.where(b >= 0.0, 1.0, -1.0)
+    bs = where(b >= 0.0, 1.0, -1.0)
     root = -2.0 * c / (b + bs * sq)
-    a_safe = np.where(np.abs(a) > 1e-12, a, 1e-12)
-    ua = np.where(disc >= 0.0, root, -b / (2.0 * a_safe))
+    a_safe = where(np.abs(a) > 1e-12, a, 1e-12)
+    ua = where(disc >= 0.0, root, -b / (2.0 * a_safe))
     return sat_k(ua, ua_max)
 
 
@@ -305,7 +305,7 @@ def improved_inputs_k(s, pc, g, x1, y1, x2, y2, sd, latch, dist_extra):
     Gm, Im, Jm = reduced_coefficients_k(pc)
     x, y, alpha, beta, beta_dot = s[0], s[1], s[2], s[3], s[6]
     s_al, lat, phi, L = segment_frame_k(x, y, x1, y1, x2, y2)
-    phi_t = np.where(sd > 0.0, phi, phi + np.pi)
+    phi_t = where(sd > 0.0, phi, phi + np.pi)
     s_t = sd * s_al
     lat_t = sd * lat
     # line-of-sight guidance: aim at the point `look` ahead on the line, or, once the
@@ -316,7 +316,7 @@ def improved_inputs_k(s, pc, g, x1, y1, x2, y2, sd, latch, dist_extra):
     alpha_d = phi_t - np.arctan(lat_t / look_eff)
     err = wrap_k(alpha_d - alpha)
     flip = (np.abs(err) >= np.pi - band) & (err * latch < 0.0)
-    err_eff = np.where(flip, err + 2.0 * np.pi * latch, err)
+    err_eff = where(flip, err + 2.0 * np.pi * latch, err)
     # speed: ramps with the distance still to go and drops when the heading is wrong;
     # then at least the speed the lean needs for authority (|sin lean| grows -> faster)
     dist = np.hypot(x - x2, y - y2) + dist_extra
@@ -330,7 +330,7 @@ def improved_inputs_k(s, pc, g, x1, y1, x2, y2, sd, latch, dist_extra):
     v = R * ug
     # feed-forward: rate of alpha_d along the motion
     lat_dot = v * np.sin(alpha - phi_t)
-    look_dot = np.where(shrinking, -v * np.cos(alpha - phi_t), 0.0 * v)
+    look_dot = where(shrinking, -v * np.cos(alpha - phi_t), 0.0 * v)
     w_ff = -(look_eff * lat_dot - lat_t * look_dot) / (look_eff * look_eff + lat_t * lat_t)
     w_g = sat_k(k_h * err_eff + w_ff, w_max)
     # lean reference for that turn, and the lean loop
@@ -342,7 +342,7 @@ def improved_inputs_k(s, pc, g, x1, y1, x2, y2, sd, latch, dist_extra):
 @kernel
 def update_latch_k(err, latch, band):
     """Turn-direction latch: follows sign(err) unless |err| is within ``band`` of pi."""
-    return np.where(np.abs(err) < np.pi - band, np.where(err >= 0.0, 1.0, -1.0), latch)
+    return where(np.abs(err) < np.pi - band, where(err >= 0.0, 1.0, -1.0), latch)
 
 
 @kernel
@@ -350,12 +350,12 @@ def _improved_init(s, pc, g, ref, cs):
     # approach line: from the start point to the goal (heading alpha if already there)
     e = np.hypot(ref[0] - s[0], ref[1] - s[1])
     far = e > 1e-9
-    cs[0] = np.where(far, s[0], ref[0] - np.cos(s[2]))
-    cs[1] = np.where(far, s[1], ref[1] - np.sin(s[2]))
+    cs[0] = where(far, s[0], ref[0] - np.cos(s[2]))
+    cs[1] = where(far, s[1], ref[1] - np.sin(s[2]))
     cs[2] = 1.0 + 0.0 * s[0]
     ua, ug, err, s_t = improved_inputs_k(s, pc, g, cs[0], cs[1], ref[0], ref[1], cs[2],
                                          1.0 + 0.0 * s[0], 0.0)
-    cs[3] = np.where(err >= 0.0, 1.0, -1.0)
+    cs[3] = where(err >= 0.0, 1.0, -1.0)
 
 
 @kernel
@@ -366,7 +366,7 @@ def _improved_law(t, s, pc, g, ref, cs, u):
     u[1] = ug
     cs[3] = update_latch_k(err, cs[3], g[12])
     # past the goal by more than `overshoot`: turn back along the same line
-    cs[2] = np.where(s_t > g[11], -cs[2], cs[2])
+    cs[2] = where(s_t > g[11], -cs[2], cs[2])
 
 
 IMPROVED = register(

@@ -33,7 +33,7 @@ import re
 import numpy as np
 from pydantic import Field
 
-from .._jit import kernel
+from .._jit import kernel, where
 from ..tasks import TaskSpec, register_task
 from .base import Controller, register
 from .line import PaperLineGains, paper_line_inputs_k
@@ -181,21 +181,21 @@ def _improved_init(s, pc, g, ref, cs):
     x1, y1, x2, y2, rest, last = _segment_k(ref, cs[0])
     ua, ug, err, s_t = improved_inputs_k(s, pc, g, x1, y1, x2, y2, cs[2], 1.0 + 0.0 * s[0],
                                          rest)
-    cs[1] = np.where(err >= 0.0, 1.0, -1.0)
+    cs[1] = where(err >= 0.0, 1.0, -1.0)
 
 
 @kernel
 def _improved_law(t, s, pc, g, ref, cs, u):
     x1, y1, x2, y2, rest, last = _segment_k(ref, cs[0])
-    sd = np.where(last, cs[2], 1.0)
+    sd = where(last, cs[2], 1.0)
     ua, ug, err, s_t = improved_inputs_k(s, pc, g, x1, y1, x2, y2, sd, cs[1], rest)
     u[0] = ua
     u[1] = ug
     cs[1] = update_latch_k(err, cs[1], g[12])
     # end point reached (its normal passed, less switch_distance): next segment
-    cs[0] = np.where(np.logical_not(last) & (s_t >= -g[14]), cs[0] + 1.0, cs[0])
+    cs[0] = where(np.logical_not(last) & (s_t >= -g[14]), cs[0] + 1.0, cs[0])
     # last segment: shuttle through the last waypoint as the line law does
-    cs[2] = np.where(last & (s_t > g[11]), -cs[2], cs[2])
+    cs[2] = where(last & (s_t > g[11]), -cs[2], cs[2])
 
 
 IMPROVED = register(
@@ -221,7 +221,7 @@ def _paper_law(t, s, pc, g, ref, cs, u):
     u[0] = ua
     u[1] = ug
     near = np.hypot(s[0] - x2, s[1] - y2) < g[4]
-    cs[0] = np.where(np.logical_not(last) & near, cs[0] + 1.0, cs[0])
+    cs[0] = where(np.logical_not(last) & near, cs[0] + 1.0, cs[0])
 
 
 PAPER = register(
