@@ -111,3 +111,19 @@ def test_python_dash_m_matches_entry_point(tmp_path):
                        capture_output=True, text=True)
     assert json.loads(a.stdout)["task"] == "balance"
     assert b.returncode == 2 and b.stderr.count("\n") == 1
+
+
+@pytest.mark.parametrize("task", ["position", "line"])
+def test_tracking_summary_agrees_with_the_last_csv_row(task, tmp_path, capsys):
+    code, out, err = run_cli(capsys, "run", task, "--controller", "improved", "--duration",
+                             "12", "--json", "--out", str(tmp_path))
+    assert code == 0, err
+    s = json.loads(out)
+    data = np.loadtxt(tmp_path / "trajectory.csv", delimiter=",", skiprows=1)
+    x, y = data[-1, 1], data[-1, 2]
+    gx, gy = (0.0, 0.0) if task == "position" else (5.0, 0.0)
+    assert s["final_distance_to_goal"] == pytest.approx(math.hypot(x - gx, y - gy), abs=1e-15)
+    if task == "line":
+        assert s["final_distance_to_line"] == pytest.approx(abs(y), abs=1e-15)
+    assert s["time_to_goal"] is not None and 0 < s["time_to_goal"] <= 12
+    assert not s["fell"]
