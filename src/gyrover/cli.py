@@ -129,16 +129,12 @@ def reproduce(out: Path, quick: bool) -> None:
 @click.option("--json", "as_json", is_flag=True, help="print the summary as JSON")
 def robustness(task, controller, runs, seed, mismatch, sets, as_json) -> None:
     """Monte Carlo robustness: N seeded variations (noise, +-10 % m, R, Ix, start)."""
-    from rich.progress import Progress
-
     from .robustness import robustness as _robustness
 
     try:
         overrides = parse_sets(list(sets))
-        with Progress(transient=True, disable=as_json) as prog:
-            bar = prog.add_task(f"{task}/{controller}", total=runs)
-            summary = _robustness(task, controller, runs=runs, seed=seed, overrides=overrides,
-                                  mismatch=mismatch, progress=lambda n: prog.advance(bar, n))
+        summary = _robustness(task, controller, runs=runs, seed=seed, overrides=overrides,
+                              mismatch=mismatch, progress=not as_json)
     except ValueError as e:  # ScenarioError is a ValueError
         raise InputError(str(e)) from None
     if as_json:

@@ -153,13 +153,11 @@ def spread_study(task: str, controller: str, n: int, seed: int = 2024,
                  duration: float = 40.0) -> dict:
     """Success of one controller over ``n`` random starts (compiled batch engine)."""
     from .sim import simulate_batch
+    from .study import batch_kwargs
 
-    sc = load_scenario(task, controller)
+    sc = load_scenario(task, controller, overrides={"control_period": 1e-3})
     s0 = random_starts(task, n, seed, sc.ref)
-    b = simulate_batch(sc.controller, s0, engine="numba", plant_params=sc.params.as_array(),
-                       gains=sc.controller.gain_vector(sc.gains), ref=sc.ref,
-                       duration=duration, control_period=1e-3, distance=sc.task.distance,
-                       goal_tolerance=float(sc.values["goal_tolerance"]))
+    b = simulate_batch(sc.controller, s0, engine="numba", **batch_kwargs(sc, duration))
     reached = ~np.isnan(b.time_to_goal)
     ok = reached & ~b.fell
     return {

@@ -21,7 +21,6 @@ import numpy as np
 
 from ._rng import seed_for
 from .scenario import Scenario, load_scenario
-from .sim import simulate_batch
 
 __all__ = ["variations", "robustness"]
 
@@ -64,36 +63,30 @@ def _pct(x: np.ndarray) -> dict:
 
 def robustness(task: str, controller: str = "improved", *, runs: int = 100, seed: int = 0,
                overrides: dict | None = None, mismatch: float = 0.1,
-               rate_fraction: float = 0.5, engine: str = "numba", chunk: int = 20000,
-               progress=None) -> dict:
+               rate_fraction: float = 0.5, chunk: int = 20000,
+               progress: bool = False) -> dict:
     """Run a Monte Carlo robustness study and return its summary (a JSON-able dict).
 
     ``overrides`` are scenario keys (as ``--set``); ``realism`` defaults to ``"paper"``.
+    Runs go in chunks of ``chunk`` through :func:`gyrover.distributed.run_batch`.
     """
     if runs < 1:
         raise ValueError("runs must be at least 1")
     if not 0 <= mismatch < 1:
         raise ValueError("mismatch must lie in [0, 1)")
+    from .distributed import run_batch
+    from .study import batch_kwargs
+
     ov = {"realism": "paper", **(overrides or {})}
     sc = load_scenario(task, controller, overrides=ov)
-    if sc.sim.control_period == 0:
-        raise ValueError("robustness studies need control_period > 0")
+    kw = batch_kwargs(sc)
+    kw["ctrl_params"] = kw.pop("plant_params")  # the controller keeps the nominal model
     s0, pp = variations(sc, runs, seed, mismatch)
     seeds = seed_for(seed, np.arange(runs))
-    kw = dict(ctrl_params=sc.params.as_array(), gains=sc.controller.gain_vector(sc.gains),
-              ref=sc.ref, duration=sc.sim.duration, control_period=sc.sim.control_period,
-              max_step=sc.sim.max_step, beta_min=sc.sim.beta_min, distance=sc.task.distance,
-              goal_tolerance=float(sc.values.get("goal_tolerance") or 0.05), robot=sc.robot,
-              hw_params=None if sc.robot is None else sc.robot.hp)
-    parts = []
-    for a in range(0, runs, chunk):
-        b = min(runs, a + chunk)
-        parts.append(simulate_batch(sc.controller, s0[a:b], engine=engine, plant_params=pp[a:b],
-                                    seeds=seeds[a:b], **kw))
-        if progress:
-            progress(b - a)
-    cat = {f: np.concatenate([getattr(p, f) for p in parts])
-           for f in ("final_state", "fell", "t_fall", "max_abs_lean_error", "time_to_goal")}
+    r = run_batch(sc.controller, s0, chunk_size=chunk, seeds=seeds, progress=progress,
+                  description=f"{task}/{controller}", plant_params=pp, **kw)
+    cat = {f: getattr(r, f) for f in ("final_state", "fell", "max_abs_lean_error",
+                                      "time_to_goal")}
     fell = cat["fell"]
     fs = cat["final_state"]
     e_end = np.abs(fs[:, 3] - math.pi / 2)
