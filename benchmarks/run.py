@@ -33,7 +33,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import plain  # noqa: E402  (benchmarks/plain.py)
 
 from gyrover import Params  # noqa: E402
-from gyrover.batch import rollout_numba  # noqa: E402
+from gyrover.batch import LANES, rollout_numba  # noqa: E402
 from gyrover.control import get_controller  # noqa: E402
 from gyrover.sim import make_batch_spec, rollout_numpy, simulate  # noqa: E402
 from gyrover.study import steady_turn_gamma_dot_v  # noqa: E402
@@ -84,9 +84,10 @@ def machine() -> dict:
 def run_balance_batch(n: int, duration: float, engine: str, fused: bool | None = None):
     s0 = balance_starts(n)
     spec = make_batch_spec(PROP1, s0, plant_params=P.as_array(), duration=duration)
-    warm = make_batch_spec(PROP1, s0[:8], plant_params=P.as_array(), duration=0.01)
     if engine == "numba":
-        rollout_numba(warm, fused)
+        for m in (1, LANES):  # both entry points of the lane engine (one lane, blocks)
+            rollout_numba(make_batch_spec(PROP1, s0[:m], plant_params=P.as_array(),
+                                          duration=0.01), fused)
         r, dt = timed(lambda: rollout_numba(spec, fused))
     else:
         r, dt = timed(lambda: rollout_numpy(spec))
@@ -184,13 +185,13 @@ def main(argv: list[str] | None = None) -> int:
     T = 1.0 * q
     steps, dt = run_balance_batch(1000, T, "numpy")
     add("numpy batch engine", 1000, T, steps, dt)
-    # compiled generic template vs fused engine
+    # compiled generic template vs the lane engine
     T = 2.0 * q
     steps, dt = run_balance_batch(10_000, T, "numba", fused=False)
     add("batched numba, generic template", 10_000, T, steps, dt)
     for n, T in ((1_000, 10.0 * q), (10_000, 2.0 * q), (100_000, 0.5 * q)):
         steps, dt = run_balance_batch(n, T, "numba")
-        add("batched numba (fused Prop. 1 engine)", n, T, steps, dt, "target >= 50 M/s")
+        add("batched numba (Prop. 1 lane engine)", n, T, steps, dt, "target >= 50 M/s")
     # tracking
     T = 5.0 * q
     for realism in ("ideal", "paper"):

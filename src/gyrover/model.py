@@ -109,7 +109,7 @@ def sincos_k(x):
 
 # The ``*_s_k`` kernels take the physical parameters as scalars (m, R, Ix, Iz, g) and
 # sin/cos of beta precomputed: no array argument, so a compiled loop over runs inlines
-# and vectorises them (the fused engine of gyrover.batch); the array kernels below call
+# and vectorises them (the lane engine of gyrover.batch); the array kernels below call
 # them, so every engine executes the same operations in the same order.
 @kernel
 def mass_terms_s_k(m, R, Ix, Iz, sb, cb):
