@@ -241,26 +241,34 @@ def _block_{L}(b0, S0, PP, PC, G, REF, n_ctrl, n_sub, h, Tc, beta_min, rec_every
         W[AL_ * L + l] = 1.0 if l < nl else 0.0
         W[TF_ * L + l] = np.nan
     half_pi = 0.5 * np.pi
-    hh = 0.5 * h
-    h6 = h / 6.0
     beta_max = np.pi - beta_min
     for k in range(n_ctrl):
         t = k * Tc
-        for l in range(L):  # sample: law, monitor, start of the hold
+        for l in range(L):  # sample: law, monitor, and the hold's first RK4 sub-step
             alive = W[AL_ * L + l] > 0.0
-            beta = W[(S_ + 3) * L + l]
+            x = W[S_ * L + l]
+            y = W[(S_ + 1) * L + l]
+            a = W[(S_ + 2) * L + l]
+            b = W[(S_ + 3) * L + l]
+            c = W[(S_ + 4) * L + l]
+            ad = W[(S_ + 5) * L + l]
+            bd = W[(S_ + 6) * L + l]
+            gd = W[(S_ + 7) * L + l]
             u1, u2 = balance_torques_s_k(
                 W[PC_ * L + l], W[(PC_ + 1) * L + l], W[(PC_ + 2) * L + l],
-                W[(PC_ + 3) * L + l], W[(PC_ + 4) * L + l], beta, W[(S_ + 5) * L + l],
-                W[(S_ + 6) * L + l], W[(S_ + 7) * L + l], W[G_ * L + l],
+                W[(PC_ + 3) * L + l], W[(PC_ + 4) * L + l], b, ad, bd, gd, W[G_ * L + l],
                 W[(G_ + 1) * L + l], W[CS_ * L + l], W[(G_ + 2) * L + l])
             W[U_ * L + l] = u1 if alive else W[U_ * L + l]
             W[(U_ + 1) * L + l] = u2 if alive else W[(U_ + 1) * L + l]
-            lean = abs(beta - half_pi)
+            lean = abs(b - half_pi)
             ml = W[ML_ * L + l]
             W[ML_ * L + l] = lean if (alive and lean > ml) else ml
+            # same inputs as the law's: LLVM computes sin/cos(beta) once for both
+            sn = _rk4_torque(W[PP_ * L + l], W[(PP_ + 1) * L + l], W[(PP_ + 2) * L + l],
+                             W[(PP_ + 3) * L + l], W[(PP_ + 4) * L + l], x, y, a, b, c, ad,
+                             bd, gd, u1, u2, h)
             for j in range(8):
-                W[(SN_ + j) * L + l] = W[(S_ + j) * L + l]
+                W[(SN_ + j) * L + l] = sn[j]
         if rec_every > 0 and k % rec_every == 0:
             for l in range(nl):
                 if W[AL_ * L + l] > 0.0:
@@ -271,48 +279,17 @@ def _block_{L}(b0, S0, PP, PC, G, REF, n_ctrl, n_sub, h, Tc, beta_min, rec_every
                     o_traj[r, i0 + l, 9] = W[U_ * L + l]
                     o_traj[r, i0 + l, 10] = W[(U_ + 1) * L + l]
                     NR[l] = r + 1
-        for _ in range(n_sub):
-            for l in range(L):  # one RK4 step of torque_deriv_k, in registers
-                m = W[PP_ * L + l]
-                R = W[(PP_ + 1) * L + l]
-                Ix = W[(PP_ + 2) * L + l]
-                Iz = W[(PP_ + 3) * L + l]
-                g = W[(PP_ + 4) * L + l]
-                u1 = W[U_ * L + l]
-                u2 = W[(U_ + 1) * L + l]
-                x = W[SN_ * L + l]
-                y = W[(SN_ + 1) * L + l]
-                a = W[(SN_ + 2) * L + l]
-                b = W[(SN_ + 3) * L + l]
-                c = W[(SN_ + 4) * L + l]
-                ad = W[(SN_ + 5) * L + l]
-                bd = W[(SN_ + 6) * L + l]
-                gd = W[(SN_ + 7) * L + l]
-                x1, y1, aa1, bb1, gg1 = torque_rates_s_k(m, R, Ix, Iz, g, a, b, ad, bd, gd,
-                                                         u1, u2)
-                ad2 = ad + hh * aa1
-                bd2 = bd + hh * bb1
-                gd2 = gd + hh * gg1
-                x2, y2, aa2, bb2, gg2 = torque_rates_s_k(m, R, Ix, Iz, g, a + hh * ad,
-                                                         b + hh * bd, ad2, bd2, gd2, u1, u2)
-                ad3 = ad + hh * aa2
-                bd3 = bd + hh * bb2
-                gd3 = gd + hh * gg2
-                x3, y3, aa3, bb3, gg3 = torque_rates_s_k(m, R, Ix, Iz, g, a + hh * ad2,
-                                                         b + hh * bd2, ad3, bd3, gd3, u1, u2)
-                ad4 = ad + h * aa3
-                bd4 = bd + h * bb3
-                gd4 = gd + h * gg3
-                x4, y4, aa4, bb4, gg4 = torque_rates_s_k(m, R, Ix, Iz, g, a + h * ad3,
-                                                         b + h * bd3, ad4, bd4, gd4, u1, u2)
-                W[SN_ * L + l] = x + h6 * (x1 + 2.0 * x2 + 2.0 * x3 + x4)
-                W[(SN_ + 1) * L + l] = y + h6 * (y1 + 2.0 * y2 + 2.0 * y3 + y4)
-                W[(SN_ + 2) * L + l] = a + h6 * (ad + 2.0 * ad2 + 2.0 * ad3 + ad4)
-                W[(SN_ + 3) * L + l] = b + h6 * (bd + 2.0 * bd2 + 2.0 * bd3 + bd4)
-                W[(SN_ + 4) * L + l] = c + h6 * (gd + 2.0 * gd2 + 2.0 * gd3 + gd4)
-                W[(SN_ + 5) * L + l] = ad + h6 * (aa1 + 2.0 * aa2 + 2.0 * aa3 + aa4)
-                W[(SN_ + 6) * L + l] = bd + h6 * (bb1 + 2.0 * bb2 + 2.0 * bb3 + bb4)
-                W[(SN_ + 7) * L + l] = gd + h6 * (gg1 + 2.0 * gg2 + 2.0 * gg3 + gg4)
+        for _ in range(n_sub - 1):
+            for l in range(L):  # the hold's further RK4 sub-steps
+                sn = _rk4_torque(W[PP_ * L + l], W[(PP_ + 1) * L + l],
+                                 W[(PP_ + 2) * L + l], W[(PP_ + 3) * L + l],
+                                 W[(PP_ + 4) * L + l], W[SN_ * L + l], W[(SN_ + 1) * L + l],
+                                 W[(SN_ + 2) * L + l], W[(SN_ + 3) * L + l],
+                                 W[(SN_ + 4) * L + l], W[(SN_ + 5) * L + l],
+                                 W[(SN_ + 6) * L + l], W[(SN_ + 7) * L + l], W[U_ * L + l],
+                                 W[(U_ + 1) * L + l], h)
+                for j in range(8):
+                    W[(SN_ + j) * L + l] = sn[j]
         nalive = 0
         for l in range(L):  # fall check: a fallen run keeps its last valid state
             alive = W[AL_ * L + l] > 0.0
@@ -358,6 +335,7 @@ _LANE_MODULE = """\
 # generated by gyrover.batch (lane engine for Prop. 1): do not edit
 import numpy as np
 from numba import njit, prange
+from numba.extending import register_jitable
 from gyrover.control.balance import _init as INIT
 from gyrover.control.balance import balance_torques_s_k
 from gyrover.model import torque_rates_s_k
@@ -365,6 +343,37 @@ from gyrover.model import torque_rates_s_k
 LANES = {lanes}
 # rows of the block workspace W (each row holds the block's L lanes)
 S_, SN_, PP_, PC_, G_, CS_, U_, AL_, TF_, ML_, NW = 0, 8, 16, 21, 26, 29, 30, 32, 33, 34, 35
+
+
+@register_jitable
+def _rk4_torque(m, R, Ix, Iz, g, x, y, a, b, c, ad, bd, gd, u1, u2, h):
+    # one RK4 step of torque_deriv_k (ds = (x_dot, y_dot, ad, bd, gd, torque_rates_s_k))
+    # under the held torques, with the generic template's operations in its order
+    hh = 0.5 * h
+    h6 = h / 6.0
+    x1, y1, aa1, bb1, gg1 = torque_rates_s_k(m, R, Ix, Iz, g, a, b, ad, bd, gd, u1, u2)
+    ad2 = ad + hh * aa1
+    bd2 = bd + hh * bb1
+    gd2 = gd + hh * gg1
+    x2, y2, aa2, bb2, gg2 = torque_rates_s_k(m, R, Ix, Iz, g, a + hh * ad, b + hh * bd, ad2,
+                                             bd2, gd2, u1, u2)
+    ad3 = ad + hh * aa2
+    bd3 = bd + hh * bb2
+    gd3 = gd + hh * gg2
+    x3, y3, aa3, bb3, gg3 = torque_rates_s_k(m, R, Ix, Iz, g, a + hh * ad2, b + hh * bd2,
+                                             ad3, bd3, gd3, u1, u2)
+    ad4 = ad + h * aa3
+    bd4 = bd + h * bb3
+    gd4 = gd + h * gg3
+    x4, y4, aa4, bb4, gg4 = torque_rates_s_k(m, R, Ix, Iz, g, a + h * ad3, b + h * bd3, ad4,
+                                             bd4, gd4, u1, u2)
+    return (x + h6 * (x1 + 2.0 * x2 + 2.0 * x3 + x4), y + h6 * (y1 + 2.0 * y2 + 2.0 * y3 + y4),
+            a + h6 * (ad + 2.0 * ad2 + 2.0 * ad3 + ad4),
+            b + h6 * (bd + 2.0 * bd2 + 2.0 * bd3 + bd4),
+            c + h6 * (gd + 2.0 * gd2 + 2.0 * gd3 + gd4),
+            ad + h6 * (aa1 + 2.0 * aa2 + 2.0 * aa3 + aa4),
+            bd + h6 * (bb1 + 2.0 * bb2 + 2.0 * bb3 + bb4),
+            gd + h6 * (gg1 + 2.0 * gg2 + 2.0 * gg3 + gg4))
 {blocks}
 
 @njit(cache=True, parallel=True, nogil=True)

@@ -165,8 +165,8 @@ def reduced_coefficients_k(p):
 def reduced_coefficients_s_k(m, R, Ix, Iz, g):
     """(G_m, I_m, J_m) of eq. (6) from scalar parameters."""
     mR2 = m * R * R
-    M22 = Ix + mR2
-    return m * g * R / M22, (Iz - Ix + mR2) / M22, (Iz + mR2) / M22
+    inv_M22 = 1.0 / (Ix + mR2)
+    return m * g * R * inv_M22, (Iz - Ix + mR2) * inv_M22, (Iz + mR2) * inv_M22
 
 
 @kernel
@@ -196,8 +196,8 @@ def accelerations_s_k(m, R, Ix, Iz, g, sb, cb, ad, bd, gd, u1, u2):
     n1, n2, n3 = nonlinear_terms_s_k(m, R, Ix, Iz, g, sb, cb, ad, bd, gd)
     f1 = n1 + u1
     f3 = n3 + u2
-    det = M11 * M33 - M13 * M13
-    return (M33 * f1 - M13 * f3) / det, n2 / M22, (M11 * f3 - M13 * f1) / det
+    inv_det = 1.0 / (M11 * M33 - M13 * M13)
+    return (M33 * f1 - M13 * f3) * inv_det, n2 * (1.0 / M22), (M11 * f3 - M13 * f1) * inv_det
 
 
 @kernel
