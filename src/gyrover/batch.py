@@ -8,8 +8,8 @@ scalar code inside a loop over a range of runs (``rollout_blocks``), and
 compiled code releases the GIL; this compiles in half the time of a ``parallel=True``
 ``prange``). Prop. 1 on the ideal robot has a SIMD lane engine instead
 (:data:`_LANE_BLOCK`), from the same kernels and bit-identical. The generated module is
-written to a cache directory (``$GYROVER_CACHE_DIR``, default ``~/.cache/gyrover/jit``) named by a
-hash of the gyrover sources (all but the front-end modules listed in
+written to a cache directory (``$GYROVER_CACHE_DIR``, default ``~/.cache/gyrover/jit``)
+named by a hash of the gyrover sources (all but the front-end modules listed in
 :data:`_NOT_KERNEL_SOURCES`), so numba's on-disk cache (``cache=True``) is reused across
 processes and invalidated whenever any kernel changes.
 
@@ -216,7 +216,7 @@ def rollout_blocks(i_lo, i_hi, S0, PP, PC, HP, G, REF, SEED, n_ctrl, n_sub, h, T
 #: and writes unit-stride rows at offsets LLVM can prove disjoint. Each lane loop calls
 #: the *same scalar kernels* as every other engine (:func:`balance_torques_s_k` for the
 #: law, :func:`torque_rates_s_k` composed as in :func:`torque_deriv_k` for each RK4
-#: stage); compiled with a raised LLVM inlining threshold (:data:`_LANE_LLVM_OPTIONS`)
+#: stage); compiled with a raised LLVM inlining threshold (:data:`_LLVM_OPTIONS`)
 #: they inline, and the loop body becomes straight-line SIMD code (AVX2: 4 runs per
 #: instruction; the polynomial sin/cos of :func:`sincos_k` needs no library call).
 #: Finished runs are masked, not branched on; a block stops when all its runs have
@@ -408,10 +408,11 @@ def rollout_small(S0, PP, PC, HP, G, REF, SEED, n_ctrl, n_sub, h, Tc, beta_min, 
 #: (16 is slower, 64 no faster on the 2-core development machine).
 LANES = 32
 
-#: LLVM options the lane engine is compiled with: inline the scalar kernels into the lane
-#: loops (numba's default threshold leaves the law and the plant as calls, and a loop with
-#: a call is not vectorised). Set only while that engine compiles.
-_LANE_LLVM_OPTIONS = ("-inline-threshold=10000", "-inline-threshold=250")
+#: LLVM options the engines are compiled with: inline the kernels into the loops (numba's
+#: default threshold leaves the law and the plant as calls, and a loop with a call is not
+#: vectorised; the generic engines run 10-40 % faster too, for the same compile time).
+#: Set only while an engine compiles; the last entry restores LLVM's -O3 default.
+_LLVM_OPTIONS = ("-inline-threshold=10000", "-inline-threshold=250")
 
 
 def _lane_source() -> str:
@@ -561,18 +562,18 @@ def _with_options(fn, opts: tuple[str, ...], *args) -> None:
 def _run(fn, n: int, args: tuple) -> None:
     """Run engine ``fn`` (a module's ``rollout_blocks``) on a batch of ``n`` runs: ranges
     of its blocks (``LANES`` runs each) on ``numba.get_num_threads()`` threads, which the
-    compiled functions let run in parallel (``nogil``). The lane engine is compiled with
-    :data:`_LANE_LLVM_OPTIONS` and has a one-lane entry for batches smaller than a block."""
+    compiled functions let run in parallel (``nogil``), compiled with
+    :data:`_LLVM_OPTIONS`. The lane engine has a one-lane entry for batches smaller than a
+    block."""
     mod = sys.modules[fn.__module__]
     lanes = mod.LANES
-    opts = _LANE_LLVM_OPTIONS if lanes > 1 else ()
-    if n < lanes:
-        _with_options(mod.rollout_small, opts, *args)
+    if n < lanes:  # only the lane engine (LANES > 1) has rollout_small
+        _with_options(mod.rollout_small, _LLVM_OPTIONS, *args)
         return
     import numba
 
     nb = (n + lanes - 1) // lanes
-    _with_options(fn, opts, 0, 0, *args)  # compile (or load) only
+    _with_options(fn, _LLVM_OPTIONS, 0, 0, *args)  # compile (or load) only
     nt = min(numba.get_num_threads(), nb)
     if nt == 1:
         fn(0, nb, *args)
