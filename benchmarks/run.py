@@ -111,25 +111,41 @@ def run_tracking_batch(n: int, duration: float, realism: str):
     return steps_of(r, duration), dt
 
 
-def jit_times() -> dict:
-    """Cold (empty cache) and warm (cached) time to first result, in fresh processes."""
-    code = (
-        "import time; t=time.perf_counter();"
-        "import numpy as np, math;"
-        "from gyrover import Params; from gyrover.control import get_controller;"
-        "from gyrover.sim import simulate_batch;"
-        "P=Params(); c=get_controller('balance','paper');"
+_JIT_CASES = {
+    # label: code run in a fresh process after the imports, timed to its first result
+    "balance/paper, 1 run": (
+        "c=get_controller('balance','paper');"
         "s0=np.array([[0,0,0,math.pi/2+0.1,0,0.5,0,-8.0]]);"
-        "simulate_batch(c, s0, engine='numba', plant_params=P.as_array(), duration=0.01);"
-        "print(time.perf_counter()-t)"
-    )
+        "simulate_batch(c, s0, engine='numba', plant_params=P.as_array(), duration=0.01)"),
+    "balance/paper, 1,000 runs": (
+        "c=get_controller('balance','paper');"
+        "s0=np.repeat([[0,0,0,math.pi/2+0.1,0,0.5,0,-8.0]], 1000, 0);"
+        "simulate_batch(c, s0, engine='numba', plant_params=P.as_array(), duration=0.01)"),
+    "position/improved realism=paper, 100 runs": (
+        "from gyrover.scenario import load_scenario;"
+        "from gyrover.study import batch_kwargs;"
+        "sc=load_scenario('position','improved',overrides={'realism':'paper'});"
+        "kw={**batch_kwargs(sc, 0.01)};"
+        "simulate_batch(sc.controller, np.repeat(sc.s0[None], 100, 0), engine='numba', **kw)"),
+}
+
+
+def jit_times() -> dict:
+    """Cold (empty cache) and warm (cached) time from a fresh process to the first result,
+    for the lane engine's two entries (one run; blocks) and one generic engine."""
+    head = ("import time; t=time.perf_counter();"
+            "import numpy as np, math;"
+            "from gyrover import Params; from gyrover.control import get_controller;"
+            "from gyrover.sim import simulate_batch; P=Params();")
     out = {}
-    with tempfile.TemporaryDirectory() as d:
-        env = {**os.environ, "GYROVER_CACHE_DIR": d}
-        for label in ("cold", "warm"):
-            r = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
-                               text=True, check=True)
-            out[label] = float(r.stdout.strip().splitlines()[-1])
+    for case, body in _JIT_CASES.items():
+        code = head + body + ";print(time.perf_counter()-t)"
+        with tempfile.TemporaryDirectory() as d:
+            env = {**os.environ, "GYROVER_CACHE_DIR": d}
+            for label in ("cold", "warm"):
+                r = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                                   text=True, check=True)
+                out[f"{case}: {label}"] = float(r.stdout.strip().splitlines()[-1])
     return out
 
 
@@ -215,10 +231,14 @@ def main(argv: list[str] | None = None) -> int:
     for r in rows:
         print(f"| {r['case']} | {r['N']:,} | {r['duration_s']:g} | {r['wall_s']:.3f} | "
               f"{r['steps_per_s'] / 1e6:.3f} M | {r['steps_per_s'] / base:,.3g} | {r['note']} |")
-    print(f"\nJIT (balance/paper engine, fresh process to first result): cold "
-          f"{jit['cold']:.1f} s (empty cache; target < 10 s), warm {jit['warm']:.1f} s (cached)")
+    print("\nJIT, fresh process to first result (cold: empty cache, target < 10 s; warm: "
+          "cached on disk):\n")
+    print("| engine | cold [s] | warm [s] |")
+    print("|---|---:|---:|")
+    for case in _JIT_CASES:
+        print(f"| {case} | {jit[case + ': cold']:.1f} | {jit[case + ': warm']:.1f} |")
     if sweep:
-        print(f"Sweep of {sweep['n_runs']:,} runs (Prop. 1, 10 s, 1 ms) through `gyrover sweep`:"
+        print(f"\nSweep of {sweep['n_runs']:,} runs (Prop. 1, 10 s, 1 ms) through `gyrover sweep`:"
               f" {sweep['wall_s']:.1f} s wall ({sweep['steps_per_s'] / 1e6:.1f} M steps/s), "
               f"max RSS {sweep['max_rss_mib']:.0f} MiB (targets: < 60 s, < 1024 MiB)")
     if a.json:
