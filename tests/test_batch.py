@@ -94,3 +94,55 @@ def test_engine_rejects_bad_arguments():
     with pytest.raises(ValueError):
         simulate_batch(c, np.zeros((2, 8)), plant_params=P.as_array(), duration=1.0,
                        engine="gpu")
+
+
+def _tracking_case(n: int = 12, seed: int = 5):
+    sc = load_scenario("position", "improved")
+    rng = np.random.default_rng(seed)
+    s0 = np.repeat(sc.s0[None], n, 0)
+    s0[:, 0] = rng.uniform(-1.5, 1.5, n)  # close enough that most reach the goal in 12 s
+    s0[:, 1] = rng.uniform(-1.5, 1.5, n)
+    s0[:, 2] = rng.uniform(-math.pi, math.pi, n)
+    s0[-1, :2] = [40.0, 40.0]  # too far: never reaches the goal
+    kw = dict(plant_params=P.as_array(), gains=sc.controller.gain_vector(sc.gains),
+              ref=sc.ref, duration=12.0, control_period=1e-3, distance=sc.task.distance,
+              goal_tolerance=0.05)
+    return sc.controller, s0, kw
+
+
+def test_stop_at_goal_ends_runs_at_their_goal_sample():
+    c, s0, kw = _tracking_case()
+    full = simulate_batch(c, s0, engine="numpy", record_period=1e-3, **kw)
+    reached = np.isfinite(full.time_to_goal)
+    assert reached.sum() >= 3 and not reached.all()
+    for engine in ("numpy", "numba"):
+        st = simulate_batch(c, s0, engine=engine, stop_at_goal=True, **kw)
+        np.testing.assert_array_equal(st.time_to_goal, full.time_to_goal)
+        np.testing.assert_array_equal(st.fell, full.fell)
+        for i in np.flatnonzero(reached):
+            k = int(round(full.time_to_goal[i] / 1e-3))  # the sample at the goal
+            assert full.t[k] == full.time_to_goal[i]
+            np.testing.assert_allclose(st.final_state[i, :8], full.trajectory[k, i, 1:9],
+                                       rtol=1e-12, atol=1e-12)
+            np.testing.assert_allclose(st.final_input[i], full.trajectory[k, i, 9:11],
+                                       rtol=1e-12, atol=1e-12)
+        # the others run to the end exactly as without stopping
+        np.testing.assert_allclose(st.final_state[~reached], full.final_state[~reached],
+                                   rtol=1e-12, atol=1e-12)
+
+
+def test_stop_at_goal_numba_equals_numpy():
+    c, s0, kw = _tracking_case(8, seed=9)
+    a = simulate_batch(c, s0, engine="numpy", stop_at_goal=True, **kw)
+    b = simulate_batch(c, s0, engine="numba", stop_at_goal=True, **kw)
+    for f in FIELDS:
+        np.testing.assert_allclose(np.asarray(getattr(b, f), float),
+                                   np.asarray(getattr(a, f), float), rtol=1e-12, atol=1e-12,
+                                   err_msg=f)
+
+
+def test_stop_at_goal_needs_a_goal():
+    c = get_controller("balance", "paper")
+    with pytest.raises(ValueError, match="goal distance"):
+        simulate_batch(c, np.zeros((1, 8)) + [0, 0, 0, math.pi / 2, 0, 0.5, 0, 0.0],
+                       plant_params=P.as_array(), duration=0.1, stop_at_goal=True)

@@ -144,6 +144,24 @@ def test_roa_tracking_position(tmp_path):
     assert study.roa_tracking_figure(r, tmp_path / "p.png").exists()
 
 
+def test_roa_tracking_stop_at_goal_same_map_fewer_steps():
+    kw = dict(x0=[-3.0, 0.0, 3.0], y0=[-2.0, 2.0], alpha0=[0.0, 2.0], duration=12.0)
+    full = study.roa_tracking("position", "improved", **kw)
+    st = study.roa_tracking("position", "improved", stop_at_goal=True, **kw)
+    # the improved law does not fall after reaching the goal: the same map either way
+    np.testing.assert_array_equal(st["success"], full["success"])
+    np.testing.assert_array_equal(st["time_to_goal"], full["time_to_goal"])
+    assert st["summary"]["stop_at_goal"] and not full["summary"]["stop_at_goal"]
+    assert "runs end at the goal" in st["summary"]["criterion"]
+    # the steps actually simulated: the successful runs stopped at their goal sample
+    ttg = full["time_to_goal"][full["success"]]
+    n_nominal = 12 * 12_000
+    steps_full = full["summary"]["trajectory_steps_per_s"] * full["summary"]["wall_time_s"]
+    steps_st = st["summary"]["trajectory_steps_per_s"] * st["summary"]["wall_time_s"]
+    assert steps_full == pytest.approx(n_nominal)
+    assert steps_st == pytest.approx(n_nominal - np.sum(12_000 - np.round(ttg / 1e-3)))
+
+
 def test_roa_tracking_rejects_balance():
     with pytest.raises(ValueError):
         study.roa_tracking("balance", "paper")
@@ -247,6 +265,8 @@ def test_cli_sweep(tmp_path, capsys):
     ("roa", "balance", "--duration", "-1"),
     ("roa", "balance", "--beta0-offset", "1:x:2"),
     ("roa", "nosuch"),
+    ("roa", "balance", "--stop-at-goal"),
+    ("sweep", "balance", "--stop-at-goal"),
 ])
 def test_cli_bad_input(capsys, args):
     code, out, err = run_cli(capsys, *args)

@@ -15,7 +15,8 @@ processes and invalidated whenever any kernel changes.
 
 Semantics are those of :func:`gyrover.sim.rollout_numpy`: sample, observe, law, hold,
 RK4 sub-steps, disturbances, fall check (a fallen run keeps its last valid state),
-monitors (max |beta - pi/2|, goal distance, first time within tolerance).
+monitors (max |beta - pi/2|, goal distance, first time within tolerance), and with
+``stop_at_goal`` the end of a run at the first sample within tolerance.
 """
 
 from __future__ import annotations
@@ -54,8 +55,9 @@ LANES = 1  # runs per block of rollout_blocks
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def _one(i, S0, PP, PC, HP, G, REF, SEED, n_ctrl, n_sub, h, Tc, beta_min, tol, rec_every,
-         n_cs, n_em, o_final, o_fell, o_tfall, o_maxlean, o_dmin, o_tgoal, o_u, o_traj):
+def _one(i, S0, PP, PC, HP, G, REF, SEED, n_ctrl, n_sub, h, Tc, beta_min, tol, stop,
+         rec_every, n_cs, n_em, o_final, o_fell, o_tfall, o_maxlean, o_dmin, o_tgoal, o_u,
+         o_traj):
     # One private workspace per run; the kernels get views of it without a meminfo
     # (carray), so passing them costs no atomic reference counting and no thread touches
     # another's cache lines. W is used again at the end, which keeps it alive.
@@ -116,6 +118,7 @@ def _one(i, S0, PP, PC, HP, G, REF, SEED, n_ctrl, n_sub, h, Tc, beta_min, tol, r
     maxlean = 0.0
     dmin = np.nan
     tgoal = np.nan
+    t_stop = np.nan
     half_pi = 0.5 * np.pi
     h6 = h / 6.0
     nrec = 0
@@ -135,6 +138,9 @@ def _one(i, S0, PP, PC, HP, G, REF, SEED, n_ctrl, n_sub, h, Tc, beta_min, tol, r
                 dmin = d
             if np.isnan(tgoal) and d <= tol:
                 tgoal = t
+                if stop:  # finished: the run ends at its goal sample
+                    t_stop = t
+                    break
         if rec_every > 0 and k % rec_every == 0:
             o_traj[nrec, i, 0] = t
             for j in range(8):
@@ -168,7 +174,7 @@ def _one(i, S0, PP, PC, HP, G, REF, SEED, n_ctrl, n_sub, h, Tc, beta_min, tol, r
             break
         for j in range(ns):
             s[j] = sn[j]
-    t_end = n_ctrl * Tc if alive else tfall
+    t_end = t_stop if not np.isnan(t_stop) else (n_ctrl * Tc if alive else tfall)
     lean = abs(s[3] - half_pi)
     if lean > maxlean:
         maxlean = lean
@@ -200,13 +206,13 @@ def _one(i, S0, PP, PC, HP, G, REF, SEED, n_ctrl, n_sub, h, Tc, beta_min, tol, r
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def rollout_blocks(i_lo, i_hi, S0, PP, PC, HP, G, REF, SEED, n_ctrl, n_sub, h, Tc, beta_min,
-                   tol, rec_every, n_cs, n_em, o_final, o_fell, o_tfall, o_maxlean, o_dmin,
-                   o_tgoal, o_u, o_traj, o_nrec):
+                   tol, stop, rec_every, n_cs, n_em, o_final, o_fell, o_tfall, o_maxlean,
+                   o_dmin, o_tgoal, o_u, o_traj, o_nrec):
     # runs i_lo..i_hi-1 (blocks of one run); gyrover.batch runs disjoint ranges on threads
     for i in range(i_lo, i_hi):
         o_nrec[i] = _one(i, S0, PP, PC, HP, G, REF, SEED, n_ctrl, n_sub, h, Tc, beta_min, tol,
-                         rec_every, n_cs, n_em, o_final, o_fell, o_tfall, o_maxlean, o_dmin,
-                         o_tgoal, o_u, o_traj)
+                         stop, rec_every, n_cs, n_em, o_final, o_fell, o_tfall, o_maxlean,
+                         o_dmin, o_tgoal, o_u, o_traj)
 '''
 
 
@@ -385,8 +391,8 @@ def _rk4_torque(m, R, Ix, Iz, g, x, y, a, b, c, ad, bd, gd, u1, u2, h):
 
 @njit(cache=True, nogil=True)
 def rollout_blocks(b_lo, b_hi, S0, PP, PC, HP, G, REF, SEED, n_ctrl, n_sub, h, Tc, beta_min,
-                   tol, rec_every, n_cs, n_em, o_final, o_fell, o_tfall, o_maxlean, o_dmin,
-                   o_tgoal, o_u, o_traj, o_nrec):
+                   tol, stop, rec_every, n_cs, n_em, o_final, o_fell, o_tfall, o_maxlean,
+                   o_dmin, o_tgoal, o_u, o_traj, o_nrec):
     # blocks b_lo..b_hi-1 of LANES runs; gyrover.batch runs disjoint ranges on threads
     # (nogil), which compiles much faster than a parallel=True prange
     for b in range(b_lo, b_hi):
@@ -395,7 +401,7 @@ def rollout_blocks(b_lo, b_hi, S0, PP, PC, HP, G, REF, SEED, n_ctrl, n_sub, h, T
 
 
 @njit(cache=True, nogil=True)
-def rollout_small(S0, PP, PC, HP, G, REF, SEED, n_ctrl, n_sub, h, Tc, beta_min, tol,
+def rollout_small(S0, PP, PC, HP, G, REF, SEED, n_ctrl, n_sub, h, Tc, beta_min, tol, stop,
                   rec_every, n_cs, n_em, o_final, o_fell, o_tfall, o_maxlean, o_dmin, o_tgoal,
                   o_u, o_traj, o_nrec):
     # fewer runs than LANES (a single interactive run): one lane per block, no padding work
@@ -601,9 +607,9 @@ def rollout_numba(b: BatchSpec, fused: bool | None = None) -> BatchResult:
     o_nrec = np.zeros(n, dtype=np.int64)
     with np.errstate(all="ignore"):
         _run(fn, n, (b.s0, b.pp, b.pc, b.hp, b.g, b.ref, b.seed, b.n_ctrl, b.n_sub, b.h,
-                     b.control_period, b.beta_min, b.goal_tolerance, b.rec_every,
-                     b.controller.n_memory, b.robot.n_em, o_final, o_fell, o_tfall, o_maxlean,
-                     o_dmin, o_tgoal, o_u, o_traj, o_nrec))
+                     b.control_period, b.beta_min, b.goal_tolerance, b.stop_at_goal,
+                     b.rec_every, b.controller.n_memory, b.robot.n_em, o_final, o_fell,
+                     o_tfall, o_maxlean, o_dmin, o_tgoal, o_u, o_traj, o_nrec))
     traj = t = None
     if b.rec_every:
         m = int(o_nrec.max())

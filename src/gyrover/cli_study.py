@@ -42,6 +42,13 @@ def _common(f):
     return f
 
 
+def _stop_option(f):
+    return click.option(
+        "--stop-at-goal", is_flag=True,
+        help="tracking: end each run at the goal (faster; success = reached the goal "
+             "without falling before it)")(f)
+
+
 def _overrides(sets, duration) -> dict:
     from .scenario import ScenarioError, parse_sets
 
@@ -130,10 +137,11 @@ def _print_table(title: str, summary: dict) -> None:
               help="tracking: start headings [rad] (default -pi,-pi/2,0,pi/2)")
 @click.option("--tol", type=float, default=0.02, show_default=True,
               help="balance: convergence tolerance on |beta(T) - pi/2| [rad]")
+@_stop_option
 @_common
 def roa(task, beta0_offset, beta_dot0, alpha_dot0, x0_spec, y0_spec, alpha0_spec, tol,
-        controller, duration, sets, seed, dask_address, chunk_size, out, as_json,
-        progress) -> None:
+        stop_at_goal, controller, duration, sets, seed, dask_address, chunk_size, out,
+        as_json, progress) -> None:
     """Map the region of attraction of a controller for TASK.
 
     balance: convergence over a grid of (beta0 - pi/2, beta_dot0, alpha_dot0), gamma_dot0
@@ -150,6 +158,8 @@ def roa(task, beta0_offset, beta_dot0, alpha_dot0, x0_spec, y0_spec, alpha0_spec
     if duration is not None and not (0 < duration < float("inf")):
         raise InputError(f"--duration must be a finite number > 0, got {duration!r}")
     if task == "balance":
+        if stop_at_goal:
+            raise InputError("--stop-at-goal applies to tracking tasks (balance has no goal)")
         for name, v in (("--x0", x0_spec), ("--y0", y0_spec), ("--alpha0", alpha0_spec)):
             if v is not None:
                 raise InputError(f"{name} is a tracking option; balance maps use "
@@ -169,7 +179,8 @@ def roa(task, beta0_offset, beta_dot0, alpha_dot0, x0_spec, y0_spec, alpha0_spec
         grids = {k: g for k, g in (("x0", _grid(x0_spec, "--x0")),
                                    ("y0", _grid(y0_spec, "--y0")),
                                    ("alpha0", _grid(alpha0_spec, "--alpha0"))) if g is not None}
-        res = _run_study(study.roa_tracking, task, controller, **grids, **kw)
+        res = _run_study(study.roa_tracking, task, controller, **grids,
+                         stop_at_goal=stop_at_goal, **kw)
         fig = study.roa_tracking_figure
     if out is not None:
         _write(out, res, fig, f"roa_{task}")
@@ -191,9 +202,10 @@ def roa(task, beta0_offset, beta_dot0, alpha_dot0, x0_spec, y0_spec, alpha0_spec
                    "task's default ranges")
 @click.option("--tol", type=float, default=0.02, show_default=True,
               help="balance: convergence tolerance on |beta(T) - pi/2| [rad]")
+@_stop_option
 @_common
-def sweep(task, params, runs, vary, tol, controller, duration, sets, seed, dask_address,
-          chunk_size, out, as_json, progress) -> None:
+def sweep(task, params, runs, vary, tol, stop_at_goal, controller, duration, sets, seed,
+          dask_address, chunk_size, out, as_json, progress) -> None:
     """Success rate and time to goal of TASK over a grid of gains or plant parameters.
 
     Each grid point runs the same --runs-per-point random starts (drawn from --vary
@@ -209,6 +221,8 @@ def sweep(task, params, runs, vary, tol, controller, duration, sets, seed, dask_
         raise InputError(f"--runs-per-point must be >= 1, got {runs}")
     if not (tol > 0 and tol < 3.2):
         raise InputError(f"--tol must lie in (0, pi), got {tol!r}")
+    if stop_at_goal and task == "balance":
+        raise InputError("--stop-at-goal applies to tracking tasks (balance has no goal)")
     grid: dict = {}
     try:
         for item in params:
@@ -226,7 +240,8 @@ def sweep(task, params, runs, vary, tol, controller, duration, sets, seed, dask_
         raise InputError(str(e)) from None
     res = _run_study(study.sweep, task, controller, grid, runs_per_point=runs, vary=vr,
                      duration=duration, tol=tol, overrides=ov, seed=seed, dask=dask_address,
-                     chunk_size=chunk_size, progress=_progress_flag(progress))
+                     chunk_size=chunk_size, progress=_progress_flag(progress),
+                     stop_at_goal=stop_at_goal)
     if out is not None:
         _write(out, res, study.sweep_figure, f"sweep_{task}")
     if as_json:

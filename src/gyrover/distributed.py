@@ -5,8 +5,8 @@ splits the N runs into contiguous index ranges (*chunks*). Each chunk is an ordi
 ``simulate_batch(..., engine="numba")`` call on its slice of the per-run inputs, so
 
 * locally (``dask=None``) the chunks run one after another, each using every local core
-  (threads over ranges of runs, :func:`gyrover.batch.rollout_numba`), and only per-run summaries are kept: memory stays bounded
-  for 10^6 runs;
+  (threads over ranges of runs, :func:`gyrover.batch.rollout_numba`), and only per-run
+  summaries are kept: memory stays bounded for 10^6 runs;
 * with ``dask="tcp://host:8786"`` (or a ``distributed.Client``) every chunk is one Dask
   task; results are gathered and concatenated in index order.
 

@@ -198,6 +198,7 @@ class BatchSpec:
     goal_tolerance: float
     distance: Callable | None
     rec_every: int  #: 0: no trajectory
+    stop_at_goal: bool = False  #: a run ends at its first sample within goal_tolerance
 
     @property
     def n(self) -> int:
@@ -231,8 +232,11 @@ def make_batch_spec(
     distance: Callable | None = None,
     goal_tolerance: float = 0.05,
     record_period: float | None = None,
+    stop_at_goal: bool = False,
 ) -> BatchSpec:
     """Validate and lay out the inputs of a batched rollout (see :func:`simulate_batch`)."""
+    if stop_at_goal and distance is None:
+        raise ValueError("stop_at_goal needs a goal distance")
     robot = robot or ideal_robot(controller.plant)
     if robot.kind != controller.plant:
         raise ValueError(f"controller {controller.name!r} drives a {controller.plant} plant, "
@@ -262,7 +266,7 @@ def make_batch_spec(
     rec = 0 if record_period is None else max(1, int(round(record_period / control_period)))
     return BatchSpec(controller, robot, np.array(s0, order="C"), pp, pc, hp, g, rf, seeds,
                      n_ctrl, n_sub, control_period / n_sub, control_period, beta_min,
-                     goal_tolerance, distance, rec)
+                     goal_tolerance, distance, rec, bool(stop_at_goal))
 
 
 def rollout_numpy(b: BatchSpec) -> BatchResult:
@@ -277,6 +281,7 @@ def rollout_numpy(b: BatchSpec) -> BatchResult:
     u = np.zeros((2, n))
     k1, k2, k3, k4 = (np.empty_like(s) for _ in range(4))
     alive = np.ones(n, dtype=bool)
+    active = alive.copy()  # alive and, with stop_at_goal, not yet at the goal
     t_fall = np.full(n, np.nan)
     max_lean = np.zeros(n)
     dmin = np.full(n, np.nan)
@@ -285,6 +290,7 @@ def rollout_numpy(b: BatchSpec) -> BatchResult:
     times: list[float] = []
 
     def monitor(t: float) -> None:
+        # finished runs keep a state already monitored: monitoring it again changes nothing
         np.maximum(max_lean, np.abs(s[3] - 0.5 * np.pi), out=max_lean)
         if b.distance is not None:
             d = b.distance(s, rf)
@@ -306,23 +312,31 @@ def rollout_numpy(b: BatchSpec) -> BatchResult:
             c.law(t, sh, pc, g, rf, cs_new, u_new)
             rb.on_sample(t, s_tmp, u_new, hp)
             for a, a_new in ((em, em_new), (cs, cs_new), (u, u_new), (s, s_tmp)):
-                a[:, alive] = a_new[:, alive]
+                a[:, active] = a_new[:, active]
             monitor(t)
+            if b.stop_at_goal:
+                active &= np.isnan(t_goal)
             if b.rec_every and k % b.rec_every == 0:
                 record(t)
+            if not active.any():
+                t_end = t
+                break
             s_new = s
             for _ in range(b.n_sub):
                 s_new = _rk4(rb.deriv, pp, hp, s_new, u, b.h, k1, k2, k3, k4)
             rb.disturb(t, t + b.control_period, s_new, hp)
             ok = (s_new[3] > b.beta_min) & (s_new[3] < np.pi - b.beta_min)
             ok &= np.all(np.isfinite(s_new), axis=0)
-            fallen = alive & ~ok
-            s[:, alive & ok] = s_new[:, alive & ok]
+            fallen = active & ~ok
+            s[:, active & ok] = s_new[:, active & ok]
             t_fall[fallen] = t + b.control_period
-            alive &= ok
-            if not alive.any():
+            alive &= ~fallen
+            active &= ok
+            if not active.any():
+                t_end = t + b.control_period
                 break
-        t_end = b.n_ctrl * b.control_period if alive.any() else float(np.nanmax(t_fall))
+        else:
+            t_end = b.n_ctrl * b.control_period
         monitor(t_end)
         if b.rec_every:
             record(t_end)

@@ -198,6 +198,23 @@ def _tracking_success(r) -> np.ndarray:
     return ~r.fell & np.isfinite(r.time_to_goal)
 
 
+def _tracking_criterion(tol: float, duration: float, stop_at_goal: bool) -> str:
+    if stop_at_goal:
+        return (f"within goal_tolerance = {tol:g} m of the goal within T = {duration:g} s, "
+                f"not fallen before (runs end at the goal)")
+    return (f"not fallen and within goal_tolerance = {tol:g} m of the goal within "
+            f"T = {duration:g} s")
+
+
+def _steps_taken(r, kw: Mapping[str, Any], stop_at_goal: bool = False) -> int:
+    """Control samples actually simulated: fallen runs end at their fall, and with
+    ``stop_at_goal`` successful runs at their goal sample."""
+    t = np.where(r.fell, r.t_fall, kw["duration"])
+    if stop_at_goal:
+        t = np.where(~r.fell & np.isfinite(r.time_to_goal), r.time_to_goal, t)
+    return int(np.sum(np.round(t / kw["control_period"])))
+
+
 def _clean(x: float) -> float | None:
     return None if x is None or not math.isfinite(x) else float(x)
 
@@ -359,6 +376,7 @@ def roa_tracking(
     dask: Any = None,
     chunk_size: int | None = None,
     progress: bool = False,
+    stop_at_goal: bool = False,
 ) -> dict[str, Any]:
     """Success map of a tracking law over the start position and heading.
 
@@ -375,6 +393,9 @@ def roa_tracking(
         Start headings [rad] (default -pi, -pi/2, 0, pi/2).
     duration, overrides, seed, dask, chunk_size, progress
         As for :func:`roa_balance` (``overrides`` may set goal/line keys, gains, ...).
+    stop_at_goal : bool
+        End each run at its first sample within the goal tolerance (faster; success then
+        means reaching the goal without falling *before* it, not over the whole run).
 
     Returns
     -------
@@ -399,7 +420,8 @@ def roa_tracking(
     kw = batch_kwargs(sc, duration)
     t0 = time.perf_counter()
     r = run_batch(sc.controller, s0, dask=dask, chunk_size=chunk_size, base_seed=seed,
-                  progress=progress, description=f"roa {task}", **kw)
+                  progress=progress, description=f"roa {task}", stop_at_goal=stop_at_goal,
+                  **kw)
     wall = time.perf_counter() - t0
     shape = x.shape
     ok = _tracking_success(r).reshape(shape)
@@ -409,8 +431,8 @@ def roa_tracking(
     summary = {
         "task": task,
         "controller": controller,
-        "criterion": f"not fallen and within goal_tolerance = {kw['goal_tolerance']:g} m "
-                     f"of the goal within T = {kw['duration']:g} s",
+        "criterion": _tracking_criterion(kw["goal_tolerance"], kw["duration"], stop_at_goal),
+        "stop_at_goal": bool(stop_at_goal),
         "duration": kw["duration"],
         "control_period": kw["control_period"],
         "realism": sc.values.get("realism", "ideal"),
@@ -428,7 +450,7 @@ def roa_tracking(
         "time_to_goal_median": _clean(float(np.median(good))) if good.size else None,
         "time_to_goal_max": _clean(float(good.max())) if good.size else None,
         "wall_time_s": wall,
-        "trajectory_steps_per_s": n * round(kw["duration"] / kw["control_period"]) / wall,
+        "trajectory_steps_per_s": _steps_taken(r, kw, stop_at_goal) / wall,
     }
     return {"axes": {"x0": X, "y0": Y, "alpha0": H}, "success": ok, "fell": fell,
             "time_to_goal": ttg, "min_distance": r.min_distance.reshape(shape),
@@ -476,6 +498,7 @@ def sweep(
     dask: Any = None,
     chunk_size: int | None = None,
     progress: bool = False,
+    stop_at_goal: bool = False,
 ) -> dict[str, Any]:
     """Success rate and time to goal over a grid of gains or plant parameters.
 
@@ -496,6 +519,8 @@ def sweep(
         For balance, ``gamma_dot0`` is the steady-turn value unless varied.
     duration, tol, overrides, seed, dask, chunk_size, progress
         As for :func:`roa_balance`.
+    stop_at_goal : bool
+        Tracking tasks: as for :func:`roa_tracking`.
 
     Returns
     -------
@@ -516,6 +541,8 @@ def sweep(
             raise ValueError(f"{k}: values must be finite")
     if runs_per_point < 1:
         raise ValueError("runs_per_point must be >= 1")
+    if stop_at_goal and sc.task.distance is None:
+        raise ValueError(f"task {task!r} has no goal: stop_at_goal applies to tracking tasks")
     vary = dict(default_vary(task, sc) if vary is None else vary)
     for k, (lo, hi) in vary.items():
         if k not in STATE_KEYS:
@@ -556,7 +583,7 @@ def sweep(
     seeds = np.tile(seed_for(seed, np.arange(R)), P)
     t0 = time.perf_counter()
     r = run_batch(ctrl, s0, dask=dask, chunk_size=chunk_size, seeds=seeds, progress=progress,
-                  description=f"sweep {task}", **kw)
+                  description=f"sweep {task}", stop_at_goal=stop_at_goal, **kw)
     wall = time.perf_counter() - t0
     ok = (_balance_success(r, tol) if task == "balance" else _tracking_success(r)).reshape(P, R)
     ttg = np.where(ok, r.time_to_goal.reshape(P, R), np.nan)
@@ -582,7 +609,9 @@ def sweep(
         "task": task,
         "controller": controller,
         "criterion": (f"not fallen and |beta(T) - pi/2| < {tol:g} rad" if task == "balance"
-                      else f"not fallen and within goal_tolerance = {kw['goal_tolerance']:g} m"),
+                      else _tracking_criterion(kw["goal_tolerance"], kw["duration"],
+                                               stop_at_goal)),
+        "stop_at_goal": bool(stop_at_goal),
         "params": {k: [float(x) for x in params[k]] for k in names},
         "vary": {k: [float(lo), float(hi)] for k, (lo, hi) in vary.items()},
         "runs_per_point": R,
@@ -596,7 +625,7 @@ def sweep(
         "best_point": {k: float(v) for k, v in zip(names, points[best], strict=True)},
         "best_success_rate": float(res["success_rate"].ravel()[best]),
         "wall_time_s": wall,
-        "trajectory_steps_per_s": n * round(kw["duration"] / kw["control_period"]) / wall,
+        "trajectory_steps_per_s": _steps_taken(r, kw, stop_at_goal) / wall,
     }
     return res
 
