@@ -606,10 +606,12 @@ def rollout_numba(b: BatchSpec, fused: bool | None = None) -> BatchResult:
     o_traj = np.full((n_rec, n if b.rec_every else 1, 11), np.nan)
     o_nrec = np.zeros(n, dtype=np.int64)
     with np.errstate(all="ignore"):
-        _run(fn, n, (b.s0, b.pp, b.pc, b.hp, b.g, b.ref, b.seed, b.n_ctrl, b.n_sub, b.h,
-                     b.control_period, b.beta_min, b.goal_tolerance, b.stop_at_goal,
-                     b.rec_every, b.controller.n_memory, b.robot.n_em, o_final, o_fell,
-                     o_tfall, o_maxlean, o_dmin, o_tgoal, o_u, o_traj, o_nrec))
+        # scalars cast, so that one compiled signature serves every call
+        _run(fn, n, (b.s0, b.pp, b.pc, b.hp, b.g, b.ref, b.seed, int(b.n_ctrl), int(b.n_sub),
+                     float(b.h), float(b.control_period), float(b.beta_min),
+                     float(b.goal_tolerance), bool(b.stop_at_goal), int(b.rec_every),
+                     int(b.controller.n_memory), int(b.robot.n_em), o_final, o_fell, o_tfall,
+                     o_maxlean, o_dmin, o_tgoal, o_u, o_traj, o_nrec))
     traj = t = None
     if b.rec_every:
         m = int(o_nrec.max())
