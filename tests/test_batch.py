@@ -146,3 +146,14 @@ def test_stop_at_goal_needs_a_goal():
     with pytest.raises(ValueError, match="goal distance"):
         simulate_batch(c, np.zeros((1, 8)) + [0, 0, 0, math.pi / 2, 0, 0.5, 0, 0.0],
                        plant_params=P.as_array(), duration=0.1, stop_at_goal=True)
+
+
+def test_stop_at_goal_trajectory_ends_at_the_last_goal():
+    c, s0, kw = _tracking_case(4, seed=5)
+    s0 = s0[:3]  # all of these reach the goal
+    for engine in ("numpy", "numba"):
+        r = simulate_batch(c, s0, engine=engine, stop_at_goal=True, record_period=0.01, **kw)
+        assert np.isfinite(r.time_to_goal).all()
+        assert np.all(np.diff(r.t) > 0)  # no sample recorded twice
+        last = np.max(r.time_to_goal)
+        assert r.t[-1] == last < kw["duration"]

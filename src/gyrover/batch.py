@@ -610,5 +610,5 @@ def rollout_numba(b: BatchSpec, fused: bool | None = None) -> BatchResult:
     if b.rec_every:
         m = int(o_nrec.max())
         traj = o_traj[:m]
-        t = traj[:, 0, 0].copy()
+        t = traj[:, int(np.argmax(o_nrec)), 0].copy()  # the longest run (runs end early)
     return BatchResult(o_final, o_fell, o_tfall, o_maxlean, o_dmin, o_tgoal, o_u, traj, t)

@@ -316,11 +316,11 @@ def rollout_numpy(b: BatchSpec) -> BatchResult:
             monitor(t)
             if b.stop_at_goal:
                 active &= np.isnan(t_goal)
+                if not active.any():  # every run has ended: this sample is the last row
+                    t_end = t
+                    break
             if b.rec_every and k % b.rec_every == 0:
                 record(t)
-            if not active.any():
-                t_end = t
-                break
             s_new = s
             for _ in range(b.n_sub):
                 s_new = _rk4(rb.deriv, pp, hp, s_new, u, b.h, k1, k2, k3, k4)
