@@ -36,7 +36,7 @@ from gyrover import Params  # noqa: E402
 from gyrover.batch import LANES, rollout_numba  # noqa: E402
 from gyrover.control import get_controller  # noqa: E402
 from gyrover.sim import make_batch_spec, rollout_numpy, simulate  # noqa: E402
-from gyrover.study import steady_turn_gamma_dot_v  # noqa: E402
+from gyrover.study import steady_turn_gamma_dot_v, steps_taken  # noqa: E402
 
 P = Params()
 PROP1 = get_controller("balance", "paper")
@@ -51,11 +51,6 @@ def balance_starts(n: int, seed: int = 0) -> np.ndarray:
     s0[:, 5] = rng.choice([-1.0, 1.0], n) * rng.uniform(0.2, 1.0, n)
     s0[:, 7] = steady_turn_gamma_dot_v(P, s0[:, 3], s0[:, 5])
     return s0
-
-
-def steps_of(r, duration: float) -> float:
-    t = np.where(r.fell, r.t_fall, duration)
-    return float(np.sum(np.round(t / H)))
 
 
 def timed(fn):
@@ -91,7 +86,7 @@ def run_balance_batch(n: int, duration: float, engine: str, fused: bool | None =
         r, dt = timed(lambda: rollout_numba(spec, fused))
     else:
         r, dt = timed(lambda: rollout_numpy(spec))
-    return steps_of(r, duration), dt
+    return steps_taken(r, duration, H), dt
 
 
 def run_tracking_batch(n: int, duration: float, realism: str):
@@ -108,7 +103,7 @@ def run_tracking_batch(n: int, duration: float, realism: str):
     kw = batch_kwargs(sc, duration)
     simulate_batch(sc.controller, s0[:4], engine="numba", **{**kw, "duration": 0.01})
     r, dt = timed(lambda: simulate_batch(sc.controller, s0, engine="numba", **kw))
-    return steps_of(r, duration), dt
+    return steps_taken(r, duration, H), dt
 
 
 _JIT_CASES = {

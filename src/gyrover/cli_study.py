@@ -221,8 +221,6 @@ def sweep(task, params, runs, vary, tol, stop_at_goal, controller, duration, set
         raise InputError(f"--runs-per-point must be >= 1, got {runs}")
     if not (tol > 0 and tol < 3.2):
         raise InputError(f"--tol must lie in (0, pi), got {tol!r}")
-    if stop_at_goal and task == "balance":
-        raise InputError("--stop-at-goal applies to tracking tasks (balance has no goal)")
     grid: dict = {}
     try:
         for item in params:

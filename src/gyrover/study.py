@@ -57,6 +57,7 @@ __all__ = [
     "sigma_v",
     "in_domain_D_v",
     "steady_turn_gamma_dot_v",
+    "steps_taken",
     "roa_balance",
     "roa_tracking",
     "sweep",
@@ -206,13 +207,13 @@ def _tracking_criterion(tol: float, duration: float, stop_at_goal: bool) -> str:
             f"T = {duration:g} s")
 
 
-def _steps_taken(r, kw: Mapping[str, Any], stop_at_goal: bool = False) -> int:
-    """Control samples actually simulated: fallen runs end at their fall, and with
-    ``stop_at_goal`` successful runs at their goal sample."""
-    t = np.where(r.fell, r.t_fall, kw["duration"])
+def steps_taken(r, duration: float, control_period: float, stop_at_goal: bool = False) -> int:
+    """Trajectory-steps (control samples) a batch actually simulated: fallen runs end at
+    their fall, and with ``stop_at_goal`` successful runs at their goal sample."""
+    t = np.where(r.fell, r.t_fall, duration)
     if stop_at_goal:
         t = np.where(~r.fell & np.isfinite(r.time_to_goal), r.time_to_goal, t)
-    return int(np.sum(np.round(t / kw["control_period"])))
+    return int(np.sum(np.round(t / control_period)))
 
 
 def _clean(x: float) -> float | None:
@@ -343,7 +344,7 @@ def roa_balance(
         "n_in_D_closed_form_reaches_beta_min": (None if reach is None
                                                 else int((reach & inD).sum())),
         "wall_time_s": wall,
-        "trajectory_steps_per_s": n * round(kw["duration"] / kw["control_period"]) / wall,
+        "trajectory_steps_per_s": steps_taken(r, kw["duration"], kw["control_period"]) / wall,
     }
     return {
         "axes": {"beta0_offset": A, "beta_dot0": Bd, "alpha_dot0": Ad},
@@ -450,7 +451,8 @@ def roa_tracking(
         "time_to_goal_median": _clean(float(np.median(good))) if good.size else None,
         "time_to_goal_max": _clean(float(good.max())) if good.size else None,
         "wall_time_s": wall,
-        "trajectory_steps_per_s": _steps_taken(r, kw, stop_at_goal) / wall,
+        "trajectory_steps_per_s": steps_taken(r, kw["duration"], kw["control_period"],
+                                              stop_at_goal) / wall,
     }
     return {"axes": {"x0": X, "y0": Y, "alpha0": H}, "success": ok, "fell": fell,
             "time_to_goal": ttg, "min_distance": r.min_distance.reshape(shape),
@@ -625,7 +627,8 @@ def sweep(
         "best_point": {k: float(v) for k, v in zip(names, points[best], strict=True)},
         "best_success_rate": float(res["success_rate"].ravel()[best]),
         "wall_time_s": wall,
-        "trajectory_steps_per_s": _steps_taken(r, kw, stop_at_goal) / wall,
+        "trajectory_steps_per_s": steps_taken(r, kw["duration"], kw["control_period"],
+                                              stop_at_goal) / wall,
     }
     return res
 
