@@ -21,6 +21,7 @@ monitors (max |beta - pi/2|, goal distance, first time within tolerance), and wi
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import importlib.util
 import os
@@ -470,7 +471,10 @@ _NOT_KERNEL_SOURCES = frozenset({
 })
 
 
+@functools.cache
 def _source_hash() -> str:
+    # once per process: the engines compile the kernels as imported, so the files read
+    # at the first call are the ones that count (reading them costs ~2 ms per call)
     root = Path(__file__).resolve().parent
     h = hashlib.sha256(_TEMPLATE.encode())
     for p in sorted(root.rglob("*.py")):
