@@ -217,7 +217,9 @@ def _dask_chunks(client, controller, s0, seeds, kwargs, ranges) -> Iterator[tupl
                           _slice_kwargs(kwargs, n, i, j), pure=False)
         futs[f] = c
     try:
-        for f in as_completed(futs):
+        # the client is not the default one (set_as_default=False): as_completed must be
+        # given its loop, or it looks for a default client and finds none
+        for f in as_completed(futs, loop=client.loop):
             yield futs[f], f.result()
     finally:
         for f in futs:
