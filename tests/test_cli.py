@@ -127,3 +127,29 @@ def test_tracking_summary_agrees_with_the_last_csv_row(task, tmp_path, capsys):
         assert s["final_distance_to_line"] == pytest.approx(abs(y), abs=1e-15)
     assert s["time_to_goal"] is not None and 0 < s["time_to_goal"] <= 12
     assert not s["fell"]
+
+
+@pytest.mark.parametrize("args", [
+    ("balance", "--controller", "paper"),
+    ("balance", "--controller", "paper", "--set", "realism=paper"),
+])
+def test_engine_option_numpy_equals_numba(args, tmp_path, capsys):
+    # both engines run the same kernels with the same operations in the same order: the
+    # trajectories are equal bit for bit (docs/numerics.md)
+    outs = {}
+    for engine in ("numba", "numpy"):
+        code, out, err = run_cli(capsys, "run", *args, "--duration", "3", "--engine", engine,
+                                 "--json", "--out", str(tmp_path / engine))
+        assert code == 0, err
+        s = json.loads(out)
+        assert s["engine"] == engine
+        outs[engine] = s
+    assert outs["numba"]["final_state"] == outs["numpy"]["final_state"]
+    a = np.loadtxt(tmp_path / "numba" / "trajectory.csv", delimiter=",", skiprows=1)
+    b = np.loadtxt(tmp_path / "numpy" / "trajectory.csv", delimiter=",", skiprows=1)
+    np.testing.assert_array_equal(a, b)
+
+
+def test_unknown_engine_is_exit_2(capsys):
+    code, _, err = run_cli(capsys, "run", "balance", "--engine", "fortran")
+    assert code == 2 and err.count("\n") == 1

@@ -56,8 +56,11 @@ def cli() -> None:
 @click.option("--seed", type=int, help="random seed")
 @click.option("--waypoints", help='route waypoints "x1,y1 x2,y2 ..."')
 @click.option("--out", type=click.Path(path_type=Path), help="write trajectory.csv, summary.json")
+@click.option("--engine", type=click.Choice(("numba", "numpy")), default="numba",
+              show_default=True, help="compiled engine, or the numpy reference loop")
 @click.option("--json", "as_json", is_flag=True, help="print the summary as JSON")
-def run(task, scenario, controller, duration, sets, seed, waypoints, out, as_json) -> None:
+def run(task, scenario, controller, duration, sets, seed, waypoints, out, engine,
+        as_json) -> None:
     """Simulate one run of TASK and summarise it."""
     from .run import run_scenario, write_outputs
 
@@ -72,7 +75,7 @@ def run(task, scenario, controller, duration, sets, seed, waypoints, out, as_jso
         sc = load_scenario(task, controller, file=scenario, overrides=overrides)
     except ScenarioError as e:
         raise InputError(str(e)) from None
-    result = run_scenario(sc)
+    result = run_scenario(sc, engine=engine)
     if out is not None:
         try:
             write_outputs(result, out)

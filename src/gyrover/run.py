@@ -13,7 +13,7 @@ from .model import STATE_NAMES, lean_acceleration
 from .scenario import Scenario
 from .sim import Result, simulate
 
-__all__ = ["RunOutput", "run_scenario", "summarise", "write_outputs"]
+__all__ = ["ENGINES", "RunOutput", "run_scenario", "summarise", "write_outputs"]
 
 
 @dataclass
@@ -27,7 +27,7 @@ def _finite_or_none(x: float | None) -> float | None:
     return None if x is None or not math.isfinite(x) else float(x)
 
 
-def summarise(sc: Scenario, res: Result) -> dict:
+def summarise(sc: Scenario, res: Result, engine: str = "numba") -> dict:
     """The run summary; every figure is computed from the trajectory's last row or the run."""
     final = res.final_state
     sfinal = np.array([final[n] for n in STATE_NAMES])
@@ -41,6 +41,7 @@ def summarise(sc: Scenario, res: Result) -> dict:
         "duration": float(res.t[-1]),
         "control_period": sc.sim.control_period,
         "seed": sc.sim.seed,
+        "engine": engine if sc.sim.control_period > 0 else "solve_ivp",
         "realism": sc.values.get("realism", "ideal"),
         "final_state": final,
         "final_lean_error": e_final,
@@ -71,17 +72,27 @@ def summarise(sc: Scenario, res: Result) -> dict:
     return summary
 
 
-def run_scenario(sc: Scenario) -> RunOutput:
-    """Simulate a resolved scenario and summarise it."""
+ENGINES: tuple[str, ...] = ("numba", "numpy")
+
+
+def run_scenario(sc: Scenario, engine: str = "numba") -> RunOutput:
+    """Simulate a resolved scenario and summarise it.
+
+    ``engine`` is ``"numba"`` (compiled) or ``"numpy"`` (the reference loop); both give
+    the same bits for sampled control. Continuous control (``control_period = 0``)
+    always runs in ``solve_ivp``.
+    """
+    if engine not in ENGINES:
+        raise ValueError(f"unknown engine {engine!r}; expected one of {', '.join(ENGINES)}")
     s = sc.sim
     res = simulate(
         sc.controller, sc.s0, plant_params=sc.params, gains=sc.gains, ref=sc.ref,
         duration=s.duration, control_period=s.control_period, max_step=s.max_step,
         beta_min=s.beta_min, record_period=s.record_period, distance=sc.task.distance,
         goal_tolerance=float(sc.values.get("goal_tolerance") or 0.05), robot=sc.robot,
-        hw_params=None if sc.robot is None else sc.robot.hp, seed=s.seed,
+        hw_params=None if sc.robot is None else sc.robot.hp, seed=s.seed, engine=engine,
     )
-    return RunOutput(sc, res, summarise(sc, res))
+    return RunOutput(sc, res, summarise(sc, res, engine))
 
 
 def write_outputs(out: RunOutput, directory: str | Path) -> None:
