@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import sympy as sp
+import sympy.physics.mechanics as me
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -278,3 +279,26 @@ def test_paper_printed_eq1_symbolically_thin_disk(deriv):
     assert sp.simplify(d.mass_matrix.subs(thin) - M_print) == sp.zeros(3, 3)
     assert sp.simplify(N_der.subs(thin) - N_print) == sp.zeros(3, 1)
     assert sp.simplify(N_der - N_print) != sp.zeros(3, 1)  # not an identity for general I_z
+
+
+def test_sec2_gyroscopic_precession_T_equals_J_omega_cross_Omega(deriv):
+    # Sec. 2: T = J omega x Omega. For a spinning wheel (J = I_z, spin omega = gamma_dot
+    # about the axis L.y) precessing at Omega = alpha_dot about Z, the torque's component
+    # along the lean direction (the partial angular velocity of beta_dot is -A.x) is the
+    # alpha_dot gamma_dot term of the lean row of eq. (1) once the rolling part (m R^2) is
+    # removed (m = 0).
+    d, _ = deriv
+    a, b, c = d.q
+    ad, bd, gd = d.qd
+    m, R, Ix, Iz, g = d.params
+    N = me.ReferenceFrame("N")
+    A = N.orientnew("A", "Axis", [a, N.z])
+    L = A.orientnew("L", "Axis", [sp.pi / 2 - b, A.x])
+    T = (Iz * gd * L.y).cross(ad * N.z)
+    gyro = sp.simplify(T.dot(-A.x))
+    F2 = sp.expand(d.forcing[1].subs({m: 0, d.tau[0]: 0, d.tau[1]: 0}))
+    assert sp.simplify(F2.coeff(ad).coeff(gd) * ad * gd - gyro) == 0
+    assert gyro != 0
+    # with mass, the rolling contact adds m R^2 to the same term: -(I_z + m R^2) S_b ad gd
+    F2m = sp.expand(d.forcing[1].subs({d.tau[0]: 0, d.tau[1]: 0}))
+    assert sp.simplify(F2m.coeff(ad).coeff(gd) + (Iz + m * R**2) * sp.sin(b)) == 0

@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import base64
+import re
 
 import matplotlib
+import numpy as np
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
@@ -34,5 +36,21 @@ def test_balance_section_measures_the_closed_form(tmp_path):
     sec = balance_section(tmp_path, quick=True)
     figs = [b[1] for b in sec.blocks if b[0] == "figure"]
     assert len(figs) == 3 and all(f.exists() and f.stat().st_size > 10_000 for f in figs)
+    # the numbers the section reports are the measured ones, and they show Prop. 1's claim:
+    # every start in D follows the closed form (continuous control) and ends upright
+    tables = [b for b in sec.blocks if b[0] == "table"]
+    headers, rows = tables[0][1], tables[0][2]
+    col = {h: i for i, h in enumerate(headers)}
+    assert len(rows) == 4
+    for r in rows:
+        assert r[col["in D"]] is True and r[col["σ"]] < np.pi / 2
+        assert r[col["max |e − closed form|"]] < 1e-5
+        assert r[col["fell"]] is False
+        assert r[headers.index(next(h for h in headers if h.endswith(", 1 ms")))] < 1e-2
     text = " ".join(b[1] for b in sec.blocks if b[0] == "text")
-    assert "closed-form" in text and "sigma" in text
+    dev = float(re.search(r"closed-form solution of .* to \*\*([0-9.e+-]+) rad\*\*", text)[1])
+    assert 0 < dev < 1e-5
+    # the k1 table: Sec. 7.1's start lies outside D, as the text says
+    k_headers, k_rows = tables[1][1], tables[1][2]
+    assert [r[0] for r in k_rows] == [1.0, 3.0, 10.0]
+    assert all(r[k_headers.index("in D")] is False for r in k_rows)

@@ -69,18 +69,23 @@ def test_switching_functions_are_the_papers():
 def test_paper_law_matches_eqs_20_22_by_hand():
     c = get_controller("position", "paper")
     k3, k4 = 2.5, 1.0
-    s = np.array([3.0, 4.0, 0.4, HALF_PI + 0.05, 0.0, 0.0, -0.02, 0.0])
+    # sigma < 0 with |2 sigma| < f1: there the printed u_k = |2 sigma + f1| / (...) and the
+    # corrected (2 |sigma| + f1) / (...) differ, so the test tells them apart
+    s = np.array([3.0, 4.0, 0.4, HALF_PI - 0.05, 0.0, 0.0, -0.25, 0.0])
     u = np.zeros(2)
     c.law(0.0, s, PP, c.gain_vector(), GOAL, np.zeros(1), u)
     e, psi = 5.0, np.arctan2(4.0, 3.0) - 0.4
-    sig = 0.05 - 0.02
+    sig = -0.05 - 0.25
     b = s[3]
     Gm, Im, Jm = P.Gm, P.Im, P.Jm
     f1 = abs(Gm * np.cos(b) + Im * np.cos(b) * np.sin(b) * k3**2)
+    assert sig < 0 < f1 - 2 * abs(sig)
     uk = abs(2 * sig + f1) / (Jm * np.sin(b) * k3)
+    uk_corrected = (2 * abs(sig) + f1) / (Jm * np.sin(b) * k3)
+    assert abs(uk - uk_corrected) > 0.1 * uk
     sc = 1.0 if np.cos(psi) >= 0 else -1.0
-    assert u[0] == pytest.approx(-k3 * sc * 1.0)
-    assert u[1] == pytest.approx(-(k4 * e + uk) * sc)
+    assert u[0] == pytest.approx(-k3 * sc * -1.0)
+    assert u[1] == pytest.approx(-(k4 * e + uk) * sc, rel=1e-12)
 
 
 def test_lean_steering_realises_the_demanded_lean_acceleration():
@@ -262,3 +267,61 @@ def test_improved_reaches_the_goal_from_50_random_starts():
     g = pos.ImprovedGains()
     assert np.all(np.abs(tr[:, :, 9]) <= g.alpha_dot_max + 1e-12)
     assert np.all(np.abs(tr[:, :, 10]) <= g.gamma_dot_max + 1e-12)
+
+
+# ----------------------------------------------------------- the proof of Prop. 2
+def _prop2_closed_loop_lean(n: int, seed: int):
+    """Random states under eq. (20) with the corrected u_k (what the proof needs)."""
+    rng = np.random.default_rng(seed)
+    beta = HALF_PI + rng.uniform(-0.6, 0.6, n)
+    bd = rng.uniform(-1.5, 1.5, n)
+    e = rng.uniform(1e-6, 5.0, n) * np.where(rng.random(n) < 0.3, 1e-5, 1.0)
+    cpsi = rng.uniform(-1, 1, n)
+    k3, k4 = 2.5, 1.0
+    sig = beta - HALF_PI + bd
+    sgn = lambda x: np.where(x >= 0, 1.0, -1.0)  # noqa: E731
+    f1 = np.abs(P.Gm * np.cos(beta) + P.Im * np.cos(beta) * np.sin(beta) * k3**2)
+    uk = (2 * np.abs(sig) + f1) / (P.Jm * np.sin(beta) * k3)
+    ua = -k3 * sgn(cpsi) * sgn(sig)
+    ug = -(k4 * e + uk) * sgn(cpsi)
+    bdd = lean_acceleration_k(PP[:, None], beta, ua, ug)  # eq. (18), corrected
+    v1_dot = (beta - HALF_PI) * bd + sig * (bd + bdd)
+    return beta, bd, sig, v1_dot
+
+
+def test_prop2_v1_dot_bound_is_minus_e2_minus_sigma2_not_the_printed_one():
+    beta, bd, sig, v1_dot = _prop2_closed_loop_lean(20000, 11)
+    bound = pos.prop2_v1_dot_bound(beta, bd)
+    np.testing.assert_allclose(bound, -((beta - HALF_PI) ** 2) - sig**2, rtol=1e-15)
+    # the bound the proof can show holds at every state (rounding aside)
+    assert np.all(v1_dot <= bound + 1e-12 * (1 + np.abs(bound)))
+    # near the goal (k4 e small) V1' reaches it, so the printed, tighter bound
+    # -e^2 - beta_dot^2 - sigma^2 is violated wherever beta_dot != 0
+    printed = bound - bd**2
+    violated = v1_dot > printed + 1e-9
+    assert violated.mean() > 0.05
+    assert np.all(np.abs(bd[violated]) > 0)
+
+
+def test_prop2_domain_keeps_the_lean_bound_inside_0_pi_and_the_printed_one_does_not():
+    # a start in the printed D, sqrt(e^2 + sigma^2 / 2) < pi/2, whose Lyapunov bound
+    # sqrt(2 V1(0)) reaches past pi/2: the proof no longer keeps 0 < beta < pi
+    beta0, bd0 = HALF_PI, 2.0
+    e0, sig0 = beta0 - HALF_PI, beta0 - HALF_PI + bd0
+    assert np.sqrt(e0**2 + sig0**2 / 2) < HALF_PI
+    assert not pos.prop2_in_domain(beta0, bd0)
+    v0 = pos.prop2_v1(beta0, bd0)
+    # the sublevel set {V1 <= V1(0)} that the proof confines the state to holds a fallen lean
+    beta_fallen = HALF_PI - np.sqrt(2 * v0)
+    assert beta_fallen < 0 and pos.prop2_v1(beta_fallen, HALF_PI - beta_fallen) <= v0
+    # every start in the corrected domain has its whole sublevel set within (0, pi)
+    rng = np.random.default_rng(5)
+    b = HALF_PI + rng.uniform(-1.6, 1.6, 4000)
+    d = rng.uniform(-2.5, 2.5, 4000)
+    inside = pos.prop2_in_domain(b, d)
+    assert 0.1 < inside.mean() < 0.9
+    v = pos.prop2_v1(b[inside], d[inside])
+    th = np.linspace(0, 2 * np.pi, 73)[:, None]
+    # the ellipse V1 = v in (e, sigma): e = sqrt(2 v) cos th, sigma = sqrt(2 v) sin th
+    e_on_boundary = np.sqrt(2 * v)[None] * np.cos(th)
+    assert np.all(np.abs(e_on_boundary) < HALF_PI)

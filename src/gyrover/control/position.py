@@ -59,6 +59,9 @@ __all__ = [
     "lean_steering_k",
     "improved_inputs_k",
     "position_distance_k",
+    "prop2_v1",
+    "prop2_v1_dot_bound",
+    "prop2_in_domain",
     "PAPER",
     "PAPER_TANH",
     "IMPROVED",
@@ -191,6 +194,38 @@ PAPER_TANH = register(
         describe="Prop. 2 with Tanh (eq. 30, slope k6) in place of Sgn, Sec. 7.2",
     )
 )
+
+
+# ------------------------------------------------------- the proof of Prop. 2, checked
+def prop2_v1(beta, beta_dot):
+    """``V1`` of eq. (23): ``(e^2 + sigma^2)/2``, ``e = beta - pi/2``, ``sigma = e + beta_dot``."""
+    e = np.asarray(beta, dtype=float) - HALF_PI
+    sig = e + np.asarray(beta_dot, dtype=float)
+    return 0.5 * (e * e + sig * sig)
+
+
+def prop2_v1_dot_bound(beta, beta_dot):
+    """The bound on ``V1'`` that the proof of Prop. 2 can show: ``-(beta - pi/2)^2 - sigma^2``.
+
+    From ``V1' = (beta - pi/2) beta_dot + sigma (beta_dot + beta'')`` and
+    ``sigma beta'' <= -2 sigma^2`` (with the corrected ``u_k``). The paper prints
+    ``-(beta - pi/2)^2 - beta_dot^2 - sigma^2``, which does not follow (docs/errata.md).
+    """
+    e = np.asarray(beta, dtype=float) - HALF_PI
+    sig = e + np.asarray(beta_dot, dtype=float)
+    return -(e * e) - sig * sig
+
+
+def prop2_in_domain(beta, beta_dot) -> np.ndarray:
+    """Starts whose lean the proof of Prop. 2 keeps in ``(0, pi)``: ``sqrt(2 V1(0)) < pi/2``.
+
+    ``V1 >= (beta - pi/2)^2 / 2`` gives ``|beta - pi/2| <= sqrt(2 V1(0))`` along the closed
+    loop (``V1`` does not increase). The paper prints ``sqrt(V1(0))`` and the domain
+    ``sqrt((beta - pi/2)^2 + sigma^2 / 2) < pi/2``, which admits starts whose bound reaches
+    ``beta = 0`` or ``pi`` (docs/errata.md).
+    """
+    b = np.asarray(beta, dtype=float)
+    return (0.0 < b) & (b < np.pi) & (np.sqrt(2.0 * prop2_v1(beta, beta_dot)) < HALF_PI)
 
 
 # ------------------------------------------------------------------ improved design
