@@ -70,6 +70,8 @@ def test_continuous_control_from_cli(capsys):
         (["--set", "R=0"], "R"),
         (["--set", "k1=nan"], "finite"),
         (["--set", "x0=inf"], "finite"),
+        (["--set", "m=1e308"], "m g R"),  # finite, but m g R overflows
+        (["--set", "Ix=1e-320"], "1 / (Ix (Iz + m R^2))"),
         (["--set", "beta0=3.5"], "beta0"),
         (["--set", "beta0=0.1"], "fallen"),
         (["--set", "control_period=-1"], "control_period"),
@@ -153,3 +155,18 @@ def test_engine_option_numpy_equals_numba(args, tmp_path, capsys):
 def test_unknown_engine_is_exit_2(capsys):
     code, _, err = run_cli(capsys, "run", "balance", "--engine", "fortran")
     assert code == 2 and err.count("\n") == 1
+
+
+def test_json_output_is_valid_json_even_where_a_figure_is_undefined(capsys):
+    # a run that never reaches its goal has no time to goal: null, never NaN
+    code, out, err = run_cli(capsys, "run", "position", "--duration", "0.5", "--json")
+    assert code == 0, err
+    s = json.loads(out, parse_constant=lambda c: pytest.fail(f"not JSON: {c}"))
+    assert s["time_to_goal"] is None
+
+
+def test_jsonable_replaces_non_finite_and_numpy():
+    from gyrover._json import dumps
+
+    text = dumps({"a": float("nan"), "b": np.float64(np.inf), "c": np.arange(2), "d": [1.5]})
+    assert json.loads(text) == {"a": None, "b": None, "c": [0, 1], "d": [1.5]}

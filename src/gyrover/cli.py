@@ -6,12 +6,12 @@ state, unreadable file) prints one line on stderr and exits with status 2.
 
 from __future__ import annotations
 
-import json
 import sys
 from pathlib import Path
 
 import click
 
+from ._json import dumps
 from .scenario import ScenarioError, load_scenario, parse_sets
 
 __all__ = ["cli", "main"]
@@ -23,21 +23,6 @@ class InputError(click.ClickException):
     """Bad user input: reported on one line, exit status 2."""
 
     exit_code = 2
-
-
-def _json_default(o):
-    import numpy as np
-
-    if isinstance(o, np.generic):
-        return o.item()
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    raise TypeError(type(o).__name__)
-
-
-def dumps(obj) -> str:
-    """JSON with numpy scalars and arrays converted."""
-    return json.dumps(obj, indent=2, default=_json_default)
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})

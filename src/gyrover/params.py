@@ -72,6 +72,18 @@ class Params(BaseModel):
     def _default_iz(self) -> Params:
         if self.Iz is None:
             object.__setattr__(self, "Iz", 2.0 * self.Ix)
+        # finite inputs can still overflow in the products the kernels form (m = 1e308
+        # gives m g R = inf): such parameters are as bad as a non-finite one
+        m, R, Ix, Iz, g = self.m, self.R, self.Ix, self.Iz, self.g
+        mR2 = m * R * R
+        derived = {"m g R": m * g * R, "m R^2": mR2, "M22 = Ix + m R^2": Ix + mR2,
+                   "Iz + m R^2": Iz + mR2, "Ix (Iz + m R^2)": Ix * (Iz + mR2),
+                   "1 / (Ix (Iz + m R^2))": 1.0 / (Ix * (Iz + mR2)),
+                   "G_m": m * g * R / (Ix + mR2), "J_m": (Iz + mR2) / (Ix + mR2)}
+        for name, v in derived.items():
+            if not (math.isfinite(v) and v > 0.0):
+                raise ValueError(f"parameters give a non-finite or zero {name} ({v!r}): "
+                                 f"m={m!r}, R={R!r}, Ix={Ix!r}, Iz={Iz!r}, g={g!r}")
         return self
 
     def as_array(self) -> np.ndarray:

@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from ._json import dumps
 from .model import STATE_NAMES, lean_acceleration
 from .scenario import Scenario
 from .sim import Result, simulate
@@ -100,4 +100,4 @@ def write_outputs(out: RunOutput, directory: str | Path) -> None:
     d = Path(directory)
     d.mkdir(parents=True, exist_ok=True)
     out.result.to_csv(d / "trajectory.csv")
-    (d / "summary.json").write_text(json.dumps(out.summary, indent=2) + "\n")
+    (d / "summary.json").write_text(dumps(out.summary) + "\n")

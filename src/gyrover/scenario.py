@@ -93,9 +93,9 @@ def _number(key: str, v: object) -> float:
 
 def _validation_message(e: ValidationError) -> str:
     err = e.errors()[0]
-    loc = ".".join(str(p) for p in err.get("loc", ())) or "value"
+    loc = ".".join(str(p) for p in err.get("loc", ()))
     msg = err.get("msg", str(e)).removeprefix("Value error, ")
-    return f"{loc}: {msg}"
+    return f"{loc}: {msg}" if loc else msg
 
 
 def read_toml(path: str | Path) -> dict:
@@ -224,6 +224,11 @@ def load_scenario(
     except ValueError as e:
         raise ScenarioError(str(e)) from None
     s0 = np.array([st[k] for k in STATE_KEYS], dtype=float)
+    if not np.all(np.isfinite(s0)):
+        bad = next(k for k, v in zip(STATE_KEYS, s0, strict=True) if not math.isfinite(v))
+        how = f" ({notes[bad]})" if bad in notes else ""
+        raise ScenarioError(f"initial state is not finite: {bad} = {s0[STATE_KEYS.index(bad)]!r}"
+                            f"{how}")
     robot, realism, hw_values = _robot(ctrl.plant, {k: raw[k] for k in hw_keys if k in raw},
                                        params)
     if sim.control_period == 0 and robot is not None:
