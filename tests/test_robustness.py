@@ -3,13 +3,16 @@
 from __future__ import annotations
 
 import json
+import math
 
 import numpy as np
 import pytest
 
 from gyrover.cli import main
+from gyrover.params import PHYS_NAMES, Params
 from gyrover.robustness import robustness, variations
 from gyrover.scenario import load_scenario
+from gyrover.sim import simulate
 
 
 def test_variations_do_not_depend_on_the_number_of_runs():
@@ -31,7 +34,23 @@ def test_study_is_reproducible_and_chunking_independent():
     a = robustness("balance", "paper", **kw)
     b = robustness("balance", "paper", chunk=4, **kw)
     assert a == b
-    assert a["runs"] == 6 and 0 <= a["success"] <= 6
+    assert a["runs"] == 6
+    # the success count is the criterion applied to each run, simulated one at a time
+    # (ideal robot: no noise, so the run's seed plays no part)
+    sc = load_scenario("balance", "paper", overrides={"realism": "ideal", "duration": 4.0})
+    s0, pp = variations(sc, 6, seed=3)
+    ok, fell = [], []
+    for i in range(6):
+        plant = Params(**dict(zip(PHYS_NAMES, pp[i], strict=True)))
+        r = simulate(sc.controller, s0[i], plant_params=plant, ctrl_params=sc.params,
+                     gains=sc.gains, duration=4.0)
+        f = r.final_state
+        fell.append(r.fell)
+        ok.append(not r.fell and abs(f["beta"] - math.pi / 2) < 0.02
+                  and abs(f["alpha_dot"]) < 0.5 * abs(s0[i, 5])
+                  and abs(f["gamma_dot"]) < 0.5 * abs(s0[i, 7]))
+    assert a["success"] == sum(ok) and a["fell"] == sum(fell)
+    assert 0 < sum(ok) < 6  # the study is not trivially all or nothing
 
 
 def test_prop1_is_not_robust_to_model_mismatch():

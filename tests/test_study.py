@@ -175,8 +175,16 @@ def test_sweep_grid_and_common_starts(tmp_path):
     assert list(r["axes"]) == ["k1", "k2"]
     s = r["summary"]
     assert s["n_runs"] == 24 and s["n_points"] == 6
-    assert np.all((0 <= r["success_rate"]) & (r["success_rate"] <= 1))
     assert np.isnan(r["time_to_goal_mean"]).all()  # balance has no goal
+    # every cell is the study of its own point on the same (common) starts: a one-point
+    # sweep at that point, the other gain set as a scenario key, gives the same numbers
+    for i, k1 in enumerate((1.0, 3.0)):
+        for j, k2 in enumerate((0.5, 1.0, 2.0)):
+            one = study.sweep("balance", "paper", {"k1": [k1]}, runs_per_point=4,
+                              duration=4.0, overrides={"k2": k2})
+            assert one["success_rate"][0] == r["success_rate"][i, j]
+            assert one["max_lean_mean"][0] == r["max_lean_mean"][i, j]
+    assert len(np.unique(r["max_lean_mean"])) > 1  # the gains do change the runs
     # a second call is identical (seeded), a different seed draws other starts
     r2 = study.sweep("balance", "paper", {"k1": [1.0, 3.0], "k2": [0.5, 1.0, 2.0]},
                      runs_per_point=4, duration=4.0)
@@ -194,10 +202,19 @@ def test_sweep_starts_within_ranges():
 
 
 def test_sweep_plant_parameter_and_monte_carlo():
-    r = study.sweep("balance", "paper", {"m": [6.0, 8.0]}, runs_per_point=3, duration=3.0)
+    r = study.sweep("balance", "paper", {"m": [6.0, 7.0]}, runs_per_point=3, duration=3.0)
     assert r["success_rate"].shape == (2,)
-    mc = study.monte_carlo("balance", "paper", runs=5, duration=3.0)
-    assert mc["success_rate"].shape == () and mc["summary"]["n_runs"] == 5
+    # a plant-parameter sweep varies the plant only (the controller keeps the nominal
+    # model, m = 7): its nominal point is a Monte Carlo on the nominal robot, same starts
+    mc = study.monte_carlo("balance", "paper", runs=3, duration=3.0)
+    assert mc["summary"]["n_runs"] == 3
+    assert mc["success_rate"] == r["success_rate"][1]
+    assert mc["max_lean_mean"] == r["max_lean_mean"][1]
+    assert r["max_lean_mean"][0] != r["max_lean_mean"][1]  # m = 6 is another plant
+    # with the model changed too (a scenario key), m = 6 is a matched design again
+    matched = study.monte_carlo("balance", "paper", runs=3, duration=3.0,
+                                overrides={"m": 6.0})
+    assert matched["max_lean_mean"] != r["max_lean_mean"][0]
 
 
 @pytest.mark.parametrize("params, msg", [
@@ -228,11 +245,16 @@ def test_cli_roa_balance(tmp_path, capsys):
                              "--json", "--out", str(tmp_path), "--no-progress")
     assert code == 0, err
     s = json.loads(out)
-    assert s["n_runs"] == 9 and 0 <= s["fraction_of_D_converged"] <= 1
+    assert s["n_runs"] == 9
     assert json.loads((tmp_path / "summary.json").read_text()) == s
     assert (tmp_path / "roa_balance.png").exists()
     z = np.load(tmp_path / "roa_balance.npz")
     assert z["converged"].shape == (3, 3, 1) and z["converged"].sum() == s["n_converged"]
+    # the summary's counts are those of the maps, and D is what in_domain_D says
+    conv, inD = z["converged"], z["in_D"]
+    assert s["n_in_D"] == inD.sum() and s["n_converged_in_D"] == (conv & inD).sum()
+    assert s["fraction_of_D_converged"] == (conv & inD).sum() / inD.sum()
+    assert 0 < inD.sum() < 9
 
 
 def test_cli_sweep(tmp_path, capsys):
