@@ -175,16 +175,24 @@ def test_prop3_reaches_the_line_and_stalls_on_it(paper_runs):
     assert np.all(np.abs(ug.mean(axis=0)) < 0.05)  # no net rolling
 
 
-def test_prop3_falls_from_a_fig6_start(paper_runs):
-    """Measured: from (0, 0.3), heading 0.5 rad, upright, Prop. 3 falls after about 32 s:
-    sliding on the line crosswise with f2 = 0 leaves only u_k, and the eq. (22) slip
-    turns the lean loop unstable (see test_eq22_slip_makes_the_lean_diverge_when_f2_is_off)."""
-    s0, out = paper_runs
-    r = out["paper"]
-    i = 2
-    assert s0[i, 1] == 0.3 and s0[i, 2] == 0.5 and s0[i, 3] == HALF_PI
-    assert r.fell[i]
-    assert 25.0 < r.t_fall[i] < 40.0
+def test_prop3_around_a_fig6_start_stalls_and_rarely_falls():
+    """Measured: around the Fig. 6 start (0, 0.3), heading 0.5 rad, upright, Prop. 3 never
+    reaches the end in 40 s (the stall on the line), and falls are rare: the eq. (22) slip
+    (see test_eq22_slip_makes_the_lean_diverge_when_f2_is_off) tips a chattering run over
+    only now and then, and which runs fall depends on the last bits of the arithmetic (docs/
+    tracking-findings.md, F), so this asserts the neighbourhood's statistics, not one run."""
+    rng = np.random.default_rng(1)
+    n = 32
+    s0 = np.zeros((n, 8))
+    s0[:, 1] = 0.3 + rng.uniform(-0.02, 0.02, n)
+    s0[:, 2] = 0.5 + rng.uniform(-0.02, 0.02, n)
+    s0[:, 3] = HALF_PI
+    r = simulate_batch(get_controller("line", "paper"), s0, engine="numba", plant_params=PP,
+                       ref=REF, duration=40.0, distance=ln.line_distance_k)
+    assert np.all(np.isnan(r.time_to_goal))
+    assert r.fell.mean() < 0.25
+    d_end = np.hypot(r.final_state[~r.fell, 0] - 5.0, r.final_state[~r.fell, 1])
+    assert np.all(d_end > 4.5)  # stalled near the foot of the perpendicular, 5 m short
 
 
 def test_prop3_tanh_stands_still_or_falls(paper_runs):

@@ -104,10 +104,16 @@ def test_printed_eq6_missing_square_disagrees_with_eq1():
     # the print is wrong wherever ad differs from 0 and 1 and the lean is not upright
     wrong = np.abs(printed - bdd1) > 1e-6 * scale
     assert wrong.mean() > 0.99
-    # it agrees only where ad^2 = ad (ad = 0 or 1) or cos b sin b = 0:
-    for ad in (0.0, 1.0):
-        np.testing.assert_allclose(_printed_eq6_bdd(p, 1.1, ad, 3.0),
-                                   model.lean_acceleration(p, 1.1, ad, 3.0), rtol=1e-14)
+    # it agrees only where ad^2 = ad (ad = 0 or 1) or cos b sin b = 0, and the difference
+    # is exactly the missing square: I_m cos b sin b (ad^2 - ad)
+    for ad in (0.0, 1.0, -1.0, 0.5, 2.0, 7.0):
+        diff = _printed_eq6_bdd(p, 1.1, ad, 3.0) - model.lean_acceleration(p, 1.1, ad, 3.0)
+        expected = p.Im * np.cos(1.1) * np.sin(1.1) * (ad * ad - ad)
+        assert diff == pytest.approx(expected, rel=1e-12, abs=1e-13)
+        assert (abs(diff) > 1e-3) == (ad not in (0.0, 1.0))
+    for ad in (-1.0, 0.5, 2.0):  # upright, cos b = 0: the I_m term vanishes either way
+        assert _printed_eq6_bdd(p, np.pi / 2, ad, 3.0) == pytest.approx(
+            float(model.lean_acceleration(p, np.pi / 2, ad, 3.0)), abs=1e-12)
 
 
 def test_eq15_consistent_with_corrected_eq6():

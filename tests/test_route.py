@@ -157,6 +157,7 @@ def test_paper_route_stalls_on_its_first_segment():
                        distance=rt.route_distance_k, record_period=0.05)
     tr, t = r.trajectory, r.t
     late = t > 4.0
+    assert not r.fell.any()  # it stalls standing up: the checks below see every run
     assert np.all(np.abs(tr[late][:, ~r.fell, 2]) < 0.02)  # on the line y = 0
     assert np.all(np.abs(tr[late][:, ~r.fell, 1]) < 0.2)  # but still at x ~ 0, 4 m short
     assert np.all(np.isnan(r.time_to_goal))
