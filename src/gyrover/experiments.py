@@ -344,6 +344,12 @@ Reproduction of Ou & Xu, "Gyroscopically Stabilized Robot: Balance and Tracking"
 `gyrover` package. Every figure below is simulated from the model of Sec. 3 as derived
 independently (Kane's method) and with the corrections listed in `docs/errata.md`.
 Default parameters: m = 7 kg, R = 0.17 m, thin disk (I_x = m R^2/4, I_z = 2 I_x), g = 9.81.
+The paper publishes no numbers for its robot: these are representative, not measured. m and R
+are round figures for the third-generation Gyrover of the authors' other publications (a
+wheel of about 34 cm diameter, about 7 kg); the inertias are the thin disk's that the
+paper's printed model assumes; g is standard gravity. The Sec. 7 friction coefficients of
+eq. (29) are the paper's own; the other hardware figures are listed with their sources in
+`docs/hardware.md`.
 Regenerate with `make demo` (or `gyrover reproduce --out report`).
 """
 
