@@ -35,8 +35,9 @@ import plain  # noqa: E402  (benchmarks/plain.py)
 from gyrover import Params  # noqa: E402
 from gyrover.batch import LANES, rollout_numba  # noqa: E402
 from gyrover.control import get_controller  # noqa: E402
+from gyrover.control.balance import steady_turn_gamma_dot  # noqa: E402
 from gyrover.sim import make_batch_spec, rollout_numpy, simulate  # noqa: E402
-from gyrover.study import steady_turn_gamma_dot_v, steps_taken  # noqa: E402
+from gyrover.study import steps_taken  # noqa: E402
 
 P = Params()
 PROP1 = get_controller("balance", "paper")
@@ -49,7 +50,7 @@ def balance_starts(n: int, seed: int = 0) -> np.ndarray:
     s0[:, 3] = math.pi / 2 + rng.uniform(-0.3, 0.3, n)
     s0[:, 6] = rng.uniform(-0.3, 0.3, n)
     s0[:, 5] = rng.choice([-1.0, 1.0], n) * rng.uniform(0.2, 1.0, n)
-    s0[:, 7] = steady_turn_gamma_dot_v(P, s0[:, 3], s0[:, 5])
+    s0[:, 7] = steady_turn_gamma_dot(P, s0[:, 3], s0[:, 5])
     return s0
 
 

@@ -10,6 +10,7 @@ import pytest
 
 from gyrover import Params, study
 from gyrover.control import get_controller
+from gyrover.control.balance import steady_turn_gamma_dot
 from gyrover.distributed import SUMMARY_FIELDS, chunk_ranges, run_batch
 from gyrover.sim import simulate_batch
 
@@ -22,7 +23,7 @@ def balance_inputs(n: int):
     s0[:, 3] = math.pi / 2 + rng.uniform(-0.4, 0.4, n)
     s0[:, 5] = rng.choice([-1, 1], n) * rng.uniform(0.3, 1.2, n)
     s0[:, 6] = rng.uniform(-0.3, 0.3, n)
-    s0[:, 7] = study.steady_turn_gamma_dot_v(P, s0[:, 3], s0[:, 5])
+    s0[:, 7] = steady_turn_gamma_dot(P, s0[:, 3], s0[:, 5])
     c = get_controller("balance", "paper")
     g = np.repeat(c.gain_vector()[None], n, 0)
     g[:, 1] = rng.uniform(0.5, 2.0, n)  # per-run k2

@@ -11,13 +11,14 @@ import pytest
 from numba import njit
 
 from gyrover.control import geometry as geo
+from gyrover.control import get_controller
 from gyrover.control import line as ln
-from gyrover.control.base import get_controller
 from gyrover.control.position import ImprovedGains
 from gyrover.model import lean_acceleration_k
 from gyrover.params import Params
 from gyrover.sim import simulate_batch
 from gyrover.tasks import get_task
+from gyrover.tasks.line import line_distance_k
 
 P = Params()
 PP = P.as_array()
@@ -151,7 +152,7 @@ def paper_runs():
         c = get_controller("line", name)
         out[name] = simulate_batch(c, s0, engine="numba", plant_params=PP, ref=REF,
                                    duration=duration,
-                                   distance=ln.line_distance_k, record_period=0.01)
+                                   distance=line_distance_k, record_period=0.01)
     return s0, out
 
 
@@ -188,7 +189,7 @@ def test_prop3_around_a_fig6_start_stalls_and_rarely_falls():
     s0[:, 2] = 0.5 + rng.uniform(-0.02, 0.02, n)
     s0[:, 3] = HALF_PI
     r = simulate_batch(get_controller("line", "paper"), s0, engine="numba", plant_params=PP,
-                       ref=REF, duration=40.0, distance=ln.line_distance_k)
+                       ref=REF, duration=40.0, distance=line_distance_k)
     assert np.all(np.isnan(r.time_to_goal))
     assert r.fell.mean() < 0.25
     d_end = np.hypot(r.final_state[~r.fell, 0] - 5.0, r.final_state[~r.fell, 1])
@@ -226,7 +227,7 @@ def test_improved_reaches_the_end_point_from_50_random_starts():
     s0 = np.vstack([random_starts(50, 20240602, goal), near])
     r = simulate_batch(c, s0, engine="numba", plant_params=PP, ref=ref, duration=40.0,
                        control_period=1e-3,
-                       distance=ln.line_distance_k, goal_tolerance=0.05, record_period=0.05)
+                       distance=line_distance_k, goal_tolerance=0.05, record_period=0.05)
     assert not r.fell.any()
     assert np.all(r.time_to_goal <= 40.0), np.flatnonzero(np.isnan(r.time_to_goal))
     assert np.all(r.max_abs_lean_error < 0.4)

@@ -15,8 +15,8 @@ from gyrover import Params, model
 from gyrover.batch import LANES, _fused_template, compile_engine, rollout_numba
 from gyrover.control import balance as bal
 from gyrover.control import get_controller
+from gyrover.control.balance import steady_turn_gamma_dot
 from gyrover.sim import make_batch_spec, rollout_numpy
-from gyrover.study import steady_turn_gamma_dot_v
 
 P = Params()
 FIELDS = ("final_state", "fell", "t_fall", "max_abs_lean_error", "final_input")
@@ -100,7 +100,7 @@ def _spec(n, duration=1.5, record=None, max_step=1e-3, seed=3, beta_min=0.3):
     s0[:, 3] = math.pi / 2 + rng.uniform(-1.1, 1.1, n)  # some of them fall
     s0[:, 5] = rng.choice([-1, 1], n) * rng.uniform(0.05, 1.5, n)
     s0[:, 6] = rng.uniform(-1, 1, n)
-    s0[:, 7] = steady_turn_gamma_dot_v(P, s0[:, 3], s0[:, 5])
+    s0[:, 7] = steady_turn_gamma_dot(P, s0[:, 3], s0[:, 5])
     pp = np.repeat(P.as_array()[None], n, 0)
     pp[:, 0] *= rng.uniform(0.9, 1.1, n)  # true mass differs from the controller's
     g = np.repeat(c.gain_vector()[None], n, 0)

@@ -11,12 +11,13 @@ import pytest
 from numba import njit
 
 from gyrover.control import geometry as geo
+from gyrover.control import get_controller
 from gyrover.control import position as pos
-from gyrover.control.base import get_controller
 from gyrover.model import lean_acceleration_k
 from gyrover.params import Params
 from gyrover.sim import simulate_batch
 from gyrover.tasks import get_task
+from gyrover.tasks.position import position_distance_k
 
 P = Params()
 PP = P.as_array()
@@ -194,7 +195,7 @@ def paper_runs():
         c = get_controller("position", name)
         out[name] = simulate_batch(c, s0, engine="numba", plant_params=PP, ref=GOAL,
                                    duration=duration,
-                                   distance=pos.position_distance_k, record_period=0.01)
+                                   distance=position_distance_k, record_period=0.01)
     return s0, out
 
 
@@ -253,7 +254,7 @@ def test_improved_reaches_the_goal_from_50_random_starts():
     s0 = random_starts(50, 20240601, goal)
     r = simulate_batch(c, s0, engine="numba", plant_params=PP, ref=goal, duration=40.0,
                        control_period=1e-3,
-                       distance=pos.position_distance_k, goal_tolerance=0.05, record_period=0.05)
+                       distance=position_distance_k, goal_tolerance=0.05, record_period=0.05)
     assert not r.fell.any()
     assert np.all(r.time_to_goal <= 40.0), np.flatnonzero(np.isnan(r.time_to_goal))
     assert np.all(r.max_abs_lean_error < 0.4)

@@ -39,17 +39,19 @@ def test_study_is_reproducible_and_chunking_independent():
     # (ideal robot: no noise, so the run's seed plays no part)
     sc = load_scenario("balance", "paper", overrides={"realism": "ideal", "duration": 4.0})
     s0, pp = variations(sc, 6, seed=3)
-    ok, fell = [], []
+    ok, fell, slow = [], [], []
     for i in range(6):
         plant = Params(**dict(zip(PHYS_NAMES, pp[i], strict=True)))
         r = simulate(sc.controller, s0[i], plant_params=plant, ctrl_params=sc.params,
                      gains=sc.gains, duration=4.0)
         f = r.final_state
         fell.append(r.fell)
-        ok.append(not r.fell and abs(f["beta"] - math.pi / 2) < 0.02
-                  and abs(f["alpha_dot"]) < 0.5 * abs(s0[i, 5])
-                  and abs(f["gamma_dot"]) < 0.5 * abs(s0[i, 7]))
+        up = not r.fell and abs(f["beta"] - math.pi / 2) < 0.02  # the balance criterion
+        ok.append(up)
+        slow.append(up and abs(f["alpha_dot"]) < 0.5 * abs(s0[i, 5])
+                    and abs(f["gamma_dot"]) < 0.5 * abs(s0[i, 7]))
     assert a["success"] == sum(ok) and a["fell"] == sum(fell)
+    assert a["rates_below_0.5_of_start"] == sum(slow)
     assert 0 < sum(ok) < 6  # the study is not trivially all or nothing
 
 

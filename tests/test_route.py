@@ -6,11 +6,12 @@ import numpy as np
 import pytest
 from numba import njit
 
+from gyrover.control import get_controller
 from gyrover.control import route as rt
-from gyrover.control.base import get_controller
 from gyrover.params import Params
 from gyrover.sim import simulate_batch
 from gyrover.tasks import get_task
+from gyrover.tasks.route import route_distance_k
 
 P = Params()
 PP = P.as_array()
@@ -128,7 +129,7 @@ def test_improved_route_follows_right_angle_routes_to_their_last_point():
     c = get_controller("route", "improved")
     refs = np.array([rt.route_ref(rt.parse_waypoints(w)) for w in ROUTES])
     r = simulate_batch(c, STARTS, engine="numba", plant_params=PP, ref=refs, duration=40.0,
-                       control_period=1e-3, distance=rt.route_distance_k, goal_tolerance=0.05,
+                       control_period=1e-3, distance=route_distance_k, goal_tolerance=0.05,
                        record_period=0.01)
     assert not r.fell.any()
     assert np.all(r.time_to_goal <= 40.0)
@@ -154,7 +155,7 @@ def test_paper_route_stalls_on_its_first_segment():
     c = get_controller("route", "paper")
     ref = rt.route_ref(rt.parse_waypoints(ROUTES[0]))
     r = simulate_batch(c, STARTS[:2], engine="numba", plant_params=PP, ref=ref, duration=8.0,
-                       distance=rt.route_distance_k, record_period=0.05)
+                       distance=route_distance_k, record_period=0.05)
     tr, t = r.trajectory, r.t
     late = t > 4.0
     assert not r.fell.any()  # it stalls standing up: the checks below see every run

@@ -12,6 +12,7 @@ from gyrover import Params, study
 from gyrover.cli import main
 from gyrover.control import get_controller
 from gyrover.control.balance import in_domain_D, steady_turn_gamma_dot
+from gyrover.model import lean_acceleration
 from gyrover.sim import simulate
 
 P = Params()
@@ -53,22 +54,28 @@ def test_parse_interval_and_assignment():
 
 
 # ------------------------------------------------------------ vectorised helpers
-def test_vectorised_domain_and_steady_turn_match_scalar():
+def test_domain_and_steady_turn_batch_equal_one_at_a_time():
+    # one implementation (gyrover.control.balance) for a batch and for one start: the
+    # same operations elementwise, so the same bits
     rng = np.random.default_rng(5)
     b0 = math.pi / 2 + rng.uniform(-1.2, 1.2, 40)
     ad = rng.choice([-1, 1], 40) * rng.uniform(0.1, 2, 40)
     bd = rng.uniform(-2, 2, 40)
     gd = rng.uniform(-10, 10, 40)
-    sg, inside = study.in_domain_D_v(P, b0, ad, bd, gd)
+    sg, inside = in_domain_D(P, b0, ad, bd, gd)
+    assert 0 < inside.sum() < 40
     for i in range(40):
         s1, in1 = in_domain_D(P, b0[i], ad[i], bd[i], gd[i])
-        assert sg[i] == pytest.approx(s1, rel=1e-13, abs=1e-13)
-        assert inside[i] == in1
-    gv = study.steady_turn_gamma_dot_v(P, b0, ad)
+        assert sg[i] == s1 and inside[i] == in1 and isinstance(in1, bool)
+    gv = steady_turn_gamma_dot(P, b0, ad)
     for i in range(40):
-        assert gv[i] == pytest.approx(steady_turn_gamma_dot(P, b0[i], ad[i]), rel=1e-13)
-    assert study.steady_turn_gamma_dot_v(P, math.pi / 2, 0.0) == 0.0
-    assert np.isnan(study.steady_turn_gamma_dot_v(P, 1.4, 0.0))
+        assert gv[i] == steady_turn_gamma_dot(P, b0[i], ad[i])
+    # the steady turn makes beta_ddot(0) vanish (eq. 15)
+    assert np.max(np.abs(lean_acceleration(P, b0, ad, gv))) < 1e-12
+    assert steady_turn_gamma_dot(P, math.pi / 2, 0.0) == 0.0
+    assert np.isnan(steady_turn_gamma_dot(P, np.array([1.4]), np.array([0.0])))[0]
+    with pytest.raises(ValueError, match="no steady turn"):
+        steady_turn_gamma_dot(P, 1.4, 0.0)
 
 
 # ------------------------------------------------------------------- balance ROA

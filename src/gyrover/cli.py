@@ -13,10 +13,11 @@ import click
 
 from ._json import dumps
 from .scenario import ScenarioError, load_scenario, parse_sets
+from .tasks import task_names
 
 __all__ = ["cli", "main"]
 
-TASKS = ("balance", "position", "line", "route")
+TASKS = task_names()
 
 
 class InputError(click.ClickException):

@@ -14,10 +14,11 @@ from pathlib import Path
 import click
 
 from .cli import InputError, cli, dumps
+from .tasks import task_names
 
 __all__ = ["roa", "sweep"]
 
-STUDY_TASKS = ("balance", "position", "line", "route")
+STUDY_TASKS = task_names()
 
 
 def _common(f):

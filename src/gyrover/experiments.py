@@ -15,6 +15,7 @@ from . import plots
 from .control.balance import closed_form_lean_error
 from .report import Report, Section
 from .run import RunOutput, run_scenario
+from .sampling import uniforms
 from .scenario import load_scenario
 
 __all__ = ["run", "balance_section", "reproduce"]
@@ -136,16 +137,17 @@ TRACKING_HEADERS = ["controller", "reached 0.05 m", "time to goal [s]", "final d
 
 def random_starts(task: str, n: int, seed: int, ref: np.ndarray) -> np.ndarray:
     """Starts at 1-8 m from the goal (position) or the line's start (line), any heading,
-    lean within 0.1 rad of upright, at rest: the spread of the issue's acceptance test."""
-    rng = np.random.default_rng(seed)
-    d = rng.uniform(1.0, 8.0, n)
-    ang = rng.uniform(-math.pi, math.pi, n)
+    lean within 0.1 rad of upright, at rest: the spread of the issue's acceptance test.
+    Drawn by the one start sampler (:func:`gyrover.sampling.uniforms`)."""
+    u = uniforms(seed, n, 4)
+    d = 1.0 + 7.0 * u[:, 0]
+    ang = math.pi * (2 * u[:, 1] - 1)
     centre = ref[:2] if task == "position" else np.zeros(2)
     s0 = np.zeros((n, 8))
     s0[:, 0] = centre[0] + d * np.cos(ang)
     s0[:, 1] = centre[1] + d * np.sin(ang)
-    s0[:, 2] = rng.uniform(-math.pi, math.pi, n)
-    s0[:, 3] = math.pi / 2 + rng.uniform(-0.1, 0.1, n)
+    s0[:, 2] = math.pi * (2 * u[:, 2] - 1)
+    s0[:, 3] = math.pi / 2 + 0.1 * (2 * u[:, 3] - 1)
     return s0
 
 
@@ -153,13 +155,13 @@ def spread_study(task: str, controller: str, n: int, seed: int = 2024,
                  duration: float = 40.0) -> dict:
     """Success of one controller over ``n`` random starts (compiled batch engine)."""
     from .sim import simulate_batch
-    from .study import batch_kwargs
+    from .study import batch_kwargs, success
 
     sc = load_scenario(task, controller, overrides={"control_period": 1e-3})
     s0 = random_starts(task, n, seed, sc.ref)
     b = simulate_batch(sc.controller, s0, engine="numba", **batch_kwargs(sc, duration))
     reached = ~np.isnan(b.time_to_goal)
-    ok = reached & ~b.fell
+    ok = success(sc, b)
     return {
         "task": task, "controller": controller, "runs": n, "success": int(ok.sum()),
         "fell": int(b.fell.sum()), "reached": int(reached.sum()),
@@ -304,19 +306,22 @@ def robustness_section(out: Path, quick: bool = False, progress=None) -> Section
             ttg = r.get("time_to_goal", {})
             rows.append([task, name, r["runs"], r["success_rate"], r["fell"],
                          ttg.get("p50"), ttg.get("p90"), r["max_abs_lean_error"]["p50"],
-                         r["max_abs_lean_error"]["p90"]])
+                         r["max_abs_lean_error"]["p90"], r.get("rates_below_0.5_of_start")])
         if progress:
             progress()
     sec.text(f"Each run varies the sensor-noise seed, the plant's m, R and I_x (each by a "
              f"factor uniform in [0.9, 1.1]; the controller keeps the nominal model) and the "
              f"start (lean +-0.05 rad; tracking: position +-0.5 m, heading +-0.3 rad; balance: "
-             f"alpha_dot(0) +-20 %, gamma_dot(0) of the steady turn). Success: tracking, within "
-             f"0.05 m of the goal during the run and no fall; balance, no fall and, after 10 s, "
-             f"|beta - pi/2| < 0.02 rad with |alpha_dot| and |gamma_dot| below half their "
-             f"starting values. Reproduce one line with e.g. "
+             f"alpha_dot(0) +-20 %, gamma_dot(0) of the steady turn). Success is each task's "
+             f"criterion (the same in every study; docs/scenarios.md): tracking, within "
+             f"0.05 m of the goal during the run and no fall; balance, no fall and "
+             f"|beta - pi/2| < 0.02 rad at the end (10 s). The last column counts the balance "
+             f"runs that also brought |alpha_dot| and |gamma_dot| below half their start, as "
+             f"Prop. 1 claims. Reproduce one line with e.g. "
              f"`gyrover robustness position --controller improved --runs {n} --seed 7`.")
     sec.table(["task", "controller", "runs", "success rate", "fell", "time to goal p50 [s]",
-               "p90 [s]", "max |β−π/2| p50 [rad]", "p90 [rad]"], rows)
+               "p90 [s]", "max |β−π/2| p50 [rad]", "p90 [rad]", "balance: rates < 1/2 start"],
+              rows)
     return sec
 
 

@@ -10,7 +10,7 @@ from pydantic import BaseModel
 from .control import list_controllers
 from .params import Params
 from .scenario import STATE_KEYS, SimSettings
-from .tasks import get_task
+from .tasks import get_task, task_names
 
 __all__ = ["keys_markdown"]
 
@@ -27,6 +27,7 @@ TASK_DOC = {
     "line_x2": "end point of the line from the origin, x [m]",
     "line_y2": "end point of the line from the origin, y [m]",
     "waypoints": 'route waypoints "x1,y1 x2,y2 ..." [m] (also --waypoints)',
+    "lean_tolerance": "end-of-run lean error |beta - pi/2| that counts as upright [rad]",
 }
 
 
@@ -63,9 +64,10 @@ def keys_markdown() -> str:
     out += _model_rows(Params, Params().model_dump())
     out += ["", "`Iz` defaults to `2 * Ix` (thin disk).", ""]
     out += ["## Tasks", ""]
-    for name in ("balance", "position", "line", "route"):
+    for name in task_names():
         t = get_task(name)
         out += [f"### `{name}`", "", t.describe, "",
+                f"Success: {t.criterion(t.keys)}.", "",
                 f"Default duration {t.duration:g} s. Default start: "
                 + ", ".join(f"`{k}` = {_fmt(v)}" for k, v in t.start.items()) + ".", ""]
         if t.keys:

@@ -3,14 +3,15 @@
 Each run ``i`` of a study with base seed ``S`` gets its own uint64 seed
 ``seed_for(S, i)`` (sensor noise), its own plant parameters (m, R, Ix each scaled by a
 factor uniform in [1 - mismatch, 1 + mismatch]; the controller keeps the nominal model)
-and a perturbed start. Everything is drawn from ``numpy.random.default_rng([S, i])``, so a
-run does not depend on how many runs are made or how they are chunked.
+and a perturbed start. Everything is drawn by the one start sampler
+(:func:`gyrover.sampling.uniforms`, counter-based), so a run does not depend on how many
+runs are made or how they are chunked.
 
-Success criteria:
-
-* position, line, route: within ``goal_tolerance`` of the goal at some time, and no fall;
-* balance: no fall, ``|beta - pi/2| < 0.02`` rad at the end, and both the steering and the
-  wheel rate below ``rate_fraction`` (default 0.5) of their starting magnitudes.
+Success is the task's criterion (:mod:`gyrover.tasks`), as in every study: balance, not
+fallen and ``|beta(T) - pi/2| < lean_tolerance`` at the end; tracking, not fallen and
+within ``goal_tolerance`` of the goal during the run. For balance the summary also
+reports how far the steering and wheel rates came down (``final_*_ratio``, and the count
+of successful runs whose rates fell below ``rate_fraction`` of their start).
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ import math
 import numpy as np
 
 from ._rng import seed_for
+from .sampling import uniforms
 from .scenario import Scenario, load_scenario
 
 __all__ = ["variations", "robustness"]
@@ -33,23 +35,23 @@ def variations(sc: Scenario, runs: int, seed: int, mismatch: float = 0.1,
     p0 = sc.params
     s0 = np.repeat(sc.s0[None], runs, 0)
     pp = np.repeat(p0.as_array()[None], runs, 0)
+    u = uniforms(seed, runs, 7)  # m, R, Ix factors; four start perturbations
+    f = 1 - mismatch + 2 * mismatch * u[:, :3]
+    z = (2 * u[:, 3:] - 1) * start_spread
     for i in range(runs):
-        rng = np.random.default_rng([seed, i])
-        f = rng.uniform(1 - mismatch, 1 + mismatch, 3)
-        p = p0.replace(m=p0.m * f[0], R=p0.R * f[1], Ix=p0.Ix * f[2])
+        p = p0.replace(m=p0.m * f[i, 0], R=p0.R * f[i, 1], Ix=p0.Ix * f[i, 2])
         pp[i] = p.as_array()
-        z = rng.uniform(-1.0, 1.0, 4) * start_spread
-        s0[i, 3] += 0.05 * z[0]
+        s0[i, 3] += 0.05 * z[i, 0]
         if sc.task.name == "balance":
-            s0[i, 5] *= 1.0 + 0.2 * z[1]
+            s0[i, 5] *= 1.0 + 0.2 * z[i, 1]
             if sc.notes.get("gamma_dot0"):  # it was the steady turn: keep it one
                 s0[i, 7] = steady_turn_gamma_dot(p0, s0[i, 3], s0[i, 5])
             else:
-                s0[i, 7] *= 1.0 + 0.2 * z[2]
+                s0[i, 7] *= 1.0 + 0.2 * z[i, 2]
         else:
-            s0[i, 0] += 0.5 * z[1]
-            s0[i, 1] += 0.5 * z[2]
-            s0[i, 2] += 0.3 * z[3]
+            s0[i, 0] += 0.5 * z[i, 1]
+            s0[i, 1] += 0.5 * z[i, 2]
+            s0[i, 2] += 0.3 * z[i, 3]
     return s0, pp
 
 
@@ -75,7 +77,7 @@ def robustness(task: str, controller: str = "improved", *, runs: int = 100, seed
     if not 0 <= mismatch < 1:
         raise ValueError("mismatch must lie in [0, 1)")
     from .distributed import run_batch
-    from .study import batch_kwargs
+    from .study import batch_kwargs, criterion, success
 
     ov = {"realism": "paper", **(overrides or {})}
     sc = load_scenario(task, controller, overrides=ov)
@@ -89,21 +91,21 @@ def robustness(task: str, controller: str = "improved", *, runs: int = 100, seed
                                       "time_to_goal")}
     fell = cat["fell"]
     fs = cat["final_state"]
-    e_end = np.abs(fs[:, 3] - math.pi / 2)
+    ok = success(sc, r)
+    extra: dict = {"criterion": criterion(sc, sc.sim.duration)}
     if task == "balance":
+        # how far the rates came down: Prop. 1 claims alpha_dot, gamma_dot -> 0, the
+        # improved law keeps a floor wheel rate (reported, not part of the criterion)
+        e_end = np.abs(fs[:, 3] - math.pi / 2)
         ad_ratio = np.abs(fs[:, 5]) / np.maximum(np.abs(s0[:, 5]), 1e-12)
         gd_ratio = np.abs(fs[:, 7]) / np.maximum(np.abs(s0[:, 7]), 1e-12)
-        ok = ~fell & (e_end < 0.02) & (ad_ratio < rate_fraction) & (gd_ratio < rate_fraction)
-        extra = {"criterion": f"no fall, |beta - pi/2| < 0.02 at {sc.sim.duration:g} s, "
-                              f"|alpha_dot|, |gamma_dot| < {rate_fraction:g} x start",
-                 "final_lean_error": _pct(e_end),
-                 "final_alpha_dot_ratio": _pct(ad_ratio), "final_gamma_dot_ratio": _pct(gd_ratio)}
+        extra |= {"final_lean_error": _pct(e_end), "final_alpha_dot_ratio": _pct(ad_ratio),
+                  "final_gamma_dot_ratio": _pct(gd_ratio),
+                  f"rates_below_{rate_fraction:g}_of_start": int(
+                      (ok & (ad_ratio < rate_fraction) & (gd_ratio < rate_fraction)).sum())}
     else:
         reached = ~np.isnan(cat["time_to_goal"])
-        ok = reached & ~fell
-        extra = {"criterion": f"within {kw['goal_tolerance']:g} m of the goal within "
-                              f"{sc.sim.duration:g} s and no fall",
-                 "reached": int(reached.sum()), "time_to_goal": _pct(cat["time_to_goal"])}
+        extra |= {"reached": int(reached.sum()), "time_to_goal": _pct(cat["time_to_goal"])}
     return {
         "task": task, "controller": controller, "runs": runs, "seed": seed,
         "realism": sc.values.get("realism", "ideal"), "mismatch": mismatch,

@@ -10,7 +10,7 @@ import numpy as np
 
 from ._json import dumps
 from .model import STATE_NAMES, lean_acceleration
-from .scenario import Scenario
+from .scenario import Scenario, engine_kwargs
 from .sim import Result, simulate
 
 __all__ = ["ENGINES", "RunOutput", "run_scenario", "summarise", "write_outputs"]
@@ -60,7 +60,6 @@ def summarise(sc: Scenario, res: Result, engine: str = "numba") -> dict:
                                                v["gamma_dot0"])),
             sigma=sg,
             in_domain_D=inside,
-            upright_at_end=bool(not res.fell and abs(e_final) < 0.02),
         )
     if sc.task.distance is not None:
         d = float(sc.task.distance(sfinal, sc.ref))
@@ -69,6 +68,10 @@ def summarise(sc: Scenario, res: Result, engine: str = "numba") -> dict:
         summary["time_to_goal"] = res.meta.get("time_to_goal")
     if sc.task.summary is not None:
         summary.update(sc.task.summary(sfinal, sc.ref))
+    ttg = summary.get("time_to_goal")
+    summary["success"] = bool(sc.task.success(np.array(res.fell), sfinal,
+                                              np.nan if ttg is None else ttg, sc.values))
+    summary["criterion"] = sc.task.criterion(sc.values)
     return summary
 
 
@@ -84,14 +87,10 @@ def run_scenario(sc: Scenario, engine: str = "numba") -> RunOutput:
     """
     if engine not in ENGINES:
         raise ValueError(f"unknown engine {engine!r}; expected one of {', '.join(ENGINES)}")
-    s = sc.sim
-    res = simulate(
-        sc.controller, sc.s0, plant_params=sc.params, gains=sc.gains, ref=sc.ref,
-        duration=s.duration, control_period=s.control_period, max_step=s.max_step,
-        beta_min=s.beta_min, record_period=s.record_period, distance=sc.task.distance,
-        goal_tolerance=float(sc.values.get("goal_tolerance") or 0.05), robot=sc.robot,
-        hw_params=None if sc.robot is None else sc.robot.hp, seed=s.seed, engine=engine,
-    )
+    kw = engine_kwargs(sc)
+    kw.update(plant_params=sc.params, gains=sc.gains)  # simulate() takes the models
+    res = simulate(sc.controller, sc.s0, record_period=sc.sim.record_period, seed=sc.sim.seed,
+                   engine=engine, **kw)
     return RunOutput(sc, res, summarise(sc, res, engine))
 
 

@@ -20,6 +20,7 @@ import math
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
@@ -28,7 +29,7 @@ from .control import Controller, get_controller
 from .model import STATE_NAMES
 from .params import Params
 from .sim import Robot
-from .tasks import TaskSpec, get_task
+from .tasks import GOAL_TOLERANCE, TaskSpec, get_task
 
 __all__ = ["ScenarioError", "SimSettings", "Scenario", "load_scenario", "STATE_KEYS"]
 
@@ -266,3 +267,25 @@ def _robot(kind: str, given: dict, params: Params) -> tuple:
     except (ValueError, TypeError) as e:
         raise ScenarioError(str(e)) from None
     return build_robot(kind, realism, params), realism, {"realism": name, **realism.model_dump()}
+
+
+def engine_kwargs(sc: Scenario, duration: float | None = None) -> dict[str, Any]:
+    """The one mapping from a resolved scenario to the engine's keyword arguments.
+
+    What :func:`gyrover.sim.simulate_batch` takes (and :func:`gyrover.sim.simulate`, with
+    ``plant_params`` as a :class:`~gyrover.Params` and ``gains`` as the gain model):
+    the true plant parameters, the gain vector, the task reference, run length, control
+    period, integration step, fall threshold, the goal distance kernel and tolerance, and
+    the simulated robot when realism is not ideal.
+    """
+    s = sc.sim
+    tol = sc.values.get("goal_tolerance")
+    robot = getattr(sc, "robot", None)
+    extra = {} if robot is None else {"robot": robot, "hw_params": robot.hp}
+    return dict(**extra,
+        plant_params=sc.params.as_array(), gains=sc.controller.gain_vector(sc.gains),
+        ref=sc.ref, duration=float(duration if duration is not None else s.duration),
+        control_period=s.control_period, max_step=s.max_step, beta_min=s.beta_min,
+        distance=sc.task.distance,
+        goal_tolerance=float(tol) if tol is not None else GOAL_TOLERANCE,
+    )

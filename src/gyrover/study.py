@@ -7,10 +7,10 @@ to maps and rates. Only per-run summaries are kept, so memory stays bounded.
 
 Criteria
 --------
-* **balance converges**: the run did not fall and ``|beta(T) - pi/2| < tol`` at the end
-  (``tol = 0.02`` rad, ``T`` = duration, 15 s by default).
-* **tracking succeeds** (position, line, route): the run did not fall and came within
-  ``goal_tolerance`` of its goal (``time_to_goal`` is not NaN).
+Every study uses its task's success criterion (:mod:`gyrover.tasks`; the same one
+``gyrover run``, ``robustness`` and the report use): balance, not fallen and
+``|beta(T) - pi/2| < lean_tolerance`` at the end (0.02 rad); tracking, not fallen and
+within ``goal_tolerance`` of the goal during the run (0.05 m).
 
 Balance region of attraction (:func:`roa_balance`): a grid over ``(beta0 - pi/2,
 beta_dot0, alpha_dot0)``; ``gamma_dot0`` is the steady-turn value
@@ -42,11 +42,12 @@ from typing import Any
 import numpy as np
 from pydantic import ValidationError
 
-from ._rng import seed_for, uniform_k
-from .control.balance import closed_form_lean_error
+from ._rng import seed_for
+from .control.balance import closed_form_lean_error, in_domain_D, sigma, steady_turn_gamma_dot
 from .distributed import run_batch
-from .model import lean_acceleration_k, phys_array, reduced_coefficients_k
-from .scenario import PARAM_KEYS, STATE_KEYS, Scenario, load_scenario
+from .sampling import draw_starts
+from .scenario import PARAM_KEYS, STATE_KEYS, Scenario, engine_kwargs, load_scenario
+from .tasks import LEAN_TOLERANCE
 
 __all__ = [
     "BALANCE_TOL",
@@ -54,9 +55,6 @@ __all__ = [
     "parse_interval",
     "parse_assignment",
     "batch_kwargs",
-    "sigma_v",
-    "in_domain_D_v",
-    "steady_turn_gamma_dot_v",
     "steps_taken",
     "roa_balance",
     "roa_tracking",
@@ -70,10 +68,7 @@ __all__ = [
 ]
 
 #: Default convergence tolerance on |beta(T) - pi/2| [rad].
-BALANCE_TOL = 0.02
-#: Counter used for start draws (never a control-sample index, so sensor noise drawn from
-#: the same run seed is independent of the start).
-_START_COUNTER = 2**32
+BALANCE_TOL = LEAN_TOLERANCE
 HALF_PI = 0.5 * math.pi
 
 
@@ -142,69 +137,22 @@ def parse_assignment(item: str, what: str = "--param") -> tuple[str, str]:
 
 # ---------------------------------------------------------------------- batch helpers
 def batch_kwargs(sc: Scenario, duration: float | None = None) -> dict[str, Any]:
-    """Keyword arguments of :func:`gyrover.sim.simulate_batch` for a resolved scenario."""
-    s = sc.sim
-    if not s.control_period > 0:
+    """:func:`gyrover.scenario.engine_kwargs` for a study (sampled control only)."""
+    if not sc.sim.control_period > 0:
         raise ValueError("studies run sampled control: control_period must be > 0")
-    tol = sc.values.get("goal_tolerance")
-    robot = getattr(sc, "robot", None)
-    extra = {} if robot is None else {"robot": robot, "hw_params": robot.hp}
-    return dict(**extra,
-        plant_params=sc.params.as_array(), gains=sc.controller.gain_vector(sc.gains),
-        ref=sc.ref, duration=float(duration if duration is not None else s.duration),
-        control_period=s.control_period, max_step=s.max_step, beta_min=s.beta_min,
-        distance=sc.task.distance, goal_tolerance=float(tol) if tol is not None else 0.05,
-    )
+    return engine_kwargs(sc, duration)
 
 
-def sigma_v(a, b, c) -> np.ndarray:
-    """Vectorised sigma of Sec. 4 (a = beta(0) - pi/2, b = beta_dot(0), c = beta_ddot(0))."""
-    a, b, c = np.asarray(a, float), np.asarray(b, float), np.asarray(c, float)
-    return np.abs(3 * a + 2 * b + c) / 2 + np.abs(a + 2 * b + c) / 2 + np.abs(a + b) / math.sqrt(2)
+def success(sc: Scenario, r, **values: Any) -> np.ndarray:
+    """The task's success criterion (:mod:`gyrover.tasks`) over a batch result; ``values``
+    override scenario keys (e.g. ``lean_tolerance``)."""
+    return sc.task.success(r.fell, r.final_state, r.time_to_goal, {**sc.values, **values})
 
 
-def in_domain_D_v(params, beta0, alpha_dot0, beta_dot0,
-                  gamma_dot0) -> tuple[np.ndarray, np.ndarray]:
-    """Vectorised :func:`gyrover.control.balance.in_domain_D`: (sigma, inside D)."""
-    beta0 = np.asarray(beta0, float)
-    ad, bd, gd = (np.asarray(x, float) for x in (alpha_dot0, beta_dot0, gamma_dot0))
-    p = phys_array(params)
-    with np.errstate(all="ignore"):
-        c = lean_acceleration_k(p, beta0, ad, gd)
-    sg = sigma_v(beta0 - HALF_PI, bd, c)
-    inside = (ad != 0.0) & (beta0 > 0.0) & (beta0 < math.pi) & (sg < HALF_PI)
-    return sg, inside
-
-
-def steady_turn_gamma_dot_v(params, beta0, alpha_dot0) -> np.ndarray:
-    """Vectorised steady-turn rolling rate (beta_ddot(0) = 0); NaN where none exists.
-
-    ``params`` is a :class:`gyrover.Params`, a (5,) array or an (N, 5) array of rows.
-    """
-    p = phys_array(params)
-    Gm, Im, Jm = reduced_coefficients_k(p)
-    b, ad = np.asarray(beta0, float), np.asarray(alpha_dot0, float)
-    sb, cb = np.sin(b), np.cos(b)
-    with np.errstate(all="ignore"):
-        gd = -(Gm * cb + Im * cb * sb * ad**2) / (Jm * sb * ad)
-    return np.where(ad == 0.0, np.where(np.abs(cb) < 1e-15, 0.0, np.nan), gd)
-
-
-def _balance_success(r, tol: float) -> np.ndarray:
-    e = r.final_state[:, 3] - HALF_PI
-    return ~r.fell & np.isfinite(e) & (np.abs(e) < tol)
-
-
-def _tracking_success(r) -> np.ndarray:
-    return ~r.fell & np.isfinite(r.time_to_goal)
-
-
-def _tracking_criterion(tol: float, duration: float, stop_at_goal: bool) -> str:
-    if stop_at_goal:
-        return (f"within goal_tolerance = {tol:g} m of the goal within T = {duration:g} s, "
-                f"not fallen before (runs end at the goal)")
-    return (f"not fallen and within goal_tolerance = {tol:g} m of the goal within "
-            f"T = {duration:g} s")
+def criterion(sc: Scenario, duration: float, stop_at_goal: bool = False, **values: Any) -> str:
+    """The task's criterion in words, with the run length and the stop-at-goal rule."""
+    text = f"{sc.task.criterion({**sc.values, **values})} (T = {duration:g} s)"
+    return text + ("; runs end at the goal" if stop_at_goal else "")
 
 
 def steps_taken(r, duration: float, control_period: float, stop_at_goal: bool = False) -> int:
@@ -287,8 +235,8 @@ def roa_balance(
         raise ValueError("beta0 - pi/2 must lie in (-pi/2, pi/2)")
     a, b, ad = np.meshgrid(A, Bd, Ad, indexing="ij")
     beta0 = HALF_PI + a
-    gd = steady_turn_gamma_dot_v(sc.params, beta0, ad)
-    sg, inD = in_domain_D_v(sc.params, beta0, ad, b, gd)
+    gd = steady_turn_gamma_dot(sc.params, beta0, ad)
+    sg, inD = in_domain_D(sc.params, beta0, ad, b, gd)
     n = a.size
     s0 = np.repeat(sc.s0[None], n, 0)
     s0[:, 3], s0[:, 5], s0[:, 6], s0[:, 7] = beta0.ravel(), ad.ravel(), b.ravel(), gd.ravel()
@@ -298,7 +246,7 @@ def roa_balance(
                   progress=progress, description="roa balance", **kw)
     wall = time.perf_counter() - t0
     shape = a.shape
-    conv = _balance_success(r, tol).reshape(shape)
+    conv = success(sc, r, lean_tolerance=tol).reshape(shape)
     fell = r.fell.reshape(shape)
     e_end = (r.final_state[:, 3] - HALF_PI).reshape(shape)
     # Prop. 1's own closed-form lean (k1 = 1, beta_ddot(0) = 0): starts of D whose lean
@@ -315,7 +263,7 @@ def roa_balance(
     summary = {
         "task": "balance",
         "controller": controller,
-        "criterion": f"not fallen and |beta(T) - pi/2| < {tol:g} rad at T = {kw['duration']:g} s",
+        "criterion": criterion(sc, kw["duration"], lean_tolerance=tol),
         "gamma_dot0": "steady turn (beta_ddot(0) = 0)",
         "duration": kw["duration"],
         "control_period": kw["control_period"],
@@ -425,14 +373,14 @@ def roa_tracking(
                   **kw)
     wall = time.perf_counter() - t0
     shape = x.shape
-    ok = _tracking_success(r).reshape(shape)
+    ok = success(sc, r).reshape(shape)
     ttg = r.time_to_goal.reshape(shape)
     fell = r.fell.reshape(shape)
     good = ttg[ok]
     summary = {
         "task": task,
         "controller": controller,
-        "criterion": _tracking_criterion(kw["goal_tolerance"], kw["duration"], stop_at_goal),
+        "criterion": criterion(sc, kw["duration"], stop_at_goal),
         "stop_at_goal": bool(stop_at_goal),
         "duration": kw["duration"],
         "control_period": kw["control_period"],
@@ -477,13 +425,7 @@ def default_vary(task: str, sc: Scenario | None = None) -> dict[str, tuple[float
 
 def _draw_starts(sc: Scenario, vary: Mapping[str, tuple[float, float]], n: int,
                  seed: int) -> np.ndarray:
-    s0 = np.repeat(sc.s0[None], n, 0)
-    seeds = seed_for(seed, np.arange(n))
-    for ch, (key, (lo, hi)) in enumerate(vary.items()):
-        with np.errstate(over="ignore"):
-            u = uniform_k(seeds, _START_COUNTER, ch)
-        s0[:, STATE_KEYS.index(key)] = lo + (hi - lo) * u
-    return s0
+    return draw_starts(sc.s0, STATE_KEYS, vary, n, seed)
 
 
 def sweep(
@@ -576,7 +518,7 @@ def sweep(
     s0 = np.tile(starts, (P, 1))
     pp = np.repeat(PP, R, 0)
     if task == "balance" and "gamma_dot0" not in vary:
-        gd = steady_turn_gamma_dot_v(pp, s0[:, 3], s0[:, 5])
+        gd = steady_turn_gamma_dot(pp, s0[:, 3], s0[:, 5])
         s0[:, 7] = np.where(np.isfinite(gd), gd, 0.0)
     kw = batch_kwargs(sc, duration)
     kw["plant_params"] = pp
@@ -587,7 +529,7 @@ def sweep(
     r = run_batch(ctrl, s0, dask=dask, chunk_size=chunk_size, seeds=seeds, progress=progress,
                   description=f"sweep {task}", stop_at_goal=stop_at_goal, **kw)
     wall = time.perf_counter() - t0
-    ok = (_balance_success(r, tol) if task == "balance" else _tracking_success(r)).reshape(P, R)
+    ok = success(sc, r, lean_tolerance=tol).reshape(P, R)
     ttg = np.where(ok, r.time_to_goal.reshape(P, R), np.nan)
     shape = tuple(params[k].size for k in names)
     with np.errstate(all="ignore"):
@@ -610,9 +552,7 @@ def sweep(
     res["summary"] = {
         "task": task,
         "controller": controller,
-        "criterion": (f"not fallen and |beta(T) - pi/2| < {tol:g} rad" if task == "balance"
-                      else _tracking_criterion(kw["goal_tolerance"], kw["duration"],
-                                               stop_at_goal)),
+        "criterion": criterion(sc, kw["duration"], stop_at_goal, lean_tolerance=tol),
         "stop_at_goal": bool(stop_at_goal),
         "params": {k: [float(x) for x in params[k]] for k in names},
         "vary": {k: [float(lo), float(hi)] for k, (lo, hi) in vary.items()},
@@ -659,7 +599,7 @@ def _edges(v: np.ndarray) -> np.ndarray:
 def _d_boundary(ax, A: np.ndarray, Bd: np.ndarray) -> None:
     aa, bb = np.meshgrid(np.linspace(A[0], A[-1], 300), np.linspace(Bd[0], Bd[-1], 300),
                          indexing="ij")
-    ax.contour(aa, bb, sigma_v(aa, bb, 0.0), levels=[HALF_PI], colors="k", linewidths=1.5)
+    ax.contour(aa, bb, sigma(aa, bb, 0.0), levels=[HALF_PI], colors="k", linewidths=1.5)
 
 
 def roa_balance_figure(result: Mapping[str, Any], path: str | Path) -> Path:
@@ -789,7 +729,7 @@ def reproduce_section(out: str | Path, quick: bool = False, progress=None):
     ``improved`` controllers when registered, else ``paper``). ``progress`` is called
     after each map.
     """
-    from .control.base import UnknownControllerError, get_controller
+    from .control import UnknownControllerError, get_controller
     from .report import Section
 
     out = Path(out)

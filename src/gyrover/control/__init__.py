@@ -6,6 +6,8 @@ Every law is a :class:`~gyrover.control.base.Controller`: a kernel
 its gain vector ``g``, the task reference ``ref`` and its own memory ``cs``.
 """
 
-from .base import Controller, get_controller, list_controllers
+from .base import Controller, UnknownControllerError
+from .registry import CONTROLLERS, get_controller, list_controllers
 
-__all__ = ["Controller", "get_controller", "list_controllers"]
+__all__ = ["Controller", "CONTROLLERS", "UnknownControllerError", "get_controller",
+           "list_controllers"]

@@ -42,7 +42,7 @@ from ..model import (
     reduced_coefficients_s_k,
     sincos_k,
 )
-from .base import Controller, register
+from .base import Controller
 
 __all__ = [
     "BalanceGains",
@@ -141,17 +141,15 @@ def _init(s, pc, g, ref, cs):
     cs[0] = where(s[5] > 0.0, 1.0, -1.0)
 
 
-PAPER = register(
-    Controller(
-        task="balance",
-        name="paper",
-        plant="torque",
-        gains=BalanceGains,
-        law=_law,
-        init=_init,
-        n_memory=1,
-        describe="Prop. 1 (eqs. 8-9) with corrected h1..h3; Sec. 7.1 gain k1 (k1=1: Prop. 1)",
-    )
+PAPER = Controller(
+    task="balance",
+    name="paper",
+    plant="torque",
+    gains=BalanceGains,
+    law=_law,
+    init=_init,
+    n_memory=1,
+    describe="Prop. 1 (eqs. 8-9) with corrected h1..h3; Sec. 7.1 gain k1 (k1=1: Prop. 1)",
 )
 
 
@@ -178,33 +176,52 @@ def balance_accelerations(params, s: np.ndarray, gains: BalanceGains | None = No
     return balance_accelerations_k(phys_array(params), sc, gains.k1, gains.k2, s0, gains.h3_min)
 
 
-def sigma(a: float, b: float, c: float) -> float:
-    """sigma of Sec. 4 for a = beta(0) - pi/2, b = beta_dot(0), c = beta_ddot(0)."""
-    return abs(3 * a + 2 * b + c) / 2 + abs(a + 2 * b + c) / 2 + abs(a + b) / math.sqrt(2)
+def _out(x: np.ndarray):
+    return float(x) if x.ndim == 0 else x
 
 
-def in_domain_D(params, beta0: float, alpha_dot0: float, beta_dot0: float, gamma_dot0: float):
-    """(sigma, inside) for the domain D of Prop. 1 (alpha_dot(0) != 0, 0<beta<pi, sigma<pi/2)."""
-    from ..model import lean_acceleration
-
-    c = float(lean_acceleration(params, beta0, alpha_dot0, gamma_dot0))
-    sg = sigma(beta0 - math.pi / 2, beta_dot0, c)
-    inside = alpha_dot0 != 0.0 and 0.0 < beta0 < math.pi and sg < math.pi / 2
-    return sg, bool(inside)
+def sigma(a, b, c):
+    """sigma of Sec. 4 for a = beta(0) - pi/2, b = beta_dot(0), c = beta_ddot(0) (arrays)."""
+    a, b, c = (np.asarray(x, dtype=float) for x in (a, b, c))
+    return _out(np.abs(3 * a + 2 * b + c) / 2 + np.abs(a + 2 * b + c) / 2
+                + np.abs(a + b) / math.sqrt(2))
 
 
-def steady_turn_gamma_dot(params, beta0: float, alpha_dot0: float) -> float:
+def in_domain_D(params, beta0, alpha_dot0, beta_dot0, gamma_dot0):
+    """(sigma, inside) for the domain D of Prop. 1 (alpha_dot(0) != 0, 0<beta<pi, sigma<pi/2).
+
+    beta_ddot(0) is the one the state gives (eq. 6). Arrays broadcast; ``params`` is a
+    :class:`~gyrover.Params`, a (5,) array or an (N, 5) array of rows. Scalars in give
+    ``(float, bool)``.
+    """
+    from ..model import lean_acceleration_k, phys_array
+
+    b0, ad, bd, gd = (np.asarray(x, dtype=float) for x in (beta0, alpha_dot0, beta_dot0,
+                                                           gamma_dot0))
+    with np.errstate(all="ignore"):
+        c = lean_acceleration_k(phys_array(params), b0, ad, gd)
+    sg = np.asarray(sigma(b0 - math.pi / 2, bd, c))
+    inside = (ad != 0.0) & (b0 > 0.0) & (b0 < math.pi) & (sg < math.pi / 2)
+    return (float(sg), bool(inside)) if inside.ndim == 0 else (sg, inside)
+
+
+def steady_turn_gamma_dot(params, beta0, alpha_dot0):
     """The rolling rate that makes beta_ddot(0) = 0 (eq. 15 with beta_ddot = 0): a steady turn.
 
-    Raises ValueError when ``alpha_dot0 == 0`` and the robot is not upright (no such rate).
+    Arrays broadcast (``params`` as in :func:`in_domain_D`) and give NaN where no such rate
+    exists (``alpha_dot0 == 0`` off upright); a scalar call raises ``ValueError`` there.
     """
-    Gm, Im, Jm = (params.Gm, params.Im, params.Jm)
-    sb, cb = math.sin(beta0), math.cos(beta0)
-    if alpha_dot0 == 0.0:
-        if abs(cb) < 1e-15:
-            return 0.0
+    from ..model import phys_array, reduced_coefficients_k, sincos_k
+
+    Gm, Im, Jm = reduced_coefficients_k(phys_array(params))
+    b, ad = np.asarray(beta0, dtype=float), np.asarray(alpha_dot0, dtype=float)
+    sb, cb = sincos_k(b)
+    with np.errstate(all="ignore"):
+        gd = -(Gm * cb + Im * cb * sb * ad * ad) / (Jm * sb * ad)
+    gd = np.where(ad == 0.0, np.where(np.abs(cb) < 1e-15, 0.0, np.nan), gd)
+    if gd.ndim == 0 and np.isnan(gd):
         raise ValueError("no steady turn with alpha_dot0 = 0 unless beta0 = pi/2")
-    return -(Gm * cb + Im * cb * sb * alpha_dot0**2) / (Jm * sb * alpha_dot0)
+    return _out(gd)
 
 
 def closed_form_lean_error(t, a: float, b: float, c: float, k1: float = 1.0):

@@ -75,7 +75,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from .._jit import kernel, where
 from ..model import computed_torque_k, lean_acceleration_k, reduced_coefficients_k
-from .base import Controller, register
+from .base import Controller
 
 __all__ = ["ImprovedBalanceGains", "IMPROVED", "improved_accelerations"]
 
@@ -207,19 +207,17 @@ def _init(s, pc, g, ref, cs):
     cs[4] = bd  # the observer's lean rate
 
 
-IMPROVED = register(
-    Controller(
-        task="balance",
-        name="improved",
-        plant="torque",
-        gains=ImprovedBalanceGains,
-        law=_law,
-        init=_init,
-        n_memory=5,
-        describe="lean PD realised through alpha_dot*gamma_dot by a backstepped steering-rate "
-                 "loop; wheel rate relaxed to a floor; lean-offset (sensor bias) estimate",
-        extra={"stateful": True},
-    )
+IMPROVED = Controller(
+    task="balance",
+    name="improved",
+    plant="torque",
+    gains=ImprovedBalanceGains,
+    law=_law,
+    init=_init,
+    n_memory=5,
+    describe="lean PD realised through alpha_dot*gamma_dot by a backstepped steering-rate "
+             "loop; wheel rate relaxed to a floor; lean-offset (sensor bias) estimate",
+    extra={"stateful": True},
 )
 
 

@@ -1,4 +1,4 @@
-"""The controller interface and registry."""
+"""The controller interface (the registry is :mod:`gyrover.control.registry`)."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from pydantic import BaseModel
 
-__all__ = ["Controller", "register", "get_controller", "list_controllers", "UnknownControllerError"]
+__all__ = ["Controller", "UnknownControllerError"]
 
 
 class UnknownControllerError(KeyError, ValueError):
@@ -55,33 +55,3 @@ class Controller:
     def gain_vector(self, gains: BaseModel | None = None) -> np.ndarray:
         gains = gains if gains is not None else self.gains()
         return np.array([float(v) for v in gains.model_dump().values()], dtype=float)
-
-
-_REGISTRY: dict[tuple[str, str], Controller] = {}
-
-
-def register(c: Controller) -> Controller:
-    _REGISTRY[(c.task, c.name)] = c
-    return c
-
-
-def get_controller(task: str, name: str) -> Controller:
-    """The controller ``name`` for ``task``; raises :class:`UnknownControllerError`."""
-    from . import balance, balance_improved  # noqa: F401  (registers)
-
-    try:
-        from . import line, position, route  # noqa: F401
-    except ImportError:  # pragma: no cover - tracking laws not built yet
-        pass
-    try:
-        return _REGISTRY[(task, name)]
-    except KeyError:
-        names = sorted(n for t, n in _REGISTRY if t == task)
-        raise UnknownControllerError(
-            f"unknown controller {name!r} for task {task!r} (choose from {', '.join(names)})"
-        ) from None
-
-
-def list_controllers(task: str | None = None) -> list[Controller]:
-    get_controller("balance", "paper")
-    return [c for (t, _), c in sorted(_REGISTRY.items()) if task is None or t == task]

@@ -32,8 +32,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from .._jit import kernel, where
-from ..tasks import TaskSpec, register_task
-from .base import Controller, register
+from .base import Controller
 from .geometry import line_error_k
 from .position import (
     HALF_PI,
@@ -51,13 +50,10 @@ from .position import (
 __all__ = [
     "PaperLineGains",
     "PaperTanhLineGains",
-    "line_distance_k",
-    "line_offset_k",
     "paper_line_inputs_k",
     "PAPER",
     "PAPER_TANH",
     "IMPROVED",
-    "TASK",
 ]
 
 
@@ -136,19 +132,15 @@ def _no_init(s, pc, g, ref, cs):
     cs[0] = 0.0 * s[0]
 
 
-PAPER = register(
-    Controller(
-        task="line", name="paper", plant="velocity", gains=PaperLineGains,
-        law=_paper_law, init=_no_init, n_memory=1,
-        describe="Prop. 3 as published (eqs. 25-27, Sgn/Theta), velocity plant eq. (18)",
-    )
+PAPER = Controller(
+    task="line", name="paper", plant="velocity", gains=PaperLineGains,
+    law=_paper_law, init=_no_init, n_memory=1,
+    describe="Prop. 3 as published (eqs. 25-27, Sgn/Theta), velocity plant eq. (18)",
 )
-PAPER_TANH = register(
-    Controller(
-        task="line", name="paper-tanh", plant="velocity", gains=PaperTanhLineGains,
-        law=_paper_tanh_law, init=_no_init, n_memory=1,
-        describe="Prop. 3 with Tanh (eq. 30, k6) and Uanh (eq. 31, k7), Sec. 7.2",
-    )
+PAPER_TANH = Controller(
+    task="line", name="paper-tanh", plant="velocity", gains=PaperTanhLineGains,
+    law=_paper_tanh_law, init=_no_init, n_memory=1,
+    describe="Prop. 3 with Tanh (eq. 30, k6) and Uanh (eq. 31, k7), Sec. 7.2",
 )
 
 
@@ -171,58 +163,10 @@ def _improved_law(t, s, pc, g, ref, cs, u):
     cs[0] = where(s_t > g[11], -cs[0], cs[0])
 
 
-IMPROVED = register(
-    Controller(
-        task="line", name="improved", plant="velocity", gains=ImprovedGains,
-        law=_improved_law, init=_improved_init, n_memory=2,
-        describe="line-of-sight guidance along the line to P2 + lean-inversion loop, "
-                 "shuttles through P2 after reaching it (docs/controllers.md)",
-        extra={"stateful": True},
-    )
-)
-
-
-# ---------------------------------------------------------------------------- task
-@kernel
-def line_distance_k(s, ref):
-    """Distance [m] from the contact point A to the line's end point P2 (the paper's d)."""
-    return np.hypot(s[0] - ref[2], s[1] - ref[3])
-
-
-@kernel
-def line_offset_k(s, ref):
-    """Distance [m] from A to the (infinite) line through P1 and P2 (the paper's e)."""
-    r, theta, phi, n, e, d, chi, p = line_error_k(s[0], s[1], s[2], ref[0], ref[1], ref[2],
-                                                  ref[3])
-    return e
-
-
-def _line_ref(cfg: dict) -> np.ndarray:
-    x2, y2 = float(cfg["line_x2"]), float(cfg["line_y2"])
-    if x2 == 0.0 and y2 == 0.0:
-        raise ValueError("line_x2, line_y2: the line needs a second point other than the origin")
-    return np.array([0.0, 0.0, x2, y2])
-
-
-def _line_summary(final_state: np.ndarray, ref: np.ndarray) -> dict:
-    s = np.asarray(final_state, dtype=float)
-    return {
-        "final_distance_to_goal": float(line_distance_k(s, ref)),
-        "final_distance_to_line": float(line_offset_k(s, ref)),
-    }
-
-
-TASK = register_task(
-    TaskSpec(
-        name="line",
-        keys={"line_x2": 5.0, "line_y2": 0.0, "goal_tolerance": 0.05},
-        make_ref=_line_ref,
-        distance=line_distance_k,
-        start={"x0": 0.0, "y0": -0.3, "alpha0": 0.0, "beta0": HALF_PI, "gamma0": 0.0,
-               "alpha_dot0": 0.0, "beta_dot0": 0.0, "gamma_dot0": 0.0},
-        duration=40.0,
-        summary=_line_summary,
-        describe="follow the line from the origin to (line_x2, line_y2) and reach its end "
-                 "(Sec. 6, 7.3)",
-    )
+IMPROVED = Controller(
+    task="line", name="improved", plant="velocity", gains=ImprovedGains,
+    law=_improved_law, init=_improved_init, n_memory=2,
+    describe="line-of-sight guidance along the line to P2 + lean-inversion loop, "
+             "shuttles through P2 after reaching it (docs/controllers.md)",
+    extra={"stateful": True},
 )

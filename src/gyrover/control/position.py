@@ -42,8 +42,7 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from .._jit import kernel, where
 from ..model import reduced_coefficients_k
-from ..tasks import TaskSpec, register_task
-from .base import Controller, register
+from .base import Controller
 from .geometry import polar_error_k, segment_frame_k, wrap_k
 
 __all__ = [
@@ -58,14 +57,12 @@ __all__ = [
     "paper_uk_k",
     "lean_steering_k",
     "improved_inputs_k",
-    "position_distance_k",
     "prop2_v1",
     "prop2_v1_dot_bound",
     "prop2_in_domain",
     "PAPER",
     "PAPER_TANH",
     "IMPROVED",
-    "TASK",
 ]
 
 HALF_PI = 0.5 * np.pi
@@ -180,19 +177,15 @@ def _no_init(s, pc, g, ref, cs):
     cs[0] = 0.0 * s[0]
 
 
-PAPER = register(
-    Controller(
-        task="position", name="paper", plant="velocity", gains=PaperPositionGains,
-        law=_paper_law, init=_no_init, n_memory=1,
-        describe="Prop. 2 as published (eqs. 20-22, Sgn of eq. 21), velocity plant eq. (18)",
-    )
+PAPER = Controller(
+    task="position", name="paper", plant="velocity", gains=PaperPositionGains,
+    law=_paper_law, init=_no_init, n_memory=1,
+    describe="Prop. 2 as published (eqs. 20-22, Sgn of eq. 21), velocity plant eq. (18)",
 )
-PAPER_TANH = register(
-    Controller(
-        task="position", name="paper-tanh", plant="velocity", gains=PaperTanhPositionGains,
-        law=_paper_tanh_law, init=_no_init, n_memory=1,
-        describe="Prop. 2 with Tanh (eq. 30, slope k6) in place of Sgn, Sec. 7.2",
-    )
+PAPER_TANH = Controller(
+    task="position", name="paper-tanh", plant="velocity", gains=PaperTanhPositionGains,
+    law=_paper_tanh_law, init=_no_init, n_memory=1,
+    describe="Prop. 2 with Tanh (eq. 30, slope k6) in place of Sgn, Sec. 7.2",
 )
 
 
@@ -404,42 +397,10 @@ def _improved_law(t, s, pc, g, ref, cs, u):
     cs[2] = where(s_t > g[11], -cs[2], cs[2])
 
 
-IMPROVED = register(
-    Controller(
-        task="position", name="improved", plant="velocity", gains=ImprovedGains,
-        law=_improved_law, init=_improved_init, n_memory=4,
-        describe="line-of-sight guidance through the goal + lean-inversion loop, shuttles "
-                 "through the goal after reaching it (docs/controllers.md)",
-        extra={"stateful": True},
-    )
-)
-
-
-# ---------------------------------------------------------------------------- task
-@kernel
-def position_distance_k(s, ref):
-    """Distance [m] from the contact point A to the goal ``(ref[0], ref[1])``."""
-    return np.hypot(s[0] - ref[0], s[1] - ref[1])
-
-
-def _position_ref(cfg: dict) -> np.ndarray:
-    return np.array([float(cfg["goal_x"]), float(cfg["goal_y"])])
-
-
-def _position_summary(final_state: np.ndarray, ref: np.ndarray) -> dict:
-    return {"final_distance_to_goal": float(position_distance_k(np.asarray(final_state), ref))}
-
-
-TASK = register_task(
-    TaskSpec(
-        name="position",
-        keys={"goal_x": 0.0, "goal_y": 0.0, "goal_tolerance": 0.05},
-        make_ref=_position_ref,
-        distance=position_distance_k,
-        start={"x0": 3.0, "y0": 4.0, "alpha0": 0.0, "beta0": HALF_PI, "gamma0": 0.0,
-               "alpha_dot0": 0.0, "beta_dot0": 0.0, "gamma_dot0": 0.0},
-        duration=40.0,
-        summary=_position_summary,
-        describe="drive the contact point to (goal_x, goal_y) without falling (Sec. 5, 7.2)",
-    )
+IMPROVED = Controller(
+    task="position", name="improved", plant="velocity", gains=ImprovedGains,
+    law=_improved_law, init=_improved_init, n_memory=4,
+    describe="line-of-sight guidance through the goal + lean-inversion loop, shuttles "
+             "through the goal after reaching it (docs/controllers.md)",
+    extra={"stateful": True},
 )

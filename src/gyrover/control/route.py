@@ -34,10 +34,9 @@ import numpy as np
 from pydantic import Field
 
 from .._jit import kernel, where
-from ..tasks import TaskSpec, register_task
-from .base import Controller, register
+from .base import Controller
 from .line import PaperLineGains, paper_line_inputs_k
-from .position import HALF_PI, ImprovedGains, improved_inputs_k, update_latch_k
+from .position import ImprovedGains, improved_inputs_k, update_latch_k
 
 __all__ = [
     "MAX_WAYPOINTS",
@@ -47,11 +46,9 @@ __all__ = [
     "route_ref",
     "parse_waypoints",
     "waypoints_of",
-    "route_distance_k",
     "distance_to_polyline",
     "IMPROVED",
     "PAPER",
-    "TASK",
 ]
 
 #: Largest number of waypoints a route may have.
@@ -128,12 +125,6 @@ def waypoints_of(ref: np.ndarray) -> np.ndarray:
     return ref[3:3 + 2 * n].reshape(n, 2)
 
 
-def _route_make_ref(cfg: dict) -> np.ndarray:
-    w = cfg.get("waypoints", DEFAULT_WAYPOINTS)
-    pts = parse_waypoints(w) if isinstance(w, str) else np.asarray(w, dtype=float)
-    return route_ref(pts)
-
-
 def distance_to_polyline(xy: np.ndarray, waypoints: np.ndarray) -> float:
     """Distance [m] from the point ``xy`` to the polyline through ``waypoints``."""
     p = np.asarray(xy, dtype=float)
@@ -198,13 +189,11 @@ def _improved_law(t, s, pc, g, ref, cs, u):
     cs[2] = where(last & (s_t > g[11]), -cs[2], cs[2])
 
 
-IMPROVED = register(
-    Controller(
-        task="route", name="improved", plant="velocity", gains=RouteGains,
-        law=_improved_law, init=_improved_init, n_memory=3,
-        describe="improved line law per segment, switching at each end point (Fig. 5)",
-        extra={"stateful": True},
-    )
+IMPROVED = Controller(
+    task="route", name="improved", plant="velocity", gains=RouteGains,
+    law=_improved_law, init=_improved_init, n_memory=3,
+    describe="improved line law per segment, switching at each end point (Fig. 5)",
+    extra={"stateful": True},
 )
 
 
@@ -224,42 +213,9 @@ def _paper_law(t, s, pc, g, ref, cs, u):
     cs[0] = where(np.logical_not(last) & near, cs[0] + 1.0, cs[0])
 
 
-PAPER = register(
-    Controller(
-        task="route", name="paper", plant="velocity", gains=PaperRouteGains,
-        law=_paper_law, init=_paper_init, n_memory=1,
-        describe="Prop. 3 as published on each segment, switching within switch_radius",
-        extra={"stateful": True},
-    )
-)
-
-
-# ---------------------------------------------------------------------------- task
-@kernel
-def route_distance_k(s, ref):
-    """Distance [m] from the contact point A to the last waypoint."""
-    return np.hypot(s[0] - ref[1], s[1] - ref[2])
-
-
-def _route_summary(final_state: np.ndarray, ref: np.ndarray) -> dict:
-    s = np.asarray(final_state, dtype=float)
-    return {
-        "final_distance_to_goal": float(route_distance_k(s, ref)),
-        "final_distance_to_route": distance_to_polyline(s[:2], waypoints_of(ref)),
-    }
-
-
-TASK = register_task(
-    TaskSpec(
-        name="route",
-        keys={"waypoints": DEFAULT_WAYPOINTS, "goal_tolerance": 0.05},
-        make_ref=_route_make_ref,
-        distance=route_distance_k,
-        start={"x0": 0.0, "y0": -0.3, "alpha0": 0.0, "beta0": HALF_PI, "gamma0": 0.0,
-               "alpha_dot0": 0.0, "beta_dot0": 0.0, "gamma_dot0": 0.0},
-        duration=40.0,
-        summary=_route_summary,
-        describe="follow a polyline of waypoints segment by segment to its last point "
-                 "(Sec. 6, Fig. 5); waypoints as 'x1,y1 x2,y2 ...'",
-    )
+PAPER = Controller(
+    task="route", name="paper", plant="velocity", gains=PaperRouteGains,
+    law=_paper_law, init=_paper_init, n_memory=1,
+    describe="Prop. 3 as published on each segment, switching within switch_radius",
+    extra={"stateful": True},
 )

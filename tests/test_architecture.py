@@ -1,0 +1,131 @@
+"""The import graph is the architecture: layers import downwards only, and no module
+imports one that imports it back (every import counts, those inside functions too).
+
+Layers, from the bottom up (``gyrover/__init__.py``, the public facade, is left out)::
+
+    0 model      params, model, derivation, kernels' support (_jit, _rng, _json, elementary),
+                 the full robot's model (full.params, full.derivation, full.kernels, ...)
+    1 parts      control (laws), hardware and robots, tasks
+    2 engine     sim, batch, engine, distributed
+    3 scenario   scenario, keys, run
+    4 front      studies, report, experiments, plots, sampling, the live system, interop
+    5 cli        cli, cli_*, __main__
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import gyrover
+
+SRC = Path(gyrover.__file__).parent
+
+LAYERS: dict[str, int] = {
+    "_jit": 0, "_rng": 0, "_json": 0, "params": 0, "model": 0, "derivation": 0,
+    "elementary": 0, "layout": 0,
+    "full.params": 0, "full.derivation": 0, "full.kernels": 0, "full.codegen": 0,
+    "full.model": 0, "full.symbolic": 0,
+    "control": 1, "hardware": 1, "tasks": 1, "robot": 1, "full": 1,
+    "sim": 2, "batch": 2, "engine": 2, "distributed": 2,
+    "scenario": 3, "keys": 3, "run": 3,
+    "study": 4, "studies": 4, "robustness": 4, "experiments": 4, "report": 4, "plots": 4,
+    "sampling": 4, "system": 4, "interop": 4, "quicklook": 4, "envs": 4,
+    "cli": 5, "cli_study": 5, "__main__": 5,
+}
+
+
+def module_name(path: Path) -> str:
+    rel = path.relative_to(SRC).with_suffix("")
+    parts = list(rel.parts)
+    if parts[-1] == "__init__":
+        parts = parts[:-1]
+    return ".".join(parts)
+
+
+def layer_of(mod: str) -> int:
+    parts = mod.split(".")
+    for n in range(len(parts), 0, -1):  # the longest prefix with a layer
+        key = ".".join(parts[:n])
+        if key in LAYERS:
+            return LAYERS[key]
+    if parts[0].startswith("cli_"):
+        return 5
+    raise AssertionError(f"module gyrover.{mod} has no layer: add it to LAYERS")
+
+
+def imports_of(path: Path, mod: str) -> set[str]:
+    """Modules of the package that ``mod`` imports (resolved to existing modules)."""
+    tree = ast.parse(path.read_text(), filename=str(path))
+    package = mod.split(".") if path.name == "__init__.py" else mod.split(".")[:-1]
+    found: set[str] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            names = [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package[: len(package) - node.level + 1]
+                prefix = ".".join(["gyrover", *base, *([node.module] if node.module else [])])
+            else:
+                prefix = node.module or ""
+            names = [prefix] + [f"{prefix}.{a.name}" for a in node.names]
+        else:
+            continue
+        for n in names:
+            if n == "gyrover" or not n.startswith("gyrover."):
+                continue
+            target = n.removeprefix("gyrover.")
+            while target and target not in MODULES:
+                target = target.rpartition(".")[0]
+            if target and target != mod:
+                found.add(target)
+    return found
+
+
+FILES = {module_name(p): p for p in SRC.rglob("*.py") if p.name != "__init__.py" or
+         p.parent != SRC}
+MODULES = set(FILES)
+GRAPH = {m: imports_of(p, m) for m, p in FILES.items()}
+
+
+def test_every_module_has_a_layer():
+    for m in MODULES:
+        layer_of(m)
+
+
+def test_imports_run_downwards():
+    bad = [f"gyrover.{m} (layer {layer_of(m)}) imports gyrover.{t} (layer {layer_of(t)})"
+           for m, ts in sorted(GRAPH.items()) for t in sorted(ts) if layer_of(t) > layer_of(m)]
+    assert not bad, "\n".join(bad)
+
+
+def test_no_import_cycles():
+    # a package's __init__ importing its own submodules is not a cycle back into it
+    def edges(m):
+        return {t for t in GRAPH[m] if not m.startswith(t + ".")}
+
+    state: dict[str, int] = {}
+    stack: list[str] = []
+
+    def visit(m: str) -> None:
+        state[m] = 1
+        stack.append(m)
+        for t in sorted(edges(m)):
+            if state.get(t) == 1:
+                cycle = stack[stack.index(t):] + [t]
+                raise AssertionError("import cycle: " + " -> ".join(cycle))
+            if t not in state:
+                visit(t)
+        stack.pop()
+        state[m] = 2
+
+    for m in sorted(GRAPH):
+        if m not in state:
+            visit(m)
+
+
+def test_the_checks_can_fail():
+    # the graph sees relative, absolute and function-level imports
+    assert "model" in GRAPH["control.balance"]
+    assert "tasks" in GRAPH["scenario"] or "tasks.base" in GRAPH["scenario"]
+    assert layer_of("cli") > layer_of("scenario") > layer_of("sim") > layer_of("control")
