@@ -120,11 +120,10 @@ _SPECIAL2 = [0.0, -0.0, _TINY, -_TINY, 1.0, -1.0, 1e300, -1e300, math.inf, -math
 
 def ulp_of(v: mpmath.mpf) -> mpmath.mpf:
     """Spacing of doubles at the (exact) value v."""
-    a = abs(v)
-    if a == 0:
-        return mpmath.mpf(2) ** -1074
-    e = int(mpmath.floor(mpmath.log(a, 2)))
-    return mpmath.mpf(2) ** max(e - 52, -1074)
+    if v == 0:
+        return mpmath.ldexp(1, -1074)
+    e = mpmath.frexp(v)[1]  # |v| = m 2^e, m in [1/2, 1): the spacing is 2^(e - 53)
+    return mpmath.ldexp(1, max(e - 53, -1074))
 
 
 def ulp_error(got: float, exact: mpmath.mpf) -> float:

@@ -111,13 +111,13 @@ def test_numpy_and_numba_engines_agree_with_paper_realism(kind):
         (s0, kw), c = position_setup(), POS
     a = simulate_batch(c, s0, engine="numpy", robot=rb, hw_params=rb.hp, **_kw(1.0, **kw))
     b = simulate_batch(c, s0, engine="numba", robot=rb, hw_params=rb.hp, **_kw(1.0, **kw))
+    # the same bits: both engines run the same kernels, built from correctly rounded IEEE
+    # operations only (gyrover.elementary; docs/numerics.md)
     up = ~a.fell
-    np.testing.assert_allclose(b.trajectory[:, up], a.trajectory[:, up], rtol=0, atol=1e-12)
-    np.testing.assert_allclose(b.final_state, a.final_state, rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(b.trajectory[:, up], a.trajectory[:, up])
+    np.testing.assert_array_equal(b.final_state, a.final_state)
     for f in FIELDS:
-        np.testing.assert_allclose(np.asarray(getattr(b, f), float),
-                                   np.asarray(getattr(a, f), float), rtol=0, atol=1e-12,
-                                   err_msg=f)
+        np.testing.assert_array_equal(getattr(b, f), getattr(a, f), err_msg=f)
     # the limits hold in the runs: commands (recorded after on_sample) and motor torques
     paper = Realism.preset("paper")
     tmax = np.array([paper.act_steer_torque_max, paper.act_drive_torque_max])

@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from ._jit import kernel
+from .elementary import cos_k, log_k
 
 __all__ = ["uniform_k", "normal_k", "seed_for"]
 
@@ -48,7 +49,7 @@ def normal_k(seed, counter, channel):
     """Standard normal draw (Box-Muller on channels 2*channel and 2*channel + 1)."""
     u1 = uniform_k(seed, counter, 2 * channel)
     u2 = uniform_k(seed, counter, 2 * channel + 1)
-    return np.sqrt(-2.0 * np.log(u1)) * np.cos(2.0 * np.pi * u2)
+    return np.sqrt(-2.0 * log_k(u1)) * cos_k(2.0 * np.pi * u2)
 
 
 def seed_for(base_seed: int, run_index: np.ndarray | int) -> np.ndarray:

@@ -40,11 +40,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._jit import kernel, where
+from ._jit import kernel
+from .elementary import sincos_k
 from .params import Params
 
 __all__ = [
     "STATE_NAMES",
+    "sincos_k",
     "B",
     "mass_matrix",
     "nonlinear_terms",
@@ -74,37 +76,7 @@ B.setflags(write=False)
 
 
 # --------------------------------------------------------------------------- kernels
-# sin and cos of one angle at once, in plain IEEE arithmetic: Cody-Waite reduction by
-# pi/2 (four-part constant, 26-bit parts: exact products for |k| < 2^27) and the fdlibm
-# minimax polynomials on [-pi/4, pi/4]. Error at most 2 ulp for |x| < 2e8 rad (degrading
-# beyond). No library call and no branch, so (i) the numpy and the numba engines compute
-# the same bits, (ii) a compiled loop over runs can use SIMD, and (iii) it costs a
-# fraction of two libm calls. Every trigonometric function of beta and alpha in the
-# kernels below goes through it, once per angle per evaluation.
-_TWO_OVER_PI = 6.36619772367581382433e-01
-_PIO2_1 = 1.5707963109016418  # 0x1.921fb5p+0: first 26 bits of pi/2
-_PIO2_2 = 1.5893254712295857e-08  # 0x1.110b46p-26: next 26 bits
-_PIO2_3 = 6.123233932053594e-17  # 0x1.1a6263p-54: next 26 bits
-_PIO2_4 = 6.36831716351095e-25  # the rest, rounded
-_S1, _S2, _S3 = -1.66666666666666324348e-01, 8.33333333332248946124e-03, -1.98412698298579493134e-04
-_S4, _S5, _S6 = 2.75573137070700676789e-06, -2.50507602534068634195e-08, 1.58969099521155010221e-10
-_C1, _C2, _C3 = 4.16666666666666019037e-02, -1.38888888888741095749e-03, 2.48015872894767294178e-05
-_C4, _C5, _C6 = -2.75573143513906633035e-07, 2.08757232129817482790e-09, -1.13596475577881948265e-11
-
-
-@kernel
-def sincos_k(x):
-    """(sin x, cos x) by one shared range reduction (about 1 ulp; see the note above)."""
-    k = np.rint(x * _TWO_OVER_PI)
-    r = (((x - k * _PIO2_1) - k * _PIO2_2) - k * _PIO2_3) - k * _PIO2_4
-    z = r * r
-    sp = r + r * z * (_S1 + z * (_S2 + z * (_S3 + z * (_S4 + z * (_S5 + z * _S6)))))
-    cp = 1.0 - 0.5 * z + z * z * (_C1 + z * (_C2 + z * (_C3 + z * (_C4 + z * (_C5 + z * _C6)))))
-    q = k - 4.0 * np.floor(0.25 * k)  # quadrant 0..3
-    odd = (q == 1.0) | (q == 3.0)
-    sn = where(odd, cp, sp)
-    cs = where(odd, sp, cp)
-    return where(q >= 2.0, -sn, sn), where((q == 1.0) | (q == 2.0), -cs, cs)
+# sin and cos: gyrover.elementary.sincos_k (re-exported here; it lived here first).
 
 
 # The ``*_s_k`` kernels take the physical parameters as scalars (m, R, Ix, Iz, g) and

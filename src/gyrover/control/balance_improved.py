@@ -74,6 +74,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from .._jit import kernel, where
+from ..elementary import cos_k, sin_k
 from ..model import computed_torque_k, lean_acceleration_k, reduced_coefficients_k
 from .base import Controller, register
 
@@ -122,8 +123,8 @@ def improved_accelerations_k(pc, s, g, sg, floor, b_hat):
     ad_cap, ad_max, u5_max, u6_max = g[8], g[9], g[10], g[11]
     beta, ad, bd, gd = s[3] - b_hat, s[5], s[6], s[7]
     Gm, Im, Jm = reduced_coefficients_k(pc)
-    sb = np.maximum(np.sin(beta), SIN_BETA_MIN)
-    cb = np.cos(beta)
+    sb = np.maximum(sin_k(beta), SIN_BETA_MIN)
+    cb = cos_k(beta)
     e = beta - 0.5 * np.pi
     edd = lean_acceleration_k(pc, beta, ad, gd)  # model lean acceleration, eq. (6)
     # 1. lean: assigned lean acceleration, and the product ad*gd giving it (eq. 6 solved)
@@ -148,7 +149,7 @@ def improved_accelerations_k(pc, s, g, sg, floor, b_hat):
     ad_t = _clip(ad_raw, ad_max)
     # its rate of change along the motion (backstepping feed-forward; the I_m term's
     # dependence on alpha_ddot is left out)
-    dnum = (Gm * sb - Im * np.cos(2.0 * beta) * ad * ad + kp) * bd + kd * edd
+    dnum = (Gm * sb - Im * cos_k(2.0 * beta) * ad * ad + kp) * bd + kd * edd
     dw = dnum / (Jm * sb) - w_s * cb * bd / sb
     dad_t = where(np.abs(ad_raw) <= ad_max, (dw - ad_raw * dgdg) / gdg, 0.0)
     u5 = _clip(dad_t - k_steer * (ad - ad_t), u5_max)
@@ -191,8 +192,8 @@ def _law(t, s, pc, g, ref, cs, u):
 def _init(s, pc, g, ref, cs):
     beta, ad, bd, gd0 = s[3], s[5], s[6], s[7]
     Gm, Im, Jm = reduced_coefficients_k(pc)
-    sb = np.sin(beta)
-    cb = np.cos(beta)
+    sb = sin_k(beta)
+    cb = cos_k(beta)
     # product ad*gd the lean asks for (gravity, centripetal, and the lean's growing mode)
     P = -Gm * cb - Im * cb * sb * ad * ad + np.sqrt(Gm) * bd
     # sign(gd0 + gd_turn / 2) times ad^2, gd_turn = P / (Jm sb ad): the rolling direction

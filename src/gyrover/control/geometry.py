@@ -55,6 +55,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._jit import kernel, where
+from ..elementary import atan2_k, cos_k, hypot_k, sin_k
 
 __all__ = [
     "wrap_k",
@@ -90,8 +91,8 @@ def polar_error_k(x, y, alpha, gx, gy):
     """(e, theta, psi) of Sec. 5 for the goal (gx, gy); psi = 0 where e = 0 (as the paper)."""
     dx = x - gx
     dy = y - gy
-    e = np.hypot(dx, dy)
-    theta = np.arctan2(dy, dx)
+    e = hypot_k(dx, dy)
+    theta = atan2_k(dy, dx)
     psi = where(e > 0.0, wrap_k(theta - alpha), 0.0 * e)
     return e, theta, psi
 
@@ -99,13 +100,13 @@ def polar_error_k(x, y, alpha, gx, gy):
 @kernel
 def polar_rates_k(R, e, psi, ua, ug):
     """(e', psi') of eq. (19), corrected (R in the psi' term), for e > 0."""
-    return R * ug * np.cos(psi), -ua - R * ug * np.sin(psi) / e
+    return R * ug * cos_k(psi), -ua - R * ug * sin_k(psi) / e
 
 
 @kernel
 def polar_rates_printed_k(e, psi, ua, ug):
     """(e', psi') with psi' as printed in eq. (19) (no R); for comparison only."""
-    return np.cos(psi) * ug, -ua - np.sin(psi) * ug / e
+    return cos_k(psi) * ug, -ua - sin_k(psi) * ug / e
 
 
 @kernel
@@ -113,17 +114,17 @@ def line_error_k(x, y, alpha, x1, y1, x2, y2):
     """(r, theta, phi, n, e, d, chi, p) of Sec. 6 for the line P1 -> P2 (see module doc)."""
     ax = x - x1
     ay = y - y1
-    r = np.hypot(ax, ay)
-    theta = np.arctan2(ay, ax)
-    phi = np.arctan2(y2 - y1, x2 - x1)
-    L = np.hypot(x2 - x1, y2 - y1)
+    r = hypot_k(ax, ay)
+    theta = atan2_k(ay, ax)
+    phi = atan2_k(y2 - y1, x2 - x1)
+    L = hypot_k(x2 - x1, y2 - y1)
     # n = r sin(phi - theta), written without theta so that it is exact at r = 0
-    n = ax * np.sin(phi) - ay * np.cos(phi)
+    n = ax * sin_k(phi) - ay * cos_k(phi)
     bx = x2 - x
     by = y2 - y
-    d = np.hypot(bx, by)
-    chi = np.arctan2(by, bx)
-    p = r * np.cos(theta - alpha) - L * np.cos(phi - alpha)
+    d = hypot_k(bx, by)
+    chi = atan2_k(by, bx)
+    p = r * cos_k(theta - alpha) - L * cos_k(phi - alpha)
     return r, theta, phi, n, np.abs(n), d, chi, p
 
 
@@ -131,13 +132,13 @@ def line_error_k(x, y, alpha, x1, y1, x2, y2):
 def line_rates_k(R, r, theta, phi, n, d, chi, p, alpha, ua, ug):
     """(r', theta', n', e', d', p', chi') of Sec. 6 (see module doc); e' uses sign(n)."""
     v = R * ug
-    r_dot = v * np.cos(theta - alpha)
-    theta_dot = v * np.sin(alpha - theta) / r
-    n_dot = v * np.sin(phi - alpha)
+    r_dot = v * cos_k(theta - alpha)
+    theta_dot = v * sin_k(alpha - theta) / r
+    n_dot = v * sin_k(phi - alpha)
     e_dot = np.sign(n) * n_dot
     d_dot = p * v / d
-    p_dot = v - ua * d * np.sin(chi - alpha)
-    chi_dot = v * np.sin(chi - alpha) / d
+    p_dot = v - ua * d * sin_k(chi - alpha)
+    chi_dot = v * sin_k(chi - alpha) / d
     return r_dot, theta_dot, n_dot, e_dot, d_dot, p_dot, chi_dot
 
 
@@ -152,10 +153,10 @@ def segment_frame_k(x, y, x1, y1, x2, y2):
     """
     tx = x2 - x1
     ty = y2 - y1
-    L = np.hypot(tx, ty)
-    phi = np.arctan2(ty, tx)
-    c = np.cos(phi)
-    sn = np.sin(phi)
+    L = hypot_k(tx, ty)
+    phi = atan2_k(ty, tx)
+    c = cos_k(phi)
+    sn = sin_k(phi)
     s = (x - x2) * c + (y - y2) * sn
     lat = -(x - x2) * sn + (y - y2) * c
     return s, lat, phi, L

@@ -32,6 +32,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from .._jit import kernel, where
+from ..elementary import hypot_k, sin_k
 from ..tasks import TaskSpec, register_task
 from .base import Controller, register
 from .geometry import line_error_k
@@ -97,7 +98,7 @@ class PaperTanhLineGains(PaperLineGains):
 @kernel
 def _paper_terms(s, x1, y1, x2, y2):
     r, theta, phi, n, e, d, chi, p = line_error_k(s[0], s[1], s[2], x1, y1, x2, y2)
-    S = np.sin(phi - s[2]) * np.sin(phi - theta)
+    S = sin_k(phi - s[2]) * sin_k(phi - theta)
     sig = s[3] - HALF_PI + s[6]
     return S, sig, p
 
@@ -186,7 +187,7 @@ IMPROVED = register(
 @kernel
 def line_distance_k(s, ref):
     """Distance [m] from the contact point A to the line's end point P2 (the paper's d)."""
-    return np.hypot(s[0] - ref[2], s[1] - ref[3])
+    return hypot_k(s[0] - ref[2], s[1] - ref[3])
 
 
 @kernel

@@ -41,6 +41,8 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from .._jit import kernel, where
+from ..elementary import atan_k, cos_k, hypot_k, sin_k
+from ..elementary import tanh_k as _tanh
 from ..model import reduced_coefficients_k
 from ..tasks import TaskSpec, register_task
 from .base import Controller, register
@@ -84,13 +86,13 @@ def step_k(x):
 @kernel
 def tanh_k(x, k6):
     """``Tanh`` of eq. (30): (1 - exp(-k6 x)) / (1 + exp(-k6 x)), computed as tanh(k6 x/2)."""
-    return np.tanh(0.5 * k6 * x)
+    return _tanh(0.5 * k6 * x)
 
 
 @kernel
 def uanh_k(x, k7):
     """``Uanh`` of eq. (31): 1 / (1 + exp(-k7 x)), computed as (1 + tanh(k7 x/2)) / 2."""
-    return 0.5 * (1.0 + np.tanh(0.5 * k7 * x))
+    return 0.5 * (1.0 + _tanh(0.5 * k7 * x))
 
 
 @kernel
@@ -104,8 +106,8 @@ def paper_uk_k(pc, beta, sig, k3):
     """``u_k`` of eq. (22) as printed: ``|2 sigma + f1| / (J_m sin b k3)``,
     ``f1 = |G_m cos b + I_m cos b sin b k3^2|``."""
     Gm, Im, Jm = reduced_coefficients_k(pc)
-    cb = np.cos(beta)
-    sb = np.sin(beta)
+    cb = cos_k(beta)
+    sb = sin_k(beta)
     f1 = np.abs(Gm * cb + Im * cb * sb * k3 * k3)
     return np.abs(2.0 * sig + f1) / (Jm * sb * k3)
 
@@ -157,7 +159,7 @@ def _paper_core(s, pc, ref, k3, k4, sw_c, sw_s):
 def _paper_law(t, s, pc, g, ref, cs, u):
     e, theta, psi = polar_error_k(s[0], s[1], s[2], ref[0], ref[1])
     sig = s[3] - HALF_PI + s[6]
-    ua, ug = _paper_core(s, pc, ref, g[0], g[1], sgn_k(np.cos(psi)), sgn_k(sig))
+    ua, ug = _paper_core(s, pc, ref, g[0], g[1], sgn_k(cos_k(psi)), sgn_k(sig))
     u[0] = sat_k(ua, g[2])
     u[1] = sat_k(ug, g[3])
 
@@ -167,7 +169,7 @@ def _paper_tanh_law(t, s, pc, g, ref, cs, u):
     e, theta, psi = polar_error_k(s[0], s[1], s[2], ref[0], ref[1])
     sig = s[3] - HALF_PI + s[6]
     k6 = g[4]
-    ua, ug = _paper_core(s, pc, ref, g[0], g[1], tanh_k(np.cos(psi), k6), tanh_k(sig, k6))
+    ua, ug = _paper_core(s, pc, ref, g[0], g[1], tanh_k(cos_k(psi), k6), tanh_k(sig, k6))
     u[0] = sat_k(ua, g[2])
     u[1] = sat_k(ug, g[3])
 
@@ -261,8 +263,8 @@ def lean_steering_k(pc, beta, beta_dot, ug, lean_ref, wn, zeta, ua_max):
 
 @kernel
 def _lean_steering_c(Gm, Im, Jm, beta, beta_dot, ug, lean_ref, wn, zeta, ua_max):
-    cb = np.cos(beta)
-    sb = np.sin(beta)
+    cb = cos_k(beta)
+    sb = sin_k(beta)
     bdd = -wn * wn * (beta - HALF_PI - lean_ref) - 2.0 * zeta * wn * beta_dot
     a = Im * cb * sb
     b = Jm * sb * ug
@@ -284,7 +286,7 @@ def steady_lean_k(pc, ua, ug):
     small I_m term.
     """
     Gm, Im, Jm = reduced_coefficients_k(pc)
-    return np.arctan(Jm * ua * ug / (Gm + Im * ua * ua))
+    return atan_k(Jm * ua * ug / (Gm + Im * ua * ua))
 
 
 @kernel
@@ -313,28 +315,28 @@ def improved_inputs_k(s, pc, g, x1, y1, x2, y2, sd, latch, dist_extra):
     # distance to go, down to look / 4)
     look_eff = np.minimum(np.maximum(-s_t, 0.25 * look), look)
     shrinking = (-s_t < look) & (-s_t > 0.25 * look)
-    alpha_d = phi_t - np.arctan(lat_t / look_eff)
+    alpha_d = phi_t - atan_k(lat_t / look_eff)
     err = wrap_k(alpha_d - alpha)
     flip = (np.abs(err) >= np.pi - band) & (err * latch < 0.0)
     err_eff = where(flip, err + 2.0 * np.pi * latch, err)
     # speed: ramps with the distance still to go and drops when the heading is wrong;
     # then at least the speed the lean needs for authority (|sin lean| grows -> faster)
-    dist = np.hypot(x - x2, y - y2) + dist_extra
+    dist = hypot_k(x - x2, y - y2) + dist_extra
     v = v_min + (v_cruise - v_min) * np.minimum(dist / slow_radius, 1.0)
-    align = 0.5 * (1.0 + np.cos(err))
+    align = 0.5 * (1.0 + cos_k(err))
     v = v_min + (v - v_min) * align * align
     ug = v / R
     lean = beta - HALF_PI
-    ug_lean = np.abs(Gm * np.sin(lean)) / (Jm * np.cos(lean) * auth * ua_max)
+    ug_lean = np.abs(Gm * sin_k(lean)) / (Jm * cos_k(lean) * auth * ua_max)
     ug = np.minimum(np.maximum(ug, ug_lean), ug_max)
     v = R * ug
     # feed-forward: rate of alpha_d along the motion
-    lat_dot = v * np.sin(alpha - phi_t)
-    look_dot = where(shrinking, -v * np.cos(alpha - phi_t), 0.0 * v)
+    lat_dot = v * sin_k(alpha - phi_t)
+    look_dot = where(shrinking, -v * cos_k(alpha - phi_t), 0.0 * v)
     w_ff = -(look_eff * lat_dot - lat_t * look_dot) / (look_eff * look_eff + lat_t * lat_t)
     w_g = sat_k(k_h * err_eff + w_ff, w_max)
     # lean reference for that turn, and the lean loop
-    lean_ref = sat_k(np.arctan(Jm * w_g * ug / (Gm + Im * w_g * w_g)), lean_max)
+    lean_ref = sat_k(atan_k(Jm * w_g * ug / (Gm + Im * w_g * w_g)), lean_max)
     ua = _lean_steering_c(Gm, Im, Jm, beta, beta_dot, ug, lean_ref, wn, zeta, ua_max)
     return ua, ug, err, s_t
 
@@ -348,10 +350,10 @@ def update_latch_k(err, latch, band):
 @kernel
 def _improved_init(s, pc, g, ref, cs):
     # approach line: from the start point to the goal (heading alpha if already there)
-    e = np.hypot(ref[0] - s[0], ref[1] - s[1])
+    e = hypot_k(ref[0] - s[0], ref[1] - s[1])
     far = e > 1e-9
-    cs[0] = where(far, s[0], ref[0] - np.cos(s[2]))
-    cs[1] = where(far, s[1], ref[1] - np.sin(s[2]))
+    cs[0] = where(far, s[0], ref[0] - cos_k(s[2]))
+    cs[1] = where(far, s[1], ref[1] - sin_k(s[2]))
     cs[2] = 1.0 + 0.0 * s[0]
     ua, ug, err, s_t = improved_inputs_k(s, pc, g, cs[0], cs[1], ref[0], ref[1], cs[2],
                                          1.0 + 0.0 * s[0], 0.0)
@@ -384,7 +386,7 @@ IMPROVED = register(
 @kernel
 def position_distance_k(s, ref):
     """Distance [m] from the contact point A to the goal ``(ref[0], ref[1])``."""
-    return np.hypot(s[0] - ref[0], s[1] - ref[1])
+    return hypot_k(s[0] - ref[0], s[1] - ref[1])
 
 
 def _position_ref(cfg: dict) -> np.ndarray:

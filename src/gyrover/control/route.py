@@ -34,6 +34,7 @@ import numpy as np
 from pydantic import Field
 
 from .._jit import kernel, where
+from ..elementary import hypot_k
 from ..tasks import TaskSpec, register_task
 from .base import Controller, register
 from .line import PaperLineGains, paper_line_inputs_k
@@ -169,7 +170,7 @@ def _segment_k(ref, seg):
         x2 = x2 + here * bx
         y2 = y2 + here * by
         after = 1.0 * ((j > seg) & (j < n - 1.0))
-        rest = rest + after * np.hypot(bx - ax, by - ay)
+        rest = rest + after * hypot_k(bx - ax, by - ay)
     return x1, y1, x2, y2, rest, seg >= n - 2.0
 
 
@@ -220,7 +221,7 @@ def _paper_law(t, s, pc, g, ref, cs, u):
     ua, ug = paper_line_inputs_k(s, pc, g, x1, y1, x2, y2)
     u[0] = ua
     u[1] = ug
-    near = np.hypot(s[0] - x2, s[1] - y2) < g[4]
+    near = hypot_k(s[0] - x2, s[1] - y2) < g[4]
     cs[0] = where(np.logical_not(last) & near, cs[0] + 1.0, cs[0])
 
 
@@ -238,7 +239,7 @@ PAPER = register(
 @kernel
 def route_distance_k(s, ref):
     """Distance [m] from the contact point A to the last waypoint."""
-    return np.hypot(s[0] - ref[1], s[1] - ref[2])
+    return hypot_k(s[0] - ref[1], s[1] - ref[2])
 
 
 def _route_summary(final_state: np.ndarray, ref: np.ndarray) -> dict:

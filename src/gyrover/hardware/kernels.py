@@ -36,6 +36,7 @@ import numpy as np
 
 from .._jit import kernel, where
 from .._rng import _CH, _GOLDEN, _mix
+from ..elementary import acos_k, cos_k, exp_k, sin_k
 from ..model import lean_acceleration_k, torque_deriv_k, velocity_deriv_k
 from .layout import (
     CAM_BUF,
@@ -162,7 +163,7 @@ def friction_k(qd, mu_v, mu_d, mu_s, D, eps):
 
         F = mu_v qd + (mu_d + (mu_s - mu_d) exp(-|qd| / D)) sgn_eps(qd)
     """
-    return mu_v * qd + (mu_d + (mu_s - mu_d) * np.exp(-np.abs(qd) / D)) * smooth_sign_k(qd, eps)
+    return mu_v * qd + (mu_d + (mu_s - mu_d) * exp_k(-np.abs(qd) / D)) * smooth_sign_k(qd, eps)
 
 
 _M16 = np.uint64(0xFFFF)
@@ -226,13 +227,13 @@ def slope_forces_k(pp, alpha, beta, slope, slope_dir):
     """
     m, R, g = pp[0], pp[1], pp[4]
     mgR = m * g * R
-    st = np.sin(slope)
-    ct = np.cos(slope)
+    st = sin_k(slope)
+    ct = cos_k(slope)
     a = alpha - slope_dir
-    ca = np.cos(a)
-    sa = np.sin(a)
-    cb = np.cos(beta)
-    sb = np.sin(beta)
+    ca = cos_k(a)
+    sa = sin_k(a)
+    cb = cos_k(beta)
+    sb = sin_k(beta)
     return -mgR * st * cb * ca, -mgR * (ct - 1.0) * cb + mgR * st * sb * sa, -mgR * st * ca
 
 
@@ -369,7 +370,7 @@ def disturb(t0, t1, s, hp):
     hit = (hp[H_PUSH] > 0.5) & (pt >= t0) & (pt < t1)
     dad = where(hit, hp[H_PUSH_DAD], 0.0)
     s[6] = s[6] + where(hit, hp[H_PUSH_DBD], 0.0)
-    s[7] = s[7] - dad * np.cos(s[3])
+    s[7] = s[7] - dad * cos_k(s[3])
     s[5] = s[5] + dad
 
 
@@ -383,8 +384,8 @@ def gyro_true_k(s):
     reads ``alpha_dot sin b``, the pitch axis ``alpha_dot cos b``, and the roll gyro
     (mounted so that it reads +beta_dot) ``beta_dot``.
     """
-    sb = np.sin(s[3])
-    cb = np.cos(s[3])
+    sb = sin_k(s[3])
+    cb = cos_k(s[3])
     return s[5] * sb, s[6], s[5] * cb
 
 
@@ -401,9 +402,9 @@ def tilt_true_k(s, slope, slope_dir):
     On the flat this is beta; on a slope, ``arccos(cos th cos b - sin th sin b sin a)``
     with ``a = alpha - slope_dir`` (the sensor knows gravity, not the ground plane).
     """
-    c = np.cos(slope) * np.cos(s[3]) - np.sin(slope) * np.sin(s[3]) * np.sin(s[2] - slope_dir)
+    c = cos_k(slope) * cos_k(s[3]) - sin_k(slope) * sin_k(s[3]) * sin_k(s[2] - slope_dir)
     c = np.minimum(np.maximum(c, -1.0), 1.0)
-    return where(slope != 0.0, np.arccos(c), s[3])
+    return where(slope != 0.0, acos_k(c), s[3])
 
 
 @kernel
@@ -505,28 +506,28 @@ def observe(t, k, s, hp, seed, em, sh):
     bdot = wx - bias
 
     # --- heading rate and heading
-    adot = wz * np.sin(beta) + wy * np.cos(beta)
+    adot = wz * sin_k(beta) + wy * cos_k(beta)
     a_prev = em[E_ALPHA]
     alpha = where(first, s[2], a_prev + 0.5 * dt * (em[E_ADOT] + adot))
 
     # --- dead reckoning of the contact point, eq. (17)
-    vx0 = R * gd_prev * np.cos(a_prev)
-    vy0 = R * gd_prev * np.sin(a_prev)
-    x = where(first, s[0], em[E_X] + 0.5 * dt * (vx0 + R * gamd * np.cos(alpha)))
-    y = where(first, s[1], em[E_Y] + 0.5 * dt * (vy0 + R * gamd * np.sin(alpha)))
+    vx0 = R * gd_prev * cos_k(a_prev)
+    vy0 = R * gd_prev * sin_k(a_prev)
+    x = where(first, s[0], em[E_X] + 0.5 * dt * (vx0 + R * gamd * cos_k(alpha)))
+    y = where(first, s[1], em[E_Y] + 0.5 * dt * (vy0 + R * gamd * sin_k(alpha)))
 
     # --- camera: expose a frame at camera_rate, deliver it camera_latency later
     crate = hp[H_CAM_RATE]
     c_idx = np.floor(t * crate + T_EPS)
     expose = (crate > 0.0) & (first | (c_idx > em[E_CIDX]))
     em[E_CIDX] = where(expose, c_idx, em[E_CIDX])
-    cb_t = np.cos(s[3])
-    Xc = s[0] + R * np.sin(s[2]) * cb_t
-    Yc = s[1] - R * np.cos(s[2]) * cb_t
+    cb_t = cos_k(s[3])
+    Xc = s[0] + R * sin_k(s[2]) * cb_t
+    Yc = s[1] - R * cos_k(s[2]) * cb_t
     zx, zy, inside = camera_reading_k(Xc, Yc, hp, seed, k)
-    cbe = np.cos(beta)
-    zx = zx - R * np.sin(alpha) * cbe  # centre projection -> contact point (estimated pose)
-    zy = zy + R * np.cos(alpha) * cbe
+    cbe = cos_k(beta)
+    zx = zx - R * sin_k(alpha) * cbe  # centre projection -> contact point (estimated pose)
+    zy = zy + R * cos_k(alpha) * cbe
     slot = c_idx - CAM_BUF * np.floor(c_idx / CAM_BUF)
     cx, cy = em[E_CX], em[E_CY]
     for j in range(CAM_BUF):
@@ -586,10 +587,10 @@ def accelerometer_true_k(pp, s, slope, slope_dir):
     ``ad Z - bd A.x``: ``f_y = R bdd + R ad sb (ad cb + gd) + g (up . L.y)``, where bdd
     is the model's lean acceleration (it does not depend on the torques)."""
     R, g = pp[1], pp[4]
-    sb = np.sin(s[3])
-    cb = np.cos(s[3])
+    sb = sin_k(s[3])
+    cb = cos_k(s[3])
     qa, qb, qg = slope_forces_k(pp, s[2], s[3], slope, slope_dir)
     M22 = pp[2] + pp[0] * pp[1] * pp[1]
     bdd = lean_acceleration_k(pp, s[3], s[5], s[7]) + qb / M22
-    up_y = np.cos(slope) * cb - np.sin(slope) * sb * np.sin(s[2] - slope_dir)
+    up_y = cos_k(slope) * cb - sin_k(slope) * sb * sin_k(s[2] - slope_dir)
     return R * bdd + R * s[5] * sb * (s[5] * cb + s[7]) + g * up_y
