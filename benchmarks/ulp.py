@@ -1,12 +1,13 @@
 """Accuracy of gyrover's elementary functions (src/gyrover/elementary.py) in ulp.
 
-    python benchmarks/ulp.py              # 10^6 random arguments per range (several minutes)
+    python benchmarks/ulp.py              # 10^6 random arguments per function (tens of minutes)
     python benchmarks/ulp.py --n 10000    # quick
 
-For every function and argument range, draws ``n`` random doubles (fixed seed), evaluates
+For every function, draws ``n`` random doubles (fixed seed) split evenly over its argument
+ranges (the ranges that occur in the kernels, and wider ones), evaluates
 the kernel with the numpy engine (arrays) and with numba (a compiled scalar loop), checks
 that both give the same bits, and measures the error of the result against mpmath at
-120-bit precision, in units in the last place of the exact result (the spacing of
+80-bit precision, in units in the last place of the exact result (the spacing of
 doubles at that value; 2^-1074 in the subnormal range). Edge cases (+-0, tiny, huge,
 +-inf, NaN) are compared with C99 (Python's ``math``, which calls the platform's libm)
 for their exact special values and measured like the others. Prints a Markdown table.
@@ -25,10 +26,12 @@ from numba import njit
 
 from gyrover import elementary as el
 
-mpmath.mp.prec = 120
+mpmath.mp.prec = 80  # 27 bits beyond double: the error is measured to ~1e-8 ulp
 
 
-def _log_uniform(rng: np.random.Generator, n: int, lo: float, hi: float, signed: bool) -> np.ndarray:
+def _log_uniform(
+    rng: np.random.Generator, n: int, lo: float, hi: float, signed: bool
+) -> np.ndarray:
     x = np.exp(rng.uniform(math.log(lo), math.log(hi), n))
     return x * rng.choice([-1.0, 1.0], n) if signed else x
 
@@ -93,27 +96,76 @@ RANGES: list[tuple[str, str, Callable]] = [
     ("expm1", "[-44, 44]", lambda r, n: (r.uniform(-44, 44, n),)),
     ("expm1", "|x| in [1e-20, 1]", lambda r, n: (_log_uniform(r, n, 1e-20, 1.0, True),)),
     ("log", "(0, 1) uniform", lambda r, n: (r.uniform(0, 1, n) + 2.0**-60,)),
-    ("log", "[2^-1074, 1e308] log-uniform", lambda r, n: (_log_uniform(r, n, 5e-324, 1e308, False),)),
+    (
+        "log",
+        "[2^-1074, 1e308] log-uniform",
+        lambda r, n: (_log_uniform(r, n, 5e-324, 1e308, False),),
+    ),
     ("log", "[0.5, 2]", lambda r, n: (r.uniform(0.5, 2.0, n),)),
     ("tanh", "[-25, 25]", lambda r, n: (r.uniform(-25, 25, n),)),
     ("tanh", "|x| in [1e-20, 2]", lambda r, n: (_log_uniform(r, n, 1e-20, 2.0, True),)),
     ("atan", "|x| in [1e-20, 1e20]", lambda r, n: (_log_uniform(r, n, 1e-20, 1e20, True),)),
     ("atan", "[-4, 4]", lambda r, n: (r.uniform(-4, 4, n),)),
     ("atan2", "x, y in [-10, 10]", lambda r, n: (r.uniform(-10, 10, n), r.uniform(-10, 10, n))),
-    ("atan2", "|x|, |y| in [1e-150, 1e150]",
-     lambda r, n: (_log_uniform(r, n, 1e-150, 1e150, True), _log_uniform(r, n, 1e-150, 1e150, True))),
+    (
+        "atan2",
+        "|x|, |y| in [1e-150, 1e150]",
+        lambda r, n: (
+            _log_uniform(r, n, 1e-150, 1e150, True),
+            _log_uniform(r, n, 1e-150, 1e150, True),
+        ),
+    ),
     ("acos", "[-1, 1]", lambda r, n: (r.uniform(-1, 1, n),)),
-    ("acos", "1 - |x| in [1e-16, 1e-3]",
-     lambda r, n: ((1.0 - _log_uniform(r, n, 1e-16, 1e-3, False)) * r.choice([-1.0, 1.0], n),)),
-    ("hypot", "x, y in [-1000, 1000]", lambda r, n: (r.uniform(-1e3, 1e3, n), r.uniform(-1e3, 1e3, n))),
-    ("hypot", "|x|, |y| in [1e-300, 1e300]",
-     lambda r, n: (_log_uniform(r, n, 1e-300, 1e300, True), _log_uniform(r, n, 1e-300, 1e300, True))),
+    (
+        "acos",
+        "1 - |x| in [1e-16, 1e-3]",
+        lambda r, n: ((1.0 - _log_uniform(r, n, 1e-16, 1e-3, False)) * r.choice([-1.0, 1.0], n),),
+    ),
+    (
+        "hypot",
+        "x, y in [-1000, 1000]",
+        lambda r, n: (r.uniform(-1e3, 1e3, n), r.uniform(-1e3, 1e3, n)),
+    ),
+    (
+        "hypot",
+        "|x|, |y| in [1e-300, 1e300]",
+        lambda r, n: (
+            _log_uniform(r, n, 1e-300, 1e300, True),
+            _log_uniform(r, n, 1e-300, 1e300, True),
+        ),
+    ),
 ]
 
 _TINY, _HUGE = 5e-324, 1.7976931348623157e308
-_SPECIAL1 = [0.0, -0.0, _TINY, -_TINY, 1e-310, -1e-310, 2.2250738585072014e-308, 1e-200, -1e-200,
-             1.0, -1.0, 0.5, -0.5, 2.0, 700.0, -700.0, 709.78, -745.0, 1e300, -1e300, _HUGE, -_HUGE,
-             1.5e8, -1.5e8, math.inf, -math.inf, math.nan]
+_SPECIAL1 = [
+    0.0,
+    -0.0,
+    _TINY,
+    -_TINY,
+    1e-310,
+    -1e-310,
+    2.2250738585072014e-308,
+    1e-200,
+    -1e-200,
+    1.0,
+    -1.0,
+    0.5,
+    -0.5,
+    2.0,
+    700.0,
+    -700.0,
+    709.78,
+    -745.0,
+    1e300,
+    -1e300,
+    _HUGE,
+    -_HUGE,
+    1.5e8,
+    -1.5e8,
+    math.inf,
+    -math.inf,
+    math.nan,
+]
 _TRIG_MAX = 2e8  # sincos_k's reduction is accurate below (docs/numerics.md); inf -> NaN is checked
 _SPECIAL2 = [0.0, -0.0, _TINY, -_TINY, 1.0, -1.0, 1e300, -1e300, math.inf, -math.inf, math.nan]
 
@@ -143,7 +195,9 @@ def evaluate(name: str, args: tuple[np.ndarray, ...]) -> np.ndarray:
     b = (_nb1(k) if len(args) == 1 else _nb2(k))(*args)
     if not np.array_equal(a.view(np.int64), b.view(np.int64)):
         bad = np.flatnonzero(a.view(np.int64) != b.view(np.int64))[0]
-        raise AssertionError(f"{name}: numpy {a[bad]!r} != numba {b[bad]!r} at {[x[bad] for x in args]}")
+        raise AssertionError(
+            f"{name}: numpy {a[bad]!r} != numba {b[bad]!r} at {[x[bad] for x in args]}"
+        )
     return a
 
 
@@ -151,16 +205,23 @@ def measure(name: str, args: tuple[np.ndarray, ...]) -> tuple[float, float]:
     """(max ulp, mean ulp) of kernel ``name`` over the argument arrays."""
     got = evaluate(name, args)
     ref = FUNCS[name][1]
-    errs = np.array([ulp_error(float(g), ref(*(mpmath.mpf(float(a[i])) for a in args)))
-                     for i, g in enumerate(got)])
+    errs = np.array(
+        [
+            ulp_error(float(g), ref(*(mpmath.mpf(float(a[i])) for a in args)))
+            for i, g in enumerate(got)
+        ]
+    )
     return float(errs.max()), float(errs.mean())
 
 
 def special_cases(name: str) -> tuple[float, list[str]]:
     """(max ulp over finite special arguments, mismatches with C99 special values)."""
     k, ref, c99, arity = FUNCS[name]
-    one = [x for x in _SPECIAL1
-           if name not in ("sin", "cos") or not (math.isfinite(x) and abs(x) >= _TRIG_MAX)]
+    one = [
+        x
+        for x in _SPECIAL1
+        if name not in ("sin", "cos") or not (math.isfinite(x) and abs(x) >= _TRIG_MAX)
+    ]
     pts = [(x,) for x in one] if arity == 1 else [(y, x) for y in _SPECIAL2 for x in _SPECIAL2]
     cols = tuple(np.array([p[j] for p in pts]) for j in range(arity))
     got = evaluate(name, cols)
@@ -172,15 +233,21 @@ def special_cases(name: str) -> tuple[float, list[str]]:
             want = math.inf if isinstance(exc, OverflowError) else math.nan
         g = float(g)
         if math.isnan(want) or math.isinf(want) or want == 0.0:
-            same = (math.isnan(g) and math.isnan(want)) or (g == want and math.copysign(1, g) == math.copysign(1, want))
+            same = (math.isnan(g) and math.isnan(want)) or (
+                g == want and math.copysign(1, g) == math.copysign(1, want)
+            )
             if not same:
                 bad.append(f"{name}{p} = {g!r}, C99 {want!r}")
             continue
         if 0.0 in p and g == want and math.copysign(1, g) == math.copysign(1, want):
             continue  # C99's value exactly (mpmath has no signed zero: atan2(0, -0) = pi)
         # an infinite argument's exact result is the limit: evaluate at +-10^400
-        big = [mpmath.mpf(a) if math.isfinite(a) else mpmath.mpf(math.copysign(1, a)) * mpmath.mpf("1e400")
-               for a in p]
+        big = [
+            mpmath.mpf(a)
+            if math.isfinite(a)
+            else mpmath.mpf(math.copysign(1, a)) * mpmath.mpf("1e400")
+            for a in p
+        ]
         worst = max(worst, ulp_error(g, ref(*big)))
     return worst, bad
 
@@ -193,8 +260,9 @@ def table(n: int, seed: int = 20261216):
     """
     rng = np.random.default_rng(seed)
     for name, label, sampler in RANGES:
-        mx, mean = measure(name, sampler(rng, n))
-        yield name, label, n, mx, mean
+        m = -(-n // sum(r[0] == name for r in RANGES))  # n per function, split over its ranges
+        mx, mean = measure(name, sampler(rng, m))
+        yield name, label, m, mx, mean
     for name in FUNCS:
         mx, bad = special_cases(name)
         if bad:
@@ -204,7 +272,7 @@ def table(n: int, seed: int = 20261216):
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--n", type=int, default=1_000_000, help="random arguments per range")
+    ap.add_argument("--n", type=int, default=1_000_000, help="random arguments per function")
     ap.add_argument("--seed", type=int, default=20261216)
     a = ap.parse_args(argv)
     print("| function | arguments | n | max error (ulp) | mean error (ulp) |")

@@ -158,11 +158,12 @@ def test_noise_moments_channels_and_seed():
         c = K.noise_k(sd, 4, 1)
         again = K.noise_k(sd, 3, 1)
     np.testing.assert_array_equal(a, again)
-    assert abs(a.mean()) < 0.01 and abs(a.std() - 1.0) < 0.01
-    assert np.max(np.abs(a)) <= 2 * math.sqrt(3)
-    assert abs(np.corrcoef(a, b)[0, 1]) < 0.01 and abs(np.corrcoef(a, c)[0, 1]) < 0.01
-    # a fourth moment close to the Gaussian 3 (Irwin-Hall n = 4: 3 - 1.2/4 = 2.7)
-    assert np.mean(a**4) == pytest.approx(2.7, abs=0.05)
+    # 10^5 draws: the standard errors of the mean, std and 4th moment are 0.0032, 0.0022
+    # and 0.031; the bounds are about 3 to 4 of them
+    assert abs(a.mean()) < 0.012 and abs(a.std() - 1.0) < 0.008
+    assert abs(np.corrcoef(a, b)[0, 1]) < 0.012 and abs(np.corrcoef(a, c)[0, 1]) < 0.012
+    assert np.mean(a**4) == pytest.approx(3.0, abs=0.12)  # Gaussian (Box-Muller)
+    assert 3.5 < np.max(np.abs(a)) < 6.0  # unbounded tails: max of 10^5 |N(0,1)| ~ 4.4
 
 
 # ------------------------------------------------------------------------- sensors

@@ -7,10 +7,10 @@ and the compiled numba engine execute the same code. Branches on the settings ar
 division is guarded (numba raises on a float division by zero).
 
 Bit-exactness. Only correctly rounded operations (``+ - * /``, ``sqrt``, ``floor``,
-``min``/``max``) are used on the random path, so the noise is identical in both engines
-on every platform; ``np.tanh`` is avoided altogether (numpy's and numba's differ in the
-last bit for about half of all arguments on this machine). The plant terms use
-``sin``, ``cos``, ``exp`` like the rest of gyrover.
+``min``/``max``) and integer operations are used, the transcendental functions
+(``sin``, ``cos``, ``exp``, ``acos``, the noise's ``log``) being gyrover's own
+(:mod:`gyrover.elementary`), so every result, noise included, is identical in both
+engines on every platform (docs/numerics.md).
 
 Robot kernels (what :func:`gyrover.hardware.build_robot` puts in a
 :class:`gyrover.sim.Robot`):
@@ -35,7 +35,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._jit import kernel, where
-from .._rng import _CH, _GOLDEN, _mix
+from .._rng import normal_k
 from ..elementary import acos_k, cos_k, exp_k, sin_k
 from ..model import lean_acceleration_k, torque_deriv_k, velocity_deriv_k
 from .layout import (
@@ -136,7 +136,6 @@ from .layout import (
 )
 
 TWO_PI = 2.0 * np.pi
-SQRT3 = float(np.sqrt(3.0))
 #: tolerance on sample times when comparing with sensor periods and latencies [s, frames]
 T_EPS = 1e-9
 
@@ -166,33 +165,15 @@ def friction_k(qd, mu_v, mu_d, mu_s, D, eps):
     return mu_v * qd + (mu_d + (mu_s - mu_d) * exp_k(-np.abs(qd) / D)) * smooth_sign_k(qd, eps)
 
 
-_M16 = np.uint64(0xFFFF)
-_S16 = np.uint64(16)
-_S32 = np.uint64(32)
-_S48 = np.uint64(48)
-
-
-@kernel
-def bits_k(seed, k, channel):
-    """64 random bits for (seed, counter k, channel): the SplitMix64 counter hash of
-    :mod:`gyrover._rng` (``uniform_k`` keeps the top 53 of the same bits)."""
-    z = _mix(seed + _GOLDEN * (np.uint64(k) + np.uint64(1)))
-    return _mix(z ^ (_CH * (np.uint64(channel) + np.uint64(1))))
-
-
 @kernel
 def noise_k(seed, k, channel):
-    """Unit-variance, zero-mean noise draw for sample ``k`` on ``channel``.
+    """Unit-variance, zero-mean Gaussian noise draw for sample ``k`` on ``channel``.
 
-    The scaled sum of four uniforms (Irwin-Hall, n = 4), the four 16-bit fields of one
-    64-bit counter hash: approximately Gaussian, bounded at +-2 sqrt(3), in steps of
-    sqrt(3) 2^-16. Integer and exact float arithmetic only, so it is the same bit for bit
-    in numpy and numba on every platform (Box-Muller needs log and cos, whose last bit
-    differs between implementations).
+    :func:`gyrover._rng.normal_k` (Philox-4x32-10 and Box-Muller) on channel
+    ``CH_BASE + channel``: only integer and correctly rounded float operations, so it is
+    the same bit for bit in numpy and numba on every platform, and it vectorises.
     """
-    z = bits_k(seed, k, CH_BASE + channel)
-    n = (z & _M16) + ((z >> _S16) & _M16) + ((z >> _S32) & _M16) + (z >> _S48)
-    return ((np.float64(n) + 2.0) * (1.0 / 65536.0) - 2.0) * SQRT3
+    return normal_k(seed, k, CH_BASE + channel)
 
 
 @kernel
