@@ -234,10 +234,9 @@ def test_numba_engine_equals_numpy_engine(robust_batch):
               record_period=0.05)
     a = simulate_batch(IMPROVED, s0[k], engine="numpy", **kw)
     b = simulate_batch(IMPROVED, s0[k], engine="numba", **kw)
-    for f in ("final_state", "max_abs_lean_error", "final_input"):
-        np.testing.assert_allclose(getattr(b, f), getattr(a, f), rtol=1e-12, atol=1e-12,
-                                   err_msg=f)
-    np.testing.assert_allclose(b.trajectory, a.trajectory, rtol=1e-12, atol=1e-12)
+    for f in ("final_state", "max_abs_lean_error", "final_input"):  # same kernels, same bits
+        np.testing.assert_array_equal(getattr(b, f), getattr(a, f), err_msg=f)
+    np.testing.assert_array_equal(b.trajectory, a.trajectory)
 
 
 def test_engines_agree_under_paper_realism(robust_batch):
@@ -253,9 +252,8 @@ def test_engines_agree_under_paper_realism(robust_batch):
               seeds=seed_for(5, np.arange(4)), duration=1.0, control_period=5e-3)
     a = simulate_batch(IMPROVED, s0[k], engine="numpy", **kw)
     b = simulate_batch(IMPROVED, s0[k], engine="numba", **kw)
-    for f in ("final_state", "max_abs_lean_error", "final_input"):
-        np.testing.assert_allclose(getattr(b, f), getattr(a, f), rtol=1e-12, atol=1e-12,
-                                   err_msg=f)
+    for f in ("final_state", "max_abs_lean_error", "final_input"):  # same bits, noise too
+        np.testing.assert_array_equal(getattr(b, f), getattr(a, f), err_msg=f)
 
 
 # ---------------------------------------------------------------- with the hardware layer

@@ -8,8 +8,10 @@ import numpy as np
 import pytest
 
 from gyrover import Params
+from gyrover._rng import seed_for
 from gyrover.control import get_controller, list_controllers
 from gyrover.control.balance import steady_turn_gamma_dot
+from gyrover.hardware import Realism, build_robot
 from gyrover.scenario import load_scenario
 from gyrover.sim import simulate, simulate_batch
 
@@ -37,23 +39,38 @@ def controllers():
     return [pytest.param(c, id=f"{c.task}-{c.name}") for c in list_controllers()]
 
 
+@pytest.mark.parametrize("realism", ["ideal", "paper"])
 @pytest.mark.parametrize("c", controllers())
-def test_numba_engine_equals_numpy_engine(c):
+def test_numba_engine_equals_numpy_engine_bit_for_bit(c, realism):
+    """Every task x controller x realism, 3 s at 1 ms, two seeds: the same bits.
+
+    Both engines run the same kernels, built from correctly rounded IEEE operations only
+    (gyrover.elementary, no FMA, fixed order of every sum), so equality is exact on any
+    CPU (docs/numerics.md)."""
     rng = np.random.default_rng(11)
     sc = load_scenario(c.task, c.name)
-    s0 = starts(c.task, 6, rng)
+    s0 = starts(c.task, 4, rng)
     kw = dict(plant_params=P.as_array(), gains=c.gain_vector(sc.gains), ref=sc.ref,
               duration=3.0, control_period=1e-3, distance=sc.task.distance,
-              record_period=0.05)
-    a = simulate_batch(c, s0, engine="numpy", **kw)
-    b = simulate_batch(c, s0, engine="numba", **kw)
-    for f in FIELDS:
-        x, y = np.asarray(getattr(a, f), dtype=float), np.asarray(getattr(b, f), dtype=float)
-        np.testing.assert_allclose(y, x, rtol=1e-12, atol=1e-12, err_msg=f)
-    # trajectories: a fallen run's rows stop at its fall in the compiled engine (NaN after),
-    # while the numpy engine keeps its frozen state; compare the runs that stayed up
-    up = ~a.fell
-    np.testing.assert_allclose(b.trajectory[:, up], a.trajectory[:, up], rtol=1e-12, atol=1e-12)
+              record_period=0.01)
+    if realism == "paper":
+        rb = build_robot(c.plant, Realism.preset("paper"))
+        kw |= dict(robot=rb, hw_params=rb.hp)
+    for base in (1, 2):
+        kw["seeds"] = seed_for(base, np.arange(4))
+        a = simulate_batch(c, s0, engine="numpy", **kw)
+        b = simulate_batch(c, s0, engine="numba", **kw)
+        for f in FIELDS:
+            np.testing.assert_array_equal(getattr(b, f), getattr(a, f), err_msg=f)
+        # trajectories: a fallen run's rows stop at its fall in the compiled engine (NaN
+        # after), while the numpy engine keeps its frozen state; compare up to the fall
+        m = b.trajectory.shape[0]  # the compiled engine records up to the longest run
+        assert m == a.trajectory.shape[0] or a.fell.all()
+        for i in range(4):
+            rows = a.t[:m] <= a.t_fall[i] if a.fell[i] else slice(None)
+            np.testing.assert_array_equal(b.trajectory[:m][rows, i], a.trajectory[:m][rows, i])
+        if realism == "ideal":
+            break  # no noise: the seed changes nothing
 
 
 def test_batch_equals_single_runs():
@@ -122,13 +139,10 @@ def test_stop_at_goal_ends_runs_at_their_goal_sample():
         for i in np.flatnonzero(reached):
             k = int(round(full.time_to_goal[i] / 1e-3))  # the sample at the goal
             assert full.t[k] == full.time_to_goal[i]
-            np.testing.assert_allclose(st.final_state[i, :8], full.trajectory[k, i, 1:9],
-                                       rtol=1e-12, atol=1e-12)
-            np.testing.assert_allclose(st.final_input[i], full.trajectory[k, i, 9:11],
-                                       rtol=1e-12, atol=1e-12)
+            np.testing.assert_array_equal(st.final_state[i, :8], full.trajectory[k, i, 1:9])
+            np.testing.assert_array_equal(st.final_input[i], full.trajectory[k, i, 9:11])
         # the others run to the end exactly as without stopping
-        np.testing.assert_allclose(st.final_state[~reached], full.final_state[~reached],
-                                   rtol=1e-12, atol=1e-12)
+        np.testing.assert_array_equal(st.final_state[~reached], full.final_state[~reached])
 
 
 def test_stop_at_goal_numba_equals_numpy():
@@ -136,9 +150,7 @@ def test_stop_at_goal_numba_equals_numpy():
     a = simulate_batch(c, s0, engine="numpy", stop_at_goal=True, **kw)
     b = simulate_batch(c, s0, engine="numba", stop_at_goal=True, **kw)
     for f in FIELDS:
-        np.testing.assert_allclose(np.asarray(getattr(b, f), float),
-                                   np.asarray(getattr(a, f), float), rtol=1e-12, atol=1e-12,
-                                   err_msg=f)
+        np.testing.assert_array_equal(getattr(b, f), getattr(a, f), err_msg=f)
 
 
 def test_stop_at_goal_needs_a_goal():

@@ -27,6 +27,7 @@ FIELDS = ("final_state", "fell", "t_fall", "max_abs_lean_error", "final_input")
 def test_sincos_within_two_ulp_of_libm(lo, hi):
     x = np.random.default_rng(0).uniform(lo, hi, 200_000)
     s, c = model.sincos_k(x)
+    # numpy's sin/cos are themselves within ~1 ulp (and CPU-dependent): a tolerance, not bits
     for mine, ref in ((s, np.sin(x)), (c, np.cos(x))):
         assert np.max(np.abs(mine - ref)) <= 2.3e-16
         assert np.max(np.abs(mine - ref) / np.spacing(np.abs(ref))) <= 2.0
@@ -89,6 +90,7 @@ def test_scalar_kernels_equal_array_kernels():
     h1, _, _ = bal.lean_jerk_coefficients(P, b, ad, gd)
     Gm, Im, Jm = P.Gm, P.Im, P.Jm
     ref_h1 = Gm * np.sin(b) - Im * np.cos(2 * b) * ad**2 - Jm * np.cos(b) * ad * gd
+    # a closed form through numpy's own sin/cos and another operation order: rounding only
     np.testing.assert_allclose(h1, ref_h1, rtol=1e-13, atol=1e-13)
 
 
@@ -133,10 +135,8 @@ def test_lane_engine_matches_numpy_reference():
     spec = _spec(LANES + 11, duration=1.0, record=0.1)
     a = rollout_numba(spec, fused=True)
     b = rollout_numpy(spec)
-    for f in FIELDS:
-        np.testing.assert_allclose(np.asarray(getattr(a, f), float),
-                                   np.asarray(getattr(b, f), float), rtol=1e-12, atol=1e-12,
-                                   err_msg=f)
+    for f in FIELDS:  # the same kernels in both: the same bits (docs/numerics.md)
+        np.testing.assert_array_equal(getattr(a, f), getattr(b, f), err_msg=f)
 
 
 def test_lane_engine_only_for_what_it_covers(monkeypatch):
