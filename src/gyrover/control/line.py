@@ -28,10 +28,10 @@ Controllers registered here (task ``"line"``):
 
 from __future__ import annotations
 
-import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from .._jit import kernel, where
+from ..elementary import sin_k
 from .base import Controller
 from .geometry import line_error_k
 from .position import (
@@ -93,7 +93,7 @@ class PaperTanhLineGains(PaperLineGains):
 @kernel
 def _paper_terms(s, x1, y1, x2, y2):
     r, theta, phi, n, e, d, chi, p = line_error_k(s[0], s[1], s[2], x1, y1, x2, y2)
-    S = np.sin(phi - s[2]) * np.sin(phi - theta)
+    S = sin_k(phi - s[2]) * sin_k(phi - theta)
     sig = s[3] - HALF_PI + s[6]
     return S, sig, p
 

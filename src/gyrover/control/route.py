@@ -34,6 +34,7 @@ import numpy as np
 from pydantic import Field
 
 from .._jit import kernel, where
+from ..elementary import hypot_k
 from .base import Controller
 from .line import PaperLineGains, paper_line_inputs_k
 from .position import ImprovedGains, improved_inputs_k, update_latch_k
@@ -160,7 +161,7 @@ def _segment_k(ref, seg):
         x2 = x2 + here * bx
         y2 = y2 + here * by
         after = 1.0 * ((j > seg) & (j < n - 1.0))
-        rest = rest + after * np.hypot(bx - ax, by - ay)
+        rest = rest + after * hypot_k(bx - ax, by - ay)
     return x1, y1, x2, y2, rest, seg >= n - 2.0
 
 
@@ -209,7 +210,7 @@ def _paper_law(t, s, pc, g, ref, cs, u):
     ua, ug = paper_line_inputs_k(s, pc, g, x1, y1, x2, y2)
     u[0] = ua
     u[1] = ug
-    near = np.hypot(s[0] - x2, s[1] - y2) < g[4]
+    near = hypot_k(s[0] - x2, s[1] - y2) < g[4]
     cs[0] = where(np.logical_not(last) & near, cs[0] + 1.0, cs[0])
 
 

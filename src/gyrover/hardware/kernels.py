@@ -7,10 +7,10 @@ and the compiled numba engine execute the same code. Branches on the settings ar
 division is guarded (numba raises on a float division by zero).
 
 Bit-exactness. Only correctly rounded operations (``+ - * /``, ``sqrt``, ``floor``,
-``min``/``max``) are used on the random path, so the noise is identical in both engines
-on every platform; ``np.tanh`` is avoided altogether (numpy's and numba's differ in the
-last bit for about half of all arguments on this machine). The plant terms use
-``sin``, ``cos``, ``exp`` like the rest of gyrover.
+``min``/``max``) and integer operations are used, the transcendental functions
+(``sin``, ``cos``, ``exp``, ``acos``, the noise's ``log``) being gyrover's own
+(:mod:`gyrover.elementary`), so every result, noise included, is identical in both
+engines on every platform (docs/numerics.md).
 
 Robot kernels (what :func:`gyrover.hardware.build_robot` puts in a
 :class:`gyrover.sim.Robot`):
@@ -35,7 +35,8 @@ from __future__ import annotations
 import numpy as np
 
 from .._jit import kernel, where
-from .._rng import _CH, _GOLDEN, _mix
+from .._rng import normal_k
+from ..elementary import acos_k, cos_k, exp_k, sin_k
 from ..model import lean_acceleration_k, torque_deriv_k, velocity_deriv_k
 from .layout import (
     CAM_BUF,
@@ -135,7 +136,6 @@ from .layout import (
 )
 
 TWO_PI = 2.0 * np.pi
-SQRT3 = float(np.sqrt(3.0))
 #: tolerance on sample times when comparing with sensor periods and latencies [s, frames]
 T_EPS = 1e-9
 
@@ -162,36 +162,18 @@ def friction_k(qd, mu_v, mu_d, mu_s, D, eps):
 
         F = mu_v qd + (mu_d + (mu_s - mu_d) exp(-|qd| / D)) sgn_eps(qd)
     """
-    return mu_v * qd + (mu_d + (mu_s - mu_d) * np.exp(-np.abs(qd) / D)) * smooth_sign_k(qd, eps)
-
-
-_M16 = np.uint64(0xFFFF)
-_S16 = np.uint64(16)
-_S32 = np.uint64(32)
-_S48 = np.uint64(48)
-
-
-@kernel
-def bits_k(seed, k, channel):
-    """64 random bits for (seed, counter k, channel): the SplitMix64 counter hash of
-    :mod:`gyrover._rng` (``uniform_k`` keeps the top 53 of the same bits)."""
-    z = _mix(seed + _GOLDEN * (np.uint64(k) + np.uint64(1)))
-    return _mix(z ^ (_CH * (np.uint64(channel) + np.uint64(1))))
+    return mu_v * qd + (mu_d + (mu_s - mu_d) * exp_k(-np.abs(qd) / D)) * smooth_sign_k(qd, eps)
 
 
 @kernel
 def noise_k(seed, k, channel):
-    """Unit-variance, zero-mean noise draw for sample ``k`` on ``channel``.
+    """Unit-variance, zero-mean Gaussian noise draw for sample ``k`` on ``channel``.
 
-    The scaled sum of four uniforms (Irwin-Hall, n = 4), the four 16-bit fields of one
-    64-bit counter hash: approximately Gaussian, bounded at +-2 sqrt(3), in steps of
-    sqrt(3) 2^-16. Integer and exact float arithmetic only, so it is the same bit for bit
-    in numpy and numba on every platform (Box-Muller needs log and cos, whose last bit
-    differs between implementations).
+    :func:`gyrover._rng.normal_k` (Philox-4x32-10 and Box-Muller) on channel
+    ``CH_BASE + channel``: only integer and correctly rounded float operations, so it is
+    the same bit for bit in numpy and numba on every platform, and it vectorises.
     """
-    z = bits_k(seed, k, CH_BASE + channel)
-    n = (z & _M16) + ((z >> _S16) & _M16) + ((z >> _S32) & _M16) + (z >> _S48)
-    return ((np.float64(n) + 2.0) * (1.0 / 65536.0) - 2.0) * SQRT3
+    return normal_k(seed, k, CH_BASE + channel)
 
 
 @kernel
@@ -226,13 +208,13 @@ def slope_forces_k(pp, alpha, beta, slope, slope_dir):
     """
     m, R, g = pp[0], pp[1], pp[4]
     mgR = m * g * R
-    st = np.sin(slope)
-    ct = np.cos(slope)
+    st = sin_k(slope)
+    ct = cos_k(slope)
     a = alpha - slope_dir
-    ca = np.cos(a)
-    sa = np.sin(a)
-    cb = np.cos(beta)
-    sb = np.sin(beta)
+    ca = cos_k(a)
+    sa = sin_k(a)
+    cb = cos_k(beta)
+    sb = sin_k(beta)
     return -mgR * st * cb * ca, -mgR * (ct - 1.0) * cb + mgR * st * sb * sa, -mgR * st * ca
 
 
@@ -369,7 +351,7 @@ def disturb(t0, t1, s, hp):
     hit = (hp[H_PUSH] > 0.5) & (pt >= t0) & (pt < t1)
     dad = where(hit, hp[H_PUSH_DAD], 0.0)
     s[6] = s[6] + where(hit, hp[H_PUSH_DBD], 0.0)
-    s[7] = s[7] - dad * np.cos(s[3])
+    s[7] = s[7] - dad * cos_k(s[3])
     s[5] = s[5] + dad
 
 
@@ -383,8 +365,8 @@ def gyro_true_k(s):
     reads ``alpha_dot sin b``, the pitch axis ``alpha_dot cos b``, and the roll gyro
     (mounted so that it reads +beta_dot) ``beta_dot``.
     """
-    sb = np.sin(s[3])
-    cb = np.cos(s[3])
+    sb = sin_k(s[3])
+    cb = cos_k(s[3])
     return s[5] * sb, s[6], s[5] * cb
 
 
@@ -401,9 +383,9 @@ def tilt_true_k(s, slope, slope_dir):
     On the flat this is beta; on a slope, ``arccos(cos th cos b - sin th sin b sin a)``
     with ``a = alpha - slope_dir`` (the sensor knows gravity, not the ground plane).
     """
-    c = np.cos(slope) * np.cos(s[3]) - np.sin(slope) * np.sin(s[3]) * np.sin(s[2] - slope_dir)
+    c = cos_k(slope) * cos_k(s[3]) - sin_k(slope) * sin_k(s[3]) * sin_k(s[2] - slope_dir)
     c = np.minimum(np.maximum(c, -1.0), 1.0)
-    return where(slope != 0.0, np.arccos(c), s[3])
+    return where(slope != 0.0, acos_k(c), s[3])
 
 
 @kernel
@@ -505,28 +487,28 @@ def observe(t, k, s, hp, seed, em, sh):
     bdot = wx - bias
 
     # --- heading rate and heading
-    adot = wz * np.sin(beta) + wy * np.cos(beta)
+    adot = wz * sin_k(beta) + wy * cos_k(beta)
     a_prev = em[E_ALPHA]
     alpha = where(first, s[2], a_prev + 0.5 * dt * (em[E_ADOT] + adot))
 
     # --- dead reckoning of the contact point, eq. (17)
-    vx0 = R * gd_prev * np.cos(a_prev)
-    vy0 = R * gd_prev * np.sin(a_prev)
-    x = where(first, s[0], em[E_X] + 0.5 * dt * (vx0 + R * gamd * np.cos(alpha)))
-    y = where(first, s[1], em[E_Y] + 0.5 * dt * (vy0 + R * gamd * np.sin(alpha)))
+    vx0 = R * gd_prev * cos_k(a_prev)
+    vy0 = R * gd_prev * sin_k(a_prev)
+    x = where(first, s[0], em[E_X] + 0.5 * dt * (vx0 + R * gamd * cos_k(alpha)))
+    y = where(first, s[1], em[E_Y] + 0.5 * dt * (vy0 + R * gamd * sin_k(alpha)))
 
     # --- camera: expose a frame at camera_rate, deliver it camera_latency later
     crate = hp[H_CAM_RATE]
     c_idx = np.floor(t * crate + T_EPS)
     expose = (crate > 0.0) & (first | (c_idx > em[E_CIDX]))
     em[E_CIDX] = where(expose, c_idx, em[E_CIDX])
-    cb_t = np.cos(s[3])
-    Xc = s[0] + R * np.sin(s[2]) * cb_t
-    Yc = s[1] - R * np.cos(s[2]) * cb_t
+    cb_t = cos_k(s[3])
+    Xc = s[0] + R * sin_k(s[2]) * cb_t
+    Yc = s[1] - R * cos_k(s[2]) * cb_t
     zx, zy, inside = camera_reading_k(Xc, Yc, hp, seed, k)
-    cbe = np.cos(beta)
-    zx = zx - R * np.sin(alpha) * cbe  # centre projection -> contact point (estimated pose)
-    zy = zy + R * np.cos(alpha) * cbe
+    cbe = cos_k(beta)
+    zx = zx - R * sin_k(alpha) * cbe  # centre projection -> contact point (estimated pose)
+    zy = zy + R * cos_k(alpha) * cbe
     slot = c_idx - CAM_BUF * np.floor(c_idx / CAM_BUF)
     cx, cy = em[E_CX], em[E_CY]
     for j in range(CAM_BUF):
@@ -586,10 +568,10 @@ def accelerometer_true_k(pp, s, slope, slope_dir):
     ``ad Z - bd A.x``: ``f_y = R bdd + R ad sb (ad cb + gd) + g (up . L.y)``, where bdd
     is the model's lean acceleration (it does not depend on the torques)."""
     R, g = pp[1], pp[4]
-    sb = np.sin(s[3])
-    cb = np.cos(s[3])
+    sb = sin_k(s[3])
+    cb = cos_k(s[3])
     qa, qb, qg = slope_forces_k(pp, s[2], s[3], slope, slope_dir)
     M22 = pp[2] + pp[0] * pp[1] * pp[1]
     bdd = lean_acceleration_k(pp, s[3], s[5], s[7]) + qb / M22
-    up_y = np.cos(slope) * cb - np.sin(slope) * sb * np.sin(s[2] - slope_dir)
+    up_y = cos_k(slope) * cb - sin_k(slope) * sb * sin_k(s[2] - slope_dir)
     return R * bdd + R * s[5] * sb * (s[5] * cb + s[7]) + g * up_y

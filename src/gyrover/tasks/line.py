@@ -13,6 +13,7 @@ import numpy as np
 
 from .._jit import kernel
 from ..control.geometry import line_error_k
+from ..elementary import hypot_k
 from .base import GOAL_TOLERANCE, HALF_PI, TaskSpec
 
 __all__ = ["line_distance_k", "line_offset_k", "TASK"]
@@ -21,7 +22,7 @@ __all__ = ["line_distance_k", "line_offset_k", "TASK"]
 @kernel
 def line_distance_k(s, ref):
     """Distance [m] from the contact point A to the line's end point P2 (the paper's d)."""
-    return np.hypot(s[0] - ref[2], s[1] - ref[3])
+    return hypot_k(s[0] - ref[2], s[1] - ref[3])
 
 
 @kernel

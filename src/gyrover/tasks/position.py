@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._jit import kernel
+from ..elementary import hypot_k
 from .base import GOAL_TOLERANCE, HALF_PI, TaskSpec
 
 __all__ = ["position_distance_k", "TASK"]
@@ -19,7 +20,7 @@ __all__ = ["position_distance_k", "TASK"]
 @kernel
 def position_distance_k(s, ref):
     """Distance [m] from the contact point A to the goal ``(ref[0], ref[1])``."""
-    return np.hypot(s[0] - ref[0], s[1] - ref[1])
+    return hypot_k(s[0] - ref[0], s[1] - ref[1])
 
 
 def _position_ref(cfg: dict) -> np.ndarray:

@@ -20,6 +20,7 @@ from ..control.route import (
     route_ref,
     waypoints_of,
 )
+from ..elementary import hypot_k
 from .base import GOAL_TOLERANCE, HALF_PI, TaskSpec
 
 __all__ = ["route_distance_k", "TASK"]
@@ -28,7 +29,7 @@ __all__ = ["route_distance_k", "TASK"]
 @kernel
 def route_distance_k(s, ref):
     """Distance [m] from the contact point A to the last waypoint."""
-    return np.hypot(s[0] - ref[1], s[1] - ref[2])
+    return hypot_k(s[0] - ref[1], s[1] - ref[2])
 
 
 def _route_make_ref(cfg: dict) -> np.ndarray:
