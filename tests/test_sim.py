@@ -10,6 +10,7 @@ import pytest
 from pydantic import BaseModel, ConfigDict
 
 from gyrover import model
+from gyrover._jit import kernel, where
 from gyrover.control.balance import PAPER, BalanceGains, steady_turn_gamma_dot
 from gyrover.control.base import Controller
 from gyrover.params import Params
@@ -31,11 +32,14 @@ def _zero_law(t, s, pc, g, ref, cs, u):
     u[1] = 0.0 * s[0]
 
 
+@kernel
 def _nan_law(t, s, pc, g, ref, cs, u):
-    u[0] = np.nan + 0.0 * s[0]
+    # NaN for a spinning wheel (gamma_dot > 5 rad/s), else no torque
+    u[0] = where(s[7] > 5.0, np.nan, 0.0) + 0.0 * s[0]
     u[1] = 0.0 * s[0]
 
 
+@kernel
 def _no_init(s, pc, g, ref, cs):
     cs[0] = 0.0 * s[0]
 
@@ -82,11 +86,19 @@ def test_fall_detected_sampled_and_custom_threshold():
     assert beta_end < math.pi - 0.5 and beta_end == pytest.approx(math.pi - 0.5, abs=0.02)
 
 
-def test_non_finite_state_counts_as_fall():
-    b = simulate_batch(NAN, _state(H, gd=10.0)[None], plant_params=THIN.as_array(), duration=0.1,
+@pytest.mark.parametrize("engine", ["numpy", "numba"])
+def test_non_finite_state_ends_the_run_but_is_not_a_fall(engine):
+    """A law that returns NaN makes the state non-finite after one period: the run ends
+    there with reason non_finite (issue 10), keeps its last finite state, and is not
+    counted as a fall; an upright run next to it is unaffected."""
+    s0 = np.stack([_state(H, gd=10.0), _state(H)])  # NaN law for run 0 only (_nan_law)
+    b = simulate_batch(NAN, s0, engine=engine, plant_params=THIN.as_array(), duration=0.1,
                        control_period=1e-3)
-    assert b.fell[0] and b.t_fall[0] == pytest.approx(1e-3)
+    assert list(b.reason) == ["non_finite", "duration"]
+    assert not b.fell[0] and np.isnan(b.t_fall[0])
+    assert b.t_end[0] == pytest.approx(1e-3) and b.t_end[1] == pytest.approx(0.1)
     assert np.all(np.isfinite(b.final_state))
+    np.testing.assert_array_equal(b.final_state[0, :8], s0[0])
 
 
 def test_balanced_run_does_not_fall():

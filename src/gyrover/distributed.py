@@ -32,7 +32,7 @@ import numpy as np
 
 from ._rng import seed_for
 from .control.base import Controller
-from .sim import BatchResult
+from .engine.spec import BatchResult
 
 __all__ = ["run_batch", "run_chunk", "chunk_ranges", "DEFAULT_CHUNK", "SUMMARY_FIELDS"]
 
@@ -41,7 +41,7 @@ DEFAULT_CHUNK = 20_000
 #: Per-run summary fields of :class:`gyrover.sim.BatchResult`.
 SUMMARY_FIELDS: tuple[str, ...] = (
     "final_state", "fell", "t_fall", "max_abs_lean_error", "min_distance", "time_to_goal",
-    "final_input",
+    "final_input", "reason", "t_end",
 )
 #: Keyword arguments of :func:`gyrover.sim.make_batch_spec` that may hold one row per run.
 PER_RUN_KEYS: tuple[str, ...] = ("plant_params", "ctrl_params", "gains", "ref", "hw_params")
@@ -73,7 +73,7 @@ def run_chunk(controller: Controller, s0: np.ndarray, seeds: np.ndarray,
     This is the unit of work sent to a Dask worker; it is an ordinary module-level
     function so that it pickles by reference.
     """
-    from .sim import simulate_batch
+    from .engine import simulate_batch
 
     r = simulate_batch(controller, s0, engine="numba", seeds=seeds, **kwargs)
     out = {f: getattr(r, f) for f in SUMMARY_FIELDS}
@@ -203,7 +203,7 @@ def run_batch(
             client.close()
     if not parts:
         return BatchResult(np.zeros((0, s0.shape[1])), np.zeros(0, bool), *(np.zeros(0),) * 4,
-                           np.zeros((0, 2)))
+                           np.zeros((0, 2)), np.zeros(0, dtype="<U10"), np.zeros(0))
     return _concat(parts)  # type: ignore[arg-type]
 
 

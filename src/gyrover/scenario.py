@@ -27,7 +27,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 from .control import Controller, get_controller
 from .model import STATE_NAMES
 from .params import Params
-from .sim import Robot
+from .robot import Robot
 from .tasks import TaskSpec, get_task
 
 __all__ = ["ScenarioError", "SimSettings", "Scenario", "load_scenario", "STATE_KEYS"]

@@ -151,6 +151,7 @@ PAPER = register(
         init=_init,
         n_memory=1,
         describe="Prop. 1 (eqs. 8-9) with corrected h1..h3; Sec. 7.1 gain k1 (k1=1: Prop. 1)",
+        lanes=True,
     )
 )
 

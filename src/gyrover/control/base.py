@@ -40,6 +40,9 @@ class Controller:
         Length of the memory vector ``cs``.
     describe : str
         One line for listings and reports.
+    lanes : bool
+        Declares that the law has a SIMD lane implementation in the lane driver
+        (:mod:`gyrover.engine.lanes`); used when the robot declares it too.
     """
 
     task: str
@@ -51,6 +54,7 @@ class Controller:
     n_memory: int = 1
     describe: str = ""
     extra: dict = field(default_factory=dict)
+    lanes: bool = False
 
     def gain_vector(self, gains: BaseModel | None = None) -> np.ndarray:
         gains = gains if gains is not None else self.gains()

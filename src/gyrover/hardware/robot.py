@@ -6,7 +6,7 @@ import numpy as np
 
 from .._rng import seed_for
 from ..params import Params
-from ..sim import Robot
+from ..robot import Robot
 from . import kernels as K
 from .layout import (
     CH_ACCEL,

@@ -1,0 +1,68 @@
+"""Running a compiled engine: its entry points, the LLVM options it is compiled with,
+and the threads that run disjoint ranges of its runs."""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+
+__all__ = ["Engine", "LLVM_OPTIONS", "run_entry"]
+
+#: LLVM options the engines are compiled with: inline the kernels into the loops (numba's
+#: default threshold leaves the law and the plant as calls, and a loop with a call is not
+#: vectorised; the per-run engines run 10-40 % faster too, for the same compile time).
+#: Set only while an engine compiles; the last entry restores LLVM's -O3 default.
+LLVM_OPTIONS = ("-inline-threshold=10000", "-inline-threshold=250")
+
+_COMPILE_LOCK = threading.Lock()
+
+
+@dataclass(frozen=True)
+class Engine:
+    """A compiled entry ``fn(lo, hi, *args)`` over runs (``lanes = 1``) or blocks of
+    ``lanes`` runs, and, for the lane driver, ``small(*args)`` for batches smaller than a
+    block; ``kind`` is ``"per-run"`` or ``"lanes"``."""
+
+    fn: Callable
+    lanes: int = 1
+    small: Callable | None = None
+    kind: str = "per-run"
+
+
+def _call(fn, *args) -> None:
+    """Call a compiled function; the first call (which compiles it or loads it from the
+    cache) runs with :data:`LLVM_OPTIONS` set."""
+    if fn.signatures:
+        fn(*args)
+        return
+    import llvmlite.binding as llvm
+
+    with _COMPILE_LOCK:
+        try:
+            for o in LLVM_OPTIONS[:-1]:
+                llvm.set_option("gyrover", o)
+            fn(*args)
+        finally:
+            llvm.set_option("gyrover", LLVM_OPTIONS[-1])
+
+
+def run_entry(eng: Engine, n: int, args: tuple) -> None:
+    """Run ``eng`` over ``n`` runs: ranges of its blocks (``eng.lanes`` runs each) on
+    ``numba.get_num_threads()`` threads."""
+    if eng.small is not None and n < eng.lanes:
+        _call(eng.small, *args)
+        return
+    import numba
+
+    nb = (n + eng.lanes - 1) // eng.lanes
+    _call(eng.fn, 0, 0, *args)  # compile (or load) only
+    nt = min(numba.get_num_threads(), nb)
+    if nt <= 1:
+        eng.fn(0, nb, *args)
+        return
+    step = max(1, nb // (8 * nt))  # small ranges balance runs that end early
+    with ThreadPoolExecutor(nt) as ex:
+        for f in [ex.submit(eng.fn, lo, min(lo + step, nb), *args) for lo in range(0, nb, step)]:
+            f.result()

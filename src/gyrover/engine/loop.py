@@ -1,0 +1,217 @@
+"""The closed loop, written once: stage kernels and the rollout that sequences them.
+
+One control period of one run (or of a batch, component-first: see
+:mod:`gyrover.engine.ops`)::
+
+    controller step   observe (sensors, estimator) -> sh; at k = 0 init; law -> u
+    plant step        hold (the robot's on_sample latch of u); then advance:
+                      n_sub RK4 sub-steps of deriv under the held u, disturbances
+                      (pushes) in [t, t + Tc), and the end check (fall / non-finite)
+    monitors          max |beta - pi/2|, smallest goal distance, first time within tol
+
+:func:`bind` returns these kernels for one (controller, robot, goal distance) triple, as
+closures over the bound kernels; numba compiles a closure's free variables as constants,
+so the compiled drivers inline the law and the robot as if they were written in place.
+Every driver calls them: the numpy driver (:mod:`gyrover.engine.numpy_driver`) runs
+:attr:`Loop.rollout` once over the whole batch, the compiled per-run driver
+(:mod:`gyrover.engine.compiled`) once per run, and external sources of actions (a
+Gymnasium vector environment, a live controller process) call :attr:`Loop.plant_step`
+through :mod:`gyrover.engine.step`.
+
+Semantics of :attr:`Loop.rollout` (the reference for every driver): at sample ``k``
+(``t = k Tc``) the controller step and the hold act on a copy of the state; a run that
+has ended keeps its state, memory and command. Monitors see the state after the hold.
+With ``stop`` a run ends at its first sample within ``tol`` of the goal (reason
+``goal``), before that sample is recorded. A run whose state after a control period is
+not finite ends with reason ``non_finite``; one whose lean left ``(beta_min, pi -
+beta_min)`` with ``fell``; both keep their last valid state. The trajectory gets a row
+every ``rec_every`` samples while the run is active, and one final row at its end.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from .._jit import kernel, where
+from ..model import SB
+from .ops import any_k, commit_k, copy_k, full_k, record_k
+from .rk4 import RK4, Tableau, make_step
+from .spec import R_DURATION, R_FELL, R_GOAL, R_NON_FINITE
+
+__all__ = ["Loop", "Plant", "bind", "bind_plant", "end_status_k", "end_code_k"]
+
+
+@kernel
+def end_code_k(finite, beta, beta_min):
+    """End code after a control period: ``R_DURATION`` (0: still running), ``R_FELL``
+    (beta out of ``(beta_min, pi - beta_min)``) or ``R_NON_FINITE`` (``finite`` false:
+    some state component overflowed or is NaN; checked first)."""
+    up = (beta > beta_min) & (beta < np.pi - beta_min)
+    return where(finite, where(up, R_DURATION, R_FELL), R_NON_FINITE)
+
+
+@kernel
+def end_status_k(s, beta_min):
+    """:func:`end_code_k` of the full state ``s``."""
+    fin = np.isfinite(s[0])
+    for j in range(1, s.shape[0]):
+        fin = fin & np.isfinite(s[j])
+    return end_code_k(fin, s[SB], beta_min)
+
+
+@kernel
+def _no_distance(s, ref):  # never called: HAS_DIST is False
+    return 0.0 * s[0]
+
+
+@dataclass(frozen=True)
+class Loop:
+    """The stage kernels of one (controller, robot, distance) triple; see the module
+    docstring. Every attribute is a kernel (numpy over a batch, or compiled per run).
+
+    Attributes
+    ----------
+    controller_step : ``(t, k, s, pc, hp, g, ref, seed, cs, em, sh, u)``
+        Observe (writes ``sh``, ``em``), init at ``k = 0`` (``cs``), law (``u``).
+    hold : ``(t, s, u, hp)``
+        The robot's latch of a new command (``on_sample``).
+    advance : ``(t, s, u, pp, hp, n_sub, h, Tc, beta_min, K, tmp) -> status``
+        RK4 sub-steps, disturbances and :func:`end_status_k`, in place on ``s``.
+    plant_step : ``(t, s, u, pp, hp, n_sub, h, Tc, beta_min, K, tmp) -> status``
+        ``hold`` then ``advance``: one control period under a given command.
+    monitor : ``(s, ref, t, tol, maxlean, dmin, tgoal) -> (maxlean, dmin, tgoal)``
+    rollout : see :func:`bind`.
+    """
+
+    controller_step: Callable
+    hold: Callable
+    advance: Callable
+    plant_step: Callable
+    monitor: Callable
+    rollout: Callable
+    rk_step: Callable
+    stages: int
+
+
+@dataclass(frozen=True)
+class Plant:
+    """The plant-side kernels of one robot (see :class:`Loop`): ``hold``, ``advance``,
+    ``plant_step``, the RK step and its number of stages."""
+
+    hold: Callable
+    advance: Callable
+    plant_step: Callable
+    rk_step: Callable
+    stages: int
+
+
+def bind_plant(deriv: Callable, on_sample: Callable, disturb: Callable,
+               tableau: Tableau = RK4) -> Plant:
+    """The plant step of a robot: hold, RK sub-steps, disturbances, end check."""
+    rk_step = make_step(deriv, tableau)
+
+    @kernel
+    def hold(t, s, u, hp):
+        on_sample(t, s, u, hp)
+
+    @kernel
+    def advance(t, s, u, pp, hp, n_sub, h, Tc, beta_min, K, tmp):
+        for _ in range(n_sub):
+            rk_step(pp, hp, s, u, h, K, tmp)
+        disturb(t, t + Tc, s, hp)
+        return end_status_k(s, beta_min)
+
+    @kernel
+    def plant_step(t, s, u, pp, hp, n_sub, h, Tc, beta_min, K, tmp):
+        hold(t, s, u, hp)
+        return advance(t, s, u, pp, hp, n_sub, h, Tc, beta_min, K, tmp)
+
+    return Plant(hold, advance, plant_step, rk_step, tableau.stages)
+
+
+def bind(law: Callable, init: Callable, deriv: Callable, on_sample: Callable,
+         observe: Callable, disturb: Callable, distance: Callable | None = None,
+         tableau: Tableau = RK4) -> Loop:
+    """The loop's kernels for these controller and robot kernels.
+
+    ``rollout(run, s, pp, pc, hp, g, ref, seed, cs, em, sh, u, s2, cs2, em2, u2, sn, K,
+    tmp, n_ctrl, n_sub, h, Tc, beta_min, tol, stop, rec_every, traj)`` runs a whole
+    rollout from the state ``s`` (updated in place, as ``cs``, ``em``, ``u``; ``s2 ...
+    tmp`` are workspaces of the same shapes, ``K`` of ``(stages,) + s.shape``), writes
+    trajectory rows into ``traj[row, run]`` and returns ``(maxlean, dmin, tgoal, reason,
+    t_end, nrec)`` (scalars for one run, arrays over a batch).
+    """
+    has_dist = distance is not None
+    dist = distance if has_dist else _no_distance
+    plant = bind_plant(deriv, on_sample, disturb, tableau)
+    hold, advance = plant.hold, plant.advance
+
+    @kernel
+    def controller_step(t, k, s, pc, hp, g, ref, seed, cs, em, sh, u):
+        observe(t, k, s, hp, seed, em, sh)
+        if k == 0:
+            init(sh, pc, g, ref, cs)
+        law(t, sh, pc, g, ref, cs, u)
+
+    @kernel
+    def monitor(s, ref, t, tol, maxlean, dmin, tgoal):
+        lean = np.abs(s[SB] - 0.5 * np.pi)
+        maxlean = where(lean > maxlean, lean, maxlean)
+        if has_dist:
+            d = dist(s, ref)
+            dmin = where(d < dmin, d, where(np.isnan(dmin), d, dmin))
+            tgoal = where(np.isnan(tgoal) & (d <= tol), t, tgoal)
+        return maxlean, dmin, tgoal
+
+    @kernel
+    def rollout(run, s, pp, pc, hp, g, ref, seed, cs, em, sh, u, s2, cs2, em2, u2, sn, K,
+                tmp, n_ctrl, n_sub, h, Tc, beta_min, tol, stop, rec_every, traj):
+        row = s[0]
+        active = full_k(row, True)
+        reason = full_k(row, R_DURATION)
+        t_end = full_k(row, n_ctrl * Tc)
+        maxlean = full_k(row, 0.0)
+        dmin = full_k(row, np.nan)
+        tgoal = full_k(row, np.nan)
+        nrec = full_k(row, 0)
+        for k in range(n_ctrl):
+            t = k * Tc
+            copy_k(s2, s)
+            copy_k(cs2, cs)
+            copy_k(em2, em)
+            copy_k(u2, u)
+            controller_step(t, k, s2, pc, hp, g, ref, seed, cs2, em2, sh, u2)
+            hold(t, s2, u2, hp)
+            commit_k(active, s, s2)
+            commit_k(active, cs, cs2)
+            commit_k(active, em, em2)
+            commit_k(active, u, u2)
+            maxlean, dmin, tgoal = monitor(s, ref, t, tol, maxlean, dmin, tgoal)
+            if stop:
+                at_goal = active & np.logical_not(np.isnan(tgoal))
+                reason = where(at_goal, R_GOAL, reason)
+                t_end = where(at_goal, t, t_end)
+                active = active & np.logical_not(at_goal)
+                if not any_k(active):
+                    break
+            if rec_every > 0 and k % rec_every == 0:
+                nrec = record_k(traj, nrec, run, active, t, s, u)
+            copy_k(sn, s)
+            status = advance(t, sn, u, pp, hp, n_sub, h, Tc, beta_min, K, tmp)
+            ended = active & (status != R_DURATION)
+            reason = where(ended, status, reason)
+            t_end = where(ended, t + Tc, t_end)
+            active = active & (status == R_DURATION)
+            commit_k(active, s, sn)
+            if not any_k(active):
+                break
+        maxlean, dmin, tgoal = monitor(s, ref, t_end, tol, maxlean, dmin, tgoal)
+        if rec_every > 0:
+            nrec = record_k(traj, nrec, run, full_k(row, True), t_end, s, u)
+        return maxlean, dmin, tgoal, reason, t_end, nrec
+
+    return Loop(controller_step, hold, advance, plant.plant_step, monitor, rollout,
+                plant.rk_step, plant.stages)

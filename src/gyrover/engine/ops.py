@@ -1,0 +1,134 @@
+"""Batch-agnostic primitives of the closed loop (:mod:`gyrover.engine.loop`).
+
+The loop is written once, for two shapes of its operands (as every kernel, see
+:mod:`gyrover._jit`): component-first arrays over a batch (``s[3]`` is the lean of every
+run; the numpy driver) or one run's vectors (``s[3]`` is a float; the compiled
+drivers). Most operations read the same in both; the few that do not (an "any run
+still running?", a per-run event mask, a trajectory row) are these functions: plain
+numpy when called from Python, a scalar implementation (no allocation, no array) when
+numba compiles them (``@overload`` on the type of the mask).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import types
+from numba.extending import overload
+
+__all__ = ["any_k", "full_k", "record_k", "copy_k", "commit_k", "axpy_k", "combine_k"]
+
+
+def any_k(mask):
+    """Whether any run is still set in ``mask`` (a bool, or a bool array over runs)."""
+    return bool(np.any(mask))
+
+
+@overload(any_k)
+def _any_nb(mask):
+    if isinstance(mask, types.Boolean):
+        return lambda mask: mask
+    return lambda mask: np.any(mask)
+
+
+def full_k(like, value):
+    """``value`` for every run: an array shaped as the per-run row ``like``, or a scalar."""
+    return np.full(np.shape(like), value)
+
+
+@overload(full_k)
+def _full_nb(like, value):
+    if isinstance(like, types.Number):
+        return lambda like, value: value
+    return lambda like, value: np.full(like.shape, value)
+
+
+def copy_k(dst, src):
+    """``dst[:] = src`` for component-first vectors (no allocation under numba)."""
+    dst[...] = src
+
+
+@overload(copy_k)
+def _copy_nb(dst, src):
+    def impl(dst, src):
+        for j in range(dst.shape[0]):
+            dst[j] = src[j]
+
+    return impl
+
+
+def axpy_k(dst, x, a, y):
+    """``dst = x + a * y`` for component-first vectors (``a`` a number)."""
+    dst[...] = x + a * y
+
+
+@overload(axpy_k)
+def _axpy_nb(dst, x, a, y):
+    def impl(dst, x, a, y):
+        for j in range(dst.shape[0]):
+            dst[j] = x[j] + a * y[j]
+
+    return impl
+
+
+def combine_k(s, hb, w, K):
+    """``s = s + hb * (w[0] K[0] + w[1] K[1] + ...)``, summed left to right."""
+    acc = w[0] * K[0]
+    for i in range(1, w.shape[0]):
+        acc = acc + w[i] * K[i]
+    s[...] = s + hb * acc
+
+
+@overload(combine_k)
+def _combine_nb(s, hb, w, K):
+    def impl(s, hb, w, K):
+        for j in range(s.shape[0]):
+            acc = w[0] * K[0, j]
+            for i in range(1, w.shape[0]):
+                acc = acc + w[i] * K[i, j]
+            s[j] = s[j] + hb * acc
+
+    return impl
+
+
+def commit_k(mask, dst, src):
+    """``dst <- src`` for the runs set in ``mask`` (finished runs keep their values)."""
+    dst[:, mask] = src[:, mask]
+
+
+@overload(commit_k)
+def _commit_nb(mask, dst, src):
+    def impl(mask, dst, src):
+        if mask:
+            for j in range(dst.shape[0]):
+                dst[j] = src[j]
+
+    return impl
+
+
+def record_k(traj, nrec, run, mask, t, s, u):
+    """Append a trajectory row (t, the 8 model states, the held command) for every run in
+    ``mask``; ``traj`` is (rows, runs, 11), ``nrec`` the rows each run has so far, ``run``
+    its index in ``traj``. Returns the new ``nrec``."""
+    sel = np.flatnonzero(mask)
+    rows, cols = nrec[sel], run[sel]
+    traj[rows, cols, 0] = np.broadcast_to(t, mask.shape)[sel]
+    for j in range(8):
+        traj[rows, cols, 1 + j] = s[j][sel]
+    traj[rows, cols, 9] = u[0][sel]
+    traj[rows, cols, 10] = u[1][sel]
+    return nrec + mask
+
+
+@overload(record_k)
+def _record_nb(traj, nrec, run, mask, t, s, u):
+    def impl(traj, nrec, run, mask, t, s, u):
+        if not mask:
+            return nrec
+        traj[nrec, run, 0] = t
+        for j in range(8):
+            traj[nrec, run, 1 + j] = s[j]
+        traj[nrec, run, 9] = u[0]
+        traj[nrec, run, 10] = u[1]
+        return nrec + 1
+
+    return impl

@@ -1,0 +1,125 @@
+"""What a controller drives: the :class:`Robot` interface and the ideal robots.
+
+A robot is a plant (its dynamics ``deriv``) with its actuators (``on_sample``, extra
+state components), sensors and estimator (``observe``) and disturbances (``disturb``),
+all kernels (:mod:`gyrover._jit`). The engine (:mod:`gyrover.engine.loop`) composes
+them with a controller; :mod:`gyrover.hardware` builds the Sec. 7 robots, and a driver
+for real hardware implements the same roles. Another plant (the full robot with its
+flywheel) is another Robot: a longer state (``n_state``), its own ``deriv``; the first 8
+components keep the meaning of :data:`gyrover.model.STATE_NAMES`, which the end check
+(beta) and the trajectory columns read.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ._jit import kernel
+from .model import SAD, SGD, torque_deriv_k, velocity_deriv_k
+
+__all__ = ["Robot", "ideal_robot"]
+
+
+@kernel
+def _ideal_torque_deriv(pp, hp, s, u, ds):
+    torque_deriv_k(pp, s, u, ds)
+
+
+@kernel
+def _ideal_velocity_deriv(pp, hp, s, u, ds):
+    velocity_deriv_k(pp, s, u, ds)
+
+
+@kernel
+def _hold_nothing(t, s, u, hp):
+    return
+
+
+@kernel
+def _hold_rates(t, s, u, hp):
+    # eq. (18): the rates are the commands, exactly and at once
+    s[SAD] = u[0]
+    s[SGD] = u[1]
+
+
+@kernel
+def _observe_exact(t, k, s, hp, seed, em, sh):
+    for j in range(8):
+        sh[j] = s[j]
+
+
+@kernel
+def _no_disturbance(t0, t1, s, hp):
+    return
+
+
+@dataclass(frozen=True)
+class Robot:
+    """What a controller drives: plant, actuators, sensors and estimator, as kernels.
+
+    Attributes
+    ----------
+    name : str
+        ``"ideal"`` or the realism setting that built it.
+    kind : str
+        The input the controller gives: ``"torque"`` (eq. 1) or ``"velocity"`` (eq. 18).
+    deriv : kernel ``deriv(pp, hp, s, u, ds)``
+        Continuous dynamics of the full state ``s`` (first 8 components:
+        :data:`gyrover.model.STATE_NAMES`; further ones: actuator states) under the held
+        command ``u``, with true parameters ``pp`` and hardware parameters ``hp``.
+    on_sample : kernel ``on_sample(t, s, u, hp)``
+        Applied right after the law at each control sample (e.g. the ideal rate servo).
+    observe : kernel ``observe(t, k, s, hp, seed, em, sh)``
+        Sensors and estimator: writes the controller's state estimate ``sh`` (8,) at
+        sample ``k``; ``em`` is the estimator memory; ``seed`` the run's uint64 seed.
+    disturb : kernel ``disturb(t0, t1, s, hp)``
+        Instantaneous disturbances (pushes) falling in ``[t0, t1)``, applied to ``s``.
+    hp : array
+        Default hardware parameter vector.
+    n_state, n_em : int
+        Lengths of the full state and of the estimator memory.
+    continuous_ok : bool
+        Whether the robot can run under continuous control (``solve_ivp``).
+    lanes : bool
+        Declares that these kernels have a SIMD lane implementation in the lane driver
+        (:mod:`gyrover.engine.lanes`); the driver is used when the controller declares
+        it too.
+    """
+
+    name: str
+    kind: str
+    deriv: Callable
+    on_sample: Callable = _hold_nothing
+    observe: Callable = _observe_exact
+    disturb: Callable = _no_disturbance
+    hp: np.ndarray = field(default_factory=lambda: np.zeros(1))
+    n_state: int = 8
+    n_em: int = 1
+    continuous_ok: bool = True
+    lanes: bool = False
+
+    def initial_state(self, s0: np.ndarray) -> np.ndarray:
+        """Full state from the 8 mechanical components (actuator states start at 0)."""
+        s0 = np.asarray(s0, dtype=float)
+        out = np.zeros(s0.shape[:-1] + (self.n_state,))
+        out[..., :8] = s0
+        return out
+
+
+#: The ideal robots, built once (their kernels are module-level, so they pickle by
+#: reference and compile once per process).
+_IDEAL = {
+    "torque": Robot("ideal", "torque", _ideal_torque_deriv, lanes=True),
+    "velocity": Robot("ideal", "velocity", _ideal_velocity_deriv, on_sample=_hold_rates),
+}
+
+
+def ideal_robot(kind: str) -> Robot:
+    """Exact state, no friction, instant actuators: eq. (1) or eq. (18) as they stand."""
+    try:
+        return _IDEAL[kind]
+    except KeyError:
+        raise ValueError(f"unknown plant kind {kind!r}") from None
