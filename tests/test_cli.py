@@ -170,3 +170,16 @@ def test_jsonable_replaces_non_finite_and_numpy():
 
     text = dumps({"a": float("nan"), "b": np.float64(np.inf), "c": np.arange(2), "d": [1.5]})
     assert json.loads(text) == {"a": None, "b": None, "c": [0, 1], "d": [1.5]}
+
+
+@pytest.mark.parametrize("args, reason", [
+    (["--set", "beta0=1.65"], "duration"),
+    (["--set", "beta0=0.45", "--set", "alpha_dot0=0.05"], "fell"),
+    (["--set", "beta0=1.65", "--set", "control_period=0"], "duration"),
+])
+def test_run_summary_says_how_the_run_ended(args, reason, capsys):
+    code, out, err = run_cli(capsys, "run", "balance", "--duration", "2", "--json", *args)
+    assert code == 0, err
+    s = json.loads(out)
+    assert s["end_reason"] == reason
+    assert s["fell"] == (reason == "fell")

@@ -38,6 +38,7 @@ def summarise(sc: Scenario, res: Result, engine: str = "numba") -> dict:
         "plant": sc.controller.plant,
         "fell": bool(res.fell),
         "t_fall": _finite_or_none(res.t_fall),
+        "end_reason": res.reason,  # duration, fell, non_finite or goal
         "duration": float(res.t[-1]),
         "control_period": sc.sim.control_period,
         "seed": sc.sim.seed,

@@ -22,7 +22,7 @@ from pathlib import Path
 
 from numba.core.caching import CompileResultCacheImpl, FunctionCache, _CacheLocator
 
-__all__ = ["cache_dir", "source_hash", "enable_cache"]
+__all__ = ["cache_dir", "source_hash", "tree_hash", "enable_cache"]
 
 _ROOT = Path(__file__).resolve().parent.parent  # the gyrover package
 
@@ -33,16 +33,21 @@ def cache_dir() -> Path:
     return Path(base) if base else Path.home() / ".cache" / "gyrover" / "jit"
 
 
+def tree_hash(root: Path) -> str:
+    """SHA-256 of every ``.py`` file under ``root``: relative paths and contents."""
+    h = hashlib.sha256()
+    for p in sorted(root.rglob("*.py")):
+        h.update(p.relative_to(root).as_posix().encode())
+        h.update(b"\0")
+        h.update(hashlib.sha256(p.read_bytes()).digest())
+    return h.hexdigest()
+
+
 @functools.cache
 def _package_hash() -> str:
     # once per process: the engines compile the kernels as imported, so the files read at
     # the first call are the ones that count
-    h = hashlib.sha256()
-    for p in sorted(_ROOT.rglob("*.py")):
-        h.update(p.relative_to(_ROOT).as_posix().encode())
-        h.update(b"\0")
-        h.update(p.read_bytes())
-    return h.hexdigest()
+    return tree_hash(_ROOT)
 
 
 @functools.cache

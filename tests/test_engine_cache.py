@@ -1,0 +1,76 @@
+"""The compiled engines' on-disk cache: keyed by every source file (it cannot go stale
+when a kernel file is added or edited), and actually reused by a fresh process."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import textwrap
+import types
+from pathlib import Path
+
+from gyrover.engine.cache import source_hash, tree_hash
+
+
+def test_tree_hash_sees_added_edited_and_renamed_files(tmp_path):
+    (tmp_path / "a.py").write_text("x = 1\n")
+    (tmp_path / "sub").mkdir()
+    (tmp_path / "sub" / "b.py").write_text("y = 2\n")
+    h0 = tree_hash(tmp_path)
+    assert tree_hash(tmp_path) == h0
+    (tmp_path / "sub" / "new_kernels.py").write_text("")  # a new (even empty) file
+    h1 = tree_hash(tmp_path)
+    (tmp_path / "a.py").write_text("x = 2\n")
+    h2 = tree_hash(tmp_path)
+    (tmp_path / "sub" / "b.py").rename(tmp_path / "sub" / "c.py")
+    h3 = tree_hash(tmp_path)
+    (tmp_path / "notes.txt").write_text("not python")
+    assert len({h0, h1, h2, h3}) == 4 and tree_hash(tmp_path) == h3
+
+
+def test_kernels_outside_the_package_are_part_of_the_key(tmp_path):
+    f = tmp_path / "my_law.py"
+    f.write_text("def law():\n    return 1\n")
+    mod = types.ModuleType("my_law")
+    mod.__file__ = str(f)
+    sys.modules["my_law"] = mod
+    try:
+        exec(compile(f.read_text(), str(f), "exec"), mod.__dict__)
+        law = mod.law
+        law.__module__ = "my_law"
+        h0 = source_hash([law])
+        assert h0 != source_hash()
+        f.write_text("def law():\n    return 2\n")
+        from gyrover.engine import cache
+
+        cache._file_hash.cache_clear()
+        assert source_hash([law]) != h0
+    finally:
+        del sys.modules["my_law"]
+
+
+_PROBE = textwrap.dedent("""
+    import math, numpy as np
+    from gyrover import Params
+    from gyrover.control import get_controller
+    from gyrover.engine import make_batch_spec
+    from gyrover.engine.compiled import compile_engine, rollout_compiled
+    c = get_controller("balance", "paper")
+    s0 = np.array([[0, 0, 0, math.pi / 2 + 0.1, 0, 0.5, 0, -8.0]])
+    spec = make_batch_spec(c, s0, plant_params=Params().as_array(), duration=0.01)
+    r = rollout_compiled(spec, lanes=False)
+    st = compile_engine(spec, lanes=False).fn.stats
+    print(sum(st.cache_hits.values()), sum(st.cache_misses.values()), r.final_state[0, 3])
+""")
+
+
+def test_a_fresh_process_loads_the_engine_from_the_cache(tmp_path):
+    env = {**os.environ, "GYROVER_CACHE_DIR": str(tmp_path),
+           "PYTHONPATH": str(Path(__file__).resolve().parents[1] / "src")}
+    runs = [subprocess.run([sys.executable, "-c", _PROBE], env=env, capture_output=True,
+                           text=True, check=True).stdout.split() for _ in range(2)]
+    assert runs[0][:2] == ["0", "1"]  # cold: compiled
+    assert runs[1][:2] == ["1", "0"]  # warm: loaded, not compiled
+    assert runs[0][2] == runs[1][2]
+    assert len(list(tmp_path.iterdir())) == 1  # one directory: the current source hash
