@@ -67,7 +67,7 @@ def register(c: Controller) -> Controller:
 
 def get_controller(task: str, name: str) -> Controller:
     """The controller ``name`` for ``task``; raises :class:`UnknownControllerError`."""
-    from . import balance, balance_improved  # noqa: F401  (registers)
+    from . import balance, balance_improved, lqr  # noqa: F401  (registers)
 
     try:
         from . import line, position, route  # noqa: F401
