@@ -355,12 +355,15 @@ def reproduce(out: Path, quick: bool = False) -> Path:
     report = Report("Gyrover: balance and tracking, reproduced", INTRO)
     from functools import partial
 
+    from .interop.compare import lqr_section
     from .study import reproduce_section as roa_section
 
     sections = [(balance_section, 3), (partial(tracking_section, "position"), 3),
                 (partial(tracking_section, "line"), 3), (route_section, 1),
-                (realism_section, 3), (robustness_section, 3), (roa_section, 3)]
-    combos = [("balance", "paper", "ideal"), ("route", "improved", "ideal")]
+                (realism_section, 3), (robustness_section, 3), (roa_section, 3),
+                (lqr_section, 1)]
+    combos = [("balance", "paper", "ideal"), ("route", "improved", "ideal"),
+              ("balance", "lqr", "ideal"), ("balance", "lqr", "paper")]
     for t, names in REALISM_CONTROLLERS.items():
         combos += [(t, n, r) for n in names for r in ("ideal", "paper")]
     progress, task = _progress(sum(k for _, k in sections), "reproducing Sec. 7")
