@@ -107,8 +107,9 @@ def plot_run(run_dir: str | Path, out: str | Path | None = None,
 
     Written into ``out`` (default: the run directory). Returns the two paths.
     """
-    from . import plots  # noqa: F401  (Agg backend and the house style)
     import matplotlib.pyplot as plt
+
+    from . import plots  # noqa: F401  (Agg backend and the house style)
 
     cols, summary = load_run(run_dir)
     t = cols["t"]
@@ -198,9 +199,10 @@ def animate_run(run_dir: str | Path, out: str | Path | None = None, *, fps: floa
     ``fmt="auto"`` writes MP4 when matplotlib's ffmpeg writer is available, else GIF.
     The view follows the wheel; the contact point's path is drawn on the ground.
     """
-    from . import plots  # noqa: F401
     import matplotlib.pyplot as plt
     from matplotlib import animation
+
+    from . import plots  # noqa: F401
 
     cols, summary = load_run(run_dir)
     if fmt not in ("auto", "mp4", "gif"):
@@ -292,7 +294,10 @@ function geo(i) {
   const pt = (u, v, s) => [C[0] + s * (u * Ax[0] + v * Lz[0]), C[1] + s * (u * Ax[1] + v * Lz[1]),
                            C[2] + s * (u * Ax[2] + v * Lz[2])];
   const rim = [];
-  for (let j = 0; j <= 48; j++) { const p = 2 * Math.PI * j / 48; rim.push(pt(Math.cos(p), Math.sin(p), R)); }
+  for (let j = 0; j <= 48; j++) {
+    const p = 2 * Math.PI * j / 48;
+    rim.push(pt(Math.cos(p), Math.sin(p), R));
+  }
   const spokes = [];
   for (let j = 0; j < 4; j++) { const th = g + j * Math.PI / 4;
     spokes.push([pt(-Math.sin(th), -Math.cos(th), R), pt(Math.sin(th), Math.cos(th), R)]); }
@@ -310,7 +315,10 @@ function project(p, c) {  // orthographic view centred on the wheel, azimuth az,
 }
 function line(pts, c, col, lw) {
   cx.strokeStyle = col; cx.lineWidth = lw; cx.beginPath();
-  pts.forEach((p, j) => { const q = project(p, c); if (j) cx.lineTo(q[0], q[1]); else cx.moveTo(q[0], q[1]); });
+  pts.forEach((p, j) => {
+    const q = project(p, c);
+    if (j) cx.lineTo(q[0], q[1]); else cx.moveTo(q[0], q[1]);
+  });
   cx.stroke();
 }
 function draw() {
@@ -328,8 +336,9 @@ function draw() {
   line(G.rim, c, "#1f77b4", 2.5);
   G.spokes.forEach(s => line(s, c, "#1f77b4", 1));
   line(G.axis, c, "#d62728", 2);
-  info.textContent = "t = " + D.t[k].toFixed(2) + " s   beta = " + (D.beta[k] * 180 / Math.PI).toFixed(1)
-    + " deg   gamma_dot = " + D.gamma_dot[k].toFixed(2) + " rad/s";
+  info.textContent = "t = " + D.t[k].toFixed(2) + " s   beta = "
+    + (D.beta[k] * 180 / Math.PI).toFixed(1) + " deg   gamma_dot = "
+    + D.gamma_dot[k].toFixed(2) + " rad/s";
   slider.value = k;
   document.body.dataset.frame = k;
 }
@@ -351,7 +360,8 @@ slider.oninput = () => { k = +slider.value; playing = false; btn.textContent = "
 cv.onmousedown = e => { drag = [e.clientX, e.clientY, az, el]; };
 window.onmouseup = () => { drag = null; };
 cv.onmousemove = e => { if (!drag) return;
-  az = drag[2] + (e.clientX - drag[0]) / 150; el = Math.max(-0.2, Math.min(1.5, drag[3] + (e.clientY - drag[1]) / 150));
+  az = drag[2] + (e.clientX - drag[0]) / 150;
+  el = Math.max(-0.2, Math.min(1.5, drag[3] + (e.clientY - drag[1]) / 150));
   draw(); };
 draw();
 requestAnimationFrame(tick);
