@@ -7,6 +7,8 @@ Modules follow the paper: :mod:`gyrover.model` (Sec. 3, eqs. 1-6, 16-18),
 :mod:`gyrover.interop` (python-control: ``gyrover.linearize``, ``gyrover.iosys``).
 """
 
+import sys as _sys
+
 from .params import Params
 
 __version__ = "0.1.0"
@@ -24,3 +26,9 @@ def __getattr__(name: str):
 
         return iosys
     raise AttributeError(f"module 'gyrover' has no attribute {name!r}")
+
+
+if "gymnasium" in _sys.modules:  # cheap check: register the environments only for its users
+    from .interop._registry import register_envs as _register_envs
+
+    _register_envs()

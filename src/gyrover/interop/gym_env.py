@@ -1,0 +1,496 @@
+"""Gymnasium environments of the Gyrover: ``gyrover/Balance-v0``, ``Position-v0``, ``Line-v0``.
+
+Registered when :mod:`gyrover` is imported after :mod:`gymnasium` (``import gymnasium``
+first, as isort orders them), when this module is imported, or through
+``gymnasium.make("gyrover:gyrover/Balance-v0")`` (which imports gyrover). The full
+robot's ``gyrover/Stand-v0`` has its place in :data:`ENVS` once ``gyrover.full`` exists.
+
+Specification (for every environment)
+-------------------------------------
+**Plant.** The rolling disk of Ou & Xu, eq. (1) (``Balance``: torques) or eq. (18)
+(``Position``, ``Line``: rate commands), on the robot of ``realism`` (``"ideal"``: exact
+state, instant actuators; ``"paper"``: the Sec. 7 hardware of :mod:`gyrover.hardware`:
+sensors, estimator, motor limits and lag, friction). One env step is one control period
+``control_period`` (default here 0.01 s; the plant is integrated with RK4 at a step of at
+most ``max_step``, default 1 ms), exactly as in :mod:`gyrover.batch`: the action is held
+(zero-order hold) over the period.
+
+**Action space** ``Box(-a_max, a_max, (2,), float64)``, clipped to the box:
+
+=====  ==================  ==============================================  =========
+index  Balance             Position, Line                                  unit
+=====  ==================  ==============================================  =========
+0      u1 steering torque  u_alpha steering-rate command (alpha_dot)       N m, rad/s
+1      u2 drive torque     u_gamma wheel-rate command (gamma_dot)          N m, rad/s
+=====  ==================  ==============================================  =========
+
+bounded by the motor limits of the realism settings: ``act_steer_torque_max``,
+``act_drive_torque_max`` (3 N m each) or ``act_steer_rate_max`` (4 rad/s),
+``act_drive_rate_max`` (20 rad/s); with ``realism="ideal"`` the same default limits.
+
+**Observation** ``Box(-inf, inf, (8,), float64)``, chosen by ``obs``:
+
+* ``"state"`` (default): the true state ``x, y`` (contact point A, m), ``alpha``
+  (heading), ``beta`` (lean, pi/2 upright), ``gamma`` (rolling angle) [rad], ``alpha_dot,
+  beta_dot, gamma_dot`` [rad/s]: :data:`gyrover.model.STATE_NAMES`;
+* ``"estimate"``: the estimator's output, same layout (the true state on the ideal
+  robot);
+* ``"sensors"``: the raw readings ``gyro_yaw, gyro_roll, gyro_pitch`` [rad/s] (held at
+  their rate), ``tilt_lean`` [rad] (held), ``enc_wheel`` [rad] (quantised), ``camera_x,
+  camera_y`` [m] (contact point of the last camera frame delivered, the start position
+  before the first), ``in_view`` (1 if that frame saw the robot). A sensor switched off,
+  and every sensor on the ideal robot, reads the exact value.
+
+**Reward** (each step, written out; ``e = beta - pi/2``, ``e_max = pi/2 - beta_min``,
+``Tc = control_period``, ``d`` the distance of A to the goal after the step, ``d_prev``
+before it):
+
+* Balance: ``r = 1 - (e / e_max)^2 - 0.01 ((u1 / u1_max)^2 + (u2 / u2_max)^2)``;
+* Position: ``r = (d_prev - d) + Tc [d <= goal_tolerance]`` (metres of progress, and
+  Tc per step spent at the goal);
+* Line: ``r = (d_prev - d) - Tc |e_line| + Tc [d <= goal_tolerance]``, ``d`` the
+  distance to the line's end point P2 and ``e_line`` the distance to the line.
+
+**Start state.** The scenario's initial state (the ``*0`` keys and the task defaults of
+``gyrover keys``), perturbed by uniform noise drawn from the env's ``np_random``:
+``beta0, beta_dot0`` by ``+-start_noise`` (0.05 rad, rad/s); Balance also ``alpha_dot0``
+by ``+-start_noise`` and, unless ``gamma_dot0`` is given, ``gamma_dot0`` of the steady
+turn at the perturbed start (eq. 15, beta_ddot(0) = 0); Position and Line ``x0, y0`` by
+``+-start_noise_xy`` (0.5 m) and ``alpha0`` by ``+-start_noise_heading`` (0.3 rad). The
+sensor-noise seed of the episode is drawn from ``np_random`` too.
+
+**Termination**: a fall, beta leaving ``(beta_min, pi - beta_min)`` (or a non-finite
+state). **Truncation**: the scenario's ``duration`` (15 s Balance, 40 s Position, Line).
+
+**Arguments** (``gymnasium.make`` kwargs): ``obs``, ``start_noise``, ``start_noise_xy``,
+``start_noise_heading``, and every scenario key (``gyrover keys``: ``realism`` and its
+settings, model ``m R Ix Iz g``, ``duration control_period max_step beta_min``, task keys
+``goal_x goal_y goal_tolerance line_x2 line_y2``, the ``*0`` start keys). Controller
+gains are refused (the agent is the controller).
+
+**Seeding** (Gymnasium rules): ``reset(seed=s)`` seeds the env's generator; in a vector
+env, env ``i`` gets ``s + i``, so vector env i and a single env seeded ``s + i`` run the
+same episodes, bit for bit.
+
+**Vector env** (``gymnasium.make_vec(..., vectorization_mode="vector_based")``): one
+compiled call (:mod:`gyrover.interop._step`) steps all environments; autoreset in
+next-step mode (the step after a termination or truncation resets that env and returns
+its first observation, reward 0, not terminated, not truncated).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from ._registry import register_envs
+
+__all__ = ["GyroverEnv", "GyroverVectorEnv", "BalanceEnv", "PositionEnv", "LineEnv",
+           "BalanceVectorEnv", "PositionVectorEnv", "LineVectorEnv", "ENVS", "register_envs",
+           "SENSOR_NAMES", "ControllerPolicy"]
+
+SENSOR_NAMES: tuple[str, ...] = ("gyro_yaw", "gyro_roll", "gyro_pitch", "tilt_lean",
+                                 "enc_wheel", "camera_x", "camera_y", "in_view")
+OBS_KINDS = ("state", "estimate", "sensors")
+#: Env-level arguments (all else are scenario keys).
+ENV_KEYS = ("obs", "start_noise", "start_noise_xy", "start_noise_heading", "threads",
+            "render_mode")
+#: Default control period of the environments [s] (the engine's default is 1 ms).
+ENV_CONTROL_PERIOD = 0.01
+
+
+@dataclass(frozen=True)
+class _EnvDef:
+    task: str
+    controller: str  # a law of the task's plant kind: resolves the plant and the keys
+
+
+#: Environment ids -> task (ids registered by :mod:`gyrover.interop._registry`);
+#: ``"gyrover/Stand-v0"`` (the full robot) goes in both once ``gyrover.full`` has its task.
+ENVS: dict[str, _EnvDef] = {
+    "gyrover/Balance-v0": _EnvDef("balance", "paper"),
+    "gyrover/Position-v0": _EnvDef("position", "paper"),
+    "gyrover/Line-v0": _EnvDef("line", "paper"),
+}
+
+
+class _Core:
+    """N environments of one task, stepped together (shared by the single and vector env)."""
+
+    def __init__(self, task: str, controller: str, n: int, *, obs: str = "state",
+                 start_noise: float = 0.05, start_noise_xy: float = 0.5,
+                 start_noise_heading: float = 0.3, threads: int | None = None,
+                 **keys: Any) -> None:
+        from ..control.balance import steady_turn_gamma_dot
+        from ..hardware import Realism
+        from ..scenario import load_scenario
+        from ..sim import ideal_robot
+        from ._step import PlantStepper
+
+        if obs not in OBS_KINDS:
+            raise ValueError(f"obs must be one of {', '.join(OBS_KINDS)}, got {obs!r}")
+        for name, v in (("start_noise", start_noise), ("start_noise_xy", start_noise_xy),
+                        ("start_noise_heading", start_noise_heading)):
+            if isinstance(v, bool) or not isinstance(v, int | float) or not (
+                    math.isfinite(v) and v >= 0):
+                raise ValueError(f"{name} must be a finite number >= 0, got {v!r}")
+        keys = dict(keys)
+        keys.setdefault("control_period", ENV_CONTROL_PERIOD)
+        sc = load_scenario(task, controller, overrides=keys)
+        gain_keys = set(sc.controller.gains.model_fields) & set(keys)
+        if gain_keys:
+            raise ValueError(f"unknown key {sorted(gain_keys)[0]!r}: controller gains do not "
+                             "apply to an environment (the agent is the controller)")
+        if not sc.sim.control_period > 0:
+            raise ValueError("an environment needs control_period > 0 (one step per period)")
+        self.sc, self.task, self.n, self.obs_kind = sc, task, int(n), obs
+        self.kind = sc.controller.plant
+        self.robot = sc.robot if sc.robot is not None else ideal_robot(self.kind)
+        self.hardware = sc.robot is not None
+        real = sc.realism if sc.realism is not None else Realism()
+        if self.kind == "torque":
+            self.a_max = np.array([real.act_steer_torque_max, real.act_drive_torque_max])
+        else:
+            self.a_max = np.array([real.act_steer_rate_max, real.act_drive_rate_max])
+        s = sc.sim
+        self.Tc = s.control_period
+        self.n_sub = max(1, math.ceil(s.control_period / s.max_step - 1e-9))
+        self.n_ctrl = int(round(s.duration / s.control_period))
+        self.beta_min = s.beta_min
+        self.e_max = 0.5 * math.pi - s.beta_min
+        self.tol = float(sc.values.get("goal_tolerance") or 0.05)
+        self.noise = (float(start_noise), float(start_noise_xy), float(start_noise_heading))
+        self.steady_gd = task == "balance" and "gamma_dot0" not in keys
+        self._steady_turn = steady_turn_gamma_dot
+        n_ = self.n
+        ns, nem = self.robot.n_state, self.robot.n_em
+        self.S = np.zeros((n_, ns))
+        self.U = np.zeros((n_, 2))
+        self.PP = np.array(np.broadcast_to(sc.params.as_array(), (n_, 5)))
+        hp = self.robot.hp
+        self.HP = np.array(np.broadcast_to(hp, (n_, hp.size)))
+        self.SEED = np.zeros(n_, dtype=np.uint64)
+        self.EM = np.zeros((n_, nem))
+        self.SH = np.zeros((n_, 8))
+        self.K = np.zeros(n_, dtype=np.int64)
+        self.FELL = np.zeros(n_, dtype=np.bool_)
+        self.D = np.zeros(n_)  # distance to the goal after the last step
+        self.start_xy = np.zeros((n_, 2))  # the camera reading before the first frame
+        self.rngs = [seeding.np_random(None)[0] for _ in range(n_)]
+        import os
+
+        nt = threads if threads is not None else (os.cpu_count() or 1)
+        self.stepper = PlantStepper(self.robot, control_period=self.Tc, n_sub=self.n_sub,
+                                    h=self.Tc / self.n_sub, beta_min=self.beta_min,
+                                    threads=nt if n_ >= 64 else 1)
+
+    # -------------------------------------------------------------- episodes
+    def seed(self, seeds: list[int | None]) -> None:
+        for i, sd in enumerate(seeds):
+            if sd is not None:
+                self.rngs[i] = seeding.np_random(int(sd))[0]
+
+    def _start(self, i: int) -> np.ndarray:
+        v = self.sc.s0.copy()
+        rng = self.rngs[i]
+        d = rng.uniform(-1.0, 1.0, size=6)
+        sn, sxy, sh = self.noise
+        v[3] += sn * d[0]
+        v[6] += sn * d[1]
+        if self.task == "balance":
+            v[5] += sn * d[2]
+            if self.steady_gd:
+                v[7] = self._steady_turn(self.sc.params, v[3], v[5])
+        else:
+            v[0] += sxy * d[3]
+            v[1] += sxy * d[4]
+            v[2] += sh * d[5]
+        v[3] = min(max(v[3], self.beta_min + 1e-9), math.pi - self.beta_min - 1e-9)
+        self.SEED[i] = np.uint64(rng.integers(0, 2**63))
+        return self.robot.initial_state(v)
+
+    def reset(self, mask: np.ndarray) -> None:
+        for i in np.flatnonzero(mask):
+            self.S[i] = self._start(int(i))
+            self.EM[i] = 0.0
+            self.SH[i] = 0.0
+            self.U[i] = 0.0
+            self.K[i] = 0
+            self.FELL[i] = False
+        self.stepper.observe(self.K, self.S, self.HP, self.SEED, self.EM, self.SH, mask)
+        self.D[mask] = self._distance()[mask]
+        self.start_xy[mask] = self.S[mask, :2]
+
+    def _distance(self) -> np.ndarray:
+        dist = self.sc.task.distance
+        if dist is None:
+            return np.zeros(self.n)
+        return np.asarray(dist(np.ascontiguousarray(self.S[:, :8].T), self.sc.ref),
+                          dtype=float) * np.ones(self.n)
+
+    def step(self, actions: np.ndarray, active: np.ndarray):
+        """Step the active envs; returns (rewards, terminated, truncated) for all."""
+        a = np.clip(np.asarray(actions, dtype=float).reshape(self.n, 2), -self.a_max,
+                    self.a_max)
+        self.U[active] = a[active]
+        self.stepper.step(self.K, self.S, self.U, self.PP, self.HP, self.SEED, self.EM,
+                          self.SH, active, self.FELL)
+        d_prev = self.D.copy()
+        d = self._distance()
+        s = self.S
+        if self.task == "balance":
+            e = s[:, 3] - 0.5 * math.pi
+            r = 1.0 - (e / self.e_max) ** 2 - 0.01 * np.sum((a / self.a_max) ** 2, axis=1)
+        else:
+            r = (d_prev - d) + self.Tc * (d <= self.tol)
+            if self.task == "line":
+                from ..control.line import line_offset_k
+
+                off = np.abs(line_offset_k(np.ascontiguousarray(s[:, :8].T), self.sc.ref))
+                r = r - self.Tc * off
+        self.D[active] = d[active]
+        term = self.FELL & active
+        trunc = (self.K >= self.n_ctrl) & active & ~term
+        r = np.where(active, r, 0.0)
+        return r, term, trunc
+
+    # ---------------------------------------------------------- observations
+    def observations(self) -> np.ndarray:
+        if self.obs_kind == "state":
+            return self.S[:, :8].copy()
+        if self.obs_kind == "estimate":
+            return self.SH.copy()
+        return self._sensors()
+
+    def _sensors(self) -> np.ndarray:
+        from ..hardware import kernels as hk
+        from ..hardware import layout as L
+
+        S = np.ascontiguousarray(self.S[:, :8].T)
+        HP, EM = self.HP.T, self.EM.T
+        wz, wx, wy = hk.gyro_true_k(S)
+        lean = hk.tilt_true_k(S, HP[L.H_SLOPE] if self.hardware else 0.0,
+                              HP[L.H_SLOPE_DIR] if self.hardware else 0.0)
+        out = np.empty((self.n, 8))
+        if not self.hardware:
+            out[:] = np.stack([wz, wx, wy, lean, S[4], S[0], S[1], np.ones(self.n)], -1)
+            return out
+        g_on, t_on = HP[L.H_GYRO] > 0.5, HP[L.H_TILT] > 0.5
+        enc = np.where(HP[L.H_ENC] > 0.5, hk.encoder_reading_k(S[4], HP[L.H_ENC_CPR]), S[4])
+        # the last camera frame delivered: not pending, exposure + latency passed
+        t = self.K * self.Tc
+        slots = np.arange(L.CAM_BUF)
+        base = L.E_CAM0 + L.CAM_SLOT * slots
+        zx, zy = EM[base], EM[base + 1]
+        t_exp, pending = EM[base + 4], EM[base + 5] > 0.5
+        # a slot never written holds zeros (the frame of sample 0 has t_exp = 0, not z = 0)
+        written = np.any(EM[base[:, None] + np.arange(4)[None, :]] != 0, axis=1)
+        delivered = (~pending) & written & (t_exp + HP[L.H_CAM_LAT] <= t + 1e-9)
+        last = np.where(delivered, t_exp, -np.inf)
+        j = np.argmax(last, axis=0)
+        have = np.isfinite(last[j, np.arange(self.n)])
+        cx = np.where(have, zx[j, np.arange(self.n)], self.start_xy[:, 0])
+        cy = np.where(have, zy[j, np.arange(self.n)], self.start_xy[:, 1])
+        c_on = HP[L.H_CAM] > 0.5
+        out[:, 0] = np.where(g_on, EM[L.E_GZ], wz)
+        out[:, 1] = np.where(g_on, EM[L.E_GX], wx)
+        out[:, 2] = np.where(g_on, EM[L.E_GY], wy)
+        out[:, 3] = np.where(t_on, EM[L.E_TILT], lean)
+        out[:, 4] = enc
+        out[:, 5] = np.where(c_on, cx, S[0])
+        out[:, 6] = np.where(c_on, cy, S[1])
+        out[:, 7] = np.where(c_on, have.astype(float), 1.0)
+        return out
+
+    def infos(self) -> dict[str, np.ndarray]:
+        return {"t": self.K * self.Tc, "fell": self.FELL.copy(),
+                "distance_to_goal": self.D.copy(), "applied_action": self.U.copy()}
+
+    def close(self) -> None:
+        self.stepper.close()
+
+
+def _spaces(core: _Core) -> tuple[spaces.Box, spaces.Box]:
+    obs = spaces.Box(-np.inf, np.inf, shape=(8,), dtype=np.float64)
+    act = spaces.Box(-core.a_max, core.a_max, shape=(2,), dtype=np.float64)
+    return obs, act
+
+
+class GyroverEnv(gym.Env):
+    """One Gyrover environment (the specification is the module docstring)."""
+
+    metadata = {"render_modes": []}
+    env_id = ""
+
+    def __init__(self, task: str, controller: str, render_mode: str | None = None,
+                 **kwargs: Any) -> None:
+        if render_mode is not None:
+            raise ValueError("no render mode: use `gyrover animate` on a recorded run")
+        self._core = _Core(task, controller, 1, **kwargs)
+        self.observation_space, self.action_space = _spaces(self._core)
+        self.render_mode = None
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        c = self._core
+        if seed is not None:
+            c.seed([seed])
+        c.reset(np.ones(1, dtype=bool))
+        self._np_random = c.rngs[0]  # env.np_random is the generator the starts come from
+        return c.observations()[0], {k: v[0] for k, v in c.infos().items()}
+
+    def step(self, action):
+        c = self._core
+        r, term, trunc = c.step(np.asarray(action, dtype=float)[None], np.ones(1, dtype=bool))
+        return (c.observations()[0], float(r[0]), bool(term[0]), bool(trunc[0]),
+                {k: v[0] for k, v in c.infos().items()})
+
+    def close(self) -> None:
+        self._core.close()
+
+
+class GyroverVectorEnv(VectorEnv):
+    """``num_envs`` Gyrover environments stepped by one compiled call (module docstring)."""
+
+    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
+
+    def __init__(self, task: str, controller: str, num_envs: int = 1,
+                 render_mode: str | None = None, **kwargs: Any) -> None:
+        if render_mode is not None:
+            raise ValueError("no render mode: use `gyrover animate` on a recorded run")
+        if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
+            raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
+        self.num_envs = num_envs
+        self._core = _Core(task, controller, num_envs, **kwargs)
+        self.single_observation_space, self.single_action_space = _spaces(self._core)
+        self.observation_space = batch_space(self.single_observation_space, num_envs)
+        self.action_space = batch_space(self.single_action_space, num_envs)
+        self._autoreset = np.zeros(num_envs, dtype=bool)
+        self.render_mode = None
+
+    def reset(self, *, seed: int | list[int | None] | None = None,
+              options: dict | None = None):
+        c = self._core
+        if seed is not None:
+            seeds = ([seed + i for i in range(self.num_envs)] if isinstance(seed, int)
+                     else list(seed))
+            if len(seeds) != self.num_envs:
+                raise ValueError(f"need {self.num_envs} seeds, got {len(seeds)}")
+            c.seed(seeds)
+            self._np_random, self._np_random_seed = seeding.np_random(
+                seed if isinstance(seed, int) else None)
+        everyone = np.ones(self.num_envs, dtype=bool)
+        c.reset(everyone)
+        self._autoreset[:] = False
+        return c.observations(), self._infos(everyone)
+
+    def _infos(self, mask: np.ndarray) -> dict[str, np.ndarray]:
+        out: dict[str, np.ndarray] = {}
+        for k, v in self._core.infos().items():
+            out[k] = v
+            out[f"_{k}"] = mask.copy()
+        return out
+
+    def step(self, actions):
+        c = self._core
+        again = self._autoreset.copy()
+        if again.any():
+            c.reset(again)
+        r, term, trunc = c.step(actions, ~again)
+        self._autoreset = term | trunc
+        return (c.observations(), r, term, trunc, self._infos(np.ones(self.num_envs, bool)))
+
+    def close_extras(self, **kwargs: Any) -> None:
+        self._core.close()
+
+
+def _single(task: str, controller: str, env_id: str):
+    class _E(GyroverEnv):
+        __doc__ = f"``{env_id}``: " + (GyroverEnv.__doc__ or "")
+
+        def __init__(self, render_mode: str | None = None, **kwargs: Any) -> None:
+            super().__init__(task, controller, render_mode=render_mode, **kwargs)
+
+    return _E
+
+
+def _vector(task: str, controller: str, env_id: str):
+    class _V(GyroverVectorEnv):
+        __doc__ = f"``{env_id}`` (vector): " + (GyroverVectorEnv.__doc__ or "")
+
+        def __init__(self, num_envs: int = 1, render_mode: str | None = None,
+                     **kwargs: Any) -> None:
+            super().__init__(task, controller, num_envs=num_envs, render_mode=render_mode,
+                             **kwargs)
+
+    return _V
+
+
+BalanceEnv = _single("balance", "paper", "gyrover/Balance-v0")
+PositionEnv = _single("position", "paper", "gyrover/Position-v0")
+LineEnv = _single("line", "paper", "gyrover/Line-v0")
+BalanceVectorEnv = _vector("balance", "paper", "gyrover/Balance-v0")
+PositionVectorEnv = _vector("position", "paper", "gyrover/Position-v0")
+LineVectorEnv = _vector("line", "paper", "gyrover/Line-v0")
+for _c, _n in ((BalanceEnv, "BalanceEnv"), (PositionEnv, "PositionEnv"), (LineEnv, "LineEnv"),
+               (BalanceVectorEnv, "BalanceVectorEnv"), (PositionVectorEnv, "PositionVectorEnv"),
+               (LineVectorEnv, "LineVectorEnv")):
+    _c.__name__ = _c.__qualname__ = _n
+
+
+class ControllerPolicy:
+    """A gyrover control law used as a policy on observations of kind ``"state"`` or
+    ``"estimate"`` (the law's own input), one row per env.
+
+    The law's memory is initialised at the first call after :meth:`reset` (as the engine
+    does at sample 0); call :meth:`reset` with the env's reset mask (vector envs: the
+    envs that were reset).
+    """
+
+    def __init__(self, task: str, name: str, num_envs: int = 1, *, params=None,
+                 gains=None, ref: np.ndarray | None = None, control_period: float | None = None
+                 ) -> None:
+        from ..control import get_controller
+        from ..params import Params
+
+        self.c = get_controller(task, name)
+        self.pc = (params or Params()).as_array()
+        self.g = self.c.gain_vector(gains)
+        self.ref = np.zeros(1) if ref is None else np.asarray(ref, dtype=float)
+        self.n = num_envs
+        self.cs = np.zeros((self.c.n_memory, num_envs))
+        self.fresh = np.ones(num_envs, dtype=bool)
+        self.k = np.zeros(num_envs, dtype=np.int64)
+        self.Tc = control_period or ENV_CONTROL_PERIOD
+
+    def reset(self, mask: np.ndarray | None = None) -> None:
+        m = np.ones(self.n, dtype=bool) if mask is None else np.asarray(mask, dtype=bool)
+        self.fresh |= m
+        self.k[m] = 0
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        sh = np.ascontiguousarray(np.atleast_2d(obs).T)
+        pc = np.repeat(self.pc[:, None], self.n, 1)
+        g = np.repeat(self.g[:, None], self.n, 1)
+        rf = np.repeat(self.ref[:, None], self.n, 1)
+        if self.fresh.any():
+            cs0 = self.cs.copy()
+            self.c.init(sh, pc, g, rf, cs0)
+            self.cs[:, self.fresh] = cs0[:, self.fresh]
+            self.fresh[:] = False
+        u = np.zeros((2, self.n))
+        with np.errstate(all="ignore"):
+            self.c.law(self.k * self.Tc, sh, pc, g, rf, self.cs, u)
+        self.k += 1
+        return u.T.copy()
+
+
+register_envs()
