@@ -174,9 +174,9 @@ class _Core:
         ns, nem = self.robot.n_state, self.robot.n_em
         self.S = np.zeros((n_, ns))
         self.U = np.zeros((n_, 2))
-        self.PP = np.array(np.broadcast_to(sc.params.as_array(), (n_, 5)))
+        self.PP = np.tile(sc.params.as_array(), (n_, 1))
         hp = self.robot.hp
-        self.HP = np.array(np.broadcast_to(hp, (n_, hp.size)))
+        self.HP = np.tile(np.asarray(hp, dtype=float), (n_, 1))
         self.SEED = np.zeros(n_, dtype=np.uint64)
         self.EM = np.zeros((n_, nem))
         self.SH = np.zeros((n_, 8))
