@@ -141,9 +141,9 @@ def test_thin_uniform_disk_critical_speed_is_g_over_3R():
 
 
 def test_lean_not_controllable_through_u1_at_rest():
-    def lean_reachable(gd: float) -> bool:
+    def lean_reachable(gd: float, inputs=slice(0, 1)) -> bool:
         sys = linearize(beta=math.pi / 2, gamma_dot=gd)
-        Wc = control.ctrb(sys.A, sys.B[:, :1])
+        Wc = control.ctrb(sys.A, sys.B[:, inputs])
         lean = np.eye(4)[REDUCED_STATES.index("beta")]
         # lean direction inside the controllable subspace (range of Wc)?
         coef, *_ = np.linalg.lstsq(Wc, lean, rcond=None)
@@ -151,6 +151,7 @@ def test_lean_not_controllable_through_u1_at_rest():
 
     assert not lean_reachable(0.0)
     assert lean_reachable(5.0)
+    assert not lean_reachable(0.0, slice(0, 2))  # nor through both torques, linearly
     sys0 = linearize(beta=math.pi / 2, gamma_dot=0.0)
     assert np.linalg.matrix_rank(control.ctrb(sys0.A, sys0.B[:, :1])) < 4
 

@@ -177,6 +177,10 @@ class PlantStepper:
         return [(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:], strict=True) if b > a]
 
     def _run(self, fn, n: int, *args) -> None:
+        from ..batch import _LLVM_OPTIONS, _with_options
+
+        # compile (or load) with the engine's raised inlining threshold: an empty range
+        _with_options(fn, _LLVM_OPTIONS, 0, 0, *args)
         rs = self._ranges(n)
         if self._pool is None or len(rs) == 1:
             fn(0, n, *args)

@@ -143,8 +143,30 @@ def lqr_section(out: Path, quick: bool = False, progress=None):
              "ideal run from the same start.")
     sec.table(["law", "runs", "fell", "final |e| p50 [rad]", "J p50", "max |u| [N m]",
                "J ideal"], rows)
-    sec.text("Reproduce: `gyrover reproduce` (this section: "
-             "`python -c 'from gyrover.interop.compare import compare; print(compare())'`).")
+    sec.text("Reproduce: `gyrover reproduce`; this section alone: "
+             "`python -m gyrover.interop.compare --out DIR`.")
     if progress:
         progress()
     return sec
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m gyrover.interop.compare [--quick] [--out DIR]``: this section alone."""
+    import argparse
+
+    from ..report import Report
+
+    ap = argparse.ArgumentParser(prog="python -m gyrover.interop.compare",
+                                 description="LQR baseline against Prop. 1 (report section)")
+    ap.add_argument("--out", type=Path, default=Path("report-lqr"))
+    ap.add_argument("--quick", action="store_true")
+    a = ap.parse_args(argv)
+    a.out.mkdir(parents=True, exist_ok=True)
+    r = Report("LQR baseline against Prop. 1", "")
+    r.add(lqr_section(a.out, quick=a.quick))
+    print(r.write(a.out))
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())
