@@ -70,6 +70,8 @@ def test_continuous_control_from_cli(capsys):
         (["--set", "R=0"], "R"),
         (["--set", "k1=nan"], "finite"),
         (["--set", "x0=inf"], "finite"),
+        (["--set", "m=1e308"], "m g R"),  # finite, but m g R overflows
+        (["--set", "Ix=1e-320"], "1 / (Ix (Iz + m R^2))"),
         (["--set", "beta0=3.5"], "beta0"),
         (["--set", "beta0=0.1"], "fallen"),
         (["--set", "control_period=-1"], "control_period"),
@@ -127,3 +129,44 @@ def test_tracking_summary_agrees_with_the_last_csv_row(task, tmp_path, capsys):
         assert s["final_distance_to_line"] == pytest.approx(abs(y), abs=1e-15)
     assert s["time_to_goal"] is not None and 0 < s["time_to_goal"] <= 12
     assert not s["fell"]
+
+
+@pytest.mark.parametrize("args", [
+    ("balance", "--controller", "paper"),
+    ("balance", "--controller", "paper", "--set", "realism=paper"),
+])
+def test_engine_option_numpy_equals_numba(args, tmp_path, capsys):
+    # both engines run the same kernels with the same operations in the same order: the
+    # trajectories are equal bit for bit (docs/numerics.md)
+    outs = {}
+    for engine in ("numba", "numpy"):
+        code, out, err = run_cli(capsys, "run", *args, "--duration", "3", "--engine", engine,
+                                 "--json", "--out", str(tmp_path / engine))
+        assert code == 0, err
+        s = json.loads(out)
+        assert s["engine"] == engine
+        outs[engine] = s
+    assert outs["numba"]["final_state"] == outs["numpy"]["final_state"]
+    a = np.loadtxt(tmp_path / "numba" / "trajectory.csv", delimiter=",", skiprows=1)
+    b = np.loadtxt(tmp_path / "numpy" / "trajectory.csv", delimiter=",", skiprows=1)
+    np.testing.assert_array_equal(a, b)
+
+
+def test_unknown_engine_is_exit_2(capsys):
+    code, _, err = run_cli(capsys, "run", "balance", "--engine", "fortran")
+    assert code == 2 and err.count("\n") == 1
+
+
+def test_json_output_is_valid_json_even_where_a_figure_is_undefined(capsys):
+    # a run that never reaches its goal has no time to goal: null, never NaN
+    code, out, err = run_cli(capsys, "run", "position", "--duration", "0.5", "--json")
+    assert code == 0, err
+    s = json.loads(out, parse_constant=lambda c: pytest.fail(f"not JSON: {c}"))
+    assert s["time_to_goal"] is None
+
+
+def test_jsonable_replaces_non_finite_and_numpy():
+    from gyrover._json import dumps
+
+    text = dumps({"a": float("nan"), "b": np.float64(np.inf), "c": np.arange(2), "d": [1.5]})
+    assert json.loads(text) == {"a": None, "b": None, "c": [0, 1], "d": [1.5]}

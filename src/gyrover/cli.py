@@ -6,38 +6,24 @@ state, unreadable file) prints one line on stderr and exits with status 2.
 
 from __future__ import annotations
 
-import json
 import sys
 from pathlib import Path
 
 import click
 
+from ._json import dumps
 from .scenario import ScenarioError, load_scenario, parse_sets
+from .tasks import task_names
 
 __all__ = ["cli", "main"]
 
-TASKS = ("balance", "position", "line", "route")
+TASKS = task_names()
 
 
 class InputError(click.ClickException):
     """Bad user input: reported on one line, exit status 2."""
 
     exit_code = 2
-
-
-def _json_default(o):
-    import numpy as np
-
-    if isinstance(o, np.generic):
-        return o.item()
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    raise TypeError(type(o).__name__)
-
-
-def dumps(obj) -> str:
-    """JSON with numpy scalars and arrays converted."""
-    return json.dumps(obj, indent=2, default=_json_default)
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
@@ -56,8 +42,11 @@ def cli() -> None:
 @click.option("--seed", type=int, help="random seed")
 @click.option("--waypoints", help='route waypoints "x1,y1 x2,y2 ..."')
 @click.option("--out", type=click.Path(path_type=Path), help="write trajectory.csv, summary.json")
+@click.option("--engine", type=click.Choice(("numba", "numpy")), default="numba",
+              show_default=True, help="compiled engine, or the numpy reference loop")
 @click.option("--json", "as_json", is_flag=True, help="print the summary as JSON")
-def run(task, scenario, controller, duration, sets, seed, waypoints, out, as_json) -> None:
+def run(task, scenario, controller, duration, sets, seed, waypoints, out, engine,
+        as_json) -> None:
     """Simulate one run of TASK and summarise it."""
     from .run import run_scenario, write_outputs
 
@@ -72,7 +61,7 @@ def run(task, scenario, controller, duration, sets, seed, waypoints, out, as_jso
         sc = load_scenario(task, controller, file=scenario, overrides=overrides)
     except ScenarioError as e:
         raise InputError(str(e)) from None
-    result = run_scenario(sc)
+    result = run_scenario(sc, engine=engine)
     if out is not None:
         try:
             write_outputs(result, out)

@@ -2,7 +2,8 @@
 
 Specification
 -------------
-Plant: the torque model of eq. (1). Design model: :func:`gyrover.interop.linearize`
+Plant: the torque model of eq. (1). Design model: :func:`gyrover.linearize`
+(:func:`gyrover.control.linear.linear_model`)
 about the steady motion with steering rate ``alpha_dot_ref`` and wheel rate
 ``gamma_dot_ref`` (the lean ``beta_ref`` follows from the steady-turn relation, eq. 15
 with beta_ddot = 0; straight rolling, ``alpha_dot_ref = 0``: ``beta_ref = pi/2``), on
@@ -36,7 +37,7 @@ from pydantic import BaseModel, ConfigDict, Field, computed_field
 
 from .._jit import kernel
 from ..params import Params
-from .base import Controller, register
+from .base import Controller
 
 __all__ = ["LQRGains", "lqr_design", "lqr_gain_vector", "LQR"]
 
@@ -48,12 +49,11 @@ def lqr_design(params: Params, alpha_dot_ref: float, gamma_dot_ref: float,
     """(K (2, 4), x_ref (4,)) of the LQR about the steady motion (module docstring)."""
     import control
 
-    from ..interop.linearize import linearize
+    from .linear import linear_model
 
-    sys = linearize(beta=None, alpha_dot=alpha_dot_ref, gamma_dot=gamma_dot_ref,
-                    params=params)
-    K, _, _ = control.lqr(sys, Q, R)
-    op = sys.operating_point
+    A, B, _, _, op = linear_model(params, beta=None, alpha_dot=alpha_dot_ref,
+                                  gamma_dot=gamma_dot_ref)
+    K, _, _ = control.lqr(A, B, Q, R)
     return np.asarray(K, dtype=float), np.array([op["beta"], op["alpha_dot"], 0.0,
                                                  op["gamma_dot"]])
 
@@ -128,15 +128,13 @@ class _LQRController(Controller):
 
 
 assert _N_DESIGN == len(LQRGains.model_fields)
-LQR = register(
-    _LQRController(
-        task="balance",
-        name="lqr",
-        plant="torque",
-        gains=LQRGains,
-        law=_law,
-        init=_init,
-        n_memory=1,
-        describe="LQR (control.lqr) about rolling at gamma_dot_ref (baseline; keeps rolling)",
-    )
+LQR = _LQRController(
+    task="balance",
+    name="lqr",
+    plant="torque",
+    gains=LQRGains,
+    law=_law,
+    init=_init,
+    n_memory=1,
+    describe="LQR (control.lqr) about rolling at gamma_dot_ref (baseline; keeps rolling)",
 )

@@ -38,9 +38,11 @@ def lean_cost(t: np.ndarray, beta: np.ndarray, u1: np.ndarray, u2: np.ndarray,
 
 
 def _runs(name: str, T: float, realism: str = "ideal", **start) -> dict:
-    from ..experiments import run
+    from ..run import run_scenario
+    from ..scenario import load_scenario
 
-    r = run("balance", name, duration=T, control_period=1e-3, realism=realism, **start)
+    r = run_scenario(load_scenario("balance", name, overrides=dict(
+        duration=T, control_period=1e-3, realism=realism, **start)))
     res = r.result
     return {"fell": r.summary["fell"], "final_e": abs(r.summary["final_lean_error"]),
             "final_gd": r.summary["final_state"]["gamma_dot"],

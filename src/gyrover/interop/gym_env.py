@@ -252,7 +252,7 @@ class _Core:
         else:
             r = (d_prev - d) + self.Tc * (d <= self.tol)
             if self.task == "line":
-                from ..control.line import line_offset_k
+                from ..tasks.line import line_offset_k
 
                 off = np.abs(line_offset_k(np.ascontiguousarray(s[:, :8].T), self.sc.ref))
                 r = r - self.Tc * off
