@@ -6,7 +6,7 @@ registers itself on import.
 
 from __future__ import annotations
 
-from . import balance, balance_improved, line, position, route
+from . import balance, balance_improved, line, lqr, position, route
 from .base import Controller, UnknownControllerError
 
 __all__ = ["CONTROLLERS", "get_controller", "list_controllers"]
@@ -15,7 +15,7 @@ __all__ = ["CONTROLLERS", "get_controller", "list_controllers"]
 CONTROLLERS: dict[tuple[str, str], Controller] = {
     (c.task, c.name): c
     for c in (
-        balance.PAPER, balance_improved.IMPROVED,
+        balance.PAPER, balance_improved.IMPROVED, lqr.LQR,
         position.PAPER, position.PAPER_TANH, position.IMPROVED,
         line.PAPER, line.PAPER_TANH, line.IMPROVED,
         route.PAPER, route.IMPROVED,
