@@ -1,0 +1,344 @@
+"""The console's web app: the page, one WebSocket for telemetry and commands, downloads.
+
+:func:`create_console_app` builds a Starlette app around a
+:class:`~gyrover.system.console.backend.ConsoleBackend`. It can run on its own (see
+:mod:`gyrover.system.console.cli`) or be mounted in the communication server of the
+on-board system.
+
+Routes (all behind :class:`Guard`: Host, Origin, session):
+
+=================================  =====================================================
+``GET /?token=T``                  exchange the token for a session cookie, redirect
+``GET /``                          the page
+``GET /static/...``                its scripts (three.js vendored, works offline)
+``WS /ws``                         telemetry out (about 50 Hz, latest only), commands in
+``GET /api/params``                every run-time gain
+``GET /api/runs``                  the runs, with size and summary
+``GET /api/runs/{run}/log.mcap``   the flight log
+``GET /api/runs/{run}/trajectory.csv``, ``/api/runs/{run}/csv/{topic}.csv``  CSV export
+=================================  =====================================================
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import re
+import time
+from pathlib import Path
+from urllib.parse import parse_qs
+
+from starlette.applications import Starlette
+from starlette.datastructures import Headers
+from starlette.requests import Request
+from starlette.responses import (
+    FileResponse,
+    HTMLResponse,
+    JSONResponse,
+    PlainTextResponse,
+    RedirectResponse,
+    Response,
+)
+from starlette.routing import Mount, Route, WebSocketRoute
+from starlette.staticfiles import StaticFiles
+from starlette.websockets import WebSocket, WebSocketDisconnect
+
+from .backend import ConsoleBackend
+from .commands import CommandError, Drive, Heartbeat, TakeControl, parse_command
+from .flightlog import LogError, read_messages, topic_csv
+from .security import COOKIE, Sessions, allowed_hosts
+
+__all__ = ["create_console_app", "Guard", "Operators", "TELEMETRY_HZ"]
+
+STATIC = Path(__file__).parent / "static"
+TELEMETRY_HZ = 50.0
+_RUN_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,127}$")
+_TOPIC_NAME = re.compile(r"^[A-Za-z0-9_]{1,64}$")
+#: commands a watcher (not the driving operator) may send
+_WATCHER_OK = (Heartbeat, TakeControl)
+
+
+def _dumps(obj) -> str:
+    return json.dumps(obj, allow_nan=False, separators=(",", ":"))
+
+
+class Guard:
+    """ASGI middleware: Host check, Origin check, session check, for HTTP and WebSocket.
+
+    The one request let through without a session is ``GET /`` with a ``token`` query
+    parameter: the page route checks it and exchanges it for the cookie.
+    """
+
+    def __init__(self, app, sessions: Sessions, hosts: frozenset[str], scheme: str):
+        self.app, self.sessions, self.hosts = app, sessions, hosts
+        self.origins = frozenset(f"{scheme}://{h}" for h in hosts)
+
+    def authed(self, headers: Headers) -> bool:
+        auth = headers.get("authorization", "")
+        if auth.startswith("Bearer ") and self.sessions.check_token(auth[7:].strip()):
+            return True
+        cookies = {}
+        for part in headers.get("cookie", "").split(";"):
+            k, _, v = part.strip().partition("=")
+            cookies[k] = v
+        return self.sessions.valid(cookies.get(COOKIE))
+
+    async def __call__(self, scope, receive, send):
+        if scope["type"] not in ("http", "websocket"):
+            return await self.app(scope, receive, send)
+        headers = Headers(scope=scope)
+        ws = scope["type"] == "websocket"
+        deny = None
+        if headers.get("host") not in self.hosts:
+            deny = (400, "bad Host header")
+        elif (ws or scope.get("method") not in ("GET", "HEAD")) and \
+                headers.get("origin") not in self.origins:
+            deny = (403, "cross-origin request refused")
+        elif not self.authed(headers):
+            q = parse_qs(scope.get("query_string", b"").decode(errors="replace"))
+            if not (scope["path"] == "/" and not ws and "token" in q):
+                deny = (401, "a valid access token is needed (open the URL printed at start)")
+        if deny is None:
+            return await self.app(scope, receive, send)
+        resp = PlainTextResponse(deny[1] + "\n", status_code=deny[0])
+        if ws:
+            await WebSocket(scope, receive, send).send_denial_response(resp)
+        else:
+            await resp(scope, receive, send)
+
+
+class Operators:
+    """Who is connected and who drives: one driving operator at a time, the others watch."""
+
+    def __init__(self):
+        self.driver: int | None = None
+        self.conns: dict[int, WebSocket] = {}
+        self._n = 0
+
+    def join(self, ws: WebSocket) -> int:
+        self._n += 1
+        self.conns[self._n] = ws
+        if self.driver is None:
+            self.driver = self._n
+        return self._n
+
+    def leave(self, cid: int) -> bool:
+        """Forget ``cid``; True if it was driving."""
+        self.conns.pop(cid, None)
+        if self.driver == cid:
+            self.driver = None
+            return True
+        return False
+
+    def role(self, cid: int) -> str:
+        return "driver" if self.driver == cid else "watcher"
+
+
+def create_console_app(backend: ConsoleBackend, *, token: str, host: str, port: int,
+                       tls: bool = False, runs_root: Path | None = None,
+                       max_msgs_per_s: float = 200.0) -> Starlette:
+    """The console as a Starlette app.
+
+    Parameters
+    ----------
+    backend : ConsoleBackend
+        The robot: telemetry source, command sink.
+    token : str
+        This start's access token.
+    host, port : str, int
+        The address the server listens on (for the Host and Origin checks).
+    tls : bool
+        Served over HTTPS (then the cookie is ``Secure``).
+    runs_root : Path, optional
+        The directory of the runs (default: the parent of ``backend.run_dir``); nothing
+        outside it is ever served.
+    max_msgs_per_s : float
+        Rate limit of commands per connection (beyond: an error reply, nothing applied).
+    """
+    sessions = Sessions(token)
+    hosts = allowed_hosts(host, port)
+    root = Path(runs_root if runs_root is not None else Path(backend.run_dir).parent).resolve()
+    ops = Operators()
+
+    async def page(request: Request) -> Response:
+        tok = request.query_params.get("token")
+        if tok is not None:
+            if not sessions.check_token(tok):
+                return PlainTextResponse("wrong access token\n", status_code=401)
+            r = RedirectResponse("/", status_code=303)
+            r.set_cookie(COOKIE, sessions.issue(), httponly=True, samesite="strict",
+                         secure=tls, path="/")
+            return r
+        html = (STATIC / "index.html").read_text()
+        return HTMLResponse(html, headers={
+            "Cache-Control": "no-store",
+            "Content-Security-Policy": "default-src 'self'; connect-src 'self'; "
+                                       "img-src 'self' data:; style-src 'self'; "
+                                       "frame-ancestors 'none'",
+            "X-Frame-Options": "DENY", "Referrer-Policy": "no-referrer"})
+
+    async def params(request: Request) -> Response:
+        return JSONResponse(backend.describe_params())
+
+    def run_path(name: str) -> Path:
+        if not _RUN_NAME.match(name) or ".." in name:
+            raise LookupError
+        p = (root / name).resolve()
+        if p.parent != root or not (p / "log.mcap").is_file():
+            raise LookupError
+        return p
+
+    async def runs(request: Request) -> Response:
+        out = []
+        cur = Path(backend.run_dir).resolve()
+        for d in sorted(root.iterdir()) if root.is_dir() else []:
+            f = d / "log.mcap"
+            if d.is_dir() and f.is_file() and _RUN_NAME.match(d.name):
+                summary = None
+                if (d / "summary.json").is_file():
+                    try:
+                        summary = json.loads((d / "summary.json").read_text())
+                    except (OSError, ValueError):
+                        summary = None
+                st = f.stat()
+                out.append({"run": d.name, "current": d.resolve() == cur, "bytes": st.st_size,
+                            "modified": st.st_mtime, "summary": summary})
+        return Response(_dumps(out), media_type="application/json")
+
+    def not_found() -> Response:
+        return PlainTextResponse("no such run or file\n", status_code=404)
+
+    async def log_file(request: Request) -> Response:
+        try:
+            d = run_path(request.path_params["run"])
+        except LookupError:
+            return not_found()
+        return FileResponse(d / "log.mcap", media_type="application/octet-stream",
+                            filename=f"{d.name}.mcap")
+
+    async def trajectory_csv(request: Request) -> Response:
+        from ...sim import COLUMNS
+
+        try:
+            d = run_path(request.path_params["run"])
+        except LookupError:
+            return not_found()
+
+        def build() -> str:
+            lines = [",".join(COLUMNS)]
+            for _t, m in read_messages(d / "log.mcap", ["/state"]):
+                lines.append(",".join(repr(float(m[c])) for c in COLUMNS))
+            return "\n".join(lines) + "\n"
+
+        try:
+            text = await asyncio.to_thread(build)
+        except LogError as e:
+            return PlainTextResponse(f"{e}\n", status_code=422)
+        return Response(text, media_type="text/csv", headers={
+            "Content-Disposition": f'attachment; filename="{d.name}-trajectory.csv"'})
+
+    async def csv_topic(request: Request) -> Response:
+        try:
+            d = run_path(request.path_params["run"])
+        except LookupError:
+            return not_found()
+        topic = request.path_params["topic"]
+        if not _TOPIC_NAME.match(topic):
+            return not_found()
+        try:
+            text = await asyncio.to_thread(topic_csv, d / "log.mcap", "/" + topic.replace("_", "/"))
+        except LogError as e:
+            return PlainTextResponse(f"{e}\n", status_code=422)
+        return Response(text, media_type="text/csv", headers={
+            "Content-Disposition": f'attachment; filename="{d.name}-{topic}.csv"'})
+
+    async def ws_endpoint(ws: WebSocket) -> None:
+        await ws.accept()
+        cid = ops.join(ws)
+        run = Path(backend.run_dir).name
+        await ws.send_text(_dumps({"type": "hello", "conn": cid, "role": ops.role(cid),
+                                   "run": run, "telemetry_hz": TELEMETRY_HZ,
+                                   "params": backend.describe_params()}))
+        closed = asyncio.Event()
+
+        async def sender() -> None:
+            # the latest sample only, at the console's own rate: a slow browser loses
+            # frames, it never slows the robot
+            last, role = None, None
+            period = 1.0 / TELEMETRY_HZ
+            while not closed.is_set():
+                t0 = time.monotonic()
+                m = backend.latest()
+                r = ops.role(cid)
+                if r != role:
+                    role = r
+                    await ws.send_text(_dumps({"type": "role", "role": r}))
+                if m is not None and m.get("seq") != last:
+                    last = m.get("seq")
+                    try:
+                        await ws.send_text(_dumps({"type": "telemetry", **m}))
+                    except ValueError:  # a non-finite number: never sent as NaN
+                        pass
+                await asyncio.sleep(max(0.0, period - (time.monotonic() - t0)))
+
+        task = asyncio.create_task(sender())
+        budget, t_budget = max_msgs_per_s, time.monotonic()
+        try:
+            while True:
+                text = await ws.receive_text()
+                now = time.monotonic()
+                budget = min(max_msgs_per_s, budget + (now - t_budget) * max_msgs_per_s)
+                t_budget = now
+                mid = None
+                try:
+                    if budget < 1.0:
+                        raise CommandError("rate limit: too many commands")
+                    budget -= 1.0
+                    if len(text) > 65536:
+                        raise CommandError("command too long")
+                    try:
+                        obj = json.loads(text)
+                    except ValueError:
+                        raise CommandError("not JSON") from None
+                    if isinstance(obj, dict):
+                        mid = obj.pop("id", None)
+                        mid = mid if isinstance(mid, int) else None
+                    cmd = parse_command(obj)
+                    if isinstance(cmd, TakeControl):
+                        if ops.driver not in (None, cid):
+                            raise CommandError("another operator is driving")
+                        ops.driver = cid
+                        reply = {"role": "driver"}
+                    elif ops.role(cid) != "driver" and not isinstance(cmd, _WATCHER_OK):
+                        raise CommandError("watching only: another operator is driving")
+                    else:
+                        reply = backend.submit(cmd)
+                    await ws.send_text(_dumps({"type": "reply", "id": mid, "ok": True,
+                                               **reply}))
+                except CommandError as e:
+                    await ws.send_text(_dumps({"type": "reply", "id": mid, "ok": False,
+                                               "error": str(e)}))
+        except WebSocketDisconnect:
+            pass
+        finally:
+            closed.set()
+            task.cancel()
+            if ops.leave(cid):  # the driver is gone: dead-man
+                try:
+                    backend.submit(Drive(type="drive", speed=0.0, turn=0.0))
+                except CommandError:
+                    pass
+
+    routes = [
+        Route("/", page),
+        Route("/api/params", params),
+        Route("/api/runs", runs),
+        Route("/api/runs/{run}/log.mcap", log_file),
+        Route("/api/runs/{run}/trajectory.csv", trajectory_csv),
+        Route("/api/runs/{run}/csv/{topic}.csv", csv_topic),
+        WebSocketRoute("/ws", ws_endpoint),
+        Mount("/static", StaticFiles(directory=STATIC, follow_symlink=False), name="static"),
+    ]
+    app = Starlette(routes=routes)
+    app.add_middleware(Guard, sessions=sessions, hosts=hosts, scheme="https" if tls else "http")
+    return app

@@ -1,0 +1,388 @@
+"""A stand-in live robot for the console: the simulator stepped in real time in one thread.
+
+The on-board system of issue 12 (sensor server, controller, communication server in
+separate processes) is where the console belongs; this backend lets the console run,
+and be tested, on its own: it implements the console's backend interface
+(:class:`~gyrover.system.console.backend.ConsoleBackend`) with the project's own laws
+and plant kernels, stepped by the reference loop of :func:`gyrover.sim.rollout_numpy`
+for one run, on the ideal robot:
+
+* balance: ``balance/improved`` (torque plant, eq. 1);
+* goto, line, route: ``position/improved``, ``line/improved``, ``route/improved``
+  (velocity plant, eq. 18);
+* manual: the joysticks steer a goal carried ahead of the robot, which the improved
+  position law follows at the commanded speed (``v_cruise`` = ``|speed| v_max``);
+  a goal ``lookahead_m`` ahead in the direction ``alpha + turn * pi/2``. Letting go
+  (all axes 0) or no drive message for ``deadman_s`` falls back to balance;
+* safe-stop: wheel and steering rates ramp to zero, the robot lays itself onto its side
+  (an ending, not a fall); e-stop: motors off at once.
+
+The loop runs at ``control_period`` (20 ms by default: the numpy reference loop costs
+about 1.3 ms per period here; issue 12's controller runs at 1 ms) against absolute
+monotonic deadlines; every sample is published as telemetry and written to the flight
+log (``/state``), with every operator command (``/operator/drive``, ``/command``) and
+event (``/event``).
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+from pydantic import BaseModel, ValidationError
+
+from ...control import get_controller
+from ...model import STATE_NAMES
+from ...params import Params
+from ...sim import COLUMNS, DEFAULT_BETA_MIN, _rk4, ideal_robot
+from ...tasks import get_task
+from .commands import (
+    CommandError,
+    Drive,
+    EStop,
+    Goto,
+    Heartbeat,
+    Line,
+    Preset,
+    Reset,
+    Route,
+    SafeStop,
+    SetMode,
+    SetParams,
+)
+from .flightlog import FlightLog
+
+__all__ = ["LiveSim", "TOPICS", "PRESETS"]
+
+_NUM = "number"
+TOPICS: dict[str, dict[str, str]] = {
+    "/state": {**{c: _NUM for c in COLUMNS}, "mono_ns": "integer", "seq": "integer",
+               "mode": "string"},
+    "/operator/drive": {"t": _NUM, "mono_ns": "integer", "speed": _NUM, "turn": _NUM,
+                        "v_cmd": _NUM, "goal_x": _NUM, "goal_y": _NUM},
+    "/command": {"t": _NUM, "mono_ns": "integer", "command": "object", "ok": "boolean",
+                 "error": "string"},
+    "/event": {"t": _NUM, "mono_ns": "integer", "event": "string", "mode": "string"},
+}
+
+#: The paper's three experiments (Sec. 7.1-7.3): start state and command.
+PRESETS: dict[str, dict] = {
+    "balance": {"start": {}, "command": {"type": "mode", "mode": "balance"}},
+    "position": {"start": {"x0": 3.0, "y0": 4.0, "beta0": math.pi / 2, "alpha_dot0": 0.0,
+                           "gamma_dot0": 0.0},
+                 "command": {"type": "goto", "x": 0.0, "y": 0.0}},
+    "line": {"start": {"x0": 0.0, "y0": -0.3, "beta0": math.pi / 2, "alpha_dot0": 0.0,
+                       "gamma_dot0": 0.0},
+             "command": {"type": "line", "x1": 0.0, "y1": 0.0, "x2": 5.0, "y2": 0.0}},
+}
+
+_TASK_OF = {"balance": "balance", "manual": "position", "goto": "position", "line": "line",
+            "route": "route"}
+
+
+class LiveSim:
+    """The simulated robot in real time, behind the console's backend interface.
+
+    Parameters
+    ----------
+    run_dir : Path
+        Directory of this run (created): the flight log ``log.mcap`` goes there.
+    control_period : float
+        Control sample period [s]; also the telemetry period.
+    max_step : float
+        Largest RK4 step [s] within a period.
+    time_scale : float
+        Simulated seconds per real second (1: real time).
+    v_max : float
+        Manual drive speed at full stick [m/s].
+    deadman_s : float
+        Manual mode falls back to balance after this long without a drive message [s].
+    """
+
+    def __init__(self, run_dir: Path, *, control_period: float = 0.02, max_step: float = 0.005,
+                 time_scale: float = 1.0, v_max: float = 1.0, lookahead_m: float = 1.0,
+                 deadman_s: float = 0.5, beta_min: float = DEFAULT_BETA_MIN):
+        if not (control_period > 0 and max_step > 0 and time_scale > 0 and v_max > 0
+                and deadman_s > 0):
+            raise ValueError("control_period, max_step, time_scale, v_max, deadman_s must be > 0")
+        self.run_dir = Path(run_dir)
+        self.run_dir.mkdir(parents=True, exist_ok=True)
+        self.params = Params()
+        self._pp = self.params.as_array().reshape(-1, 1)
+        self.Tc, self.time_scale = float(control_period), float(time_scale)
+        self.n_sub = max(1, math.ceil(control_period / max_step - 1e-9))
+        self.v_max, self.lookahead, self.deadman = float(v_max), float(lookahead_m), deadman_s
+        self.beta_min = beta_min
+        self._ctrl = {m: get_controller(t, "improved") for m, t in _TASK_OF.items()}
+        self._gains: dict[str, BaseModel] = {t: self._ctrl[m].gains()
+                                             for m, t in _TASK_OF.items()}
+        self.log = FlightLog(self.run_dir / "log.mcap", TOPICS)
+        self._lock = threading.RLock()
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._latest: dict | None = None
+        self.stats = {"overruns": 0, "rejected": 0, "deadman": 0, "steps": 0}
+        self._reset({})
+
+    # ----------------------------------------------------------------- state machine
+    def _reset(self, start: dict) -> None:
+        st = dict(get_task("balance").start)
+        st.update(start)
+        if st.get("gamma_dot0") is None:
+            from ...control.balance import steady_turn_gamma_dot
+
+            st["gamma_dot0"] = steady_turn_gamma_dot(self.params, st["beta0"], st["alpha_dot0"])
+        self.t = 0.0
+        self.seq = 0
+        self._s = np.array([[st[f"{n}0"]] for n in STATE_NAMES], dtype=float)
+        self._u = np.zeros((2, 1))
+        self.ended: str | None = None  # "fell", "safe_stop", "estop"
+        self.goal: tuple[float, float] | None = None
+        self.line: tuple[float, float, float, float] | None = None
+        self.waypoints: list[tuple[float, float]] | None = None
+        self.drive = (0.0, 0.0)
+        self._drive_mono = 0.0
+        self._carrot: tuple[float, float] | None = None
+        self._safe_t0 = 0.0
+        self._set_mode("balance")
+
+    def _set_mode(self, mode: str, ref: np.ndarray | None = None) -> None:
+        self.mode = mode
+        if mode in _TASK_OF:
+            c = self._ctrl[mode]
+            self._c = c
+            self._robot = ideal_robot(c.plant)
+            self._g = c.gain_vector(self._gains[c.task]).reshape(-1, 1)
+            self._ref = (np.zeros((1, 1)) if ref is None else ref.reshape(-1, 1))
+            self._cs = np.zeros((c.n_memory, 1))
+            c.init(self._s, self._pp, self._g, self._ref, self._cs)
+        else:
+            self._c = None
+            self._robot = ideal_robot("velocity" if mode == "safe_stop" else "torque")
+        self._event(f"mode {mode}")
+
+    def _event(self, what: str) -> None:
+        self.log.write("/event", time.monotonic_ns(),
+                       {"t": self.t, "mono_ns": time.monotonic_ns(), "event": what,
+                        "mode": self.mode})
+
+    # ------------------------------------------------------------------- the backend
+    def submit(self, cmd: BaseModel) -> dict:
+        """Apply one validated command; raises :class:`CommandError` (nothing changes)."""
+        now = time.monotonic_ns()
+        with self._lock:
+            try:
+                reply = self._apply(cmd)
+            except CommandError as e:
+                self.stats["rejected"] += 1
+                if not isinstance(cmd, Drive | Heartbeat):
+                    self.log.write("/command", now, {"t": self.t, "mono_ns": now,
+                                                     "command": cmd.model_dump(), "ok": False,
+                                                     "error": str(e)})
+                raise
+            if not isinstance(cmd, Drive | Heartbeat):
+                self.log.write("/command", now, {"t": self.t, "mono_ns": now,
+                                                 "command": cmd.model_dump(), "ok": True,
+                                                 "error": ""})
+            return reply
+
+    def _apply(self, cmd: BaseModel) -> dict:
+        if isinstance(cmd, Heartbeat):
+            return {"server_ns": time.monotonic_ns()}
+        if isinstance(cmd, Reset):
+            self._reset({})
+            return {"mode": self.mode}
+        if isinstance(cmd, Preset):
+            p = PRESETS[cmd.name]
+            self._reset(p["start"])
+            from .commands import parse_command
+
+            return self._apply(parse_command(p["command"]))
+        if isinstance(cmd, EStop):
+            if self.mode != "estop":
+                self._set_mode("estop")
+            return {"mode": self.mode}
+        if self.ended is not None or self.mode == "estop":
+            raise CommandError(f"the run has ended ({self.ended or 'estop'}): reset first")
+        if isinstance(cmd, SetParams):
+            return self._set_params(cmd.values)
+        if isinstance(cmd, SafeStop):
+            self._safe_t0 = self.t
+            self._safe_from = (float(self._s[5, 0]), float(self._s[7, 0]))
+            self._set_mode("safe_stop")
+        elif isinstance(cmd, SetMode):
+            self._set_mode("balance")
+        elif isinstance(cmd, Goto):
+            self.goal, self.line, self.waypoints = (cmd.x, cmd.y), None, None
+            self._set_mode("goto", np.array([cmd.x, cmd.y]))
+        elif isinstance(cmd, Line):
+            if (cmd.x1, cmd.y1) == (cmd.x2, cmd.y2):
+                raise CommandError("line: P1 and P2 must differ")
+            self.goal, self.line, self.waypoints = None, (cmd.x1, cmd.y1, cmd.x2, cmd.y2), None
+            self._set_mode("line", np.array([cmd.x1, cmd.y1, cmd.x2, cmd.y2]))
+        elif isinstance(cmd, Route):
+            from ...control.route import route_ref
+
+            try:
+                ref = route_ref(np.array(cmd.waypoints, dtype=float))
+            except ValueError as e:
+                raise CommandError(f"route: {e}") from None
+            self.goal, self.line, self.waypoints = None, None, list(cmd.waypoints)
+            self._set_mode("route", ref)
+        elif isinstance(cmd, Drive):
+            self._drive(cmd)
+        return {"mode": self.mode}
+
+    def _drive(self, cmd: Drive) -> None:
+        now = time.monotonic()
+        self.drive = (cmd.speed, cmd.turn)
+        self._drive_mono = now
+        if cmd.speed == 0.0 and cmd.turn == 0.0:
+            if self.mode == "manual":  # let go: dead-man
+                self._set_mode("balance")
+            gx = gy = float("nan")
+            v = 0.0
+        else:
+            if self.mode != "manual":
+                self.goal = self.line = self.waypoints = None
+            v = abs(cmd.speed) * self.v_max
+            x, y, a = (float(self._s[i, 0]) for i in range(3))
+            heading = a + cmd.turn * 0.5 * math.pi + (math.pi if cmd.speed < 0 else 0.0)
+            gx, gy = x + self.lookahead * math.cos(heading), y + self.lookahead * math.sin(heading)
+            g = self._gains["position"].model_copy(update={"v_cruise": max(v, 0.05)})
+            self._carrot = (gx, gy)
+            if self.mode != "manual":
+                self._set_mode("manual", np.array([gx, gy]))
+            self._g = self._ctrl["manual"].gain_vector(g).reshape(-1, 1)
+            self._ref = np.array([[gx], [gy]])
+        mono = time.monotonic_ns()
+        self.log.write("/operator/drive", mono, {
+            "t": self.t, "mono_ns": mono, "speed": cmd.speed, "turn": cmd.turn, "v_cmd": v,
+            "goal_x": None if math.isnan(gx) else gx, "goal_y": None if math.isnan(gy) else gy})
+
+    def _set_params(self, values: dict[str, float]) -> dict:
+        """All or nothing: every key must be a gain of one of the laws, every value valid."""
+        new = dict(self._gains)
+        left = dict(values)
+        for task, gains in self._gains.items():
+            mine = {k: v for k, v in left.items() if k in type(gains).model_fields}
+            if mine:
+                try:
+                    new[task] = type(gains)(**{**gains.model_dump(), **mine})
+                except ValidationError as e:
+                    err = e.errors()[0]
+                    loc = ".".join(str(p) for p in err.get("loc", ())) or ",".join(mine)
+                    raise CommandError(f"{task} gains: {loc}: {err['msg']}") from None
+        unknown = sorted(k for k in left
+                         if not any(k in type(g).model_fields for g in self._gains.values()))
+        if unknown:
+            raise CommandError(f"unknown parameter {unknown[0]!r}")
+        self._gains = new
+        if self._c is not None and self.mode != "manual":
+            self._g = self._c.gain_vector(self._gains[self._c.task]).reshape(-1, 1)
+        self._event("params " + ",".join(f"{k}={v}" for k, v in sorted(values.items())))
+        return {"params": self.describe_params()}
+
+    def describe_params(self) -> dict:
+        """Every run-time gain: {task: {name: {value, description}}}."""
+        out: dict = {}
+        for task, g in self._gains.items():
+            fields = type(g).model_fields
+            out[task] = {k: {"value": float(v), "description": fields[k].description or ""}
+                         for k, v in g.model_dump().items()}
+        return out
+
+    def latest(self) -> dict | None:
+        """The newest telemetry sample (JSON-safe), or None before the first."""
+        return self._latest
+
+    # ---------------------------------------------------------------------- the loop
+    def _step(self) -> None:
+        s, u, c = self._s, self._u, self._c
+        if self.ended is None and self.mode == "manual" and \
+                time.monotonic() - self._drive_mono > self.deadman:
+            self.stats["deadman"] += 1
+            self._set_mode("balance")
+            c = self._c
+        if self.ended is None and self.mode == "estop":
+            u[:] = 0.0
+        elif self.mode == "safe_stop":
+            # rates ramp to zero over 3 s; the velocity plant holds them exactly (eq. 18)
+            f = max(0.0, 1.0 - (self.t - self._safe_t0) / 3.0)
+            u[0, 0], u[1, 0] = f * self._safe_from[0], f * self._safe_from[1]
+        elif c is not None and self.ended is None:
+            c.law(self.t, s, self._pp, self._g, self._ref, self._cs, u)
+        if self.ended is None:
+            self._robot.on_sample(self.t, s, u, self._robot.hp)
+        self._publish()
+        if self.ended is not None:
+            self.t += self.Tc
+            return
+        k = [np.empty_like(s) for _ in range(4)]
+        h = self.Tc / self.n_sub
+        with np.errstate(all="ignore"):
+            sn = s
+            for _ in range(self.n_sub):
+                sn = _rk4(self._robot.deriv, self._pp, self._robot.hp, sn, u, h, *k)
+        self.t += self.Tc
+        ok = bool(np.all(np.isfinite(sn))) and self.beta_min < sn[3, 0] < math.pi - self.beta_min
+        if ok:
+            self._s = sn
+        else:
+            self.ended = {"safe_stop": "safe_stop", "estop": "estop"}.get(self.mode, "fell")
+            self._event(f"ended {self.ended}")
+        if self.mode in ("goto", "route", "line") and self._goal_reached():
+            self._event("goal reached")
+            self._set_mode("balance")
+
+    def _goal_reached(self) -> bool:
+        x, y = float(self._s[0, 0]), float(self._s[1, 0])
+        tol = self._gains["position"].model_dump().get("goal_tolerance", 0.05)
+        end = (self.goal if self.mode == "goto" else
+               self.line[2:] if self.mode == "line" else self.waypoints[-1])
+        return math.hypot(x - end[0], y - end[1]) <= max(tol, 0.05)
+
+    def _publish(self) -> None:
+        s, u = self._s[:, 0], self._u[:, 0]
+        mono = time.monotonic_ns()
+        self.seq += 1
+        row = {"t": self.t, **{n: float(s[i]) for i, n in enumerate(STATE_NAMES)},
+               "u1": float(u[0]), "u2": float(u[1]), "mono_ns": mono, "seq": self.seq,
+               "mode": self.mode}
+        self.log.write("/state", mono, row)
+        self._latest = {
+            **row, "plant": self._robot.kind, "ended": self.ended, "goal": self.goal,
+            "line": self.line, "waypoints": self.waypoints, "carrot": self._carrot
+            if self.mode == "manual" else None, "drive": list(self.drive),
+            "camera": None, "stats": dict(self.stats)}
+        self.stats["steps"] += 1
+
+    def _run(self) -> None:
+        period_ns = int(self.Tc / self.time_scale * 1e9)
+        nxt = time.monotonic_ns()
+        while not self._stop.is_set():
+            with self._lock:
+                self._step()
+            nxt += period_ns
+            now = time.monotonic_ns()
+            if now > nxt + 5 * period_ns:  # a stall: count it, restart the deadlines
+                self.stats["overruns"] += 1
+                nxt = now
+            else:
+                self._stop.wait(max(0.0, (nxt - now) / 1e9))
+
+    def start(self) -> None:
+        """Start the real-time loop (a daemon thread)."""
+        self._thread = threading.Thread(target=self._run, name="gyrover-livesim", daemon=True)
+        self._thread.start()
+
+    def close(self) -> None:
+        """Stop the loop and close the log."""
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=2.0)
+        self._event("shutdown")
+        self.log.close()
