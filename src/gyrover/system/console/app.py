@@ -45,7 +45,7 @@ from starlette.websockets import WebSocket, WebSocketDisconnect
 
 from .backend import ConsoleBackend
 from .commands import CommandError, Drive, Heartbeat, TakeControl, parse_command
-from .flightlog import LogError, read_messages, topic_csv
+from .flightlog import LogError, read_messages, topic_csv, topic_file_name, topics_of
 from .security import COOKIE, Sessions, allowed_hosts
 
 __all__ = ["create_console_app", "Guard", "Operators", "TELEMETRY_HZ"]
@@ -246,7 +246,11 @@ def create_console_app(backend: ConsoleBackend, *, token: str, host: str, port: 
         if not _TOPIC_NAME.match(topic):
             return not_found()
         try:
-            text = await asyncio.to_thread(topic_csv, d / "log.mcap", "/" + topic.replace("_", "/"))
+            topics = await asyncio.to_thread(topics_of, d / "log.mcap")
+            match = [t for t in topics if topic_file_name(t) == topic]
+            if not match:
+                return not_found()
+            text = await asyncio.to_thread(topic_csv, d / "log.mcap", match[0])
         except LogError as e:
             return PlainTextResponse(f"{e}\n", status_code=422)
         return Response(text, media_type="text/csv", headers={
@@ -329,8 +333,12 @@ def create_console_app(backend: ConsoleBackend, *, token: str, host: str, port: 
                 except CommandError:
                     pass
 
+    async def favicon(request: Request) -> Response:
+        return Response(status_code=204)
+
     routes = [
         Route("/", page),
+        Route("/favicon.ico", favicon),
         Route("/api/params", params),
         Route("/api/runs", runs),
         Route("/api/runs/{run}/log.mcap", log_file),

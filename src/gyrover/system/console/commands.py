@@ -25,6 +25,7 @@ FIELD_LIMIT = 1000.0
 MAX_WAYPOINTS = 32
 
 Coord = Annotated[float, Field(ge=-FIELD_LIMIT, le=FIELD_LIMIT, allow_inf_nan=False)]
+Finite = Annotated[float, Field(allow_inf_nan=False)]
 Axis = Annotated[float, Field(ge=-1.0, le=1.0, allow_inf_nan=False)]
 
 
@@ -49,10 +50,10 @@ class Drive(_Cmd):
 
 
 class SetMode(_Cmd):
-    """Switch to a mode that needs no argument."""
+    """Switch to balance (the one mode that needs no argument)."""
 
     type: Literal["mode"]
-    mode: Literal["balance", "idle"]
+    mode: Literal["balance"]
 
 
 class Goto(_Cmd):
@@ -96,7 +97,7 @@ class SetParams(_Cmd):
     """Change gains or parameters at run time (all or nothing)."""
 
     type: Literal["set"]
-    values: Annotated[dict[str, float], Field(min_length=1, max_length=64)]
+    values: Annotated[dict[str, Finite], Field(min_length=1, max_length=64)]
 
 
 class Preset(_Cmd):
@@ -122,7 +123,7 @@ class Heartbeat(_Cmd):
     """The page's heartbeat: its monotonic clock [ms] for the link's clock offset."""
 
     type: Literal["heartbeat"]
-    client_ms: Annotated[float, Field(allow_inf_nan=False)] = 0.0
+    client_ms: Finite = 0.0
 
 
 Command = Annotated[
@@ -141,7 +142,10 @@ def parse_command(obj: object) -> BaseModel:
         return _ADAPTER.validate_python(obj)
     except ValidationError as e:
         err = e.errors()[0]
-        where = ".".join(str(p) for p in err.get("loc", ()) if p != obj.get("type"))
+        loc = list(err.get("loc", ()))
+        if loc and loc[0] == obj.get("type"):  # the union's tag comes first
+            loc = loc[1:]
+        where = ".".join(str(p) for p in loc)
         msg = err.get("msg", "invalid")
         if err.get("type") == "union_tag_invalid":
             msg = f"unknown command type {obj.get('type')!r}"

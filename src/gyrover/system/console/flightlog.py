@@ -23,7 +23,8 @@ from mcap.writer import CompressionType, Writer
 
 from ...sim import COLUMNS
 
-__all__ = ["FlightLog", "read_messages", "export_csv", "topic_csv", "LogError"]
+__all__ = ["FlightLog", "read_messages", "export_csv", "topic_csv", "topics_of", "topic_file_name",
+           "LogError"]
 
 
 class LogError(ValueError):
@@ -106,6 +107,29 @@ def read_messages(path: Path, topics: list[str] | None = None) -> Iterator[tuple
         raise LogError(f"{path}: not a readable flight log ({e})") from None
 
 
+def topic_file_name(topic: str) -> str:
+    """The CSV file name of a topic: ``/operator/drive`` -> ``operator_drive``."""
+    return topic.strip("/").replace("/", "_")
+
+
+def topics_of(path: Path) -> list[str]:
+    """The topics of a log, in the order their channels appear."""
+    out: list[str] = []
+    try:
+        with open(path, "rb") as f:
+            try:
+                for r in StreamReader(f).records:
+                    if isinstance(r, Channel) and r.topic not in out:
+                        out.append(r.topic)
+            except EndOfFile:
+                pass
+    except OSError as e:
+        raise LogError(f"{path}: cannot read ({e.strerror or e})") from None
+    except (McapError, ValueError) as e:
+        raise LogError(f"{path}: not a readable flight log ({e})") from None
+    return out
+
+
 def topic_csv(path: Path, topic: str) -> str:
     """One topic of the log as CSV text (header: the union of the fields, in order)."""
     rows = [m for _t, m in read_messages(path, [topic])]
@@ -125,10 +149,7 @@ def export_csv(path: Path, out_dir: Path) -> list[Path]:
     one ``<topic>.csv`` per topic into ``out_dir``; returns the files written."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    topics: list[str] = []
-    for t, _m in read_messages(path):
-        if t not in topics:
-            topics.append(t)
+    topics = topics_of(path)
     written = []
     traj = out_dir / "trajectory.csv"
     with open(traj, "w", newline="") as f:
@@ -138,7 +159,7 @@ def export_csv(path: Path, out_dir: Path) -> list[Path]:
             w.writerow([repr(float(m[c])) for c in COLUMNS])
     written.append(traj)
     for t in topics:
-        p = out_dir / (t.strip("/").replace("/", "_") + ".csv")
+        p = out_dir / (topic_file_name(t) + ".csv")
         p.write_text(topic_csv(path, t))
         written.append(p)
     return written

@@ -10,11 +10,11 @@ const DRIVE_HZ = 20, KEY_SPEED = 0.7, KEY_TURN = 0.6, PAD_DEAD = 0.12;
 const state = { ws: null, role: "-", latest: null, run: null, pick: null, nextId: 1, frames: 0, fpsT: performance.now(), keys: new Set(), lastDrive: [0, 0], params: null };
 
 const charts = new StripCharts($("plots"), [
-  { title: "lean \u03b2-\u03c0/2", unit: "rad", series: [{ key: "lean", color: "#4fb3ff" }] },
-  { title: "lean rate \u03b2\u0307", unit: "rad/s", series: [{ key: "beta_dot", color: "#06d6a0" }] },
-  { title: "steering rate \u03b1\u0307", unit: "rad/s", series: [{ key: "alpha_dot", color: "#ffd166" }] },
-  { title: "wheel rate \u03b3\u0307", unit: "rad/s", series: [{ key: "gamma_dot", color: "#c77dff" }] },
-  { title: "plant input u1, u2", unit: "N m | rad/s", series: [{ key: "u1", color: "#ff6b6b", label: "u1" }, { key: "u2", color: "#f4a261", label: "u2" }] },
+  { title: "lean \u03b2-\u03c0/2", unit: "rad", minSpan: 0.02, series: [{ key: "lean", color: "#4fb3ff" }] },
+  { title: "lean rate \u03b2\u0307", unit: "rad/s", minSpan: 0.05, series: [{ key: "beta_dot", color: "#06d6a0" }] },
+  { title: "steering rate \u03b1\u0307", unit: "rad/s", minSpan: 0.1, series: [{ key: "alpha_dot", color: "#ffd166" }] },
+  { title: "wheel rate \u03b3\u0307", unit: "rad/s", minSpan: 0.5, series: [{ key: "gamma_dot", color: "#c77dff" }] },
+  { title: "plant input u1, u2", unit: "N m | rad/s", minSpan: 0.2, series: [{ key: "u1", color: "#ff6b6b", label: "u1" }, { key: "u2", color: "#f4a261", label: "u2" }] },
 ], 10);
 const map = new MapView($("map"));
 let view3d = null;

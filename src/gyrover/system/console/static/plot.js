@@ -29,7 +29,8 @@ export class StripCharts {
         if (this.t[k] < t0) break;
         for (const s of row.series) { const v = this.data[s.key][k]; if (v < lo) lo = v; if (v > hi) hi = v; }
       }
-      if (!(hi > lo)) { hi = (isFinite(hi) ? hi : 0) + 1e-3; lo = hi - 2e-3; }
+      const span = row.minSpan || 1e-3;  // a flat signal is drawn flat, not magnified
+      if (!(hi - lo >= span)) { const mid = isFinite(hi) ? (hi + lo) / 2 : 0; hi = mid + span / 2; lo = mid - span / 2; }
       const pad = 0.08 * (hi - lo); lo -= pad; hi += pad;
       g.strokeStyle = "#26303a"; g.strokeRect(L, top, R - L, bot - top);
       g.fillStyle = "#8a96a3"; g.font = "11px sans-serif";
