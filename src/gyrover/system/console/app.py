@@ -184,25 +184,29 @@ def create_console_app(backend: ConsoleBackend, *, token: str, host: str, port: 
         if not _RUN_NAME.match(name) or ".." in name:
             raise LookupError
         p = (root / name).resolve()
-        if p.parent != root or not (p / "log.mcap").is_file():
-            raise LookupError
+        f = p / "log.mcap"
+        if p.parent != root or not f.is_file() or f.resolve().parent != p:
+            raise LookupError  # nothing through a symlink out of the runs directory
         return p
 
     async def runs(request: Request) -> Response:
         out = []
         cur = Path(backend.run_dir).resolve()
         for d in sorted(root.iterdir()) if root.is_dir() else []:
+            try:
+                d = run_path(d.name)  # the same rule as the downloads
+            except LookupError:
+                continue
             f = d / "log.mcap"
-            if d.is_dir() and f.is_file() and _RUN_NAME.match(d.name):
-                summary = None
-                if (d / "summary.json").is_file():
-                    try:
-                        summary = json.loads((d / "summary.json").read_text())
-                    except (OSError, ValueError):
-                        summary = None
-                st = f.stat()
-                out.append({"run": d.name, "current": d.resolve() == cur, "bytes": st.st_size,
-                            "modified": st.st_mtime, "summary": summary})
+            summary = None
+            if (d / "summary.json").is_file():
+                try:
+                    summary = json.loads((d / "summary.json").read_text())
+                except (OSError, ValueError):
+                    summary = None
+            st = f.stat()
+            out.append({"run": d.name, "current": d.resolve() == cur, "bytes": st.st_size,
+                        "modified": st.st_mtime, "summary": summary})
         return Response(_dumps(out), media_type="application/json")
 
     def not_found() -> Response:

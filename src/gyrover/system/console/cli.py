@@ -12,6 +12,7 @@ import ipaddress
 import json
 import math
 import os
+import signal
 import socket
 import sys
 import time
@@ -61,6 +62,16 @@ def serve(backend, *, host: str, port: int, runs_root: Path, tls_cert: Path | No
     token = new_token()
     app = create_console_app(backend, token=token, host=host, port=port, tls=tls,
                              runs_root=runs_root)
+    config = uvicorn.Config(app, log_level="warning", ssl_certfile=tls_cert, ssl_keyfile=tls_key,
+                            ws="websockets-sansio", lifespan="off", access_log=False)
+    server = uvicorn.Server(config)
+
+    def stop(*_a) -> None:
+        server.should_exit = True
+
+    # stop cleanly from the moment the URL is out (uvicorn installs its own handlers later)
+    signal.signal(signal.SIGTERM, stop)
+    signal.signal(signal.SIGINT, stop)
     hostpart = f"[{host}]" if ":" in host else host
     url = f"{'https' if tls else 'http'}://{hostpart}:{port}/?token={token}"
     print(f"console: {url}", file=out, flush=True)
@@ -69,13 +80,12 @@ def serve(backend, *, host: str, port: int, runs_root: Path, tls_cert: Path | No
         import webbrowser
 
         webbrowser.open(url)
-    config = uvicorn.Config(app, log_level="warning", ssl_certfile=tls_cert, ssl_keyfile=tls_key,
-                            ws="websockets-sansio", lifespan="off", access_log=False)
-    server = uvicorn.Server(config)
     if duration is not None:
         import threading
 
-        threading.Timer(duration, lambda: setattr(server, "should_exit", True)).start()
+        t = threading.Timer(duration, stop)
+        t.daemon = True
+        t.start()
     try:
         server.run(sockets=[sock])
     finally:
