@@ -2,8 +2,8 @@
 
 The on-board system's recorder (issue 12) owns the real flight log; this module writes
 the same kind of file for :class:`~gyrover.system.console.livesim.LiveSim`: one
-channel per topic, ``message_encoding = "json"`` with a JSON-Schema, small chunks so
-that a killed process loses at most one chunk. :func:`export_csv` writes
+channel per topic, ``message_encoding = "json"`` with a JSON-Schema, a chunk written
+out every 100 ms, so that a killed process loses at most that. :func:`export_csv` writes
 ``trajectory.csv`` (the columns of ``gyrover run``) plus one CSV per topic.
 """
 
@@ -13,6 +13,7 @@ import csv
 import io
 import json
 import threading
+import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -46,10 +47,14 @@ class FlightLog:
     topics : dict[str, dict[str, str]]
         Topic -> {field: JSON-Schema type}.
     chunk_size : int
-        Bytes per chunk (small: little is lost if the process dies).
+        Largest chunk [bytes].
+    flush_period : float
+        A chunk ends and reaches the file at least this often [s]: a reader of the live
+        file, or of the file of a killed process, misses at most this much.
     """
 
-    def __init__(self, path: Path, topics: dict[str, dict[str, str]], chunk_size: int = 32768):
+    def __init__(self, path: Path, topics: dict[str, dict[str, str]], chunk_size: int = 262144,
+                 flush_period: float = 0.1):
         self.path = Path(path)
         self._f = open(self.path, "wb")  # noqa: SIM115  (closed in close())
         self._w = Writer(self._f, chunk_size=chunk_size, compression=CompressionType.NONE)
@@ -62,6 +67,8 @@ class FlightLog:
             self._seq[topic] = 0
         self._lock = threading.Lock()
         self._closed = False
+        self._flush_every_ns = int(flush_period * 1e9)
+        self._last_flush = time.monotonic_ns()
 
     def write(self, topic: str, t_ns: int, msg: dict) -> None:
         """Append ``msg`` (JSON-safe, finite numbers) on ``topic`` at log time ``t_ns``."""
@@ -72,7 +79,10 @@ class FlightLog:
             self._seq[topic] += 1
             self._w.add_message(self._ch[topic], log_time=t_ns, data=data, publish_time=t_ns,
                                 sequence=self._seq[topic])
-            self._f.flush()
+            now = time.monotonic_ns()
+            if now - self._last_flush >= self._flush_every_ns:
+                self._w.flush()
+                self._last_flush = now
 
     def close(self) -> None:
         with self._lock:

@@ -1,0 +1,241 @@
+"""The console in a real browser: Debian's Chromium, headless, driven by Playwright, against
+the real ``gyrover console`` process on 127.0.0.1.
+
+Without Chromium these tests fail when ``CI=true`` (and are skipped elsewhere). Set
+``GYROVER_SCREENSHOTS=DIR`` to keep the screenshots they take.
+"""
+
+import json
+import math
+import os
+import shutil
+import time
+from pathlib import Path
+
+import pytest
+from console_proc import ConsoleProcess, wait_for
+
+from gyrover.sim import COLUMNS
+from gyrover.system.console.flightlog import read_messages
+
+CHROMIUM = "/usr/bin/chromium"
+ARGS = ["--no-sandbox", "--headless", "--disable-gpu", "--disable-background-networking",
+        "--disable-component-update", "--disable-sync", "--no-first-run"]
+
+
+@pytest.fixture(scope="module")
+def browser():
+    if not Path(CHROMIUM).exists():
+        if os.environ.get("CI") == "true":
+            pytest.fail(f"{CHROMIUM} is missing (apt-get install -y chromium)")
+        pytest.skip(f"{CHROMIUM} is missing")
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as pw:
+        b = pw.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+        yield b
+        b.close()
+
+
+@pytest.fixture(scope="module")
+def server(tmp_path_factory):
+    s = ConsoleProcess(tmp_path_factory.mktemp("runs"))
+    yield s
+    s.stop()
+
+
+@pytest.fixture
+def page(browser, server, tmp_path):
+    ctx = browser.new_context(viewport={"width": 1480, "height": 1000}, accept_downloads=True)
+    pg = ctx.new_page()
+    errors = []
+    pg.on("pageerror", lambda e: errors.append(str(e)))
+    pg.goto(server.url)
+    wait_for(lambda: readout(pg, "role-readout") == "driver", timeout=15)
+    yield pg
+    shots = os.environ.get("GYROVER_SCREENSHOTS")
+    if shots:
+        for p in tmp_path.glob("*.png"):
+            shutil.copy(p, Path(shots) / p.name)
+    ctx.close()
+    assert errors == []
+
+
+def readout(pg, testid) -> str:
+    return pg.get_by_test_id(testid).inner_text().strip()
+
+
+def number(pg, testid) -> float:
+    return float(readout(pg, testid))
+
+
+def fresh(pg, server):
+    """Back to a known start: reset, balance."""
+    pg.get_by_test_id("reset").click()
+    wait_for(lambda: readout(pg, "mode-readout") == "balance" and number(pg, "t-readout") < 2)
+
+
+def test_open_with_the_token_gets_an_httponly_session_and_live_plots(page, server, tmp_path):
+    assert page.url == server.base + "/"  # the token left the address bar
+    assert "gyrover_session" not in page.evaluate("document.cookie")  # HttpOnly
+    cookies = page.context.cookies()
+    assert any(c["name"] == "gyrover_session" and c["httpOnly"] for c in cookies)
+    for tid in ("mode-balance", "mode-goto", "mode-line", "mode-route", "estop", "lean-readout",
+                "wheel-rate-readout", "joystick-left", "joystick-right", "download-log", "map"):
+        assert page.get_by_test_id(tid).is_visible(), tid
+    time.sleep(2.5)
+    assert number(page, "fps-readout") >= 20  # frames drawn per second by the page
+    t0 = number(page, "t-readout")
+    time.sleep(1.0)
+    assert number(page, "t-readout") > t0 + 0.5  # telemetry is live
+    page.screenshot(path=tmp_path / "console-open.png")
+
+
+def test_drive_with_a_joystick_changes_heading_and_position_in_readouts_and_log(page, server,
+                                                                             tmp_path):
+    fresh(page, server)
+    page.get_by_test_id("mode-balance").click()
+    wait_for(lambda: readout(page, "mode-readout") == "balance")
+    a0, x0, y0 = (number(page, t) for t in ("heading-readout", "x-readout", "y-readout"))
+    box = page.get_by_test_id("joystick-left").bounding_box()
+    cx, cy = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
+    ns_start = time.monotonic_ns()  # one clock for every process on the machine
+    page.mouse.move(cx, cy)
+    page.mouse.down()
+    page.mouse.move(cx, cy - 55, steps=6)  # push the speed stick forward
+    wait_for(lambda: readout(page, "mode-readout") == "manual", timeout=3)
+    time.sleep(2.0)
+    page.keyboard.down("KeyA")  # and turn left from the keyboard while the stick drives
+    time.sleep(1.5)
+    page.screenshot(path=tmp_path / "console-drive.png")
+    a1, x1, y1 = (number(page, t) for t in ("heading-readout", "x-readout", "y-readout"))
+    page.mouse.up()
+    page.keyboard.up("KeyA")
+    wait_for(lambda: readout(page, "mode-readout") == "balance", timeout=3)  # let go: balance
+    time.sleep(0.3)  # the log's last chunk
+    ns_end = time.monotonic_ns()
+    assert a1 - a0 > 0.5  # turned left (alpha grows)
+    assert math.hypot(x1 - x0, y1 - y0) > 1.0
+    # the log holds the joystick commands and the robot's response to them
+    with page.expect_download() as dl:
+        page.get_by_test_id("download-log").click()
+    log = tmp_path / "log.mcap"
+    dl.value.save_as(log)
+    drives = [m for _t, m in read_messages(log, ["/operator/drive"])
+              if ns_start <= m["mono_ns"] <= ns_end]
+    assert len(drives) >= 40  # the page repeats a held stick at 20 Hz
+    assert max(m["speed"] for m in drives) > 0.5 and max(m["turn"] for m in drives) > 0.5
+    assert drives[-1]["speed"] == 0.0 and drives[-1]["turn"] == 0.0  # the let-go
+    manual = [m for _t, m in read_messages(log, ["/state"])
+              if m["mode"] == "manual" and ns_start <= m["mono_ns"] <= ns_end]
+    assert len(manual) > 100
+    assert manual[-1]["alpha"] - manual[0]["alpha"] > 0.5
+    assert math.hypot(manual[-1]["x"] - manual[0]["x"], manual[-1]["y"] - manual[0]["y"]) > 1.0
+
+
+def test_click_a_goal_on_the_map_and_see_it_reached(page, server, tmp_path):
+    fresh(page, server)
+    page.get_by_test_id("mode-goto").click()
+    box = page.get_by_test_id("map").bounding_box()
+    page.mouse.click(box["x"] + box["width"] * 0.8, box["y"] + box["height"] * 0.25)
+    wait_for(lambda: readout(page, "mode-readout") == "goto", timeout=3)
+    gx, gy = (float(v) for v in readout(page, "goal-readout").split(","))
+    x0, y0 = number(page, "x-readout"), number(page, "y-readout")
+    assert math.hypot(gx - x0, gy - y0) > 1.0  # a goal worth driving to
+    page.screenshot(path=tmp_path / "console-goto.png")
+    wait_for(lambda: readout(page, "mode-readout") == "balance", timeout=30)  # reached
+    time.sleep(0.3)  # the log's last chunk
+    # CLOCK_MONOTONIC is one clock for every process on the machine
+    hit = [m["mono_ns"] for _t, m in read_messages(server.log, ["/event"])
+           if m["event"] == "goal reached"][-1]
+    at = [m for _t, m in read_messages(server.log, ["/state"]) if m["mono_ns"] < hit][-1]
+    assert math.hypot(at["x"] - gx, at["y"] - gy) <= 0.06  # within the goal tolerance
+
+
+def test_estop_stops_the_motors_and_refuses_commands_until_reset(page, server):
+    fresh(page, server)
+    page.get_by_test_id("estop").click()
+    wait_for(lambda: readout(page, "mode-readout") == "estop", timeout=3)
+    page.get_by_test_id("mode-balance").click()
+    wait_for(lambda: "reset" in readout(page, "status-message"), timeout=3)
+    assert readout(page, "mode-readout") == "estop"
+    states = [m for _t, m in read_messages(server.log, ["/state"]) if m["mode"] == "estop"]
+    assert states and all(m["u1"] == 0.0 and m["u2"] == 0.0 for m in states)
+    page.get_by_test_id("reset").click()
+    wait_for(lambda: readout(page, "mode-readout") == "balance", timeout=3)
+
+
+def test_a_hidden_tab_lets_go_of_the_drive(page, server):
+    fresh(page, server)
+    page.keyboard.down("KeyW")
+    wait_for(lambda: readout(page, "mode-readout") == "manual", timeout=3)
+    # as the browser does when the tab goes to the background
+    page.evaluate("""Object.defineProperty(document, 'hidden', {value: true, configurable: true});
+                     document.dispatchEvent(new Event('visibilitychange'))""")
+    wait_for(lambda: readout(page, "mode-readout") == "balance", timeout=2)
+    page.keyboard.up("KeyW")
+
+
+def test_bad_gains_get_a_message_and_change_nothing(page, server):
+    before = page.context.request.get(server.base + "/api/params").json()
+    field = page.get_by_test_id("param-balance-kp")
+    for bad, words in (("abc", "finite"), ("-1", "kp")):
+        field.fill(bad)
+        page.get_by_test_id("params-apply").click()
+        wait_for(lambda w=words: w in readout(page, "params-message"), timeout=3)
+        assert page.context.request.get(server.base + "/api/params").json() == before
+    field.fill("45")
+    page.get_by_test_id("params-apply").click()
+    wait_for(lambda: readout(page, "params-message") == "applied", timeout=3)
+    now = page.context.request.get(server.base + "/api/params").json()
+    assert now["balance"]["kp"]["value"] == 45.0
+    page.get_by_test_id("param-balance-kp").fill(str(before["balance"]["kp"]["value"]))
+    page.get_by_test_id("params-apply").click()
+    wait_for(lambda: readout(page, "params-message") == "applied", timeout=3)
+
+
+def test_presets_and_downloads(page, server, tmp_path):
+    page.get_by_test_id("preset-position").click()  # Sec. 7.2: (3, 4) -> (0, 0)
+    wait_for(lambda: readout(page, "mode-readout") == "goto", timeout=3)
+    assert readout(page, "goal-readout") == "0.00, 0.00"
+    assert abs(number(page, "x-readout") - 3) < 0.3 and abs(number(page, "y-readout") - 4) < 0.3
+    with page.expect_download() as dl:
+        page.get_by_test_id("download-csv").click()
+    p = tmp_path / "trajectory.csv"
+    dl.value.save_as(p)
+    assert p.read_text().splitlines()[0] == ",".join(COLUMNS)
+    page.get_by_test_id("reset").click()
+    runs = page.get_by_test_id("runs").inner_text()
+    assert server.run_dir.name in runs
+
+
+def test_downloads_refuse_path_traversal(page, server):
+    req = page.context.request  # the browser's own session cookie
+    for path in ("/api/runs/..%2F..%2F..%2Fetc%2Fpasswd/log.mcap", "/api/runs/%2e%2e/log.mcap",
+                 f"/api/runs/{server.run_dir.name}/csv/..%2F..%2Fapp.csv",
+                 "/static/..%2Fapp.py", "/static/%2e%2e/%2e%2e/cli.py"):
+        r = req.get(server.base + path)
+        assert r.status in (400, 404), path
+        assert b"root:" not in r.body() and b"import" not in r.body()
+
+
+def test_a_wrong_token_is_refused_and_can_send_nothing(browser, server, tmp_path):
+    ctx = browser.new_context()
+    pg = ctx.new_page()
+    r = pg.goto(server.base + "/?token=not-the-token-at-all")
+    assert r.status == 401
+    assert pg.get_by_test_id("estop").count() == 0
+    # a WebSocket from this page is refused before any command could be sent
+    opened = pg.evaluate("""() => new Promise(res => {
+        const ws = new WebSocket(`ws://${location.host}/ws`);
+        ws.onopen = () => { ws.send(JSON.stringify({type: 'estop'})); res(true); };
+        ws.onerror = () => res(false);
+    })""")
+    assert opened is False
+    pg.screenshot(path=tmp_path / "console-401.png")
+    ctx.close()
+    time.sleep(0.5)
+    cmds = [m for _t, m in read_messages(server.log, ["/command"])]
+    assert all(c["command"]["type"] != "estop" or c["t"] < 0 for c in cmds[-3:])
+    st = json.loads(json.dumps([m for _t, m in read_messages(server.log, ["/state"])][-1]))
+    assert st["mode"] != "estop"
