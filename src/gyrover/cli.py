@@ -155,7 +155,7 @@ def _register_extensions() -> None:
     """Commands defined in other modules (studies: roa, sweep, robustness)."""
     import importlib
 
-    for mod in ("gyrover.cli_study",):
+    for mod in ("gyrover.cli_study", "gyrover.cli_system"):
         try:
             importlib.import_module(mod)
         except ModuleNotFoundError as e:

@@ -1,0 +1,181 @@
+"""Command line of the live system: ``gyrover robot`` and ``gyrover log info|export|replay``."""
+
+from __future__ import annotations
+
+import json
+import math
+import secrets
+import sys
+from pathlib import Path
+
+import click
+
+from .cli import InputError, cli, dumps
+from .scenario import ScenarioError, parse_sets
+
+__all__ = ["robot", "log"]
+
+MODES = ("idle", "manual", "balance", "position", "line", "route", "safe_stop")
+
+
+def _floats(text: str, n: int, what: str) -> tuple[float, ...]:
+    try:
+        v = tuple(float(x) for x in text.replace(" ", "").split(","))
+    except ValueError:
+        raise InputError(f"{what}: expected {n} comma-separated numbers, got {text!r}") from None
+    if len(v) != n or not all(math.isfinite(x) for x in v):
+        raise InputError(f"{what}: expected {n} finite comma-separated numbers, got {text!r}")
+    return v
+
+
+@cli.command()
+@click.option("--headless", is_flag=True, help="no console (the default for now)")
+@click.option("--mode", type=click.Choice(MODES), default="balance", show_default=True)
+@click.option("--controller", default="improved", show_default=True, help="law name")
+@click.option("--goal", help="position mode: x,y")
+@click.option("--line", "line_", help="line mode: x1,y1,x2,y2")
+@click.option("--waypoints", help='route mode: "x1,y1 x2,y2 ..."')
+@click.option("--duration", type=float, default=20.0, show_default=True, help="[s]")
+@click.option("--clock", type=click.Choice(("sim", "real")), default="sim", show_default=True)
+@click.option("--engine", type=click.Choice(("numpy", "numba")), default=None,
+              help="kernel execution (default: numpy for sim, numba for real)")
+@click.option("--set", "sets", multiple=True, metavar="KEY=VALUE", help="scenario key")
+@click.option("--seed", type=click.IntRange(min=0), help="random seed")
+@click.option("--log", "log_path", type=click.Path(path_type=Path), help="flight log (MCAP)")
+@click.option("--run-dir", type=click.Path(path_type=Path), help="run directory")
+@click.option("--port", type=click.IntRange(0, 65535), default=0, show_default=True,
+              help="communication server port on 127.0.0.1 (0: any free)")
+@click.option("--token", help="access token (default: random)")
+@click.option("--truth-every", type=click.IntRange(min=1), default=1, show_default=True)
+@click.option("--allow-faults", is_flag=True, help="accept fault injections (tests)")
+@click.option("--json", "as_json", is_flag=True, help="print the summary as JSON")
+def robot(headless, mode, controller, goal, line_, waypoints, duration, clock, engine, sets,
+          seed, log_path, run_dir, port, token, truth_every, allow_faults, as_json) -> None:
+    """Start the on-board programs (Sec. 7) as separate processes and run them."""
+    import tempfile
+
+    from pydantic import ValidationError
+
+    from .system.config import RunConfig, scenario_of
+    from .system.launcher import Launcher
+
+    try:
+        overrides = parse_sets(list(sets))
+    except ScenarioError as e:
+        raise InputError(str(e)) from None
+    if seed is not None:
+        overrides["seed"] = seed
+    overrides.setdefault("realism", "paper")
+    wp = None
+    if waypoints is not None:
+        try:
+            from .control.route import parse_waypoints
+
+            wp = tuple(tuple(map(float, p)) for p in parse_waypoints(waypoints))
+        except ValueError as e:
+            raise InputError(f"--waypoints: {e}") from None
+    if goal is not None and mode != "position" or line_ is not None and mode != "line" \
+            or wp is not None and mode != "route":
+        raise InputError("--goal goes with --mode position, --line with line, "
+                         "--waypoints with route")
+    rd = run_dir or Path(tempfile.mkdtemp(prefix="gyrover-run-"))
+    if log_path is not None:
+        log_path = log_path.resolve()
+        try:
+            log_path.parent.mkdir(parents=True, exist_ok=True)
+            log_path.touch()
+        except OSError as e:
+            raise InputError(f"cannot write {str(log_path)!r}: {e.strerror or e}") from None
+    try:
+        rd.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise InputError(f"cannot create {str(rd)!r}: {e.strerror or e}") from None
+    try:
+        cfg = RunConfig(
+            mode=mode, controller=controller,
+            goal=_floats(goal, 2, "--goal") if goal else None,
+            line=_floats(line_, 4, "--line") if line_ else None, waypoints=wp,
+            sets=overrides, clock=clock, engine=engine or ("numpy" if clock == "sim"
+                                                           else "numba"),
+            duration=duration, run_dir=str(rd.resolve()),
+            sock_dir=tempfile.mkdtemp(prefix="gyr-", dir="/tmp"),
+            log=str(log_path) if log_path else None, port=port,
+            token=token or secrets.token_urlsafe(24), truth_every=truth_every,
+            allow_faults=allow_faults)
+        scenario_of(cfg)  # every key checked here, before any process starts
+    except ValidationError as e:
+        err = e.errors()[0]
+        loc = ".".join(str(p) for p in err.get("loc", ())) or "value"
+        raise InputError(f"{loc}: {err.get('msg', '')}") from None
+    except ScenarioError as e:
+        raise InputError(str(e)) from None
+    if not as_json:
+        click.echo(f"run directory {cfg.run_dir}", err=True)
+    summary = Launcher(cfg).run()
+    if as_json:
+        click.echo(json.dumps(summary, indent=2, allow_nan=False, default=str))
+    else:
+        keys = ("ended", "fell", "t_end", "max_abs_lean_error", "final_distance_to_goal",
+                "recorded_messages", "wall_s")
+        click.echo(dumps({k: summary.get(k) for k in keys if k in summary}))
+    if summary.get("ended") in ("incomplete",):
+        sys.exit(1)
+
+
+@cli.group()
+def log() -> None:
+    """Read a flight log (MCAP): info, export to CSV, replay through a controller."""
+
+
+def _read_all(path: Path):
+    from .system.recorder import LogError, read_log
+
+    try:
+        return list(read_log(path))
+    except LogError as e:
+        raise InputError(str(e)) from None
+
+
+@log.command("info")
+@click.argument("file", type=click.Path(path_type=Path))
+@click.option("--json", "as_json", is_flag=True)
+def log_info(file: Path, as_json: bool) -> None:
+    """Topics, message counts and the time span of a flight log."""
+    msgs = _read_all(file)
+    topics: dict[str, int] = {}
+    t = [m.t for tp, m, _ in msgs if tp != "tf" and hasattr(m, "t")]
+    for tp, _, _ in msgs:
+        topics[tp] = topics.get(tp, 0) + 1
+    info = {"file": str(file), "messages": len(msgs), "topics": topics,
+            "t_first": min(t) if t else None, "t_last": max(t) if t else None}
+    click.echo(json.dumps(info, indent=2) if as_json else dumps(info))
+
+
+@log.command("export")
+@click.argument("file", type=click.Path(path_type=Path))
+@click.option("--out", type=click.Path(path_type=Path), required=True)
+def log_export(file: Path, out: Path) -> None:
+    """trajectory.csv (gyrover run's columns, from the true state) and one CSV per topic."""
+    from .system.export import export
+
+    msgs = _read_all(file)
+    try:
+        written = export(msgs, out)
+    except OSError as e:
+        raise InputError(f"cannot write to {str(out)!r}: {e.strerror or e}") from None
+    click.echo(json.dumps({"out": str(out), "files": written}, indent=2))
+
+
+@log.command("replay")
+@click.argument("file", type=click.Path(path_type=Path))
+@click.option("--json", "as_json", is_flag=True)
+def log_replay(file: Path, as_json: bool) -> None:
+    """Feed the recorded sensor frames to a controller; compare its commands."""
+    from .system.export import replay
+
+    msgs = _read_all(file)
+    try:
+        res = replay(msgs)
+    except ValueError as e:
+        raise InputError(str(e)) from None
+    click.echo(json.dumps(res, indent=2, allow_nan=False) if as_json else dumps(res))

@@ -1,0 +1,346 @@
+"""The communication server: the only program listening where the operator station can
+reach it (HTTP + one WebSocket, Starlette on uvicorn, 127.0.0.1 by default), and the relay
+of the tripod camera's fixes to the robot.
+
+Security: every request needs the run's access token (``Authorization: Bearer TOKEN``,
+the ``gyrover_session`` cookie that ``POST /api/session`` sets from it, or ``?token=`` on
+the WebSocket); a wrong or missing token gets 401 and nothing is forwarded. Supervising
+commands are rate limited per client (token bucket, ``rate_limit`` per second), must carry
+an increasing ``seq`` per client (a replay is rejected) and, once the clock offset is
+known from heartbeats, a station time ``mono_ns`` less than :data:`STALE_S` old. Every
+rejection is answered, counted and published as an event.
+
+Seam for the operator console (issue 13): :func:`create_app` ``(bridge, routes=[...])``
+builds the Starlette app; :class:`Bridge` is the bus side (``await bridge.command(msg)``,
+``bridge.telemetry()`` an asyncio queue of telemetry dicts at about 50 Hz, ``bridge.latest``).
+WebSocket ``/ws`` messages (JSON text): client -> server: a supervising command
+(``{"type": "mode"|"joystick"|"heartbeat"|"params_get"|"params_set"|"params_describe",
+"seq": n, ...}``, fields of :mod:`gyrover.system.messages`); server -> client:
+``{"type": "reply", ...}``, ``{"type": "telemetry", ...}``, ``{"type": "event", ...}``.
+``python -m gyrover.system.comm_server CONFIG`` runs the program and writes
+``<run>/comm.json`` with its URL.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import hmac
+import json
+import secrets
+import sys
+import threading
+import time
+from collections import deque
+from pathlib import Path
+
+import msgspec
+from starlette.applications import Starlette
+from starlette.requests import Request
+from starlette.responses import JSONResponse
+from starlette.routing import Route, WebSocketRoute
+from starlette.websockets import WebSocket, WebSocketDisconnect
+
+from . import messages as M
+from .config import RunConfig, load_config
+from .runtime import Program
+
+__all__ = ["Bridge", "create_app", "main", "STALE_S", "COOKIE"]
+
+STALE_S = 1.0
+COOKIE = "gyrover_session"
+TELEMETRY_HZ = 50.0
+_JSON = msgspec.json.Encoder()
+
+
+class _Bucket:
+    def __init__(self, rate: float) -> None:
+        self.rate, self.cap = rate, 2.0 * rate
+        self.level, self.t = self.cap, time.monotonic()
+
+    def take(self) -> bool:
+        now = time.monotonic()
+        self.level = min(self.cap, self.level + (now - self.t) * self.rate)
+        self.t = now
+        if self.level >= 1.0:
+            self.level -= 1.0
+            return True
+        return False
+
+
+class Bridge:
+    """The bus side of the communication server (thread-safe into asyncio)."""
+
+    def __init__(self, prog: Program, cfg: RunConfig) -> None:
+        self.prog, self.cfg = prog, cfg
+        self.loop: asyncio.AbstractEventLoop | None = None
+        self.waiters: dict[str, asyncio.Future] = {}
+        self.latest: dict = {"truth": None, "frame": None, "command": None, "status": None,
+                             "camera": None}
+        self.counters = {"accepted": 0, "rejected": 0, "unauthorized": 0, "rate_limited": 0,
+                         "replayed": 0, "stale": 0, "malformed": 0, "fault_refused": 0,
+                         "camera_relayed": 0}
+        self.clients: dict[str, dict] = {}
+        self.offsets: deque = deque(maxlen=20)
+        self.queues: set[asyncio.Queue] = set()
+        self.events: deque = deque(maxlen=200)
+        self._n = 0
+        bus = prog.bus
+        bus.subscribe("supervisor/reply", self._on_reply)
+        bus.subscribe("camera/fix", self._on_camera)
+        for topic, key in (("sim/truth", "truth"), ("sensor/frame", "frame"),
+                           ("actuator/command", "command"), ("status", "status")):
+            bus.subscribe(topic, lambda m, key=key: self.latest.__setitem__(key, m))
+        bus.subscribe("event", self._on_event)
+
+    # ---------------------------------------------------------------- bus callbacks
+    def _on_reply(self, m) -> None:
+        if isinstance(m, M.Reply) and self.loop is not None:
+            fut = self.waiters.get(m.id)
+            if fut is not None:
+                self.loop.call_soon_threadsafe(lambda: fut.done() or fut.set_result(m))
+
+    def _on_camera(self, m) -> None:
+        if isinstance(m, M.CameraFix):
+            self.latest["camera"] = m
+            self.counters["camera_relayed"] += 1
+            relay = msgspec.structs.replace(m, mono_ns=0)
+            self.prog.bus.put("robot/camera", relay)
+
+    def _on_event(self, m) -> None:
+        if isinstance(m, M.Event):
+            self.events.append(msgspec.to_builtins(m))
+
+    # ----------------------------------------------------------------- commands
+    def offset_ns(self) -> int | None:
+        """Station clock minus robot clock, estimated from heartbeats (median)."""
+        if not self.offsets:
+            return None
+        return sorted(self.offsets)[len(self.offsets) // 2]
+
+    def _reject(self, what: str, error: str, cid: str = "") -> M.Reply:
+        self.counters[what] += 1
+        self.counters["rejected"] += 1
+        self.prog.event("command_rejected", {"reason": what, "error": error})
+        return M.Reply(id=cid, ok=False, error=error)
+
+    async def submit(self, client: str, data: bytes | str) -> M.Reply:
+        """Check a station message (schema, rate, sequence, age) and forward it."""
+        st = self.clients.setdefault(client, {"seq": 0, "bucket": _Bucket(self.cfg.rate_limit)})
+        if not st["bucket"].take():
+            return self._reject("rate_limited", "rate limit exceeded")
+        try:
+            msg = M.decode_supervisor(data)
+        except M.MessageError as e:
+            return self._reject("malformed", f"malformed command: {e}")
+        if isinstance(msg, M.Fault) and not self.cfg.allow_faults:
+            return self._reject("fault_refused", "fault injection is off", msg.id)
+        if msg.seq <= st["seq"]:
+            return self._reject("replayed", f"seq {msg.seq} not after {st['seq']} (replayed "
+                                "or out of order)", msg.id)
+        now = M.now_ns()
+        if isinstance(msg, M.Heartbeat):
+            self.offsets.append(msg.station_ns - now)
+        off = self.offset_ns()
+        if off is not None and msg.mono_ns and (now + off - msg.mono_ns) * 1e-9 > STALE_S:
+            return self._reject("stale", f"stale command ({(now + off - msg.mono_ns) * 1e-9:.2f}"
+                                " s old)", msg.id)
+        st["seq"] = msg.seq
+        self._n += 1
+        msg.id = msg.id or f"c{self._n}"
+        if isinstance(msg, M.Fault):
+            self.prog.bus.put("fault", msg)
+            self.counters["accepted"] += 1
+            return M.Reply(id=msg.id, ok=True)
+        fut = self.loop.create_future()
+        self.waiters[msg.id] = fut
+        fwd = msgspec.structs.replace(msg, mono_ns=0)
+        self.prog.bus.put("supervisor/command", fwd)
+        try:
+            r = await asyncio.wait_for(fut, 2.0)
+        except TimeoutError:
+            r = M.Reply(id=msg.id, ok=False, error="no reply from the controller")
+        finally:
+            self.waiters.pop(msg.id, None)
+        self.counters["accepted" if r.ok else "rejected"] += 1
+        return r
+
+    # ---------------------------------------------------------------- telemetry
+    def telemetry_dict(self) -> dict:
+        L = self.latest
+        out: dict = {"type": "telemetry", "robot_ns": M.now_ns(), "offset_ns": self.offset_ns(),
+                     "counters": dict(self.counters)}
+        for key in ("truth", "frame", "command", "status", "camera"):
+            m = L[key]
+            out[key] = None if m is None else msgspec.to_builtins(m)
+        return out
+
+    def telemetry(self) -> asyncio.Queue:
+        """A queue of telemetry dicts (about 50 Hz; a slow client's queue drops the oldest)."""
+        q: asyncio.Queue = asyncio.Queue(maxsize=8)
+        self.queues.add(q)
+        return q
+
+    async def pump(self) -> None:
+        while True:
+            await asyncio.sleep(1.0 / TELEMETRY_HZ)
+            if not self.queues:
+                continue
+            d = self.telemetry_dict()
+            for q in list(self.queues):
+                if q.full():
+                    q.get_nowait()
+                q.put_nowait(d)
+
+
+def _authorized(token: str, headers, cookies, query) -> bool:
+    cand = ""
+    auth = headers.get("authorization", "")
+    if auth.lower().startswith("bearer "):
+        cand = auth[7:].strip()
+    cand = cand or cookies.get(COOKIE, "") or query.get("token", "")
+    return bool(token) and hmac.compare_digest(cand.encode(), token.encode())
+
+
+def create_app(bridge: Bridge, routes: list | None = None) -> Starlette:
+    """The Starlette app: the supervising API (below) plus ``routes`` (the console's).
+
+    ``GET /api/health`` (no token), ``POST /api/session`` ({"token"} -> HttpOnly cookie),
+    ``GET /api/status``, ``POST /api/command`` (one supervising command, JSON; the reply),
+    ``GET /api/params``, ``GET /api/params/describe``, ``WS /ws``.
+    """
+    token = bridge.cfg.token
+
+    def guard(request: Request) -> JSONResponse | None:
+        if not _authorized(token, request.headers, request.cookies, request.query_params):
+            bridge.counters["unauthorized"] += 1
+            return JSONResponse({"error": "unauthorized"}, status_code=401)
+        return None
+
+    async def health(request: Request) -> JSONResponse:
+        return JSONResponse({"ok": True})
+
+    async def session(request: Request) -> JSONResponse:
+        try:
+            body = await request.json()
+        except ValueError:
+            body = {}
+        given = str(body.get("token", "")) if isinstance(body, dict) else ""
+        if not (token and hmac.compare_digest(given.encode(), token.encode())):
+            bridge.counters["unauthorized"] += 1
+            return JSONResponse({"error": "unauthorized"}, status_code=401)
+        r = JSONResponse({"ok": True})
+        r.set_cookie(COOKIE, token, httponly=True, samesite="strict")
+        return r
+
+    async def status(request: Request) -> JSONResponse:
+        return guard(request) or JSONResponse(json.loads(_JSON.encode(bridge.telemetry_dict())))
+
+    def client_of(request) -> str:
+        return request.headers.get("x-gyrover-client", "") or "http"
+
+    async def command(request: Request) -> JSONResponse:
+        if (g := guard(request)) is not None:
+            return g
+        r = await bridge.submit(client_of(request), await request.body())
+        return JSONResponse(msgspec.to_builtins(r), status_code=200 if r.ok else 400)
+
+    async def params(request: Request, kind: str) -> JSONResponse:
+        if (g := guard(request)) is not None:
+            return g
+        st = bridge.clients.setdefault("params", {"seq": 0,
+                                                   "bucket": _Bucket(bridge.cfg.rate_limit)})
+        body = json.dumps({"type": kind, "seq": st["seq"] + 1})
+        r = await bridge.submit("params", body)
+        return JSONResponse(msgspec.to_builtins(r), status_code=200 if r.ok else 400)
+
+    async def params_get(request: Request) -> JSONResponse:
+        return await params(request, "params_get")
+
+    async def params_describe(request: Request) -> JSONResponse:
+        return await params(request, "params_describe")
+
+    async def ws(websocket: WebSocket) -> None:
+        if not _authorized(token, websocket.headers, websocket.cookies,
+                           websocket.query_params):
+            bridge.counters["unauthorized"] += 1
+            await websocket.close(code=4401)
+            return
+        await websocket.accept()
+        q = bridge.telemetry()
+        client = f"ws{id(websocket)}"
+
+        async def sender() -> None:
+            while True:
+                d = await q.get()
+                await websocket.send_text(_JSON.encode(d).decode())
+
+        task = asyncio.create_task(sender())
+        try:
+            while True:
+                data = await websocket.receive_text()
+                r = await bridge.submit(client, data)
+                await websocket.send_text(_JSON.encode(r).decode())
+        except WebSocketDisconnect:
+            pass
+        finally:
+            task.cancel()
+            bridge.queues.discard(q)
+
+    base = [Route("/api/health", health), Route("/api/session", session, methods=["POST"]),
+            Route("/api/status", status), Route("/api/command", command, methods=["POST"]),
+            Route("/api/params", params_get), Route("/api/params/describe", params_describe),
+            WebSocketRoute("/ws", ws)]
+    return Starlette(routes=base + list(routes or []))
+
+
+def main(argv: list[str] | None = None) -> int:
+    import uvicorn
+
+    cfg = load_config((argv or sys.argv[1:])[0])
+    prog = Program("comm", cfg)
+    bridge = Bridge(prog, cfg)
+    app = create_app(bridge)
+    if cfg.host not in ("127.0.0.1", "localhost", "::1"):
+        prog.event("refused", {"host": cfg.host, "why": "only loopback without TLS"})
+        prog.close()
+        return 2
+    config = uvicorn.Config(app, host=cfg.host, port=cfg.port, log_level="warning",
+                            lifespan="off", ws="websockets-sansio")
+    server = uvicorn.Server(config)
+    server.install_signal_handlers = lambda: None  # the Program handles SIGTERM/SIGINT
+
+    async def serve() -> None:
+        bridge.loop = asyncio.get_running_loop()
+        pump = asyncio.create_task(bridge.pump())
+        st = asyncio.create_task(server.serve())
+        while not server.started:
+            await asyncio.sleep(0.01)
+            if st.done():
+                return
+        port = server.servers[0].sockets[0].getsockname()[1]
+        info = {"url": f"http://{cfg.host}:{port}/", "port": port, "host": cfg.host}
+        p = Path(cfg.run_dir) / "comm.json"
+        p.with_suffix(".tmp").write_text(json.dumps(info))
+        p.with_suffix(".tmp").replace(p)
+        prog.announce_ready(until=lambda: prog.stopping or prog.got_first_frame)
+        while not prog.stopping:
+            await asyncio.sleep(0.05)
+            if bridge.latest["frame"] is not None:
+                prog.got_first_frame = True
+        server.should_exit = True
+        await st
+        pump.cancel()
+
+    asyncio.run(serve())
+    prog.stats.update(counters=bridge.counters)
+    prog.close()
+    return 0
+
+
+def new_token() -> str:
+    return secrets.token_urlsafe(24)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    threading.current_thread().name = "comm"
+    sys.exit(main())

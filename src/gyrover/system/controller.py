@@ -1,0 +1,356 @@
+"""The controller program: the registered laws on the live sensor stream, and the modes.
+
+:class:`LawRunner` calls a law's kernels (``init`` at its first sample, then ``law`` every
+sample) exactly as the offline engine does (:func:`gyrover.sim.rollout_numpy`): same
+arrays, same order, so a lockstep run reproduces the offline run bit for bit.
+:class:`ModeMachine` holds the mode (idle, manual, balance, position, line, route,
+safe-stop), validates supervising commands, applies them at the next period boundary and
+answers them. ``python -m gyrover.system.controller CONFIG`` runs the program.
+"""
+
+from __future__ import annotations
+
+import math
+import queue
+import signal
+import sys
+import threading
+import time
+
+import numpy as np
+
+from ..control import get_controller
+from ..control.base import Controller
+from . import messages as M
+from .config import MODE_TASK, RunConfig
+from .laws import MANUAL, SAFE_STOP
+from .params_service import ParamsError, ParamStore
+
+__all__ = ["LawRunner", "ModeMachine", "CommandError", "main"]
+
+TRACKING = ("position", "line", "route")
+
+
+class CommandError(ValueError):
+    """A supervising command that is rejected (one line, sent back in the Reply)."""
+
+
+class LawRunner:
+    """One law on the live stream: its memory, gains and reference (component-first)."""
+
+    def __init__(self, controller: Controller, pc: np.ndarray, gains: np.ndarray,
+                 ref: np.ndarray) -> None:
+        self.c = controller
+        self.pc = np.asarray(pc, dtype=float)[:, None]
+        self.g = np.asarray(gains, dtype=float)[:, None]
+        self.ref = np.asarray(ref, dtype=float)[:, None]
+        self.cs = np.zeros((controller.n_memory, 1))
+        self.u = np.zeros((2, 1))
+        self.started = False
+
+    def step(self, t: float, sh: np.ndarray) -> np.ndarray:
+        """The law's output (2,) for the estimate ``sh`` (8,) at time t."""
+        s = np.asarray(sh, dtype=float).reshape(8, 1)
+        with np.errstate(all="ignore"):
+            if not self.started:  # first sample (or a takeover): memory from the live state
+                self.c.init(s, self.pc, self.g, self.ref, self.cs)
+                self.started = True
+            cs_new, u_new = self.cs.copy(), self.u.copy()
+            self.c.law(t, s, self.pc, self.g, self.ref, cs_new, u_new)
+        self.cs, self.u = cs_new, u_new
+        return u_new[:, 0].copy()
+
+    def set_gains(self, gains: np.ndarray) -> None:
+        self.g = np.asarray(gains, dtype=float)[:, None]
+
+    def set_ref(self, ref: np.ndarray) -> None:
+        self.ref = np.asarray(ref, dtype=float)[:, None]
+
+
+def _finite(name: str, xs) -> list[float]:
+    out = [float(x) for x in xs]
+    if not all(math.isfinite(x) for x in out):
+        raise CommandError(f"{name}: coordinates must be finite")
+    if any(abs(x) > 1e4 for x in out):
+        raise CommandError(f"{name}: coordinates beyond 10 km")
+    return out
+
+
+class ModeMachine:
+    """Modes and their laws; every change is applied at a period boundary.
+
+    Parameters
+    ----------
+    cfg : RunConfig
+    scenario : gyrover.scenario.Scenario
+        The starting scenario (its laws' gains, the controller's model parameters).
+    """
+
+    def __init__(self, cfg: RunConfig, scenario) -> None:
+        self.cfg = cfg
+        self.pc = scenario.params.as_array()
+        self.params = ParamStore()
+        self.mode = "idle"
+        self.key = ""
+        self.runner: LawRunner | None = None
+        self.kind = "off"
+        self.ref_info: dict = {}
+        self.pending: list = []
+        self.counters = {"rejected": 0, "accepted": 0, "frames": 0, "frame_gaps": 0,
+                         "link_lost": 0}
+        self.last_link_ns = M.now_ns()
+        self.joystick = (0.0, 0.0)
+        self.events: list[tuple[str, dict]] = []
+        self.down = False
+        c = scenario.controller
+        self.params.gains(f"{c.task}/{c.name}", c.gains, scenario.gains)
+        mode = cfg.mode
+        start = {"mode": mode, "controller": cfg.controller}
+        if mode == "position":
+            start["goal"] = list(scenario.ref[:2])
+        elif mode == "line":
+            start["line"] = list(scenario.ref[:4])
+        elif mode == "route":
+            from ..control.route import waypoints_of
+
+            start["waypoints"] = [list(p) for p in waypoints_of(scenario.ref)]
+        self._switch(M.Mode(**start), t=0.0)
+
+    # ----------------------------------------------------------------- validation
+    def _law_for(self, mode: str, name: str | None) -> Controller:
+        if mode == "manual":
+            return MANUAL
+        if mode == "safe_stop":
+            return SAFE_STOP
+        try:
+            return get_controller(MODE_TASK[mode], name or "improved")
+        except (KeyError, ValueError) as e:
+            raise CommandError(str(e).strip("'\"")) from None
+
+    def _ref_for(self, cmd: M.Mode, t: float) -> tuple[np.ndarray, dict]:
+        mode = cmd.mode
+        if mode == "position":
+            if cmd.goal is None or len(cmd.goal) != 2:
+                raise CommandError("position: goal [x, y] required")
+            g = _finite("goal", cmd.goal)
+            return np.array(g), {"goal": g}
+        if mode == "line":
+            if cmd.line is None or len(cmd.line) != 4:
+                raise CommandError("line: line [x1, y1, x2, y2] required")
+            ln = _finite("line", cmd.line)
+            if ln[0] == ln[2] and ln[1] == ln[3]:
+                raise CommandError("line: P1 and P2 must differ")
+            return np.array(ln), {"line": ln}
+        if mode == "route":
+            from ..control.route import MAX_WAYPOINTS, route_ref
+
+            w = cmd.waypoints
+            if w is None or not 2 <= len(w) <= MAX_WAYPOINTS or any(len(p) != 2 for p in w):
+                raise CommandError(f"route: 2 to {MAX_WAYPOINTS} waypoints [x, y] required")
+            pts = np.array([_finite("waypoints", p) for p in w])
+            try:
+                return route_ref(pts), {"waypoints": pts.tolist()}
+            except ValueError as e:
+                raise CommandError(f"route: {e}") from None
+        if mode == "manual":
+            return np.array(self.joystick, dtype=float), {}
+        if mode == "safe_stop":
+            return np.array([t]), {}
+        return np.zeros(1), {}
+
+    def validate(self, cmd) -> None:
+        """Raise :class:`CommandError` unless ``cmd`` can be applied."""
+        if isinstance(cmd, M.Mode):
+            if cmd.mode not in M.MODES:
+                raise CommandError(f"unknown mode {cmd.mode!r} (choose from {', '.join(M.MODES)})")
+            if self.down and cmd.mode != "idle":
+                raise CommandError("the robot lies on its side: only idle")
+            if cmd.mode not in ("idle", "manual", "safe_stop"):
+                self._law_for(cmd.mode, cmd.controller)
+            self._ref_for(cmd, 0.0)
+        elif isinstance(cmd, M.Joystick):
+            g = self.params.gains("manual/joystick", MANUAL.gains)
+            for name, v, lim in (("speed", cmd.speed, g.speed_max),
+                                 ("turn_rate", cmd.turn_rate, g.turn_rate_max)):
+                if not math.isfinite(v) or abs(v) > lim:
+                    raise CommandError(f"joystick {name} {v!r} out of range (|.| <= {lim})")
+            if self.mode in ("safe_stop", "idle") or self.down:
+                raise CommandError(f"no manual drive in mode {self.mode}")
+        elif isinstance(cmd, M.ParamsSet):
+            try:
+                self.params.validate(self.key, cmd.values)
+            except ParamsError as e:
+                raise CommandError(str(e)) from None
+
+    # ------------------------------------------------------------------- commands
+    def submit(self, cmd) -> M.Reply:
+        """Validate now; queue for the next period boundary. The reply says which."""
+        if isinstance(cmd, M.Heartbeat):
+            self.last_link_ns = M.now_ns()
+            return M.Reply(id=cmd.id, ok=True, data={"station_ns": cmd.station_ns,
+                                                     "robot_ns": M.now_ns()})
+        if isinstance(cmd, M.ParamsGet):
+            return M.Reply(id=cmd.id, ok=True, data={"law": self.key,
+                                                     "values": self.params.get(self.key)})
+        if isinstance(cmd, M.ParamsDescribe):
+            return M.Reply(id=cmd.id, ok=True, data={"law": self.key,
+                                                     "params": self.params.describe(self.key)})
+        try:
+            self.validate(cmd)
+        except CommandError as e:
+            self.counters["rejected"] += 1
+            self.events.append(("command_rejected", {"id": cmd.id, "error": str(e)}))
+            return M.Reply(id=cmd.id, ok=False, error=str(e))
+        self.counters["accepted"] += 1
+        if isinstance(cmd, M.Joystick):
+            self.last_link_ns = M.now_ns()
+        self.pending.append(cmd)
+        return M.Reply(id=cmd.id, ok=True, data={"applied": "next period"})
+
+    def _switch(self, cmd: M.Mode, t: float) -> None:
+        c = self._law_for(cmd.mode, cmd.controller) if cmd.mode != "idle" else None
+        ref, info = self._ref_for(cmd, t)
+        old = self.mode
+        self.mode = cmd.mode
+        self.ref_info = info
+        if c is None:
+            self.runner, self.kind, self.key = None, "off", ""
+        else:
+            self.key = f"{c.task}/{c.name}"
+            gains = self.params.gains(self.key, c.gains)
+            self.runner = LawRunner(c, self.pc, c.gain_vector(gains), ref)
+            self.kind = c.plant
+        self.events.append(("mode", {"from": old, "to": cmd.mode, "law": self.key, **info}))
+
+    def apply_pending(self, t: float) -> None:
+        """Apply the commands accepted since the last period (at this boundary)."""
+        for cmd in self.pending:
+            if isinstance(cmd, M.Mode):
+                self._switch(cmd, t)
+            elif isinstance(cmd, M.Joystick):
+                if not cmd.deadman:
+                    if self.mode == "manual":
+                        self._switch(M.Mode(mode="balance"), t)
+                    continue
+                self.joystick = (cmd.speed, cmd.turn_rate)
+                if self.mode != "manual":
+                    self._switch(M.Mode(mode="manual"), t)
+                else:
+                    self.runner.set_ref(np.array(self.joystick))
+            elif isinstance(cmd, M.ParamsSet):
+                g = self.params.validate(self.key, cmd.values)
+                self.params.commit(self.key, g)
+                self.runner.set_gains(self.runner.c.gain_vector(g))
+                self.events.append(("params_set", {"law": self.key, "values": cmd.values}))
+        self.pending.clear()
+
+    def step(self, frame: M.SensorFrame, now_ns: int) -> tuple[str, np.ndarray]:
+        """The command (kind, u) for one sensor frame, after the boundary's changes."""
+        self.apply_pending(frame.t)
+        self.down = frame.down
+        if self.mode == "manual" and now_ns - self.last_link_ns > self.cfg.link_timeout * 1e9:
+            self.counters["link_lost"] += 1
+            self.events.append(("link_lost", {"age_s": (now_ns - self.last_link_ns) * 1e-9}))
+            self._switch(M.Mode(mode="balance"), frame.t)
+        if frame.down and self.mode != "idle":
+            self._switch(M.Mode(mode="idle"), frame.t)
+        if self.runner is None:
+            return "off", np.zeros(2)
+        sh = np.array([getattr(frame, f) for f in M.STATE_FIELDS])
+        u = self.runner.step(frame.t, sh)
+        if self.mode == "safe_stop":
+            g = self.params.gains("safe_stop/ramp", SAFE_STOP.gains)
+            if abs(frame.beta - 0.5 * np.pi) >= g.lean_final:
+                self.events.append(("safe_stop_done", {"beta": frame.beta}))
+                self._switch(M.Mode(mode="idle"), frame.t)
+                return "off", np.zeros(2)
+        return self.kind, u
+
+    def status(self, k: int) -> M.Status:
+        task = self.key.split("/")[0] if self.key else ""
+        name = self.key.split("/")[1] if self.key else ""
+        return M.Status(mode=self.mode, task=task, controller=name, k=k,
+                        counters=dict(self.counters), **self.ref_info)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """The controller program (started by the launcher)."""
+    from .config import load_config, scenario_of
+    from .runtime import Program
+
+    cfg = load_config((argv or sys.argv[1:])[0])
+    prog = Program("controller", cfg)
+    sc = scenario_of(cfg)
+    mm = ModeMachine(cfg, sc)
+    frames: queue.Queue = queue.Queue()
+    latest: list = [None]
+    have = threading.Event()
+    lock = threading.Lock()
+
+    def on_frame(m) -> None:
+        if not isinstance(m, M.SensorFrame):
+            return
+        if cfg.clock == "sim":
+            frames.put(m)
+        else:
+            latest[0] = m
+            have.set()
+
+    def on_cmd(m) -> None:
+        if not isinstance(m, M.Supervisor):
+            return
+        with lock:
+            r = mm.submit(m)
+        prog.bus.put("supervisor/reply", r)
+
+    def on_bad(data: bytes, e: Exception) -> None:
+        with lock:
+            mm.counters["rejected"] += 1
+        prog.event("command_rejected", {"error": f"malformed: {e}"})
+
+    prog.bus.subscribe("sensor/frame", on_frame)
+    prog.bus.subscribe("supervisor/command", on_cmd, on_error=on_bad)
+    prog.announce_ready()
+    last_seq = None
+    last_status = 0.0
+    lat = prog.samples("sensor_to_command")
+    while not prog.stopping:
+        if cfg.clock == "sim":
+            try:
+                f = frames.get(timeout=0.2)
+            except queue.Empty:
+                continue
+        else:
+            if not have.wait(0.2):
+                continue
+            have.clear()
+            f = latest[0]
+        prog.got_first_frame = True
+        if last_seq is not None and f.seq > last_seq + 1:
+            mm.counters["frame_gaps"] += f.seq - last_seq - 1
+        if last_seq is not None and f.seq <= last_seq:
+            last_seq = None  # the sensor server restarted its numbering
+        last_seq = f.seq
+        mm.counters["frames"] += 1
+        with lock:
+            kind, u = mm.step(f, M.now_ns())
+            events, mm.events = mm.events, []
+        cmd = M.ActuatorCommand(k=f.k, t=f.t, kind=kind, u1=float(u[0]), u2=float(u[1]),
+                                mode=mm.mode, frame_mono_ns=f.mono_ns)
+        prog.bus.put("actuator/command", cmd)
+        lat.add((cmd.mono_ns - f.mono_ns) * 1e-9)
+        for kind_, detail in events:
+            prog.event(kind_, detail, t=f.t)
+        if f.t - last_status >= 0.1 or f.t < last_status:
+            last_status = f.t
+            with lock:
+                prog.bus.put("status", mm.status(f.k))
+    prog.stats.update(counters=mm.counters, mode=mm.mode)
+    prog.close()
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+    time.sleep(0)
+    sys.exit(main())

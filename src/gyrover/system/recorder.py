@@ -1,0 +1,218 @@
+"""The flight recorder: every message on every topic to MCAP, crash-safe.
+
+Channels: one per topic, JSON messages with the JSON Schema of their type
+(:func:`gyrover.system.messages.json_schema`), and ``/tf`` with the robot's pose as
+``foxglove.FrameTransform`` (frame ``world`` -> ``gyrover``: the wheel centre, rotation
+from the heading alpha and the lean beta), so that Foxglove decodes and draws it. Log
+time is the recorder's CLOCK_MONOTONIC at receipt, publish time the sender's ``mono_ns``.
+
+Crash safety: the open chunk is closed and written (``Writer.flush``) every
+:data:`FLUSH_S`; after ``kill -9`` of any program (the recorder too) the file reads back to
+its last flushed chunk (:func:`read_log` tolerates the missing summary), so at most
+FLUSH_S of messages is lost. ``python -m gyrover.system.recorder CONFIG`` runs the program.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+import threading
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import msgspec
+from mcap.writer import CompressionType, Writer
+
+from . import messages as M
+from .config import load_config
+from .runtime import Program
+
+__all__ = ["main", "read_log", "FLUSH_S", "FRAME_TRANSFORM_SCHEMA", "LogError"]
+
+FLUSH_S = 0.1
+
+#: foxglove.FrameTransform (JSON encoding), as Foxglove's schema describes it
+FRAME_TRANSFORM_SCHEMA = {
+    "title": "foxglove.FrameTransform",
+    "description": "A transform between two reference frames in 3D space",
+    "type": "object",
+    "properties": {
+        "timestamp": {"type": "object", "title": "time",
+                      "properties": {"sec": {"type": "integer", "minimum": 0},
+                                     "nsec": {"type": "integer", "minimum": 0,
+                                              "maximum": 999999999}}},
+        "parent_frame_id": {"type": "string"},
+        "child_frame_id": {"type": "string"},
+        "translation": {"type": "object", "title": "foxglove.Vector3",
+                        "properties": {"x": {"type": "number"}, "y": {"type": "number"},
+                                       "z": {"type": "number"}}},
+        "rotation": {"type": "object", "title": "foxglove.Quaternion",
+                     "properties": {"x": {"type": "number"}, "y": {"type": "number"},
+                                    "z": {"type": "number"}, "w": {"type": "number"}}},
+    },
+}
+
+
+class LogError(ValueError):
+    """The file is not a readable flight log (one line)."""
+
+
+def _quat_mul(a, b):
+    aw, ax, ay, az = a
+    bw, bx, by, bz = b
+    return (aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw)
+
+
+def frame_transform(m: M.Truth, R: float) -> dict:
+    """The wheel's pose: yaw alpha about Z, then the lean ``beta - pi/2`` about the
+    contact line (the body x axis), centre at ``A + R (sin a cos b, -cos a cos b, sin b)``
+    (conventions.md)."""
+    a, b = m.alpha, m.beta
+    qz = (math.cos(a / 2), 0.0, 0.0, math.sin(a / 2))
+    lean = b - 0.5 * math.pi
+    qx = (math.cos(-lean / 2), math.sin(-lean / 2), 0.0, 0.0)
+    w, x, y, z = _quat_mul(qz, qx)
+    cb = math.cos(b)
+    sec, nsec = divmod(int(round(m.t * 1e9)), 1_000_000_000)
+    return {"timestamp": {"sec": sec, "nsec": nsec}, "parent_frame_id": "world",
+            "child_frame_id": "gyrover",
+            "translation": {"x": m.x + R * math.sin(a) * cb, "y": m.y - R * math.cos(a) * cb,
+                            "z": R * math.sin(b)},
+            "rotation": {"x": x, "y": y, "z": z, "w": w}}
+
+
+class _Log:
+    def __init__(self, path: str, R: float) -> None:
+        self.f = open(path, "wb")  # noqa: SIM115 - closed in close()
+        self.w = Writer(self.f, compression=CompressionType.ZSTD, chunk_size=1 << 20)
+        self.w.start(profile="", library="gyrover")
+        self.channels: dict[str, int] = {}
+        self.lock = threading.Lock()
+        self.R = R
+        self.count = 0
+        self.enc = msgspec.json.Encoder()
+
+    def channel(self, topic: str, schema_name: str, schema: dict) -> int:
+        cid = self.channels.get(topic)
+        if cid is None:
+            sid = self.w.register_schema(name=schema_name, encoding="jsonschema",
+                                         data=json.dumps(schema).encode())
+            cid = self.w.register_channel(topic=topic, message_encoding="json", schema_id=sid)
+            self.channels[topic] = cid
+        return cid
+
+    def add(self, topic: str, msg) -> None:
+        tp = type(msg)
+        data = self.enc.encode(msg)
+        log_ns = M.now_ns()
+        with self.lock:
+            cid = self.channel("/" + topic, f"gyrover.{tp.__name__}", M.json_schema(tp))
+            self.w.add_message(channel_id=cid, log_time=log_ns, publish_time=msg.mono_ns,
+                               data=data, sequence=msg.seq & 0xFFFFFFFF)
+            self.count += 1
+            if isinstance(msg, M.Truth):
+                fid = self.channel("/tf", "foxglove.FrameTransform", FRAME_TRANSFORM_SCHEMA)
+                self.w.add_message(channel_id=fid, log_time=log_ns, publish_time=msg.mono_ns,
+                                   data=json.dumps(frame_transform(msg, self.R)).encode(),
+                                   sequence=msg.seq & 0xFFFFFFFF)
+
+    def flush(self) -> None:
+        with self.lock:
+            self.w.flush()
+
+    def close(self) -> None:
+        with self.lock:
+            self.w.finish()
+            self.f.close()
+
+
+def main(argv: list[str] | None = None) -> int:
+    from .config import scenario_of
+
+    cfg = load_config((argv or sys.argv[1:])[0])
+    prog = Program("recorder", cfg)
+    if cfg.log is None:
+        prog.close()
+        return 0
+    R = scenario_of(cfg).params.R
+    log = _Log(cfg.log, R)
+    last = [time.monotonic()]
+    seen = [False]
+
+    def on_msg(topic: str, data: bytes) -> None:
+        last[0] = time.monotonic()
+        try:
+            msg = M.decode(data)
+        except M.MessageError:
+            return  # a malformed message is counted by its receiver; nothing to log
+        log.add(topic, msg)
+        if topic == "sensor/frame":
+            seen[0] = True
+
+    prog.bus.subscribe("**", on_msg, raw=True)
+    prog.announce_ready(until=lambda: seen[0])
+    while not prog.wait(FLUSH_S):
+        log.flush()
+    # drain: write what is still arriving, then close the file (summary and index)
+    t_end = time.monotonic() + 2.0
+    while time.monotonic() - last[0] < 0.2 and time.monotonic() < t_end:
+        time.sleep(0.05)
+    prog.bus.close()
+    log.close()
+    prog.stats.update(messages=log.count, log=cfg.log)
+    prog.bus = _Closed()
+    prog.close()
+    return 0
+
+
+class _Closed:
+    decode_errors = 0
+
+    def close(self) -> None:
+        pass
+
+
+def read_log(path: str | Path) -> Iterator[tuple[str, object, int]]:
+    """Every message of a flight log as (topic, message, log_time_ns), in file order.
+
+    Reads a file that was not closed (a killed recorder) up to its last complete chunk.
+    Raises :class:`LogError` if the file cannot be read at all.
+    """
+    from mcap.reader import NonSeekingReader
+
+    p = Path(path)
+    try:
+        f = p.open("rb")
+    except OSError as e:
+        raise LogError(f"cannot read {str(p)!r}: {e.strerror or e}") from None
+    dec = {}
+    with f:
+        try:
+            reader = NonSeekingReader(f)
+            it = reader.iter_messages()
+            while True:
+                try:
+                    schema, channel, message = next(it)
+                except StopIteration:
+                    break
+                except Exception:  # noqa: BLE001 - a truncated tail ends the log
+                    break
+                topic = channel.topic.lstrip("/")
+                if topic == "tf":
+                    yield topic, json.loads(message.data), message.log_time
+                    continue
+                d = dec.get(topic)
+                if d is None:
+                    d = dec[topic] = msgspec.json.Decoder(M.Any_)
+                yield topic, d.decode(message.data), message.log_time
+        except LogError:
+            raise
+        except Exception as e:  # noqa: BLE001
+            raise LogError(f"{str(p)!r} is not a readable MCAP flight log: {e}") from None
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,79 @@
+"""What every on-board program shares: its bus, signals, events, timing stats, the start."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import threading
+import time
+from pathlib import Path
+
+from . import messages as M
+from .bus import Bus
+from .config import RunConfig
+from .timing import Samples
+
+__all__ = ["Program"]
+
+
+class Program:
+    """One on-board program: a :class:`Bus` peer, clean stop on SIGINT/SIGTERM, events,
+    timing samples, and ``<run>/<name>.stats.json`` written at the end."""
+
+    def __init__(self, name: str, cfg: RunConfig) -> None:
+        self.name = name
+        self.cfg = cfg
+        self.stopping = False
+        self._stop = threading.Event()
+        signal.signal(signal.SIGTERM, self._on_signal)
+        signal.signal(signal.SIGINT, self._on_signal)
+        self.bus = Bus(cfg.sock_dir, name, lockstep=cfg.clock == "sim")
+        self.got_first_frame = False
+        self.stats: dict = {"name": name, "pid": os.getpid()}
+        self._samples: dict[str, Samples] = {}
+
+    def _on_signal(self, signum, frame) -> None:
+        self.stopping = True
+        self._stop.set()
+
+    def wait(self, timeout: float) -> bool:
+        """Sleep up to ``timeout`` s; True if the program is asked to stop."""
+        return self._stop.wait(timeout)
+
+    def samples(self, name: str) -> Samples:
+        return self._samples.setdefault(name, Samples())
+
+    def event(self, kind: str, detail: dict | None = None, t: float = 0.0) -> None:
+        self.bus.put("event", M.Event(source=self.name, kind=kind, detail=detail or {}, t=t))
+
+    def announce_ready(self, until=None) -> None:
+        """Publish Ready every 0.2 s (in a thread) until ``until()`` (default: the first
+        sensor frame arrived): the sensor server starts the lockstep on everyone's Ready."""
+        cond = until or (lambda: self.got_first_frame)
+
+        def loop() -> None:
+            while not self.stopping and not cond():
+                self.bus.put("ready", M.Ready(name=self.name))
+                time.sleep(0.2)
+
+        threading.Thread(target=loop, daemon=True).start()
+
+    def close(self) -> None:
+        self.stats["timing"] = {k: v.summary() for k, v in self._samples.items()}
+        self.stats["decode_errors"] = self.bus.decode_errors
+        p = Path(self.cfg.run_dir) / f"{self.name}.stats.json"
+        tmp = p.with_suffix(".tmp")
+        tmp.write_text(json.dumps(self.stats, indent=2, allow_nan=False, default=_plain))
+        os.replace(tmp, p)
+        self.bus.close()
+
+
+def _plain(o):
+    import numpy as np
+
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    raise TypeError(type(o).__name__)

@@ -1,0 +1,248 @@
+"""The sensor server: owns the robot (behind :class:`~gyrover.system.hardware.Hardware`),
+publishes a sensor frame every control period, applies the actuator commands.
+
+Per period k (time t = k T): sample the sensors and the estimator, publish the frame;
+take the controller's command for frame k (lockstep: wait for it; real time: wait until
+shortly before the next deadline); apply it (the hardware's limits); publish the true state
+(simulation); let the period pass. Watchdog: after ``watchdog_periods`` periods without a
+command the on-board safety law (the improved balance law, run here through the same
+kernels) drives until commands come back. Camera fixes arrive from the communication
+server; without them the estimator dead-reckons (flagged). ``python -m
+gyrover.system.sensor_server CONFIG`` runs the program.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+import threading
+import time
+
+import numpy as np
+
+from ..control import get_controller
+from . import messages as M
+from .config import load_config, scenario_of
+from .controller import LawRunner
+from .hardware import SimulatedRobot
+from .runtime import Program
+from .timing import sleep_until
+
+__all__ = ["main", "SAFETY_LAW"]
+
+#: the safety law inside the sensor server
+SAFETY_LAW = ("balance", "improved")
+#: real time: the command for frame k must arrive this long before the next deadline [ns]
+APPLY_MARGIN_NS = 150_000
+#: a wake-up later than this is a stall of the machine, counted apart [s]
+STALL_S = 0.020
+
+
+def main(argv: list[str] | None = None) -> int:
+    cfg = load_config((argv or sys.argv[1:])[0])
+    prog = Program("sensor", cfg)
+    sc = scenario_of(cfg)
+    hw = SimulatedRobot.from_scenario(sc)
+    T = hw.control_period
+    n_ctrl = int(round(cfg.duration / T))
+    safety = LawRunner(get_controller(*SAFETY_LAW), sc.params.as_array(),
+                       get_controller(*SAFETY_LAW).gain_vector(), np.zeros(1))
+    has_camera = sc.realism is not None and sc.realism.camera and sc.realism.camera_rate > 0
+    cam_timeout = (3.0 / sc.realism.camera_rate + sc.realism.camera_latency) if has_camera \
+        else math.inf
+
+    cmd_lock = threading.Condition()
+    box: dict = {"cmd": None, "ready": set(), "cam_ns": 0, "dropout_until": -1.0}
+
+    def on_cmd(m) -> None:
+        if isinstance(m, M.ActuatorCommand):
+            with cmd_lock:
+                box["cmd"] = m
+                cmd_lock.notify_all()
+
+    def on_ready(m) -> None:
+        if isinstance(m, M.Ready):
+            with cmd_lock:
+                box["ready"].add(m.name)
+                cmd_lock.notify_all()
+
+    def on_cam(m) -> None:
+        if isinstance(m, M.CameraFix):
+            box["cam_ns"] = M.now_ns()
+
+    def on_fault(m) -> None:
+        if isinstance(m, M.Fault) and cfg.allow_faults and m.name == "sensor_dropout":
+            box["dropout_request"] = float(m.duration)
+
+    prog.bus.subscribe("actuator/command", on_cmd)
+    prog.bus.subscribe("ready", on_ready)
+    prog.bus.subscribe("robot/camera", on_cam)
+    prog.bus.subscribe("fault", on_fault)
+
+    # lockstep start: every program has declared its subscriptions
+    need = set(cfg.programs) - {"sensor"} if not os.environ.get("GYROVER_RESTARTED") else set()
+    t_wait = time.monotonic() + 60.0
+    with cmd_lock:
+        while not need <= box["ready"] and not prog.stopping and time.monotonic() < t_wait:
+            cmd_lock.wait(0.1)
+    missing = need - box["ready"]
+    if missing:
+        prog.event("start_incomplete", {"missing": sorted(missing)})
+    prog.event("start", {"n_ctrl": n_ctrl, "control_period": T, "clock": cfg.clock,
+                        "config": cfg.model_dump(mode="json", exclude={"token"})})
+
+    counters = {"frames": 0, "commands": 0, "missed_commands": 0, "safety_periods": 0,
+                "safety_engaged": 0, "stall_periods": 0, "overruns": 0,
+                "dropout_periods": 0, "camera_lost_periods": 0, "camera_lost": 0}
+    period_err = prog.samples("sensor_period_error")
+    kind, u = "off", np.zeros(2)
+    since_cmd = 0
+    in_safety = False
+    estimate = None
+    max_lean = 0.0
+    cam_ok = True
+    start_ns = M.now_ns()
+    box["cam_ns"] = start_ns + int(1e9)  # grace: the camera's first fixes are on their way
+    T_ns = int(round(T * 1e9))
+    t0_ns = M.now_ns() + 20_000_000
+    k = 0
+    ended = "duration"
+    last_mode = ""
+
+    def truth_msg(kk: int, tt: float, applied: np.ndarray) -> M.Truth:
+        s = hw.truth()
+        return M.Truth(k=kk, t=tt, **dict(zip(M.STATE_FIELDS, map(float, s), strict=True)),
+                       u1=float(applied[0]), u2=float(applied[1]), kind=hw.kind,
+                       safety=in_safety, fallen=hw.fell)
+
+    applied = np.zeros(2)
+    while k < n_ctrl and not prog.stopping:
+        t = k * T
+        if cfg.clock == "real":
+            deadline = t0_ns + k * T_ns
+            wake = sleep_until(deadline)
+            late = (wake - deadline) * 1e-9
+            period_err.add(late)
+            if late > T:  # behind: let the missed periods pass with the held command
+                m = int(late // T)
+                counters["overruns"] += 1
+                if late > STALL_S:
+                    counters["stall_periods"] += m
+                for _ in range(m):
+                    if k >= n_ctrl - 1:
+                        break
+                    hw.advance(k * T)
+                    k += 1
+                t = k * T
+        # --- camera watchdog (fixes arrive through the communication server)
+        if has_camera:
+            ok_now = (M.now_ns() - box["cam_ns"]) * 1e-9 < max(cam_timeout, 0.5)
+            if ok_now != cam_ok:
+                hw.set_camera(ok_now)
+                counters["camera_lost"] += 0 if ok_now else 1
+                prog.event("camera_ok" if ok_now else "camera_lost", {}, t=t)
+                cam_ok = ok_now
+            if not cam_ok:
+                counters["camera_lost_periods"] += 1
+        # --- sensors and estimator (or hold them during a dropout)
+        if "dropout_request" in box:
+            box["dropout_until"] = t + box.pop("dropout_request")
+            prog.event("sensor_dropout", {"until": box["dropout_until"]}, t=t)
+        dropout = t < box["dropout_until"] and estimate is not None
+        if dropout:
+            counters["dropout_periods"] += 1
+            raw = {}
+        else:
+            r = hw.sample(k, t)
+            estimate, raw = r.estimate, r.raw
+        frame = M.SensorFrame(k=k, t=t, **dict(zip(M.STATE_FIELDS, map(float, estimate),
+                                                   strict=True)),
+                              **raw, dropout=dropout, camera_ok=cam_ok, safety=in_safety,
+                              down=hw.down)
+        prog.bus.put("sensor/frame", frame)
+        counters["frames"] += 1
+        # --- the command for this frame
+        got = None
+        with cmd_lock:
+            if cfg.clock == "sim":
+                wait_s = 0.002 if in_safety else 0.5
+                t_end = time.monotonic() + wait_s
+                while not prog.stopping:
+                    c = box["cmd"]
+                    if c is not None and c.k == k:
+                        got = c
+                        break
+                    rem = t_end - time.monotonic()
+                    if rem <= 0:
+                        break
+                    cmd_lock.wait(rem)
+            else:
+                dl = t0_ns + (k + 1) * T_ns - APPLY_MARGIN_NS
+                while not prog.stopping:
+                    c = box["cmd"]
+                    if c is not None and c.k == k:
+                        got = c
+                        break
+                    rem = (dl - M.now_ns()) * 1e-9
+                    if rem <= 0:
+                        break
+                    cmd_lock.wait(min(rem, 0.0005))
+        if got is not None:
+            counters["commands"] += 1
+            since_cmd = 0
+            if in_safety:
+                in_safety = False
+                prog.event("safety_released", {"mode": got.mode}, t=t)
+            kind, u = got.kind, np.array([got.u1, got.u2])
+            last_mode = got.mode
+        else:
+            counters["missed_commands"] += 1
+            since_cmd += 1
+            if since_cmd >= cfg.watchdog_periods and not hw.down:
+                if not in_safety:
+                    in_safety = True
+                    counters["safety_engaged"] += 1
+                    safety.started = False  # memory from the live estimate
+                    prog.event("safety_engaged", {"since_command_periods": since_cmd}, t=t)
+        if in_safety:
+            counters["safety_periods"] += 1
+            kind, u = "torque", safety.step(t, estimate)
+        try:
+            applied = hw.actuate(t, kind, u)
+        except Exception as e:  # noqa: BLE001 - a bad command never stops the robot
+            prog.event("command_rejected", {"error": str(e)}, t=t)
+            applied = hw.actuate(t, "off", np.zeros(2))
+        if k % cfg.truth_every == 0:
+            prog.bus.put("sim/truth", truth_msg(k, t, applied))
+        max_lean = max(max_lean, abs(hw.truth()[3] - 0.5 * math.pi))
+        ok = hw.advance(t)
+        k += 1
+        if not ok:
+            ended = "rested_on_side" if last_mode in ("safe_stop", "idle") else "fell"
+            break
+    t_end = k * T
+    final = truth_msg(k, t_end, applied)
+    prog.bus.put("sim/truth", final)
+    s = hw.truth()
+    max_lean = max(max_lean, abs(s[3] - 0.5 * math.pi))
+    summary = {
+        "ended": ended if not prog.stopping else "stopped",
+        "fell": ended == "fell",
+        "t_end": t_end,
+        "final_state": dict(zip(M.STATE_FIELDS, map(float, s), strict=True)),
+        "max_abs_lean_error": max_lean,
+        "counters": counters,
+        "wall_s": (M.now_ns() - start_ns) * 1e-9,
+    }
+    if sc.task.distance is not None:
+        summary["final_distance_to_goal"] = float(sc.task.distance(s[:, None], sc.ref[:, None])[0])
+    prog.stats.update(summary=summary)
+    prog.event("run_end", summary, t=t_end)
+    time.sleep(0.05)
+    prog.close()
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
