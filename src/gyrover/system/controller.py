@@ -39,8 +39,13 @@ class LawRunner:
     """One law on the live stream: its memory, gains and reference (component-first)."""
 
     def __init__(self, controller: Controller, pc: np.ndarray, gains: np.ndarray,
-                 ref: np.ndarray) -> None:
+                 ref: np.ndarray, engine: str = "numpy") -> None:
         self.c = controller
+        self._mod = None
+        if engine == "numba":
+            from .compiled import law_module
+
+            self._mod = law_module(controller)
         self.pc = np.asarray(pc, dtype=float)[:, None]
         self.g = np.asarray(gains, dtype=float)[:, None]
         self.ref = np.asarray(ref, dtype=float)[:, None]
@@ -51,14 +56,29 @@ class LawRunner:
     def step(self, t: float, sh: np.ndarray) -> np.ndarray:
         """The law's output (2,) for the estimate ``sh`` (8,) at time t."""
         s = np.asarray(sh, dtype=float).reshape(8, 1)
+        m = self._mod
         with np.errstate(all="ignore"):
             if not self.started:  # first sample (or a takeover): memory from the live state
-                self.c.init(s, self.pc, self.g, self.ref, self.cs)
+                if m is not None:
+                    m.init(s[:, 0], self.pc[:, 0], self.g[:, 0], self.ref[:, 0], self.cs[:, 0])
+                else:
+                    self.c.init(s, self.pc, self.g, self.ref, self.cs)
                 self.started = True
             cs_new, u_new = self.cs.copy(), self.u.copy()
-            self.c.law(t, s, self.pc, self.g, self.ref, cs_new, u_new)
+            if m is not None:
+                m.law(t, s[:, 0], self.pc[:, 0], self.g[:, 0], self.ref[:, 0], cs_new[:, 0],
+                      u_new[:, 0])
+            else:
+                self.c.law(t, s, self.pc, self.g, self.ref, cs_new, u_new)
         self.cs, self.u = cs_new, u_new
         return u_new[:, 0].copy()
+
+    def warm_up(self, sh: np.ndarray) -> None:
+        """Compile (or load) the law before the run, on copies: nothing changes."""
+        keep = (self.cs.copy(), self.u.copy(), self.started)
+        self.started = False
+        self.step(0.0, sh)
+        self.cs, self.u, self.started = keep
 
     def set_gains(self, gains: np.ndarray) -> None:
         self.g = np.asarray(gains, dtype=float)[:, None]
@@ -115,6 +135,11 @@ class ModeMachine:
 
             start["waypoints"] = [list(p) for p in waypoints_of(scenario.ref)]
         self._switch(M.Mode(**start), t=0.0)
+        if self.runner is not None:
+            self.runner.warm_up(scenario.s0[:8])
+        for law in (MANUAL, SAFE_STOP):  # the laws a mode change may need at once
+            LawRunner(law, self.pc, law.gain_vector(), np.zeros(2), cfg.engine
+                      ).warm_up(scenario.s0[:8])
 
     # ----------------------------------------------------------------- validation
     def _law_for(self, mode: str, name: str | None) -> Controller:
@@ -218,7 +243,7 @@ class ModeMachine:
         else:
             self.key = f"{c.task}/{c.name}"
             gains = self.params.gains(self.key, c.gains)
-            self.runner = LawRunner(c, self.pc, c.gain_vector(gains), ref)
+            self.runner = LawRunner(c, self.pc, c.gain_vector(gains), ref, self.cfg.engine)
             self.kind = c.plant
         self.events.append(("mode", {"from": old, "to": cmd.mode, "law": self.key, **info}))
 

@@ -102,8 +102,16 @@ class SimulatedRobot(Hardware):
 
     def __init__(self, robots: dict[str, Robot], s0: np.ndarray, params: Params, *,
                  seed: int = 0, control_period: float = 1e-3, max_step: float = 1e-3,
-                 beta_min: float = DEFAULT_BETA_MIN) -> None:
+                 beta_min: float = DEFAULT_BETA_MIN, engine: str = "numpy") -> None:
+        if engine not in ("numpy", "numba"):
+            raise ValueError(f"unknown engine {engine!r} (numpy or numba)")
         self.robots = robots
+        self.engine = engine
+        self._mod = None
+        if engine == "numba":
+            from .compiled import robot_module
+
+            self._mod = robot_module(robots)
         self.control_period = float(control_period)
         self.n_sub = max(1, math.ceil(control_period / max_step - 1e-9))
         self.h = control_period / self.n_sub
@@ -125,7 +133,8 @@ class SimulatedRobot(Hardware):
         self._fell = False
 
     @classmethod
-    def from_scenario(cls, sc, kinds: tuple[str, ...] = KINDS) -> SimulatedRobot:
+    def from_scenario(cls, sc, kinds: tuple[str, ...] = KINDS, engine: str = "numpy"
+                      ) -> SimulatedRobot:
         """The robot of a resolved :class:`gyrover.scenario.Scenario` (its realism, start,
         parameters and seed), with both command kinds."""
         robots = {}
@@ -138,12 +147,33 @@ class SimulatedRobot(Hardware):
                 robots[kind] = build_robot(kind, sc.realism, sc.params)
         s = sc.sim
         return cls(robots, sc.s0, sc.params, seed=s.seed, control_period=s.control_period,
-                   max_step=s.max_step, beta_min=s.beta_min)
+                   max_step=s.max_step, beta_min=s.beta_min, engine=engine)
+
+    def warm_up(self) -> None:
+        """Compile (or load from numba's cache) every entry before the run starts, on
+        copies: the robot's state does not change."""
+        if self._mod is None:
+            return
+        m = self._mod
+        with np.errstate(all="ignore"):
+            m.observe(0.0, 0, self.s[:, 0].copy(), self.hp[:, 0].copy(), self.seed[0],
+                      self.em[:, 0].copy(), self.sh[:, 0].copy())
+            for kind, rb in self.robots.items():
+                n = rb.n_state
+                u = np.zeros(2)
+                getattr(m, f"hold_{kind}")(0.0, self.s[:n, 0].copy(), u, self.hp[:, 0].copy())
+                getattr(m, f"advance_{kind}")(self.pp[:, 0], self.hp[:, 0].copy(),
+                                              self.s[:n, 0].copy(), u, self.n_sub, self.h, 0.0,
+                                              self.control_period, np.empty(n))
 
     # ------------------------------------------------------------------ Hardware
     def sample(self, k: int, t: float) -> Reading:
         with np.errstate(all="ignore"):
-            self.observe(t, k, self.s, self.hp, self.seed, self.em, self.sh)
+            if self._mod is not None:
+                self._mod.observe(t, k, self.s[:, 0], self.hp[:, 0], self.seed[0],
+                                  self.em[:, 0], self.sh[:, 0])
+            else:
+                self.observe(t, k, self.s, self.hp, self.seed, self.em, self.sh)
         em = self.em[:, 0]
         raw = {"gyro_yaw": float(em[E_GZ]), "gyro_roll": float(em[E_GX]),
                "gyro_pitch": float(em[E_GY]), "tilt": float(em[E_TILT])}
@@ -165,7 +195,10 @@ class SimulatedRobot(Hardware):
         n = rb.n_state
         s_tmp, u_new = self.s[:n].copy(), u.copy()
         with np.errstate(all="ignore"):
-            rb.on_sample(t, s_tmp, u_new, self.hp)
+            if self._mod is not None:
+                getattr(self._mod, f"hold_{kind}")(t, s_tmp[:, 0], u_new[:, 0], self.hp[:, 0])
+            else:
+                rb.on_sample(t, s_tmp, u_new, self.hp)
         self.s[:n] = s_tmp
         self.u = u_new
         return u_new[:, 0].copy()
@@ -178,12 +211,21 @@ class SimulatedRobot(Hardware):
         n = rb.n_state
         u = self.u if self.kind != "off" else np.zeros((2, 1))
         s = self.s[:n].copy()
+        if self._mod is not None:
+            s_new = np.empty_like(s)
+            getattr(self._mod, f"advance_{kind}")(self.pp[:, 0], self.hp[:, 0], s[:, 0],
+                                                   u[:, 0].copy(), self.n_sub, self.h, t,
+                                                   self.control_period, s_new[:, 0])
+            return self._check(n, s_new)
         k1, k2, k3, k4 = (np.empty_like(s) for _ in range(4))
         s_new = s
         with np.errstate(all="ignore"):
             for _ in range(self.n_sub):
                 s_new = _rk4(rb.deriv, self.pp, self.hp, s_new, u, self.h, k1, k2, k3, k4)
             rb.disturb(t, t + self.control_period, s_new, self.hp)
+        return self._check(n, s_new)
+
+    def _check(self, n: int, s_new: np.ndarray) -> bool:
         ok = bool(self.beta_min < s_new[3, 0] < math.pi - self.beta_min)
         ok &= bool(np.all(np.isfinite(s_new)))
         if ok:

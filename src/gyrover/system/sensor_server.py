@@ -43,11 +43,13 @@ def main(argv: list[str] | None = None) -> int:
     cfg = load_config((argv or sys.argv[1:])[0])
     prog = Program("sensor", cfg)
     sc = scenario_of(cfg)
-    hw = SimulatedRobot.from_scenario(sc)
+    hw = SimulatedRobot.from_scenario(sc, engine=cfg.engine)
     T = hw.control_period
     n_ctrl = int(round(cfg.duration / T))
     safety = LawRunner(get_controller(*SAFETY_LAW), sc.params.as_array(),
-                       get_controller(*SAFETY_LAW).gain_vector(), np.zeros(1))
+                       get_controller(*SAFETY_LAW).gain_vector(), np.zeros(1), cfg.engine)
+    hw.warm_up()
+    safety.warm_up(sc.s0[:8])
     has_camera = sc.realism is not None and sc.realism.camera and sc.realism.camera_rate > 0
     cam_timeout = (3.0 / sc.realism.camera_rate + sc.realism.camera_latency) if has_camera \
         else math.inf
