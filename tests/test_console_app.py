@@ -99,7 +99,7 @@ def test_without_the_token_everything_is_401(server):
         st, _h, body = raw_get(server, path)
         assert st == 401, path
         assert b"token" in body
-    st, _h, _ = raw_get(server, "/api/runs", {"Cookie": "gyrover_session=forged"})
+    st, _h, _ = raw_get(server, "/api/runs", {"Cookie": "gyrover_console=forged"})
     assert st == 401
 
 
@@ -123,7 +123,7 @@ def test_host_and_origin_are_checked(server):
 
 
 def test_a_wrong_token_gets_401_and_no_command_is_accepted(server):
-    for cookie in (None, "gyrover_session=forged-session-id"):
+    for cookie in (None, "gyrover_console=forged-session-id"):
         with pytest.raises(InvalidStatus) as e:
             ws_connect(server, cookie)
         assert e.value.response.status_code == 401

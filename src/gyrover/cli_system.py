@@ -49,8 +49,12 @@ def _floats(text: str, n: int, what: str) -> tuple[float, ...]:
 @click.option("--truth-every", type=click.IntRange(min=1), default=1, show_default=True)
 @click.option("--allow-faults", is_flag=True, help="accept fault injections (tests)")
 @click.option("--json", "as_json", is_flag=True, help="print the summary as JSON")
+@click.option("--open", "open_console", is_flag=True,
+              help="print the operator console's URL with its token (run directory "
+                   "runs/<time>, log <run>/log.mcap unless given)")
 def robot(headless, mode, controller, goal, line_, waypoints, duration, clock, engine, sets,
-          seed, log_path, run_dir, port, token, truth_every, allow_faults, as_json) -> None:
+          seed, log_path, run_dir, port, token, truth_every, allow_faults, as_json,
+          open_console) -> None:
     """Start the on-board programs (Sec. 7) as separate processes and run them."""
     import tempfile
 
@@ -78,6 +82,13 @@ def robot(headless, mode, controller, goal, line_, waypoints, duration, clock, e
             or wp is not None and mode != "route":
         raise InputError("--goal goes with --mode position, --line with line, "
                          "--waypoints with route")
+    if open_console and run_dir is None:  # the console lists the runs beside this one
+        import os
+        import time
+
+        run_dir = Path("runs") / time.strftime(f"%Y%m%d-%H%M%S-{os.getpid()}")
+    if open_console and log_path is None:
+        log_path = run_dir / "log.mcap"  # where the console serves it from
     rd = run_dir or Path(tempfile.mkdtemp(prefix="gyrover-run-"))
     if log_path is not None:
         log_path = log_path.resolve()
@@ -111,6 +122,8 @@ def robot(headless, mode, controller, goal, line_, waypoints, duration, clock, e
         raise InputError(str(e)) from None
     if not as_json:
         click.echo(f"run directory {cfg.run_dir}", err=True)
+    if open_console:
+        _announce_console(Path(cfg.run_dir), cfg.token)
     summary = Launcher(cfg).run()
     if as_json:
         click.echo(json.dumps(summary, indent=2, allow_nan=False, default=str))
@@ -120,6 +133,28 @@ def robot(headless, mode, controller, goal, line_, waypoints, duration, clock, e
         click.echo(dumps({k: summary.get(k) for k in keys if k in summary}))
     if summary.get("ended") in ("incomplete",):
         sys.exit(1)
+
+
+def _announce_console(run_dir: Path, token: str) -> None:
+    """Print the console's URL once the communication server has written comm.json."""
+    import threading
+    import time
+
+    def wait() -> None:
+        p = run_dir / "comm.json"
+        for _ in range(1200):
+            if p.is_file():
+                try:
+                    url = json.loads(p.read_text())["url"]
+                except (OSError, ValueError, KeyError):
+                    url = None
+                if url:
+                    click.echo(f"console: {url}console/?token={token}")
+                    sys.stdout.flush()
+                    return
+            time.sleep(0.05)
+
+    threading.Thread(target=wait, name="console-url", daemon=True).start()
 
 
 @cli.group()

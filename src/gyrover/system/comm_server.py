@@ -299,7 +299,9 @@ def main(argv: list[str] | None = None) -> int:
     cfg = load_config((argv or sys.argv[1:])[0])
     prog = Program("comm", cfg)
     bridge = Bridge(prog, cfg)
-    app = create_app(bridge)
+    from .console.robot_backend import console_routes  # the operator console (issue 13)
+
+    app = create_app(bridge, routes=console_routes(bridge, cfg))
     if cfg.host not in ("127.0.0.1", "localhost", "::1"):
         prog.event("refused", {"host": cfg.host, "why": "only loopback without TLS"})
         prog.close()

@@ -22,6 +22,7 @@ Routes (all behind :class:`Guard`: Host, Origin, session):
 from __future__ import annotations
 
 import asyncio
+import inspect
 import json
 import re
 import time
@@ -34,7 +35,6 @@ from starlette.requests import Request
 from starlette.responses import (
     FileResponse,
     HTMLResponse,
-    JSONResponse,
     PlainTextResponse,
     RedirectResponse,
     Response,
@@ -46,7 +46,7 @@ from starlette.websockets import WebSocket, WebSocketDisconnect
 from .backend import ConsoleBackend
 from .commands import CommandError, Drive, Heartbeat, TakeControl, parse_command
 from .flightlog import LogError, read_messages, topic_csv, topic_file_name, topics_of
-from .security import COOKIE, Sessions, allowed_hosts
+from .security import COOKIE, Sessions, host_names
 
 __all__ = ["create_console_app", "Guard", "Operators", "TELEMETRY_HZ"]
 
@@ -65,13 +65,15 @@ def _dumps(obj) -> str:
 class Guard:
     """ASGI middleware: Host check, Origin check, session check, for HTTP and WebSocket.
 
-    The one request let through without a session is ``GET /`` with a ``token`` query
-    parameter: the page route checks it and exchanges it for the cookie.
+    The Host header must be one of ``names`` with the port the server listens on (from
+    the ASGI scope, so that the check holds when the port was chosen by the OS). The one
+    request let through without a session is ``GET /`` (of the console's mount point)
+    with a ``token`` query parameter: the page route checks it and exchanges it for the
+    cookie.
     """
 
-    def __init__(self, app, sessions: Sessions, hosts: frozenset[str], scheme: str):
-        self.app, self.sessions, self.hosts = app, sessions, hosts
-        self.origins = frozenset(f"{scheme}://{h}" for h in hosts)
+    def __init__(self, app, sessions: Sessions, names: frozenset[str], scheme: str):
+        self.app, self.sessions, self.names, self.scheme = app, sessions, names, scheme
 
     def authed(self, headers: Headers) -> bool:
         auth = headers.get("authorization", "")
@@ -88,15 +90,19 @@ class Guard:
             return await self.app(scope, receive, send)
         headers = Headers(scope=scope)
         ws = scope["type"] == "websocket"
+        server = scope.get("server") or ("", 0)
+        hosts = {f"{h}:{server[1]}" for h in self.names}
+        origins = {f"{self.scheme}://{h}" for h in hosts}
+        path = scope["path"][len(scope.get("root_path", "")):] or "/"
         deny = None
-        if headers.get("host") not in self.hosts:
+        if headers.get("host") not in hosts:
             deny = (400, "bad Host header")
         elif (ws or scope.get("method") not in ("GET", "HEAD")) and \
-                headers.get("origin") not in self.origins:
+                headers.get("origin") not in origins:
             deny = (403, "cross-origin request refused")
         elif not self.authed(headers):
             q = parse_qs(scope.get("query_string", b"").decode(errors="replace"))
-            if not (scope["path"] == "/" and not ws and "token" in q):
+            if not (path == "/" and not ws and "token" in q):
                 deny = (401, "a valid access token is needed (open the URL printed at start)")
         if deny is None:
             return await self.app(scope, receive, send)
@@ -105,6 +111,12 @@ class Guard:
             await WebSocket(scope, receive, send).send_denial_response(resp)
         else:
             await resp(scope, receive, send)
+
+
+async def _call(fn, *args):
+    """Call a backend method that may be a coroutine function."""
+    r = fn(*args)
+    return await r if inspect.isawaitable(r) else r
 
 
 class Operators:
@@ -134,7 +146,23 @@ class Operators:
         return "driver" if self.driver == cid else "watcher"
 
 
-def create_console_app(backend: ConsoleBackend, *, token: str, host: str, port: int,
+def trajectory_text(log: Path) -> str:
+    """``trajectory.csv`` (columns of ``gyrover run``) of a console flight log."""
+    from ...sim import COLUMNS
+
+    lines = [",".join(COLUMNS)]
+    for _t, m in read_messages(log, ["/state"]):
+        lines.append(",".join(repr(float(m[c])) for c in COLUMNS))
+    return "\n".join(lines) + "\n"
+
+
+def topic_text(log: Path, name: str) -> str | None:
+    """One topic of a console flight log as CSV (``name``: its file name), or None."""
+    match = [t for t in topics_of(log) if topic_file_name(t) == name]
+    return topic_csv(log, match[0]) if match else None
+
+
+def create_console_app(backend: ConsoleBackend, *, token: str, host: str = "127.0.0.1",
                        tls: bool = False, runs_root: Path | None = None,
                        max_msgs_per_s: float = 200.0) -> Starlette:
     """The console as a Starlette app.
@@ -145,8 +173,9 @@ def create_console_app(backend: ConsoleBackend, *, token: str, host: str, port: 
         The robot: telemetry source, command sink.
     token : str
         This start's access token.
-    host, port : str, int
-        The address the server listens on (for the Host and Origin checks).
+    host : str
+        The address the server listens on (the Host and Origin checks take the port from
+        the listening socket).
     tls : bool
         Served over HTTPS (then the cookie is ``Secure``).
     runs_root : Path, optional
@@ -156,7 +185,7 @@ def create_console_app(backend: ConsoleBackend, *, token: str, host: str, port: 
         Rate limit of commands per connection (beyond: an error reply, nothing applied).
     """
     sessions = Sessions(token)
-    hosts = allowed_hosts(host, port)
+    names = host_names(host)
     root = Path(runs_root if runs_root is not None else Path(backend.run_dir).parent).resolve()
     ops = Operators()
 
@@ -165,7 +194,7 @@ def create_console_app(backend: ConsoleBackend, *, token: str, host: str, port: 
         if tok is not None:
             if not sessions.check_token(tok):
                 return PlainTextResponse("wrong access token\n", status_code=401)
-            r = RedirectResponse("/", status_code=303)
+            r = RedirectResponse(request.scope.get("root_path", "") + "/", status_code=303)
             r.set_cookie(COOKIE, sessions.issue(), httponly=True, samesite="strict",
                          secure=tls, path="/")
             return r
@@ -178,7 +207,8 @@ def create_console_app(backend: ConsoleBackend, *, token: str, host: str, port: 
             "X-Frame-Options": "DENY", "Referrer-Policy": "no-referrer"})
 
     async def params(request: Request) -> Response:
-        return JSONResponse(backend.describe_params())
+        return Response(_dumps(await _call(backend.describe_params)),
+                        media_type="application/json")
 
     def run_path(name: str) -> Path:
         if not _RUN_NAME.match(name) or ".." in name:
@@ -220,22 +250,16 @@ def create_console_app(backend: ConsoleBackend, *, token: str, host: str, port: 
         return FileResponse(d / "log.mcap", media_type="application/octet-stream",
                             filename=f"{d.name}.mcap")
 
-    async def trajectory_csv(request: Request) -> Response:
-        from ...sim import COLUMNS
+    export_traj = getattr(backend, "export_trajectory_csv", trajectory_text)
+    export_topic = getattr(backend, "export_topic_csv", topic_text)
 
+    async def trajectory_csv(request: Request) -> Response:
         try:
             d = run_path(request.path_params["run"])
         except LookupError:
             return not_found()
-
-        def build() -> str:
-            lines = [",".join(COLUMNS)]
-            for _t, m in read_messages(d / "log.mcap", ["/state"]):
-                lines.append(",".join(repr(float(m[c])) for c in COLUMNS))
-            return "\n".join(lines) + "\n"
-
         try:
-            text = await asyncio.to_thread(build)
+            text = await asyncio.to_thread(export_traj, d / "log.mcap")
         except LogError as e:
             return PlainTextResponse(f"{e}\n", status_code=422)
         return Response(text, media_type="text/csv", headers={
@@ -246,32 +270,42 @@ def create_console_app(backend: ConsoleBackend, *, token: str, host: str, port: 
             d = run_path(request.path_params["run"])
         except LookupError:
             return not_found()
-        topic = request.path_params["topic"]
-        if not _TOPIC_NAME.match(topic):
+        name = request.path_params["topic"]
+        if not _TOPIC_NAME.match(name):
             return not_found()
         try:
-            topics = await asyncio.to_thread(topics_of, d / "log.mcap")
-            match = [t for t in topics if topic_file_name(t) == topic]
-            if not match:
-                return not_found()
-            text = await asyncio.to_thread(topic_csv, d / "log.mcap", match[0])
+            text = await asyncio.to_thread(export_topic, d / "log.mcap", name)
         except LogError as e:
             return PlainTextResponse(f"{e}\n", status_code=422)
+        if text is None:
+            return not_found()
         return Response(text, media_type="text/csv", headers={
-            "Content-Disposition": f'attachment; filename="{d.name}-{topic}.csv"'})
+            "Content-Disposition": f'attachment; filename="{d.name}-{name}.csv"'})
 
     async def ws_endpoint(ws: WebSocket) -> None:
         await ws.accept()
         cid = ops.join(ws)
         run = Path(backend.run_dir).name
-        await ws.send_text(_dumps({"type": "hello", "conn": cid, "role": ops.role(cid),
-                                   "run": run, "telemetry_hz": TELEMETRY_HZ,
-                                   "params": backend.describe_params()}))
+        try:
+            await ws.send_text(_dumps({"type": "hello", "conn": cid, "role": ops.role(cid),
+                                       "run": run, "telemetry_hz": TELEMETRY_HZ,
+                                       "params": await _call(backend.describe_params),
+                                       "drive_csv": getattr(backend, "drive_csv", "operator_drive"),
+                                       "backend": type(backend).__name__}))
+        except WebSocketDisconnect:  # gone before the hello
+            ops.leave(cid)
+            return
         closed = asyncio.Event()
 
         async def sender() -> None:
             # the latest sample only, at the console's own rate: a slow browser loses
             # frames, it never slows the robot
+            try:
+                await stream()
+            except (WebSocketDisconnect, RuntimeError):  # the client went away
+                closed.set()
+
+        async def stream() -> None:
             last, role = None, None
             period = 1.0 / TELEMETRY_HZ
             while not closed.is_set():
@@ -320,7 +354,7 @@ def create_console_app(backend: ConsoleBackend, *, token: str, host: str, port: 
                     elif ops.role(cid) != "driver" and not isinstance(cmd, _WATCHER_OK):
                         raise CommandError("watching only: another operator is driving")
                     else:
-                        reply = backend.submit(cmd)
+                        reply = await _call(backend.submit, cmd)
                     await ws.send_text(_dumps({"type": "reply", "id": mid, "ok": True,
                                                **reply}))
                 except CommandError as e:
@@ -333,7 +367,7 @@ def create_console_app(backend: ConsoleBackend, *, token: str, host: str, port: 
             task.cancel()
             if ops.leave(cid):  # the driver is gone: dead-man
                 try:
-                    backend.submit(Drive(type="drive", speed=0.0, turn=0.0))
+                    await _call(backend.submit, Drive(type="drive", speed=0.0, turn=0.0))
                 except CommandError:
                     pass
 
@@ -352,5 +386,5 @@ def create_console_app(backend: ConsoleBackend, *, token: str, host: str, port: 
         Mount("/static", StaticFiles(directory=STATIC, follow_symlink=False), name="static"),
     ]
     app = Starlette(routes=routes)
-    app.add_middleware(Guard, sessions=sessions, hosts=hosts, scheme="https" if tls else "http")
+    app.add_middleware(Guard, sessions=sessions, names=names, scheme="https" if tls else "http")
     return app

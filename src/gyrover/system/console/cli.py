@@ -60,7 +60,7 @@ def serve(backend, *, host: str, port: int, runs_root: Path, tls_cert: Path | No
     sock = _bind(host, port)
     port = sock.getsockname()[1]
     token = new_token()
-    app = create_console_app(backend, token=token, host=host, port=port, tls=tls,
+    app = create_console_app(backend, token=token, host=host, tls=tls,
                              runs_root=runs_root)
     config = uvicorn.Config(app, log_level="warning", ssl_certfile=tls_cert, ssl_keyfile=tls_key,
                             ws="websockets-sansio", lifespan="off", access_log=False)

@@ -19,9 +19,9 @@ import hmac
 import secrets
 import threading
 
-__all__ = ["new_token", "Sessions", "allowed_hosts", "COOKIE"]
+__all__ = ["new_token", "Sessions", "host_names", "COOKIE"]
 
-COOKIE = "gyrover_session"
+COOKIE = "gyrover_console"  #: not the comm server's own ``gyrover_session``
 
 
 def new_token() -> str:
@@ -29,16 +29,13 @@ def new_token() -> str:
     return secrets.token_urlsafe(32)
 
 
-def allowed_hosts(host: str, port: int) -> frozenset[str]:
-    """Host header values the server answers to (loopback also as ``localhost``)."""
+def host_names(host: str) -> frozenset[str]:
+    """Host names (without port) the server answers to: its address; loopback also as
+    ``localhost``; IPv6 in brackets."""
     names = {host}
     if host in ("127.0.0.1", "localhost", "::1"):
         names |= {"127.0.0.1", "localhost"}
-    out = set()
-    for n in names:
-        h = f"[{n}]" if ":" in n else n
-        out.add(f"{h}:{port}")
-    return frozenset(out)
+    return frozenset(f"[{n}]" if ":" in n else n for n in names)
 
 
 class Sessions:

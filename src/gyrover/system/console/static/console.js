@@ -25,14 +25,16 @@ function note(text, error = false) { const el = $("message"); el.textContent = t
 
 // ------------------------------------------------------------------- link
 function connect() {
-  const ws = new WebSocket(`${location.protocol === "https:" ? "wss" : "ws"}://${location.host}/ws`);
+  // relative to the page: the console may be mounted below the server's root
+  const base = location.pathname.replace(/[^/]*$/, "");
+  const ws = new WebSocket(`${location.protocol === "https:" ? "wss" : "ws"}://${location.host}${base}ws`);
   state.ws = ws;
   ws.onopen = () => { $("link").textContent = "up"; };
   ws.onclose = () => { $("link").textContent = "down"; state.role = "-"; $("role").textContent = "-"; setTimeout(connect, 1000); };
   ws.onmessage = ev => {
     const m = JSON.parse(ev.data);
     if (m.type === "telemetry") onTelemetry(m);
-    else if (m.type === "hello") { state.run = m.run; setRole(m.role); buildParams(m.params); setLinks(); loadRuns(); }
+    else if (m.type === "hello") { state.run = m.run; state.driveCsv = m.drive_csv; setRole(m.role); buildParams(m.params); setLinks(); loadRuns(); }
     else if (m.type === "role") setRole(m.role);
     else if (m.type === "reply") {
       if (!m.ok) { note(m.error, true); if (m.id === state.paramsId) { $("params-message").textContent = m.error; $("params-message").classList.add("error"); } }
@@ -190,16 +192,16 @@ $("params").addEventListener("submit", e => {
 // ----------------------------------------------------------------- data
 function setLinks() {
   const r = encodeURIComponent(state.run);
-  $("dl-log").href = `/api/runs/${r}/log.mcap`; $("dl-csv").href = `/api/runs/${r}/trajectory.csv`;
-  $("dl-drive").href = `/api/runs/${r}/csv/operator_drive.csv`;
+  $("dl-log").href = `api/runs/${r}/log.mcap`; $("dl-csv").href = `api/runs/${r}/trajectory.csv`;
+  $("dl-drive").href = `api/runs/${r}/csv/${state.driveCsv}.csv`;
 }
 async function loadRuns() {
-  const res = await fetch("/api/runs"); if (!res.ok) return;
+  const res = await fetch("api/runs"); if (!res.ok) return;
   const ul = $("runs"); ul.textContent = "";
   for (const run of (await res.json()).reverse()) {
     const li = document.createElement("li"), a = document.createElement("a"), c = document.createElement("a");
-    a.href = `/api/runs/${encodeURIComponent(run.run)}/log.mcap`; a.textContent = run.run + (run.current ? " (now)" : ""); a.download = "";
-    c.href = `/api/runs/${encodeURIComponent(run.run)}/trajectory.csv`; c.textContent = " csv"; c.download = "";
+    a.href = `api/runs/${encodeURIComponent(run.run)}/log.mcap`; a.textContent = run.run + (run.current ? " (now)" : ""); a.download = "";
+    c.href = `api/runs/${encodeURIComponent(run.run)}/trajectory.csv`; c.textContent = " csv"; c.download = "";
     li.append(a, c);
     const s = run.summary;
     if (s) li.append(` ${s.wall_s} s, ${s.ended || s.mode}`);
