@@ -36,6 +36,13 @@ class ConsoleProcess:
         self.token = u.query.split("token=", 1)[1]
         self.log = self.run_dir / "log.mcap"
 
+    def alive(self) -> bool:
+        """Still running (else its stderr is in the AssertionError)."""
+        if self.proc.poll() is not None:
+            raise AssertionError(f"gyrover console exited {self.proc.returncode}: "
+                                 f"{self.proc.stderr.read()[-2000:]}")
+        return True
+
     def stop(self, sig: int = signal.SIGTERM, timeout: float = 10.0) -> int:
         if self.proc.poll() is None:
             self.proc.send_signal(sig)
@@ -57,3 +64,11 @@ def wait_for(pred, timeout: float = 10.0, period: float = 0.05):
         if time.monotonic() > t_end:
             raise AssertionError(f"condition not met within {timeout} s")
         time.sleep(period)
+
+
+def log_msgs(path, topic: str) -> list:
+    """The messages of one topic (``sim/truth``, ``supervisor/command``, ...) of a flight
+    log, read as ``gyrover log`` reads them."""
+    from gyrover.system.recorder import read_log
+
+    return [m for tp, m, _ns in read_log(path) if tp == topic]

@@ -8,12 +8,10 @@ import signal
 import time
 
 import pytest
-from console_proc import ConsoleProcess, wait_for
+from console_proc import ConsoleProcess, log_msgs, wait_for
 from mcap.reader import make_reader
 from websockets.exceptions import InvalidStatus
 from websockets.sync.client import connect
-
-from gyrover.system.console.flightlog import read_messages
 
 
 @pytest.fixture(scope="module")
@@ -140,7 +138,7 @@ def test_a_wrong_token_gets_401_and_no_command_is_accepted(server):
     "/api/runs/linked/log.mcap",  # a log that is a symlink out
     "/api/runs/.hidden/log.mcap",
     "/api/runs/RUN/csv/..%2F..%2Fsecret.csv",
-    "/api/runs/RUN/csv/state%00.csv",
+    "/api/runs/RUN/csv/sim_truth%00.csv",
     "/static/../app.py",
     "/static/%2e%2e/app.py",
     "/static/..%2fapp.py",
@@ -238,4 +236,4 @@ def test_sigterm_stops_cleanly_with_a_closed_log_and_a_summary(tmp_path):
     assert summary is not None and summary.statistics.message_count > 10
     info = json.loads((s.run_dir / "summary.json").read_text())
     assert info["run"] == s.run_dir.name and info["ended"] is None
-    assert any(m["event"] == "shutdown" for _t, m in read_messages(s.log, ["/event"]))
+    assert any(m.kind == "shutdown" for m in log_msgs(s.log, "event"))

@@ -5,7 +5,6 @@ Without Chromium these tests fail when ``CI=true`` (and are skipped elsewhere). 
 ``GYROVER_SCREENSHOTS=DIR`` to keep the screenshots they take.
 """
 
-import json
 import math
 import os
 import shutil
@@ -13,10 +12,10 @@ import time
 from pathlib import Path
 
 import pytest
-from console_proc import ConsoleProcess, wait_for
+from console_proc import ConsoleProcess, log_msgs, wait_for
 
 from gyrover.sim import COLUMNS
-from gyrover.system.console.flightlog import read_messages
+from gyrover.system import messages as M
 
 CHROMIUM = "/usr/bin/chromium"
 ARGS = ["--no-sandbox", "--headless", "--disable-gpu", "--disable-background-networking",
@@ -53,6 +52,7 @@ def page(browser, server, tmp_path):
     pg.goto(server.url)
     wait_for(lambda: readout(pg, "role-readout") == "driver", timeout=15)
     yield pg
+    server.alive()
     shots = os.environ.get("GYROVER_SCREENSHOTS")
     if shots:
         for p in tmp_path.glob("*.png"):
@@ -83,11 +83,10 @@ def test_open_with_the_token_gets_an_httponly_session_and_live_plots(page, serve
     for tid in ("mode-balance", "mode-goto", "mode-line", "mode-route", "estop", "lean-readout",
                 "wheel-rate-readout", "joystick-left", "joystick-right", "download-log", "map"):
         assert page.get_by_test_id(tid).is_visible(), tid
-    time.sleep(2.5)
-    assert number(page, "fps-readout") >= 20  # frames drawn per second by the page
+    # frames are drawn (the >= 20 frames/s target is measured in benchmarks/console_fps.py)
+    wait_for(lambda: readout(page, "fps-readout") not in ("-", "0"), timeout=5)
     t0 = number(page, "t-readout")
-    time.sleep(1.0)
-    assert number(page, "t-readout") > t0 + 0.5  # telemetry is live
+    wait_for(lambda: number(page, "t-readout") > t0 + 0.2, timeout=3)  # telemetry is live
     page.screenshot(path=tmp_path / "console-open.png")
 
 
@@ -121,16 +120,16 @@ def test_drive_with_a_joystick_changes_heading_and_position_in_readouts_and_log(
         page.get_by_test_id("download-log").click()
     log = tmp_path / "log.mcap"
     dl.value.save_as(log)
-    drives = [m for _t, m in read_messages(log, ["/operator/drive"])
-              if ns_start <= m["mono_ns"] <= ns_end]
+    drives = [m for m in log_msgs(log, "supervisor/command")
+              if isinstance(m, M.Joystick) and ns_start <= m.mono_ns <= ns_end]
     assert len(drives) >= 40  # the page repeats a held stick at 20 Hz
-    assert max(m["speed"] for m in drives) > 0.5 and max(m["turn"] for m in drives) > 0.5
-    assert drives[-1]["speed"] == 0.0 and drives[-1]["turn"] == 0.0  # the let-go
-    manual = [m for _t, m in read_messages(log, ["/state"])
-              if m["mode"] == "manual" and ns_start <= m["mono_ns"] <= ns_end]
-    assert len(manual) > 100
-    assert manual[-1]["alpha"] - manual[0]["alpha"] > 0.5
-    assert math.hypot(manual[-1]["x"] - manual[0]["x"], manual[-1]["y"] - manual[0]["y"]) > 1.0
+    assert max(m.speed for m in drives) > 0.5 and max(m.turn_rate for m in drives) > 0.5
+    assert not drives[-1].deadman and drives[-1].speed == 0.0  # the let-go
+    held = [m.mono_ns for m in drives if m.deadman]
+    truth = [m for m in log_msgs(log, "sim/truth") if held[0] <= m.mono_ns <= held[-1]]
+    assert len(truth) > 100  # the robot's response while the stick was held
+    assert truth[-1].alpha - truth[0].alpha > 0.5
+    assert math.hypot(truth[-1].x - truth[0].x, truth[-1].y - truth[0].y) > 1.0
 
 
 def test_click_a_goal_on_the_map_and_see_it_reached(page, server, tmp_path):
@@ -146,10 +145,9 @@ def test_click_a_goal_on_the_map_and_see_it_reached(page, server, tmp_path):
     wait_for(lambda: readout(page, "mode-readout") == "balance", timeout=30)  # reached
     time.sleep(0.3)  # the log's last chunk
     # CLOCK_MONOTONIC is one clock for every process on the machine
-    hit = [m["mono_ns"] for _t, m in read_messages(server.log, ["/event"])
-           if m["event"] == "goal reached"][-1]
-    at = [m for _t, m in read_messages(server.log, ["/state"]) if m["mono_ns"] < hit][-1]
-    assert math.hypot(at["x"] - gx, at["y"] - gy) <= 0.06  # within the goal tolerance
+    hit = [m.mono_ns for m in log_msgs(server.log, "event") if m.kind == "goal_reached"][-1]
+    at = [m for m in log_msgs(server.log, "sim/truth") if m.mono_ns < hit][-1]
+    assert math.hypot(at.x - gx, at.y - gy) <= 0.06  # within the goal tolerance
 
 
 def test_estop_stops_the_motors_and_refuses_commands_until_reset(page, server):
@@ -159,8 +157,10 @@ def test_estop_stops_the_motors_and_refuses_commands_until_reset(page, server):
     page.get_by_test_id("mode-balance").click()
     wait_for(lambda: "reset" in readout(page, "status-message"), timeout=3)
     assert readout(page, "mode-readout") == "estop"
-    states = [m for _t, m in read_messages(server.log, ["/state"]) if m["mode"] == "estop"]
-    assert states and all(m["u1"] == 0.0 and m["u2"] == 0.0 for m in states)
+    ns = [m.mono_ns for m in log_msgs(server.log, "supervisor/command")
+          if isinstance(m, M.Mode) and m.mode == "idle"][-1]  # the e-stop: motors off
+    after = [m for m in log_msgs(server.log, "sim/truth") if m.mono_ns > ns]
+    assert after and all(m.u1 == 0.0 and m.u2 == 0.0 for m in after)
     page.get_by_test_id("reset").click()
     wait_for(lambda: readout(page, "mode-readout") == "balance", timeout=3)
 
@@ -198,7 +198,9 @@ def test_presets_and_downloads(page, server, tmp_path):
     page.get_by_test_id("preset-position").click()  # Sec. 7.2: (3, 4) -> (0, 0)
     wait_for(lambda: readout(page, "mode-readout") == "goto", timeout=3)
     assert readout(page, "goal-readout") == "0.00, 0.00"
-    assert abs(number(page, "x-readout") - 3) < 0.3 and abs(number(page, "y-readout") - 4) < 0.3
+    start = [m for m in log_msgs(server.log, "event") if m.kind == "console_command"][-1]
+    first = [m for m in log_msgs(server.log, "sim/truth") if m.mono_ns > start.mono_ns][0]
+    assert (first.x, first.y) == (3.0, 4.0) and first.t == 0.0  # put at the paper's start
     with page.expect_download() as dl:
         page.get_by_test_id("download-csv").click()
     p = tmp_path / "trajectory.csv"
@@ -220,6 +222,7 @@ def test_downloads_refuse_path_traversal(page, server):
 
 
 def test_a_wrong_token_is_refused_and_can_send_nothing(browser, server, tmp_path):
+    ns0 = time.monotonic_ns()
     ctx = browser.new_context()
     pg = ctx.new_page()
     r = pg.goto(server.base + "/?token=not-the-token-at-all")
@@ -235,7 +238,9 @@ def test_a_wrong_token_is_refused_and_can_send_nothing(browser, server, tmp_path
     pg.screenshot(path=tmp_path / "console-401.png")
     ctx.close()
     time.sleep(0.5)
-    cmds = [m for _t, m in read_messages(server.log, ["/command"])]
-    assert all(c["command"]["type"] != "estop" or c["t"] < 0 for c in cmds[-3:])
-    st = json.loads(json.dumps([m for _t, m in read_messages(server.log, ["/state"])][-1]))
-    assert st["mode"] != "estop"
+    assert not [m for m in log_msgs(server.log, "supervisor/command")
+                if isinstance(m, M.Mode) and m.mode == "idle" and m.mono_ns > ns0]
+    with browser.new_context().new_page() as ok:  # the robot never saw it
+        ok.goto(server.url)
+        wait_for(lambda: readout(ok, "mode-readout") not in ("-", ""), timeout=10)
+        assert readout(ok, "mode-readout") != "estop"

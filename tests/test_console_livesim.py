@@ -1,15 +1,19 @@
 """The console's stand-in live robot, stepped directly (no thread, no clock), and its log."""
 
+import csv
 import math
+import subprocess
+import sys
 import time
 
 import pytest
+from console_proc import log_msgs
 from mcap.reader import make_reader
 
 from gyrover.sim import COLUMNS
+from gyrover.system import messages as M
 from gyrover.system.console.commands import CommandError, parse_command
-from gyrover.system.console.flightlog import LogError, export_csv, read_messages
-from gyrover.system.console.livesim import LiveSim
+from gyrover.system.console.livesim import SPEED_MAX, TURN_RATE_MAX, LiveSim
 
 
 @pytest.fixture
@@ -101,7 +105,7 @@ def test_line_preset_runs_the_paper_experiment(sim):
     assert abs(float(sim._s[0, 0]) - 5.0) < 0.06 and abs(float(sim._s[1, 0])) < 0.06
 
 
-def test_log_records_commands_and_response_and_exports_csv(tmp_path):
+def test_log_records_commands_and_response_and_gyrover_log_exports_it(tmp_path):
     s = LiveSim(tmp_path / "run")
     for i in range(60):
         if i % 5 == 0:
@@ -113,29 +117,34 @@ def test_log_records_commands_and_response_and_exports_csv(tmp_path):
     log = tmp_path / "run" / "log.mcap"
     with open(log, "rb") as f:  # a closed log has its summary: any MCAP reader reads it
         topics = {c.topic for c in make_reader(f).get_summary().channels.values()}
-    assert {"/state", "/operator/drive", "/command", "/event"} <= topics
-    drives = [m for _t, m in read_messages(log, ["/operator/drive"])]
-    assert len(drives) == 12 and drives[0]["speed"] == 0.8
-    states = [m for _t, m in read_messages(log, ["/state"])]
-    assert len(states) == 60 and states[-1]["mode"] == "manual"
-    rejected = [m for _t, m in read_messages(log, ["/command"]) if not m["ok"]]
-    assert len(rejected) == 1 and "differ" in rejected[0]["error"]
-    files = export_csv(log, tmp_path / "csv")
-    traj = (tmp_path / "csv" / "trajectory.csv").read_text().splitlines()
+    assert {"/sim/truth", "/supervisor/command", "/supervisor/reply", "/event", "/status",
+            "/tf"} <= topics
+    drives = [m for m in log_msgs(log, "supervisor/command") if isinstance(m, M.Joystick)]
+    assert len(drives) == 12
+    assert drives[0].speed == pytest.approx(0.8 * SPEED_MAX) and drives[0].deadman
+    assert drives[0].turn_rate == pytest.approx(0.2 * TURN_RATE_MAX)
+    truth = log_msgs(log, "sim/truth")
+    assert len(truth) == 60 and truth[-1].kind == "velocity"  # the manual law's plant
+    rejected = [m for m in log_msgs(log, "supervisor/reply") if not m.ok]
+    assert len(rejected) == 1 and "differ" in rejected[0].error
+    out = tmp_path / "csv"
+    r = subprocess.run([sys.executable, "-m", "gyrover", "log", "export", str(log), "--out",
+                        str(out)], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    traj = (out / "trajectory.csv").read_text().splitlines()
     assert traj[0] == ",".join(COLUMNS) and len(traj) == 61
-    assert {p.name for p in files} >= {"trajectory.csv", "state.csv", "operator_drive.csv"}
+    rows = list(csv.DictReader((out / "supervisor_command.csv").open()))
+    assert sum(1 for row in rows if row["type"] == "joystick") == 12
 
 
 def test_a_truncated_log_reads_back_up_to_its_last_chunk(tmp_path):
     s = LiveSim(tmp_path / "run")
-    steps(s, 400)
+    for _ in range(6):
+        steps(s, 50)
+        time.sleep(0.11)  # a chunk per 100 ms
     s.close()
     data = (tmp_path / "run" / "log.mcap").read_bytes()
     cut = tmp_path / "cut.mcap"
-    cut.write_bytes(data[: len(data) // 2])  # as if the writer were killed
-    n = sum(1 for _ in read_messages(cut, ["/state"]))
-    assert 100 < n < 400
-    bad = tmp_path / "bad.mcap"
-    bad.write_text("not a log")
-    with pytest.raises(LogError):
-        list(read_messages(bad))
+    cut.write_bytes(data[: len(data) // 2])  # as if the process were killed
+    n = len(log_msgs(cut, "sim/truth"))
+    assert 50 <= n < 300

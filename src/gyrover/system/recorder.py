@@ -192,7 +192,9 @@ def read_log(path: str | Path) -> Iterator[tuple[str, object, int]]:
     with f:
         try:
             reader = NonSeekingReader(f)
-            it = reader.iter_messages()
+            # file order: sorting by log time reads the whole file first, and a truncated
+            # tail (a killed writer, a live file) then loses every message
+            it = reader.iter_messages(log_time_order=False)
             while True:
                 try:
                     schema, channel, message = next(it)

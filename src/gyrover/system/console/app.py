@@ -15,7 +15,8 @@ Routes (all behind :class:`Guard`: Host, Origin, session):
 ``GET /api/params``                every run-time gain
 ``GET /api/runs``                  the runs, with size and summary
 ``GET /api/runs/{run}/log.mcap``   the flight log
-``GET /api/runs/{run}/trajectory.csv``, ``/api/runs/{run}/csv/{topic}.csv``  CSV export
+``GET /api/runs/{run}/trajectory.csv``, ``/api/runs/{run}/csv/{topic}.csv``: the files of
+``gyrover log export`` (``topic``: ``sim_truth``, ``supervisor_command``, ...)
 =================================  =====================================================
 """
 
@@ -45,7 +46,6 @@ from starlette.websockets import WebSocket, WebSocketDisconnect
 
 from .backend import ConsoleBackend
 from .commands import CommandError, Drive, Heartbeat, TakeControl, parse_command
-from .flightlog import LogError, read_messages, topic_csv, topic_file_name, topics_of
 from .security import COOKIE, Sessions, host_names
 
 __all__ = ["create_console_app", "Guard", "Operators", "TELEMETRY_HZ"]
@@ -146,20 +146,26 @@ class Operators:
         return "driver" if self.driver == cid else "watcher"
 
 
-def trajectory_text(log: Path) -> str:
-    """``trajectory.csv`` (columns of ``gyrover run``) of a console flight log."""
-    from ...sim import COLUMNS
-
-    lines = [",".join(COLUMNS)]
-    for _t, m in read_messages(log, ["/state"]):
-        lines.append(",".join(repr(float(m[c])) for c in COLUMNS))
-    return "\n".join(lines) + "\n"
+class LogError(ValueError):
+    """A flight log that cannot be read or exported (one line)."""
 
 
-def topic_text(log: Path, name: str) -> str | None:
-    """One topic of a console flight log as CSV (``name``: its file name), or None."""
-    match = [t for t in topics_of(log) if topic_file_name(t) == name]
-    return topic_csv(log, match[0]) if match else None
+def export_file(log: Path, file: str) -> str | None:
+    """One file of ``gyrover log export`` for ``log`` (``trajectory.csv`` or
+    ``<topic>.csv``) as text, or None if the log has no such topic."""
+    import tempfile
+
+    from ..export import export
+    from ..recorder import LogError as RecorderLogError
+    from ..recorder import read_log
+
+    try:
+        msgs = list(read_log(log))
+    except RecorderLogError as e:
+        raise LogError(str(e)) from None
+    with tempfile.TemporaryDirectory() as d:
+        names = export(msgs, d)
+        return (Path(d) / file).read_text() if file in names else None
 
 
 def create_console_app(backend: ConsoleBackend, *, token: str, host: str = "127.0.0.1",
@@ -250,8 +256,6 @@ def create_console_app(backend: ConsoleBackend, *, token: str, host: str = "127.
         return FileResponse(d / "log.mcap", media_type="application/octet-stream",
                             filename=f"{d.name}.mcap")
 
-    export_traj = getattr(backend, "export_trajectory_csv", trajectory_text)
-    export_topic = getattr(backend, "export_topic_csv", topic_text)
 
     async def trajectory_csv(request: Request) -> Response:
         try:
@@ -259,7 +263,7 @@ def create_console_app(backend: ConsoleBackend, *, token: str, host: str = "127.
         except LookupError:
             return not_found()
         try:
-            text = await asyncio.to_thread(export_traj, d / "log.mcap")
+            text = await asyncio.to_thread(export_file, d / "log.mcap", "trajectory.csv")
         except LogError as e:
             return PlainTextResponse(f"{e}\n", status_code=422)
         return Response(text, media_type="text/csv", headers={
@@ -274,7 +278,7 @@ def create_console_app(backend: ConsoleBackend, *, token: str, host: str = "127.
         if not _TOPIC_NAME.match(name):
             return not_found()
         try:
-            text = await asyncio.to_thread(export_topic, d / "log.mcap", name)
+            text = await asyncio.to_thread(export_file, d / "log.mcap", f"{name}.csv")
         except LogError as e:
             return PlainTextResponse(f"{e}\n", status_code=422)
         if text is None:
@@ -290,7 +294,7 @@ def create_console_app(backend: ConsoleBackend, *, token: str, host: str = "127.
             await ws.send_text(_dumps({"type": "hello", "conn": cid, "role": ops.role(cid),
                                        "run": run, "telemetry_hz": TELEMETRY_HZ,
                                        "params": await _call(backend.describe_params),
-                                       "drive_csv": getattr(backend, "drive_csv", "operator_drive"),
+                                       "drive_csv": "supervisor_command",
                                        "backend": type(backend).__name__}))
         except WebSocketDisconnect:  # gone before the hello
             ops.leave(cid)

@@ -10,18 +10,22 @@ for one run, on the ideal robot:
 * balance: ``balance/improved`` (torque plant, eq. 1);
 * goto, line, route: ``position/improved``, ``line/improved``, ``route/improved``
   (velocity plant, eq. 18);
-* manual: the joysticks steer a goal carried ahead of the robot, which the improved
-  position law follows at the commanded speed (``v_cruise`` = ``|speed| v_max``);
-  a goal ``lookahead_m`` ahead in the direction ``alpha + turn * pi/2``. Letting go
-  (all axes 0) or no drive message for ``deadman_s`` falls back to balance;
+* manual: the sticks ask for a speed ``speed * SPEED_MAX`` and a turning rate
+  ``turn * TURN_RATE_MAX``; a goal is carried ``lookahead_m`` ahead of the robot in
+  the direction ``alpha + turning rate * 1 s``, which the improved position law follows
+  at the requested speed (``v_cruise``). Letting go (all axes 0) or no drive message
+  for ``deadman_s`` falls back to balance;
 * safe-stop: wheel and steering rates ramp to zero, the robot lays itself onto its side
   (an ending, not a fall); e-stop: motors off at once.
 
 The loop runs at ``control_period`` (20 ms by default: the numpy reference loop costs
 about 1.3 ms per period here; issue 12's controller runs at 1 ms) against absolute
 monotonic deadlines; every sample is published as telemetry and written to the flight
-log (``/state``), with every operator command (``/operator/drive``, ``/command``) and
-event (``/event``).
+log in the on-board system's format (its recorder's writer and schema,
+:mod:`gyrover.system.messages`): the true state on ``/sim/truth``, every operator
+command as the supervising command it stands for on ``/supervisor/command``
+(``joystick``, ``mode``, ``params_set``), refusals on ``/supervisor/reply``, events on
+``/event``, the mode at 10 Hz on ``/status``; so ``gyrover log export`` reads it.
 """
 
 from __future__ import annotations
@@ -37,8 +41,11 @@ from pydantic import BaseModel, ValidationError
 from ...control import get_controller
 from ...model import STATE_NAMES
 from ...params import Params
-from ...sim import COLUMNS, DEFAULT_BETA_MIN, _rk4, ideal_robot
+from ...sim import DEFAULT_BETA_MIN, _rk4, ideal_robot
 from ...tasks import get_task
+from .. import messages as M
+from ..recorder import FLUSH_S
+from ..recorder import _Log as SystemLog  # the on-board recorder's writer: one log format
 from .commands import (
     CommandError,
     Drive,
@@ -53,20 +60,11 @@ from .commands import (
     SetMode,
     SetParams,
 )
-from .flightlog import FlightLog
 
-__all__ = ["LiveSim", "TOPICS", "PRESETS"]
+__all__ = ["LiveSim", "PRESETS", "SPEED_MAX", "TURN_RATE_MAX"]
 
-_NUM = "number"
-TOPICS: dict[str, dict[str, str]] = {
-    "/state": {**{c: _NUM for c in COLUMNS}, "mono_ns": "integer", "seq": "integer",
-               "mode": "string"},
-    "/operator/drive": {"t": _NUM, "mono_ns": "integer", "speed": _NUM, "turn": _NUM,
-                        "v_cmd": _NUM, "goal_x": _NUM, "goal_y": _NUM},
-    "/command": {"t": _NUM, "mono_ns": "integer", "command": "object", "ok": "boolean",
-                 "error": "string"},
-    "/event": {"t": _NUM, "mono_ns": "integer", "event": "string", "mode": "string"},
-}
+#: Full-stick speed [m/s] and turning rate [rad/s] (the on-board manual law's defaults).
+SPEED_MAX, TURN_RATE_MAX = 1.5, 1.0
 
 #: The paper's three experiments (Sec. 7.1-7.3): start state and command.
 PRESETS: dict[str, dict] = {
@@ -98,12 +96,15 @@ class LiveSim:
         Simulated seconds per real second (1: real time).
     v_max : float
         Manual drive speed at full stick [m/s].
+    turn_rate_max : float
+        Manual turning rate at full stick [rad/s].
     deadman_s : float
         Manual mode falls back to balance after this long without a drive message [s].
     """
 
     def __init__(self, run_dir: Path, *, control_period: float = 0.02, max_step: float = 0.005,
-                 time_scale: float = 1.0, v_max: float = 1.0, lookahead_m: float = 1.0,
+                 time_scale: float = 1.0, v_max: float = SPEED_MAX,
+                 turn_rate_max: float = TURN_RATE_MAX, lookahead_m: float = 1.0,
                  deadman_s: float = 0.5, beta_min: float = DEFAULT_BETA_MIN):
         if not (control_period > 0 and max_step > 0 and time_scale > 0 and v_max > 0
                 and deadman_s > 0):
@@ -115,11 +116,14 @@ class LiveSim:
         self.Tc, self.time_scale = float(control_period), float(time_scale)
         self.n_sub = max(1, math.ceil(control_period / max_step - 1e-9))
         self.v_max, self.lookahead, self.deadman = float(v_max), float(lookahead_m), deadman_s
+        self.w_max = float(turn_rate_max)
         self.beta_min = beta_min
         self._ctrl = {m: get_controller(t, "improved") for m, t in _TASK_OF.items()}
         self._gains: dict[str, BaseModel] = {t: self._ctrl[m].gains()
                                              for m, t in _TASK_OF.items()}
-        self.log = FlightLog(self.run_dir / "log.mcap", TOPICS)
+        self.log = SystemLog(str(self.run_dir / "log.mcap"), self.params.R)
+        self._last_flush = time.monotonic()
+        self._msg_seq = 0
         self._lock = threading.RLock()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -162,32 +166,50 @@ class LiveSim:
         else:
             self._c = None
             self._robot = ideal_robot("velocity" if mode == "safe_stop" else "torque")
-        self._event(f"mode {mode}")
+        self._event("mode", to=mode)
 
-    def _event(self, what: str) -> None:
-        self.log.write("/event", time.monotonic_ns(),
-                       {"t": self.t, "mono_ns": time.monotonic_ns(), "event": what,
-                        "mode": self.mode})
+    def _record(self, topic: str, msg) -> None:
+        self._msg_seq += 1
+        msg.seq, msg.mono_ns, msg.t = self._msg_seq, time.monotonic_ns(), self.t
+        self.log.add(topic, msg)
+
+    def _event(self, kind: str, **detail) -> None:
+        self._record("event", M.Event(source="console-sim", kind=kind,
+                                      detail={"mode": self.mode, **detail}))
 
     # ------------------------------------------------------------------- the backend
     def submit(self, cmd: BaseModel) -> dict:
         """Apply one validated command; raises :class:`CommandError` (nothing changes)."""
-        now = time.monotonic_ns()
         with self._lock:
+            sup = None if isinstance(cmd, Drive | Heartbeat) else self._supervisor(cmd)
+            if sup is not None:
+                self._record("supervisor/command", sup)
             try:
-                reply = self._apply(cmd)
+                return self._apply(cmd)
             except CommandError as e:
                 self.stats["rejected"] += 1
-                if not isinstance(cmd, Drive | Heartbeat):
-                    self.log.write("/command", now, {"t": self.t, "mono_ns": now,
-                                                     "command": cmd.model_dump(), "ok": False,
-                                                     "error": str(e)})
+                self._record("supervisor/reply", M.Reply(id=sup.id if sup else "", ok=False,
+                                                         error=str(e)))
                 raise
-            if not isinstance(cmd, Drive | Heartbeat):
-                self.log.write("/command", now, {"t": self.t, "mono_ns": now,
-                                                 "command": cmd.model_dump(), "ok": True,
-                                                 "error": ""})
-            return reply
+
+    def _supervisor(self, cmd: BaseModel):
+        """The supervising command (messages.py) a console command stands for, to the log."""
+        cid = f"console-{self._msg_seq + 1}"
+        if isinstance(cmd, SetParams):
+            return M.ParamsSet(id=cid, values=dict(cmd.values))
+        mode, extra = {
+            SetMode: ("balance", {}), SafeStop: ("safe_stop", {}), EStop: ("idle", {}),
+        }.get(type(cmd), (None, {}))
+        if isinstance(cmd, Goto):
+            mode, extra = "position", {"goal": [cmd.x, cmd.y]}
+        elif isinstance(cmd, Line):
+            mode, extra = "line", {"line": [cmd.x1, cmd.y1, cmd.x2, cmd.y2]}
+        elif isinstance(cmd, Route):
+            mode, extra = "route", {"waypoints": [list(p) for p in cmd.waypoints]}
+        if mode is None:  # reset, preset: stand-in commands, logged as events
+            self._event("console_command", command=cmd.model_dump())
+            return None
+        return M.Mode(id=cid, mode=mode, **extra)
 
     def _apply(self, cmd: BaseModel) -> dict:
         if isinstance(cmd, Heartbeat):
@@ -240,28 +262,24 @@ class LiveSim:
         now = time.monotonic()
         self.drive = (cmd.speed, cmd.turn)
         self._drive_mono = now
-        if cmd.speed == 0.0 and cmd.turn == 0.0:
+        v, w = cmd.speed * self.v_max, cmd.turn * self.w_max
+        let_go = cmd.speed == 0.0 and cmd.turn == 0.0
+        self._record("supervisor/command", M.Joystick(speed=v, turn_rate=w, deadman=not let_go))
+        if let_go:
             if self.mode == "manual":  # let go: dead-man
                 self._set_mode("balance")
-            gx = gy = float("nan")
-            v = 0.0
-        else:
-            if self.mode != "manual":
-                self.goal = self.line = self.waypoints = None
-            v = abs(cmd.speed) * self.v_max
-            x, y, a = (float(self._s[i, 0]) for i in range(3))
-            heading = a + cmd.turn * 0.5 * math.pi + (math.pi if cmd.speed < 0 else 0.0)
-            gx, gy = x + self.lookahead * math.cos(heading), y + self.lookahead * math.sin(heading)
-            g = self._gains["position"].model_copy(update={"v_cruise": max(v, 0.05)})
-            self._carrot = (gx, gy)
-            if self.mode != "manual":
-                self._set_mode("manual", np.array([gx, gy]))
-            self._g = self._ctrl["manual"].gain_vector(g).reshape(-1, 1)
-            self._ref = np.array([[gx], [gy]])
-        mono = time.monotonic_ns()
-        self.log.write("/operator/drive", mono, {
-            "t": self.t, "mono_ns": mono, "speed": cmd.speed, "turn": cmd.turn, "v_cmd": v,
-            "goal_x": None if math.isnan(gx) else gx, "goal_y": None if math.isnan(gy) else gy})
+            return
+        if self.mode != "manual":
+            self.goal = self.line = self.waypoints = None
+        x, y, a = (float(self._s[i, 0]) for i in range(3))
+        heading = a + w * 1.0 + (math.pi if v < 0 else 0.0)
+        gx, gy = x + self.lookahead * math.cos(heading), y + self.lookahead * math.sin(heading)
+        g = self._gains["position"].model_copy(update={"v_cruise": max(abs(v), 0.05)})
+        self._carrot = (gx, gy)
+        if self.mode != "manual":
+            self._set_mode("manual", np.array([gx, gy]))
+        self._g = self._ctrl["manual"].gain_vector(g).reshape(-1, 1)
+        self._ref = np.array([[gx], [gy]])
 
     def _set_params(self, values: dict[str, float]) -> dict:
         """All or nothing: every key must be a gain of one of the laws, every value valid."""
@@ -283,7 +301,7 @@ class LiveSim:
         self._gains = new
         if self._c is not None and self.mode != "manual":
             self._g = self._c.gain_vector(self._gains[self._c.task]).reshape(-1, 1)
-        self._event("params " + ",".join(f"{k}={v}" for k, v in sorted(values.items())))
+        self._event("params_set", values=dict(values))
         return {"params": self.describe_params()}
 
     def describe_params(self) -> dict:
@@ -333,9 +351,9 @@ class LiveSim:
             self._s = sn
         else:
             self.ended = {"safe_stop": "safe_stop", "estop": "estop"}.get(self.mode, "fell")
-            self._event(f"ended {self.ended}")
+            self._event("ended", ended=self.ended)
         if self.mode in ("goto", "route", "line") and self._goal_reached():
-            self._event("goal reached")
+            self._event("goal_reached")
             self._set_mode("balance")
 
     def _goal_reached(self) -> bool:
@@ -349,15 +367,25 @@ class LiveSim:
         s, u = self._s[:, 0], self._u[:, 0]
         mono = time.monotonic_ns()
         self.seq += 1
-        row = {"t": self.t, **{n: float(s[i]) for i, n in enumerate(STATE_NAMES)},
-               "u1": float(u[0]), "u2": float(u[1]), "mono_ns": mono, "seq": self.seq,
-               "mode": self.mode}
-        self.log.write("/state", mono, row)
+        state = {n: float(s[i]) for i, n in enumerate(STATE_NAMES)}
+        self._record("sim/truth", M.Truth(k=self.seq, **state, u1=float(u[0]), u2=float(u[1]),
+                                          kind=self._robot.kind, fallen=self.ended == "fell"))
+        if self.seq % 5 == 0:  # 10 Hz at the default period
+            task = _TASK_OF.get(self.mode, "")
+            self._record("status", M.Status(
+                mode=self.mode, task=task, controller="improved" if task else "", k=self.seq,
+                counters=dict(self.stats), goal=list(self.goal) if self.goal else None,
+                line=list(self.line) if self.line else None,
+                waypoints=[list(p) for p in self.waypoints] if self.waypoints else None))
+        if time.monotonic() - self._last_flush >= FLUSH_S:  # crash-safe: a chunk per 100 ms
+            self.log.flush()
+            self._last_flush = time.monotonic()
         self._latest = {
-            **row, "plant": self._robot.kind, "ended": self.ended, "goal": self.goal,
-            "line": self.line, "waypoints": self.waypoints, "carrot": self._carrot
-            if self.mode == "manual" else None, "drive": list(self.drive),
-            "camera": None, "stats": dict(self.stats)}
+            "t": self.t, **state, "u1": float(u[0]), "u2": float(u[1]), "mono_ns": mono,
+            "seq": self.seq, "mode": self.mode, "plant": self._robot.kind, "ended": self.ended,
+            "goal": self.goal, "line": self.line, "waypoints": self.waypoints,
+            "carrot": self._carrot if self.mode == "manual" else None,
+            "drive": list(self.drive), "camera": None, "stats": dict(self.stats)}
         self.stats["steps"] += 1
 
     def _run(self) -> None:
@@ -384,5 +412,6 @@ class LiveSim:
         self._stop.set()
         if self._thread is not None:
             self._thread.join(timeout=2.0)
-        self._event("shutdown")
-        self.log.close()
+        with self._lock:
+            self._event("shutdown")
+            self.log.close()

@@ -34,7 +34,6 @@ from __future__ import annotations
 
 import json
 import math
-import tempfile
 from pathlib import Path
 
 import msgspec
@@ -54,7 +53,6 @@ from .commands import (
     SetMode,
     SetParams,
 )
-from .flightlog import LogError
 
 __all__ = ["BridgeBackend", "console_routes"]
 
@@ -71,8 +69,6 @@ class BridgeBackend:
     run_dir : Path
         The run directory; its flight log is served when it is ``run_dir/log.mcap``.
     """
-
-    drive_csv = "supervisor_command"
 
     def __init__(self, bridge, run_dir: Path):
         self.bridge = bridge
@@ -172,30 +168,6 @@ class BridgeBackend:
 
     def close(self) -> None:
         pass
-
-    # ------------------------------------------------------------------ exports
-    def export_trajectory_csv(self, log: Path) -> str:
-        return self._export(log, "trajectory.csv")
-
-    def export_topic_csv(self, log: Path, name: str) -> str | None:
-        try:
-            return self._export(log, f"{name}.csv")
-        except FileNotFoundError:
-            return None
-
-    @staticmethod
-    def _export(log: Path, file: str) -> str:
-        from ..export import export
-        from ..recorder import LogError as RecorderLogError
-        from ..recorder import read_log
-
-        try:
-            msgs = list(read_log(log))
-        except RecorderLogError as e:
-            raise LogError(str(e)) from None
-        with tempfile.TemporaryDirectory() as d:
-            export(msgs, d)
-            return (Path(d) / file).read_text()
 
 
 def console_routes(bridge, cfg) -> list:

@@ -7,7 +7,7 @@ const $ = id => document.getElementById(id);
 const q = sel => document.querySelectorAll(sel);
 const DRIVE_HZ = 20, KEY_SPEED = 0.7, KEY_TURN = 0.6, PAD_DEAD = 0.12;
 
-const state = { ws: null, role: "-", latest: null, run: null, pick: null, nextId: 1, frames: 0, fpsT: performance.now(), keys: new Set(), lastDrive: [0, 0], params: null };
+const state = { ws: null, role: "-", latest: null, run: null, pick: null, nextId: 1, frames: 0, drawMs: 0, fpsT: performance.now(), keys: new Set(), lastDrive: [0, 0], params: null };
 
 const charts = new StripCharts($("plots"), [
   { title: "lean \u03b2-\u03c0/2", unit: "rad", minSpan: 0.02, series: [{ key: "lean", color: "#4fb3ff" }] },
@@ -74,12 +74,17 @@ function onTelemetry(m) {
 }
 
 function frame() {
-  const m = state.latest;
+  const m = state.latest, t0 = performance.now();
   if (m) { charts.draw(); map.draw(m); if (view3d) view3d.update(m); }
   pollGamepad();
   state.frames++;
   const now = performance.now();
-  if (now - state.fpsT >= 1000) { $("r-fps").textContent = (state.frames * 1000 / (now - state.fpsT)).toFixed(0); state.frames = 0; state.fpsT = now; }
+  state.drawMs += now - t0;  // our own work per frame, apart from the browser's
+  if (now - state.fpsT >= 1000) {
+    $("r-fps").textContent = (state.frames * 1000 / (now - state.fpsT)).toFixed(0);
+    $("r-draw").textContent = (state.drawMs / state.frames).toFixed(1);
+    state.frames = 0; state.drawMs = 0; state.fpsT = now;
+  }
   requestAnimationFrame(frame);
 }
 
