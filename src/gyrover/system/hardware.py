@@ -120,7 +120,8 @@ class SimulatedRobot(Hardware):
         r0 = next(iter(robots.values()))
         self.observe = r0.observe
         self.hp = np.array(r0.hp, dtype=float)[:, None]
-        self._cam_gain = float(self.hp[H_EST_CAMK, 0])
+        self._hw = self.hp.shape[0] > H_EST_CAMK  # the hardware layer (not the ideal robot)
+        self._cam_gain = float(self.hp[H_EST_CAMK, 0]) if self._hw else 0.0
         self.pp = params.as_array()[:, None]
         self.seed = seed_for(seed, 0)[None]
         self.s = np.zeros((self.n_state, 1))
@@ -174,6 +175,8 @@ class SimulatedRobot(Hardware):
                                   self.em[:, 0], self.sh[:, 0])
             else:
                 self.observe(t, k, self.s, self.hp, self.seed, self.em, self.sh)
+        if not self._hw:  # the ideal robot: the exact state, no readings
+            return Reading(self.sh[:, 0].copy(), {})
         em = self.em[:, 0]
         raw = {"gyro_yaw": float(em[E_GZ]), "gyro_roll": float(em[E_GX]),
                "gyro_pitch": float(em[E_GY]), "tilt": float(em[E_TILT])}
@@ -237,7 +240,8 @@ class SimulatedRobot(Hardware):
 
     def set_camera(self, available: bool) -> None:
         # the estimator applies no camera correction: dead reckoning (eq. 17) alone
-        self.hp[H_EST_CAMK, 0] = self._cam_gain if available else 0.0
+        if self._hw:
+            self.hp[H_EST_CAMK, 0] = self._cam_gain if available else 0.0
 
     def truth(self) -> np.ndarray:
         return self.s[:8, 0].copy()

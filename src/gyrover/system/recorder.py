@@ -190,6 +190,9 @@ def read_log(path: str | Path) -> Iterator[tuple[str, object, int]]:
         raise LogError(f"cannot read {str(p)!r}: {e.strerror or e}") from None
     dec = {}
     with f:
+        if f.read(8) != b"\x89MCAP0\r\n":
+            raise LogError(f"{str(p)!r} is not an MCAP file")
+        f.seek(0)
         try:
             reader = NonSeekingReader(f)
             it = reader.iter_messages()

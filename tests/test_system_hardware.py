@@ -1,0 +1,89 @@
+"""The hardware seam: the simulated robot and the law runner give the offline engine's run."""
+
+import numpy as np
+import pytest
+
+from gyrover.scenario import load_scenario
+from gyrover.sim import simulate
+from gyrover.system.controller import LawRunner
+from gyrover.system.hardware import HardwareError, SimulatedRobot
+
+
+def _offline(sc, duration):
+    s = sc.sim
+    return simulate(sc.controller, sc.s0, plant_params=sc.params, gains=sc.gains, ref=sc.ref,
+                    duration=duration, control_period=s.control_period, max_step=s.max_step,
+                    beta_min=s.beta_min, record_period=s.control_period, robot=sc.robot,
+                    hw_params=None if sc.robot is None else sc.robot.hp, seed=s.seed,
+                    engine="numpy")
+
+
+def _live(sc, duration, engine="numpy"):
+    hw = SimulatedRobot.from_scenario(sc, engine=engine)
+    lr = LawRunner(sc.controller, sc.params.as_array(), sc.controller.gain_vector(sc.gains),
+                   sc.ref, engine)
+    T = hw.control_period
+    rows = []
+    n = int(round(duration / T))
+    for k in range(n):
+        t = k * T
+        r = hw.sample(k, t)
+        a = hw.actuate(t, sc.controller.plant, lr.step(t, r.estimate))
+        rows.append([t, *hw.truth(), *a])
+        if not hw.advance(t):
+            break
+    rows.append([len(rows) * T, *hw.truth(), *a])
+    return np.array(rows)
+
+
+@pytest.mark.parametrize("task,ctrl,sets", [
+    ("balance", "paper", {}),
+    ("balance", "improved", {"realism": "paper", "seed": 4}),
+    ("position", "improved", {"realism": "paper", "seed": 2}),
+])
+def test_same_run_as_offline_numpy_engine_bit_for_bit(task, ctrl, sets):
+    # same kernels, same arrays, same order: every bit must agree
+    sc = load_scenario(task, ctrl, overrides=sets)
+    off = _offline(sc, 0.4).data
+    live = _live(sc, 0.4)
+    assert live.shape == off.shape
+    assert np.array_equal(live, off)
+
+
+def test_numba_engine_agrees_to_rounding():
+    # compiled scalar code vs numpy ufuncs: the same operations, libm's last bit may differ
+    sc = load_scenario("balance", "improved", overrides={"realism": "paper"})
+    a, b = _live(sc, 0.3), _live(sc, 0.3, engine="numba")
+    assert np.abs(a - b).max() < 1e-9
+
+
+def test_bad_commands_are_refused():
+    sc = load_scenario("balance", "improved")
+    hw = SimulatedRobot.from_scenario(sc)
+    hw.sample(0, 0.0)
+    with pytest.raises(HardwareError):
+        hw.actuate(0.0, "jet", np.zeros(2))
+    with pytest.raises(HardwareError):
+        hw.actuate(0.0, "torque", np.array([np.nan, 0.0]))
+
+
+def test_camera_loss_means_dead_reckoning():
+    # without camera corrections the position estimate drifts from the truth; with them
+    # it stays within a few pixels
+    sc = load_scenario("balance", "improved", overrides={"realism": "paper", "seed": 1})
+
+    def err(cam):
+        hw = SimulatedRobot.from_scenario(sc, engine="numba")
+        hw.set_camera(cam)
+        lr = LawRunner(sc.controller, sc.params.as_array(),
+                       sc.controller.gain_vector(sc.gains), sc.ref, "numba")
+        for k in range(10000):
+            t = k * 1e-3
+            r = hw.sample(k, t)
+            hw.actuate(t, "torque", lr.step(t, r.estimate))
+            hw.advance(t)
+        assert r.camera_ok == cam
+        return float(np.hypot(*(r.estimate[:2] - hw.truth()[:2])))
+
+    with_cam, without = err(True), err(False)
+    assert with_cam < 0.05 and without > 2 * with_cam, (with_cam, without)

@@ -1,0 +1,103 @@
+"""gyrover robot --clock sim, as a user runs it: separate processes, the offline run bit for
+bit, the flight log read back, exported and replayed, and no process left behind."""
+
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import psutil
+import pytest
+
+from gyrover.scenario import load_scenario
+from gyrover.sim import simulate
+from gyrover.system.export import trajectory
+from gyrover.system.recorder import read_log
+
+pytestmark = pytest.mark.timeout(240)
+GYROVER = [sys.executable, "-m", "gyrover"]
+SETS = ["--set", "realism=paper", "--seed", "3"]
+
+
+def _cli(*args, timeout=200):
+    return subprocess.run([*GYROVER, *args], capture_output=True, text=True, timeout=timeout)
+
+
+@pytest.fixture(scope="module")
+def lockstep(tmp_path_factory):
+    d = tmp_path_factory.mktemp("lockstep")
+    r = _cli("robot", "--headless", "--clock", "sim", "--mode", "balance", "--duration", "0.3",
+             "--log", str(d / "run.mcap"), "--run-dir", str(d / "run"), "--json", *SETS)
+    assert r.returncode == 0, r.stderr
+    return d, json.loads(r.stdout)
+
+
+def test_lockstep_log_equals_offline_simulator_bit_for_bit(lockstep):
+    d, summary = lockstep
+    assert summary["ended"] == "duration" and summary["fell"] is False
+    live = trajectory(list(read_log(d / "run.mcap")))
+    sc = load_scenario("balance", "improved", overrides={"realism": "paper", "seed": 3,
+                                                         "duration": 0.3})
+    s = sc.sim
+    off = simulate(sc.controller, sc.s0, plant_params=sc.params, gains=sc.gains, ref=sc.ref,
+                   duration=0.3, control_period=s.control_period, max_step=s.max_step,
+                   beta_min=s.beta_min, record_period=s.control_period, robot=sc.robot,
+                   hw_params=sc.robot.hp, seed=3, engine="numpy")
+    assert live.shape == off.data.shape == (301, 11)
+    assert np.array_equal(live, off.data)
+
+
+def test_processes_json_and_no_orphans(lockstep):
+    d, summary = lockstep
+    procs = json.loads((d / "run" / "processes.json").read_text())
+    names = {"sensor", "controller", "camera", "comm", "recorder"}
+    assert names <= set(procs)
+    for n in names:
+        assert not psutil.pid_exists(procs[n]["pid"]) or \
+            psutil.Process(procs[n]["pid"]).status() == psutil.STATUS_ZOMBIE
+    assert all(v == 0 for v in summary["restarts"].values())
+    assert summary["counters"]["missed_commands"] == 0
+
+
+def test_log_info_export_replay(lockstep, tmp_path):
+    d, _ = lockstep
+    r = _cli("log", "info", str(d / "run.mcap"), "--json")
+    assert r.returncode == 0, r.stderr
+    info = json.loads(r.stdout)
+    for topic in ("sensor/frame", "actuator/command", "sim/truth", "tf", "event"):
+        assert info["topics"].get(topic, 0) > 0, topic
+    assert info["topics"]["sensor/frame"] == 300
+    r = _cli("log", "export", str(d / "run.mcap"), "--out", str(tmp_path))
+    assert r.returncode == 0, r.stderr
+    tr = np.loadtxt(tmp_path / "trajectory.csv", delimiter=",", skiprows=1)
+    assert np.array_equal(tr, trajectory(list(read_log(d / "run.mcap"))))
+    head = (tmp_path / "trajectory.csv").read_text().splitlines()[0]
+    assert head == "t,x,y,alpha,beta,gamma,alpha_dot,beta_dot,gamma_dot,u1,u2"
+    assert (tmp_path / "sensor_frame.csv").exists()
+    r = _cli("log", "replay", str(d / "run.mcap"), "--json")
+    assert r.returncode == 0, r.stderr
+    rep = json.loads(r.stdout)
+    assert rep["frames"] == 300 and rep["identical"] == 300
+
+
+@pytest.mark.parametrize("args,msg", [
+    (["robot", "--set", "bogus=1"], "unknown key"),
+    (["robot", "--set", "beta0=nan"], "finite"),
+    (["robot", "--goal", "1,2"], "--goal goes with"),
+    (["robot", "--mode", "position", "--goal", "1,x"], "--goal"),
+    (["robot", "--mode", "line", "--line", "1,1,1,1"], "P1 and P2"),
+    (["log", "info", "/nonexistent.mcap"], "cannot read"),
+])
+def test_bad_input_exit_2_one_line(args, msg):
+    r = _cli(*args, timeout=60)
+    assert r.returncode == 2
+    assert msg in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    assert "Traceback" not in r.stderr
+
+
+def test_log_info_on_garbage_file(tmp_path):
+    p = tmp_path / "x.mcap"
+    p.write_bytes(os.urandom(300))
+    r = _cli("log", "info", str(p), timeout=60)
+    assert r.returncode == 2 and "Traceback" not in r.stderr
