@@ -44,6 +44,8 @@ class ManualGains(BaseModel):
     gd_floor: float = _f(1.5, "least wheel rate: the disk keeps rolling [rad/s]", gt=0)
     speed_max: float = _f(1.5, "largest speed command [m/s]", gt=0)
     turn_rate_max: float = _f(1.0, "largest turning-rate command [rad/s]", gt=0)
+    k_turn: float = _f(0.03, "integral gain from turning-rate error to lean [rad/rad]", ge=0)
+    turn_lean_max: float = _f(0.1, "limit of the integral's lean correction [rad]", ge=0)
 
 
 class SafeStopGains(BaseModel):
@@ -63,6 +65,8 @@ class SafeStopGains(BaseModel):
 @kernel
 def _manual_init(s, pc, g, ref, cs):
     cs[0] = where(s[7] < 0.0, -1.0, 1.0)
+    cs[1] = 0.0 * s[0]
+    cs[2] = -1.0 + 0.0 * s[0]
 
 
 @kernel
@@ -72,7 +76,13 @@ def _manual_law(t, s, pc, g, ref, cs, u):
     sg = where(v > 0.0, 1.0, where(v < 0.0, -1.0, cs[0]))
     cs[0] = sg
     ug = sat_k(sg * np.maximum(np.abs(v) / pc[1], g[4]), g[1])
-    lean_ref = steady_lean_k(pc, w, ug)
+    # the steady-turn lean alone turns at the wrong rate when the lean estimate is biased
+    # (a tilt-sensor bias of 5 mrad: -0.36 rad/s at 0.4 m/s): integral action on the
+    # measured turning rate corrects the lean reference
+    dt = where(cs[2] < 0.0, 0.0, t - cs[2])
+    cs[2] = t + 0.0 * cs[2]
+    cs[1] = sat_k(cs[1] + dt * g[7] * (w - s[5]), g[8])
+    lean_ref = steady_lean_k(pc, w, ug) + sg * cs[1]
     u[0] = lean_steering_k(pc, s[3], s[6], ug, lean_ref, g[2], g[3], g[0])
     u[1] = ug
 
@@ -92,7 +102,7 @@ def _safe_stop_law(t, s, pc, g, ref, cs, u):
 
 
 MANUAL = Controller("manual", "joystick", "velocity", ManualGains, _manual_law, _manual_init,
-                    n_memory=1, describe="manual drive: speed and turning rate (Sec. 7)",
+                    n_memory=3, describe="manual drive: speed and turning rate (Sec. 7)",
                     extra={"stateful": True})
 SAFE_STOP = Controller("safe_stop", "ramp", "velocity", SafeStopGains, _safe_stop_law,
                        _safe_stop_init, n_memory=2,

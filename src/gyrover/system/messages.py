@@ -232,7 +232,7 @@ def _enc_hook(o):
 
 _ENC = msgspec.msgpack.Encoder(enc_hook=_enc_hook)
 _DEC = msgspec.msgpack.Decoder(Any_)
-_DEC_SUP = msgspec.json.Decoder(Supervisor)
+_DEC_SUP = msgspec.json.Decoder(Supervisor | Fault)
 
 
 def encode(msg: msgspec.Struct) -> bytes:
@@ -251,7 +251,7 @@ def decode(data: bytes) -> Any_:
     return m
 
 
-def decode_supervisor(data: bytes | str) -> Supervisor:
+def decode_supervisor(data: bytes | str) -> Supervisor | Fault:
     """A supervising command from the operator station's JSON; raises :class:`MessageError`."""
     try:
         m = _DEC_SUP.decode(data)

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import sys
 import threading
 import time
@@ -138,7 +139,13 @@ def main(argv: list[str] | None = None) -> int:
         prog.close()
         return 0
     R = scenario_of(cfg).params.R
-    log = _Log(cfg.log, R)
+    path = cfg.log
+    if os.environ.get("GYROVER_RESTARTED"):  # never overwrite what a killed recorder wrote
+        n = 1
+        while Path(f"{path[:-5] if path.endswith('.mcap') else path}.r{n}.mcap").exists():
+            n += 1
+        path = f"{path[:-5] if path.endswith('.mcap') else path}.r{n}.mcap"
+    log = _Log(path, R)
     last = [time.monotonic()]
     seen = [False]
 
@@ -162,7 +169,7 @@ def main(argv: list[str] | None = None) -> int:
         time.sleep(0.05)
     prog.bus.close()
     log.close()
-    prog.stats.update(messages=log.count, log=cfg.log)
+    prog.stats.update(messages=log.count, log=path)
     prog.bus = _Closed()
     prog.close()
     return 0

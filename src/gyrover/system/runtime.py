@@ -14,7 +14,10 @@ from .bus import Bus
 from .config import RunConfig
 from .timing import Samples
 
-__all__ = ["Program"]
+__all__ = ["Program", "NICE"]
+
+#: programs that yield the CPU to the sensor server and the controller under load
+NICE = {"recorder": 5, "camera": 3, "comm": 3}
 
 
 class Program:
@@ -24,6 +27,11 @@ class Program:
     def __init__(self, name: str, cfg: RunConfig) -> None:
         self.name = name
         self.cfg = cfg
+        if name in NICE:  # the real-time pair (sensor server, controller) comes first
+            try:
+                os.nice(NICE[name])
+            except OSError:
+                pass
         self.stopping = False
         self._stop = threading.Event()
         signal.signal(signal.SIGTERM, self._on_signal)

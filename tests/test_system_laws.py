@@ -1,0 +1,122 @@
+"""The live system's own laws (manual drive, safe-stop) and the mode machine, in process."""
+
+import math
+
+import numpy as np
+import pytest
+
+from gyrover.scenario import load_scenario
+from gyrover.system import messages as M
+from gyrover.system.config import RunConfig
+from gyrover.system.controller import LawRunner, ModeMachine
+from gyrover.system.hardware import SimulatedRobot
+from gyrover.system.laws import MANUAL
+
+
+def _drive(v, w, realism, seconds=10.0):
+    sc = load_scenario("balance", "improved", overrides={"realism": realism})
+    hw = SimulatedRobot.from_scenario(sc, engine="numba")
+    lr = LawRunner(MANUAL, sc.params.as_array(), MANUAL.gain_vector(), np.array([v, w]),
+                   "numba")
+    rows = []
+    for k in range(int(seconds / hw.control_period)):
+        t = k * hw.control_period
+        r = hw.sample(k, t)
+        hw.actuate(t, "velocity", lr.step(t, r.estimate))
+        rows.append(hw.truth())
+        assert hw.advance(t), f"fell at {t}"
+    return np.array(rows), sc.params
+
+
+@pytest.mark.parametrize("realism", ["ideal", "paper"])
+@pytest.mark.parametrize("v,w", [(0.4, 0.5), (0.4, 0.0)])
+def test_manual_drive_turns_at_the_commanded_rate(realism, v, w):
+    # closed form: a steady turn at (alpha_dot, gamma_dot) = (w, v / R); the integral on
+    # the turning rate removes the tilt-sensor bias's turn (realism=paper)
+    s, p = _drive(v, w, realism)
+    tail = s[len(s) * 6 // 10:]
+    assert abs(tail[:, 5].mean() - w) < 0.05
+    assert abs(tail[:, 7].mean() * p.R - v) < 1e-3
+
+
+def _machine(mode="balance", **kw):
+    cfg = RunConfig(mode=mode, run_dir="/tmp", sock_dir="/tmp", **kw)
+    from gyrover.system.config import scenario_of
+
+    return ModeMachine(cfg, scenario_of(cfg))
+
+
+def _frame(k=0, t=0.0, **kw):
+    st = dict(zip(M.STATE_FIELDS, [0, 0, 0, math.pi / 2, 0, 0, 0, 8.0], strict=True))
+    st.update(kw)
+    return M.SensorFrame(k=k, t=t, **st)
+
+
+@pytest.mark.parametrize("cmd,err", [
+    (M.Mode(mode="fly"), "unknown mode"),
+    (M.Mode(mode="position"), "goal"),
+    (M.Mode(mode="position", goal=[math.inf, 0.0]), "finite"),
+    (M.Mode(mode="line", line=[0, 0, 0, 0]), "differ"),
+    (M.Mode(mode="route", waypoints=[[0, 0]]), "waypoints"),
+    (M.Mode(mode="balance", controller="magic"), "unknown controller"),
+    (M.Joystick(speed=5.0, turn_rate=0.0), "out of range"),
+    (M.Joystick(speed=0.1, turn_rate=math.nan), "out of range"),
+    (M.ParamsSet(values={"kp": 0.0}), "kp"),
+    (M.ParamsSet(values={"zz": 1.0}), "unknown parameter"),
+])
+def test_bad_commands_rejected_and_nothing_changes(cmd, err):
+    mm = _machine()
+    before = (mm.mode, mm.params.get(mm.key))
+    r = mm.submit(cmd)
+    assert not r.ok and err in r.error
+    mm.step(_frame(), M.now_ns())
+    assert (mm.mode, mm.params.get(mm.key)) == before
+    assert mm.counters["rejected"] == 1
+
+
+def test_changes_apply_at_the_next_period_boundary():
+    mm = _machine()
+    assert mm.submit(M.ParamsSet(values={"kp": 50.0})).ok
+    assert mm.params.get(mm.key)["kp"] == 40.0  # not yet
+    assert mm.submit(M.Mode(mode="position", goal=[1.0, 2.0])).ok
+    assert mm.mode == "balance"
+    kind, _ = mm.step(_frame(), M.now_ns())
+    assert mm.mode == "position" and kind == "velocity"
+    assert mm.params.get("balance/improved")["kp"] == 50.0
+
+
+def test_link_loss_and_deadman_fall_back_to_balance():
+    mm = _machine(link_timeout=0.05)
+    assert mm.submit(M.Joystick(speed=0.3, turn_rate=0.2)).ok
+    mm.step(_frame(), M.now_ns())
+    assert mm.mode == "manual"
+    mm.step(_frame(1, 0.001), M.now_ns() + 10**8)  # 0.1 s without the operator
+    assert mm.mode == "balance" and mm.counters["link_lost"] == 1
+    mm.submit(M.Joystick(speed=0.3, turn_rate=0.2))
+    mm.step(_frame(2, 0.002), M.now_ns())
+    assert mm.mode == "manual"
+    mm.submit(M.Joystick(speed=0.0, turn_rate=0.0, deadman=False))
+    mm.step(_frame(3, 0.003), M.now_ns())
+    assert mm.mode == "balance"
+
+
+def test_safe_stop_lays_it_down_as_an_ending():
+    sc = load_scenario("balance", "improved", overrides={"realism": "paper"})
+    mm = _machine(sets={"realism": "paper"}, engine="numba")
+    hw = SimulatedRobot.from_scenario(sc, engine="numba")
+    T = hw.control_period
+    k = 0
+    for k in range(12000):
+        t = k * T
+        if k == 300:
+            assert mm.submit(M.Mode(mode="safe_stop")).ok
+        r = hw.sample(k, t)
+        f = M.SensorFrame(k=k, t=t, **dict(zip(M.STATE_FIELDS, map(float, r.estimate),
+                                              strict=True)), down=hw.down)
+        kind, u = mm.step(f, M.now_ns())
+        hw.actuate(t, kind, u)
+        if not hw.advance(t):
+            break
+    assert hw.down and mm.mode == "idle"
+    assert 2.0 < k * T < 12.0  # slowly: the lean ramp takes its seconds
+    assert any(e[0] == "safe_stop_done" for e in mm.events)
