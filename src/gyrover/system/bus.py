@@ -7,10 +7,11 @@ defaults would listen on ``tcp/[::]:0`` and send UDP multicast. The transmit que
 16 deep (measured: the default 2 with ``CongestionControl.DROP`` dropped up to 28 of
 60,000 messages under load, 16 none).
 
-Quality of service: commands (actuator and supervising), replies and events are reliable
-and block rather than drop; sensor frames and truth drop under congestion in real time
-(the receiver counts the gaps from ``seq``), and block in lockstep (``--clock sim``), where
-nothing may be lost.
+Quality of service: supervising commands, replies and events are reliable and block
+rather than drop; the per-period streams (sensor frames, actuator commands, truth, status)
+drop under congestion in real time (the receiver counts the gaps from ``seq``; a blocked
+publisher would stall the control loop behind the slowest subscriber), and block in
+lockstep (``--clock sim``), where nothing may be lost.
 """
 
 from __future__ import annotations
@@ -31,7 +32,7 @@ PROGRAMS: tuple[str, ...] = ("sensor", "controller", "comm", "camera", "recorder
 #: queue depth of every transmit priority
 TX_QUEUE = 16
 #: topics that may drop under congestion in real time
-LOSSY = frozenset({"sensor/frame", "sim/truth", "status"})
+LOSSY = frozenset({"sensor/frame", "sim/truth", "status", "actuator/command"})
 
 
 def socket_path(sock_dir: str | Path, name: str) -> str:

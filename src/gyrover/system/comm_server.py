@@ -168,7 +168,7 @@ class Bridge:
     def telemetry_dict(self) -> dict:
         L = self.latest
         out: dict = {"type": "telemetry", "robot_ns": M.now_ns(), "offset_ns": self.offset_ns(),
-                     "counters": dict(self.counters)}
+                     "counters": dict(self.counters), "events": list(self.events)[-20:]}
         for key in ("truth", "frame", "command", "status", "camera"):
             m = L[key]
             out[key] = None if m is None else msgspec.to_builtins(m)

@@ -281,6 +281,8 @@ class ModeMachine:
             self._switch(M.Mode(mode="idle"), frame.t)
         if self.runner is None:
             return "off", np.zeros(2)
+        if frame.dropout:  # a held estimate: hold the last command, keep the law's memory
+            return self.kind, self.runner.u[:, 0].copy()
         sh = np.array([getattr(frame, f) for f in M.STATE_FIELDS])
         u = self.runner.step(frame.t, sh)
         if self.mode == "safe_stop":

@@ -202,7 +202,7 @@ def read_log(path: str | Path) -> Iterator[tuple[str, object, int]]:
         f.seek(0)
         try:
             reader = NonSeekingReader(f)
-            it = reader.iter_messages()
+            it = reader.iter_messages(log_time_order=False)
             while True:
                 try:
                     schema, channel, message = next(it)

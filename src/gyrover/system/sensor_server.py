@@ -126,17 +126,24 @@ def main(argv: list[str] | None = None) -> int:
             wake = sleep_until(deadline)
             late = (wake - deadline) * 1e-9
             period_err.add(late)
-            if late > T:  # behind: let the missed periods pass with the held command
+            if late > T and k > 0:
+                # behind: the missed periods pass with the held command; the sensors and
+                # the estimator still run at every one of them (no frame is published)
                 m = int(late // T)
                 counters["overruns"] += 1
                 if late > STALL_S:
                     counters["stall_periods"] += m
                 for _ in range(m):
-                    if k >= n_ctrl - 1:
+                    if k >= n_ctrl - 1 or hw.down:
                         break
-                    hw.advance(k * T)
+                    hw.sample(k, k * T)
+                    hw.actuate(k * T, kind if not in_safety else "torque", u)
+                    if not hw.advance(k * T):
+                        break
                     k += 1
                 t = k * T
+            elif k == 0:
+                t0_ns = wake  # the first period starts when the loop does
         # --- camera watchdog (fixes arrive through the communication server)
         if has_camera:
             ok_now = (M.now_ns() - box["cam_ns"]) * 1e-9 < max(cam_timeout, 0.5)
