@@ -173,13 +173,13 @@ class Launcher:
             s = {"ended": "stopped" if self._stop_requested else "incomplete", "fell": None}
         if self._stop_requested:
             s["ended"] = "stopped"
-        timing = {}
+        timing, hist = {}, {}
         for st in stats.values():
-            for k, v in (st.get("timing") or {}).items():
-                timing[k] = v
+            timing.update(st.get("timing") or {})
+            hist.update(st.get("histograms") or {})
         out = {
             "mode": self.cfg.mode, "controller": self.cfg.controller, "clock": self.cfg.clock,
-            "duration": self.cfg.duration, **s, "timing": timing,
+            "duration": self.cfg.duration, **s, "timing": timing, "histograms": hist,
             "controller_counters": (stats.get("controller") or {}).get("counters"),
             "comm_counters": (stats.get("comm") or {}).get("counters"),
             "restarts": self.restarts, "exit_codes": self.exits,

@@ -12,7 +12,7 @@ from pathlib import Path
 from . import messages as M
 from .bus import Bus
 from .config import RunConfig
-from .timing import Samples
+from .timing import HIST_EDGES_MS, Samples
 
 __all__ = ["Program", "NICE"]
 
@@ -69,6 +69,8 @@ class Program:
 
     def close(self) -> None:
         self.stats["timing"] = {k: v.summary() for k, v in self._samples.items()}
+        self.stats["histograms"] = {k: v.histogram(HIST_EDGES_MS)
+                                    for k, v in self._samples.items()}
         self.stats["decode_errors"] = self.bus.decode_errors
         p = Path(self.cfg.run_dir) / f"{self.name}.stats.json"
         tmp = p.with_suffix(".tmp")

@@ -9,6 +9,13 @@ command the on-board safety law (the improved balance law, run here through the 
 kernels) drives until commands come back. Camera fixes arrive from the communication
 server; without them the estimator dead-reckons (flagged). ``python -m
 gyrover.system.sensor_server CONFIG`` runs the program.
+
+Real time: absolute CLOCK_MONOTONIC deadlines, hybrid sleep. A wake-up more than a period
+late lets the missed periods pass with the held command (the sensors and the estimator
+still run at each, no frame is published: no burst); a wake-up more than
+:data:`STALL_S` late is a stall of the machine, and the *simulated* robot pauses with it
+(counted apart as ``stalls``; a real robot's plant would not pause, nor would a dedicated
+computer stall).
 """
 
 from __future__ import annotations
@@ -95,9 +102,11 @@ def main(argv: list[str] | None = None) -> int:
                         "config": cfg.model_dump(mode="json", exclude={"token"})})
 
     counters = {"frames": 0, "commands": 0, "missed_commands": 0, "safety_periods": 0,
-                "safety_engaged": 0, "stall_periods": 0, "overruns": 0,
+                "safety_engaged": 0, "stalls": 0, "stall_periods": 0, "overruns": 0,
+                "overrun_periods": 0,
                 "dropout_periods": 0, "camera_lost_periods": 0, "camera_lost": 0}
     period_err = prog.samples("sensor_period_error")
+    stall_s = prog.samples("stall")
     kind, u = "off", np.zeros(2)
     since_cmd = 0
     in_safety = False
@@ -126,13 +135,21 @@ def main(argv: list[str] | None = None) -> int:
             wake = sleep_until(deadline)
             late = (wake - deadline) * 1e-9
             period_err.add(late)
-            if late > T and k > 0:
+            if late > STALL_S and k > 0:
+                # a stall of the machine (every process at once, here up to ~1 s under
+                # load): the simulated robot is part of the same machine, so it pauses
+                # with it rather than roll on uncontrolled; counted and reported apart
+                m = int(late // T)
+                counters["stalls"] += 1
+                counters["stall_periods"] += m
+                stall_s.add(late)
+                t0_ns += m * T_ns
+            elif late > T and k > 0:
                 # behind: the missed periods pass with the held command; the sensors and
                 # the estimator still run at every one of them (no frame is published)
                 m = int(late // T)
                 counters["overruns"] += 1
-                if late > STALL_S:
-                    counters["stall_periods"] += m
+                counters["overrun_periods"] += m
                 for _ in range(m):
                     if k >= n_ctrl - 1 or hw.down:
                         break

@@ -9,7 +9,10 @@ import time
 
 import numpy as np
 
-__all__ = ["Samples", "sleep_until", "SPIN_NS"]
+__all__ = ["Samples", "sleep_until", "SPIN_NS", "HIST_EDGES_MS"]
+
+#: bin edges of the timing histograms in run summaries [ms]
+HIST_EDGES_MS = [0.0, 0.05, 0.1, 0.2, 0.5, 1.0, 1.5, 2.0, 5.0, 10.0, 20.0, 50.0, 100.0]
 
 #: the hybrid sleep spins (yielding) for the last SPIN_NS before a deadline
 SPIN_NS = 300_000

@@ -1,0 +1,106 @@
+"""Timing of the live on-board system (``gyrover robot --clock real``), as histograms.
+
+    python benchmarks/system_timing.py --duration 60                 # balance, 1 kHz
+    python benchmarks/system_timing.py --duration 60 --set control_period=0.005
+    python benchmarks/system_timing.py --from-run RUN_DIR            # a finished run
+
+Runs the real programs (separate processes, zenoh over Unix sockets) headless and prints
+one Markdown table: the sensor server's period error (wake-up after the absolute
+deadline), the controller's sensor-to-command latency, the periods whose command did not
+arrive in time (missed; excluding machine stalls, > 20 ms late, which are counted apart),
+and the run's outcome. ``--json FILE`` writes the figures and the histogram bins.
+These are benchmark figures, not assertions; the machine's load is printed with them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+
+def figures(summary: dict) -> dict:
+    c = summary["counters"]
+    frames = c["frames"]
+    missed = c["missed_commands"]
+    t = summary["timing"]
+    return {
+        "ended": summary["ended"], "t_end_s": summary["t_end"],
+        "control_period_s": summary.get("control_period"),
+        "sensor_period_error": t.get("sensor_period_error"),
+        "sensor_to_command": t.get("sensor_to_command"),
+        "frames": frames, "missed_commands": missed,
+        "missed_pct": 100.0 * missed / frames if frames else None,
+        "overruns": c["overruns"], "overrun_periods": c.get("overrun_periods"),
+        "stalls": c.get("stalls"), "stall_periods": c["stall_periods"],
+        "stall": t.get("stall"), "safety_engaged": c["safety_engaged"],
+        "wall_s": summary["wall_s"], "histograms": summary.get("histograms"),
+    }
+
+
+def table(f: dict, load: str) -> str:
+    def row(name, s):
+        if not s or not s.get("n"):
+            return f"| {name} | 0 | | | | |"
+        return (f"| {name} | {s['n']} | {s['p50_ms']:.3f} | {s['p99_ms']:.3f} | "
+                f"{s['p999_ms']:.3f} | {s['max_ms']:.1f} |")
+
+    hist = []
+    for name, h in (f.get("histograms") or {}).items():
+        if name in ("sensor_period_error", "sensor_to_command") and h:
+            e = h["edges_ms"]
+            bins = [f"{e[i]:g}-{e[i + 1]:g}" for i in range(len(e) - 1)] + [f">{e[-1]:g}"]
+            hist.append(f"| {name} | " + " | ".join(f"{b}: {c}" for b, c in
+                                                    zip(bins, h["counts"], strict=True) if c)
+                        + " |")
+    lines = ["| quantity [ms] | n | p50 | p99 | p99.9 | max |", "|---|---|---|---|---|---|",
+             row("sensor period error", f["sensor_period_error"]),
+             row("sensor-to-command latency", f["sensor_to_command"]),
+             row("machine stalls (> 20 ms)", f["stall"]), "",
+             f"ended: {f['ended']} at t = {f['t_end_s']:.3f} s; frames {f['frames']}, "
+             f"missed commands {f['missed_commands']} ({f['missed_pct']:.2f} %), overruns "
+             f"{f['overruns']} ({f['overrun_periods']} periods), stalls {f['stalls']} "
+             f"({f['stall_periods']} periods), safety law engaged {f['safety_engaged']}x; "
+             f"wall {f['wall_s']:.0f} s; load average at the end: {load}", "",
+             "| histogram | bins [ms]: counts |", "|---|---|", *hist]
+    return "\n".join(lines)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--duration", type=float, default=60.0)
+    ap.add_argument("--mode", default="balance")
+    ap.add_argument("--set", action="append", default=[])
+    ap.add_argument("--from-run", type=Path)
+    ap.add_argument("--json", type=Path)
+    a = ap.parse_args()
+    if a.from_run is not None:
+        summary = json.loads((a.from_run / "summary.json").read_text())
+    else:
+        rd = Path(tempfile.mkdtemp(prefix="gyrover-bench-"))
+        cmd = [sys.executable, "-m", "gyrover", "robot", "--headless", "--clock", "real",
+               "--mode", a.mode, "--duration", str(a.duration), "--run-dir", str(rd),
+               "--json"]
+        for s in a.set:
+            cmd += ["--set", s]
+        r = subprocess.run(cmd, capture_output=True, text=True)
+        if r.returncode != 0:
+            print(r.stderr, file=sys.stderr)
+            return 1
+        summary = json.loads(r.stdout)
+    cfg = json.loads((Path(summary["run_dir"]) / "config.json").read_text())
+    summary["control_period"] = float(cfg["sets"].get("control_period", 1e-3))
+    f = figures(summary)
+    load = " ".join(f"{x:.1f}" for x in os.getloadavg())
+    print(table(f, load))
+    if a.json:
+        a.json.write_text(json.dumps({**f, "load_average": load}, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
