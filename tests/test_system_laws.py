@@ -120,3 +120,28 @@ def test_safe_stop_lays_it_down_as_an_ending():
     assert hw.down and mm.mode == "idle"
     assert 2.0 < k * T < 12.0  # slowly: the lean ramp takes its seconds
     assert any(e[0] == "safe_stop_done" for e in mm.events)
+
+
+def test_balance_with_circle_stays_in_the_camera_field():
+    # the disk cannot stand still: with --circle it circles at its floor speed
+    cfg_sets = {"realism": "paper"}
+    sc = load_scenario("balance", "improved", overrides=cfg_sets)
+    mm = _machine(sets=cfg_sets, engine="numba", circle=1.5)
+    hw = SimulatedRobot.from_scenario(sc, engine="numba")
+    T = hw.control_period
+    xy = []
+    for k in range(40000):
+        t = k * T
+        r = hw.sample(k, t)
+        f = M.SensorFrame(k=k, t=t, **dict(zip(M.STATE_FIELDS, map(float, r.estimate),
+                                              strict=True)))
+        kind, u = mm.step(f, M.now_ns())
+        hw.actuate(t, kind, u)
+        assert hw.advance(t), f"fell at {t}"
+        xy.append(hw.truth()[:2])
+    xy = np.array(xy)[15000:]
+    c = xy.mean(axis=0)
+    rad = np.hypot(*(xy - c).T)
+    assert abs(rad.mean() - 1.5) < 0.3
+    assert xy[:, 0].min() > -2 and xy[:, 0].max() < 6 and xy[:, 1].min() > -1 \
+        and xy[:, 1].max() < 5  # the 8 m x 6 m field of the camera (realism defaults)

@@ -47,10 +47,13 @@ def _floats(text: str, n: int, what: str) -> tuple[float, ...]:
               help="communication server port on 127.0.0.1 (0: any free)")
 @click.option("--token", help="access token (default: random)")
 @click.option("--truth-every", type=click.IntRange(min=1), default=1, show_default=True)
+@click.option("--circle", type=float, help="balance mode circles at the floor speed with "
+              "this radius [m] (stays in the camera's view)")
 @click.option("--allow-faults", is_flag=True, help="accept fault injections (tests)")
 @click.option("--json", "as_json", is_flag=True, help="print the summary as JSON")
 def robot(headless, mode, controller, goal, line_, waypoints, duration, clock, engine, sets,
-          seed, log_path, run_dir, port, token, truth_every, allow_faults, as_json) -> None:
+          seed, log_path, run_dir, port, token, truth_every, circle, allow_faults,
+          as_json) -> None:
     """Start the on-board programs (Sec. 7) as separate processes and run them."""
     import tempfile
 
@@ -101,7 +104,7 @@ def robot(headless, mode, controller, goal, line_, waypoints, duration, clock, e
             sock_dir=tempfile.mkdtemp(prefix="gyr-", dir="/tmp"),
             log=str(log_path) if log_path else None, port=port,
             token=token or secrets.token_urlsafe(24), truth_every=truth_every,
-            allow_faults=allow_faults)
+            circle=circle, allow_faults=allow_faults)
         scenario_of(cfg)  # every key checked here, before any process starts
     except ValidationError as e:
         err = e.errors()[0]

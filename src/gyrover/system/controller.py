@@ -143,7 +143,7 @@ class ModeMachine:
 
     # ----------------------------------------------------------------- validation
     def _law_for(self, mode: str, name: str | None) -> Controller:
-        if mode == "manual":
+        if mode == "manual" or mode == "balance" and self.cfg.circle:
             return MANUAL
         if mode == "safe_stop":
             return SAFE_STOP
@@ -179,6 +179,11 @@ class ModeMachine:
                 raise CommandError(f"route: {e}") from None
         if mode == "manual":
             return np.array(self.joystick, dtype=float), {}
+        if mode == "balance" and self.cfg.circle:
+            # circle at the floor speed: the disk cannot stand still, so it stays in view
+            g = self.params.gains("manual/joystick", MANUAL.gains)
+            v = g.gd_floor * self.pc[1]
+            return np.array([v, v / self.cfg.circle]), {"circle_radius": self.cfg.circle}
         if mode == "safe_stop":
             return np.array([t]), {}
         return np.zeros(1), {}

@@ -193,6 +193,7 @@ class Status(_Msg, tag="status", kw_only=True):
     goal: list[float] | None = None
     line: list[float] | None = None
     waypoints: list[list[float]] | None = None
+    circle_radius: float | None = None
 
 
 class Ready(_Msg, tag="ready", kw_only=True):
