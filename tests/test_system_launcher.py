@@ -24,6 +24,21 @@ def _cli(*args, timeout=200):
     return subprocess.run([*GYROVER, *args], capture_output=True, text=True, timeout=timeout)
 
 
+class _Done:
+    def __init__(self, rc, out, err):
+        self.returncode, self.stdout, self.stderr = rc, out, err
+
+
+def _main(capsys, *args):
+    # the CLI in process (what `gyrover ...` runs), for commands that start no programs
+    from gyrover.cli import main
+
+    capsys.readouterr()
+    rc = main(list(args))
+    cap = capsys.readouterr()
+    return _Done(rc, cap.out, cap.err)
+
+
 @pytest.fixture(scope="module")
 def lockstep(tmp_path_factory):
     d = tmp_path_factory.mktemp("lockstep")
@@ -60,22 +75,22 @@ def test_processes_json_and_no_orphans(lockstep):
     assert summary["counters"]["missed_commands"] == 0
 
 
-def test_log_info_export_replay(lockstep, tmp_path):
+def test_log_info_export_replay(lockstep, tmp_path, capsys):
     d, _ = lockstep
-    r = _cli("log", "info", str(d / "run.mcap"), "--json")
+    r = _main(capsys, "log", "info", str(d / "run.mcap"), "--json")
     assert r.returncode == 0, r.stderr
     info = json.loads(r.stdout)
     for topic in ("sensor/frame", "actuator/command", "sim/truth", "tf", "event"):
         assert info["topics"].get(topic, 0) > 0, topic
     assert info["topics"]["sensor/frame"] == 300
-    r = _cli("log", "export", str(d / "run.mcap"), "--out", str(tmp_path))
+    r = _main(capsys, "log", "export", str(d / "run.mcap"), "--out", str(tmp_path))
     assert r.returncode == 0, r.stderr
     tr = np.loadtxt(tmp_path / "trajectory.csv", delimiter=",", skiprows=1)
     assert np.array_equal(tr, trajectory(list(read_log(d / "run.mcap"))))
     head = (tmp_path / "trajectory.csv").read_text().splitlines()[0]
     assert head == "t,x,y,alpha,beta,gamma,alpha_dot,beta_dot,gamma_dot,u1,u2"
     assert (tmp_path / "sensor_frame.csv").exists()
-    r = _cli("log", "replay", str(d / "run.mcap"), "--json")
+    r = _main(capsys, "log", "replay", str(d / "run.mcap"), "--json")
     assert r.returncode == 0, r.stderr
     rep = json.loads(r.stdout)
     assert rep["frames"] == 300 and rep["identical"] == 300
@@ -89,15 +104,16 @@ def test_log_info_export_replay(lockstep, tmp_path):
     (["robot", "--mode", "line", "--line", "1,1,1,1"], "P1 and P2"),
     (["log", "info", "/nonexistent.mcap"], "cannot read"),
 ])
-def test_bad_input_exit_2_one_line(args, msg):
-    r = _cli(*args, timeout=60)
+# (the CLI in process: these fail before any program starts, so no process is needed)
+def test_bad_input_exit_2_one_line(args, msg, capsys):
+    r = _main(capsys, *args)
     assert r.returncode == 2
     assert msg in r.stderr and len(r.stderr.strip().splitlines()) == 1
     assert "Traceback" not in r.stderr
 
 
-def test_log_info_on_garbage_file(tmp_path):
+def test_log_info_on_garbage_file(tmp_path, capsys):
     p = tmp_path / "x.mcap"
     p.write_bytes(os.urandom(300))
-    r = _cli("log", "info", str(p), timeout=60)
+    r = _main(capsys, "log", "info", str(p))
     assert r.returncode == 2 and "Traceback" not in r.stderr
