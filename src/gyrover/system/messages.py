@@ -193,6 +193,7 @@ class Status(_Msg, tag="status", kw_only=True):
     goal: list[float] | None = None
     line: list[float] | None = None
     waypoints: list[list[float]] | None = None
+    circle_radius: float | None = None
 
 
 class Ready(_Msg, tag="ready", kw_only=True):
@@ -232,7 +233,7 @@ def _enc_hook(o):
 
 _ENC = msgspec.msgpack.Encoder(enc_hook=_enc_hook)
 _DEC = msgspec.msgpack.Decoder(Any_)
-_DEC_SUP = msgspec.json.Decoder(Supervisor)
+_DEC_SUP = msgspec.json.Decoder(Supervisor | Fault)
 
 
 def encode(msg: msgspec.Struct) -> bytes:
@@ -251,7 +252,7 @@ def decode(data: bytes) -> Any_:
     return m
 
 
-def decode_supervisor(data: bytes | str) -> Supervisor:
+def decode_supervisor(data: bytes | str) -> Supervisor | Fault:
     """A supervising command from the operator station's JSON; raises :class:`MessageError`."""
     try:
         m = _DEC_SUP.decode(data)

@@ -12,9 +12,12 @@ from pathlib import Path
 from . import messages as M
 from .bus import Bus
 from .config import RunConfig
-from .timing import Samples
+from .timing import HIST_EDGES_MS, Samples
 
-__all__ = ["Program"]
+__all__ = ["Program", "NICE"]
+
+#: programs that yield the CPU to the sensor server and the controller under load
+NICE = {"recorder": 5, "camera": 3, "comm": 3}
 
 
 class Program:
@@ -24,6 +27,11 @@ class Program:
     def __init__(self, name: str, cfg: RunConfig) -> None:
         self.name = name
         self.cfg = cfg
+        if name in NICE:  # the real-time pair (sensor server, controller) comes first
+            try:
+                os.nice(NICE[name])
+            except OSError:
+                pass
         self.stopping = False
         self._stop = threading.Event()
         signal.signal(signal.SIGTERM, self._on_signal)
@@ -61,6 +69,8 @@ class Program:
 
     def close(self) -> None:
         self.stats["timing"] = {k: v.summary() for k, v in self._samples.items()}
+        self.stats["histograms"] = {k: v.histogram(HIST_EDGES_MS)
+                                    for k, v in self._samples.items()}
         self.stats["decode_errors"] = self.bus.decode_errors
         p = Path(self.cfg.run_dir) / f"{self.name}.stats.json"
         tmp = p.with_suffix(".tmp")
