@@ -93,6 +93,10 @@ class BridgeBackend:
         out["mode"] = {"position": "goto"}.get(mode, mode)  # the console's name
         down = bool(frame.down) if frame is not None else False
         out["ended"] = ("fell" if getattr(src, "fallen", False) else "down") if down else None
+        for ev in reversed(self.bridge.events):  # the sensor server ended the run
+            if ev.get("kind") == "run_end":
+                out["ended"] = str(ev.get("detail", {}).get("ended", "ended"))
+                break
         out["goal"] = list(st.goal) if st is not None and st.goal else None
         out["line"] = list(st.line) if st is not None and st.line else None
         out["waypoints"] = [list(p) for p in st.waypoints] if st is not None and \

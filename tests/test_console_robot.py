@@ -1,0 +1,113 @@
+"""The console on the on-board system: ``gyrover robot --open`` (six processes; the console
+mounted at /console by the communication server), in headless Chromium.
+
+Without Chromium these fail when ``CI=true`` (and are skipped elsewhere)."""
+
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from console_proc import log_msgs, wait_for
+
+from gyrover.system import messages as M
+
+CHROMIUM = "/usr/bin/chromium"
+ARGS = ["--no-sandbox", "--headless", "--disable-gpu", "--disable-background-networking",
+        "--disable-component-update", "--disable-sync", "--no-first-run"]
+pytestmark = pytest.mark.timeout(400)
+
+
+@pytest.fixture(scope="module")
+def robot(tmp_path_factory):
+    run = tmp_path_factory.mktemp("runs") / "r1"
+    env = dict(os.environ)
+    env["PYTHONPATH"] = str(Path(__file__).resolve().parents[1] / "src") + os.pathsep + \
+        env.get("PYTHONPATH", "")
+    p = subprocess.Popen(
+        [sys.executable, "-m", "gyrover", "robot", "--open", "--clock", "real", "--mode",
+         "balance", "--duration", "200", "--set", "control_period=0.005", "--run-dir", str(run)],
+        stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, env=env)
+    url = None
+    for line in p.stdout:  # "console: http://127.0.0.1:PORT/console/?token=..."
+        m = re.search(r"console: (\S+)", line)
+        if m:
+            url = m.group(1)
+            break
+    assert url, "gyrover robot --open printed no console URL"
+    yield p, url, run
+    p.send_signal(signal.SIGTERM)
+    try:
+        p.wait(60)
+    except subprocess.TimeoutExpired:
+        p.kill()
+        p.wait()
+
+
+@pytest.fixture(scope="module")
+def browser():
+    if not Path(CHROMIUM).exists():
+        if os.environ.get("CI") == "true":
+            pytest.fail(f"{CHROMIUM} is missing (apt-get install -y chromium)")
+        pytest.skip(f"{CHROMIUM} is missing")
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as pw:
+        b = pw.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+        yield b
+        b.close()
+
+
+def readout(pg, tid: str) -> str:
+    return pg.get_by_test_id(tid).inner_text().strip()
+
+
+def test_console_drives_the_onboard_system(robot, browser, tmp_path):
+    proc, url, run = robot
+    base = url.split("/console/")[0]
+    ctx = browser.new_context(viewport={"width": 1480, "height": 1000}, accept_downloads=True)
+    pg = ctx.new_page()
+    assert pg.goto(base + "/console/?token=wrong-token-0123456789").status == 401
+    pg.goto(url)
+    assert pg.url == base + "/console/"
+    assert any(c["name"] == "gyrover_console" and c["httpOnly"] for c in ctx.cookies())
+    wait_for(lambda: readout(pg, "role-readout") == "driver", timeout=30)
+    # the programs warm up before the run starts: a minute or more on a loaded machine
+    wait_for(lambda: readout(pg, "t-readout") != "-", timeout=200)
+    pg.reload()  # the gains of the law that now runs
+    wait_for(lambda: pg.locator('[data-testid$="-kp"]').count() == 1, timeout=20)
+    kp = pg.locator('[data-testid$="-kp"]')
+    kp.fill("-1")
+    pg.get_by_test_id("params-apply").click()
+    wait_for(lambda: "kp" in readout(pg, "params-message"), timeout=10)  # refused on board
+    with pg.expect_download() as dl:
+        pg.get_by_test_id("download-log").click()
+    log = tmp_path / "log.mcap"
+    dl.value.save_as(log)
+    assert len(log_msgs(log, "sim/truth")) > 10  # the robot's log, through the page
+    box = pg.get_by_test_id("joystick-left").bounding_box()
+    cx, cy = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
+    ns0 = time.monotonic_ns()
+    pg.mouse.move(cx, cy)
+    pg.mouse.down()
+    pg.mouse.move(cx, cy - 30, steps=4)  # a gentle push forward
+    time.sleep(1.5)
+    seen = readout(pg, "mode-readout"), readout(pg, "status-message")
+    pg.screenshot(path=tmp_path / "console-robot.png")
+    pg.mouse.up()
+    time.sleep(0.5)
+    ns1 = time.monotonic_ns()
+    if readout(pg, "ended-readout") == "-":  # still up: the drive took, the let-go ends it
+        assert seen[0] == "manual", seen
+        wait_for(lambda: readout(pg, "mode-readout") == "balance", timeout=10)
+    else:  # the run ended (under load the robot can fall within seconds: docs/console.md)
+        print("on-board run ended during the drive:", readout(pg, "ended-readout"), seen)
+    time.sleep(0.5)  # the recorder's last chunk
+    joy = [m for m in log_msgs(run / "log.mcap", "supervisor/command")
+           if isinstance(m, M.Joystick) and ns0 <= m.mono_ns <= ns1]
+    assert [m for m in joy if m.deadman and m.speed > 0] and not joy[-1].deadman  # recorded
+    ctx.close()
