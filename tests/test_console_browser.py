@@ -244,3 +244,27 @@ def test_a_wrong_token_is_refused_and_can_send_nothing(browser, server, tmp_path
         ok.goto(server.url)
         wait_for(lambda: readout(ok, "mode-readout") not in ("-", ""), timeout=10)
         assert readout(ok, "mode-readout") != "estop"
+
+
+def test_a_touch_drag_on_the_stick_drives(browser, server):
+    ctx = browser.new_context(viewport={"width": 1480, "height": 1000}, has_touch=True)
+    pg = ctx.new_page()
+    pg.goto(server.url)
+    wait_for(lambda: readout(pg, "role-readout") == "driver", timeout=15)
+    fresh(pg, server)
+    box = pg.get_by_test_id("joystick-left").bounding_box()
+    cx, cy = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
+    cdp = ctx.new_cdp_session(pg)  # real touch input, as a touch screen gives it
+
+    def touch(kind, y):
+        pts = [] if kind == "touchEnd" else [{"x": cx, "y": y, "id": 1}]
+        cdp.send("Input.dispatchTouchEvent", {"type": kind, "touchPoints": pts})
+
+    touch("touchStart", cy)
+    for k in range(1, 6):
+        touch("touchMove", cy - 10 * k)
+    wait_for(lambda: readout(pg, "mode-readout") == "manual", timeout=3)
+    assert float(readout(pg, "drive-readout").split(",")[0]) > 0.5
+    touch("touchEnd", cy)
+    wait_for(lambda: readout(pg, "mode-readout") == "balance", timeout=3)
+    ctx.close()
