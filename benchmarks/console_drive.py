@@ -39,8 +39,10 @@ def start(kind: str, runs: Path) -> tuple[subprocess.Popen, str]:
     src = str(Path(__file__).resolve().parents[1] / "src")
     env["PYTHONPATH"] = src + os.pathsep + env.get("PYTHONPATH", "")
     if kind == "robot":
+        # a 5 ms control period, as the system's own live tests use on a shared machine
         cmd = [sys.executable, "-m", "gyrover", "robot", "--open", "--clock", "real",
-               "--duration", "900", "--run-dir", str(runs / time.strftime("%Y%m%d-%H%M%S"))]
+               "--duration", "900", "--set", "control_period=0.005",
+               "--run-dir", str(runs / time.strftime("%Y%m%d-%H%M%S"))]
     else:
         cmd = [sys.executable, "-m", "gyrover", "console", "--port", "0", "--runs", str(runs)]
     p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
@@ -74,7 +76,7 @@ def main(argv: list[str] | None = None) -> int:
             def read(tid: str) -> str:
                 return pg.get_by_test_id(tid).inner_text().strip()
 
-            t_end = time.monotonic() + 60
+            t_end = time.monotonic() + 300  # the on-board programs warm up first
             while read("role-readout") != "driver" or read("t-readout") == "-":
                 if time.monotonic() > t_end:
                     raise SystemExit("no telemetry")
@@ -111,11 +113,17 @@ def main(argv: list[str] | None = None) -> int:
             time.sleep(0.5)
             if a.screenshot:
                 pg.screenshot(path=a.screenshot)
-            with pg.expect_download() as dl:
-                pg.get_by_test_id("download-log").click()
+            faults, ended = read("faults-readout"), read("ended-readout")
             log = out / "log.mcap"
-            dl.value.save_as(log)
-            faults = read("faults-readout")
+            try:
+                with pg.expect_download(timeout=20000) as dl:
+                    pg.get_by_test_id("download-log").click()
+                dl.value.save_as(log)
+            except Exception:  # noqa: BLE001 - the on-board run ended: its server is gone
+                logs = sorted((out / "runs").glob("*/log.mcap"))
+                if not logs:
+                    raise
+                log = logs[-1]
             b.close()
     finally:
         proc.send_signal(signal.SIGTERM)
@@ -144,7 +152,7 @@ def main(argv: list[str] | None = None) -> int:
         "trajectory_rows": len(traj), "path_m": round(path, 2),
         "heading_change_rad": round(float(traj[-1]["alpha"]) - float(traj[0]["alpha"]), 3)
         if traj else None,
-        "faults": faults, "csv": sorted(p.name for p in (out / "csv").iterdir()),
+        "faults": faults, "ended": ended, "csv": sorted(p.name for p in (out / "csv").iterdir()),
         "out": str(out),
     }
     print(json.dumps(summary, indent=2))

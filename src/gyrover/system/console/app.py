@@ -15,8 +15,8 @@ Routes (all behind :class:`Guard`: Host, Origin, session):
 ``GET /api/params``                every run-time gain
 ``GET /api/runs``                  the runs, with size and summary
 ``GET /api/runs/{run}/log.mcap``   the flight log
-``GET /api/runs/{run}/trajectory.csv``, ``/api/runs/{run}/csv/{topic}.csv``: the files of
-``gyrover log export`` (``topic``: ``sim_truth``, ``supervisor_command``, ...)
+``GET /api/runs/{run}/*.csv``      ``trajectory.csv`` and ``csv/{topic}.csv``: the files of
+                                   ``gyrover log export`` (``sim_truth``, ...)
 =================================  =====================================================
 """
 
