@@ -144,7 +144,8 @@ def _register_extensions() -> None:
     """Commands defined in other modules (studies: roa, sweep, robustness)."""
     import importlib
 
-    for mod in ("gyrover.cli_study", "gyrover.cli_quicklook"):
+    for mod in ("gyrover.cli_study", "gyrover.cli_quicklook", "gyrover.cli_system",
+                "gyrover.system.console.cli"):
         try:
             importlib.import_module(mod)
         except ModuleNotFoundError as e:
