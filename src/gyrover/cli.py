@@ -145,7 +145,7 @@ def _register_extensions() -> None:
     import importlib
 
     for mod in ("gyrover.cli_study", "gyrover.cli_quicklook", "gyrover.cli_system",
-                "gyrover.system.console.cli"):
+                "gyrover.cli_console"):
         try:
             importlib.import_module(mod)
         except ModuleNotFoundError as e:

@@ -2,7 +2,7 @@
 
 :func:`create_console_app` builds a Starlette app around a
 :class:`~gyrover.system.console.backend.ConsoleBackend`. It can run on its own (see
-:mod:`gyrover.system.console.cli`) or be mounted in the communication server of the
+:mod:`gyrover.cli_console`) or be mounted in the communication server of the
 on-board system.
 
 Routes (all behind :class:`Guard`: Host, Origin, session):

@@ -20,8 +20,8 @@ from pathlib import Path
 
 import click
 
-from ...cli import InputError, cli
-from .security import new_token
+from .cli import InputError, cli
+from .system.console.security import new_token
 
 __all__ = ["console", "serve"]
 
@@ -54,7 +54,7 @@ def serve(backend, *, host: str, port: int, runs_root: Path, tls_cert: Path | No
     """Serve the console for ``backend`` until SIGINT/SIGTERM (or ``duration`` seconds)."""
     import uvicorn
 
-    from .app import create_console_app
+    from .system.console.app import create_console_app
 
     tls = tls_cert is not None
     sock = _bind(host, port)
@@ -106,7 +106,7 @@ def serve(backend, *, host: str, port: int, runs_root: Path, tls_cert: Path | No
 @click.option("--duration", type=float, help="stop after this many seconds")
 def console(host, port, runs_root, tls_cert, tls_key, open_browser, time_scale, duration) -> None:
     """Serve the operator console on a simulated live robot (stand-in for `gyrover robot`)."""
-    from .livesim import LiveSim
+    from .system.console.livesim import LiveSim
 
     if not 0 <= port <= 65535:
         raise InputError(f"--port must be in 0..65535, got {port}")
