@@ -50,6 +50,7 @@ from .position import (
 
 __all__ = [
     "PaperLineGains",
+    "ImprovedLineGains",
     "PaperTanhLineGains",
     "line_distance_k",
     "line_offset_k",
@@ -152,18 +153,69 @@ PAPER_TANH = register(
 )
 
 
+class ImprovedLineGains(ImprovedGains):
+    """Gains of the improved line (and route) law: those of
+    :class:`~gyrover.control.position.ImprovedGains` plus turn planning (issue 15, see
+    ``docs/controllers.md``, "Planned turns")."""
+
+    turn_planning: bool = Field(
+        True, description="plan the turn onto the line: slow down so that the turning radius "
+                          "keeps the overshoot within cross_tolerance (false: the law before "
+                          "issue 15)")
+    cross_tolerance: float = Field(0.05, gt=0, allow_inf_nan=False,
+                                   description="overshoot of the line a planned turn may make [m]")
+    turn_margin: float = Field(0.6, gt=0, le=1.0, allow_inf_nan=False,
+                               description="fraction of the tightest steady turning radius a "
+                                           "planned turn counts on")
+    lookahead_min: float = Field(0.15, gt=0, allow_inf_nan=False,
+                                 description="shortest lookahead of a planned approach [m]")
+    join_band: float = Field(0.3, gt=0, allow_inf_nan=False,
+                             description="the speed ramps from v_turn_min to v_cruise as the "
+                                         "distance to the line falls from cross_tolerance + "
+                                         "join_band to cross_tolerance [m]")
+    v_turn_min: float = Field(0.3, gt=0, allow_inf_nan=False,
+                              description="lowest speed of a planned turn [m/s] (v_min still "
+                                          "applies near the goal)")
+
+    @model_validator(mode="after")
+    def _plan_consistent(self):
+        if not self.v_turn_min < self.v_cruise:
+            raise ValueError(f"v_turn_min ({self.v_turn_min}) must be < v_cruise "
+                             f"({self.v_cruise})")
+        if not self.lookahead_min <= self.lookahead:
+            raise ValueError(f"lookahead_min ({self.lookahead_min}) must be <= lookahead "
+                             f"({self.lookahead})")
+        return self
+
+
+#: index of ``turn_planning`` in the gain vector (the other planning gains follow it)
+PLAN_INDEX = len(ImprovedGains.model_fields)
+
+
+@kernel
+def plan_gains_k(g):
+    """(plan, tol, margin, look_min, join_band, v_slow): the turn-planning entries of an
+    :class:`ImprovedLineGains` gain vector, in field order."""
+    i = PLAN_INDEX
+    return g[i], g[i + 1], g[i + 2], g[i + 3], g[i + 4], g[i + 5]
+
+
 @kernel
 def _improved_init(s, pc, g, ref, cs):
     cs[0] = 1.0 + 0.0 * s[0]
+    plan, tol, margin, look_min, join_band, v_slow = plan_gains_k(g)
     ua, ug, err, s_t = improved_inputs_k(s, pc, g, ref[0], ref[1], ref[2], ref[3], cs[0],
-                                         1.0 + 0.0 * s[0], 0.0)
+                                         1.0 + 0.0 * s[0], 0.0, plan, tol, margin, look_min,
+                                         join_band, v_slow)
     cs[1] = where(err >= 0.0, 1.0, -1.0)
 
 
 @kernel
 def _improved_law(t, s, pc, g, ref, cs, u):
+    plan, tol, margin, look_min, join_band, v_slow = plan_gains_k(g)
     ua, ug, err, s_t = improved_inputs_k(s, pc, g, ref[0], ref[1], ref[2], ref[3], cs[0],
-                                         cs[1], 0.0)
+                                         cs[1], 0.0, plan, tol, margin, look_min, join_band,
+                                         v_slow)
     u[0] = ua
     u[1] = ug
     cs[1] = update_latch_k(err, cs[1], g[12])
@@ -173,10 +225,11 @@ def _improved_law(t, s, pc, g, ref, cs, u):
 
 IMPROVED = register(
     Controller(
-        task="line", name="improved", plant="velocity", gains=ImprovedGains,
+        task="line", name="improved", plant="velocity", gains=ImprovedLineGains,
         law=_improved_law, init=_improved_init, n_memory=2,
-        describe="line-of-sight guidance along the line to P2 + lean-inversion loop, "
-                 "shuttles through P2 after reaching it (docs/controllers.md)",
+        describe="line-of-sight guidance along the line to P2 with planned turns + "
+                 "lean-inversion loop, shuttles through P2 after reaching it "
+                 "(docs/controllers.md)",
         extra={"stateful": True},
     )
 )

@@ -288,7 +288,70 @@ def steady_lean_k(pc, ua, ug):
 
 
 @kernel
-def improved_inputs_k(s, pc, g, x1, y1, x2, y2, sd, latch, dist_extra):
+def steady_turn_rate_k(pc, v, lean):
+    """Yaw rate [rad/s] of the steady turn at speed ``v = R u_gamma`` with lean ``lean``.
+
+    A steady turn of the disk (beta'' = 0 in eq. 18, ``delta = beta - pi/2``, ``w = u_alpha``)
+    satisfies exactly ``G_m tan(delta) + I_m sin(delta) w^2 = J_m (v / R) w``. This returns the
+    smaller positive root ``w = 2 G_m tan(delta) / (b + sqrt(b^2 - 4 I_m sin(delta) G_m
+    tan(delta)))``, ``b = J_m v / R`` (the branch that continues ``G_m tan(delta) R / (J_m v)``
+    of the gyroscopic turn). Below the speed where the root stops being real no yaw rate
+    needs that lean: ``inf`` is returned. For ``0 < lean < pi/2`` and ``v > 0``.
+    """
+    Gm, Im, Jm = reduced_coefficients_k(pc)
+    b = Jm * v / pc[1]
+    gt = Gm * np.tan(lean)
+    disc = b * b - 4.0 * Im * np.sin(lean) * gt
+    root = 2.0 * gt / (b + np.sqrt(np.maximum(disc, 0.0)))
+    return where(disc >= 0.0, root, np.inf + 0.0 * root)
+
+
+@kernel
+def turn_radius_k(pc, v, w_max, lean_max):
+    """Tightest steady turning radius [m] at speed ``v`` [m/s]: ``rho = v / w``, with the yaw
+    rate ``w = min(w_max, steady_turn_rate_k(v, lean_max))`` (the guidance's rate limit and the
+    steady-turn lean the law may ask for)."""
+    return v / np.minimum(w_max, steady_turn_rate_k(pc, v, lean_max))
+
+
+@kernel
+def speed_for_radius_k(pc, rho, w_max, lean_max):
+    """Highest speed [m/s] whose tightest steady turn (:func:`turn_radius_k`) has radius
+    ``rho`` [m]: the inverse of ``turn_radius_k`` in ``v``.
+
+    With ``v = rho w`` the steady-turn relation gives ``w^2 = G_m tan(delta) / (J_m rho / R -
+    I_m sin(delta))`` at the lean limit ``delta = lean_max`` (no limit from the lean when the
+    denominator is not positive); the rate limit caps ``w`` at ``w_max``.
+    """
+    Gm, Im, Jm = reduced_coefficients_k(pc)
+    den = Jm * rho / pc[1] - Im * np.sin(lean_max)
+    w_lean = np.sqrt(Gm * np.tan(lean_max) / np.maximum(den, 1e-300))
+    w = where(den > 0.0, np.minimum(w_lean, w_max), w_max + 0.0 * den)
+    return rho * w
+
+
+@kernel
+def turn_plan_speed_k(pc, lat, psi, tol, margin, w_max, lean_max):
+    """Speed [m/s] at which the turn onto the line overshoots it by at most ``tol`` [m].
+
+    ``lat`` is the signed cross-track offset, ``psi = alpha - phi_t`` the heading relative to
+    the line's direction of travel. Turning onto the line's heading at radius ``rho`` (the
+    short way round, through ``|psi|``) moves the contact point sideways by ``rho (1 - cos
+    psi)`` in the direction ``sign(sin psi)`` it is heading. Towards the line (``lat sin psi
+    < 0``) the room is ``|lat| + tol``; away from it, ``tol`` (the excursion the turn back may
+    add). The radius allowed, ``room / (1 - cos psi)``, is reduced by ``margin`` (the lean loop
+    reaches the steady turn only after a transient) and turned into a speed with
+    :func:`speed_for_radius_k`.
+    """
+    towards = lat * np.sin(psi) < 0.0
+    room = where(towards, np.abs(lat), 0.0 * lat) + tol
+    one_m_cos = np.maximum(1.0 - np.cos(psi), 1e-12)
+    return speed_for_radius_k(pc, margin * room / one_m_cos, w_max, lean_max)
+
+
+@kernel
+def improved_inputs_k(s, pc, g, x1, y1, x2, y2, sd, latch, dist_extra, plan, tol, margin,
+                      look_min, join_band, v_slow):
     """Improved law: follow the line P1 -> P2 towards P2 (``sd = +1``) or the same line
     travelled backwards (``sd = -1``), with the lean loop inside.
 
@@ -296,6 +359,10 @@ def improved_inputs_k(s, pc, g, x1, y1, x2, y2, sd, latch, dist_extra):
     turn-direction latch) and the along-track position past P2 in the travel direction.
     ``latch`` (+1/-1) fixes the turning direction while the heading error is within
     ``latch_band`` of pi; ``dist_extra`` is path length still to go after P2 (route).
+    ``plan > 0`` turns on turn planning (line and route laws): the speed is limited by
+    :func:`turn_plan_speed_k` (overshoot ``tol``, radius ``margin``) and the lookahead
+    shrinks with the speed, ``lookahead v / v_cruise``, down to ``look_min``. ``plan = 0``
+    is the law without it (the position law, and the line law before issue 15).
     """
     ua_max, ug_max = g[0], g[1]
     v_cruise, v_min, slow_radius = g[2], g[3], g[4]
@@ -308,21 +375,33 @@ def improved_inputs_k(s, pc, g, x1, y1, x2, y2, sd, latch, dist_extra):
     phi_t = where(sd > 0.0, phi, phi + np.pi)
     s_t = sd * s_al
     lat_t = sd * lat
+    on = plan > 0.0
+    # speed: ramps with the distance still to go; planned turns: no faster than the turn
+    # onto the line allows (heading and distance to the line)
+    dist = np.hypot(x - x2, y - y2) + dist_extra
+    v_sched = v_min + (v_cruise - v_min) * np.minimum(dist / slow_radius, 1.0)
+    psi = wrap_k(alpha - phi_t)
+    v_turn = turn_plan_speed_k(pc, lat_t, psi, tol, margin, w_max, lean_max)
+    # far from the line: slow (tight turns, short lookahead: a steep approach)
+    far = np.minimum(np.maximum((np.abs(lat_t) - tol) / join_band, 0.0), 1.0)
+    v_join = v_cruise - (v_cruise - v_slow) * far
+    v_floor = where(on, v_slow, v_min)
+    v_plan = np.maximum(np.minimum(np.minimum(v_sched, v_turn), v_join), v_floor)
+    v_sched = where(on, v_plan, v_sched)
     # line-of-sight guidance: aim at the point `look` ahead on the line, or, once the
     # goal is nearer than that, at the goal itself (the lookahead shrinks to the
-    # distance to go, down to look / 4)
+    # distance to go, down to look / 4); planned turns: a shorter lookahead when slow
+    look = where(on, np.maximum(look * v_sched / v_cruise, look_min), look)
     look_eff = np.minimum(np.maximum(-s_t, 0.25 * look), look)
     shrinking = (-s_t < look) & (-s_t > 0.25 * look)
     alpha_d = phi_t - np.arctan(lat_t / look_eff)
     err = wrap_k(alpha_d - alpha)
     flip = (np.abs(err) >= np.pi - band) & (err * latch < 0.0)
     err_eff = where(flip, err + 2.0 * np.pi * latch, err)
-    # speed: ramps with the distance still to go and drops when the heading is wrong;
-    # then at least the speed the lean needs for authority (|sin lean| grows -> faster)
-    dist = np.hypot(x - x2, y - y2) + dist_extra
-    v = v_min + (v_cruise - v_min) * np.minimum(dist / slow_radius, 1.0)
+    # and drops when the heading is wrong; then at least the speed the lean needs for
+    # authority (|sin lean| grows -> faster)
     align = 0.5 * (1.0 + np.cos(err))
-    v = v_min + (v - v_min) * align * align
+    v = v_floor + (v_sched - v_floor) * align * align
     ug = v / R
     lean = beta - HALF_PI
     ug_lean = np.abs(Gm * np.sin(lean)) / (Jm * np.cos(lean) * auth * ua_max)
@@ -354,14 +433,14 @@ def _improved_init(s, pc, g, ref, cs):
     cs[1] = where(far, s[1], ref[1] - np.sin(s[2]))
     cs[2] = 1.0 + 0.0 * s[0]
     ua, ug, err, s_t = improved_inputs_k(s, pc, g, cs[0], cs[1], ref[0], ref[1], cs[2],
-                                         1.0 + 0.0 * s[0], 0.0)
+                                         1.0 + 0.0 * s[0], 0.0, 0.0, 0.0, 1.0, 1.0, 1.0, 1.0)
     cs[3] = where(err >= 0.0, 1.0, -1.0)
 
 
 @kernel
 def _improved_law(t, s, pc, g, ref, cs, u):
     ua, ug, err, s_t = improved_inputs_k(s, pc, g, cs[0], cs[1], ref[0], ref[1], cs[2], cs[3],
-                                         0.0)
+                                         0.0, 0.0, 0.0, 1.0, 1.0, 1.0, 1.0)
     u[0] = ua
     u[1] = ug
     cs[3] = update_latch_k(err, cs[3], g[12])

@@ -36,8 +36,8 @@ from pydantic import Field
 from .._jit import kernel, where
 from ..tasks import TaskSpec, register_task
 from .base import Controller, register
-from .line import PaperLineGains, paper_line_inputs_k
-from .position import HALF_PI, ImprovedGains, improved_inputs_k, update_latch_k
+from .line import ImprovedLineGains, PaperLineGains, paper_line_inputs_k, plan_gains_k
+from .position import HALF_PI, improved_inputs_k, update_latch_k
 
 __all__ = [
     "MAX_WAYPOINTS",
@@ -62,13 +62,17 @@ REF_LEN = 3 + 2 * MAX_WAYPOINTS
 DEFAULT_WAYPOINTS = "0,0 4,0 4,4 0,4"
 
 
-class RouteGains(ImprovedGains):
+class RouteGains(ImprovedLineGains):
     """Gains of the improved route law: those of the improved line law, plus switching."""
 
     switch_distance: float = Field(
         0.0, ge=0, allow_inf_nan=False,
         description="switch segment this far before the end point's normal [m]",
     )
+
+
+#: index of ``switch_distance`` in the gain vector
+SWITCH_INDEX = len(ImprovedLineGains.model_fields)
 
 
 class PaperRouteGains(PaperLineGains):
@@ -179,8 +183,9 @@ def _improved_init(s, pc, g, ref, cs):
     cs[0] = 0.0 * s[0]
     cs[2] = 1.0 + 0.0 * s[0]
     x1, y1, x2, y2, rest, last = _segment_k(ref, cs[0])
+    plan, tol, margin, look_min, join_band, v_slow = plan_gains_k(g)
     ua, ug, err, s_t = improved_inputs_k(s, pc, g, x1, y1, x2, y2, cs[2], 1.0 + 0.0 * s[0],
-                                         rest)
+                                         rest, plan, tol, margin, look_min, join_band, v_slow)
     cs[1] = where(err >= 0.0, 1.0, -1.0)
 
 
@@ -188,12 +193,14 @@ def _improved_init(s, pc, g, ref, cs):
 def _improved_law(t, s, pc, g, ref, cs, u):
     x1, y1, x2, y2, rest, last = _segment_k(ref, cs[0])
     sd = where(last, cs[2], 1.0)
-    ua, ug, err, s_t = improved_inputs_k(s, pc, g, x1, y1, x2, y2, sd, cs[1], rest)
+    plan, tol, margin, look_min, join_band, v_slow = plan_gains_k(g)
+    ua, ug, err, s_t = improved_inputs_k(s, pc, g, x1, y1, x2, y2, sd, cs[1], rest, plan, tol,
+                                         margin, look_min, join_band, v_slow)
     u[0] = ua
     u[1] = ug
     cs[1] = update_latch_k(err, cs[1], g[12])
     # end point reached (its normal passed, less switch_distance): next segment
-    cs[0] = where(np.logical_not(last) & (s_t >= -g[14]), cs[0] + 1.0, cs[0])
+    cs[0] = where(np.logical_not(last) & (s_t >= -g[SWITCH_INDEX]), cs[0] + 1.0, cs[0])
     # last segment: shuttle through the last waypoint as the line law does
     cs[2] = where(last & (s_t > g[11]), -cs[2], cs[2])
 
