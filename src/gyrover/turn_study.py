@@ -1,0 +1,266 @@
+"""Turn-round study of the improved line law (issue 15): starts heading every way.
+
+Starts abeam of the line's first point P1, at signed offsets up to 1 m on both sides, with
+headings all round the compass; each is run with the improved line law as it was before
+issue 15 (``turn_planning = false``) and with planned turns (the default). Reported per
+start: the worst cross-track error once the robot has covered a fifth of the line (the
+along-track coordinate from P1 has reached ``L / 5``), up to the time it first reaches
+the end point P2, and that time. Ideal sensing, 1 ms control, the compiled batch engine.
+
+Regenerate the table and figure of ``docs/controllers.md``::
+
+    python -m gyrover.turn_study --out docs
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["TurnStudy", "turn_starts", "worst_after_fifth", "turn_study", "table_markdown",
+           "figure", "main", "LAWS", "OFFSETS", "N_HEADINGS", "CRITERION"]
+
+#: The two laws compared: label -> value of ``turn_planning``.
+LAWS: dict[str, bool] = {"before issue 15": False, "planned turns": True}
+#: Signed start offsets [m] (positive: left of the line, looking from P1 to P2).
+OFFSETS: tuple[float, ...] = (-1.0, -0.75, -0.5, -0.25, 0.0, 0.25, 0.5, 0.75, 1.0)
+#: Headings per offset, evenly spaced over 360 degrees.
+N_HEADINGS = 24
+#: The "Done when" bound on the cross-track error after a fifth of the line [m].
+CRITERION = 0.15
+#: The issue's line: from the origin to (0, -4).
+LINE = (0.0, -4.0)
+
+
+@dataclass(frozen=True)
+class TurnStudy:
+    """Result of :func:`turn_study`; arrays have shape (n_laws, n_offsets, n_headings)."""
+
+    line: tuple[float, float]  #: P2 (P1 is the origin)
+    offsets: np.ndarray  #: signed start offsets [m]
+    headings: np.ndarray  #: start headings relative to the line's direction [rad]
+    laws: tuple[str, ...]  #: labels of :data:`LAWS`
+    worst: np.ndarray  #: worst |cross-track| after a fifth of the line, until P2 [m]
+    time_to_goal: np.ndarray  #: first time within goal_tolerance of P2 [s] (nan: never)
+    fell: np.ndarray  #: fell before the end of the run
+    max_lean: np.ndarray  #: largest |beta - pi/2| [rad]
+
+
+def turn_starts(offsets, n_headings: int, line=LINE) -> tuple[np.ndarray, np.ndarray]:
+    """Starts abeam of P1 = origin for the line to ``line``: (s0 (n_off * n_head, 8),
+    headings (n_head,) relative to the line's direction). Upright, at rest."""
+    phi = math.atan2(line[1], line[0])
+    left = np.array([-math.sin(phi), math.cos(phi)])
+    heads = np.arange(n_headings) * (2.0 * math.pi / n_headings)
+    s0 = np.zeros((len(offsets) * n_headings, 8))
+    k = 0
+    for o in offsets:
+        for h in heads:
+            s0[k, :2] = o * left
+            s0[k, 2] = phi + h
+            s0[k, 3] = 0.5 * math.pi
+            k += 1
+    return s0, heads
+
+
+def worst_after_fifth(t: np.ndarray, xy: np.ndarray, time_to_goal: np.ndarray,
+                      line=LINE) -> np.ndarray:
+    """Worst |cross-track| [m] per run once the along-track coordinate from P1 has reached
+    a fifth of the line, up to ``time_to_goal`` (the whole record if never reached).
+
+    ``t`` (T,), ``xy`` (T, N, 2) contact-point positions, ``time_to_goal`` (N,). A run that
+    never covers a fifth of the line gets ``inf``.
+    """
+    L = math.hypot(*line)
+    c, s = line[0] / L, line[1] / L
+    along = xy[..., 0] * c + xy[..., 1] * s
+    lat = -xy[..., 0] * s + xy[..., 1] * c
+    out = np.full(xy.shape[1], np.inf)
+    for i in range(xy.shape[1]):
+        end = time_to_goal[i] if np.isfinite(time_to_goal[i]) else np.inf
+        covered = along[:, i] >= L / 5.0
+        if not covered.any():
+            continue
+        k = int(np.argmax(covered))
+        m = (np.arange(len(t)) >= k) & (t <= end)
+        out[i] = float(np.abs(lat[m, i]).max()) if m.any() else float(abs(lat[k, i]))
+    return out
+
+
+def turn_study(offsets=OFFSETS, n_headings: int = N_HEADINGS, line=LINE,
+               duration: float = 40.0, record_period: float = 0.01,
+               gains: dict | None = None) -> TurnStudy:
+    """Run the study (both laws of :data:`LAWS`, one batch per offset, numba engine).
+
+    ``gains``: further gains of the improved line law, applied to both laws.
+    """
+    from .control.base import get_controller
+    from .control.line import line_distance_k
+    from .params import Params
+    from .sim import simulate_batch
+
+    c = get_controller("line", "improved")
+    ref = np.array([0.0, 0.0, float(line[0]), float(line[1])])
+    pp = Params().as_array()
+    gv = np.array([c.gain_vector(c.gains(**{**(gains or {}), "turn_planning": on}))
+                   for on in LAWS.values()])
+    nl, no = len(LAWS), len(offsets)
+    shape = (nl, no, n_headings)
+    worst, ttg, max_lean = (np.empty(shape) for _ in range(3))
+    fell = np.empty(shape, dtype=bool)
+    for j, o in enumerate(offsets):
+        s0, heads = turn_starts([o], n_headings, line)
+        S = np.tile(s0, (nl, 1))
+        G = np.repeat(gv, len(s0), axis=0)
+        r = simulate_batch(c, S, engine="numba", plant_params=pp, gains=G, ref=ref,
+                           duration=duration, control_period=1e-3,
+                           distance=line_distance_k, goal_tolerance=0.05,
+                           record_period=record_period, stop_at_goal=True)
+        w = worst_after_fifth(r.t, r.trajectory[:, :, 1:3], r.time_to_goal, line)
+        worst[:, j] = w.reshape(nl, n_headings)
+        ttg[:, j] = r.time_to_goal.reshape(nl, n_headings)
+        fell[:, j] = r.fell.reshape(nl, n_headings)
+        max_lean[:, j] = r.max_abs_lean_error.reshape(nl, n_headings)
+    return TurnStudy(tuple(float(v) for v in line), np.asarray(offsets, float), heads,
+                     tuple(LAWS), worst, ttg, fell, max_lean)
+
+
+def _f(x: float, nd: int = 3) -> str:
+    return "—" if not np.isfinite(x) else f"{x:.{nd}f}"
+
+
+def table_markdown(st: TurnStudy) -> str:
+    """The study as a Markdown table: per offset and law, the worst cross-track error after
+    a fifth of the line (and the heading of that start), the runs within the criterion and
+    the time to the end."""
+    head = ("| offset [m] | law | worst cross-track after L/5 [m] | at heading [deg] | "
+            f"runs within {CRITERION:g} m | reached P2 | time to P2 median [s] | max [s] |")
+    out = [head, "|---|---|---|---|---|---|---|---|"]
+    nh = len(st.headings)
+    for j, o in enumerate(st.offsets):
+        for k, law in enumerate(st.laws):
+            w, t = st.worst[k, j], st.time_to_goal[k, j]
+            i = int(np.argmax(np.where(np.isfinite(w), w, np.inf)))
+            ok = int(np.sum((w <= CRITERION) & ~st.fell[k, j]))
+            out.append(f"| {o:+.2f} | {law} | {_f(w[i])} | {math.degrees(st.headings[i]):.0f} | "
+                       f"{ok}/{nh} | {int(np.sum(np.isfinite(t)))}/{nh} | "
+                       f"{_f(float(np.nanmedian(t)) if np.isfinite(t).any() else np.nan, 2)} | "
+                       f"{_f(float(np.nanmax(t)) if np.isfinite(t).any() else np.nan, 2)} |")
+    for k, law in enumerate(st.laws):
+        w, t = st.worst[k], st.time_to_goal[k]
+        out.append(f"| all | **{law}** | **{_f(float(np.max(w)))}** | | "
+                   f"**{int(np.sum((w <= CRITERION) & ~st.fell[k]))}/{w.size}** | "
+                   f"{int(np.sum(np.isfinite(t)))}/{t.size} | "
+                   f"{_f(float(np.nanmedian(t)), 2)} | {_f(float(np.nanmax(t)), 2)} |")
+    return "\n".join(out)
+
+
+def _num(x: float) -> float | None:
+    return float(x) if np.isfinite(x) else None
+
+
+def summary(st: TurnStudy) -> dict:
+    """Totals per law (JSON-able: ``None`` for a time that no run reached)."""
+    out = {}
+    for k, law in enumerate(st.laws):
+        w, t = st.worst[k], st.time_to_goal[k]
+        reached = np.isfinite(t)
+        out[law] = {"runs": int(w.size), "worst_after_fifth": _num(np.max(w)),
+                    "within_criterion": int(np.sum((w <= CRITERION) & ~st.fell[k])),
+                    "fell": int(st.fell[k].sum()), "reached": int(reached.sum()),
+                    "time_to_goal_median": _num(np.median(t[reached])) if reached.any()
+                    else None,
+                    "time_to_goal_max": _num(np.max(t[reached])) if reached.any() else None,
+                    "max_lean": float(np.max(st.max_lean[k]))}
+    return out
+
+
+def figure(st: TurnStudy):
+    """Worst cross-track error after a fifth of the line (top) and time to P2 (bottom)
+    against the start heading, one curve per offset, one column per law."""
+    import matplotlib.pyplot as plt
+
+    from . import plots  # noqa: F401  (Agg backend and the project's style)
+
+    nl = len(st.laws)
+    fig, axes = plt.subplots(2, nl, figsize=(4.2 * nl, 6.0), sharex=True, sharey="row",
+                             layout="constrained")
+    deg = np.degrees(st.headings)
+    cmap = plt.get_cmap("coolwarm")
+    for k, law in enumerate(st.laws):
+        for j, o in enumerate(st.offsets):
+            col = cmap(0.5 + 0.5 * o / max(1e-9, float(np.max(np.abs(st.offsets)))))
+            axes[0, k].plot(deg, st.worst[k, j], "-o", ms=2.5, lw=1.0, color=col,
+                            label=f"{o:+.2f} m")
+            axes[1, k].plot(deg, st.time_to_goal[k, j], "-o", ms=2.5, lw=1.0, color=col)
+        axes[0, k].axhline(CRITERION, color="k", ls="--", lw=0.8)
+        axes[0, k].set_title(law)
+        axes[1, k].set_xlabel("start heading relative to the line [deg]")
+        axes[1, k].set_xticks(np.arange(0, 361, 90))
+    axes[0, 0].set_ylabel("worst cross-track after L/5 [m]")
+    axes[1, 0].set_ylabel("time to P2 [s]")
+    axes[0, -1].legend(title="start offset", fontsize=7, ncol=2, loc="upper right")
+    fig.suptitle(f"Line from the origin to ({st.line[0]:g}, {st.line[1]:g}): starts abeam of "
+                 f"P1 (dashed: {CRITERION:g} m)")
+    return fig
+
+
+def _save_svg(fig, path: Path) -> Path:
+    import matplotlib
+    import matplotlib.pyplot as plt
+
+    # fixed hash salt and no date: the SVG is byte-for-byte reproducible
+    with matplotlib.rc_context({"svg.hashsalt": "gyrover-turn-study", "svg.fonttype": "none"}):
+        fig.savefig(path, format="svg", bbox_inches="tight", metadata={"Date": None})
+    plt.close(fig)
+    return path
+
+
+def write(st: TurnStudy, out: Path) -> tuple[Path, Path]:
+    """Write ``line-turns.md`` (the table) and ``line-turns.svg`` (the figure) into ``out``."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    md = out / "line-turns.md"
+    md.write_text(
+        "# Turn-round study of the improved line law (issue 15)\n\n"
+        "Generated by `python -m gyrover.turn_study --out docs`; do not edit by hand. "
+        "See [controllers.md](controllers.md), \"Planned turns\".\n\n"
+        f"Line from the origin to ({st.line[0]:g}, {st.line[1]:g}) m; starts abeam of P1 at "
+        f"the signed offsets below (positive: left of the line), {len(st.headings)} headings "
+        "evenly over 360 degrees, upright and at rest. Ideal sensing, 1 ms control, 40 s "
+        "runs ended at P2 (0.05 m). \"Worst cross-track after L/5\": the largest distance to "
+        "the line once the along-track coordinate has reached a fifth of the line, up to the "
+        f"first arrival at P2. Criterion of issue 15: at most {CRITERION:g} m.\n\n"
+        + table_markdown(st) + "\n\n![turn study](line-turns.svg)\n")
+    return md, _save_svg(figure(st), out / "line-turns.svg")
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m gyrover.turn_study [--out DIR] [--quick]``."""
+    import json
+
+    ap = argparse.ArgumentParser(prog="python -m gyrover.turn_study", description=__doc__
+                                 .split("\n\n")[0])
+    ap.add_argument("--out", type=Path, help="write line-turns.md and line-turns.svg here")
+    ap.add_argument("--quick", action="store_true", help="3 offsets, 8 headings")
+    a = ap.parse_args(argv)
+    st = (turn_study((-1.0, 0.0, 1.0), 8) if a.quick else turn_study())
+    print(table_markdown(st))
+    print(json.dumps(summary(st), indent=1, allow_nan=False))
+    if a.out is not None:
+        try:
+            paths = write(st, a.out)
+        except OSError as e:
+            print(f"error: cannot write to {a.out}: {e.strerror or e}", file=sys.stderr)
+            return 2
+        print("wrote", *paths)
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
