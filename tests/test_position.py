@@ -262,3 +262,118 @@ def test_improved_reaches_the_goal_from_50_random_starts():
     g = pos.ImprovedGains()
     assert np.all(np.abs(tr[:, :, 9]) <= g.alpha_dot_max + 1e-12)
     assert np.all(np.abs(tr[:, :, 10]) <= g.gamma_dot_max + 1e-12)
+
+
+# ------------------------------------------------- steady turns and planned turns
+#: speeds [m/s] and leans [rad] where the steady-turn relation is checked
+V_GRID = np.array([0.2, 0.4, 1.0, 1.5, 2.0, 3.4])
+LEAN_GRID = np.array([0.05, 0.2, 0.35, 0.6])
+
+
+def test_steady_turn_rate_against_the_kane_derivation():
+    """The yaw rate of steady_turn_rate_k makes a steady turn of the *full* rolling disk
+    (Kane's equations, gyrover.derivation, independent of eq. 18's coefficients): with
+    beta_dot = 0, alpha_dot = w and gamma_dot = v / R the lean row gives beta'' = 0. The
+    contact point then moves at |v_A| = R gamma_dot = v, so it circles at radius v / w."""
+    from gyrover.derivation import evaluate, numeric_functions
+
+    f = numeric_functions()
+    R = PP[1]
+    for v, lean in ((0.4, 0.1), (1.0, 0.3), (2.0, 0.1), (2.0, 0.35), (3.4, 0.6)):
+        w = float(pos.steady_turn_rate_k(PP, v, lean))
+        assert np.isfinite(w) and w > 0
+        b = HALF_PI + lean
+        M, F, vC = evaluate(PP, np.array([0.7, b, 0.0]), np.array([w, 0.0, v / R]),
+                            np.zeros(2))
+        assert abs(np.linalg.solve(M, F)[1]) < 1e-9 * P.Gm
+        h = 1e-6  # the contact point relative to the centre turns with alpha at rate w
+        dr = (np.array(f["contact"](*PP, 0.7 + h, b, 0.0), float).ravel()
+              - np.array(f["contact"](*PP, 0.7 - h, b, 0.0), float).ravel()) / (2 * h)
+        assert np.hypot(*(vC[:2] + w * dr)) == pytest.approx(v, rel=1e-8)
+
+
+def test_steady_turn_rate_solves_eq_18_and_inverts_steady_lean():
+    v, lean = np.meshgrid(V_GRID, LEAN_GRID)
+    w = pos.steady_turn_rate_k(PP, v, lean)
+    ug = v / PP[1]
+    real = np.isfinite(w)
+    assert real.sum() >= v.size // 2 and not real.all()  # slow and steep: no root
+    bdd = lean_acceleration_k(PP, HALF_PI + lean[real], w[real], ug[real])
+    np.testing.assert_allclose(bdd, 0.0, atol=1e-12 * P.Gm)
+    # the branch that continues the gyroscopic turn G_m tan(lean) R / (J_m v)
+    small = pos.steady_turn_rate_k(PP, 3.4, 1e-4)
+    assert small == pytest.approx(P.Gm * np.tan(1e-4) * PP[1] / (P.Jm * 3.4), rel=1e-6)
+    # where no root exists, no yaw rate leans the robot that far (max over w below lean)
+    k = np.flatnonzero(~real.ravel())
+    ws = np.linspace(0.0, 60.0, 60001)
+    for i in k:
+        lv, uv = lean.ravel()[i], ug.ravel()[i]
+        assert np.all(np.arctan(P.Jm * ws * uv / (P.Gm + P.Im * np.cos(lv) * ws**2)) < lv)
+
+
+def test_turn_radius_and_its_inverse_cover_both_limits():
+    """turn_radius_k: v / min(w_max, steady-turn rate at lean_max); speed_for_radius_k
+    inverts it, both where the rate limit binds (slow) and where the lean does (fast)."""
+    g = pos.ImprovedGains()
+    v = np.linspace(0.05, 3.4, 300)
+    rho = pos.turn_radius_k(PP, v, g.turn_rate_max, g.lean_max)
+    assert np.all(np.diff(rho) > 0)
+    w_lean = pos.steady_turn_rate_k(PP, v, g.lean_max)
+    rate_bound = w_lean > g.turn_rate_max
+    assert rate_bound.any() and (~rate_bound).any()
+    np.testing.assert_allclose(rho[rate_bound], v[rate_bound] / g.turn_rate_max, rtol=1e-12)
+    # lean-limited: the steady lean of that turn is exactly lean_max (eq. 18, beta'' = 0)
+    w = v / rho
+    bdd = lean_acceleration_k(PP, HALF_PI + g.lean_max, w[~rate_bound],
+                              v[~rate_bound] / PP[1])
+    np.testing.assert_allclose(bdd, 0.0, atol=1e-11)
+    np.testing.assert_allclose(pos.speed_for_radius_k(PP, rho, g.turn_rate_max, g.lean_max), v,
+                               rtol=1e-10)
+
+
+def test_a_simulated_steady_turn_circles_at_the_turning_radius():
+    """Eq. (18) integrated (scipy, tight tolerances) from the steady lean with constant
+    commands: the lean stays put and the contact point circles at turn_radius_k."""
+    from scipy.integrate import solve_ivp
+
+    from gyrover.model import velocity_model
+
+    g = pos.ImprovedGains()
+    for v in (0.4, 1.8):  # rate-limited, lean-limited
+        rho = float(pos.turn_radius_k(PP, v, g.turn_rate_max, g.lean_max))
+        w = v / rho
+        lean = float(np.arctan2(P.Jm * w * v / PP[1], 1.0))  # start: solve for the steady lean
+        for _ in range(50):  # fixed point of tan(l) (G_m + I_m cos(l) w^2) = J_m w ug
+            lean = float(np.arctan(P.Jm * w * v / PP[1] / (P.Gm + P.Im * np.cos(lean) * w * w)))
+        s0 = np.array([0.0, 0.0, 0.0, HALF_PI + lean, 0.0, w, 0.0, v / PP[1]])
+        u = np.array([w, v / PP[1]])
+        T = 2 * np.pi / w
+        sol = solve_ivp(lambda t, s: velocity_model(PP, s, u), (0.0, T), s0, rtol=1e-11,
+                        atol=1e-12, dense_output=True)
+        S = sol.sol(np.linspace(0.0, T, 400))
+        assert np.max(np.abs(S[3] - s0[3])) < 1e-6
+        centre = np.array([0.0, rho])  # left turn from the origin heading +x
+        np.testing.assert_allclose(np.hypot(S[0] - centre[0], S[1] - centre[1]), rho,
+                                   rtol=1e-6)
+
+
+def test_turn_plan_speed_keeps_the_turn_onto_the_line_within_the_room():
+    """The turn from heading psi onto the line at radius rho moves the contact point
+    sideways by rho (1 - cos psi) (a unicycle arc, integrated here); the planned speed's
+    radius fills margin * room exactly, room = |lat| + tol towards the line, tol away."""
+    from scipy.integrate import solve_ivp
+
+    rho, psi0 = 0.3, 1.1
+    arc = solve_ivp(lambda t, z: [np.cos(z[2]), np.sin(z[2]), -1.0 / rho], (0.0, rho * psi0),
+                    [0.0, 0.0, psi0], rtol=1e-11, atol=1e-12)
+    assert arc.y[1, -1] == pytest.approx(rho * (1 - np.cos(psi0)), rel=1e-8)
+    g = pos.ImprovedGains()
+    tol, margin = 0.05, 0.6
+    for lat, psi, room in ((0.8, -1.1, 0.85), (-0.8, 1.1, 0.85), (0.8, 1.1, 0.05),
+                           (0.0, 2.5, 0.05), (-0.3, -3.0, 0.05)):
+        v = float(pos.turn_plan_speed_k(PP, lat, psi, tol, margin, g.turn_rate_max,
+                                        g.lean_max))
+        r = float(pos.turn_radius_k(PP, v, g.turn_rate_max, g.lean_max))
+        assert r * (1 - np.cos(psi)) == pytest.approx(margin * room, rel=1e-10)
+    # aligned with the line: no limit from the turn
+    assert pos.turn_plan_speed_k(PP, 0.5, 0.0, tol, margin, 2.0, 0.35) > 100.0

@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 __all__ = ["TurnStudy", "turn_starts", "worst_after_fifth", "turn_study", "table_markdown",
-           "figure", "main", "LAWS", "OFFSETS", "N_HEADINGS", "CRITERION"]
+           "figure", "run_starts", "write", "main", "LAWS", "OFFSETS", "N_HEADINGS", "CRITERION"]
 
 #: The two laws compared: label -> value of ``turn_planning``.
 LAWS: dict[str, bool] = {"before issue 15": False, "planned turns": True}
@@ -92,12 +92,14 @@ def worst_after_fifth(t: np.ndarray, xy: np.ndarray, time_to_goal: np.ndarray,
     return out
 
 
-def turn_study(offsets=OFFSETS, n_headings: int = N_HEADINGS, line=LINE,
-               duration: float = 40.0, record_period: float = 0.01,
-               gains: dict | None = None) -> TurnStudy:
-    """Run the study (both laws of :data:`LAWS`, one batch per offset, numba engine).
+def run_starts(s0: np.ndarray, line=LINE, duration: float = 40.0,
+               record_period: float = 0.01, gains: dict | None = None) -> dict:
+    """Run the starts ``s0`` (N, 8) on the line from the origin to ``line`` with both laws
+    of :data:`LAWS` in one batch (numba engine, ideal sensing, 1 ms control).
 
-    ``gains``: further gains of the improved line law, applied to both laws.
+    Returns arrays of shape (n_laws, N): ``worst`` (:func:`worst_after_fifth`),
+    ``time_to_goal``, ``fell`` and ``max_lean``. ``gains``: further gains of the improved
+    line law, applied to both laws.
     """
     from .control.base import get_controller
     from .control.line import line_distance_k
@@ -106,28 +108,37 @@ def turn_study(offsets=OFFSETS, n_headings: int = N_HEADINGS, line=LINE,
 
     c = get_controller("line", "improved")
     ref = np.array([0.0, 0.0, float(line[0]), float(line[1])])
-    pp = Params().as_array()
     gv = np.array([c.gain_vector(c.gains(**{**(gains or {}), "turn_planning": on}))
                    for on in LAWS.values()])
+    s0 = np.atleast_2d(np.asarray(s0, dtype=float))
+    nl, n = len(LAWS), len(s0)
+    r = simulate_batch(c, np.tile(s0, (nl, 1)), engine="numba",
+                       plant_params=Params().as_array(), gains=np.repeat(gv, n, axis=0),
+                       ref=ref, duration=duration, control_period=1e-3,
+                       distance=line_distance_k, goal_tolerance=0.05,
+                       record_period=record_period, stop_at_goal=True)
+    w = worst_after_fifth(r.t, r.trajectory[:, :, 1:3], r.time_to_goal, line)
+    return {"worst": w.reshape(nl, n), "time_to_goal": r.time_to_goal.reshape(nl, n),
+            "fell": r.fell.reshape(nl, n), "max_lean": r.max_abs_lean_error.reshape(nl, n)}
+
+
+def turn_study(offsets=OFFSETS, n_headings: int = N_HEADINGS, line=LINE,
+               duration: float = 40.0, record_period: float = 0.01,
+               gains: dict | None = None) -> TurnStudy:
+    """The study: :func:`run_starts` on :func:`turn_starts`, one batch per offset."""
     nl, no = len(LAWS), len(offsets)
     shape = (nl, no, n_headings)
-    worst, ttg, max_lean = (np.empty(shape) for _ in range(3))
-    fell = np.empty(shape, dtype=bool)
+    out = {"worst": np.empty(shape), "time_to_goal": np.empty(shape),
+           "fell": np.empty(shape, dtype=bool), "max_lean": np.empty(shape)}
+    heads = turn_starts([0.0], n_headings, line)[1]
     for j, o in enumerate(offsets):
-        s0, heads = turn_starts([o], n_headings, line)
-        S = np.tile(s0, (nl, 1))
-        G = np.repeat(gv, len(s0), axis=0)
-        r = simulate_batch(c, S, engine="numba", plant_params=pp, gains=G, ref=ref,
-                           duration=duration, control_period=1e-3,
-                           distance=line_distance_k, goal_tolerance=0.05,
-                           record_period=record_period, stop_at_goal=True)
-        w = worst_after_fifth(r.t, r.trajectory[:, :, 1:3], r.time_to_goal, line)
-        worst[:, j] = w.reshape(nl, n_headings)
-        ttg[:, j] = r.time_to_goal.reshape(nl, n_headings)
-        fell[:, j] = r.fell.reshape(nl, n_headings)
-        max_lean[:, j] = r.max_abs_lean_error.reshape(nl, n_headings)
+        r = run_starts(turn_starts([o], n_headings, line)[0], line, duration, record_period,
+                       gains)
+        for k, v in r.items():
+            out[k][:, j] = v
     return TurnStudy(tuple(float(v) for v in line), np.asarray(offsets, float), heads,
-                     tuple(LAWS), worst, ttg, fell, max_lean)
+                     tuple(LAWS), out["worst"], out["time_to_goal"], out["fell"],
+                     out["max_lean"])
 
 
 def _f(x: float, nd: int = 3) -> str:
@@ -221,11 +232,32 @@ def _save_svg(fig, path: Path) -> Path:
     return path
 
 
-def write(st: TurnStudy, out: Path) -> tuple[Path, Path]:
-    """Write ``line-turns.md`` (the table) and ``line-turns.svg`` (the figure) into ``out``."""
+BEGIN = "<!-- turn-study:begin (python -m gyrover.turn_study --out docs) -->"
+END = "<!-- turn-study:end -->"
+
+
+def totals_markdown(st: TurnStudy) -> str:
+    """The two "all" rows of :func:`table_markdown`, with its header."""
+    rows = table_markdown(st).split("\n")
+    return "\n".join(rows[:2] + rows[-len(st.laws):])
+
+
+def write(st: TurnStudy, out: Path) -> tuple[Path, ...]:
+    """Write ``line-turns.md`` (the table) and ``line-turns.svg`` (the figure) into ``out``,
+    and the totals between :data:`BEGIN` and :data:`END` of ``out/controllers.md`` if it
+    has them. Returns the paths written."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     md = out / "line-turns.md"
+    written = [md]
+    ctl = out / "controllers.md"
+    if ctl.exists():
+        text = ctl.read_text()
+        if BEGIN in text and END in text:
+            a, rest = text.split(BEGIN, 1)
+            ctl.write_text(a + BEGIN + "\n" + totals_markdown(st) + "\n" + END
+                           + rest.split(END, 1)[1])
+            written.append(ctl)
     md.write_text(
         "# Turn-round study of the improved line law (issue 15)\n\n"
         "Generated by `python -m gyrover.turn_study --out docs`; do not edit by hand. "
@@ -237,7 +269,7 @@ def write(st: TurnStudy, out: Path) -> tuple[Path, Path]:
         "the line once the along-track coordinate has reached a fifth of the line, up to the "
         f"first arrival at P2. Criterion of issue 15: at most {CRITERION:g} m.\n\n"
         + table_markdown(st) + "\n\n![turn study](line-turns.svg)\n")
-    return md, _save_svg(figure(st), out / "line-turns.svg")
+    return (*written, _save_svg(figure(st), out / "line-turns.svg"))
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -249,6 +281,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, help="write line-turns.md and line-turns.svg here")
     ap.add_argument("--quick", action="store_true", help="3 offsets, 8 headings")
     a = ap.parse_args(argv)
+    if a.out is not None:  # before the runs: a bad --out fails at once
+        try:
+            a.out.mkdir(parents=True, exist_ok=True)
+        except OSError as e:
+            print(f"error: cannot write to {a.out}: {e.strerror or e}", file=sys.stderr)
+            return 2
     st = (turn_study((-1.0, 0.0, 1.0), 8) if a.quick else turn_study())
     print(table_markdown(st))
     print(json.dumps(summary(st), indent=1, allow_nan=False))
@@ -258,7 +296,7 @@ def main(argv: list[str] | None = None) -> int:
         except OSError as e:
             print(f"error: cannot write to {a.out}: {e.strerror or e}", file=sys.stderr)
             return 2
-        print("wrote", *paths)
+        print("wrote", *(str(p) for p in paths))
     return 0
 
 

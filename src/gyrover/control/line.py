@@ -168,20 +168,29 @@ class ImprovedLineGains(ImprovedGains):
                                description="fraction of the tightest steady turning radius a "
                                            "planned turn counts on")
     lookahead_min: float = Field(0.15, gt=0, allow_inf_nan=False,
-                                 description="shortest lookahead of a planned approach [m]")
+                                 description="lookahead in the joining zone (a steep approach) "
+                                             "[m]")
     join_band: float = Field(0.3, gt=0, allow_inf_nan=False,
-                             description="the speed ramps from v_turn_min to v_cruise as the "
-                                         "distance to the line falls from cross_tolerance + "
-                                         "join_band to cross_tolerance [m]")
+                             description="width of the ramps at the edges of the joining zone "
+                                         "[m]")
     v_turn_min: float = Field(0.3, gt=0, allow_inf_nan=False,
                               description="lowest speed of a planned turn [m/s] (v_min still "
                                           "applies near the goal)")
+    join_zone: float = Field(1.2, gt=0, allow_inf_nan=False,
+                             description="the joining zone: from cross_tolerance + join_band "
+                                         "to join_zone off the line [m]")
+    join_turn: float = Field(0.25 * np.pi, gt=0, le=np.pi, allow_inf_nan=False,
+                             description="heading error from which a turn in the joining zone "
+                                         "runs at v_turn_min [rad]")
 
     @model_validator(mode="after")
     def _plan_consistent(self):
         if not self.v_turn_min < self.v_cruise:
             raise ValueError(f"v_turn_min ({self.v_turn_min}) must be < v_cruise "
                              f"({self.v_cruise})")
+        if not self.join_zone > self.cross_tolerance + self.join_band:
+            raise ValueError(f"join_zone ({self.join_zone}) must exceed cross_tolerance + "
+                             f"join_band ({self.cross_tolerance + self.join_band})")
         if not self.lookahead_min <= self.lookahead:
             raise ValueError(f"lookahead_min ({self.lookahead_min}) must be <= lookahead "
                              f"({self.lookahead})")
@@ -194,28 +203,24 @@ PLAN_INDEX = len(ImprovedGains.model_fields)
 
 @kernel
 def plan_gains_k(g):
-    """(plan, tol, margin, look_min, join_band, v_slow): the turn-planning entries of an
-    :class:`ImprovedLineGains` gain vector, in field order."""
+    """``plan_g`` of :func:`~gyrover.control.position.improved_inputs_k`: the turn-planning
+    entries of an :class:`ImprovedLineGains` gain vector, in field order."""
     i = PLAN_INDEX
-    return g[i], g[i + 1], g[i + 2], g[i + 3], g[i + 4], g[i + 5]
+    return (g[i], g[i + 1], g[i + 2], g[i + 3], g[i + 4], g[i + 5], g[i + 6], g[i + 7])
 
 
 @kernel
 def _improved_init(s, pc, g, ref, cs):
     cs[0] = 1.0 + 0.0 * s[0]
-    plan, tol, margin, look_min, join_band, v_slow = plan_gains_k(g)
     ua, ug, err, s_t = improved_inputs_k(s, pc, g, ref[0], ref[1], ref[2], ref[3], cs[0],
-                                         1.0 + 0.0 * s[0], 0.0, plan, tol, margin, look_min,
-                                         join_band, v_slow)
+                                         1.0 + 0.0 * s[0], 0.0, plan_gains_k(g))
     cs[1] = where(err >= 0.0, 1.0, -1.0)
 
 
 @kernel
 def _improved_law(t, s, pc, g, ref, cs, u):
-    plan, tol, margin, look_min, join_band, v_slow = plan_gains_k(g)
     ua, ug, err, s_t = improved_inputs_k(s, pc, g, ref[0], ref[1], ref[2], ref[3], cs[0],
-                                         cs[1], 0.0, plan, tol, margin, look_min, join_band,
-                                         v_slow)
+                                         cs[1], 0.0, plan_gains_k(g))
     u[0] = ua
     u[1] = ug
     cs[1] = update_latch_k(err, cs[1], g[12])

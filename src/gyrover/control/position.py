@@ -66,6 +66,8 @@ __all__ = [
 ]
 
 HALF_PI = 0.5 * np.pi
+#: ``plan_g`` of :func:`improved_inputs_k` that turns turn planning off
+NO_PLAN = (0.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0)
 
 
 # ------------------------------------------------------------- switching functions
@@ -350,8 +352,7 @@ def turn_plan_speed_k(pc, lat, psi, tol, margin, w_max, lean_max):
 
 
 @kernel
-def improved_inputs_k(s, pc, g, x1, y1, x2, y2, sd, latch, dist_extra, plan, tol, margin,
-                      look_min, join_band, v_slow):
+def improved_inputs_k(s, pc, g, x1, y1, x2, y2, sd, latch, dist_extra, plan_g):
     """Improved law: follow the line P1 -> P2 towards P2 (``sd = +1``) or the same line
     travelled backwards (``sd = -1``), with the lean loop inside.
 
@@ -368,6 +369,7 @@ def improved_inputs_k(s, pc, g, x1, y1, x2, y2, sd, latch, dist_extra, plan, tol
     v_cruise, v_min, slow_radius = g[2], g[3], g[4]
     look, k_h, w_max, lean_max = g[5], g[6], g[7], g[8]
     wn, zeta, band, auth = g[9], g[10], g[12], g[13]
+    plan, tol, margin, look_min, join_band, v_slow, join_zone, join_turn = plan_g
     R = pc[1]
     Gm, Im, Jm = reduced_coefficients_k(pc)
     x, y, alpha, beta, beta_dot = s[0], s[1], s[2], s[3], s[6]
@@ -376,28 +378,32 @@ def improved_inputs_k(s, pc, g, x1, y1, x2, y2, sd, latch, dist_extra, plan, tol
     s_t = sd * s_al
     lat_t = sd * lat
     on = plan > 0.0
-    # speed: ramps with the distance still to go; planned turns: no faster than the turn
-    # onto the line allows (heading and distance to the line)
-    dist = np.hypot(x - x2, y - y2) + dist_extra
-    v_sched = v_min + (v_cruise - v_min) * np.minimum(dist / slow_radius, 1.0)
-    psi = wrap_k(alpha - phi_t)
-    v_turn = turn_plan_speed_k(pc, lat_t, psi, tol, margin, w_max, lean_max)
-    # far from the line: slow (tight turns, short lookahead: a steep approach)
-    far = np.minimum(np.maximum((np.abs(lat_t) - tol) / join_band, 0.0), 1.0)
-    v_join = v_cruise - (v_cruise - v_slow) * far
-    v_floor = where(on, v_slow, v_min)
-    v_plan = np.maximum(np.minimum(np.minimum(v_sched, v_turn), v_join), v_floor)
-    v_sched = where(on, v_plan, v_sched)
+    # planned turns, near the line (within join_zone): a short lookahead (steep approach)
+    # once more than tol + join_band off the line
+    zone = (np.minimum(np.maximum((np.abs(lat_t) - tol) / join_band, 0.0), 1.0)
+            * (1.0 - np.minimum(np.maximum((np.abs(lat_t) - join_zone) / join_band, 0.0),
+                                1.0)))
+    look = where(on, look - (look - look_min) * zone, look)
     # line-of-sight guidance: aim at the point `look` ahead on the line, or, once the
     # goal is nearer than that, at the goal itself (the lookahead shrinks to the
-    # distance to go, down to look / 4); planned turns: a shorter lookahead when slow
-    look = where(on, np.maximum(look * v_sched / v_cruise, look_min), look)
+    # distance to go, down to look / 4)
     look_eff = np.minimum(np.maximum(-s_t, 0.25 * look), look)
     shrinking = (-s_t < look) & (-s_t > 0.25 * look)
     alpha_d = phi_t - np.arctan(lat_t / look_eff)
     err = wrap_k(alpha_d - alpha)
     flip = (np.abs(err) >= np.pi - band) & (err * latch < 0.0)
     err_eff = where(flip, err + 2.0 * np.pi * latch, err)
+    # speed: ramps with the distance still to go; planned turns: no faster than the turn
+    # onto the line allows (turn_plan_speed_k), and slow while turning in the zone
+    dist = np.hypot(x - x2, y - y2) + dist_extra
+    v_sched = v_min + (v_cruise - v_min) * np.minimum(dist / slow_radius, 1.0)
+    psi = wrap_k(alpha - phi_t)
+    v_turn = turn_plan_speed_k(pc, lat_t, psi, tol, margin, w_max, lean_max)
+    turning = np.minimum((1.0 - np.cos(err)) / (1.0 - np.cos(join_turn)), 1.0)
+    v_join = v_cruise - (v_cruise - v_slow) * zone * turning
+    v_floor = where(on, v_slow, v_min)
+    v_plan = np.maximum(np.minimum(np.minimum(v_sched, v_turn), v_join), v_floor)
+    v_sched = where(on, v_plan, v_sched)
     # and drops when the heading is wrong; then at least the speed the lean needs for
     # authority (|sin lean| grows -> faster)
     align = 0.5 * (1.0 + np.cos(err))
@@ -433,14 +439,14 @@ def _improved_init(s, pc, g, ref, cs):
     cs[1] = where(far, s[1], ref[1] - np.sin(s[2]))
     cs[2] = 1.0 + 0.0 * s[0]
     ua, ug, err, s_t = improved_inputs_k(s, pc, g, cs[0], cs[1], ref[0], ref[1], cs[2],
-                                         1.0 + 0.0 * s[0], 0.0, 0.0, 0.0, 1.0, 1.0, 1.0, 1.0)
+                                         1.0 + 0.0 * s[0], 0.0, NO_PLAN)
     cs[3] = where(err >= 0.0, 1.0, -1.0)
 
 
 @kernel
 def _improved_law(t, s, pc, g, ref, cs, u):
     ua, ug, err, s_t = improved_inputs_k(s, pc, g, cs[0], cs[1], ref[0], ref[1], cs[2], cs[3],
-                                         0.0, 0.0, 0.0, 1.0, 1.0, 1.0, 1.0)
+                                         0.0, NO_PLAN)
     u[0] = ua
     u[1] = ug
     cs[3] = update_latch_k(err, cs[3], g[12])

@@ -183,9 +183,8 @@ def _improved_init(s, pc, g, ref, cs):
     cs[0] = 0.0 * s[0]
     cs[2] = 1.0 + 0.0 * s[0]
     x1, y1, x2, y2, rest, last = _segment_k(ref, cs[0])
-    plan, tol, margin, look_min, join_band, v_slow = plan_gains_k(g)
     ua, ug, err, s_t = improved_inputs_k(s, pc, g, x1, y1, x2, y2, cs[2], 1.0 + 0.0 * s[0],
-                                         rest, plan, tol, margin, look_min, join_band, v_slow)
+                                         rest, plan_gains_k(g))
     cs[1] = where(err >= 0.0, 1.0, -1.0)
 
 
@@ -193,9 +192,8 @@ def _improved_init(s, pc, g, ref, cs):
 def _improved_law(t, s, pc, g, ref, cs, u):
     x1, y1, x2, y2, rest, last = _segment_k(ref, cs[0])
     sd = where(last, cs[2], 1.0)
-    plan, tol, margin, look_min, join_band, v_slow = plan_gains_k(g)
-    ua, ug, err, s_t = improved_inputs_k(s, pc, g, x1, y1, x2, y2, sd, cs[1], rest, plan, tol,
-                                         margin, look_min, join_band, v_slow)
+    ua, ug, err, s_t = improved_inputs_k(s, pc, g, x1, y1, x2, y2, sd, cs[1], rest,
+                                         plan_gains_k(g))
     u[0] = ua
     u[1] = ug
     cs[1] = update_latch_k(err, cs[1], g[12])
