@@ -235,3 +235,80 @@ def test_improved_reaches_the_end_point_from_50_random_starts():
     g = ImprovedGains()
     assert np.all(np.abs(tr[:, :, 9]) <= g.alpha_dot_max + 1e-12)
     assert np.all(np.abs(tr[:, :, 10]) <= g.gamma_dot_max + 1e-12)
+
+
+# ------------------------------------------------------------ planned turns (issue 15)
+def test_improved_line_gains_add_turn_planning():
+    g = ln.ImprovedLineGains()
+    assert g.turn_planning is True
+    v = get_controller("line", "improved").gain_vector(g)
+    names = list(ln.ImprovedLineGains.model_fields)
+    assert names[ln.PLAN_INDEX] == "turn_planning"
+    assert names[:ln.PLAN_INDEX] == list(ImprovedGains.model_fields)  # same indices as before
+    plan = ln.plan_gains_k(v)
+    assert plan == tuple(float(getattr(g, k)) for k in names[ln.PLAN_INDEX:ln.PLAN_INDEX + 8])
+    off = get_controller("line", "improved").gain_vector(ln.ImprovedLineGains(turn_planning=0))
+    assert ln.plan_gains_k(off)[0] == 0.0
+    with pytest.raises(ValueError, match="v_turn_min"):
+        ln.ImprovedLineGains(v_turn_min=1.0)
+    with pytest.raises(ValueError, match="lookahead_min"):
+        ln.ImprovedLineGains(lookahead_min=0.7)
+    with pytest.raises(ValueError, match="join_zone"):
+        ln.ImprovedLineGains(join_zone=0.2)
+    with pytest.raises(ValueError):
+        ln.ImprovedLineGains(turn_margin=1.5)
+
+
+def test_planning_off_is_the_position_law_kernel():
+    """turn_planning = false gives exactly the improved law without planning: the same
+    commands as improved_inputs_k with NO_PLAN (the position law's call)."""
+    from gyrover.control.position import NO_PLAN, improved_inputs_k
+
+    c = get_controller("line", "improved")
+    g = c.gain_vector(ln.ImprovedLineGains(turn_planning=False))
+    S = random_starts(30, 5, (4.0, 3.0)).T.copy()
+    ref = np.array([0.5, -0.2, 4.0, 3.0])
+    n = S.shape[1]
+    gb = np.repeat(g[:, None], n, 1)
+    pcb = np.repeat(PP[:, None], n, 1)
+    cs = np.zeros((c.n_memory, n))
+    c.init(S, pcb, gb, np.repeat(ref[:, None], n, 1), cs)
+    u = np.zeros((2, n))
+    c.law(0.0, S, pcb, gb, np.repeat(ref[:, None], n, 1), cs.copy(), u)
+    ua, ug, _, _ = improved_inputs_k(S, pcb, gb, *ref, cs[0], cs[1], 0.0, NO_PLAN)
+    np.testing.assert_array_equal(u[0], ua)
+    np.testing.assert_array_equal(u[1], ug)
+    on = np.zeros((2, n))
+    c.law(0.0, S, pcb, np.repeat(c.gain_vector()[:, None], n, 1),
+          np.repeat(ref[:, None], n, 1), cs.copy(), on)
+    assert np.any(on[1] != u[1])  # planning changes the speed somewhere
+
+
+def test_issue_15_example_from_the_command_line(capsys):
+    """The issue's run: before the change (turn_planning=0) it reaches the end in 6.4 s but
+    is 0.59 m off the line 0.8 m along it; with planned turns it stays within the 0.15 m of
+    the issue once a fifth of the line is covered, and reaches the end."""
+    import json
+
+    from gyrover.cli import main
+    from gyrover.turn_study import worst_after_fifth
+
+    common = ["run", "line", "--controller", "improved", "--set", "line_x2=0", "--set",
+              "line_y2=-4", "--set", "x0=0.4", "--set", "y0=0", "--set", "alpha0=0.5",
+              "--json", "--duration", "12"]
+    out = {}
+    for plan in ("0", "1"):
+        import tempfile
+        from pathlib import Path
+
+        with tempfile.TemporaryDirectory() as d:
+            assert main(common + ["--set", f"turn_planning={plan}", "--out", d]) == 0
+            s = json.loads(capsys.readouterr().out)
+            tr = np.loadtxt(Path(d) / "trajectory.csv", delimiter=",", skiprows=1)
+        ttg = s["time_to_goal"]
+        w = worst_after_fifth(tr[:, 0], tr[:, None, 1:3], np.array([ttg]), (0.0, -4.0))[0]
+        out[plan] = (ttg, w, s["fell"])
+    assert out["0"][0] == pytest.approx(6.44, abs=0.05)
+    assert out["0"][1] > 0.5  # the issue's 0.59 m
+    assert not out["1"][2] and out["1"][0] is not None and out["1"][0] < 12.0
+    assert out["1"][1] <= 0.15

@@ -75,6 +75,18 @@ class Scenario:
     realism: object | None = None  #: gyrover.hardware.Realism when realism != ideal
 
 
+def _switch(key: str, v: object) -> bool:
+    """A yes/no gain: true/false (TOML or text, any case) or 1/0."""
+    if isinstance(v, bool):
+        return v
+    if isinstance(v, str) and v.strip().lower() in ("true", "false"):
+        return v.strip().lower() == "true"
+    x = _number(key, v)
+    if x not in (0.0, 1.0):
+        raise ScenarioError(f"{key}: expected true/false or 1/0, got {v!r}")
+    return x == 1.0
+
+
 def _number(key: str, v: object) -> float:
     if isinstance(v, bool):
         raise ScenarioError(f"{key}: expected a number, got {v!r}")
@@ -187,7 +199,8 @@ def load_scenario(
         raise ScenarioError(_validation_message(e)) from None
     # gains
     try:
-        gains = ctrl.gains(**{k: _number(k, raw[k]) for k in gain_keys if k in raw})
+        gains = ctrl.gains(**{k: (_switch if ctrl.gains.model_fields[k].annotation is bool
+                                  else _number)(k, raw[k]) for k in gain_keys if k in raw})
     except ValidationError as e:
         raise ScenarioError(_validation_message(e)) from None
     # task keys (strings allowed only where the default is a string)

@@ -170,7 +170,7 @@ class ImprovedLineGains(ImprovedGains):
     lookahead_min: float = Field(0.15, gt=0, allow_inf_nan=False,
                                  description="lookahead in the joining zone (a steep approach) "
                                              "[m]")
-    join_band: float = Field(0.3, gt=0, allow_inf_nan=False,
+    join_band: float = Field(0.2, gt=0, allow_inf_nan=False,
                              description="width of the ramps at the edges of the joining zone "
                                          "[m]")
     v_turn_min: float = Field(0.3, gt=0, allow_inf_nan=False,
@@ -179,7 +179,7 @@ class ImprovedLineGains(ImprovedGains):
     join_zone: float = Field(1.2, gt=0, allow_inf_nan=False,
                              description="the joining zone: from cross_tolerance + join_band "
                                          "to join_zone off the line [m]")
-    join_turn: float = Field(0.25 * np.pi, gt=0, le=np.pi, allow_inf_nan=False,
+    join_turn: float = Field(0.5, gt=0, le=np.pi, allow_inf_nan=False,
                              description="heading error from which a turn in the joining zone "
                                          "runs at v_turn_min [rad]")
 
