@@ -348,7 +348,7 @@ def test_a_simulated_steady_turn_circles_at_the_turning_radius():
         s0 = np.array([0.0, 0.0, 0.0, HALF_PI + lean, 0.0, w, 0.0, v / PP[1]])
         u = np.array([w, v / PP[1]])
         T = 2 * np.pi / w
-        sol = solve_ivp(lambda t, s: velocity_model(PP, s, u), (0.0, T), s0, rtol=1e-11,
+        sol = solve_ivp(lambda t, s, u=u: velocity_model(PP, s, u), (0.0, T), s0, rtol=1e-11,
                         atol=1e-12, dense_output=True)
         S = sol.sol(np.linspace(0.0, T, 400))
         assert np.max(np.abs(S[3] - s0[3])) < 1e-6
