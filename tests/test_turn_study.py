@@ -105,3 +105,12 @@ def test_main_rejects_an_unwritable_out(tmp_path, capsys):
     assert ts.main(["--out", str(f / "sub")]) == 2
     err = capsys.readouterr().err
     assert err.startswith("error: cannot write to") and err.count("\n") == 1
+
+
+@pytest.mark.parametrize("args", [["--bogus"], ["--offsets", "x"], ["--headings", "0"],
+                                  ["--line", "1,x"], ["--line", "0,0"], ["--line", "1"],
+                                  ["--line", "inf,1"]])
+def test_main_bad_arguments_one_line_exit_2(args, capsys):
+    assert ts.main(args) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error:") and err.count("\n") == 1

@@ -272,22 +272,55 @@ def write(st: TurnStudy, out: Path) -> tuple[Path, ...]:
     return (*written, _save_svg(figure(st), out / "line-turns.svg"))
 
 
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str):  # one line on stderr, exit status 2
+        print(f"error: {message}", file=sys.stderr)
+        raise SystemExit(2)
+
+
 def main(argv: list[str] | None = None) -> int:
-    """``python -m gyrover.turn_study [--out DIR] [--quick]``."""
+    """``python -m gyrover.turn_study [--out DIR] [--quick] [--offsets N] [--headings N]
+    [--line X2,Y2]``; returns the exit status (2 for bad input)."""
     import json
 
-    ap = argparse.ArgumentParser(prog="python -m gyrover.turn_study", description=__doc__
+    ap = _Parser(prog="python -m gyrover.turn_study", description=__doc__
                                  .split("\n\n")[0])
     ap.add_argument("--out", type=Path, help="write line-turns.md and line-turns.svg here")
     ap.add_argument("--quick", action="store_true", help="3 offsets, 8 headings")
-    a = ap.parse_args(argv)
+    ap.add_argument("--offsets", type=int, metavar="N",
+                    help=f"N offsets evenly in [-1, 1] m (default: {len(OFFSETS)} of them)")
+    ap.add_argument("--headings", type=int, metavar="N",
+                    help=f"N headings over 360 degrees (default {N_HEADINGS})")
+    ap.add_argument("--line", metavar="X2,Y2", help="end point of the line from the origin "
+                    f"(default {LINE[0]:g},{LINE[1]:g})")
+    try:
+        a = ap.parse_args(argv)
+    except SystemExit as e:  # --help (0), or the one-line message of _Parser.error (2)
+        return int(e.code or 0)
+    try:
+        line = LINE if a.line is None else tuple(float(v) for v in a.line.split(","))
+        if len(line) != 2 or not all(map(math.isfinite, line)) or math.hypot(*line) == 0:
+            raise ValueError
+    except ValueError:
+        print(f"error: --line: expected two finite numbers X2,Y2, not both 0, got {a.line!r}",
+              file=sys.stderr)
+        return 2
+    for name, n in (("--offsets", a.offsets), ("--headings", a.headings)):
+        if n is not None and n < 1:
+            print(f"error: {name}: expected a positive count, got {n}", file=sys.stderr)
+            return 2
+    offsets = OFFSETS if a.offsets is None else tuple(np.linspace(-1.0, 1.0, a.offsets)
+                                                      if a.offsets > 1 else [1.0])
+    heads = N_HEADINGS if a.headings is None else a.headings
+    if a.quick:
+        offsets, heads = (-1.0, 0.0, 1.0), 8
     if a.out is not None:  # before the runs: a bad --out fails at once
         try:
             a.out.mkdir(parents=True, exist_ok=True)
         except OSError as e:
             print(f"error: cannot write to {a.out}: {e.strerror or e}", file=sys.stderr)
             return 2
-    st = (turn_study((-1.0, 0.0, 1.0), 8) if a.quick else turn_study())
+    st = turn_study(offsets, heads, line)
     print(table_markdown(st))
     print(json.dumps(summary(st), indent=1, allow_nan=False))
     if a.out is not None:
