@@ -36,3 +36,19 @@ def test_balance_section_measures_the_closed_form(tmp_path):
     assert len(figs) == 3 and all(f.exists() and f.stat().st_size > 10_000 for f in figs)
     text = " ".join(b[1] for b in sec.blocks if b[0] == "text")
     assert "closed-form" in text and "sigma" in text
+
+
+def test_turn_section_reports_both_laws(tmp_path):
+    from gyrover import turn_study as ts
+    from gyrover.experiments import turn_section
+
+    sec = turn_section(tmp_path, quick=True)
+    figs = [b[1] for b in sec.blocks if b[0] == "figure"]
+    assert len(figs) == 1 and figs[0].exists() and figs[0].stat().st_size > 10_000
+    (_, headers, rows), = [b for b in sec.blocks if b[0] == "table"]
+    assert len(rows) == 3 * 2 + 2 and all(len(r) == len(headers) for r in rows)
+    text = " ".join(b[1] for b in sec.blocks if b[0] == "text")
+    before, planned = rows[-2], rows[-1]  # the totals, as in the text
+    assert before[1] == "before issue 15" and planned[1] == "planned turns"
+    assert f"**{float(before[2]):.2f} m**" in text and f"**{planned[2]} m**" in text
+    assert float(before[2]) > ts.CRITERION >= float(planned[2])

@@ -245,6 +245,43 @@ def route_section(out: Path, quick: bool = False, progress=None) -> Section:
     return sec
 
 
+def turn_section(out: Path, quick: bool = False, progress=None) -> Section:
+    """Issue 15: the improved line law turning round, before and with planned turns."""
+    from . import turn_study as ts
+
+    sec = Section("Line tracking that turns round: planned turns (issue 15)")
+    offsets, heads = ((-1.0, 0.0, 1.0), 8) if quick else (ts.OFFSETS, ts.N_HEADINGS)
+    st = ts.turn_study(offsets, heads)
+    f = plots.save(ts.figure(st), out / "line_turns.png")
+    s = ts.summary(st)
+    b, a = s["before issue 15"], s["planned turns"]
+    sec.text(
+        f"Starts abeam of the first point of the line from the origin to ({st.line[0]:g}, "
+        f"{st.line[1]:g}) m, {len(st.offsets)} offsets from {st.offsets.min():+g} to "
+        f"{st.offsets.max():+g} m, {len(st.headings)} headings all round; ideal sensing, 1 ms "
+        "control. The improved line law before issue 15 (`turn_planning = false`) turns "
+        "round at cruise speed and swings wide: once a fifth of the line is covered it is up "
+        f"to **{b['worst_after_fifth']:.2f} m** off the line ({b['within_criterion']} of "
+        f"{b['runs']} starts within {ts.CRITERION:g} m). With planned turns (the default; "
+        "docs/controllers.md, \"Planned turns\") the speed is chosen from the heading and "
+        "the distance to the line so that the steady turning radius keeps the overshoot "
+        f"small: at most **{a['worst_after_fifth']:.3f} m** ({a['within_criterion']} of "
+        f"{a['runs']} within {ts.CRITERION:g} m), every start reaches the end (median "
+        f"{a['time_to_goal_median']:.2f} s, longest {a['time_to_goal_max']:.2f} s, against "
+        f"{b['time_to_goal_median']:.2f} s and {b['time_to_goal_max']:.2f} s before). "
+        "Regenerate the full study with `python -m gyrover.turn_study --out docs`.")
+    sec.table(["offset [m]", "law", "worst cross-track after L/5 [m]", "at heading [deg]",
+               f"within {ts.CRITERION:g} m", "reached P2", "time to P2 median [s]",
+               "max [s]"],
+              [[c.strip().strip("*") for c in r.strip("|").split("|")]
+               for r in ts.table_markdown(st).split("\n")[2:]])
+    sec.figure(f, "Worst cross-track error once a fifth of the line is covered (top) and time "
+                  "to the end (bottom) against the start heading, one curve per start offset.")
+    if progress:
+        progress()
+    return sec
+
+
 REALISM_CONTROLLERS = {"balance": ["paper", "improved"],
                        "position": ["paper", "paper-tanh", "improved"],
                        "line": ["paper", "paper-tanh", "improved"]}
@@ -358,7 +395,7 @@ def reproduce(out: Path, quick: bool = False) -> Path:
     from .study import reproduce_section as roa_section
 
     sections = [(balance_section, 3), (partial(tracking_section, "position"), 3),
-                (partial(tracking_section, "line"), 3), (route_section, 1),
+                (partial(tracking_section, "line"), 3), (turn_section, 1), (route_section, 1),
                 (realism_section, 3), (robustness_section, 3), (roa_section, 3)]
     combos = [("balance", "paper", "ideal"), ("route", "improved", "ideal")]
     for t, names in REALISM_CONTROLLERS.items():
