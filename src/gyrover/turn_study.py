@@ -272,6 +272,32 @@ def write(st: TurnStudy, out: Path) -> tuple[Path, ...]:
     return (*written, _save_svg(figure(st), out / "line-turns.svg"))
 
 
+def _gains(sets: list[str]) -> dict | str:
+    """Gains from ``KEY=VALUE`` items, validated by the line law's gain model; a one-line
+    message (str) for bad input."""
+    from pydantic import ValidationError
+
+    from .control.line import ImprovedLineGains
+    from .scenario import ScenarioError, _number, _switch
+
+    out: dict = {}
+    try:
+        for item in sets:
+            k, sep, v = item.partition("=")
+            k = k.strip()
+            if not sep or k not in ImprovedLineGains.model_fields or k == "turn_planning":
+                return f"expected GAIN=VALUE with a gain of line/improved, got {item!r}"
+            out[k] = (_switch if ImprovedLineGains.model_fields[k].annotation is bool
+                      else _number)(k, v)
+        ImprovedLineGains(**out)
+    except ScenarioError as e:
+        return str(e)
+    except ValidationError as e:
+        err = e.errors()[0]
+        return f"{'.'.join(map(str, err['loc'])) or 'gains'}: {err['msg']}"
+    return out
+
+
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str):  # one line on stderr, exit status 2
         print(f"error: {message}", file=sys.stderr)
@@ -280,7 +306,7 @@ class _Parser(argparse.ArgumentParser):
 
 def main(argv: list[str] | None = None) -> int:
     """``python -m gyrover.turn_study [--out DIR] [--quick] [--offsets N] [--headings N]
-    [--line X2,Y2]``; returns the exit status (2 for bad input)."""
+    [--line X2,Y2] [--set GAIN=VALUE ...]``; returns the exit status (2 for bad input)."""
     import json
 
     ap = _Parser(prog="python -m gyrover.turn_study", description=__doc__
@@ -291,6 +317,8 @@ def main(argv: list[str] | None = None) -> int:
                     help=f"N offsets evenly in [-1, 1] m (default: {len(OFFSETS)} of them)")
     ap.add_argument("--headings", type=int, metavar="N",
                     help=f"N headings over 360 degrees (default {N_HEADINGS})")
+    ap.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
+                    help="a gain of the improved line law, for both laws (e.g. join_band=0.3)")
     ap.add_argument("--line", metavar="X2,Y2", help="end point of the line from the origin "
                     f"(default {LINE[0]:g},{LINE[1]:g})")
     try:
@@ -309,6 +337,10 @@ def main(argv: list[str] | None = None) -> int:
         if n is not None and n < 1:
             print(f"error: {name}: expected a positive count, got {n}", file=sys.stderr)
             return 2
+    gains = _gains(a.sets)
+    if isinstance(gains, str):
+        print(f"error: --set: {gains}", file=sys.stderr)
+        return 2
     offsets = OFFSETS if a.offsets is None else tuple(np.linspace(-1.0, 1.0, a.offsets)
                                                       if a.offsets > 1 else [1.0])
     heads = N_HEADINGS if a.headings is None else a.headings
@@ -320,7 +352,7 @@ def main(argv: list[str] | None = None) -> int:
         except OSError as e:
             print(f"error: cannot write to {a.out}: {e.strerror or e}", file=sys.stderr)
             return 2
-    st = turn_study(offsets, heads, line)
+    st = turn_study(offsets, heads, line, gains=gains)
     print(table_markdown(st))
     print(json.dumps(summary(st), indent=1, allow_nan=False))
     if a.out is not None:
