@@ -127,3 +127,22 @@ def test_tracking_summary_agrees_with_the_last_csv_row(task, tmp_path, capsys):
         assert s["final_distance_to_line"] == pytest.approx(abs(y), abs=1e-15)
     assert s["time_to_goal"] is not None and 0 < s["time_to_goal"] <= 12
     assert not s["fell"]
+
+
+@pytest.mark.parametrize("value", ["2", "0.5", "yes", "nan"])
+def test_bad_switch_gain_one_line_exit_2(value, capsys):
+    code, out, err = run_cli(capsys, "run", "line", "--controller", "improved", "--set",
+                             f"turn_planning={value}", "--duration", "0.01")
+    assert code == 2 and err.count("\n") == 1 and "turn_planning" in err
+
+
+def test_switch_gain_from_toml_and_text(tmp_path, capsys):
+    """A yes/no gain takes TOML true/false, or true/false/1/0 as text."""
+    from gyrover.scenario import load_scenario
+
+    f = tmp_path / "s.toml"
+    f.write_text("[controller]\nturn_planning = false\n")
+    assert load_scenario("line", "improved", file=f).gains.turn_planning is False
+    for text, want in (("TRUE", True), ("false", False), ("1", True), ("0", False)):
+        sc = load_scenario("line", "improved", overrides={"turn_planning": text})
+        assert sc.gains.turn_planning is want
