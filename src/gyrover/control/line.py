@@ -22,8 +22,11 @@ Controllers registered here (task ``"line"``):
 ``improved``
     Line-of-sight guidance along the line towards P2 with a speed schedule, and the
     inner lean loop of :func:`gyrover.control.position.lean_steering_k`; after P2 is
-    reached it shuttles back and forth through P2 along the line (see
-    ``docs/controllers.md``).
+    reached it shuttles back and forth through P2 along the line. Turns onto the line
+    are planned (issue 15): the speed is chosen from the heading and the distance to the
+    line so that the steady turning radius (:func:`gyrover.control.position.turn_radius_k`)
+    keeps the overshoot within ``cross_tolerance`` (gains :class:`ImprovedLineGains`; see
+    ``docs/controllers.md``, "Planned turns").
 """
 
 from __future__ import annotations

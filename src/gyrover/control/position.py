@@ -360,10 +360,14 @@ def improved_inputs_k(s, pc, g, x1, y1, x2, y2, sd, latch, dist_extra, plan_g):
     turn-direction latch) and the along-track position past P2 in the travel direction.
     ``latch`` (+1/-1) fixes the turning direction while the heading error is within
     ``latch_band`` of pi; ``dist_extra`` is path length still to go after P2 (route).
-    ``plan > 0`` turns on turn planning (line and route laws): the speed is limited by
-    :func:`turn_plan_speed_k` (overshoot ``tol``, radius ``margin``) and the lookahead
-    shrinks with the speed, ``lookahead v / v_cruise``, down to ``look_min``. ``plan = 0``
-    is the law without it (the position law, and the line law before issue 15).
+    ``plan_g = (plan, tol, margin, look_min, join_band, v_slow, join_zone, join_turn)``
+    (the fields of :class:`~gyrover.control.line.ImprovedLineGains` from ``turn_planning``
+    on): ``plan > 0`` turns on turn planning (line and route laws, docs/controllers.md,
+    "Planned turns"). The speed is then limited by :func:`turn_plan_speed_k` (overshoot
+    ``tol``, radius fraction ``margin``); in the joining zone, ``tol + join_band`` to
+    ``join_zone`` off the line, the lookahead is ``look_min`` and a turn of ``join_turn`` or
+    more runs at ``v_slow``, which is also the lowest speed. ``plan = 0`` (:data:`NO_PLAN`)
+    is the law without it: the position law, and the line law before issue 15.
     """
     ua_max, ug_max = g[0], g[1]
     v_cruise, v_min, slow_radius = g[2], g[3], g[4]

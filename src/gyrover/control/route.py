@@ -19,8 +19,9 @@ Controllers registered here (task ``"route"``):
     The improved line law of :mod:`gyrover.control.line` on the current segment; the
     segment ends when the contact point passes the normal to the segment through its end
     point, less ``switch_distance`` (0 by default: exactly at the end point). The speed
-    schedule uses the path length still to go. On the last segment it shuttles through
-    the last waypoint like the line law. Memory: ``[segment, latch, direction]``.
+    schedule uses the path length still to go, and the turn onto each segment is planned
+    as in the line law (issue 15). On the last segment it shuttles through the last
+    waypoint like the line law. Memory: ``[segment, latch, direction]``.
 ``paper``
     Proposition 3 (eqs. 25-27, as published) on the current segment, with P1 = W_i and
     P2 = W_{i+1}; it switches when A comes within ``switch_radius`` of W_{i+1}.
