@@ -30,7 +30,7 @@ LAYERS: dict[str, int] = {
     "sim": 2, "batch": 2, "engine": 2, "distributed": 2,
     "scenario": 3, "keys": 3, "run": 3,
     "study": 4, "studies": 4, "robustness": 4, "experiments": 4, "report": 4, "plots": 4,
-    "sampling": 4, "system": 4, "interop": 4, "quicklook": 4, "envs": 4,
+    "sampling": 4, "system": 4, "interop": 4, "quicklook": 4, "envs": 4, "turn_study": 4,
     "cli": 5, "cli_study": 5, "__main__": 5,
 }
 

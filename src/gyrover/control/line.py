@@ -22,12 +22,16 @@ Controllers registered here (task ``"line"``):
 ``improved``
     Line-of-sight guidance along the line towards P2 with a speed schedule, and the
     inner lean loop of :func:`gyrover.control.position.lean_steering_k`; after P2 is
-    reached it shuttles back and forth through P2 along the line (see
-    ``docs/controllers.md``).
+    reached it shuttles back and forth through P2 along the line. Turns onto the line
+    are planned (issue 15): the speed is chosen from the heading and the distance to the
+    line so that the steady turning radius (:func:`gyrover.control.position.turn_radius_k`)
+    keeps the overshoot within ``cross_tolerance`` (gains :class:`ImprovedLineGains`; see
+    ``docs/controllers.md``, "Planned turns").
 """
 
 from __future__ import annotations
 
+import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from .._jit import kernel, where
@@ -49,6 +53,7 @@ from .position import (
 
 __all__ = [
     "PaperLineGains",
+    "ImprovedLineGains",
     "PaperTanhLineGains",
     "paper_line_inputs_k",
     "PAPER",
@@ -144,18 +149,74 @@ PAPER_TANH = Controller(
 )
 
 
+class ImprovedLineGains(ImprovedGains):
+    """Gains of the improved line (and route) law: those of
+    :class:`~gyrover.control.position.ImprovedGains` plus turn planning (issue 15, see
+    ``docs/controllers.md``, "Planned turns")."""
+
+    turn_planning: bool = Field(
+        True, description="plan the turn onto the line: slow down so that the turning radius "
+                          "keeps the overshoot within cross_tolerance (false: the law before "
+                          "issue 15)")
+    cross_tolerance: float = Field(0.05, gt=0, allow_inf_nan=False,
+                                   description="overshoot of the line a planned turn may make [m]")
+    turn_margin: float = Field(0.6, gt=0, le=1.0, allow_inf_nan=False,
+                               description="fraction of the tightest steady turning radius a "
+                                           "planned turn counts on")
+    lookahead_min: float = Field(0.15, gt=0, allow_inf_nan=False,
+                                 description="lookahead in the joining zone (a steep approach) "
+                                             "[m]")
+    join_band: float = Field(0.2, gt=0, allow_inf_nan=False,
+                             description="width of the ramps at the edges of the joining zone "
+                                         "[m]")
+    v_turn_min: float = Field(0.3, gt=0, allow_inf_nan=False,
+                              description="lowest speed of a planned turn [m/s] (v_min still "
+                                          "applies near the goal)")
+    join_zone: float = Field(1.2, gt=0, allow_inf_nan=False,
+                             description="the joining zone: from cross_tolerance + join_band "
+                                         "to join_zone off the line [m]")
+    join_turn: float = Field(0.5, gt=0, le=np.pi, allow_inf_nan=False,
+                             description="heading error from which a turn in the joining zone "
+                                         "runs at v_turn_min [rad]")
+
+    @model_validator(mode="after")
+    def _plan_consistent(self):
+        if not self.v_turn_min < self.v_cruise:
+            raise ValueError(f"v_turn_min ({self.v_turn_min}) must be < v_cruise "
+                             f"({self.v_cruise})")
+        if not self.join_zone > self.cross_tolerance + self.join_band:
+            raise ValueError(f"join_zone ({self.join_zone}) must exceed cross_tolerance + "
+                             f"join_band ({self.cross_tolerance + self.join_band})")
+        if not self.lookahead_min <= self.lookahead:
+            raise ValueError(f"lookahead_min ({self.lookahead_min}) must be <= lookahead "
+                             f"({self.lookahead})")
+        return self
+
+
+#: index of ``turn_planning`` in the gain vector (the other planning gains follow it)
+PLAN_INDEX = len(ImprovedGains.model_fields)
+
+
+@kernel
+def plan_gains_k(g):
+    """``plan_g`` of :func:`~gyrover.control.position.improved_inputs_k`: the turn-planning
+    entries of an :class:`ImprovedLineGains` gain vector, in field order."""
+    i = PLAN_INDEX
+    return (g[i], g[i + 1], g[i + 2], g[i + 3], g[i + 4], g[i + 5], g[i + 6], g[i + 7])
+
+
 @kernel
 def _improved_init(s, pc, g, ref, cs):
     cs[0] = 1.0 + 0.0 * s[0]
     ua, ug, err, s_t = improved_inputs_k(s, pc, g, ref[0], ref[1], ref[2], ref[3], cs[0],
-                                         1.0 + 0.0 * s[0], 0.0)
+                                         1.0 + 0.0 * s[0], 0.0, plan_gains_k(g))
     cs[1] = where(err >= 0.0, 1.0, -1.0)
 
 
 @kernel
 def _improved_law(t, s, pc, g, ref, cs, u):
     ua, ug, err, s_t = improved_inputs_k(s, pc, g, ref[0], ref[1], ref[2], ref[3], cs[0],
-                                         cs[1], 0.0)
+                                         cs[1], 0.0, plan_gains_k(g))
     u[0] = ua
     u[1] = ug
     cs[1] = update_latch_k(err, cs[1], g[12])
@@ -164,9 +225,10 @@ def _improved_law(t, s, pc, g, ref, cs, u):
 
 
 IMPROVED = Controller(
-    task="line", name="improved", plant="velocity", gains=ImprovedGains,
+    task="line", name="improved", plant="velocity", gains=ImprovedLineGains,
     law=_improved_law, init=_improved_init, n_memory=2,
-    describe="line-of-sight guidance along the line to P2 + lean-inversion loop, "
-             "shuttles through P2 after reaching it (docs/controllers.md)",
+    describe="line-of-sight guidance along the line to P2 with planned turns + "
+             "lean-inversion loop, shuttles through P2 after reaching it "
+             "(docs/controllers.md)",
     extra={"stateful": True},
 )

@@ -41,7 +41,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from .._jit import kernel, where
-from ..elementary import atan_k, cos_k, hypot_k, sin_k
+from ..elementary import atan_k, cos_k, hypot_k, sin_k, sincos_k
 from ..elementary import tanh_k as _tanh
 from ..model import reduced_coefficients_k
 from .base import Controller
@@ -68,6 +68,8 @@ __all__ = [
 ]
 
 HALF_PI = 0.5 * np.pi
+#: ``plan_g`` of :func:`improved_inputs_k` that turns turn planning off
+NO_PLAN = (0.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0)
 
 
 # ------------------------------------------------------------- switching functions
@@ -318,7 +320,72 @@ def steady_lean_k(pc, ua, ug):
 
 
 @kernel
-def improved_inputs_k(s, pc, g, x1, y1, x2, y2, sd, latch, dist_extra):
+def steady_turn_rate_k(pc, v, lean):
+    """Yaw rate [rad/s] of the steady turn at speed ``v = R u_gamma`` with lean ``lean``.
+
+    A steady turn of the disk (beta'' = 0 in eq. 18, ``delta = beta - pi/2``, ``w = u_alpha``)
+    satisfies exactly ``G_m tan(delta) + I_m sin(delta) w^2 = J_m (v / R) w``. This returns the
+    smaller positive root ``w = 2 G_m tan(delta) / (b + sqrt(b^2 - 4 I_m sin(delta) G_m
+    tan(delta)))``, ``b = J_m v / R`` (the branch that continues ``G_m tan(delta) R / (J_m v)``
+    of the gyroscopic turn). Below the speed where the root stops being real no yaw rate
+    needs that lean: ``inf`` is returned. For ``0 < lean < pi/2`` and ``v > 0``.
+    """
+    Gm, Im, Jm = reduced_coefficients_k(pc)
+    b = Jm * v / pc[1]
+    sl, cl = sincos_k(lean)
+    gt = Gm * sl / cl
+    disc = b * b - 4.0 * Im * sl * gt
+    root = 2.0 * gt / (b + np.sqrt(np.maximum(disc, 0.0)))
+    return where(disc >= 0.0, root, np.inf + 0.0 * root)
+
+
+@kernel
+def turn_radius_k(pc, v, w_max, lean_max):
+    """Tightest steady turning radius [m] at speed ``v`` [m/s]: ``rho = v / w``, with the yaw
+    rate ``w = min(w_max, steady_turn_rate_k(v, lean_max))`` (the guidance's rate limit and the
+    steady-turn lean the law may ask for)."""
+    return v / np.minimum(w_max, steady_turn_rate_k(pc, v, lean_max))
+
+
+@kernel
+def speed_for_radius_k(pc, rho, w_max, lean_max):
+    """Highest speed [m/s] whose tightest steady turn (:func:`turn_radius_k`) has radius
+    ``rho`` [m]: the inverse of ``turn_radius_k`` in ``v``.
+
+    With ``v = rho w`` the steady-turn relation gives ``w^2 = G_m tan(delta) / (J_m rho / R -
+    I_m sin(delta))`` at the lean limit ``delta = lean_max`` (no limit from the lean when the
+    denominator is not positive); the rate limit caps ``w`` at ``w_max``.
+    """
+    Gm, Im, Jm = reduced_coefficients_k(pc)
+    sl, cl = sincos_k(lean_max)
+    den = Jm * rho / pc[1] - Im * sl
+    w_lean = np.sqrt(Gm * (sl / cl) / np.maximum(den, 1e-300))
+    w = where(den > 0.0, np.minimum(w_lean, w_max), w_max + 0.0 * den)
+    return rho * w
+
+
+@kernel
+def turn_plan_speed_k(pc, lat, psi, tol, margin, w_max, lean_max):
+    """Speed [m/s] at which the turn onto the line overshoots it by at most ``tol`` [m].
+
+    ``lat`` is the signed cross-track offset, ``psi = alpha - phi_t`` the heading relative to
+    the line's direction of travel. Turning onto the line's heading at radius ``rho`` (the
+    short way round, through ``|psi|``) moves the contact point sideways by ``rho (1 - cos
+    psi)`` in the direction ``sign(sin psi)`` it is heading. Towards the line (``lat sin psi
+    < 0``) the room is ``|lat| + tol``; away from it, ``tol`` (the excursion the turn back may
+    add). The radius allowed, ``room / (1 - cos psi)``, is reduced by ``margin`` (the lean loop
+    reaches the steady turn only after a transient) and turned into a speed with
+    :func:`speed_for_radius_k`.
+    """
+    sp, cp = sincos_k(psi)
+    towards = lat * sp < 0.0
+    room = where(towards, np.abs(lat), 0.0 * lat) + tol
+    one_m_cos = np.maximum(1.0 - cp, 1e-12)
+    return speed_for_radius_k(pc, margin * room / one_m_cos, w_max, lean_max)
+
+
+@kernel
+def improved_inputs_k(s, pc, g, x1, y1, x2, y2, sd, latch, dist_extra, plan_g):
     """Improved law: follow the line P1 -> P2 towards P2 (``sd = +1``) or the same line
     travelled backwards (``sd = -1``), with the lean loop inside.
 
@@ -326,11 +393,20 @@ def improved_inputs_k(s, pc, g, x1, y1, x2, y2, sd, latch, dist_extra):
     turn-direction latch) and the along-track position past P2 in the travel direction.
     ``latch`` (+1/-1) fixes the turning direction while the heading error is within
     ``latch_band`` of pi; ``dist_extra`` is path length still to go after P2 (route).
+    ``plan_g = (plan, tol, margin, look_min, join_band, v_slow, join_zone, join_turn)``
+    (the fields of :class:`~gyrover.control.line.ImprovedLineGains` from ``turn_planning``
+    on): ``plan > 0`` turns on turn planning (line and route laws, docs/controllers.md,
+    "Planned turns"). The speed is then limited by :func:`turn_plan_speed_k` (overshoot
+    ``tol``, radius fraction ``margin``); in the joining zone, ``tol + join_band`` to
+    ``join_zone`` off the line, the lookahead is ``look_min`` and a turn of ``join_turn`` or
+    more runs at ``v_slow``, which is also the lowest speed. ``plan = 0`` (:data:`NO_PLAN`)
+    is the law without it: the position law, and the line law before issue 15.
     """
     ua_max, ug_max = g[0], g[1]
     v_cruise, v_min, slow_radius = g[2], g[3], g[4]
     look, k_h, w_max, lean_max = g[5], g[6], g[7], g[8]
     wn, zeta, band, auth = g[9], g[10], g[12], g[13]
+    plan, tol, margin, look_min, join_band, v_slow, join_zone, join_turn = plan_g
     R = pc[1]
     Gm, Im, Jm = reduced_coefficients_k(pc)
     x, y, alpha, beta, beta_dot = s[0], s[1], s[2], s[3], s[6]
@@ -338,6 +414,13 @@ def improved_inputs_k(s, pc, g, x1, y1, x2, y2, sd, latch, dist_extra):
     phi_t = where(sd > 0.0, phi, phi + np.pi)
     s_t = sd * s_al
     lat_t = sd * lat
+    on = plan > 0.0
+    # planned turns, near the line (within join_zone): a short lookahead (steep approach)
+    # once more than tol + join_band off the line
+    zone = (np.minimum(np.maximum((np.abs(lat_t) - tol) / join_band, 0.0), 1.0)
+            * (1.0 - np.minimum(np.maximum((np.abs(lat_t) - join_zone) / join_band, 0.0),
+                                1.0)))
+    look = where(on, look - (look - look_min) * zone, look)
     # line-of-sight guidance: aim at the point `look` ahead on the line, or, once the
     # goal is nearer than that, at the goal itself (the lookahead shrinks to the
     # distance to go, down to look / 4)
@@ -347,12 +430,21 @@ def improved_inputs_k(s, pc, g, x1, y1, x2, y2, sd, latch, dist_extra):
     err = wrap_k(alpha_d - alpha)
     flip = (np.abs(err) >= np.pi - band) & (err * latch < 0.0)
     err_eff = where(flip, err + 2.0 * np.pi * latch, err)
-    # speed: ramps with the distance still to go and drops when the heading is wrong;
-    # then at least the speed the lean needs for authority (|sin lean| grows -> faster)
+    # speed: ramps with the distance still to go; planned turns: no faster than the turn
+    # onto the line allows (turn_plan_speed_k), and slow while turning in the zone
     dist = hypot_k(x - x2, y - y2) + dist_extra
-    v = v_min + (v_cruise - v_min) * np.minimum(dist / slow_radius, 1.0)
+    v_sched = v_min + (v_cruise - v_min) * np.minimum(dist / slow_radius, 1.0)
+    psi = wrap_k(alpha - phi_t)
+    v_turn = turn_plan_speed_k(pc, lat_t, psi, tol, margin, w_max, lean_max)
+    turning = np.minimum((1.0 - cos_k(err)) / (1.0 - cos_k(join_turn)), 1.0)
+    v_join = v_cruise - (v_cruise - v_slow) * zone * turning
+    v_floor = where(on, v_slow, v_min)
+    v_plan = np.maximum(np.minimum(np.minimum(v_sched, v_turn), v_join), v_floor)
+    v_sched = where(on, v_plan, v_sched)
+    # and drops when the heading is wrong; then at least the speed the lean needs for
+    # authority (|sin lean| grows -> faster)
     align = 0.5 * (1.0 + cos_k(err))
-    v = v_min + (v - v_min) * align * align
+    v = v_floor + (v_sched - v_floor) * align * align
     ug = v / R
     lean = beta - HALF_PI
     ug_lean = np.abs(Gm * sin_k(lean)) / (Jm * cos_k(lean) * auth * ua_max)
@@ -384,14 +476,14 @@ def _improved_init(s, pc, g, ref, cs):
     cs[1] = where(far, s[1], ref[1] - sin_k(s[2]))
     cs[2] = 1.0 + 0.0 * s[0]
     ua, ug, err, s_t = improved_inputs_k(s, pc, g, cs[0], cs[1], ref[0], ref[1], cs[2],
-                                         1.0 + 0.0 * s[0], 0.0)
+                                         1.0 + 0.0 * s[0], 0.0, NO_PLAN)
     cs[3] = where(err >= 0.0, 1.0, -1.0)
 
 
 @kernel
 def _improved_law(t, s, pc, g, ref, cs, u):
     ua, ug, err, s_t = improved_inputs_k(s, pc, g, cs[0], cs[1], ref[0], ref[1], cs[2], cs[3],
-                                         0.0)
+                                         0.0, NO_PLAN)
     u[0] = ua
     u[1] = ug
     cs[3] = update_latch_k(err, cs[3], g[12])

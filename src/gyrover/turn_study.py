@@ -1,0 +1,370 @@
+"""Turn-round study of the improved line law (issue 15): starts heading every way.
+
+Starts abeam of the line's first point P1, at signed offsets up to 1 m on both sides, with
+headings all round the compass; each is run with the improved line law as it was before
+issue 15 (``turn_planning = false``) and with planned turns (the default). Reported per
+start: the worst cross-track error once the robot has covered a fifth of the line (the
+along-track coordinate from P1 has reached ``L / 5``), up to the time it first reaches
+the end point P2, and that time. Ideal sensing, 1 ms control, the compiled batch engine.
+
+Regenerate the table and figure of ``docs/controllers.md``::
+
+    python -m gyrover.turn_study --out docs
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["TurnStudy", "turn_starts", "worst_after_fifth", "turn_study", "table_markdown",
+           "figure", "run_starts", "write", "main", "LAWS", "OFFSETS", "N_HEADINGS", "CRITERION"]
+
+#: The two laws compared: label -> value of ``turn_planning``.
+LAWS: dict[str, bool] = {"before issue 15": False, "planned turns": True}
+#: Signed start offsets [m] (positive: left of the line, looking from P1 to P2).
+OFFSETS: tuple[float, ...] = (-1.0, -0.75, -0.5, -0.25, 0.0, 0.25, 0.5, 0.75, 1.0)
+#: Headings per offset, evenly spaced over 360 degrees.
+N_HEADINGS = 24
+#: The "Done when" bound on the cross-track error after a fifth of the line [m].
+CRITERION = 0.15
+#: The issue's line: from the origin to (0, -4).
+LINE = (0.0, -4.0)
+
+
+@dataclass(frozen=True)
+class TurnStudy:
+    """Result of :func:`turn_study`; arrays have shape (n_laws, n_offsets, n_headings)."""
+
+    line: tuple[float, float]  #: P2 (P1 is the origin)
+    offsets: np.ndarray  #: signed start offsets [m]
+    headings: np.ndarray  #: start headings relative to the line's direction [rad]
+    laws: tuple[str, ...]  #: labels of :data:`LAWS`
+    worst: np.ndarray  #: worst |cross-track| after a fifth of the line, until P2 [m]
+    time_to_goal: np.ndarray  #: first time within goal_tolerance of P2 [s] (nan: never)
+    fell: np.ndarray  #: fell before the end of the run
+    max_lean: np.ndarray  #: largest |beta - pi/2| [rad]
+
+
+def turn_starts(offsets, n_headings: int, line=LINE) -> tuple[np.ndarray, np.ndarray]:
+    """Starts abeam of P1 = origin for the line to ``line``: (s0 (n_off * n_head, 8),
+    headings (n_head,) relative to the line's direction). Upright, at rest."""
+    phi = math.atan2(line[1], line[0])
+    left = np.array([-math.sin(phi), math.cos(phi)])
+    heads = np.arange(n_headings) * (2.0 * math.pi / n_headings)
+    s0 = np.zeros((len(offsets) * n_headings, 8))
+    k = 0
+    for o in offsets:
+        for h in heads:
+            s0[k, :2] = o * left
+            s0[k, 2] = phi + h
+            s0[k, 3] = 0.5 * math.pi
+            k += 1
+    return s0, heads
+
+
+def worst_after_fifth(t: np.ndarray, xy: np.ndarray, time_to_goal: np.ndarray,
+                      line=LINE) -> np.ndarray:
+    """Worst |cross-track| [m] per run once the along-track coordinate from P1 has reached
+    a fifth of the line, up to ``time_to_goal`` (the whole record if never reached).
+
+    ``t`` (T,), ``xy`` (T, N, 2) contact-point positions, ``time_to_goal`` (N,). A run that
+    never covers a fifth of the line gets ``inf``.
+    """
+    L = math.hypot(*line)
+    c, s = line[0] / L, line[1] / L
+    along = xy[..., 0] * c + xy[..., 1] * s
+    lat = -xy[..., 0] * s + xy[..., 1] * c
+    out = np.full(xy.shape[1], np.inf)
+    for i in range(xy.shape[1]):
+        end = time_to_goal[i] if np.isfinite(time_to_goal[i]) else np.inf
+        covered = along[:, i] >= L / 5.0
+        if not covered.any():
+            continue
+        k = int(np.argmax(covered))
+        m = (np.arange(len(t)) >= k) & (t <= end)
+        out[i] = float(np.abs(lat[m, i]).max()) if m.any() else float(abs(lat[k, i]))
+    return out
+
+
+def run_starts(s0: np.ndarray, line=LINE, duration: float = 40.0,
+               record_period: float = 0.01, gains: dict | None = None) -> dict:
+    """Run the starts ``s0`` (N, 8) on the line from the origin to ``line`` with both laws
+    of :data:`LAWS` in one batch (numba engine, ideal sensing, 1 ms control).
+
+    Returns arrays of shape (n_laws, N): ``worst`` (:func:`worst_after_fifth`),
+    ``time_to_goal``, ``fell`` and ``max_lean``. ``gains``: further gains of the improved
+    line law, applied to both laws.
+    """
+    from .control import get_controller
+    from .params import Params
+    from .sim import simulate_batch
+    from .tasks import GOAL_TOLERANCE
+    from .tasks.line import line_distance_k
+
+    c = get_controller("line", "improved")
+    ref = np.array([0.0, 0.0, float(line[0]), float(line[1])])
+    gv = np.array([c.gain_vector(c.gains(**{**(gains or {}), "turn_planning": on}))
+                   for on in LAWS.values()])
+    s0 = np.atleast_2d(np.asarray(s0, dtype=float))
+    nl, n = len(LAWS), len(s0)
+    r = simulate_batch(c, np.tile(s0, (nl, 1)), engine="numba",
+                       plant_params=Params().as_array(), gains=np.repeat(gv, n, axis=0),
+                       ref=ref, duration=duration, control_period=1e-3,
+                       distance=line_distance_k, goal_tolerance=GOAL_TOLERANCE,
+                       record_period=record_period, stop_at_goal=True)
+    w = worst_after_fifth(r.t, r.trajectory[:, :, 1:3], r.time_to_goal, line)
+    return {"worst": w.reshape(nl, n), "time_to_goal": r.time_to_goal.reshape(nl, n),
+            "fell": r.fell.reshape(nl, n), "max_lean": r.max_abs_lean_error.reshape(nl, n)}
+
+
+def turn_study(offsets=OFFSETS, n_headings: int = N_HEADINGS, line=LINE,
+               duration: float = 40.0, record_period: float = 0.01,
+               gains: dict | None = None) -> TurnStudy:
+    """The study: :func:`run_starts` on :func:`turn_starts`, one batch per offset."""
+    nl, no = len(LAWS), len(offsets)
+    shape = (nl, no, n_headings)
+    out = {"worst": np.empty(shape), "time_to_goal": np.empty(shape),
+           "fell": np.empty(shape, dtype=bool), "max_lean": np.empty(shape)}
+    heads = turn_starts([0.0], n_headings, line)[1]
+    for j, o in enumerate(offsets):
+        r = run_starts(turn_starts([o], n_headings, line)[0], line, duration, record_period,
+                       gains)
+        for k, v in r.items():
+            out[k][:, j] = v
+    return TurnStudy(tuple(float(v) for v in line), np.asarray(offsets, float), heads,
+                     tuple(LAWS), out["worst"], out["time_to_goal"], out["fell"],
+                     out["max_lean"])
+
+
+def _f(x: float, nd: int = 3) -> str:
+    return "—" if not np.isfinite(x) else f"{x:.{nd}f}"
+
+
+def table_markdown(st: TurnStudy) -> str:
+    """The study as a Markdown table: per offset and law, the worst cross-track error after
+    a fifth of the line (and the heading of that start), the runs within the criterion and
+    the time to the end."""
+    head = ("| offset [m] | law | worst cross-track after L/5 [m] | at heading [deg] | "
+            f"runs within {CRITERION:g} m | reached P2 | time to P2 median [s] | max [s] |")
+    out = [head, "|---|---|---|---|---|---|---|---|"]
+    nh = len(st.headings)
+    for j, o in enumerate(st.offsets):
+        for k, law in enumerate(st.laws):
+            w, t = st.worst[k, j], st.time_to_goal[k, j]
+            i = int(np.argmax(np.where(np.isfinite(w), w, np.inf)))
+            ok = int(np.sum((w <= CRITERION) & ~st.fell[k, j]))
+            out.append(f"| {o:+.2f} | {law} | {_f(w[i])} | {math.degrees(st.headings[i]):.0f} | "
+                       f"{ok}/{nh} | {int(np.sum(np.isfinite(t)))}/{nh} | "
+                       f"{_f(float(np.nanmedian(t)) if np.isfinite(t).any() else np.nan, 2)} | "
+                       f"{_f(float(np.nanmax(t)) if np.isfinite(t).any() else np.nan, 2)} |")
+    for k, law in enumerate(st.laws):
+        w, t = st.worst[k], st.time_to_goal[k]
+        out.append(f"| all | **{law}** | **{_f(float(np.max(w)))}** | | "
+                   f"**{int(np.sum((w <= CRITERION) & ~st.fell[k]))}/{w.size}** | "
+                   f"{int(np.sum(np.isfinite(t)))}/{t.size} | "
+                   f"{_f(float(np.nanmedian(t)), 2)} | {_f(float(np.nanmax(t)), 2)} |")
+    return "\n".join(out)
+
+
+def _num(x: float) -> float | None:
+    return float(x) if np.isfinite(x) else None
+
+
+def summary(st: TurnStudy) -> dict:
+    """Totals per law (JSON-able: ``None`` for a time that no run reached)."""
+    out = {}
+    for k, law in enumerate(st.laws):
+        w, t = st.worst[k], st.time_to_goal[k]
+        reached = np.isfinite(t)
+        out[law] = {"runs": int(w.size), "worst_after_fifth": _num(np.max(w)),
+                    "within_criterion": int(np.sum((w <= CRITERION) & ~st.fell[k])),
+                    "fell": int(st.fell[k].sum()), "reached": int(reached.sum()),
+                    "time_to_goal_median": _num(np.median(t[reached])) if reached.any()
+                    else None,
+                    "time_to_goal_max": _num(np.max(t[reached])) if reached.any() else None,
+                    "max_lean": float(np.max(st.max_lean[k]))}
+    return out
+
+
+def figure(st: TurnStudy):
+    """Worst cross-track error after a fifth of the line (top) and time to P2 (bottom)
+    against the start heading, one curve per offset, one column per law."""
+    import matplotlib.pyplot as plt
+
+    from . import plots  # noqa: F401  (Agg backend and the project's style)
+
+    nl = len(st.laws)
+    fig, axes = plt.subplots(2, nl, figsize=(4.2 * nl, 6.0), sharex=True, sharey="row",
+                             layout="constrained")
+    deg = np.degrees(st.headings)
+    cmap = plt.get_cmap("coolwarm")
+    for k, law in enumerate(st.laws):
+        for j, o in enumerate(st.offsets):
+            col = cmap(0.5 + 0.5 * o / max(1e-9, float(np.max(np.abs(st.offsets)))))
+            axes[0, k].plot(deg, st.worst[k, j], "-o", ms=2.5, lw=1.0, color=col,
+                            label=f"{o:+.2f} m")
+            axes[1, k].plot(deg, st.time_to_goal[k, j], "-o", ms=2.5, lw=1.0, color=col)
+        axes[0, k].axhline(CRITERION, color="k", ls="--", lw=0.8)
+        axes[0, k].set_title(law)
+        axes[1, k].set_xlabel("start heading relative to the line [deg]")
+        axes[1, k].set_xticks(np.arange(0, 361, 90))
+    axes[0, 0].set_ylabel("worst cross-track after L/5 [m]")
+    axes[1, 0].set_ylabel("time to P2 [s]")
+    axes[0, -1].legend(title="start offset", fontsize=7, ncol=2, loc="upper right")
+    fig.suptitle(f"Line from the origin to ({st.line[0]:g}, {st.line[1]:g}): starts abeam of "
+                 f"P1 (dashed: {CRITERION:g} m)")
+    return fig
+
+
+def _save_svg(fig, path: Path) -> Path:
+    import matplotlib
+    import matplotlib.pyplot as plt
+
+    # fixed hash salt and no date: the SVG is byte-for-byte reproducible
+    with matplotlib.rc_context({"svg.hashsalt": "gyrover-turn-study", "svg.fonttype": "none"}):
+        fig.savefig(path, format="svg", bbox_inches="tight", metadata={"Date": None})
+    plt.close(fig)
+    return path
+
+
+BEGIN = "<!-- turn-study:begin (python -m gyrover.turn_study --out docs) -->"
+END = "<!-- turn-study:end -->"
+
+
+def totals_markdown(st: TurnStudy) -> str:
+    """The two "all" rows of :func:`table_markdown`, with its header."""
+    rows = table_markdown(st).split("\n")
+    return "\n".join(rows[:2] + rows[-len(st.laws):])
+
+
+def write(st: TurnStudy, out: Path) -> tuple[Path, ...]:
+    """Write ``line-turns.md`` (the table) and ``line-turns.svg`` (the figure) into ``out``,
+    and the totals between :data:`BEGIN` and :data:`END` of ``out/controllers.md`` if it
+    has them. Returns the paths written."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    md = out / "line-turns.md"
+    written = [md]
+    ctl = out / "controllers.md"
+    if ctl.exists():
+        text = ctl.read_text()
+        if BEGIN in text and END in text:
+            a, rest = text.split(BEGIN, 1)
+            ctl.write_text(a + BEGIN + "\n" + totals_markdown(st) + "\n" + END
+                           + rest.split(END, 1)[1])
+            written.append(ctl)
+    md.write_text(
+        "# Turn-round study of the improved line law (issue 15)\n\n"
+        "Generated by `python -m gyrover.turn_study --out docs`; do not edit by hand. "
+        "See [controllers.md](controllers.md), \"Planned turns\".\n\n"
+        f"Line from the origin to ({st.line[0]:g}, {st.line[1]:g}) m; starts abeam of P1 at "
+        f"the signed offsets below (positive: left of the line), {len(st.headings)} headings "
+        "evenly over 360 degrees, upright and at rest. Ideal sensing, 1 ms control, 40 s "
+        "runs ended at P2 (0.05 m). \"Worst cross-track after L/5\": the largest distance to "
+        "the line once the along-track coordinate has reached a fifth of the line, up to the "
+        f"first arrival at P2. Criterion of issue 15: at most {CRITERION:g} m.\n\n"
+        + table_markdown(st) + "\n\n![turn study](line-turns.svg)\n")
+    return (*written, _save_svg(figure(st), out / "line-turns.svg"))
+
+
+def _gains(sets: list[str]) -> dict | str:
+    """Gains from ``KEY=VALUE`` items, validated by the line law's gain model; a one-line
+    message (str) for bad input."""
+    from pydantic import ValidationError
+
+    from .control.line import ImprovedLineGains
+    from .scenario import ScenarioError, _number, _switch
+
+    out: dict = {}
+    try:
+        for item in sets:
+            k, sep, v = item.partition("=")
+            k = k.strip()
+            if not sep or k not in ImprovedLineGains.model_fields or k == "turn_planning":
+                return f"expected GAIN=VALUE with a gain of line/improved, got {item!r}"
+            out[k] = (_switch if ImprovedLineGains.model_fields[k].annotation is bool
+                      else _number)(k, v)
+        ImprovedLineGains(**out)
+    except ScenarioError as e:
+        return str(e)
+    except ValidationError as e:
+        err = e.errors()[0]
+        return f"{'.'.join(map(str, err['loc'])) or 'gains'}: {err['msg']}"
+    return out
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str):  # one line on stderr, exit status 2
+        print(f"error: {message}", file=sys.stderr)
+        raise SystemExit(2)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m gyrover.turn_study [--out DIR] [--quick] [--offsets N] [--headings N]
+    [--line X2,Y2] [--set GAIN=VALUE ...]``; returns the exit status (2 for bad input)."""
+    import json
+
+    ap = _Parser(prog="python -m gyrover.turn_study", description=__doc__
+                                 .split("\n\n")[0])
+    ap.add_argument("--out", type=Path, help="write line-turns.md and line-turns.svg here")
+    ap.add_argument("--quick", action="store_true", help="3 offsets, 8 headings")
+    ap.add_argument("--offsets", type=int, metavar="N",
+                    help=f"N offsets evenly in [-1, 1] m (default: {len(OFFSETS)} of them)")
+    ap.add_argument("--headings", type=int, metavar="N",
+                    help=f"N headings over 360 degrees (default {N_HEADINGS})")
+    ap.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
+                    help="a gain of the improved line law, for both laws (e.g. join_band=0.3)")
+    ap.add_argument("--line", metavar="X2,Y2", help="end point of the line from the origin "
+                    f"(default {LINE[0]:g},{LINE[1]:g})")
+    try:
+        a = ap.parse_args(argv)
+    except SystemExit as e:  # --help (0), or the one-line message of _Parser.error (2)
+        return int(e.code or 0)
+    try:
+        line = LINE if a.line is None else tuple(float(v) for v in a.line.split(","))
+        if len(line) != 2 or not all(map(math.isfinite, line)) or math.hypot(*line) == 0:
+            raise ValueError
+    except ValueError:
+        print(f"error: --line: expected two finite numbers X2,Y2, not both 0, got {a.line!r}",
+              file=sys.stderr)
+        return 2
+    for name, n in (("--offsets", a.offsets), ("--headings", a.headings)):
+        if n is not None and n < 1:
+            print(f"error: {name}: expected a positive count, got {n}", file=sys.stderr)
+            return 2
+    gains = _gains(a.sets)
+    if isinstance(gains, str):
+        print(f"error: --set: {gains}", file=sys.stderr)
+        return 2
+    offsets = OFFSETS if a.offsets is None else tuple(np.linspace(-1.0, 1.0, a.offsets)
+                                                      if a.offsets > 1 else [1.0])
+    heads = N_HEADINGS if a.headings is None else a.headings
+    if a.quick:
+        offsets, heads = (-1.0, 0.0, 1.0), 8
+    if a.out is not None:  # before the runs: a bad --out fails at once
+        try:
+            a.out.mkdir(parents=True, exist_ok=True)
+        except OSError as e:
+            print(f"error: cannot write to {a.out}: {e.strerror or e}", file=sys.stderr)
+            return 2
+    st = turn_study(offsets, heads, line, gains=gains)
+    print(table_markdown(st))
+    print(json.dumps(summary(st), indent=1, allow_nan=False))
+    if a.out is not None:
+        try:
+            paths = write(st, a.out)
+        except OSError as e:
+            print(f"error: cannot write to {a.out}: {e.strerror or e}", file=sys.stderr)
+            return 2
+        print("wrote", *(str(p) for p in paths))
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
