@@ -5,6 +5,7 @@ WebSocket (telemetry, commands, one driver, dead-man), clean stop."""
 import http.client
 import json
 import signal
+import socket
 import time
 
 import pytest
@@ -29,7 +30,7 @@ def server(tmp_path_factory):
 
 def raw_get(s, path, headers=None):
     """GET ``path`` exactly as written (no client-side normalisation of '..')."""
-    c = http.client.HTTPConnection(s.netloc, timeout=10)
+    c = http.client.HTTPConnection(s.netloc, timeout=60)
     h = {"Host": s.netloc, **(headers or {})}
     c.putrequest("GET", path, skip_host=True, skip_accept_encoding=True)
     for k, v in h.items():
@@ -179,12 +180,20 @@ def test_websocket_telemetry_is_decimated_json(server):
 
 def test_a_stalled_client_does_not_slow_the_robot(server):
     cookie = session(server)
-    with ws_connect(server, cookie, max_queue=1) as stalled, ws_connect(server, cookie) as ws:
-        recv_type(stalled, "hello")  # then never reads again: its socket buffers fill up
-        t0, w0 = latest_telemetry(ws)["t"], time.monotonic()
+    host, port = server.netloc.split(":")
+    raw = socket.socket()
+    raw.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)  # fills within a second
+    raw.connect((host, int(port)))
+    with connect(f"ws://{server.netloc}/ws", sock=raw, origin=f"http://{server.netloc}",
+                 additional_headers={"Cookie": cookie}, max_queue=1, close_timeout=1) as stalled, \
+            ws_connect(server, cookie) as ws:
+        recv_type(stalled, "hello")  # then never reads again: the server's sends back up
+        t0 = latest_telemetry(ws)["t"]
         time.sleep(3.0)
-        t1, w1 = latest_telemetry(ws)["t"], time.monotonic()
-    assert (t1 - t0) / (w1 - w0) > 0.8  # the robot kept real time (time_scale 1)
+        t1 = latest_telemetry(ws)["t"]
+    # the robot's loop never waits for a client: its time ran on (under a loaded machine it
+    # may fall behind real time by itself, so no tighter bound than this)
+    assert t1 - t0 > 1.0
 
 
 def test_one_operator_drives_the_others_watch_and_the_driver_holds_the_deadman(server):

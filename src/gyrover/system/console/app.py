@@ -34,11 +34,11 @@ from starlette.applications import Starlette
 from starlette.datastructures import Headers
 from starlette.requests import Request
 from starlette.responses import (
-    FileResponse,
     HTMLResponse,
     PlainTextResponse,
     RedirectResponse,
     Response,
+    StreamingResponse,
 )
 from starlette.routing import Mount, Route, WebSocketRoute
 from starlette.staticfiles import StaticFiles
@@ -159,10 +159,15 @@ def export_file(log: Path, file: str) -> str | None:
     from ..recorder import LogError as RecorderLogError
     from ..recorder import read_log
 
+    # only the topic the file needs (the trajectory is the true state): a long log stays cheap
+    want = "sim/truth" if file == "trajectory.csv" else None
     try:
-        msgs = list(read_log(log))
+        msgs = [m for m in read_log(log)
+                if (m[0] == want if want else m[0].replace("/", "_") + ".csv" == file)]
     except RecorderLogError as e:
         raise LogError(str(e)) from None
+    if not msgs and want is None:
+        return None
     with tempfile.TemporaryDirectory() as d:
         names = export(msgs, d)
         return (Path(d) / file).read_text() if file in names else None
@@ -253,8 +258,22 @@ def create_console_app(backend: ConsoleBackend, *, token: str, host: str = "127.
             d = run_path(request.path_params["run"])
         except LookupError:
             return not_found()
-        return FileResponse(d / "log.mcap", media_type="application/octet-stream",
-                            filename=f"{d.name}.mcap")
+        f = d / "log.mcap"
+        size = f.stat().st_size  # the live log grows: serve what is there now
+
+        async def chunks():
+            with open(f, "rb") as fh:
+                left = size
+                while left > 0:
+                    b = await asyncio.to_thread(fh.read, min(left, 1 << 20))
+                    if not b:
+                        break
+                    left -= len(b)
+                    yield b
+
+        return StreamingResponse(chunks(), media_type="application/octet-stream", headers={
+            "Content-Length": str(size),
+            "Content-Disposition": f'attachment; filename="{d.name}.mcap"'})
 
 
     async def trajectory_csv(request: Request) -> Response:
