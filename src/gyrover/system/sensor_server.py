@@ -128,6 +128,10 @@ def main(argv: list[str] | None = None) -> int:
                        safety=in_safety, fallen=hw.fell)
 
     applied = np.zeros(2)
+    dist = sc.task.distance
+    ref = sc.ref[:, None]
+    goal_tol = float(sc.values.get("goal_tolerance") or 0.05)
+    d_min, t_goal = math.inf, None
     while k < n_ctrl and not prog.stopping:
         t = k * T
         if cfg.clock == "real":
@@ -242,6 +246,11 @@ def main(argv: list[str] | None = None) -> int:
         if k % cfg.truth_every == 0:
             prog.bus.put("sim/truth", truth_msg(k, t, applied))
         max_lean = max(max_lean, abs(hw.truth()[3] - 0.5 * math.pi))
+        if dist is not None:
+            d = float(dist(hw.truth()[:, None], ref)[0])
+            d_min = min(d_min, d)
+            if t_goal is None and d <= goal_tol:
+                t_goal = t
         ok = hw.advance(t)
         k += 1
         if not ok:
@@ -263,6 +272,9 @@ def main(argv: list[str] | None = None) -> int:
     }
     if sc.task.distance is not None:
         summary["final_distance_to_goal"] = float(sc.task.distance(s[:, None], sc.ref[:, None])[0])
+        summary["min_distance_to_goal"] = d_min if math.isfinite(d_min) else None
+        summary["time_to_goal"] = t_goal
+        summary["goal_tolerance"] = goal_tol
     prog.stats.update(summary=summary)
     prog.event("run_end", summary, t=t_end)
     time.sleep(0.05)
