@@ -65,7 +65,7 @@ def table(f: dict, load: str) -> str:
              f"missed commands {f['missed_commands']} ({f['missed_pct']:.2f} %), overruns "
              f"{f['overruns']} ({f['overrun_periods']} periods), stalls {f['stalls']} "
              f"({f['stall_periods']} periods), safety law engaged {f['safety_engaged']}x; "
-             f"wall {f['wall_s']:.0f} s; load average at the end: {load}", "",
+             f"wall {f['wall_s']:.0f} s; load average when this table was made: {load}", "",
              "| histogram | bins [ms]: counts |", "|---|---|", *hist]
     return "\n".join(lines)
 
@@ -77,6 +77,8 @@ def main() -> int:
     ap.add_argument("--set", action="append", default=[])
     ap.add_argument("--from-run", type=Path)
     ap.add_argument("--json", type=Path)
+    ap.add_argument("--plot", type=Path, help="write the histograms as a figure (SVG/PNG)")
+    ap.add_argument("--title", default="")
     a = ap.parse_args()
     if a.from_run is not None:
         summary = json.loads((a.from_run / "summary.json").read_text())
@@ -99,7 +101,35 @@ def main() -> int:
     print(table(f, load))
     if a.json:
         a.json.write_text(json.dumps({**f, "load_average": load}, indent=2))
+    if a.plot:
+        plot(f, a.plot, a.title)
     return 0
+
+
+def plot(f: dict, path: Path, title: str) -> None:
+    """Bar charts of the period-error and latency histograms (counts per bin)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    hs = f.get("histograms") or {}
+    names = [n for n in ("sensor_period_error", "sensor_to_command") if hs.get(n)]
+    if not names:
+        raise SystemExit("the run's summary has no histograms (a run before they existed)")
+    fig, axes = plt.subplots(1, len(names), figsize=(5 * len(names), 3.2), squeeze=False)
+    for ax, n in zip(axes[0], names, strict=True):
+        e, c = hs[n]["edges_ms"], hs[n]["counts"]
+        labels = [f"{e[i]:g}-{e[i + 1]:g}" for i in range(len(e) - 1)] + [f">{e[-1]:g}"]
+        ax.bar(range(len(c)), c, color="#357")
+        ax.set_yscale("log")
+        ax.set_xticks(range(len(c)), labels, rotation=60, fontsize=7)
+        ax.set_xlabel("ms")
+        ax.set_ylabel("periods")
+        ax.set_title(n.replace("_", " "), fontsize=9)
+    fig.suptitle(title, fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path)
 
 
 if __name__ == "__main__":
