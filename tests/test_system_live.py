@@ -273,6 +273,9 @@ def test_sigterm_clean_stop_no_orphans(robot):
     summary = json.loads(out)
     assert summary["ended"] == "stopped" and summary["fell"] is False
     assert summary["restarts"]["controller"] >= 1 and summary["restarts"]["camera"] >= 1
+    for q in ("sensor_period_error", "sensor_to_command"):  # the timing histograms
+        assert summary["timing"][q]["n"] > 100 and summary["timing"][q]["p99_ms"] > 0
+        assert sum(summary["histograms"][q]["counts"]) == summary["timing"][q]["n"]
     for n, p in procs.items():
         if isinstance(p, dict) and "pid" in p and n != "launcher":
             assert not psutil.pid_exists(p["pid"]) or \
