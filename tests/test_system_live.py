@@ -143,7 +143,10 @@ def test_params_get_describe_set(robot):
     assert robot.http.get("/api/params").json()["data"]["values"]["kp"] == kp
     r = robot.send(type="params_set", values={"kp": kp * 1.1})
     assert r.status_code == 200, r.text
-    assert robot.http.get("/api/params").json()["data"]["values"]["kp"] == kp * 1.1
+    t_end = time.monotonic() + 10  # applied at the next period boundary, not at once
+    while robot.http.get("/api/params").json()["data"]["values"]["kp"] != kp * 1.1:
+        assert time.monotonic() < t_end, "the accepted set was never applied"
+        time.sleep(0.05)
 
 
 def test_bad_commands_rejected_and_counted(robot):
@@ -183,6 +186,31 @@ def test_fuzzed_commands_never_crash(robot, payload):
     r = robot.http.post("/api/command", content=payload)
     assert r.status_code in (200, 400), r.text
     r.json()
+
+
+def test_garbage_on_the_bus_is_counted_not_fatal(robot):
+    # a foreign peer on the robot's bus (as a crashed or hostile program would be)
+    import zenoh
+
+    from gyrover.system.bus import PROGRAMS, socket_path
+
+    sock = robot.procs()["sock_dir"]
+    c = zenoh.Config()
+    c.insert_json5("mode", '"peer"')
+    c.insert_json5("listen/endpoints", "[]")
+    c.insert_json5("connect/endpoints", json.dumps(
+        [f"unixsock-stream/{socket_path(sock, p)}" for p in PROGRAMS if p != "launcher"]))
+    c.insert_json5("scouting/multicast/enabled", "false")
+    c.insert_json5("scouting/gossip/enabled", "false")
+    before = robot.status()["status"]["counters"]["rejected"]
+    with zenoh.open(c) as z:
+        time.sleep(1.0)
+        for data in (b"", b"\xff\x00garbage", b"\x81\xa4type\xa4mode"):
+            for topic in ("supervisor/command", "actuator/command", "sensor/frame"):
+                z.put(f"gyrover/{topic}", data)
+        time.sleep(1.0)
+    s = robot.wait_for(lambda s: s["status"]["counters"]["rejected"] >= before + 3)
+    assert s["truth"]["fallen"] is False and s["status"]["mode"] == "balance"
 
 
 def test_fuzz_left_the_robot_up(robot):
