@@ -117,3 +117,42 @@ def test_log_info_on_garbage_file(tmp_path, capsys):
     p.write_bytes(os.urandom(300))
     r = _main(capsys, "log", "info", str(p))
     assert r.returncode == 2 and "Traceback" not in r.stderr
+
+
+def test_launcher_killed_leaves_no_orphans(tmp_path):
+    # PR_SET_PDEATHSIG: a launcher killed -9 takes its programs with it
+    import signal
+    import time
+
+    run = tmp_path / "run"
+    p = subprocess.Popen([*GYROVER, "robot", "--headless", "--clock", "sim", "--duration", "60",
+                          "--run-dir", str(run)], stdout=subprocess.DEVNULL,
+                         stderr=subprocess.DEVNULL)
+    try:
+        t_end = time.monotonic() + 120
+        while True:
+            assert time.monotonic() < t_end and p.poll() is None
+            f = run / "processes.json"
+            if f.exists() and len(json.loads(f.read_text())) >= 7:  # launcher, 5 programs, sock_dir
+                break
+            time.sleep(0.2)
+        pids = [v["pid"] for k, v in json.loads(f.read_text()).items()
+                if isinstance(v, dict) and "pid" in v and k != "launcher"]
+        assert all(psutil.pid_exists(q) for q in pids)
+    finally:
+        p.send_signal(signal.SIGKILL)
+        p.wait()
+
+    def alive(q):
+        try:
+            return psutil.Process(q).status() != psutil.STATUS_ZOMBIE
+        except psutil.NoSuchProcess:
+            return False
+
+    t_end = time.monotonic() + 30
+    while any(alive(q) for q in pids) and time.monotonic() < t_end:
+        time.sleep(0.2)
+    left = [q for q in pids if alive(q)]
+    for q in left:
+        os.kill(q, signal.SIGKILL)
+    assert not left

@@ -213,6 +213,16 @@ def test_garbage_on_the_bus_is_counted_not_fatal(robot):
     assert s["truth"]["fallen"] is False and s["status"]["mode"] == "balance"
 
 
+def test_rate_limit(robot):
+    c0 = robot.status()["counters"]["rate_limited"]
+    flood = httpx.Client(base_url=robot.url, timeout=10,
+                         headers={"Authorization": f"Bearer {TOKEN}",
+                                  "X-Gyrover-Client": "flood"})
+    codes = [flood.post("/api/command", content=b"x").json()["error"] for _ in range(300)]
+    assert any("rate limit" in e for e in codes)
+    assert robot.status()["counters"]["rate_limited"] > c0
+
+
 def test_fuzz_left_the_robot_up(robot):
     s = robot.status()
     assert s["truth"]["fallen"] is False
@@ -269,6 +279,8 @@ def test_position_mode_then_camera_killed_dead_reckons(robot):
 def test_controller_killed_safety_law_then_takeover(robot):
     robot.send(type="mode", mode="balance")
     robot.wait_for(lambda s: s["status"]["mode"] == "balance")
+    time.sleep(3.0)  # balancing, not in the transient of the mode change (docs/system.md)
+    robot.wait_for(lambda s: abs(s["truth"]["beta"] - 1.5707963) < 0.05)
     pid = robot.procs()["controller"]["pid"]
     os.kill(pid, signal.SIGKILL)
     robot.wait_for(lambda s: s["frame"]["safety"], timeout=10)
