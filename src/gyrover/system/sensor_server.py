@@ -91,7 +91,7 @@ def main(argv: list[str] | None = None) -> int:
 
     # lockstep start: every program has declared its subscriptions
     need = set(cfg.programs) - {"sensor"} if not os.environ.get("GYROVER_RESTARTED") else set()
-    t_wait = time.monotonic() + 60.0
+    t_wait = time.monotonic() + 180.0  # a cold numba cache compiles for a while
     with cmd_lock:
         while not need <= box["ready"] and not prog.stopping and time.monotonic() < t_wait:
             cmd_lock.wait(0.1)
