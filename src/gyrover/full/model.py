@@ -1,0 +1,157 @@
+"""The full robot's equations as kernels and as a batch-first array API.
+
+State of the full robot (:data:`FULL_STATE_NAMES`): the disk's 8 components
+(:data:`gyrover.model.STATE_NAMES`; x, y the contact point) followed by the mechanism
+swing theta, the flywheel tilt beta_a, the flywheel spin gamma_a (relative to the
+gimbal) and their rates. Generated kernels: :mod:`gyrover.full.kernels`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .._jit import kernel
+from ..model import STATE_NAMES, sincos_k
+from .kernels import accelerations_k, contact_force_k, energy_k, momentum_k
+from .params import FullParams
+
+__all__ = [
+    "FULL_STATE_NAMES", "N_MECH", "S_TH", "S_BA", "S_GA", "S_THD", "S_BAD", "S_GAD",
+    "accelerations", "contact_force", "energy", "momentum", "mech_deriv_k", "param_array",
+]
+
+FULL_STATE_NAMES: tuple[str, ...] = (
+    *STATE_NAMES, "theta", "beta_a", "gamma_a", "theta_dot", "beta_a_dot", "gamma_a_dot",
+)
+S_TH, S_BA, S_GA, S_THD, S_BAD, S_GAD = range(8, 14)
+N_MECH = 14
+
+
+@kernel
+def trig_k(s):
+    """sin/cos of beta, theta, beta_a of the state ``s`` (component-first)."""
+    sb, cb = sincos_k(s[3])
+    st, ct = sincos_k(s[S_TH])
+    sba, cba = sincos_k(s[S_BA])
+    return sb, cb, st, ct, sba, cba
+
+
+@kernel
+def mech_deriv_k(p, s, tau_d, tau_t, tau_s, ds):
+    """ds/dt of the 14 mechanical states under the three motor torques."""
+    sb, cb, st, ct, sba, cba = trig_k(s)
+    a0, a1, a2, a3, a4, a5 = accelerations_k(
+        p, sb, cb, st, ct, sba, cba, s[5], s[6], s[7], s[S_THD], s[S_BAD], s[S_GAD],
+        tau_d, tau_t, tau_s)
+    sa, ca = sincos_k(s[2])
+    R = p[1]
+    ds[0] = R * s[7] * ca
+    ds[1] = R * s[7] * sa
+    ds[2] = s[5]
+    ds[3] = s[6]
+    ds[4] = s[7]
+    ds[5] = a0
+    ds[6] = a1
+    ds[7] = a2
+    ds[S_TH] = s[S_THD]
+    ds[S_BA] = s[S_BAD]
+    ds[S_GA] = s[S_GAD]
+    ds[S_THD] = a3
+    ds[S_BAD] = a4
+    ds[S_GAD] = a5
+
+
+@kernel
+def contact_k(p, s, ds):
+    """Contact force (longitudinal, lateral, normal) [N] from the state and its rates."""
+    sb, cb, st, ct, sba, cba = trig_k(s)
+    return contact_force_k(p, sb, cb, st, ct, sba, cba, s[5], s[6], s[7], s[S_THD],
+                           s[S_BAD], s[S_GAD], ds[5], ds[6], ds[7], ds[S_THD], ds[S_BAD],
+                           ds[S_GAD])
+
+
+@kernel
+def energy_state_k(p, s):
+    """Total energy of the state ``s`` [J]."""
+    sb, cb, st, ct, sba, cba = trig_k(s)
+    return energy_k(p, sb, cb, st, ct, sba, cba, s[5], s[6], s[7], s[S_THD], s[S_BAD],
+                    s[S_GAD])
+
+
+@kernel
+def momentum_state_k(p, s):
+    """Flywheel axial momentum h of the state ``s`` [N m s]."""
+    sb, cb, st, ct, sba, cba = trig_k(s)
+    return momentum_k(p, sb, cb, st, ct, sba, cba, s[5], s[6], s[7], s[S_THD], s[S_BAD],
+                      s[S_GAD])
+
+
+# ------------------------------------------------------------------ array API
+def param_array(params: FullParams | np.ndarray) -> np.ndarray:
+    """Kernel parameter vector(s), component-first: shape (14,) or (14, ...)."""
+    if isinstance(params, FullParams):
+        return params.vector()
+    a = np.asarray(params, dtype=float)
+    if a.shape[-1] != 14:
+        raise ValueError(f"full parameter array must have last dimension 14, got {a.shape}")
+    return np.moveaxis(a, -1, 0)
+
+
+def _cols(x, n: int, name: str) -> np.ndarray:
+    x = np.asarray(x, dtype=float)
+    if x.shape[-1:] != (n,):
+        raise ValueError(f"{name} must have shape (..., {n}), got {x.shape}")
+    return np.moveaxis(x, -1, 0)
+
+
+def _state(q, u) -> np.ndarray:
+    qc, uc = _cols(q, 6, "q"), _cols(u, 6, "u")
+    shape = np.broadcast_shapes(qc.shape[1:], uc.shape[1:])
+    s = np.zeros((N_MECH,) + shape)
+    s[2:5], s[5:8] = qc[:3], uc[:3]
+    s[S_TH:S_GA + 1], s[S_THD:S_GAD + 1] = qc[3:], uc[3:]
+    return s
+
+
+def _pp(params, like):
+    p = param_array(params)
+    return p.reshape(p.shape + (1,) * (like.ndim - p.ndim)) if p.ndim < like.ndim else p
+
+
+def _deriv(params, q, u, tau):
+    s = _state(q, u)
+    t = _cols(tau, 3, "tau")
+    ds = np.empty(np.broadcast_shapes(s.shape, (N_MECH,) + t.shape[1:]))
+    s = np.broadcast_to(s, ds.shape)
+    mech_deriv_k(_pp(params, s[0]), s, t[0], t[1], t[2], ds)
+    return s, ds
+
+
+def accelerations(params: FullParams | np.ndarray, q: np.ndarray, u: np.ndarray,
+                  tau: np.ndarray) -> np.ndarray:
+    """Coordinate accelerations, shape (..., 6).
+
+    ``q = (alpha, beta, gamma, theta, beta_a, gamma_a)``, ``u`` their rates, ``tau =
+    (tau_d, tau_t, tau_s)`` the drive, tilt and spin torques [N m].
+    """
+    _, ds = _deriv(params, q, u, tau)
+    return np.moveaxis(np.concatenate([ds[5:8], ds[S_THD:]]), 0, -1)
+
+
+def contact_force(params: FullParams | np.ndarray, q: np.ndarray, u: np.ndarray,
+                  tau: np.ndarray) -> np.ndarray:
+    """Contact force on the wheel (A.x, A.y, N.z) [N], shape (..., 3)."""
+    s, ds = _deriv(params, q, u, tau)
+    return np.stack(np.broadcast_arrays(*contact_k(_pp(params, s[0]), s, ds)), -1)
+
+
+def energy(params: FullParams | np.ndarray, q: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """Total mechanical energy [J], shape (...)."""
+    s = _state(q, u)
+    return energy_state_k(_pp(params, s[0]), s)
+
+
+def momentum(params: FullParams | np.ndarray, q: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """Flywheel axial momentum h [N m s], shape (...)."""
+    s = _state(q, u)
+    return momentum_state_k(_pp(params, s[0]), s)
