@@ -118,8 +118,32 @@ from __future__ import annotations
 
 from .._jit import kernel
 
-__all__ = ["accelerations_k", "contact_force_k", "energy_k", "momentum_k"]
+__all__ = [
+    "accelerations_k", "accelerations_locked_k", "contact_force_k", "energy_k", "momentum_k",
+]
 '''
+
+
+def _accel_kernel(d, ren, name, keep, doc):
+    k = len(keep)
+    rep = dict(ren)
+    if k < 6:  # locked coordinates: their rate is zero
+        for i in set(range(6)) - set(keep):
+            rep[d.u[i]] = sp.Integer(0)
+    Mup = [d.mass_matrix[keep[i], keep[j]] for i in range(k) for j in range(i, k)]
+    Mnames = [f"M{i}{j}" for i in range(k) for j in range(i, k)]
+    exprs = _plainify([e.xreplace(rep) for e in [*Mup, *(d.forcing[i] for i in keep)]], d)
+    outs = Mnames + [f"f{i}" for i in range(k)]
+    args = ", ".join(("p", *_TRIG_ARGS, *_U_ARGS, "tau_d", "tau_t", "tau_s"))
+    src = ["", "", "@kernel", f"def {name}({args}):", f'    """{doc}"""']
+    src += _params_lines()
+    src += _body(exprs, outs)
+    src += _ldl_solve(k)
+    res = []
+    for i in range(6):
+        res.append(f"a{keep.index(i)}" if i in keep else "0.0 * sb")
+    src.append("    return " + ", ".join(res))
+    return src
 
 
 def generate() -> str:
@@ -127,19 +151,15 @@ def generate() -> str:
     d = derive()
     ren = _rename(d)
     n = 6
-    Mup = [d.mass_matrix[i, j] for i in range(n) for j in range(i, n)]
-    Mnames = [f"M{i}{j}" for i in range(n) for j in range(i, n)]
-    exprs = [e.xreplace(ren) for e in [*Mup, *d.forcing]]
-    exprs = _plainify(exprs, d)
-    outs = Mnames + [f"f{i}" for i in range(n)]
-    args = ", ".join(("p", *_TRIG_ARGS, *_U_ARGS, "tau_d", "tau_t", "tau_s"))
-    src = [HEADER, "", "@kernel", f"def accelerations_k({args}):",
-           '    """Coordinate accelerations solving M(q) u_dot = F(q, u, tau) (Kane)."""']
-    src += _params_lines()
-    src += _body(exprs, outs)
-    src += _ldl_solve(n)
-    src.append("    return " + ", ".join(f"a{i}" for i in range(n)))
-
+    src = [HEADER]
+    for name, keep, doc in (
+        ("accelerations_k", list(range(n)),
+         "Coordinate accelerations solving M(q) u_dot = F(q, u, tau) (Kane)."),
+        ("accelerations_locked_k", [0, 1, 2, 3, 5],
+         "As accelerations_k with the tilt joint rigid (beta_a fixed, bad = 0: its row\n"
+         "    and column dropped); returns 0 for beta_a_ddot."),
+    ):
+        src += _accel_kernel(d, ren, name, keep, doc)
     udr = dict(zip([sp.Symbol(f"_ud{i}") for i in range(n)],
                    [sp.Symbol(x) for x in _UD_ARGS], strict=True))
     cf = d.contact_A * sp.Matrix([sp.Symbol(f"_ud{i}") for i in range(n)]) + d.contact_b
@@ -167,7 +187,7 @@ def _drop_unused(text: str) -> str:
     out, blocks = [], text.split("\n@kernel\n")
     import re
 
-    for bi, blk in enumerate(blocks):
+    for blk in blocks:
         lines = blk.split("\n")
         keep = []
         for k, ln in enumerate(lines):
@@ -178,8 +198,6 @@ def _drop_unused(text: str) -> str:
                     continue
             keep.append(ln)
         out.append("\n".join(keep))
-        if bi < len(blocks) - 1:
-            pass
     return "\n@kernel\n".join(out)
 
 

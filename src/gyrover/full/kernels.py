@@ -12,7 +12,10 @@ from __future__ import annotations
 
 from .._jit import kernel
 
-__all__ = ["accelerations_k", "contact_force_k", "energy_k", "momentum_k"]
+__all__ = [
+    "accelerations_k", "accelerations_locked_k", "contact_force_k", "energy_k", "momentum_k",
+]
+
 
 
 @kernel
@@ -196,6 +199,169 @@ def accelerations_k(p, sb, cb, st, ct, sba, cba, ad, bd, gd, td, bad, gad, tau_d
     a1 = z1 * r1 - l21 * a2 - l31 * a3 - l41 * a4 - l51 * a5
     a0 = z0 * r0 - l10 * a1 - l20 * a2 - l30 * a3 - l40 * a4 - l50 * a5
     return a0, a1, a2, a3, a4, a5
+
+
+@kernel
+def accelerations_locked_k(p, sb, cb, st, ct, sba, cba, ad, bd, gd, td, bad, gad, tau_d, tau_t, tau_s):
+    """As accelerations_k with the tilt joint rigid (beta_a fixed, bad = 0: its row
+    and column dropped); returns 0 for beta_a_ddot."""
+    m_w = p[0]
+    R = p[1]
+    Ix_w = p[2]
+    Iz_w = p[3]
+    m_i = p[4]
+    l_i = p[5]
+    Ix_i = p[6]
+    Iz_i = p[7]
+    m_f = p[8]
+    l_f = p[9]
+    Ix_f = p[10]
+    Iz_f = p[11]
+    g = p[12]
+    c_yaw = p[13]
+    x0 = sb*sb
+    x1 = cb*cb
+    x2 = st*st
+    x3 = x0*x2
+    x4 = ct*ct
+    x5 = Ix_i*x4
+    x6 = Ix_i*x2
+    x7 = R*R
+    x8 = x1*x7
+    x9 = cb*cba
+    x10 = sb*sba
+    x11 = ct*x10 + x9
+    x12 = cb*sba
+    x13 = -cba*ct*sb + x12
+    x14 = l_f*l_f
+    x15 = ct*l_f
+    x16 = 2.0*R
+    x17 = x15*x16
+    x18 = l_i*l_i
+    x19 = ct*l_i
+    x20 = x16*x19
+    x21 = R - x15
+    x22 = l_f*m_f
+    x23 = R - x19
+    x24 = l_i*m_i
+    x25 = Iz_f*x11
+    x26 = R*m_f
+    x27 = R*m_i
+    x28 = m_w*x7
+    x29 = Iz_w + x28
+    x30 = Iz_i*cb
+    x31 = R*ct
+    x32 = cb*x22
+    x33 = cb*x24
+    x34 = cba*cba
+    x35 = sba*sba
+    x36 = sba*st
+    x37 = m_f*x7
+    x38 = m_i*x7
+    x39 = m_f*x14
+    x40 = m_i*x18
+    x41 = Iz_f*cba
+    x42 = ad*bd
+    x43 = sb*x42
+    x44 = ad*cb
+    x45 = bd*sb
+    x46 = x44*x45
+    x47 = c_yaw*(ad + cb*gd)
+    x48 = 2.0*x46
+    x49 = x15*x26
+    x50 = x19*x27
+    x51 = gd + x44
+    x52 = ad*st
+    x53 = R*x0*x51*x52
+    x54 = R*st
+    x55 = x54*(bd*bd + x44*x51)
+    x56 = td + x44
+    x57 = bd*ct
+    x58 = sb*st
+    x59 = ad*x58
+    x60 = x57 + x59
+    x61 = x54*(x56*x56 + x60*x60)
+    x62 = Iz_w*x51
+    x63 = bd*st
+    x64 = ct*sb
+    x65 = ad*x64
+    x66 = -x63 + x65
+    x67 = x43 + x60*x66
+    x68 = x39*x67
+    x69 = x40*x67
+    x70 = x49*x67
+    x71 = x50*x67
+    x72 = sba*td
+    x73 = td*x10*x52 + x42*(cba*sb - ct*x12) + x57*x72
+    x74 = x56*x66
+    x75 = -td*x63 + td*x65 + x44*x63
+    x76 = x74 + x75
+    x77 = x58*x76
+    x78 = Ix_i*x56*x60 - Ix_i*(td*x57 + td*x59 - x44*x57) - Iz_i*x56*x60
+    x79 = Ix_i*x56*x66 - Ix_i*x75 - Iz_i*x74
+    x80 = cba*td
+    x81 = ad*x11 + gad - sba*x63 + x80
+    x82 = Ix_f*x60*x81 - Ix_f*(gad*x60 - x42*(ct*x9 + x10) + x57*x80 + x59*x80) - Iz_f*x60*x81
+    x83 = ad*x13 + cba*x63 + x72
+    x84 = -Ix_f*x81*x83 - Ix_f*(-gad*x83 + x75) + Iz_f*x81*x83
+    x85 = ad*sb
+    x86 = cb*g
+    x87 = x51*x85
+    x88 = Iz_f*x73
+    x89 = ct*x76
+    x90 = 2.0*x43
+    x91 = g*x58
+    M00 = Ix_f*x13*x13 + Ix_f*x3 + Ix_w*x0 + Iz_f*x11*x11 + Iz_i*x1 + Iz_w*x1 + m_f*(x1*x14 - x1*x17 + x14*x3 + x8) + m_i*(x1*x18 - x1*x20 + x18*x3 + x8) + m_w*x8 + x0*x5 + x0*x6
+    M01 = st*(Ix_f*cba*x13 + Ix_f*ct*sb - sb*x21*x22 - sb*x23*x24 - sba*x25)
+    M02 = cb*(x21*x26 + x23*x27 + x29)
+    M03 = Ix_f*sba*x13 + cba*x25 + x30 - x32*(-l_f + x31) - x33*(-l_i + x31)
+    M04 = x25
+    M11 = Ix_f*x2*x34 + Ix_f*x4 + Ix_w + Iz_f*x2*x35 + m_f*(x14*x4 - x17 + x7) + m_i*(x18*x4 - x20 + x7) + x28 + x5 + x6
+    M12 = 0.0
+    M13 = cba*x36*(Ix_f - Iz_f)
+    M14 = -Iz_f*x36
+    M22 = x29 + x37 + x38
+    M23 = -x31*(x22 + x24)
+    M24 = 0.0
+    M33 = Ix_f*x35 + Iz_f*x34 + Iz_i + x39 + x40
+    M34 = x41
+    M44 = Iz_f
+    f0 = Iz_w*x46 + cb*x68 + cb*x69 - cb*x70 - cb*x71 + x13*x82 + x22*x53 + x24*x53 + x25*x73 + x28*x48 + x30*x43 + x32*x55 - x32*x61 + x33*x55 - x33*x61 + x37*x48 + x38*x48 - x39*x77 - x40*x77 - x45*(Ix_w*x51 + Ix_w*(-gd + x44) - x62) - x47 - x48*x49 - x48*x50 + x58*x79 + x58*x84 - x64*x78
+    f1 = Ix_w*ad*sb*x51 - Ix_w*gd*x85 + R*ad*ct*l_f*m_f*sb*x51 + R*ad*ct*l_i*m_i*sb*x51 + R*l_f*m_f*x76 + R*l_i*m_i*x76 - R*m_w*x86 + cb*ct*g*l_f*m_f + cb*ct*g*l_i*m_i + cba*st*x82 + ct*x79 + ct*x84 + st*x78 - x26*x86 - x27*x86 - x28*x87 - x36*x88 - x37*x87 - x38*x87 - x39*x89 - x40*x89 - x62*x85
+    f2 = Iz_w*x43 - cb*x47 + tau_d - x22*x61 - x24*x61 + x28*x90 + x37*x90 + x38*x90 - x70 - x71
+    f3 = Iz_i*x43 + sba*x82 - tau_d + x22*x55 - x22*x91 + x24*x55 - x24*x91 + x41*x73 - x49*x90 - x50*x90 + x68 + x69
+    f4 = tau_s + x88
+    d0 = M00
+    r0 = 1.0 / d0
+    l10 = (M01) * r0
+    l20 = (M02) * r0
+    l30 = (M03) * r0
+    l40 = (M04) * r0
+    d1 = M11 - l10 * l10 * d0
+    r1 = 1.0 / d1
+    l21 = (M12 - l20 * l10 * d0) * r1
+    l31 = (M13 - l30 * l10 * d0) * r1
+    l41 = (M14 - l40 * l10 * d0) * r1
+    d2 = M22 - l20 * l20 * d0 - l21 * l21 * d1
+    r2 = 1.0 / d2
+    l32 = (M23 - l30 * l20 * d0 - l31 * l21 * d1) * r2
+    l42 = (M24 - l40 * l20 * d0 - l41 * l21 * d1) * r2
+    d3 = M33 - l30 * l30 * d0 - l31 * l31 * d1 - l32 * l32 * d2
+    r3 = 1.0 / d3
+    l43 = (M34 - l40 * l30 * d0 - l41 * l31 * d1 - l42 * l32 * d2) * r3
+    d4 = M44 - l40 * l40 * d0 - l41 * l41 * d1 - l42 * l42 * d2 - l43 * l43 * d3
+    r4 = 1.0 / d4
+    z0 = f0
+    z1 = f1 - l10 * z0
+    z2 = f2 - l20 * z0 - l21 * z1
+    z3 = f3 - l30 * z0 - l31 * z1 - l32 * z2
+    z4 = f4 - l40 * z0 - l41 * z1 - l42 * z2 - l43 * z3
+    a4 = z4 * r4
+    a3 = z3 * r3 - l43 * a4
+    a2 = z2 * r2 - l32 * a3 - l42 * a4
+    a1 = z1 * r1 - l21 * a2 - l31 * a3 - l41 * a4
+    a0 = z0 * r0 - l10 * a1 - l20 * a2 - l30 * a3 - l40 * a4
+    return a0, a1, a2, a3, 0.0 * sb, a4
 
 
 @kernel

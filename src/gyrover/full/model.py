@@ -8,16 +8,18 @@ gimbal) and their rates. Generated kernels: :mod:`gyrover.full.kernels`.
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 
 from .._jit import kernel
 from ..model import STATE_NAMES, sincos_k
-from .kernels import accelerations_k, contact_force_k, energy_k, momentum_k
+from .kernels import accelerations_k, accelerations_locked_k, contact_force_k, energy_k, momentum_k
 from .params import FullParams
 
 __all__ = [
     "FULL_STATE_NAMES", "N_MECH", "S_TH", "S_BA", "S_GA", "S_THD", "S_BAD", "S_GAD",
-    "accelerations", "contact_force", "energy", "momentum", "mech_deriv_k", "param_array",
+    "accelerations", "contact_force", "energy", "momentum", "mech_deriv_k", "mech_deriv_locked_k",
+    "param_array", "state_from", "deriv", "rhs_compiled",
 ]
 
 FULL_STATE_NAMES: tuple[str, ...] = (
@@ -37,12 +39,7 @@ def trig_k(s):
 
 
 @kernel
-def mech_deriv_k(p, s, tau_d, tau_t, tau_s, ds):
-    """ds/dt of the 14 mechanical states under the three motor torques."""
-    sb, cb, st, ct, sba, cba = trig_k(s)
-    a0, a1, a2, a3, a4, a5 = accelerations_k(
-        p, sb, cb, st, ct, sba, cba, s[5], s[6], s[7], s[S_THD], s[S_BAD], s[S_GAD],
-        tau_d, tau_t, tau_s)
+def _store_k(p, s, a0, a1, a2, a3, a4, a5, ds):
     sa, ca = sincos_k(s[2])
     R = p[1]
     ds[0] = R * s[7] * ca
@@ -59,6 +56,26 @@ def mech_deriv_k(p, s, tau_d, tau_t, tau_s, ds):
     ds[S_THD] = a3
     ds[S_BAD] = a4
     ds[S_GAD] = a5
+
+
+@kernel
+def mech_deriv_k(p, s, tau_d, tau_t, tau_s, ds):
+    """ds/dt of the 14 mechanical states under the three motor torques."""
+    sb, cb, st, ct, sba, cba = trig_k(s)
+    a0, a1, a2, a3, a4, a5 = accelerations_k(
+        p, sb, cb, st, ct, sba, cba, s[5], s[6], s[7], s[S_THD], s[S_BAD], s[S_GAD],
+        tau_d, tau_t, tau_s)
+    _store_k(p, s, a0, a1, a2, a3, a4, a5, ds)
+
+
+@kernel
+def mech_deriv_locked_k(p, s, tau_d, tau_t, tau_s, ds):
+    """:func:`mech_deriv_k` with the tilt joint rigid (s[S_BAD] must be 0; tau_t unused)."""
+    sb, cb, st, ct, sba, cba = trig_k(s)
+    a0, a1, a2, a3, a4, a5 = accelerations_locked_k(
+        p, sb, cb, st, ct, sba, cba, s[5], s[6], s[7], s[S_THD], s[S_BAD], s[S_GAD],
+        tau_d, tau_t, tau_s)
+    _store_k(p, s, a0, a1, a2, a3, a4, a5, ds)
 
 
 @kernel
@@ -118,30 +135,56 @@ def _pp(params, like):
     return p.reshape(p.shape + (1,) * (like.ndim - p.ndim)) if p.ndim < like.ndim else p
 
 
-def _deriv(params, q, u, tau):
+def _deriv(params, q, u, tau, tilt_locked=False):
     s = _state(q, u)
     t = _cols(tau, 3, "tau")
     ds = np.empty(np.broadcast_shapes(s.shape, (N_MECH,) + t.shape[1:]))
     s = np.broadcast_to(s, ds.shape)
-    mech_deriv_k(_pp(params, s[0]), s, t[0], t[1], t[2], ds)
+    if tilt_locked:
+        s = s.copy()
+        s[S_BAD] = 0.0
+    k = mech_deriv_locked_k if tilt_locked else mech_deriv_k
+    k(_pp(params, s[0]), s, t[0], t[1], t[2], ds)
     return s, ds
 
 
+def state_from(q: np.ndarray, u: np.ndarray, xy: np.ndarray | None = None) -> np.ndarray:
+    """The 14-state (:data:`FULL_STATE_NAMES`), batch-last-free: shape (..., 14)."""
+    s = _state(q, u)
+    if xy is not None:
+        s[:2] = _cols(xy, 2, "xy")
+    return np.moveaxis(s, 0, -1)
+
+
+def deriv(params: FullParams | np.ndarray, s: np.ndarray, tau: np.ndarray,
+          tilt_locked: bool = False) -> np.ndarray:
+    """ds/dt of 14-states ``s`` (..., 14) under torques ``tau`` (..., 3)."""
+    sc, t = _cols(s, N_MECH, "s"), _cols(tau, 3, "tau")
+    ds = np.empty(np.broadcast_shapes(sc.shape, (N_MECH,) + t.shape[1:]))
+    sc = np.array(np.broadcast_to(sc, ds.shape))
+    if tilt_locked:
+        sc[S_BAD] = 0.0
+    k = mech_deriv_locked_k if tilt_locked else mech_deriv_k
+    k(_pp(params, sc[0]), sc, t[0], t[1], t[2], ds)
+    return np.moveaxis(ds, 0, -1)
+
+
 def accelerations(params: FullParams | np.ndarray, q: np.ndarray, u: np.ndarray,
-                  tau: np.ndarray) -> np.ndarray:
+                  tau: np.ndarray, tilt_locked: bool = False) -> np.ndarray:
     """Coordinate accelerations, shape (..., 6).
 
     ``q = (alpha, beta, gamma, theta, beta_a, gamma_a)``, ``u`` their rates, ``tau =
-    (tau_d, tau_t, tau_s)`` the drive, tilt and spin torques [N m].
+    (tau_d, tau_t, tau_s)`` the drive, tilt and spin torques [N m]. ``tilt_locked``:
+    the tilt joint is rigid (beta_a_dot taken as 0; beta_a_ddot returned as 0).
     """
-    _, ds = _deriv(params, q, u, tau)
+    _, ds = _deriv(params, q, u, tau, tilt_locked)
     return np.moveaxis(np.concatenate([ds[5:8], ds[S_THD:]]), 0, -1)
 
 
 def contact_force(params: FullParams | np.ndarray, q: np.ndarray, u: np.ndarray,
-                  tau: np.ndarray) -> np.ndarray:
+                  tau: np.ndarray, tilt_locked: bool = False) -> np.ndarray:
     """Contact force on the wheel (A.x, A.y, N.z) [N], shape (..., 3)."""
-    s, ds = _deriv(params, q, u, tau)
+    s, ds = _deriv(params, q, u, tau, tilt_locked)
     return np.stack(np.broadcast_arrays(*contact_k(_pp(params, s[0]), s, ds)), -1)
 
 
@@ -155,3 +198,16 @@ def momentum(params: FullParams | np.ndarray, q: np.ndarray, u: np.ndarray) -> n
     """Flywheel axial momentum h [N m s], shape (...)."""
     s = _state(q, u)
     return momentum_state_k(_pp(params, s[0]), s)
+
+
+
+@numba.njit(cache=True)
+def rhs_compiled(p, s, tau, locked):
+    """ds/dt of one 14-state ``s`` under torques ``tau`` (3,), compiled (lazily, cached
+    on disk): for adaptive integrators such as scipy's ``solve_ivp``."""
+    ds = np.empty(N_MECH)
+    if locked:
+        mech_deriv_locked_k(p, s, tau[0], tau[1], tau[2], ds)
+    else:
+        mech_deriv_k(p, s, tau[0], tau[1], tau[2], ds)
+    return ds
