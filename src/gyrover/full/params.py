@@ -63,10 +63,20 @@ class FullParams(BaseModel):
     mu : float
         Contact friction coefficient (0.8, rubber on a hard floor).
     drive_torque_max, tilt_torque_max, spin_torque_max : float
-        Motor torque limits [N m]: 2.0 (the drive reacts on the pendulum anyway:
-        sustained drive is bounded by ``(m_i l_i + m_f l_f) g`` = 1.85 N m), 2.0, 0.5.
+        Motor torque limits [N m]: drive 2.0 (it reacts on the pendulum anyway:
+        sustained drive is bounded by ``(m_i l_i + m_f l_f) g`` = 1.85 N m); tilt 5.0
+        (holding the gimbal against the gyroscopic torque ``h * alpha_dot`` takes 3 N m
+        at h = 3 N m s and 1 rad/s of yaw); spin 0.5.
     spin_gain : float
         Proportional gain of the flywheel speed servo [N m s/rad].
+    k_tilt : float
+        Gain of the tilt-rate servo that realises a tilt-rate command [N m s/rad].
+    k_center : float
+        Pull of the tilt-rate command back to beta_a = 0 in the steering loop [1/s].
+    k_yaw, k_wheel : float
+        Rate loops realising the velocity commands of eq. (18) on the full robot: yaw
+        torque ``k_yaw (alpha_dot* - alpha_dot)`` [N m s/rad], drive torque ``k_wheel
+        (gamma_dot* - gamma_dot)`` [N m s/rad].
     """
 
     model_config = ConfigDict(frozen=True, extra="forbid")
@@ -92,9 +102,13 @@ class FullParams(BaseModel):
     tilt_rate_max: float = Field(6.0, gt=0, description="tilt rate limit [rad/s]")
     mu: float = Field(0.8, gt=0, description="contact friction coefficient")
     drive_torque_max: float = Field(2.0, gt=0, description="drive motor torque limit [N m]")
-    tilt_torque_max: float = Field(2.0, gt=0, description="tilt motor torque limit [N m]")
+    tilt_torque_max: float = Field(5.0, gt=0, description="tilt motor torque limit [N m]")
     spin_torque_max: float = Field(0.5, gt=0, description="spin motor torque limit [N m]")
     spin_gain: float = Field(0.05, gt=0, description="flywheel speed servo gain [N m s/rad]")
+    k_tilt: float = Field(2.0, gt=0, description="tilt-rate servo gain [N m s/rad]")
+    k_center: float = Field(0.5, ge=0, description="tilt centring in the steering loop [1/s]")
+    k_yaw: float = Field(1.0, gt=0, description="yaw-rate loop gain [N m s/rad]")
+    k_wheel: float = Field(1.0, gt=0, description="wheel-rate loop gain [N m s/rad]")
 
     @field_validator("*", mode="before")
     @classmethod

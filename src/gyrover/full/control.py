@@ -1,0 +1,112 @@
+"""Controllers of the full robot: standstill balance by the flywheel tilt, and the task
+``stand`` (stay upright at rest, the wheel not rolling).
+
+The balance itself runs on board (:mod:`gyrover.full.robot`: ``onboard_lqr``,
+``onboard_nonlinear``); the registered controllers of the task ``stand`` give no outer
+command (u = 0) and carry the design weights. :func:`lqr_gain` designs the LQR with
+``control.lqr`` on the linearisation of :func:`gyrover.full.linearize.linearize_full`
+about the upright at rest, inputs the drive and tilt torques.
+
+``none`` (every task): no inputs at all (on the full robot: no motor torque, the spin
+servo off).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+from .._jit import kernel
+from ..control.base import Controller, register
+from ..tasks import TaskSpec, register_task
+from .params import FullParams
+from .robot import LQR_STATES
+
+__all__ = ["StandGains", "lqr_gain", "closed_loop_eigenvalues", "NoGains"]
+
+
+class StandGains(BaseModel):
+    """LQR weights of the standstill balance: Q diagonal on :data:`LQR_STATES`, R on
+    (tau_d, tau_t)."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+    q_lean: float = Field(100.0, gt=0, allow_inf_nan=False, description="Q weight on beta - pi/2")
+    q_wheel: float = Field(1.0, gt=0, allow_inf_nan=False, description="Q weight on gamma (position)")
+    q_swing: float = Field(1.0, gt=0, allow_inf_nan=False, description="Q weight on theta")
+    q_tilt: float = Field(1.0, gt=0, allow_inf_nan=False, description="Q weight on beta_a")
+    q_rate: float = Field(1.0, gt=0, allow_inf_nan=False, description="Q weight on every rate")
+    r_drive: float = Field(1.0, gt=0, allow_inf_nan=False, description="R weight on tau_d")
+    r_tilt: float = Field(1.0, gt=0, allow_inf_nan=False, description="R weight on tau_t")
+
+
+class NoGains(BaseModel):
+    """No gains."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+
+@kernel
+def _zero_law(t, s, pc, g, ref, cs, u):
+    u[0] = 0.0 * s[0]
+    u[1] = 0.0 * s[0]
+
+
+@kernel
+def _no_init(s, pc, g, ref, cs):
+    return
+
+
+def lqr_gain(fp: FullParams, gains: StandGains | None = None) -> np.ndarray:
+    """LQR gain K (2 x 9) on :data:`LQR_STATES` for (tau_d, tau_t) = -K dx.
+
+    Raises ``ValueError`` with a locked tilt (the tilt torque is then no input).
+    """
+    import control
+
+    from .linearize import linearize_full
+
+    if fp.tilt_locked:
+        raise ValueError("the standstill LQR acts by the flywheel tilt: tilt_locked must be false")
+    gains = gains or StandGains()
+    A, B = _lateral_system(fp)
+    q = [gains.q_lean, gains.q_wheel, gains.q_swing, gains.q_tilt] + [gains.q_rate] * 5
+    K, _, _ = control.lqr(A, B, np.diag(q), np.diag([gains.r_drive, gains.r_tilt]))
+    _ = linearize_full
+    return np.asarray(K, dtype=float)
+
+
+def _lateral_system(fp: FullParams) -> tuple[np.ndarray, np.ndarray]:
+    from .linearize import linearize_full
+
+    sys = linearize_full(fp, inputs=("tau_d", "tau_t"))
+    idx = [sys.state_labels.index(n) for n in LQR_STATES]
+    return sys.A[np.ix_(idx, idx)], sys.B[idx]
+
+
+def closed_loop_eigenvalues(fp: FullParams, K: np.ndarray) -> np.ndarray:
+    """Eigenvalues of the linearised standstill loop with (tau_d, tau_t) = -K dx."""
+    A, B = _lateral_system(fp)
+    return np.linalg.eigvals(A - B @ K)
+
+
+for _task in ("stand",):
+    for _name, _doc, _gains in (
+        ("lqr", "full robot: LQR on the drive and tilt torques about the upright at rest",
+         StandGains),
+        ("nonlinear", "full robot: the LQR with a saturating (tanh) tilt torque scaled by "
+         "the flywheel's momentum", StandGains),
+    ):
+        register(Controller(task=_task, name=_name, plant="torque", gains=_gains,
+                            law=_zero_law, init=_no_init, describe=_doc,
+                            extra={"robot": "full"}))
+for _task in ("balance", "position", "line", "route", "stand"):
+    register(Controller(task=_task, name="none", plant="torque", gains=NoGains,
+                        law=_zero_law, init=_no_init, describe="no inputs (u = 0)"))
+
+register_task(TaskSpec(
+    name="stand",
+    start={"x0": 0.0, "y0": 0.0, "alpha0": 0.0, "beta0": np.pi / 2 + 0.05, "gamma0": 0.0,
+           "alpha_dot0": 0.0, "beta_dot0": 0.0, "gamma_dot0": 0.0},
+    duration=20.0,
+    describe="stay upright at rest (wheel not rolling): the full robot's flywheel balance",
+))

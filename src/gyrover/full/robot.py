@@ -1,0 +1,263 @@
+"""The full robot as a :class:`gyrover.sim.Robot`: plant, motors and on-board loops.
+
+Full state (:data:`STATE_NAMES`, 16 components): the 14 mechanical states of
+:data:`gyrover.full.model.FULL_STATE_NAMES` then the held motor commands ``tau_d``
+(drive) and ``tau_t`` (tilt) written by the on-board loop at every control sample. The
+spin motor is an analogue speed servo inside ``deriv``: ``tau_s = clip(spin_gain
+(flywheel_rate - gamma_a_dot), spin_torque_max)``.
+
+Hardware vector ``hp`` (:data:`HP_NAMES`): the 14 kernel parameters first (so ``hp``
+*is* the plant's parameter vector for the generated kernels), then motors, loop gains
+and the standstill LQR gain (``K``, 2 x 9, on the deviations of :data:`LQR_STATES`).
+
+On-board loops (``on_sample`` kernels), one per way of driving the robot:
+
+* :func:`onboard_none`: no tilt or drive torque (``--controller none``);
+* :func:`onboard_lqr`: standstill balance, ``(tau_d, tau_t) = -K dx``;
+* :func:`onboard_nonlinear`: standstill balance by a nonlinear law (see its docstring);
+* :func:`onboard_torque`: realises the disk model's torques (u1, u2) of eq. (1): u1, a
+  torque about the vertical, by the tilt's gyroscopic reaction ``-h beta_a_dot
+  cos(beta_a)`` (a tilt-rate command and a tilt-rate servo); u2 by the drive motor;
+* :func:`onboard_velocity`: realises the rate commands of eq. (18) with yaw-rate and
+  wheel-rate loops feeding :func:`onboard_torque`'s realisation.
+
+The controller sees the disk's 8 states (``observe``), exact; with ``h_comp = 1`` the
+wheel rate it sees is ``gamma_dot + h / (Iz + m R^2)`` (the flywheel's momentum
+accounted for in the disk laws).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .._jit import kernel
+from ..model import sincos_k
+from ..sim import Robot
+from .derivation import PARAM_SYMBOLS
+from .model import N_MECH, S_BA, S_BAD, S_GAD, S_TH, S_THD, mech_deriv_k, mech_deriv_locked_k
+from .params import FullParams
+
+__all__ = ["HP_NAMES", "STATE_NAMES", "LQR_STATES", "build_full_robot", "hp_vector",
+           "S_TAU_D", "S_TAU_T", "N_STATE", "ONBOARD"]
+
+S_TAU_D, S_TAU_T = N_MECH, N_MECH + 1
+N_STATE = N_MECH + 2
+STATE_NAMES: tuple[str, ...] = (
+    "x", "y", "alpha", "beta", "gamma", "alpha_dot", "beta_dot", "gamma_dot",
+    "theta", "beta_a", "gamma_a", "theta_dot", "beta_a_dot", "gamma_a_dot", "tau_d", "tau_t",
+)
+#: States of the standstill LQR, in the order of the columns of K (deviations from
+#: beta = pi/2, gamma = gamma_ref, theta = 0, beta_a = beta_a_ref, zero rates).
+LQR_STATES: tuple[str, ...] = (
+    "beta", "gamma", "theta", "beta_a", "alpha_dot", "beta_dot", "gamma_dot", "theta_dot",
+    "beta_a_dot",
+)
+_LQR_IDX = (3, 4, S_TH, S_BA, 5, 6, 7, S_THD, S_BAD)
+
+HP_NAMES: tuple[str, ...] = (
+    *PARAM_SYMBOLS,
+    "flywheel_rate", "spin_gain", "spin_on", "spin_torque_max", "drive_torque_max",
+    "tilt_torque_max", "tilt_rate_max", "tilt_max", "mu", "k_tilt", "k_center", "k_yaw",
+    "k_wheel", "h_comp", "J_disk", "M11_disk", "gamma_ref", "beta_a_ref",
+    *(f"K_{i}_{j}" for i in ("d", "t") for j in range(len(LQR_STATES))),
+)
+_I = {n: i for i, n in enumerate(HP_NAMES)}
+H_RATE, H_SPIN_GAIN, H_SPIN_ON, H_SPIN_MAX = (_I["flywheel_rate"], _I["spin_gain"],
+                                              _I["spin_on"], _I["spin_torque_max"])
+H_DRIVE_MAX, H_TILT_TMAX, H_TILT_RMAX, H_TILT_MAX = (
+    _I["drive_torque_max"], _I["tilt_torque_max"], _I["tilt_rate_max"], _I["tilt_max"])
+H_MU, H_KT, H_KC, H_KYAW, H_KWHEEL = _I["mu"], _I["k_tilt"], _I["k_center"], _I["k_yaw"], \
+    _I["k_wheel"]
+H_HCOMP, H_JDISK, H_M11, H_GREF, H_BAREF = (_I["h_comp"], _I["J_disk"], _I["M11_disk"],
+                                            _I["gamma_ref"], _I["beta_a_ref"])
+H_KD0, H_KT0 = _I["K_d_0"], _I["K_t_0"]
+H_IZF = PARAM_SYMBOLS.index("Iz_f")
+N_LQR = len(LQR_STATES)
+N_HP = len(HP_NAMES)
+_HALF_PI = 0.5 * math.pi
+
+
+@kernel
+def _clip(x, m):
+    return np.minimum(np.maximum(x, -m), m)
+
+
+@kernel
+def spin_torque_k(hp, s):
+    """Flywheel speed servo: ``clip(spin_gain (flywheel_rate - gamma_a_dot))`` [N m]."""
+    return hp[H_SPIN_ON] * _clip(hp[H_SPIN_GAIN] * (hp[H_RATE] - s[S_GAD]), hp[H_SPIN_MAX])
+
+
+@kernel
+def deriv_full(pp, hp, s, u, ds):
+    """Plant under the held drive and tilt torques and the spin servo (pp unused: the
+    plant's parameters are hp[:14])."""
+    mech_deriv_k(hp, s, s[S_TAU_D], s[S_TAU_T], spin_torque_k(hp, s), ds)
+    ds[S_TAU_D] = 0.0 * s[S_TAU_D]
+    ds[S_TAU_T] = 0.0 * s[S_TAU_T]
+
+
+@kernel
+def deriv_full_locked(pp, hp, s, u, ds):
+    """:func:`deriv_full` with the tilt joint rigid (beta_a held, no tilt torque)."""
+    mech_deriv_locked_k(hp, s, s[S_TAU_D], 0.0 * s[S_TAU_T], spin_torque_k(hp, s), ds)
+    ds[S_TAU_D] = 0.0 * s[S_TAU_D]
+    ds[S_TAU_T] = 0.0 * s[S_TAU_T]
+
+
+@kernel
+def observe_full(t, k, s, hp, seed, em, sh):
+    """Exact disk states; with h_comp = 1, gamma_dot + h / (Iz + m R^2) for gamma_dot."""
+    for j in range(8):
+        sh[j] = s[j]
+    h = hp[H_IZF] * hp[H_RATE]
+    sh[7] = s[7] + hp[H_HCOMP] * h / hp[H_JDISK]
+
+
+@kernel
+def _hold(s, tau_d, tau_t, hp):
+    s[S_TAU_D] = _clip(tau_d, hp[H_DRIVE_MAX])
+    s[S_TAU_T] = _clip(tau_t, hp[H_TILT_TMAX])
+
+
+@kernel
+def onboard_none(t, s, u, hp):
+    """No tilt and no drive torque."""
+    _hold(s, 0.0 * s[3], 0.0 * s[3], hp)
+
+
+@kernel
+def onboard_lqr(t, s, u, hp):
+    """Standstill LQR: ``(tau_d, tau_t) = -K dx`` on :data:`LQR_STATES`."""
+    td = 0.0 * s[3]
+    tt = 0.0 * s[3]
+    for j in range(N_LQR):
+        x = s[_LQR_IDX[j]]
+        if j == 0:
+            x = x - _HALF_PI
+        elif j == 1:
+            x = x - hp[H_GREF]
+        elif j == 3:
+            x = x - hp[H_BAREF]
+        td = td - hp[H_KD0 + j] * x
+        tt = tt - hp[H_KT0 + j] * x
+    _hold(s, td, tt, hp)
+
+
+@kernel
+def onboard_nonlinear(t, s, u, hp):
+    """Standstill balance, nonlinear: the LQR law with its lean and tilt terms passed
+    through ``tanh`` scaled to the tilt torque limit, so that a large lean asks for the
+    largest torque rather than an impossible one, and with the gyroscopic gain scaled by
+    the flywheel's actual momentum (``h / h_nominal``)."""
+    td = 0.0 * s[3]
+    tt = 0.0 * s[3]
+    h_ratio = s[S_GAD] / hp[H_RATE]
+    for j in range(N_LQR):
+        x = s[_LQR_IDX[j]]
+        if j == 0:
+            x = x - _HALF_PI
+        elif j == 1:
+            x = x - hp[H_GREF]
+        elif j == 3:
+            x = x - hp[H_BAREF]
+        td = td - hp[H_KD0 + j] * x
+        tt = tt - hp[H_KT0 + j] * x * where_pos(h_ratio)
+    m = hp[H_TILT_TMAX]
+    _hold(s, td, m * np.tanh(tt / m), hp)
+
+
+@kernel
+def where_pos(x):
+    """max(x, 0.1): the momentum ratio, kept away from zero."""
+    return np.maximum(x, 0.1)
+
+
+@kernel
+def _realise_u1(s, u1, hp):
+    """Tilt torque realising a torque u1 about the vertical: tilt-rate command
+    ``-u1 / (h cos beta_a) - k_center beta_a`` (clipped to the rate limit) tracked by a
+    rate servo ``k_tilt (command - beta_a_dot)``."""
+    h = hp[H_IZF] * hp[H_RATE]
+    sba, cba = sincos_k(s[S_BA])
+    rate = -u1 / (h * np.maximum(cba, 0.2)) - hp[H_KC] * s[S_BA]
+    rate = _clip(rate, 0.9 * hp[H_TILT_RMAX])
+    return hp[H_KT] * (rate - s[S_BAD])
+
+
+@kernel
+def onboard_torque(t, s, u, hp):
+    """Realise the disk model's torques: u1 by the tilt loop, u2 by the drive motor."""
+    _hold(s, u[1], _realise_u1(s, u[0], hp), hp)
+
+
+@kernel
+def onboard_velocity(t, s, u, hp):
+    """Realise eq. (18)'s rate commands (alpha_dot*, gamma_dot*) by rate loops."""
+    u1 = hp[H_KYAW] * (u[0] - s[5])
+    u2 = hp[H_KWHEEL] * (u[1] - s[7])
+    _hold(s, u2, _realise_u1(s, u1, hp), hp)
+
+
+ONBOARD = {"none": onboard_none, "lqr": onboard_lqr, "nonlinear": onboard_nonlinear,
+           "torque": onboard_torque, "velocity": onboard_velocity}
+
+
+def hp_vector(fp: FullParams, *, spin_on: bool = True, h_comp: bool = False,
+              K: np.ndarray | None = None, gamma_ref: float = 0.0) -> np.ndarray:
+    """The hardware vector of :data:`HP_NAMES` for the robot ``fp``."""
+    hp = np.zeros(N_HP)
+    hp[:len(PARAM_SYMBOLS)] = fp.vector()
+    dp = fp.disk_params()
+    vals = {
+        "flywheel_rate": fp.flywheel_rate, "spin_gain": fp.spin_gain,
+        "spin_on": 1.0 if spin_on else 0.0, "spin_torque_max": fp.spin_torque_max,
+        "drive_torque_max": fp.drive_torque_max, "tilt_torque_max": fp.tilt_torque_max,
+        "tilt_rate_max": fp.tilt_rate_max, "tilt_max": fp.tilt_max, "mu": fp.mu,
+        "k_tilt": fp.k_tilt, "k_center": fp.k_center, "k_yaw": fp.k_yaw,
+        "k_wheel": fp.k_wheel, "h_comp": 1.0 if h_comp else 0.0,
+        "J_disk": dp.Iz + dp.m * dp.R**2, "M11_disk": dp.Ix, "gamma_ref": gamma_ref,
+        "beta_a_ref": fp.beta_a0,
+    }
+    for k, v in vals.items():
+        hp[_I[k]] = v
+    if K is not None:
+        K = np.asarray(K, dtype=float)
+        if K.shape != (2, N_LQR):
+            raise ValueError(f"K must have shape (2, {N_LQR}), got {K.shape}")
+        hp[H_KD0:H_KD0 + N_LQR] = K[0]
+        hp[H_KT0:H_KT0 + N_LQR] = K[1]
+    return hp
+
+
+def build_full_robot(fp: FullParams, onboard: str, *, kind: str = "torque",
+                     h_comp: bool = False, K: np.ndarray | None = None,
+                     gamma_ref: float = 0.0) -> Robot:
+    """The full robot as a :class:`gyrover.sim.Robot` (n_state 16).
+
+    ``onboard``: a key of :data:`ONBOARD`; ``kind``: the commands the outer controller
+    gives (``torque``: eq. 1, ``velocity``: eq. 18).
+    """
+    if onboard not in ONBOARD:
+        raise ValueError(f"unknown on-board loop {onboard!r} (choose from {', '.join(ONBOARD)})")
+    if onboard in ("lqr", "nonlinear") and K is None:
+        raise ValueError(f"on-board loop {onboard!r} needs the gain K")
+    hp = hp_vector(fp, spin_on=onboard != "none", h_comp=h_comp, K=K, gamma_ref=gamma_ref)
+    deriv = deriv_full_locked if fp.tilt_locked else deriv_full
+    return Robot(f"full/{onboard}", kind, deriv, on_sample=ONBOARD[onboard],
+                 observe=observe_full, hp=hp, n_state=N_STATE, continuous_ok=False)
+
+
+def initial_state(fp: FullParams, s8: np.ndarray) -> np.ndarray:
+    """16-state from the disk's 8 (flywheel at its rate, tilt beta_a0, rest at 0)."""
+    s8 = np.asarray(s8, dtype=float)
+    s = np.zeros(s8.shape[:-1] + (N_STATE,))
+    s[..., :8] = s8
+    s[..., S_BA] = fp.beta_a0
+    s[..., S_GAD] = fp.flywheel_rate
+    return s
+
+
+__all__ += ["initial_state", "spin_torque_k", "deriv_full", "deriv_full_locked", "observe_full"]
