@@ -16,7 +16,7 @@ from .scenario import ScenarioError, load_scenario, parse_sets
 
 __all__ = ["cli", "main"]
 
-TASKS = ("balance", "position", "line", "route")
+TASKS = ("balance", "position", "line", "route", "stand")
 
 
 class InputError(click.ClickException):
@@ -49,18 +49,29 @@ def cli() -> None:
 @cli.command()
 @click.argument("task", type=click.Choice(TASKS))
 @click.option("--scenario", type=click.Path(path_type=Path), help="scenario file (TOML)")
-@click.option("--controller", default="paper", show_default=True,
-              help="paper | paper-tanh | improved")
+@click.option("--controller", default=None,
+              help="paper | paper-tanh | improved | none; stand: lqr | nonlinear | none "
+                   "(default: paper; stand: lqr)")
+@click.option("--robot", type=click.Choice(("disk", "full")), default="disk", show_default=True,
+              help="disk: the paper's model (Sec. 3); full: wheel, mechanism and flywheel")
 @click.option("--duration", type=float, help="run length [s]")
 @click.option("--set", "sets", multiple=True, metavar="KEY=VALUE", help="override a key")
 @click.option("--seed", type=int, help="random seed")
 @click.option("--waypoints", help='route waypoints "x1,y1 x2,y2 ..."')
 @click.option("--out", type=click.Path(path_type=Path), help="write trajectory.csv, summary.json")
 @click.option("--json", "as_json", is_flag=True, help="print the summary as JSON")
-def run(task, scenario, controller, duration, sets, seed, waypoints, out, as_json) -> None:
+def run(task, scenario, controller, robot, duration, sets, seed, waypoints, out,
+        as_json) -> None:
     """Simulate one run of TASK and summarise it."""
     from .run import run_scenario, write_outputs
 
+    if controller is None:
+        controller = "lqr" if task == "stand" else "paper"
+    if task == "stand" and robot == "disk":
+        raise InputError("task stand needs --robot full (the disk model has no flywheel)")
+    if robot == "full":
+        _run_full(task, scenario, controller, duration, sets, seed, waypoints, out, as_json)
+        return
     try:
         overrides: dict = parse_sets(list(sets))
         if duration is not None:
@@ -80,6 +91,33 @@ def run(task, scenario, controller, duration, sets, seed, waypoints, out, as_jso
             raise InputError(f"cannot write to {str(out)!r}: {e.strerror or e}") from None
     if as_json:
         click.echo(dumps(result.summary))
+    else:
+        _print_summary(result.summary)
+
+
+def _run_full(task, scenario, controller, duration, sets, seed, waypoints, out,
+              as_json) -> None:
+    from .full.run import load_full_scenario, run_full, write_full_outputs
+
+    try:
+        overrides: dict = parse_sets(list(sets))
+        if duration is not None:
+            overrides["duration"] = duration
+        if seed is not None:
+            overrides["seed"] = seed
+        if waypoints is not None:
+            overrides["waypoints"] = waypoints
+        sc = load_full_scenario(task, controller, file=scenario, overrides=overrides)
+    except ScenarioError as e:
+        raise InputError(str(e)) from None
+    result = run_full(sc)
+    if out is not None:
+        try:
+            write_full_outputs(result, out)
+        except OSError as e:
+            raise InputError(f"cannot write to {str(out)!r}: {e.strerror or e}") from None
+    if as_json:
+        click.echo(json.dumps(result.summary, indent=2, allow_nan=False))
     else:
         _print_summary(result.summary)
 

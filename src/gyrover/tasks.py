@@ -65,6 +65,8 @@ def get_task(name: str) -> TaskSpec:
             __import__(f"gyrover.control.{mod}")
         except ImportError:
             pass
+    import gyrover.full.control  # noqa: F401  (registers 'stand')
+
     if name not in TASKS:
         raise ValueError(f"unknown task {name!r} (choose from {', '.join(sorted(TASKS))})")
     return TASKS[name]

@@ -73,6 +73,8 @@ def get_controller(task: str, name: str) -> Controller:
         from . import line, position, route  # noqa: F401
     except ImportError:  # pragma: no cover - tracking laws not built yet
         pass
+    from ..full import control as _full  # noqa: F401  (registers stand/*, */none)
+
     try:
         return _REGISTRY[(task, name)]
     except KeyError:

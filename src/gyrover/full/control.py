@@ -31,7 +31,7 @@ class StandGains(BaseModel):
 
     model_config = ConfigDict(frozen=True, extra="forbid")
     q_lean: float = Field(100.0, gt=0, allow_inf_nan=False, description="Q weight on beta - pi/2")
-    q_wheel: float = Field(1.0, gt=0, allow_inf_nan=False, description="Q weight on gamma (position)")
+    q_wheel: float = Field(1.0, gt=0, allow_inf_nan=False, description="Q weight on gamma")
     q_swing: float = Field(1.0, gt=0, allow_inf_nan=False, description="Q weight on theta")
     q_tilt: float = Field(1.0, gt=0, allow_inf_nan=False, description="Q weight on beta_a")
     q_rate: float = Field(1.0, gt=0, allow_inf_nan=False, description="Q weight on every rate")
@@ -63,15 +63,12 @@ def lqr_gain(fp: FullParams, gains: StandGains | None = None) -> np.ndarray:
     """
     import control
 
-    from .linearize import linearize_full
-
     if fp.tilt_locked:
         raise ValueError("the standstill LQR acts by the flywheel tilt: tilt_locked must be false")
     gains = gains or StandGains()
     A, B = _lateral_system(fp)
     q = [gains.q_lean, gains.q_wheel, gains.q_swing, gains.q_tilt] + [gains.q_rate] * 5
     K, _, _ = control.lqr(A, B, np.diag(q), np.diag([gains.r_drive, gains.r_tilt]))
-    _ = linearize_full
     return np.asarray(K, dtype=float)
 
 

@@ -49,12 +49,12 @@ def _functions() -> dict:
     M, F = d.mass_matrix, d.forcing
     zq = [d.q[i] for i in (1, 3, 4)]  # only beta, theta, beta_a appear
     return {
-        "M": sp.lambdify(args, M, "numpy"),
-        "F": sp.lambdify(args, F, "numpy"),
-        "dMq": {str(z): sp.lambdify(args, M.diff(z), "numpy") for z in zq},
-        "dFq": {str(z): sp.lambdify(args, F.diff(z), "numpy") for z in zq},
-        "dFu": sp.lambdify(args, F.jacobian(d.u), "numpy"),
-        "dFt": sp.lambdify(args, F.jacobian(d.tau), "numpy"),
+        "M": sp.lambdify(args, M, "numpy", cse=True),
+        "F": sp.lambdify(args, F, "numpy", cse=True),
+        "dMq": {str(z): sp.lambdify(args, M.diff(z), "numpy", cse=True) for z in zq},
+        "dFq": {str(z): sp.lambdify(args, F.diff(z), "numpy", cse=True) for z in zq},
+        "dFu": sp.lambdify(args, F.jacobian(d.u), "numpy", cse=True),
+        "dFt": sp.lambdify(args, F.jacobian(d.tau), "numpy", cse=True),
     }
 
 
