@@ -60,7 +60,7 @@ HP_NAMES: tuple[str, ...] = (
     *PARAM_SYMBOLS,
     "flywheel_rate", "spin_gain", "spin_on", "spin_torque_max", "drive_torque_max",
     "tilt_torque_max", "tilt_rate_max", "tilt_max", "mu", "k_tilt", "k_center", "k_yaw",
-    "k_wheel", "h_comp", "J_disk", "M11_disk", "gamma_ref", "beta_a_ref",
+    "k_wheel", "h_comp", "J_disk", "M11_disk", "gamma_ref", "beta_a_ref", "tilt_servo",
     *(f"K_{i}_{j}" for i in ("d", "t") for j in range(len(LQR_STATES))),
 )
 _I = {n: i for i, n in enumerate(HP_NAMES)}
@@ -73,6 +73,7 @@ H_MU, H_KT, H_KC, H_KYAW, H_KWHEEL = _I["mu"], _I["k_tilt"], _I["k_center"], _I[
 H_HCOMP, H_JDISK, H_M11, H_GREF, H_BAREF = (_I["h_comp"], _I["J_disk"], _I["M11_disk"],
                                             _I["gamma_ref"], _I["beta_a_ref"])
 H_KD0, H_KT0 = _I["K_d_0"], _I["K_t_0"]
+H_SERVO = _I["tilt_servo"]
 H_IZF = PARAM_SYMBOLS.index("Iz_f")
 N_LQR = len(LQR_STATES)
 N_HP = len(HP_NAMES)
@@ -91,10 +92,19 @@ def spin_torque_k(hp, s):
 
 
 @kernel
+def tilt_torque_k(hp, s):
+    """Tilt motor torque: the held torque s[S_TAU_T], or with ``tilt_servo = 1`` the
+    analogue rate servo ``clip(k_tilt (s[S_TAU_T] - beta_a_dot))`` tracking the held
+    tilt-rate command s[S_TAU_T] [N m]."""
+    servo = _clip(hp[H_KT] * (s[S_TAU_T] - s[S_BAD]), hp[H_TILT_TMAX])
+    return hp[H_SERVO] * servo + (1.0 - hp[H_SERVO]) * s[S_TAU_T]
+
+
+@kernel
 def deriv_full(pp, hp, s, u, ds):
-    """Plant under the held drive and tilt torques and the spin servo (pp unused: the
-    plant's parameters are hp[:14])."""
-    mech_deriv_k(hp, s, s[S_TAU_D], s[S_TAU_T], spin_torque_k(hp, s), ds)
+    """Plant under the held drive torque, the tilt motor and the spin servo (pp unused:
+    the plant's parameters are hp[:14])."""
+    mech_deriv_k(hp, s, s[S_TAU_D], tilt_torque_k(hp, s), spin_torque_k(hp, s), ds)
     ds[S_TAU_D] = 0.0 * s[S_TAU_D]
     ds[S_TAU_T] = 0.0 * s[S_TAU_T]
 
@@ -118,8 +128,11 @@ def observe_full(t, k, s, hp, seed, em, sh):
 
 @kernel
 def _hold(s, tau_d, tau_t, hp):
+    """Hold the drive torque and the tilt command (a torque, or with tilt_servo = 1 a
+    tilt rate) until the next sample, clipped to the motor limits."""
     s[S_TAU_D] = _clip(tau_d, hp[H_DRIVE_MAX])
-    s[S_TAU_T] = _clip(tau_t, hp[H_TILT_TMAX])
+    lim = hp[H_SERVO] * 0.9 * hp[H_TILT_RMAX] + (1.0 - hp[H_SERVO]) * hp[H_TILT_TMAX]
+    s[S_TAU_T] = _clip(tau_t, lim)
 
 
 @kernel
@@ -177,14 +190,12 @@ def where_pos(x):
 
 @kernel
 def _realise_u1(s, u1, hp):
-    """Tilt torque realising a torque u1 about the vertical: tilt-rate command
-    ``-u1 / (h cos beta_a) - k_center beta_a`` (clipped to the rate limit) tracked by a
-    rate servo ``k_tilt (command - beta_a_dot)``."""
+    """Tilt-rate command realising a torque u1 about the vertical by the tilt's
+    gyroscopic reaction ``-h beta_a_dot cos(beta_a)``: ``-u1 / (h cos beta_a) - k_center
+    beta_a`` (the servo clips it to 0.9 tilt_rate_max)."""
     h = hp[H_IZF] * hp[H_RATE]
     sba, cba = sincos_k(s[S_BA])
-    rate = -u1 / (h * np.maximum(cba, 0.2)) - hp[H_KC] * s[S_BA]
-    rate = _clip(rate, 0.9 * hp[H_TILT_RMAX])
-    return hp[H_KT] * (rate - s[S_BAD])
+    return -u1 / (h * np.maximum(cba, 0.2)) - hp[H_KC] * s[S_BA]
 
 
 @kernel
@@ -206,7 +217,8 @@ ONBOARD = {"none": onboard_none, "lqr": onboard_lqr, "nonlinear": onboard_nonlin
 
 
 def hp_vector(fp: FullParams, *, spin_on: bool = True, h_comp: bool = False,
-              K: np.ndarray | None = None, gamma_ref: float = 0.0) -> np.ndarray:
+              K: np.ndarray | None = None, gamma_ref: float = 0.0,
+              tilt_servo: bool = False) -> np.ndarray:
     """The hardware vector of :data:`HP_NAMES` for the robot ``fp``."""
     hp = np.zeros(N_HP)
     hp[:len(PARAM_SYMBOLS)] = fp.vector()
@@ -219,7 +231,7 @@ def hp_vector(fp: FullParams, *, spin_on: bool = True, h_comp: bool = False,
         "k_tilt": fp.k_tilt, "k_center": fp.k_center, "k_yaw": fp.k_yaw,
         "k_wheel": fp.k_wheel, "h_comp": 1.0 if h_comp else 0.0,
         "J_disk": dp.Iz + dp.m * dp.R**2, "M11_disk": dp.Ix, "gamma_ref": gamma_ref,
-        "beta_a_ref": fp.beta_a0,
+        "beta_a_ref": fp.beta_a0, "tilt_servo": 1.0 if tilt_servo else 0.0,
     }
     for k, v in vals.items():
         hp[_I[k]] = v
@@ -244,7 +256,8 @@ def build_full_robot(fp: FullParams, onboard: str, *, kind: str = "torque",
         raise ValueError(f"unknown on-board loop {onboard!r} (choose from {', '.join(ONBOARD)})")
     if onboard in ("lqr", "nonlinear") and K is None:
         raise ValueError(f"on-board loop {onboard!r} needs the gain K")
-    hp = hp_vector(fp, spin_on=onboard != "none", h_comp=h_comp, K=K, gamma_ref=gamma_ref)
+    hp = hp_vector(fp, spin_on=onboard != "none", h_comp=h_comp, K=K, gamma_ref=gamma_ref,
+                   tilt_servo=onboard in ("torque", "velocity"))
     deriv = deriv_full_locked if fp.tilt_locked else deriv_full
     return Robot(f"full/{onboard}", kind, deriv, on_sample=ONBOARD[onboard],
                  observe=observe_full, hp=hp, n_state=N_STATE, continuous_ok=False)
@@ -260,4 +273,5 @@ def initial_state(fp: FullParams, s8: np.ndarray) -> np.ndarray:
     return s
 
 
-__all__ += ["initial_state", "spin_torque_k", "deriv_full", "deriv_full_locked", "observe_full"]
+__all__ += ["initial_state", "spin_torque_k", "tilt_torque_k", "deriv_full", "deriv_full_locked",
+            "observe_full"]

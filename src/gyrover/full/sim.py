@@ -35,7 +35,7 @@ _TEMPLATE = '''\
 import numpy as np
 from numba import njit
 from gyrover.full.model import contact_k
-from gyrover.full.robot import spin_torque_k, H_MU, H_TILT_MAX, H_TILT_RMAX
+from gyrover.full.robot import spin_torque_k, tilt_torque_k, H_MU, H_TILT_MAX, H_TILT_RMAX
 from {law_mod} import {law_name} as LAW
 from {init_mod} import {init_name} as INIT
 from {deriv_mod} import {deriv_name} as DERIV
@@ -56,7 +56,7 @@ def _row(o, r, i, t, s, hp, ds, u):
     o[r, i, 15] = fz
     o[r, i, 16] = np.sqrt(fx * fx + fy * fy) / fz if fz > 0 else np.inf
     o[r, i, 17] = s[14]
-    o[r, i, 18] = s[15]
+    o[r, i, 18] = tilt_torque_k(hp, s)
     o[r, i, 19] = spin_torque_k(hp, s)
     o[r, i, 20] = u[0]
     o[r, i, 21] = u[1]

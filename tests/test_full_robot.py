@@ -1,0 +1,122 @@
+"""The full robot in closed loop: its loop against the disk engine's numpy reference,
+the ends of a run (lift-off, slip, tilt range), the standstill LQR and the nonlinear
+law, and Kelvin-Tait-Chetaev with the loop closed."""
+
+import numpy as np
+import pytest
+
+from gyrover.control import get_controller
+from gyrover.full.control import closed_loop_eigenvalues, lqr_gain
+from gyrover.full.params import FullParams
+from gyrover.full.robot import build_full_robot, initial_state
+from gyrover.full.sim import simulate_full
+from gyrover.sim import simulate_batch
+
+P = FullParams()
+
+
+@pytest.fixture(scope="module")
+def K():
+    return lqr_gain(P)
+
+
+def _stand(fp, K, beta0, duration, onboard="lqr", **kw):
+    rb = build_full_robot(fp, onboard, K=K)
+    s0 = initial_state(fp, np.array([0, 0, 0, beta0, 0, 0, 0, 0.0]))
+    return simulate_full(get_controller("stand", onboard if onboard != "none" else "none"),
+                         rb, s0, ctrl_params=fp.disk_params().as_array(), duration=duration,
+                         **kw)
+
+
+def test_loop_matches_the_numpy_engine(K):
+    rb = build_full_robot(P, "lqr", K=K)
+    s0 = initial_state(P, np.array([[0, 0, 0, 1.62, 0, 0.1, 0, 0.0],
+                                    [0, 0, 0, 1.52, 0, 0.0, 0.2, 0.5]]))
+    c = get_controller("stand", "lqr")
+    mine = simulate_full(c, rb, s0, ctrl_params=P.disk_params().as_array(), duration=0.05,
+                         record_period=None)
+    ref = simulate_batch(c, s0, engine="numpy", plant_params=P.disk_params().as_array(),
+                         robot=rb, duration=0.05, control_period=1e-3, max_step=2.5e-4)
+    assert not mine.ended_early.any() and not ref.fell.any()
+    assert np.allclose(mine.final_state, ref.final_state, rtol=1e-10, atol=1e-10)
+
+
+def test_lqr_closed_loop_is_stable(K):
+    ev = closed_loop_eigenvalues(P, K)
+    # one eigenvalue stays at 0: the vertical angular momentum, which no internal torque
+    # changes (a conserved quantity, not a mode the loop could move)
+    ev = ev[np.abs(ev) > 1e-9]
+    assert ev.real.max() < -0.5
+
+
+def test_lqr_stands_and_settles(K):
+    r = _stand(P, K, 1.67, 15.0)
+    assert r.reason == ["running"]
+    t, b = r.column("t"), r.column("beta")
+    assert np.abs(b[t > 10] - np.pi / 2).max() < 0.01
+    assert r.min_normal_force[0] > 0 and r.max_friction_use[0] < P.mu
+
+
+def test_without_flywheel_spin_the_tilt_is_only_a_reaction_actuator():
+    # with h ~ 0 the linear loop is still stable (the tilt motor's reaction on the lean,
+    # like a reaction wheel), but the gimbal runs into its range: the linearisation does
+    # not see the stop, the simulation does
+    fp = P.replace(flywheel_rate=1.0)
+    K = lqr_gain(fp)
+    ev = closed_loop_eigenvalues(fp, K)
+    assert ev[np.abs(ev) > 1e-9].real.max() < 0
+    r = _stand(fp, K, 1.62, 5.0)
+    assert r.reason[0] in ("tilt range", "tilt rate")
+
+
+def test_nonlinear_law_stands(K):
+    r = _stand(P, K, 1.67, 10.0, onboard="nonlinear")
+    assert r.reason == ["running"]
+    assert abs(r.final_state[0, 3] - np.pi / 2) < 0.01
+
+
+def test_passive_robot_does_not_stand():
+    # no motor at all: the free gimbal takes the gyroscopic torque and spins up (the
+    # tilt axis is the lean axis at the upright), so nothing holds the lean
+    r = _stand(P, None, 1.62, 5.0, onboard="none")
+    assert r.reason[0] in ("fell", "tilt rate", "tilt range")
+    locked = _stand(P.replace(tilt_locked=True), None, 1.62, 5.0, onboard="none")
+    assert locked.reason == ["running"]  # locked tilt: gyroscopically stable, h^2 > m g R A'
+    assert np.abs(locked.column("beta") - np.pi / 2).max() < 0.2
+
+
+def test_slip_ends_a_run(K):
+    r = _stand(P.replace(mu=0.01), K, 1.67, 2.0)
+    assert r.reason == ["slip"]
+    assert r.max_friction_use[0] > 0.01
+
+
+def test_tilt_range_ends_a_run(K):
+    r = _stand(P.replace(tilt_max=0.02), K, 1.67, 2.0)
+    assert r.reason == ["tilt range"]
+
+
+def test_lift_off_ends_a_run(K):
+    # a violent lean rate throws the light robot off the ground
+    rb = build_full_robot(P, "lqr", K=K)
+    s0 = initial_state(P, np.array([0, 0, 0, np.pi / 2, 0, 0, 25.0, 0.0]))
+    r = simulate_full(get_controller("stand", "lqr"), rb, s0,
+                      ctrl_params=P.disk_params().as_array(), duration=1.0)
+    assert r.reason == ["lift-off"]
+    assert r.min_normal_force[0] <= 0
+
+
+def test_closed_loop_survives_yaw_friction(K):
+    # Kelvin-Tait-Chetaev: yaw friction destroys the passive gyroscopic stability
+    # (tests/test_full_verification.py); an LQR designed with the friction in the model
+    # holds. The frictionless design is left with one slowly growing mode (the mode of
+    # the vertical angular momentum, no longer conserved): a finding, kept here
+    fp = P.replace(c_yaw=0.05)
+    ev0 = closed_loop_eigenvalues(fp, K)
+    assert 1e-5 < ev0.real.max() < 1e-3  # 2.5e-4 1/s: a drift over an hour, not a fall
+    Kf = lqr_gain(fp)
+    ev = closed_loop_eigenvalues(fp, Kf)
+    assert ev.real.max() < -1e-3
+    r = _stand(fp, Kf, 1.67, 10.0)
+    assert r.reason == ["running"]
+    assert abs(r.final_state[0, 3] - np.pi / 2) < 0.01
