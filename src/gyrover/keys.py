@@ -44,6 +44,26 @@ def _model_rows(model: type[BaseModel], defaults: dict | None = None) -> list[st
     return rows
 
 
+def _full_robot_rows() -> list[str]:
+    from .full.params import FullParams
+    from .full.run import FULL_MAX_STEP
+
+    out = ["## Full robot (`--robot full`)", "",
+           "The wheel, the internal mechanism and the tilting flywheel "
+           "([full-robot.md](full-robot.md)). These keys replace the disk model's `m Ix Iz` "
+           "(which are then unknown keys); the initial state, simulation, gain and task keys "
+           f"stay, with `max_step` defaulting to {FULL_MAX_STEP:g} s. `realism` must be "
+           "`ideal`.", "",
+           "| key | default | meaning |", "|---|---|---|",
+           "| `theta0` | 0 | initial mechanism swing theta [rad] |",
+           "| `theta_dot0` | 0 | initial swing rate [rad/s] |",
+           "| `beta_a_dot0` | 0 | initial flywheel tilt rate [rad/s] |",
+           "| `h_comp` | 0 | 1: the disk laws see gamma_dot + h / (Iz + m R^2) |"]
+    out += _model_rows(FullParams)
+    out.append("")
+    return out
+
+
 def keys_markdown() -> str:
     """The scenario-key reference as Markdown."""
     out = ["# Scenario keys", "",
@@ -63,7 +83,7 @@ def keys_markdown() -> str:
     out += _model_rows(Params, Params().model_dump())
     out += ["", "`Iz` defaults to `2 * Ix` (thin disk).", ""]
     out += ["## Tasks", ""]
-    for name in ("balance", "position", "line", "route"):
+    for name in ("balance", "position", "line", "route", "stand"):
         t = get_task(name)
         out += [f"### `{name}`", "", t.describe, "",
                 f"Default duration {t.duration:g} s. Default start: "
@@ -79,6 +99,7 @@ def keys_markdown() -> str:
                 "| key | default | meaning |", "|---|---|---|"]
         out += _model_rows(c.gains)
         out.append("")
+    out += _full_robot_rows()
     try:
         from .hardware import Realism
     except ImportError:  # pragma: no cover

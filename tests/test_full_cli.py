@@ -1,0 +1,81 @@
+"""``gyrover run ... --robot full``: the issue's done-when command, the full
+trajectory columns, and bad input (one line on stderr, exit 2)."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from gyrover.cli import main
+from gyrover.full.sim import COLUMNS
+
+
+def run_cli(capsys, *args: str):
+    code = main(list(args))
+    cap = capsys.readouterr()
+    return code, cap.out, cap.err
+
+
+def test_stand_lqr_done_when(tmp_path, capsys):
+    # gyrover run stand --robot full --controller lqr --set beta0=1.67 --duration 60
+    code, out, err = run_cli(capsys, "run", "stand", "--robot", "full", "--controller", "lqr",
+                             "--set", "beta0=1.67", "--duration", "60", "--json",
+                             "--out", str(tmp_path))
+    assert code == 0, err
+    s = json.loads(out)
+    assert s["end_reason"] == "running" and not s["fell"]
+    header = (tmp_path / "trajectory.csv").read_text().splitlines()[0].split(",")
+    assert tuple(header) == COLUMNS
+    data = np.loadtxt(tmp_path / "trajectory.csv", delimiter=",", skiprows=1)
+    col = {n: data[:, i] for i, n in enumerate(header)}
+    t = col["t"]
+    assert t[-1] == pytest.approx(60.0)
+    last10 = t >= 50.0
+    lean = np.abs(col["beta"][last10] - math.pi / 2)
+    drift = np.hypot(col["x"] - col["x"][0], col["y"] - col["y"][0])
+    assert lean.max() < 0.01  # settles: lean error below 0.01 rad for the last 10 s
+    assert drift.max() < 0.5  # the contact point stays within 0.5 m of its start
+    assert s["lean_error_last_10s"] == pytest.approx(lean.max())
+    assert s["max_contact_drift"] == pytest.approx(drift.max())
+    assert s["settled"] is True
+    assert (col["normal_force"] > 0).all()
+    assert (col["friction_use"] < s["mu"]).all()
+    assert s["final_state"]["beta"] == col["beta"][-1]
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary == s
+
+
+def test_none_controller_disk_and_full(capsys):
+    code, out, err = run_cli(capsys, "run", "balance", "--controller", "none", "--json",
+                             "--duration", "2")
+    assert code == 0, err
+    assert json.loads(out)["controller"] == "none"
+    code, out, err = run_cli(capsys, "run", "stand", "--robot", "full", "--controller", "none",
+                             "--json", "--duration", "3")
+    assert code == 0, err
+    s = json.loads(out)
+    assert s["fell"] and s["end_reason"] in ("fell", "tilt rate", "tilt range")
+
+
+@pytest.mark.parametrize("args, match", [
+    (["run", "stand"], "needs --robot full"),
+    (["run", "stand", "--robot", "full", "--set", "m=7"], "per-body masses"),
+    (["run", "stand", "--robot", "full", "--set", "tilt_locked=maybe"], "true or false"),
+    (["run", "stand", "--robot", "full", "--set", "realism=paper"], "ideal"),
+    (["run", "stand", "--robot", "full", "--set", "m_w=-1"], "m_w"),
+    (["run", "stand", "--robot", "full", "--set", "Iz_f=1"], "twice the transverse"),
+    (["run", "stand", "--robot", "full", "--set", "beta0=nan"], "finite"),
+    (["run", "stand", "--robot", "full", "--set", "h_comp=2"], "h_comp"),
+    (["run", "stand", "--robot", "full", "--set", "control_period=0"], "continuous"),
+    (["run", "stand", "--robot", "full", "--controller", "lqr", "--set", "tilt_locked=true"],
+     "tilt_locked must be false"),
+    (["run", "stand", "--robot", "full", "--controller", "paper"], "unknown controller"),
+])
+def test_bad_input(capsys, args, match):
+    code, out, err = run_cli(capsys, *args)
+    assert code == 2
+    assert len(err.strip().splitlines()) == 1
+    assert match in err
