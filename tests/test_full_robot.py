@@ -120,3 +120,21 @@ def test_closed_loop_survives_yaw_friction(K):
     r = _stand(fp, Kf, 1.67, 10.0)
     assert r.reason == ["running"]
     assert abs(r.final_state[0, 3] - np.pi / 2) < 0.01
+
+
+def test_tracking_loop_balances_while_rolling():
+    # the gain-scheduled balance-and-steer loop with zero commands: from rolling at
+    # 5 rad/s, leaning, it stays up and brings the wheel to rest at the slew limit
+    from gyrover.full.control import tracking_schedule
+
+    S = tracking_schedule(P)
+    rb = build_full_robot(P, "track", kind="velocity", schedule=S)
+    s0 = initial_state(P, np.array([0, 0, 0, 1.60, 0, 0, 0, 5.0]))
+    r = simulate_full(get_controller("stand", "none"), rb, s0,
+                      ctrl_params=P.disk_params().as_array(), duration=5.0)
+    assert r.reason == ["running"]
+    t, gd = r.column("t"), r.column("gamma_dot")
+    assert abs(gd[-1]) < 0.05
+    assert abs(r.final_state[0, 3] - np.pi / 2) < 0.01
+    # the wheel slows no faster than the 3 rad/s^2 slew (plus the loop's lag)
+    assert gd[np.searchsorted(t, 1.0)] > 5.0 - 3.0 * 1.0 - 0.3

@@ -22,7 +22,8 @@ from ..tasks import TaskSpec, register_task
 from .params import FullParams
 from .robot import LQR_STATES
 
-__all__ = ["StandGains", "lqr_gain", "closed_loop_eigenvalues", "NoGains"]
+__all__ = ["StandGains", "lqr_gain", "closed_loop_eigenvalues", "NoGains", "TrackGains",
+           "tracking_schedule"]
 
 
 class StandGains(BaseModel):
@@ -78,6 +79,59 @@ def _lateral_system(fp: FullParams) -> tuple[np.ndarray, np.ndarray]:
     sys = linearize_full(fp, inputs=("tau_d", "tau_t"))
     idx = [sys.state_labels.index(n) for n in LQR_STATES]
     return sys.A[np.ix_(idx, idx)], sys.B[idx]
+
+
+class TrackGains(BaseModel):
+    """Weights of the gain-scheduled balance-and-steer loop (Q diagonal on
+    :data:`gyrover.full.robot.TRACK_STATES`, R on (tau_d, tau_t))."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+    q_lean: float = 100.0
+    q_swing: float = 1.0
+    q_tilt: float = 1.0
+    q_yaw: float = 10.0
+    q_rate: float = 1.0
+    q_wheel: float = 10.0
+    q_tilt_rate: float = 1.0
+    r_drive: float = 1.0
+    r_tilt: float = 1.0
+    c_design: float = 0.01  #: yaw friction assumed in the design model [N m s/rad]
+
+
+def tracking_schedule(fp: FullParams, w: TrackGains | None = None) -> np.ndarray:
+    """Gain schedule of the balance-and-steer loop on the wheel-rate grid of
+    :mod:`gyrover.full.robot`: per grid point the LQR gain (2 x 8) about straight upright
+    rolling at that rate, and the steady-turn sensitivities (beta, theta, beta_a, tau_d,
+    tau_t per unit yaw rate; least-squares solution of the linearised equilibrium).
+
+    The design model has a small yaw friction ``c_design`` (at least the robot's): without
+    it the vertical angular momentum is an uncontrollable mode at eigenvalue 0 and the
+    Riccati equation has no stabilising solution; it also keeps the loop stable when the
+    contact does dissipate (``tests/test_full_robot.py``).
+    """
+    import control
+
+    from .linearize import linearize_full
+    from .robot import SCHED_LO, SCHED_N, SCHED_STEP, SCHED_STRIDE, TRACK_STATES
+
+    w = w or TrackGains()
+    design = fp.replace(c_yaw=max(fp.c_yaw, w.c_design), tilt_locked=False)
+    Q = np.diag([w.q_lean, w.q_swing, w.q_tilt, w.q_yaw, w.q_rate, w.q_wheel, w.q_rate,
+                 w.q_tilt_rate])
+    R = np.diag([w.r_drive, w.r_tilt])
+    out = np.zeros((SCHED_N, SCHED_STRIDE))
+    for k in range(SCHED_N):
+        om = SCHED_LO + k * SCHED_STEP
+        sys = linearize_full(design, {"gamma_dot": om}, inputs=("tau_d", "tau_t"))
+        idx = [sys.state_labels.index(n) for n in TRACK_STATES]
+        A, B = sys.A[np.ix_(idx, idx)], sys.B[idx]
+        K, _, _ = control.lqr(A, B, Q, R)
+        rows = [3, 4, 5, 6, 7]  # accelerations of alpha, beta, gamma, theta, beta_a
+        Mss = np.column_stack([A[rows][:, 0], A[rows][:, 1], A[rows][:, 2], B[rows]])
+        sens = np.linalg.lstsq(Mss, -A[rows][:, 3], rcond=None)[0]
+        out[k, :2 * len(TRACK_STATES)] = np.asarray(K).ravel()
+        out[k, 2 * len(TRACK_STATES):] = sens
+    return out
 
 
 def closed_loop_eigenvalues(fp: FullParams, K: np.ndarray) -> np.ndarray:

@@ -31,9 +31,10 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba.extending import overload
 
 from .._jit import kernel
-from ..model import sincos_k
+from ..model import accelerations_s_k, sincos_k
 from ..sim import Robot
 from .derivation import PARAM_SYMBOLS
 from .model import N_MECH, S_BA, S_BAD, S_GAD, S_TH, S_THD, mech_deriv_k, mech_deriv_locked_k
@@ -43,11 +44,25 @@ __all__ = ["HP_NAMES", "STATE_NAMES", "LQR_STATES", "build_full_robot", "hp_vect
            "S_TAU_D", "S_TAU_T", "N_STATE", "ONBOARD"]
 
 S_TAU_D, S_TAU_T = N_MECH, N_MECH + 1
-N_STATE = N_MECH + 2
+#: references of the tracking loop for torque-kind laws: integrated alpha_ddot, gamma_ddot
+S_AREF, S_GREF = N_MECH + 2, N_MECH + 3
+N_STATE = N_MECH + 4
 STATE_NAMES: tuple[str, ...] = (
     "x", "y", "alpha", "beta", "gamma", "alpha_dot", "beta_dot", "gamma_dot",
     "theta", "beta_a", "gamma_a", "theta_dot", "beta_a_dot", "gamma_a_dot", "tau_d", "tau_t",
+    "alpha_dot_ref", "gamma_dot_ref",
 )
+#: States of the tracking loop (deviations from the steady turn at the commanded rates).
+TRACK_STATES: tuple[str, ...] = (
+    "beta", "theta", "beta_a", "alpha_dot", "beta_dot", "gamma_dot", "theta_dot", "beta_a_dot",
+)
+_TRACK_IDX = (3, S_TH, S_BA, 5, 6, 7, S_THD, S_BAD)
+N_TRACK = len(TRACK_STATES)
+#: wheel-rate grid of the gain schedule [rad/s]
+SCHED_LO, SCHED_STEP, SCHED_N = -20.0, 2.0, 21
+#: per grid point: K (2 x N_TRACK), then the steady-turn sensitivities per unit yaw rate
+#: of (beta, theta, beta_a, tau_d, tau_t)
+SCHED_STRIDE = 2 * N_TRACK + 5
 #: States of the standstill LQR, in the order of the columns of K (deviations from
 #: beta = pi/2, gamma = gamma_ref, theta = 0, beta_a = beta_a_ref, zero rates).
 LQR_STATES: tuple[str, ...] = (
@@ -62,6 +77,9 @@ HP_NAMES: tuple[str, ...] = (
     "tilt_torque_max", "tilt_rate_max", "tilt_max", "mu", "k_tilt", "k_center", "k_yaw",
     "k_wheel", "h_comp", "J_disk", "M11_disk", "gamma_ref", "beta_a_ref", "tilt_servo",
     *(f"K_{i}_{j}" for i in ("d", "t") for j in range(len(LQR_STATES))),
+    "yaw_rate_max", "yaw_accel_max", "wheel_accel_max", "period",
+    "disk_m", "disk_R", "disk_Ix", "disk_Iz", "disk_g",
+    *(f"sched_{k}_{j}" for k in range(SCHED_N) for j in range(SCHED_STRIDE)),
 )
 _I = {n: i for i, n in enumerate(HP_NAMES)}
 H_RATE, H_SPIN_GAIN, H_SPIN_ON, H_SPIN_MAX = (_I["flywheel_rate"], _I["spin_gain"],
@@ -74,6 +92,9 @@ H_HCOMP, H_JDISK, H_M11, H_GREF, H_BAREF = (_I["h_comp"], _I["J_disk"], _I["M11_
                                             _I["gamma_ref"], _I["beta_a_ref"])
 H_KD0, H_KT0 = _I["K_d_0"], _I["K_t_0"]
 H_SERVO = _I["tilt_servo"]
+H_PERIOD, H_DISK = _I["period"], _I["disk_m"]
+H_YMAX, H_YACC, H_WACC = _I["yaw_rate_max"], _I["yaw_accel_max"], _I["wheel_accel_max"]
+H_SCHED = _I["sched_0_0"]
 H_IZF = PARAM_SYMBOLS.index("Iz_f")
 N_LQR = len(LQR_STATES)
 N_HP = len(HP_NAMES)
@@ -107,6 +128,8 @@ def deriv_full(pp, hp, s, u, ds):
     mech_deriv_k(hp, s, s[S_TAU_D], tilt_torque_k(hp, s), spin_torque_k(hp, s), ds)
     ds[S_TAU_D] = 0.0 * s[S_TAU_D]
     ds[S_TAU_T] = 0.0 * s[S_TAU_T]
+    ds[S_AREF] = 0.0 * s[S_AREF]
+    ds[S_GREF] = 0.0 * s[S_GREF]
 
 
 @kernel
@@ -115,6 +138,8 @@ def deriv_full_locked(pp, hp, s, u, ds):
     mech_deriv_locked_k(hp, s, s[S_TAU_D], 0.0 * s[S_TAU_T], spin_torque_k(hp, s), ds)
     ds[S_TAU_D] = 0.0 * s[S_TAU_D]
     ds[S_TAU_T] = 0.0 * s[S_TAU_T]
+    ds[S_AREF] = 0.0 * s[S_AREF]
+    ds[S_GREF] = 0.0 * s[S_GREF]
 
 
 @kernel
@@ -212,13 +237,99 @@ def onboard_velocity(t, s, u, hp):
     _hold(s, u2, _realise_u1(s, u1, hp), hp)
 
 
+@kernel
+def _track(s, ad_ref, gd_ref, hp):
+    """Balance-and-steer loop: ``u = u_ref - K(Omega) (x - x_ref)`` with K and the
+    steady-turn reference interpolated on the wheel-rate grid at Omega = gamma_dot."""
+    f = (s[7] - SCHED_LO) / SCHED_STEP
+    f = np.minimum(np.maximum(f, 0.0), SCHED_N - 1.000001)
+    k0 = np.floor(f)
+    w = f - k0
+    td = 0.0 * s[3]
+    tt = 0.0 * s[3]
+    for j in range(N_TRACK):
+        # reference of state j (per unit yaw rate for beta, theta, beta_a)
+        ref = 0.0 * s[3]
+        if j < 3:
+            ref = _sched(hp, k0, w, 2 * N_TRACK + j) * ad_ref
+        elif j == 3:
+            ref = ad_ref
+        elif j == 5:
+            ref = gd_ref
+        x = s[_TRACK_IDX[j]] - ref
+        if j == 0:
+            x = x - _HALF_PI
+        td = td - _sched(hp, k0, w, j) * x
+        tt = tt - _sched(hp, k0, w, N_TRACK + j) * x
+    td = td + _sched(hp, k0, w, 2 * N_TRACK + 3) * ad_ref
+    tt = tt + _sched(hp, k0, w, 2 * N_TRACK + 4) * ad_ref
+    _hold(s, td, tt, hp)
+
+
+@kernel
+def _sched(hp, k0, w, j):
+    """Entry j of the schedule, interpolated linearly between grid points k0, k0 + 1."""
+    i0 = H_SCHED + k0 * SCHED_STRIDE + j
+    return _take(hp, i0) * (1.0 - w) + _take(hp, i0 + SCHED_STRIDE) * w
+
+
+def _take(hp, i):
+    """``hp[i]`` for an index i held as a float: per run in numpy (hp (n_hp, N), i (N,)
+    or scalar), a scalar load under numba (see the overload below)."""
+    i = np.asarray(i).astype(np.int64)
+    if hp.ndim == 1:
+        return hp[i]
+    return hp[np.broadcast_to(i, hp.shape[1:]), np.arange(hp.shape[1])]
+
+
+@overload(_take)
+def _take_nb(hp, i):
+    def impl(hp, i):
+        return hp[int(i)]
+
+    return impl
+
+
+@kernel
+def _slew(s, ad_cmd, gd_cmd, hp):
+    """Move the held references towards the commands at the slew limits; yaw rate
+    reference within +-yaw_rate_max."""
+    dt = hp[H_PERIOD]
+    a = s[S_AREF] + _clip(ad_cmd - s[S_AREF], hp[H_YACC] * dt)
+    s[S_AREF] = _clip(a, hp[H_YMAX])
+    s[S_GREF] = s[S_GREF] + _clip(gd_cmd - s[S_GREF], hp[H_WACC] * dt)
+
+
+@kernel
+def onboard_track(t, s, u, hp):
+    """Realise eq. (18)'s rate commands (alpha_dot*, gamma_dot*) = u by the gain-scheduled
+    balance-and-steer loop (:func:`_track`), through slew-limited references."""
+    _slew(s, u[0], u[1], hp)
+    _track(s, s[S_AREF], s[S_GREF], hp)
+
+
+@kernel
+def onboard_track_torque(t, s, u, hp):
+    """Realise eq. (1)'s torques (u1, u2): the disk model's accelerations (alpha_ddot,
+    gamma_ddot) under them, integrated into rate references, tracked by :func:`_track`."""
+    sb, cb = sincos_k(s[3])
+    aa, bb, gg = accelerations_s_k(hp[H_DISK], hp[H_DISK + 1], hp[H_DISK + 2],
+                                   hp[H_DISK + 3], hp[H_DISK + 4], sb, cb, s[5], s[6],
+                                   s[7] - 0.0, u[0], u[1])
+    dt = hp[H_PERIOD]
+    _slew(s, s[S_AREF] + aa * dt, s[S_GREF] + gg * dt, hp)
+    _track(s, s[S_AREF], s[S_GREF], hp)
+
+
 ONBOARD = {"none": onboard_none, "lqr": onboard_lqr, "nonlinear": onboard_nonlinear,
-           "torque": onboard_torque, "velocity": onboard_velocity}
+           "torque": onboard_torque, "velocity": onboard_velocity, "track": onboard_track,
+           "track-torque": onboard_track_torque}
 
 
 def hp_vector(fp: FullParams, *, spin_on: bool = True, h_comp: bool = False,
               K: np.ndarray | None = None, gamma_ref: float = 0.0,
-              tilt_servo: bool = False) -> np.ndarray:
+              tilt_servo: bool = False, period: float = 1e-3,
+              schedule: np.ndarray | None = None) -> np.ndarray:
     """The hardware vector of :data:`HP_NAMES` for the robot ``fp``."""
     hp = np.zeros(N_HP)
     hp[:len(PARAM_SYMBOLS)] = fp.vector()
@@ -232,6 +343,9 @@ def hp_vector(fp: FullParams, *, spin_on: bool = True, h_comp: bool = False,
         "k_wheel": fp.k_wheel, "h_comp": 1.0 if h_comp else 0.0,
         "J_disk": dp.Iz + dp.m * dp.R**2, "M11_disk": dp.Ix, "gamma_ref": gamma_ref,
         "beta_a_ref": fp.beta_a0, "tilt_servo": 1.0 if tilt_servo else 0.0,
+        "yaw_rate_max": fp.yaw_rate_max, "yaw_accel_max": fp.yaw_accel_max,
+        "wheel_accel_max": fp.wheel_accel_max, "period": period,
+        "disk_m": dp.m, "disk_R": dp.R, "disk_Ix": dp.Ix, "disk_Iz": dp.Iz, "disk_g": dp.g,
     }
     for k, v in vals.items():
         hp[_I[k]] = v
@@ -241,12 +355,18 @@ def hp_vector(fp: FullParams, *, spin_on: bool = True, h_comp: bool = False,
             raise ValueError(f"K must have shape (2, {N_LQR}), got {K.shape}")
         hp[H_KD0:H_KD0 + N_LQR] = K[0]
         hp[H_KT0:H_KT0 + N_LQR] = K[1]
+    if schedule is not None:
+        schedule = np.asarray(schedule, dtype=float)
+        if schedule.shape != (SCHED_N, SCHED_STRIDE):
+            raise ValueError(f"schedule must have shape ({SCHED_N}, {SCHED_STRIDE})")
+        hp[H_SCHED:] = schedule.ravel()
     return hp
 
 
 def build_full_robot(fp: FullParams, onboard: str, *, kind: str = "torque",
                      h_comp: bool = False, K: np.ndarray | None = None,
-                     gamma_ref: float = 0.0) -> Robot:
+                     gamma_ref: float = 0.0, period: float = 1e-3,
+                     schedule: np.ndarray | None = None) -> Robot:
     """The full robot as a :class:`gyrover.sim.Robot` (n_state 16).
 
     ``onboard``: a key of :data:`ONBOARD`; ``kind``: the commands the outer controller
@@ -256,8 +376,11 @@ def build_full_robot(fp: FullParams, onboard: str, *, kind: str = "torque",
         raise ValueError(f"unknown on-board loop {onboard!r} (choose from {', '.join(ONBOARD)})")
     if onboard in ("lqr", "nonlinear") and K is None:
         raise ValueError(f"on-board loop {onboard!r} needs the gain K")
+    if onboard in ("track", "track-torque") and schedule is None:
+        raise ValueError(f"on-board loop {onboard!r} needs the gain schedule")
     hp = hp_vector(fp, spin_on=onboard != "none", h_comp=h_comp, K=K, gamma_ref=gamma_ref,
-                   tilt_servo=onboard in ("torque", "velocity"))
+                   tilt_servo=onboard in ("torque", "velocity"), period=period,
+                   schedule=schedule)
     deriv = deriv_full_locked if fp.tilt_locked else deriv_full
     return Robot(f"full/{onboard}", kind, deriv, on_sample=ONBOARD[onboard],
                  observe=observe_full, hp=hp, n_state=N_STATE, continuous_ok=False)
@@ -270,6 +393,8 @@ def initial_state(fp: FullParams, s8: np.ndarray) -> np.ndarray:
     s[..., :8] = s8
     s[..., S_BA] = fp.beta_a0
     s[..., S_GAD] = fp.flywheel_rate
+    s[..., S_AREF] = s8[..., 5]
+    s[..., S_GREF] = s8[..., 7]
     return s
 
 
