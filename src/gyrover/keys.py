@@ -58,7 +58,10 @@ def _full_robot_rows() -> list[str]:
            "| `theta0` | 0 | initial mechanism swing theta [rad] |",
            "| `theta_dot0` | 0 | initial swing rate [rad/s] |",
            "| `beta_a_dot0` | 0 | initial flywheel tilt rate [rad/s] |",
-           "| `h_comp` | 0 | 1: the disk laws see gamma_dot + h / (Iz + m R^2) |"]
+           "| `h_comp` | 0 | 1: the disk laws see gamma_dot + h / (Iz + m R^2) |",
+           "| `inner_loop` | `track` | how the disk laws drive the full robot: `track` "
+           "(gain-scheduled balance-and-steer loop) or `direct` (u1 by the tilt's "
+           "gyroscopic reaction) |"]
     out += _model_rows(FullParams)
     out.append("")
     return out

@@ -5,7 +5,9 @@ Keys: the disk's initial state (``x0 .. gamma_dot0``) plus ``theta0``,
 ``theta_dot0``, ``beta_a_dot0`` (``beta_a0`` is a robot key); the simulation settings
 (``max_step`` defaults to 2.5e-4 s here: the gimbal's nutation is fast); every field of
 :class:`gyrover.full.params.FullParams`; the controller's gains; the task's keys;
-``h_comp`` (1: the disk laws see ``gamma_dot + h / (Iz + m R^2)``). The disk model's
+``h_comp`` (1: the disk laws see ``gamma_dot + h / (Iz + m R^2)``); ``inner_loop``
+(``track``: the gain-scheduled balance-and-steer loop; ``direct``: u1 by the tilt's
+gyroscopic reaction, u2 or the rate loops by the drive). The disk model's
 ``m, Ix, Iz`` are not keys of the full robot (its masses and inertias are per body).
 """
 
@@ -36,7 +38,7 @@ __all__ = ["FullScenario", "load_full_scenario", "run_full", "FULL_STATE_KEYS", 
            "FULL_MAX_STEP"]
 
 FULL_STATE_KEYS: tuple[str, ...] = ("theta0", "theta_dot0", "beta_a_dot0")
-EXTRA_KEYS: dict = {"h_comp": 0.0}
+EXTRA_KEYS: dict = {"h_comp": 0.0, "inner_loop": "track"}
 FULL_MAX_STEP = 2.5e-4
 
 
@@ -53,6 +55,7 @@ class FullScenario:
     h_comp: bool
     K: np.ndarray | None
     values: dict = field(default_factory=dict)
+    schedule: np.ndarray | None = None
 
 
 def load_full_scenario(task: str, controller: str = "paper", *, file: str | Path | None = None,
@@ -152,7 +155,10 @@ def load_full_scenario(task: str, controller: str = "paper", *, file: str | Path
         raise ScenarioError(str(e)) from None
     s0 = initial_state(fp, np.array([st[k] for k in STATE_KEYS]))
     s0[S_TH], s0[S_THD], s0[S_BAD] = st["theta0"], st["theta_dot0"], st["beta_a_dot0"]
-    K = None
+    inner = str(raw.get("inner_loop", "track")).strip()
+    if inner not in ("track", "direct"):
+        raise ScenarioError(f"inner_loop: expected track or direct, got {inner!r}")
+    K = schedule = None
     if controller in ("lqr", "nonlinear"):
         from .control import lqr_gain
 
@@ -163,17 +169,27 @@ def load_full_scenario(task: str, controller: str = "paper", *, file: str | Path
         onboard = controller
     elif controller == "none":
         onboard = "none"
+    elif inner == "direct":
+        onboard = ctrl.plant  # torque (eq. 1) or velocity (eq. 18) commands, tilt realised
     else:
-        onboard = ctrl.plant  # torque (eq. 1) or velocity (eq. 18) commands
+        from .control import tracking_schedule
+
+        if fp.tilt_locked:
+            raise ScenarioError("inner_loop = track steers by the flywheel tilt: tilt_locked "
+                                "must be false")
+        schedule = tracking_schedule(fp)
+        onboard = "track-torque" if ctrl.plant == "torque" else "track"
     values = {**st, **sim.model_dump(), **fp.model_dump(), **gains.model_dump(), **tvals,
-              "h_comp": h_comp, "realism": "ideal"}
-    return FullScenario(tspec, ctrl, fp, gains, sim, s0, ref, onboard, bool(h_comp), K, values)
+              "h_comp": h_comp, "inner_loop": inner, "realism": "ideal"}
+    return FullScenario(tspec, ctrl, fp, gains, sim, s0, ref, onboard, bool(h_comp), K, values,
+                        schedule)
 
 
 def simulate_scenario(sc: FullScenario) -> FullResult:
     """Run a resolved full-robot scenario."""
     rb = build_full_robot(sc.params, sc.onboard, kind=sc.controller.plant, h_comp=sc.h_comp,
-                          K=sc.K, gamma_ref=float(sc.s0[4]))
+                          K=sc.K, gamma_ref=float(sc.s0[4]), period=sc.sim.control_period,
+                          schedule=sc.schedule)
     s = sc.sim
     return simulate_full(
         sc.controller, rb, sc.s0, ctrl_params=sc.params.disk_params().as_array(),

@@ -1,0 +1,167 @@
+"""The simplified model vs the full robot: the paper's starts on both, and the
+standstill region of attraction against the flywheel's momentum.
+
+``python -m gyrover.full.compare [--quick]`` prints both tables as Markdown (the numbers
+in ``docs/full-robot.md`` come from it); :func:`full_robot_section` is the report's
+section.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+
+import numpy as np
+
+from ..report import Section
+from .params import FullParams
+
+__all__ = ["compare_starts", "standstill_roa", "full_robot_section", "CASES"]
+
+#: (task, controller) on the paper's starts (the tasks' default starts; Figs. 8-13)
+CASES: tuple[tuple[str, str], ...] = (
+    ("balance", "paper"), ("balance", "improved"), ("position", "paper"),
+    ("position", "improved"), ("line", "paper"), ("line", "improved"),
+)
+#: how the full robot realises the disk laws: (label, inner_loop, h_comp)
+VARIANTS: tuple[tuple[str, str, float], ...] = (
+    ("full, direct tilt", "direct", 0.0), ("full, track", "track", 0.0),
+    ("full, track + h", "track", 1.0),
+)
+
+
+def _xy_distance(t_a, xy_a, t_b, xy_b) -> float:
+    """Largest distance between two contact paths over their common time span."""
+    T = min(t_a[-1], t_b[-1])
+    ts = np.linspace(0.0, T, 200)
+    d = [np.hypot(np.interp(ts, t_a, xy_a[:, 0]) - np.interp(ts, t_b, xy_b[:, 0]),
+                  np.interp(ts, t_a, xy_a[:, 1]) - np.interp(ts, t_b, xy_b[:, 1]))]
+    return float(np.max(d))
+
+
+def compare_starts(quick: bool = False) -> list[list]:
+    """One row per (case, robot): end, final lean error, goal reached, distance of the
+    contact path from the disk's."""
+    from ..run import run_scenario
+    from ..scenario import load_scenario
+    from .run import load_full_scenario, run_full
+
+    rows = []
+    for task, name in CASES:
+        T = (10.0 if quick else 15.0) if task == "balance" else (20.0 if quick else 40.0)
+        disk = run_scenario(load_scenario(task, name, overrides={"duration": T}))
+        ds = disk.summary
+        t_d = disk.result.t
+        xy_d = np.column_stack([disk.result["x"], disk.result["y"]])
+        rows.append([task, name, "disk", "fell" if ds["fell"] else "ran", ds["final_lean_error"],
+                     ds.get("time_to_goal"), ds.get("final_distance_to_goal"), 0.0])
+        for label, inner, hc in VARIANTS:
+            sc = load_full_scenario(task, name, overrides={"duration": T, "inner_loop": inner,
+                                                           "h_comp": hc})
+            out = run_full(sc)
+            s = out.summary
+            r = out.result
+            xy = np.column_stack([r.column("x"), r.column("y")])
+            rows.append([task, name, label, s["end_reason"] if s["fell"] else "ran",
+                         s["final_lean_error"], s.get("time_to_goal"),
+                         s.get("final_distance_to_goal"),
+                         _xy_distance(t_d, xy_d, r.column("t"), xy)])
+    return rows
+
+
+def standstill_roa(quick: bool = False) -> tuple[list[float], list[list]]:
+    """Largest initial lean from which each standstill law settles (|beta - pi/2| < 0.01
+    rad after 10 s, no end of run), against the flywheel's momentum h."""
+    from ..control import get_controller
+    from .control import lqr_gain
+    from .robot import build_full_robot, initial_state
+    from .sim import simulate_full
+
+    base = FullParams()
+    leans = list(np.round(np.arange(0.05, 0.91 if not quick else 0.61, 0.05), 2))
+    rows = []
+    factors = (0.5, 1.0, 2.0, 4.0) if not quick else (0.5, 1.0, 2.0)
+    for f in factors:
+        fp = base.replace(flywheel_rate=base.flywheel_rate * f)
+        K = lqr_gain(fp)
+        row = [fp.h, fp.h / math.sqrt(fp.m * fp.g * fp.R * fp.A_prime)]
+        for law in ("lqr", "nonlinear"):
+            rb = build_full_robot(fp, law, K=K)
+            s0 = initial_state(fp, np.array([[0, 0, 0, math.pi / 2 + e, 0, 0, 0, 0.0]
+                                             for e in leans]))
+            r = simulate_full(get_controller("stand", law), rb, s0,
+                              ctrl_params=fp.disk_params().as_array(), duration=10.0,
+                              record_period=None)
+            ok = (r.status == 0) & (np.abs(r.final_state[:, 3] - math.pi / 2) < 0.01)
+            # the region is the largest e with every smaller one settling too
+            best = 0.0
+            for e, good in zip(leans, ok, strict=True):
+                if not good:
+                    break
+                best = e
+            why = "" if ok.all() else r.reason[int(np.argmin(ok))]
+            row += [best, why]
+        rows.append(row)
+    return leans, rows
+
+
+START_HEADERS = ["task", "controller", "robot", "end", "final β−π/2 [rad]",
+                 "time to goal [s]", "final distance [m]", "max path distance from disk [m]"]
+ROA_HEADERS = ["h [N m s]", "h / sqrt(m g R A')", "LQR: largest lean [rad]", "LQR stops by",
+               "nonlinear: largest lean [rad]", "nonlinear stops by"]
+
+
+def full_robot_section(out=None, quick: bool = False, progress=None) -> Section:
+    """Report section "the simplified model vs the full robot"."""
+    sec = Section("The simplified model vs the full robot")
+    rows = compare_starts(quick)
+    if progress:
+        progress()
+    leans, roa = standstill_roa(quick)
+    if progress:
+        progress()
+    p = FullParams()
+    sec.text(
+        "The full robot (docs/full-robot.md): wheel, pendulum mechanism and tilting "
+        f"flywheel, {p.m:g} kg in all, flywheel momentum h = {p.h:g} N m s. The disk laws "
+        "drive it through an inner loop: `direct` realises the steering torque u1 by the "
+        "tilt's gyroscopic reaction -h beta_a_dot cos(beta_a) and u2 (or the rate loops) by "
+        "the drive; `track` is the gain-scheduled balance-and-steer loop (LQR about upright "
+        "rolling, slew- and rate-limited references); `+ h` gives the laws gamma_dot + "
+        "h / (Iz + m R^2) in place of gamma_dot. Same starts as the disk runs (the tasks' "
+        "defaults, the paper's Figs. 8-13). Regenerate: `python -m gyrover.full.compare`.")
+    sec.table(START_HEADERS, rows)
+    sec.text(
+        "Standstill balance (task `stand`): the largest initial lean (rates zero) from "
+        f"which the LQR and the nonlinear law settle (|beta - pi/2| < 0.01 rad after 10 s, "
+        f"leans tried {leans[0]:g}..{leans[-1]:g} rad), against the flywheel momentum; "
+        "each LQR is designed for its h.")
+    sec.table(ROA_HEADERS, roa)
+    return sec
+
+
+def _md(headers, rows) -> str:
+    def f(v):
+        if v is None:
+            return "—"
+        if isinstance(v, float):
+            return f"{v:.4g}"
+        return str(v)
+
+    out = ["| " + " | ".join(headers) + " |", "|" + "---|" * len(headers)]
+    out += ["| " + " | ".join(f(v) for v in r) + " |" for r in rows]
+    return "\n".join(out)
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    quick = "--quick" in argv
+    print(_md(START_HEADERS, compare_starts(quick)))
+    print()
+    leans, roa = standstill_roa(quick)
+    print(_md(ROA_HEADERS, roa))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
