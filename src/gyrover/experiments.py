@@ -360,6 +360,10 @@ def reproduce(out: Path, quick: bool = False) -> Path:
     sections = [(balance_section, 3), (partial(tracking_section, "position"), 3),
                 (partial(tracking_section, "line"), 3), (route_section, 1),
                 (realism_section, 3), (robustness_section, 3), (roa_section, 3)]
+    if not quick:  # the full robot compiles an engine per law and loop (minutes, once)
+        from .full.compare import full_robot_section
+
+        sections.append((full_robot_section, 2))
     combos = [("balance", "paper", "ideal"), ("route", "improved", "ideal")]
     for t, names in REALISM_CONTROLLERS.items():
         combos += [(t, n, r) for n in names for r in ("ideal", "paper")]

@@ -2,8 +2,8 @@
 standstill region of attraction against the flywheel's momentum.
 
 ``python -m gyrover.full.compare [--quick]`` prints both tables as Markdown (the numbers
-in ``docs/full-robot.md`` come from it); :func:`full_robot_section` is the report's
-section.
+in ``docs/full-robot.md`` come from it; ``--numbers`` prints the other figures quoted
+there); :func:`full_robot_section` is the report's section.
 """
 
 from __future__ import annotations
@@ -153,8 +153,42 @@ def _md(headers, rows) -> str:
     return "\n".join(out)
 
 
+def side_numbers() -> dict:
+    """Figures quoted in docs/full-robot.md: the drive torque Prop. 1 needs on the default
+    disk from the balance start, the standstill threshold of the default (pendulum-offset)
+    bodies with the tilt locked (bisection on the eigenvalues), and the closed forms."""
+    from ..run import run_scenario
+    from ..scenario import load_scenario
+    from .linearize import linearize_full
+
+    out = {}
+    for name in ("paper", "improved"):
+        r = run_scenario(load_scenario("balance", name, overrides={"duration": 15.0})).result
+        out[f"disk balance/{name}: max |u2| [N m]"] = float(np.abs(r["u2"]).max())
+    p0 = FullParams(tilt_locked=True)
+
+    def stable(h):
+        sys_ = linearize_full(p0.replace(flywheel_rate=h / p0.Iz_f))
+        return np.linalg.eigvals(sys_.A).real.max() < 1e-9
+
+    lo, hi = 0.01, 3.0
+    for _ in range(40):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (lo, mid) if stable(mid) else (mid, hi)
+    out["standstill threshold h, default bodies, tilt locked [N m s]"] = hi
+    out["sqrt(m g R A') [N m s]"] = math.sqrt(p0.m * p0.g * p0.R * p0.A_prime)
+    out["sqrt(g (m R - m_i l_i - m_f l_f) A') [N m s]"] = math.sqrt(p0.mgl * p0.A_prime)
+    out["pendulum bound (m_i l_i + m_f l_f) g [N m]"] = (p0.m_i * p0.l_i
+                                                         + p0.m_f * p0.l_f) * p0.g
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
+    if "--numbers" in argv:
+        for k, v in side_numbers().items():
+            print(f"{k}: {v:.4g}")
+        return 0
     quick = "--quick" in argv
     print(_md(START_HEADERS, compare_starts(quick)))
     print()
