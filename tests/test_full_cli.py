@@ -79,3 +79,9 @@ def test_bad_input(capsys, args, match):
     assert code == 2
     assert len(err.strip().splitlines()) == 1
     assert match in err
+
+
+def test_bad_inner_loop(capsys):
+    code, out, err = run_cli(capsys, "run", "position", "--robot", "full", "--set",
+                             "inner_loop=fast")
+    assert code == 2 and "inner_loop" in err and len(err.strip().splitlines()) == 1

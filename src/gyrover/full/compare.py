@@ -180,6 +180,21 @@ def side_numbers() -> dict:
     out["sqrt(g (m R - m_i l_i - m_f l_f) A') [N m s]"] = math.sqrt(p0.mgl * p0.A_prime)
     out["pendulum bound (m_i l_i + m_f l_f) g [N m]"] = (p0.m_i * p0.l_i
                                                          + p0.m_f * p0.l_f) * p0.g
+    # self-righting from the side (beta = 0.3 rad), static and reaction-impulse budgets
+    b = 0.3
+    moment = p0.mgl * math.cos(b)
+    t_range = math.sqrt(2.0 * 2.0 * p0.tilt_max * p0.Ix_f / moment)
+    impulse = moment * t_range
+    J_lean = p0.A_prime + p0.m * p0.R**2
+    out["side: gravity moment at beta = 0.3 [N m]"] = moment
+    out["side: time for the gimbal (Ix_f) to cross its range at that torque [s]"] = t_range
+    out["side: lean impulse of that reaction [N m s]"] = impulse
+    out["side: lean inertia A' + m R^2 [kg m^2]"] = J_lean
+    out["side: kinetic energy from the impulse [J]"] = impulse**2 / (2.0 * J_lean)
+    out["side: potential energy to the upright [J]"] = p0.mgl * (1.0 - math.sin(b))
+    out["side: yaw rate for a gyroscopic lean moment equal to gravity's [rad/s]"] = moment / p0.h
+    out["tilt: largest yaw torque h tilt_rate_max [N m]"] = p0.h * p0.tilt_rate_max
+    out["tilt: yaw impulse over the range 2 h tilt_max [N m s]"] = 2 * p0.h * p0.tilt_max
     return out
 
 
