@@ -41,6 +41,20 @@ def test_loop_matches_the_numpy_engine(K):
     assert np.allclose(mine.final_state, ref.final_state, rtol=1e-10, atol=1e-10)
 
 
+def test_full_robot_runs_on_the_disk_engines_numba_engine(K):
+    # the full robot is a gyrover.sim.Robot: the compiled batch engine runs it, bit for
+    # bit as the full robot's own loop (which adds the records and the contact ends)
+    rb = build_full_robot(P, "lqr", K=K)
+    s0 = initial_state(P, np.array([[0, 0, 0, 1.62, 0, 0.1, 0, 0.0],
+                                    [0, 0, 0, 1.52, 0, 0.0, 0.2, 0.5]]))
+    c = get_controller("stand", "lqr")
+    ref = simulate_batch(c, s0, engine="numba", plant_params=P.disk_params().as_array(),
+                         robot=rb, duration=2.0, control_period=1e-3, max_step=2.5e-4)
+    mine = simulate_full(c, rb, s0, ctrl_params=P.disk_params().as_array(), duration=2.0,
+                         record_period=None)
+    assert np.array_equal(mine.final_state, ref.final_state)
+
+
 def test_lqr_closed_loop_is_stable(K):
     ev = closed_loop_eigenvalues(P, K)
     # one eigenvalue stays at 0: the vertical angular momentum, which no internal torque
