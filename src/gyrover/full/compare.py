@@ -3,7 +3,8 @@ standstill region of attraction against the flywheel's momentum.
 
 ``python -m gyrover.full.compare [--quick]`` prints both tables as Markdown (the numbers
 in ``docs/full-robot.md`` come from it; ``--numbers`` prints the other figures quoted
-there); :func:`full_robot_section` is the report's section.
+there; ``--map FILE.png`` adds the standstill ROA map over lean and lean rate);
+:func:`full_robot_section` is the report's section.
 """
 
 from __future__ import annotations
@@ -105,6 +106,50 @@ def standstill_roa(quick: bool = False) -> tuple[list[float], list[list]]:
     return leans, rows
 
 
+def standstill_roa_map(fp: FullParams | None = None, quick: bool = False) -> dict:
+    """Region of attraction of each standstill law on a grid of initial lean error and
+    lean rate (other states at rest): True where the run settles (|beta - pi/2| < 0.01 rad
+    after 10 s, no end of run)."""
+    from ..control import get_controller
+    from .control import lqr_gain
+    from .robot import build_full_robot, initial_state
+    from .sim import simulate_full
+
+    fp = fp or FullParams()
+    n = 9 if quick else 17
+    leans = np.linspace(-0.8, 0.8, n)
+    rates = np.linspace(-3.0, 3.0, n)
+    E, B = np.meshgrid(leans, rates, indexing="ij")
+    s8 = np.zeros((E.size, 8))
+    s8[:, 3] = math.pi / 2 + E.ravel()
+    s8[:, 6] = B.ravel()
+    K = lqr_gain(fp)
+    out = {"leans": leans, "rates": rates}
+    for law in ("lqr", "nonlinear"):
+        rb = build_full_robot(fp, law, K=K)
+        r = simulate_full(get_controller("stand", law), rb, initial_state(fp, s8),
+                          ctrl_params=fp.disk_params().as_array(), duration=10.0,
+                          record_period=None)
+        ok = (r.status == 0) & (np.abs(r.final_state[:, 3] - math.pi / 2) < 0.01)
+        out[law] = ok.reshape(E.shape)
+    return out
+
+
+def _roa_figure(m: dict, path):
+    from .. import plots  # sets the Agg backend first
+
+    plt = plots.plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(9, 4), sharey=True)
+    for ax, law in zip(axes, ("lqr", "nonlinear"), strict=True):
+        ax.imshow(m[law].T, origin="lower", aspect="auto", cmap="Greens", vmin=0, vmax=1.4,
+                  extent=(m["leans"][0], m["leans"][-1], m["rates"][0], m["rates"][-1]))
+        ax.set_title(f"stand / {law}: settles (green)")
+        ax.set_xlabel("β(0) − π/2 [rad]")
+    axes[0].set_ylabel("β̇(0) [rad/s]")
+    return plots.save(fig, path)
+
+
 START_HEADERS = ["task", "controller", "robot", "end", "final β−π/2 [rad]",
                  "time to goal [s]", "final distance [m]", "max path distance from disk [m]"]
 ROA_HEADERS = ["h [N m s]", "h / sqrt(m g R A')", "LQR: largest lean [rad]", "LQR stops by",
@@ -137,6 +182,15 @@ def full_robot_section(out=None, quick: bool = False, progress=None) -> Section:
         f"leans tried {leans[0]:g}..{leans[-1]:g} rad), against the flywheel momentum; "
         "each LQR is designed for its h.")
     sec.table(ROA_HEADERS, roa)
+    if out is not None:
+        from pathlib import Path
+
+        m = standstill_roa_map(quick=quick)
+        f = _roa_figure(m, Path(out) / "full_stand_roa.png")
+        sec.figure(f, "Standstill region of attraction of the LQR and the nonlinear law "
+                      f"(h = {p.h:g} N m s): starts with lean error and lean rate, the rest "
+                      f"at rest; settled: {int(m['lqr'].sum())} (LQR) and "
+                      f"{int(m['nonlinear'].sum())} (nonlinear) of {m['lqr'].size}.")
     return sec
 
 
@@ -209,6 +263,14 @@ def main(argv: list[str] | None = None) -> int:
     print()
     leans, roa = standstill_roa(quick)
     print(_md(ROA_HEADERS, roa))
+    if "--map" in argv:
+        m = standstill_roa_map(quick=quick)
+        print()
+        print(f"standstill ROA map (lean x lean rate, {m['lqr'].size} starts): settled "
+              f"{int(m['lqr'].sum())} (lqr), {int(m['nonlinear'].sum())} (nonlinear)")
+        out = argv[argv.index("--map") + 1] if len(argv) > argv.index("--map") + 1 else None
+        if out:
+            print(f"figure: {_roa_figure(m, out)}")
     return 0
 
 
