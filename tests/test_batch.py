@@ -34,7 +34,9 @@ def starts(task: str, n: int, rng: np.random.Generator) -> np.ndarray:
 
 
 def controllers():
-    return [pytest.param(c, id=f"{c.task}-{c.name}") for c in list_controllers()]
+    # the task stand is the full robot's (its engines: tests/test_full_robot.py)
+    return [pytest.param(c, id=f"{c.task}-{c.name}") for c in list_controllers()
+            if c.extra.get("robot") != "full"]
 
 
 @pytest.mark.parametrize("c", controllers())

@@ -17,6 +17,7 @@ from .scenario import ScenarioError, load_scenario, parse_sets
 __all__ = ["cli", "main"]
 
 TASKS = ("balance", "position", "line", "route", "stand")
+DISK_TASKS = ("balance", "position", "line", "route")  # the studies run the disk model
 
 
 class InputError(click.ClickException):
@@ -156,7 +157,7 @@ def reproduce(out: Path, quick: bool) -> None:
 
 
 @cli.command()
-@click.argument("task", type=click.Choice(TASKS))
+@click.argument("task", type=click.Choice(DISK_TASKS))
 @click.option("--controller", default="improved", show_default=True)
 @click.option("--runs", type=click.IntRange(min=1), default=100, show_default=True)
 @click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True)

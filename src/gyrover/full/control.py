@@ -152,7 +152,8 @@ for _task in ("stand",):
                             extra={"robot": "full"}))
 for _task in ("balance", "position", "line", "route", "stand"):
     register(Controller(task=_task, name="none", plant="torque", gains=NoGains,
-                        law=_zero_law, init=_no_init, describe="no inputs (u = 0)"))
+                        law=_zero_law, init=_no_init, describe="no inputs (u = 0)",
+                        extra={"robot": "full"} if _task == "stand" else {}))
 
 register_task(TaskSpec(
     name="stand",
