@@ -18,6 +18,7 @@ from .tasks import task_names
 __all__ = ["cli", "main"]
 
 TASKS = task_names()
+DISK_TASKS = tuple(t for t in TASKS if t != "stand")  # the studies run the disk model
 
 
 class InputError(click.ClickException):
@@ -35,8 +36,11 @@ def cli() -> None:
 @cli.command()
 @click.argument("task", type=click.Choice(TASKS))
 @click.option("--scenario", type=click.Path(path_type=Path), help="scenario file (TOML)")
-@click.option("--controller", default="paper", show_default=True,
-              help="paper | paper-tanh | improved")
+@click.option("--controller", default=None,
+              help="paper | paper-tanh | improved | none; stand: lqr | nonlinear | none "
+                   "(default: paper; stand: lqr)")
+@click.option("--robot", type=click.Choice(("disk", "full")), default="disk", show_default=True,
+              help="disk: the paper's model (Sec. 3); full: wheel, mechanism and flywheel")
 @click.option("--duration", type=float, help="run length [s]")
 @click.option("--set", "sets", multiple=True, metavar="KEY=VALUE", help="override a key")
 @click.option("--seed", type=int, help="random seed")
@@ -45,11 +49,18 @@ def cli() -> None:
 @click.option("--engine", type=click.Choice(("numba", "numpy")), default="numba",
               show_default=True, help="compiled engine, or the numpy reference loop")
 @click.option("--json", "as_json", is_flag=True, help="print the summary as JSON")
-def run(task, scenario, controller, duration, sets, seed, waypoints, out, engine,
+def run(task, scenario, controller, robot, duration, sets, seed, waypoints, out, engine,
         as_json) -> None:
     """Simulate one run of TASK and summarise it."""
     from .run import run_scenario, write_outputs
 
+    if controller is None:
+        controller = "lqr" if task == "stand" else "paper"
+    if task == "stand" and robot == "disk":
+        raise InputError("task stand needs --robot full (the disk model has no flywheel)")
+    if robot == "full":
+        _run_full(task, scenario, controller, duration, sets, seed, waypoints, out, as_json)
+        return
     try:
         overrides: dict = parse_sets(list(sets))
         if duration is not None:
@@ -65,6 +76,33 @@ def run(task, scenario, controller, duration, sets, seed, waypoints, out, engine
     if out is not None:
         try:
             write_outputs(result, out)
+        except OSError as e:
+            raise InputError(f"cannot write to {str(out)!r}: {e.strerror or e}") from None
+    if as_json:
+        click.echo(dumps(result.summary))
+    else:
+        _print_summary(result.summary)
+
+
+def _run_full(task, scenario, controller, duration, sets, seed, waypoints, out,
+              as_json) -> None:
+    from .full.run import load_full_scenario, run_full, write_full_outputs
+
+    try:
+        overrides: dict = parse_sets(list(sets))
+        if duration is not None:
+            overrides["duration"] = duration
+        if seed is not None:
+            overrides["seed"] = seed
+        if waypoints is not None:
+            overrides["waypoints"] = waypoints
+        sc = load_full_scenario(task, controller, file=scenario, overrides=overrides)
+    except ScenarioError as e:
+        raise InputError(str(e)) from None
+    result = run_full(sc)
+    if out is not None:
+        try:
+            write_full_outputs(result, out)
         except OSError as e:
             raise InputError(f"cannot write to {str(out)!r}: {e.strerror or e}") from None
     if as_json:
@@ -107,7 +145,7 @@ def reproduce(out: Path, quick: bool) -> None:
 
 
 @cli.command()
-@click.argument("task", type=click.Choice(TASKS))
+@click.argument("task", type=click.Choice(DISK_TASKS))
 @click.option("--controller", default="improved", show_default=True)
 @click.option("--runs", type=click.IntRange(min=1), default=100, show_default=True)
 @click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True)

@@ -410,6 +410,10 @@ def reproduce(out: Path, quick: bool = False) -> Path:
                 (partial(tracking_section, "line"), 3), (turn_section, 1), (route_section, 1),
                 (realism_section, 3), (robustness_section, 3), (roa_section, 3),
                 (lqr_section, 1)]
+    if not quick:  # the full robot compiles an engine per law and loop (minutes, once)
+        from .full.compare import full_robot_section
+
+        sections.append((full_robot_section, 2))
     combos = [("balance", "paper", "ideal"), ("route", "improved", "ideal"),
               ("balance", "lqr", "ideal"), ("balance", "lqr", "paper")]
     for t, names in REALISM_CONTROLLERS.items():

@@ -1,4 +1,5 @@
-"""Tasks: what a run is asked to do, one module each (balance, position, line, route).
+"""Tasks: what a run is asked to do, one module each (balance, position, line, route, and
+stand for the full robot).
 
 The registry :data:`TASKS` is explicit: a task is added by writing its module and one
 entry here. See :class:`~gyrover.tasks.base.TaskSpec` for what a task defines, its
@@ -7,14 +8,14 @@ success criterion included.
 
 from __future__ import annotations
 
-from . import balance, line, position, route
+from . import balance, line, position, route, stand
 from .base import GOAL_TOLERANCE, LEAN_TOLERANCE, TaskSpec
 
 __all__ = ["TaskSpec", "TASKS", "get_task", "task_names", "GOAL_TOLERANCE", "LEAN_TOLERANCE"]
 
 #: Every task, by name.
 TASKS: dict[str, TaskSpec] = {t.name: t for t in (balance.TASK, position.TASK, line.TASK,
-                                                  route.TASK)}
+                                                  route.TASK, stand.TASK)}
 
 
 def task_names() -> tuple[str, ...]:

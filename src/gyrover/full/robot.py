@@ -1,0 +1,402 @@
+"""The full robot as a :class:`gyrover.sim.Robot`: plant, motors and on-board loops.
+
+Full state (:data:`STATE_NAMES`, 16 components): the 14 mechanical states of
+:data:`gyrover.full.model.FULL_STATE_NAMES` then the held motor commands ``tau_d``
+(drive) and ``tau_t`` (tilt) written by the on-board loop at every control sample. The
+spin motor is an analogue speed servo inside ``deriv``: ``tau_s = clip(spin_gain
+(flywheel_rate - gamma_a_dot), spin_torque_max)``.
+
+Hardware vector ``hp`` (:data:`HP_NAMES`): the 14 kernel parameters first (so ``hp``
+*is* the plant's parameter vector for the generated kernels), then motors, loop gains
+and the standstill LQR gain (``K``, 2 x 9, on the deviations of :data:`LQR_STATES`).
+
+On-board loops (``on_sample`` kernels), one per way of driving the robot:
+
+* :func:`onboard_none`: no tilt or drive torque (``--controller none``);
+* :func:`onboard_lqr`: standstill balance, ``(tau_d, tau_t) = -K dx``;
+* :func:`onboard_nonlinear`: standstill balance by a nonlinear law (see its docstring);
+* :func:`onboard_torque`: realises the disk model's torques (u1, u2) of eq. (1): u1, a
+  torque about the vertical, by the tilt's gyroscopic reaction ``-h beta_a_dot
+  cos(beta_a)`` (a tilt-rate command and a tilt-rate servo); u2 by the drive motor;
+* :func:`onboard_velocity`: realises the rate commands of eq. (18) with yaw-rate and
+  wheel-rate loops feeding :func:`onboard_torque`'s realisation.
+
+The controller sees the disk's 8 states (``observe``), exact; with ``h_comp = 1`` the
+wheel rate it sees is ``gamma_dot + h / (Iz + m R^2)`` (the flywheel's momentum
+accounted for in the disk laws).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba.extending import overload
+
+from .._jit import kernel
+from ..model import accelerations_s_k, sincos_k
+from ..robot import Robot
+from .derivation import PARAM_SYMBOLS
+from .model import N_MECH, S_BA, S_BAD, S_GAD, S_TH, S_THD, mech_deriv_k, mech_deriv_locked_k
+from .params import FullParams
+
+__all__ = ["HP_NAMES", "STATE_NAMES", "LQR_STATES", "build_full_robot", "hp_vector",
+           "S_TAU_D", "S_TAU_T", "N_STATE", "ONBOARD"]
+
+S_TAU_D, S_TAU_T = N_MECH, N_MECH + 1
+#: references of the tracking loop for torque-kind laws: integrated alpha_ddot, gamma_ddot
+S_AREF, S_GREF = N_MECH + 2, N_MECH + 3
+N_STATE = N_MECH + 4
+STATE_NAMES: tuple[str, ...] = (
+    "x", "y", "alpha", "beta", "gamma", "alpha_dot", "beta_dot", "gamma_dot",
+    "theta", "beta_a", "gamma_a", "theta_dot", "beta_a_dot", "gamma_a_dot", "tau_d", "tau_t",
+    "alpha_dot_ref", "gamma_dot_ref",
+)
+#: States of the tracking loop (deviations from the steady turn at the commanded rates).
+TRACK_STATES: tuple[str, ...] = (
+    "beta", "theta", "beta_a", "alpha_dot", "beta_dot", "gamma_dot", "theta_dot", "beta_a_dot",
+)
+_TRACK_IDX = (3, S_TH, S_BA, 5, 6, 7, S_THD, S_BAD)
+N_TRACK = len(TRACK_STATES)
+#: wheel-rate grid of the gain schedule [rad/s]
+SCHED_LO, SCHED_STEP, SCHED_N = -20.0, 2.0, 21
+#: per grid point: K (2 x N_TRACK), then the steady-turn sensitivities per unit yaw rate
+#: of (beta, theta, beta_a, tau_d, tau_t)
+SCHED_STRIDE = 2 * N_TRACK + 5
+#: States of the standstill LQR, in the order of the columns of K (deviations from
+#: beta = pi/2, gamma = gamma_ref, theta = 0, beta_a = beta_a_ref, zero rates).
+LQR_STATES: tuple[str, ...] = (
+    "beta", "gamma", "theta", "beta_a", "alpha_dot", "beta_dot", "gamma_dot", "theta_dot",
+    "beta_a_dot",
+)
+_LQR_IDX = (3, 4, S_TH, S_BA, 5, 6, 7, S_THD, S_BAD)
+
+HP_NAMES: tuple[str, ...] = (
+    *PARAM_SYMBOLS,
+    "flywheel_rate", "spin_gain", "spin_on", "spin_torque_max", "drive_torque_max",
+    "tilt_torque_max", "tilt_rate_max", "tilt_max", "mu", "k_tilt", "k_center", "k_yaw",
+    "k_wheel", "h_comp", "J_disk", "M11_disk", "gamma_ref", "beta_a_ref", "tilt_servo",
+    *(f"K_{i}_{j}" for i in ("d", "t") for j in range(len(LQR_STATES))),
+    "yaw_rate_max", "yaw_accel_max", "wheel_accel_max", "period",
+    "disk_m", "disk_R", "disk_Ix", "disk_Iz", "disk_g",
+    *(f"sched_{k}_{j}" for k in range(SCHED_N) for j in range(SCHED_STRIDE)),
+)
+_I = {n: i for i, n in enumerate(HP_NAMES)}
+H_RATE, H_SPIN_GAIN, H_SPIN_ON, H_SPIN_MAX = (_I["flywheel_rate"], _I["spin_gain"],
+                                              _I["spin_on"], _I["spin_torque_max"])
+H_DRIVE_MAX, H_TILT_TMAX, H_TILT_RMAX, H_TILT_MAX = (
+    _I["drive_torque_max"], _I["tilt_torque_max"], _I["tilt_rate_max"], _I["tilt_max"])
+H_MU, H_KT, H_KC, H_KYAW, H_KWHEEL = _I["mu"], _I["k_tilt"], _I["k_center"], _I["k_yaw"], \
+    _I["k_wheel"]
+H_HCOMP, H_JDISK, H_M11, H_GREF, H_BAREF = (_I["h_comp"], _I["J_disk"], _I["M11_disk"],
+                                            _I["gamma_ref"], _I["beta_a_ref"])
+H_KD0, H_KT0 = _I["K_d_0"], _I["K_t_0"]
+H_SERVO = _I["tilt_servo"]
+H_PERIOD, H_DISK = _I["period"], _I["disk_m"]
+H_YMAX, H_YACC, H_WACC = _I["yaw_rate_max"], _I["yaw_accel_max"], _I["wheel_accel_max"]
+H_SCHED = _I["sched_0_0"]
+H_IZF = PARAM_SYMBOLS.index("Iz_f")
+N_LQR = len(LQR_STATES)
+N_HP = len(HP_NAMES)
+_HALF_PI = 0.5 * math.pi
+
+
+@kernel
+def _clip(x, m):
+    return np.minimum(np.maximum(x, -m), m)
+
+
+@kernel
+def spin_torque_k(hp, s):
+    """Flywheel speed servo: ``clip(spin_gain (flywheel_rate - gamma_a_dot))`` [N m]."""
+    return hp[H_SPIN_ON] * _clip(hp[H_SPIN_GAIN] * (hp[H_RATE] - s[S_GAD]), hp[H_SPIN_MAX])
+
+
+@kernel
+def tilt_torque_k(hp, s):
+    """Tilt motor torque: the held torque s[S_TAU_T], or with ``tilt_servo = 1`` the
+    analogue rate servo ``clip(k_tilt (s[S_TAU_T] - beta_a_dot))`` tracking the held
+    tilt-rate command s[S_TAU_T] [N m]."""
+    servo = _clip(hp[H_KT] * (s[S_TAU_T] - s[S_BAD]), hp[H_TILT_TMAX])
+    return hp[H_SERVO] * servo + (1.0 - hp[H_SERVO]) * s[S_TAU_T]
+
+
+@kernel
+def deriv_full(pp, hp, s, u, ds):
+    """Plant under the held drive torque, the tilt motor and the spin servo (pp unused:
+    the plant's parameters are hp[:14])."""
+    mech_deriv_k(hp, s, s[S_TAU_D], tilt_torque_k(hp, s), spin_torque_k(hp, s), ds)
+    ds[S_TAU_D] = 0.0 * s[S_TAU_D]
+    ds[S_TAU_T] = 0.0 * s[S_TAU_T]
+    ds[S_AREF] = 0.0 * s[S_AREF]
+    ds[S_GREF] = 0.0 * s[S_GREF]
+
+
+@kernel
+def deriv_full_locked(pp, hp, s, u, ds):
+    """:func:`deriv_full` with the tilt joint rigid (beta_a held, no tilt torque)."""
+    mech_deriv_locked_k(hp, s, s[S_TAU_D], 0.0 * s[S_TAU_T], spin_torque_k(hp, s), ds)
+    ds[S_TAU_D] = 0.0 * s[S_TAU_D]
+    ds[S_TAU_T] = 0.0 * s[S_TAU_T]
+    ds[S_AREF] = 0.0 * s[S_AREF]
+    ds[S_GREF] = 0.0 * s[S_GREF]
+
+
+@kernel
+def observe_full(t, k, s, hp, seed, em, sh):
+    """Exact disk states; with h_comp = 1, gamma_dot + h / (Iz + m R^2) for gamma_dot."""
+    for j in range(8):
+        sh[j] = s[j]
+    h = hp[H_IZF] * hp[H_RATE]
+    sh[7] = s[7] + hp[H_HCOMP] * h / hp[H_JDISK]
+
+
+@kernel
+def _hold(s, tau_d, tau_t, hp):
+    """Hold the drive torque and the tilt command (a torque, or with tilt_servo = 1 a
+    tilt rate) until the next sample, clipped to the motor limits."""
+    s[S_TAU_D] = _clip(tau_d, hp[H_DRIVE_MAX])
+    lim = hp[H_SERVO] * 0.9 * hp[H_TILT_RMAX] + (1.0 - hp[H_SERVO]) * hp[H_TILT_TMAX]
+    s[S_TAU_T] = _clip(tau_t, lim)
+
+
+@kernel
+def onboard_none(t, s, u, hp):
+    """No tilt and no drive torque."""
+    _hold(s, 0.0 * s[3], 0.0 * s[3], hp)
+
+
+@kernel
+def onboard_lqr(t, s, u, hp):
+    """Standstill LQR: ``(tau_d, tau_t) = -K dx`` on :data:`LQR_STATES`."""
+    td = 0.0 * s[3]
+    tt = 0.0 * s[3]
+    for j in range(N_LQR):
+        x = s[_LQR_IDX[j]]
+        if j == 0:
+            x = x - _HALF_PI
+        elif j == 1:
+            x = x - hp[H_GREF]
+        elif j == 3:
+            x = x - hp[H_BAREF]
+        td = td - hp[H_KD0 + j] * x
+        tt = tt - hp[H_KT0 + j] * x
+    _hold(s, td, tt, hp)
+
+
+@kernel
+def onboard_nonlinear(t, s, u, hp):
+    """Standstill balance, nonlinear: the LQR law with its lean and tilt terms passed
+    through ``tanh`` scaled to the tilt torque limit, so that a large lean asks for the
+    largest torque rather than an impossible one, and with the gyroscopic gain scaled by
+    the flywheel's actual momentum (``h / h_nominal``)."""
+    td = 0.0 * s[3]
+    tt = 0.0 * s[3]
+    h_ratio = s[S_GAD] / hp[H_RATE]
+    for j in range(N_LQR):
+        x = s[_LQR_IDX[j]]
+        if j == 0:
+            x = x - _HALF_PI
+        elif j == 1:
+            x = x - hp[H_GREF]
+        elif j == 3:
+            x = x - hp[H_BAREF]
+        td = td - hp[H_KD0 + j] * x
+        tt = tt - hp[H_KT0 + j] * x * where_pos(h_ratio)
+    m = hp[H_TILT_TMAX]
+    _hold(s, td, m * np.tanh(tt / m), hp)
+
+
+@kernel
+def where_pos(x):
+    """max(x, 0.1): the momentum ratio, kept away from zero."""
+    return np.maximum(x, 0.1)
+
+
+@kernel
+def _realise_u1(s, u1, hp):
+    """Tilt-rate command realising a torque u1 about the vertical by the tilt's
+    gyroscopic reaction ``-h beta_a_dot cos(beta_a)``: ``-u1 / (h cos beta_a) - k_center
+    beta_a`` (the servo clips it to 0.9 tilt_rate_max)."""
+    h = hp[H_IZF] * hp[H_RATE]
+    sba, cba = sincos_k(s[S_BA])
+    return -u1 / (h * np.maximum(cba, 0.2)) - hp[H_KC] * s[S_BA]
+
+
+@kernel
+def onboard_torque(t, s, u, hp):
+    """Realise the disk model's torques: u1 by the tilt loop, u2 by the drive motor."""
+    _hold(s, u[1], _realise_u1(s, u[0], hp), hp)
+
+
+@kernel
+def onboard_velocity(t, s, u, hp):
+    """Realise eq. (18)'s rate commands (alpha_dot*, gamma_dot*) by rate loops."""
+    u1 = hp[H_KYAW] * (u[0] - s[5])
+    u2 = hp[H_KWHEEL] * (u[1] - s[7])
+    _hold(s, u2, _realise_u1(s, u1, hp), hp)
+
+
+@kernel
+def _track(s, ad_ref, gd_ref, hp):
+    """Balance-and-steer loop: ``u = u_ref - K(Omega) (x - x_ref)`` with K and the
+    steady-turn reference interpolated on the wheel-rate grid at Omega = gamma_dot."""
+    f = (s[7] - SCHED_LO) / SCHED_STEP
+    f = np.minimum(np.maximum(f, 0.0), SCHED_N - 1.000001)
+    k0 = np.floor(f)
+    w = f - k0
+    td = 0.0 * s[3]
+    tt = 0.0 * s[3]
+    for j in range(N_TRACK):
+        # reference of state j (per unit yaw rate for beta, theta, beta_a)
+        ref = 0.0 * s[3]
+        if j < 3:
+            ref = _sched(hp, k0, w, 2 * N_TRACK + j) * ad_ref
+        elif j == 3:
+            ref = ad_ref
+        elif j == 5:
+            ref = gd_ref
+        x = s[_TRACK_IDX[j]] - ref
+        if j == 0:
+            x = x - _HALF_PI
+        td = td - _sched(hp, k0, w, j) * x
+        tt = tt - _sched(hp, k0, w, N_TRACK + j) * x
+    td = td + _sched(hp, k0, w, 2 * N_TRACK + 3) * ad_ref
+    tt = tt + _sched(hp, k0, w, 2 * N_TRACK + 4) * ad_ref
+    _hold(s, td, tt, hp)
+
+
+@kernel
+def _sched(hp, k0, w, j):
+    """Entry j of the schedule, interpolated linearly between grid points k0, k0 + 1."""
+    i0 = H_SCHED + k0 * SCHED_STRIDE + j
+    return _take(hp, i0) * (1.0 - w) + _take(hp, i0 + SCHED_STRIDE) * w
+
+
+def _take(hp, i):
+    """``hp[i]`` for an index i held as a float: per run in numpy (hp (n_hp, N), i (N,)
+    or scalar), a scalar load under numba (see the overload below)."""
+    i = np.asarray(i).astype(np.int64)
+    if hp.ndim == 1:
+        return hp[i]
+    return hp[np.broadcast_to(i, hp.shape[1:]), np.arange(hp.shape[1])]
+
+
+@overload(_take)
+def _take_nb(hp, i):
+    def impl(hp, i):
+        return hp[int(i)]
+
+    return impl
+
+
+@kernel
+def _slew(s, ad_cmd, gd_cmd, hp):
+    """Move the held references towards the commands at the slew limits; yaw rate
+    reference within +-yaw_rate_max."""
+    dt = hp[H_PERIOD]
+    a = s[S_AREF] + _clip(ad_cmd - s[S_AREF], hp[H_YACC] * dt)
+    s[S_AREF] = _clip(a, hp[H_YMAX])
+    s[S_GREF] = s[S_GREF] + _clip(gd_cmd - s[S_GREF], hp[H_WACC] * dt)
+
+
+@kernel
+def onboard_track(t, s, u, hp):
+    """Realise eq. (18)'s rate commands (alpha_dot*, gamma_dot*) = u by the gain-scheduled
+    balance-and-steer loop (:func:`_track`), through slew-limited references."""
+    _slew(s, u[0], u[1], hp)
+    _track(s, s[S_AREF], s[S_GREF], hp)
+
+
+@kernel
+def onboard_track_torque(t, s, u, hp):
+    """Realise eq. (1)'s torques (u1, u2): the disk model's accelerations (alpha_ddot,
+    gamma_ddot) under them, integrated into rate references, tracked by :func:`_track`."""
+    sb, cb = sincos_k(s[3])
+    aa, bb, gg = accelerations_s_k(hp[H_DISK], hp[H_DISK + 1], hp[H_DISK + 2],
+                                   hp[H_DISK + 3], hp[H_DISK + 4], sb, cb, s[5], s[6],
+                                   s[7] - 0.0, u[0], u[1])
+    dt = hp[H_PERIOD]
+    _slew(s, s[S_AREF] + aa * dt, s[S_GREF] + gg * dt, hp)
+    _track(s, s[S_AREF], s[S_GREF], hp)
+
+
+ONBOARD = {"none": onboard_none, "lqr": onboard_lqr, "nonlinear": onboard_nonlinear,
+           "torque": onboard_torque, "velocity": onboard_velocity, "track": onboard_track,
+           "track-torque": onboard_track_torque}
+
+
+def hp_vector(fp: FullParams, *, spin_on: bool = True, h_comp: bool = False,
+              K: np.ndarray | None = None, gamma_ref: float = 0.0,
+              tilt_servo: bool = False, period: float = 1e-3,
+              schedule: np.ndarray | None = None) -> np.ndarray:
+    """The hardware vector of :data:`HP_NAMES` for the robot ``fp``."""
+    hp = np.zeros(N_HP)
+    hp[:len(PARAM_SYMBOLS)] = fp.vector()
+    dp = fp.disk_params()
+    vals = {
+        "flywheel_rate": fp.flywheel_rate, "spin_gain": fp.spin_gain,
+        "spin_on": 1.0 if spin_on else 0.0, "spin_torque_max": fp.spin_torque_max,
+        "drive_torque_max": fp.drive_torque_max, "tilt_torque_max": fp.tilt_torque_max,
+        "tilt_rate_max": fp.tilt_rate_max, "tilt_max": fp.tilt_max, "mu": fp.mu,
+        "k_tilt": fp.k_tilt, "k_center": fp.k_center, "k_yaw": fp.k_yaw,
+        "k_wheel": fp.k_wheel, "h_comp": 1.0 if h_comp else 0.0,
+        "J_disk": dp.Iz + dp.m * dp.R**2, "M11_disk": dp.Ix, "gamma_ref": gamma_ref,
+        "beta_a_ref": fp.beta_a0, "tilt_servo": 1.0 if tilt_servo else 0.0,
+        "yaw_rate_max": fp.yaw_rate_max, "yaw_accel_max": fp.yaw_accel_max,
+        "wheel_accel_max": fp.wheel_accel_max, "period": period,
+        "disk_m": dp.m, "disk_R": dp.R, "disk_Ix": dp.Ix, "disk_Iz": dp.Iz, "disk_g": dp.g,
+    }
+    for k, v in vals.items():
+        hp[_I[k]] = v
+    if K is not None:
+        K = np.asarray(K, dtype=float)
+        if K.shape != (2, N_LQR):
+            raise ValueError(f"K must have shape (2, {N_LQR}), got {K.shape}")
+        hp[H_KD0:H_KD0 + N_LQR] = K[0]
+        hp[H_KT0:H_KT0 + N_LQR] = K[1]
+    if schedule is not None:
+        schedule = np.asarray(schedule, dtype=float)
+        if schedule.shape != (SCHED_N, SCHED_STRIDE):
+            raise ValueError(f"schedule must have shape ({SCHED_N}, {SCHED_STRIDE})")
+        hp[H_SCHED:] = schedule.ravel()
+    return hp
+
+
+def build_full_robot(fp: FullParams, onboard: str, *, kind: str = "torque",
+                     h_comp: bool = False, K: np.ndarray | None = None,
+                     gamma_ref: float = 0.0, period: float = 1e-3,
+                     schedule: np.ndarray | None = None) -> Robot:
+    """The full robot as a :class:`gyrover.sim.Robot` (n_state 16).
+
+    ``onboard``: a key of :data:`ONBOARD`; ``kind``: the commands the outer controller
+    gives (``torque``: eq. 1, ``velocity``: eq. 18).
+    """
+    if onboard not in ONBOARD:
+        raise ValueError(f"unknown on-board loop {onboard!r} (choose from {', '.join(ONBOARD)})")
+    if onboard in ("lqr", "nonlinear") and K is None:
+        raise ValueError(f"on-board loop {onboard!r} needs the gain K")
+    if onboard in ("track", "track-torque") and schedule is None:
+        raise ValueError(f"on-board loop {onboard!r} needs the gain schedule")
+    hp = hp_vector(fp, spin_on=onboard != "none", h_comp=h_comp, K=K, gamma_ref=gamma_ref,
+                   tilt_servo=onboard in ("torque", "velocity"), period=period,
+                   schedule=schedule)
+    deriv = deriv_full_locked if fp.tilt_locked else deriv_full
+    return Robot(f"full/{onboard}", kind, deriv, on_sample=ONBOARD[onboard],
+                 observe=observe_full, hp=hp, n_state=N_STATE, continuous_ok=False)
+
+
+def initial_state(fp: FullParams, s8: np.ndarray) -> np.ndarray:
+    """16-state from the disk's 8 (flywheel at its rate, tilt beta_a0, rest at 0)."""
+    s8 = np.asarray(s8, dtype=float)
+    s = np.zeros(s8.shape[:-1] + (N_STATE,))
+    s[..., :8] = s8
+    s[..., S_BA] = fp.beta_a0
+    s[..., S_GAD] = fp.flywheel_rate
+    s[..., S_AREF] = s8[..., 5]
+    s[..., S_GREF] = s8[..., 7]
+    return s
+
+
+__all__ += ["initial_state", "spin_torque_k", "tilt_torque_k", "deriv_full", "deriv_full_locked",
+            "observe_full"]
