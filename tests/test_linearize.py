@@ -183,16 +183,17 @@ def test_not_steady_and_bad_values_raise_clear_errors():
     assert issubclass(SteadyMotionError, ValueError)
 
 
-def test_full_robot_dispatch():
-    from pathlib import Path
+def test_one_function_for_both_robots():
+    from gyrover.full.linearize import linearize_full
 
-    have = (Path(gyrover.__file__).parent / "full" / "linearize.py").is_file()
-    if not have:
-        with pytest.raises(NotImplementedError, match="linearize_full"):
-            gyrover.linearize("full", beta=math.pi / 2, gamma_dot=10.0)
-    else:  # wired at merge: it must return a state-space system
-        assert isinstance(gyrover.linearize("full", beta=math.pi / 2, gamma_dot=10.0),
-                          control.StateSpace)
+    full = gyrover.linearize("full", beta=math.pi / 2, gamma_dot=10.0)
+    ref = linearize_full(None, {"beta": math.pi / 2, "gamma_dot": 10.0})
+    assert isinstance(full, control.StateSpace)
+    np.testing.assert_array_equal(full.A, ref.A)
+    np.testing.assert_array_equal(full.B, ref.B)
+    assert full.state_labels == ref.state_labels
+    with pytest.raises(ValueError, match="plant='torque'"):
+        gyrover.linearize("full", beta=math.pi / 2, gamma_dot=10.0, plant="velocity")
 
 
 def test_top_level_names():

@@ -7,8 +7,6 @@ python-control and dispatches ``robot="full"``.
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 
 from ..control.linear import (
@@ -25,17 +23,17 @@ __all__ = ["linearize", "steady_beta", "jacobians", "SteadyMotionError", "REDUCE
            "ANGLE_STATES"]
 
 
-def _full_linearize(**kwargs):
-    """Dispatch to the full robot's linearisation (gyrover.full.linearize.linearize_full)."""
-    here = Path(__file__).resolve().parent.parent / "full" / "linearize.py"
-    if not here.is_file():
-        raise NotImplementedError(
-            "robot='full' needs gyrover.full.linearize.linearize_full (the flywheel robot's "
-            "model), which is not part of this installation")
+def _full_linearize(beta, alpha_dot, gamma_dot, params, plant, states, **kwargs):
+    """``robot="full"``: :func:`gyrover.full.linearize.linearize_full` about the point given
+    by beta, alpha_dot, gamma_dot (None: that coordinate's default, upright at rest)."""
     from ..full.linearize import linearize_full
 
-    return linearize_full(**kwargs)
-
+    if plant != "torque" or states != "reduced":
+        raise ValueError("robot='full' takes the torque inputs and its own state set "
+                         "(plant='torque', states='reduced')")
+    point = {k: float(v) for k, v in (("beta", beta), ("alpha_dot", alpha_dot),
+                                      ("gamma_dot", gamma_dot)) if v is not None}
+    return linearize_full(params, point, **kwargs)
 
 
 def linearize(
@@ -55,9 +53,9 @@ def linearize(
     ----------
     robot : {"disk", "full"}
         ``"disk"``: the rolling disk of eq. (1) (or eq. 18 with ``plant="velocity"``);
-        ``"full"``: the flywheel robot, handed to
-        ``gyrover.full.linearize.linearize_full(**kwargs)`` (with beta, alpha_dot,
-        gamma_dot, params, plant, states among them).
+        ``"full"``: the flywheel robot, :func:`gyrover.full.linearize.linearize_full`
+        about beta, alpha_dot, gamma_dot (``params`` a ``FullParams``; further keyword
+        arguments ``tau``, ``locked``, ``inputs`` passed on).
     beta, alpha_dot, gamma_dot : float or None
         The operating point: lean beta [rad], steering rate alpha_dot [rad/s], wheel rate
         gamma_dot [rad/s]; ``beta_dot = 0``, zero torques. Leave ``gamma_dot`` None to
@@ -82,8 +80,6 @@ def linearize(
     SteadyMotionError
         If the point is not a steady motion (|beta_ddot| > 1e-9 of its scale), or beta is
         outside (0, pi), or a value is not a finite number.
-    NotImplementedError
-        ``robot="full"`` without the full robot's model.
     """
     import control
 
