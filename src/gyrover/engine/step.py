@@ -1,29 +1,40 @@
 """One control period for N runs under actions given from outside the engine.
 
-For sources of actions other than a compiled law: a Gymnasium vector environment, a
-live controller process, a user's own loop. :class:`BatchStep` holds N runs of one
-robot and advances all of them by one control period per :meth:`BatchStep.step` call,
-in one compiled call (or in numpy, ``engine="numpy"``), through the plant step of
-:mod:`gyrover.engine.loop` (hold, RK4 sub-steps, disturbances, end check): the same
-kernels as :func:`gyrover.engine.simulate_batch`, so a law evaluated outside on the
-observations reproduces a simulated rollout bit for bit (tests/test_engine_step.py).
+For sources of actions other than a compiled law: a Gymnasium vector environment
+(:mod:`gyrover.interop.gym_env`), a live controller process, a user's own loop.
+:class:`BatchStep` holds N runs of one robot and advances all of them by one control
+period per :meth:`BatchStep.step` call, in one compiled call over all runs (on
+``threads`` threads over disjoint ranges of runs; or in numpy, ``engine="numpy"``),
+through the plant step of :mod:`gyrover.engine.loop` (hold, RK4 sub-steps,
+disturbances, end check): the same kernels as :func:`gyrover.engine.simulate_batch`,
+so a law evaluated outside on the observations reproduces a simulated rollout bit for
+bit (tests/test_engine_step.py).
 
     >>> from gyrover.engine.step import BatchStep              # doctest: +SKIP
     >>> env = BatchStep("torque", plant_params=Params().as_array(), n=64)
     >>> obs = env.reset(s0)                   # (N, 8): the robot's estimate at t = 0
     >>> state, obs, status = env.step(u)      # u (N, 2); status (N,) int
 
+Every run has its own clock: sample index :attr:`BatchStep.k` (N,), time ``k Tc``;
+:meth:`BatchStep.reset` (all runs, or those of a mask, e.g. a vector env's autoreset)
+restarts a run at ``k = 0`` with cleared estimator memory and, optionally, a new seed,
+so a run reset at any time is the same run as one started fresh.
+
 ``status`` per run: 0 running, 1 fell, 2 non_finite (:data:`gyrover.engine.spec.REASONS`
-codes); an ended run keeps its last valid state and ignores further actions until it is
-reset (:meth:`BatchStep.reset` with a mask). Observations come from the robot's
-``observe`` kernel (sensors and estimator; the exact state for the ideal robot) at the
-new sample, with each run's seed and estimator memory.
+codes). As in :func:`~gyrover.engine.simulate_batch`, an ended run keeps its last valid
+state in :attr:`BatchStep.state` and ignores further actions until it is reset;
+:attr:`BatchStep.end_state` holds the state at the end of its last control period (for a
+fall, past the threshold: what a Gymnasium terminal observation shows). Observations
+come from the robot's ``observe`` kernel (sensors and estimator; the exact state for the
+ideal robot) at the new sample, with each run's seed and estimator memory; a run that
+fell is observed in its end state, a non-finite one keeps its last observation.
 """
 
 from __future__ import annotations
 
 import hashlib
 import threading
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 from numba import carray, njit
@@ -34,12 +45,14 @@ from .cache import enable_cache, source_hash
 from .compiled import _ptr, _ref
 from .entry import _call
 from .loop import bind_plant
-from .spec import DEFAULT_BETA_MIN, R_DURATION, _rows
+from .spec import DEFAULT_BETA_MIN, R_DURATION, R_FELL, R_NON_FINITE, _rows
 
 __all__ = ["BatchStep"]
 
 _LOCK = threading.Lock()
 _STEPPERS: dict[str, tuple] = {}
+#: Fewest runs per thread worth a thread (below, one call steps all runs).
+MIN_RUNS_PER_THREAD = 32
 
 
 def _compiled_step(robot: Robot):
@@ -61,41 +74,46 @@ def _build(plant, observe):
     n_stages = plant.stages
 
     @njit(nogil=True, error_model="numpy")
-    def step_batch(S, U, PP, HP, SEED, EM, SH, active, t, k, n_sub, h, Tc, beta_min,
-                   o_status):
-        t1 = (k + 1) * Tc  # the next sample's time, as the rollout computes it
-        n, ns = S.shape
+    def step_range(i_lo, i_hi, S, U, PP, HP, SEED, EM, SH, active, K, n_sub, h, Tc,
+                   beta_min, o_status, o_end):
+        ns = S.shape[1]
         W = np.zeros((2 + n_stages) * ns + 2)
         sn = carray(_ptr(W, 0), ns)
         tmp = carray(_ptr(W, ns), ns)
-        K = carray(_ptr(W, 2 * ns), (n_stages, ns))
+        Kw = carray(_ptr(W, 2 * ns), (n_stages, ns))
         u = carray(_ptr(W, (2 + n_stages) * ns), 2)
-        for i in range(n):
+        for i in range(i_lo, i_hi):
             if not active[i]:
                 continue
+            k = K[i]
+            t = k * Tc
+            t1 = (k + 1) * Tc  # the next sample's time, as the rollout computes it
             for j in range(ns):
                 sn[j] = S[i, j]
             u[0] = U[i, 0]
             u[1] = U[i, 1]
-            status = plant_step(t, sn, u, PP[i], HP[i], n_sub, h, Tc, beta_min, K, tmp)
+            status = plant_step(t, sn, u, PP[i], HP[i], n_sub, h, Tc, beta_min, Kw, tmp)
             U[i, 0] = u[0]  # the command as applied (after the robot's hold)
             U[i, 1] = u[1]
             o_status[i] = status
+            K[i] = k + 1
+            for j in range(ns):
+                o_end[i, j] = sn[j]
             if status == R_DURATION:
                 for j in range(ns):
                     S[i, j] = sn[j]
                 observe(t1, k + 1, S[i], HP[i], SEED[i], EM[i], SH[i])
-            else:
-                active[i] = False
-        W[0] = 0.0
+            elif status == R_FELL:
+                observe(t1, k + 1, o_end[i], HP[i], SEED[i], EM[i], SH[i])
+        W[0] = 0.0  # used after the views: keeps W alive while they are
 
     @njit(nogil=True, error_model="numpy")
-    def observe_batch(S, HP, SEED, EM, SH, mask, t, k):
-        for i in range(S.shape[0]):
+    def observe_range(i_lo, i_hi, S, HP, SEED, EM, SH, mask, K, Tc):
+        for i in range(i_lo, i_hi):
             if mask[i]:
-                observe(t, k, S[i], HP[i], SEED[i], EM[i], SH[i])
+                observe(K[i] * Tc, K[i], S[i], HP[i], SEED[i], EM[i], SH[i])
 
-    return step_batch, observe_batch
+    return step_range, observe_range
 
 
 class BatchStep:
@@ -106,30 +124,58 @@ class BatchStep:
     robot : Robot or {"torque", "velocity"}
         The robot (a kind names the ideal robot of :func:`gyrover.robot.ideal_robot`).
     plant_params : array, (5,) or (N, 5)
-        True physical parameters (m, R, Ix, Iz, g).
+        True physical parameters (m, R, Ix, Iz, g), per run or shared.
     n : int
         Number of runs (environments).
     hw_params : array, optional
         Hardware parameters (default ``robot.hp``), (n_hp,) or (N, n_hp).
     seeds : array of uint64, optional
-        Per-run seeds of the sensor noise (default ``seed_for(0, i)``).
+        Per-run seeds of the sensor noise (default ``seed_for(0, i)``); a reset can
+        replace them.
     control_period, max_step, beta_min : float
         As for :func:`gyrover.engine.simulate_batch`.
     engine : {"numba", "numpy"}
+    threads : int, optional
+        Threads stepping disjoint ranges of runs (default ``numba.get_num_threads()``;
+        at most one per :data:`MIN_RUNS_PER_THREAD` runs). The result does not depend
+        on it: every run is computed by the same code on its own.
+
+    Attributes
+    ----------
+    state : (N, n_state)
+        Each run's current state (an ended run: its last valid state).
+    end_state : (N, n_state)
+        The state at the end of each run's last control period (ended runs: the state
+        that ended it).
+    obs : (N, 8)
+        The robot's observations at each run's current sample.
+    em : (N, n_em)
+        Estimator memory (raw sensor readings live here, :mod:`gyrover.hardware.layout`).
+    k : (N,) int64
+        Each run's sample index (time ``k * control_period``).
+    status : (N,) int64
+        0 running, 1 fell, 2 non_finite.
+    applied : (N, 2)
+        The commands of the last step as the robot's hold applied them.
     """
 
     def __init__(self, robot: Robot | str, *, plant_params: np.ndarray, n: int,
                  hw_params: np.ndarray | None = None, seeds: np.ndarray | None = None,
                  control_period: float = 1e-3, max_step: float = 1e-3,
-                 beta_min: float = DEFAULT_BETA_MIN, engine: str = "numba") -> None:
+                 beta_min: float = DEFAULT_BETA_MIN, engine: str = "numba",
+                 threads: int | None = None) -> None:
         if engine not in ("numba", "numpy"):
             raise ValueError(f"unknown engine {engine!r} (numpy or numba)")
         if not (np.isfinite(control_period) and control_period > 0):
             raise ValueError("control_period must be > 0")
         if not (np.isfinite(max_step) and max_step > 0):
             raise ValueError("max_step must be > 0")
-        if int(n) < 1:
+        if not np.isfinite(beta_min):
+            raise ValueError("beta_min must be finite")
+        if isinstance(n, bool) or int(n) < 1:
             raise ValueError(f"n must be >= 1, got {n!r}")
+        if threads is not None and (isinstance(threads, bool) or int(threads) < 1):
+            raise ValueError(f"threads must be >= 1, got {threads!r}")
         self.robot = ideal_robot(robot) if isinstance(robot, str) else robot
         self.n = int(n)
         self.engine = engine
@@ -144,24 +190,52 @@ class BatchStep:
         self.h = self.control_period / self.n_sub
         self.beta_min = float(beta_min)
         self.state = np.zeros((self.n, self.robot.n_state))
+        self.end_state = np.zeros_like(self.state)
         self.em = np.zeros((self.n, self.robot.n_em))
         self.obs = np.zeros((self.n, 8))
         self.status = np.zeros(self.n, dtype=np.int64)
-        self.k = 0
+        self.k = np.zeros(self.n, dtype=np.int64)
+        self.applied = np.zeros((self.n, 2))
         self._fn = _compiled_step(self.robot) if engine == "numba" else None
         if engine == "numpy":
             self._plant = bind_plant(self.robot.deriv, self.robot.on_sample,
                                      self.robot.disturb)
+        if threads is None:
+            import numba
+
+            threads = numba.get_num_threads()
+        nt = max(1, min(int(threads), self.n // MIN_RUNS_PER_THREAD))
+        edges = np.linspace(0, self.n, nt + 1).astype(np.int64)
+        self._ranges = [(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:], strict=True)]
+        self._pool = ThreadPoolExecutor(nt) if nt > 1 and engine == "numba" else None
 
     @property
-    def t(self) -> float:
-        """Time of the current sample [s]."""
+    def t(self) -> np.ndarray:
+        """Time of each run's current sample [s], (N,)."""
         return self.k * self.control_period
 
-    def reset(self, s0: np.ndarray, mask: np.ndarray | None = None) -> np.ndarray:
-        """Start the runs in ``mask`` (default all) from ``s0`` ((N, 8) or (N, n_state)
-        rows; the rows of the other runs are ignored) at the current sample: estimator
-        memory cleared, status 0. Returns the observations (N, 8)."""
+    @property
+    def threads(self) -> int:
+        """Threads a step runs on."""
+        return len(self._ranges) if self._pool is not None else 1
+
+    def _run(self, fn, *args) -> None:
+        _call(fn, 0, 0, *args)  # compile (or load from the cache) only
+        if self._pool is None:
+            fn(0, self.n, *args)
+            return
+        for f in [self._pool.submit(fn, a, b, *args) for a, b in self._ranges]:
+            f.result()
+
+    def reset(self, s0: np.ndarray, mask: np.ndarray | None = None,
+              seeds: np.ndarray | None = None) -> np.ndarray:
+        """Start the runs in ``mask`` (default all) from ``s0`` at ``k = 0``.
+
+        ``s0`` is (N, 8) or (N, n_state) (the rows of the other runs are ignored);
+        estimator memory is cleared, status set to 0, and ``seeds`` ((N,) uint64, rows of
+        the other runs ignored), when given, replace those runs' seeds. Returns the
+        observations (N, 8).
+        """
         s0 = np.atleast_2d(np.asarray(s0, dtype=float))
         if s0.shape[1] == 8 and self.robot.n_state != 8:
             s0 = self.robot.initial_state(s0)
@@ -169,25 +243,43 @@ class BatchStep:
             raise ValueError(f"s0 must have shape ({self.n}, 8) or {self.state.shape}, "
                              f"got {s0.shape}")
         m = np.ones(self.n, dtype=bool) if mask is None else np.asarray(mask, dtype=bool)
+        if m.shape != (self.n,):
+            raise ValueError(f"mask must have shape ({self.n},), got {m.shape}")
         if not np.all(np.isfinite(s0[m])):
             raise ValueError("s0 must be finite")
+        if seeds is not None:
+            sd = np.asarray(seeds)
+            if sd.shape != (self.n,) or not np.issubdtype(sd.dtype, np.integer):
+                raise ValueError(f"seeds must be ({self.n},) integers, got {sd.shape} "
+                                 f"{sd.dtype}")
+            self.seed[m] = sd[m].astype(np.uint64)
         self.state[m] = s0[m]
+        self.end_state[m] = s0[m]
         self.em[m] = 0.0
+        self.obs[m] = 0.0
         self.status[m] = R_DURATION
-        self._observe(m)
+        self.k[m] = 0
+        self.applied[m] = 0.0
+        self._observe(np.ascontiguousarray(m))
         return self.obs.copy()
 
     def _observe(self, m: np.ndarray) -> None:
         if self._fn is not None:
-            _call(self._fn[1], self.state, self.hp, self.seed, self.em, self.obs,
-                  np.ascontiguousarray(m), self.t, self.k)
+            with np.errstate(all="ignore"):
+                self._run(self._fn[1], self.state, self.hp, self.seed, self.em, self.obs, m,
+                          self.k, self.control_period)
             return
-        i = np.flatnonzero(m)
-        T = lambda a: np.ascontiguousarray(a[i].T)  # noqa: E731
-        S, HP, EM, SH = T(self.state), T(self.hp), T(self.em), T(self.obs)
-        with np.errstate(all="ignore"):
-            self.robot.observe(self.t, self.k, S, HP, self.seed[i], EM, SH)
-        self.em[i], self.obs[i] = EM.T, SH.T
+        self._observe_numpy(self.state, m)
+
+    def _observe_numpy(self, states: np.ndarray, m: np.ndarray) -> None:
+        for k in np.unique(self.k[m]):  # the kernels take one sample time per call
+            i = np.flatnonzero(m & (self.k == k))
+            T = lambda a: np.ascontiguousarray(a[i].T)  # noqa: E731
+            S, HP, EM, SH = T(states), T(self.hp), T(self.em), T(self.obs)
+            with np.errstate(all="ignore"):
+                self.robot.observe(k * self.control_period, int(k), S, HP, self.seed[i], EM,
+                                   SH)
+            self.em[i], self.obs[i] = EM.T, SH.T
 
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Advance every running run one control period under ``actions`` (N, 2), held.
@@ -197,36 +289,54 @@ class BatchStep:
         ``actions`` is not modified; :attr:`applied` holds the commands as the robot's
         hold applied them (torque limits, friction compensation).
         """
-        u = np.array(np.broadcast_to(np.asarray(actions, dtype=float), (self.n, 2)))
+        a = np.asarray(actions, dtype=float)
+        if a.shape not in ((self.n, 2), (2,)):
+            raise ValueError(f"actions must have shape ({self.n}, 2), got {a.shape}")
+        u = np.array(np.broadcast_to(a, (self.n, 2)))
         active = self.status == R_DURATION
+        status = np.zeros(self.n, dtype=np.int64)
         if self._fn is not None:
-            status = np.zeros(self.n, dtype=np.int64)
             with np.errstate(all="ignore"):
-                _call(self._fn[0], self.state, u, self.pp, self.hp, self.seed, self.em,
-                      self.obs, active, self.t, self.k, self.n_sub, self.h,
-                      self.control_period, self.beta_min, status)
-            self.status = np.where(self.status == R_DURATION, status, self.status)
+                self._run(self._fn[0], self.state, u, self.pp, self.hp, self.seed, self.em,
+                          self.obs, active, self.k, self.n_sub, self.h, self.control_period,
+                          self.beta_min, status, self.end_state)
         else:
-            self._step_numpy(u, active)
+            self._step_numpy(u, active, status)
+        self.status = np.where(active, status, self.status)
         self.applied = u
-        self.k += 1
         return self.state.copy(), self.obs.copy(), self.status.copy()
 
-    def _step_numpy(self, u: np.ndarray, active: np.ndarray) -> None:
-        i = np.flatnonzero(active)
-        sn = np.ascontiguousarray(self.state[i].T)
-        U = np.ascontiguousarray(u[i].T)
-        K = np.zeros((self._plant.stages,) + sn.shape)
-        tmp = np.zeros_like(sn)
-        with np.errstate(all="ignore"):
-            st = self._plant.plant_step(self.t, sn, U, np.ascontiguousarray(self.pp[i].T),
-                                        np.ascontiguousarray(self.hp[i].T), self.n_sub,
-                                        self.h, self.control_period, self.beta_min, K, tmp)
-        st = np.broadcast_to(st, i.shape)
-        u[i] = U.T
-        ok = i[st == R_DURATION]
-        self.state[ok] = sn.T[st == R_DURATION]
-        self.status[i] = st
-        self.k += 1  # observe at the new sample, then undo (step() advances k)
-        self._observe(np.isin(np.arange(self.n), ok))
-        self.k -= 1
+    def _step_numpy(self, u: np.ndarray, active: np.ndarray, status: np.ndarray) -> None:
+        k0 = self.k.copy()
+        for k in np.unique(k0[active]):  # the kernels take one sample time per call
+            i = np.flatnonzero(active & (k0 == k))
+            t = k * self.control_period
+            sn = np.ascontiguousarray(self.state[i].T)
+            U = np.ascontiguousarray(u[i].T)
+            K = np.zeros((self._plant.stages,) + sn.shape)
+            tmp = np.zeros_like(sn)
+            with np.errstate(all="ignore"):
+                st = self._plant.plant_step(t, sn, U, np.ascontiguousarray(self.pp[i].T),
+                                            np.ascontiguousarray(self.hp[i].T), self.n_sub,
+                                            self.h, self.control_period, self.beta_min, K,
+                                            tmp)
+            st = np.broadcast_to(st, i.shape)
+            u[i] = U.T
+            status[i] = st
+            self.end_state[i] = sn.T
+            ok = i[st == R_DURATION]
+            self.state[ok] = self.end_state[ok]
+            self.k[i] = k + 1
+            m = np.zeros(self.n, dtype=bool)
+            m[i[st != R_NON_FINITE]] = True  # running or fell: observed (not non_finite)
+            fell = np.zeros(self.n, dtype=bool)
+            fell[i[st == R_FELL]] = True
+            obs_from = np.where(fell[:, None], self.end_state, self.state)
+            self._observe_numpy(obs_from, m)
+
+    def close(self) -> None:
+        """Stop the step's threads (later steps run on the calling thread)."""
+        if self._pool is not None:
+            self._pool.shutdown()
+            self._pool = None
+            self._ranges = [(0, self.n)]
