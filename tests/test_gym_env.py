@@ -88,15 +88,20 @@ def test_vector_env_equals_single_envs_bit_for_bit(env_id, kw):
 
 
 def test_one_call_steps_all_envs():
+    """Each vector step is one call of the engine's compiled step over all envs (on its
+    threads: disjoint ranges of the same call), not a loop over single envs."""
+    from gyrover.engine.step import BatchStep
+
     venv = gym.make_vec("gyrover/Balance-v0", num_envs=5, vectorization_mode=VEC)
-    core = venv.unwrapped._core
+    bs = venv.unwrapped._core.bs
+    assert isinstance(bs, BatchStep)
     calls = []
-    inner = core.stepper.step
-    core.stepper.step = lambda *a: (calls.append(a[1].shape[0]), inner(*a))
+    inner = bs._run
+    bs._run = lambda fn, *a: (calls.append((fn is bs._fn[0], a[0].shape[0])), inner(fn, *a))
     venv.reset(seed=0)
     for _ in range(3):
         venv.step(np.zeros((5, 2)))
-    assert calls == [5, 5, 5]
+    assert calls[1:] == [(True, 5)] * 3  # calls[0]: the observation at the reset
 
 
 def test_prop1_as_policy_equals_gyrover_simulate():

@@ -156,7 +156,8 @@ class BatchStep:
     status : (N,) int64
         0 running, 1 fell, 2 non_finite.
     applied : (N, 2)
-        The commands of the last step as the robot's hold applied them.
+        Each run's command of its last step as the robot's hold applied it (0 after a
+        reset).
     """
 
     def __init__(self, robot: Robot | str, *, plant_params: np.ndarray, n: int,
@@ -274,18 +275,21 @@ class BatchStep:
     def _observe_numpy(self, states: np.ndarray, m: np.ndarray) -> None:
         for k in np.unique(self.k[m]):  # the kernels take one sample time per call
             i = np.flatnonzero(m & (self.k == k))
-            T = lambda a: np.ascontiguousarray(a[i].T)  # noqa: E731
-            S, HP, EM, SH = T(states), T(self.hp), T(self.em), T(self.obs)
+            S, HP, EM, SH = (np.ascontiguousarray(a[i].T)
+                             for a in (states, self.hp, self.em, self.obs))
             with np.errstate(all="ignore"):
                 self.robot.observe(k * self.control_period, int(k), S, HP, self.seed[i], EM,
                                    SH)
             self.em[i], self.obs[i] = EM.T, SH.T
 
-    def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Advance every running run one control period under ``actions`` (N, 2), held.
+    def step(self, actions: np.ndarray, mask: np.ndarray | None = None
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Advance every running run (of ``mask``, default all) one control period under
+        ``actions`` (N, 2), held.
 
-        Returns ``(state, obs, status)``: full states (N, n_state), observations at the
-        new sample (N, 8), and end codes (N,) (0 running, 1 fell, 2 non_finite).
+        Runs outside ``mask`` (e.g. those a vector env has just reset) and ended runs
+        are left as they are. Returns ``(state, obs, status)``: full states (N, n_state),
+        observations at the new sample (N, 8), and end codes (N,) (0 running, 1 fell, 2 non_finite).
         ``actions`` is not modified; :attr:`applied` holds the commands as the robot's
         hold applied them (torque limits, friction compensation).
         """
@@ -294,6 +298,11 @@ class BatchStep:
             raise ValueError(f"actions must have shape ({self.n}, 2), got {a.shape}")
         u = np.array(np.broadcast_to(a, (self.n, 2)))
         active = self.status == R_DURATION
+        if mask is not None:
+            m = np.asarray(mask, dtype=bool)
+            if m.shape != (self.n,):
+                raise ValueError(f"mask must have shape ({self.n},), got {m.shape}")
+            active &= m
         status = np.zeros(self.n, dtype=np.int64)
         if self._fn is not None:
             with np.errstate(all="ignore"):
@@ -303,7 +312,7 @@ class BatchStep:
         else:
             self._step_numpy(u, active, status)
         self.status = np.where(active, status, self.status)
-        self.applied = u
+        self.applied[active] = u[active]
         return self.state.copy(), self.obs.copy(), self.status.copy()
 
     def _step_numpy(self, u: np.ndarray, active: np.ndarray, status: np.ndarray) -> None:

@@ -73,7 +73,8 @@ env, env ``i`` gets ``s + i``, so vector env i and a single env seeded ``s + i``
 same episodes, bit for bit.
 
 **Vector env** (``gymnasium.make_vec(..., vectorization_mode="vector_based")``): one
-compiled call (:mod:`gyrover.interop._step`) steps all environments; autoreset in
+compiled call (:class:`gyrover.engine.step.BatchStep`: the engine's plant step, the same
+kernels as :func:`gyrover.engine.simulate_batch`) steps all environments; autoreset in
 next-step mode (the step after a termination or truncation resets that env and returns
 its first observation, reward 0, not terminated, not truncated).
 """
@@ -91,6 +92,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from ..engine.spec import R_DURATION, R_FELL, R_NON_FINITE
 from ._registry import register_envs
 
 __all__ = ["GyroverEnv", "GyroverVectorEnv", "BalanceEnv", "PositionEnv", "LineEnv",
@@ -130,10 +132,10 @@ class _Core:
                  start_noise_heading: float = 0.3, threads: int | None = None,
                  **keys: Any) -> None:
         from ..control.balance import steady_turn_gamma_dot
+        from ..engine.step import BatchStep
         from ..hardware import Realism
         from ..scenario import load_scenario
         from ..sim import ideal_robot
-        from ._step import PlantStepper
 
         if obs not in OBS_KINDS:
             raise ValueError(f"obs must be one of {', '.join(OBS_KINDS)}, got {obs!r}")
@@ -171,26 +173,13 @@ class _Core:
         self.steady_gd = task == "balance" and "gamma_dot0" not in keys
         self._steady_turn = steady_turn_gamma_dot
         n_ = self.n
-        ns, nem = self.robot.n_state, self.robot.n_em
-        self.S = np.zeros((n_, ns))
-        self.U = np.zeros((n_, 2))
-        self.PP = np.tile(sc.params.as_array(), (n_, 1))
-        hp = self.robot.hp
-        self.HP = np.tile(np.asarray(hp, dtype=float), (n_, 1))
-        self.SEED = np.zeros(n_, dtype=np.uint64)
-        self.EM = np.zeros((n_, nem))
-        self.SH = np.zeros((n_, 8))
-        self.K = np.zeros(n_, dtype=np.int64)
-        self.FELL = np.zeros(n_, dtype=np.bool_)
+        # the plant half of the closed loop, all envs in one compiled call
+        self.bs = BatchStep(self.robot, plant_params=sc.params.as_array(), n=n_,
+                            hw_params=self.robot.hp, control_period=self.Tc,
+                            max_step=s.max_step, beta_min=self.beta_min, threads=threads)
         self.D = np.zeros(n_)  # distance to the goal after the last step
         self.start_xy = np.zeros((n_, 2))  # the camera reading before the first frame
         self.rngs = [seeding.np_random(None)[0] for _ in range(n_)]
-        import os
-
-        nt = threads if threads is not None else (os.cpu_count() or 1)
-        self.stepper = PlantStepper(self.robot, control_period=self.Tc, n_sub=self.n_sub,
-                                    h=self.Tc / self.n_sub, beta_min=self.beta_min,
-                                    threads=nt if n_ >= 64 else 1)
 
     # -------------------------------------------------------------- episodes
     def seed(self, seeds: list[int | None]) -> None:
@@ -198,7 +187,7 @@ class _Core:
             if sd is not None:
                 self.rngs[i] = seeding.np_random(int(sd))[0]
 
-    def _start(self, i: int) -> np.ndarray:
+    def _start(self, i: int) -> tuple[np.ndarray, np.uint64]:
         v = self.sc.s0.copy()
         rng = self.rngs[i]
         d = rng.uniform(-1.0, 1.0, size=6)
@@ -214,20 +203,23 @@ class _Core:
             v[1] += sxy * d[4]
             v[2] += sh * d[5]
         v[3] = min(max(v[3], self.beta_min + 1e-9), math.pi - self.beta_min - 1e-9)
-        self.SEED[i] = np.uint64(rng.integers(0, 2**63))
-        return self.robot.initial_state(v)
+        return self.robot.initial_state(v), np.uint64(rng.integers(0, 2**63))
 
     def reset(self, mask: np.ndarray) -> None:
+        s0 = np.zeros_like(self.bs.state)
+        seeds = np.zeros(self.n, dtype=np.uint64)
         for i in np.flatnonzero(mask):
-            self.S[i] = self._start(int(i))
-            self.EM[i] = 0.0
-            self.SH[i] = 0.0
-            self.U[i] = 0.0
-            self.K[i] = 0
-            self.FELL[i] = False
-        self.stepper.observe(self.K, self.S, self.HP, self.SEED, self.EM, self.SH, mask)
+            s0[i], seeds[i] = self._start(int(i))
+        self.bs.reset(s0, mask, seeds=seeds)
         self.D[mask] = self._distance()[mask]
-        self.start_xy[mask] = self.S[mask, :2]
+        self.start_xy[mask] = self.bs.state[mask, :2]
+
+    @property
+    def S(self) -> np.ndarray:
+        """Each env's state as observed: after a fall the state past the threshold (the
+        engine keeps the last valid one), after a non-finite step the last finite one."""
+        bs = self.bs
+        return np.where((bs.status == R_FELL)[:, None], bs.end_state, bs.state)
 
     def _distance(self) -> np.ndarray:
         dist = self.sc.task.distance
@@ -240,9 +232,7 @@ class _Core:
         """Step the active envs; returns (rewards, terminated, truncated) for all."""
         a = np.clip(np.asarray(actions, dtype=float).reshape(self.n, 2), -self.a_max,
                     self.a_max)
-        self.U[active] = a[active]
-        self.stepper.step(self.K, self.S, self.U, self.PP, self.HP, self.SEED, self.EM,
-                          self.SH, active, self.FELL)
+        self.bs.step(np.where(active[:, None], a, 0.0), active)
         d_prev = self.D.copy()
         d = self._distance()
         s = self.S
@@ -257,8 +247,8 @@ class _Core:
                 off = np.abs(line_offset_k(np.ascontiguousarray(s[:, :8].T), self.sc.ref))
                 r = r - self.Tc * off
         self.D[active] = d[active]
-        term = self.FELL & active
-        trunc = (self.K >= self.n_ctrl) & active & ~term
+        term = (self.bs.status != R_DURATION) & active  # a fall, or a non-finite state
+        trunc = (self.bs.k >= self.n_ctrl) & active & ~term
         r = np.where(active, r, 0.0)
         return r, term, trunc
 
@@ -267,7 +257,7 @@ class _Core:
         if self.obs_kind == "state":
             return self.S[:, :8].copy()
         if self.obs_kind == "estimate":
-            return self.SH.copy()
+            return self.bs.obs.copy()
         return self._sensors()
 
     def _sensors(self) -> np.ndarray:
@@ -275,7 +265,7 @@ class _Core:
         from ..hardware import layout as L
 
         S = np.ascontiguousarray(self.S[:, :8].T)
-        HP, EM = self.HP.T, self.EM.T
+        HP, EM = self.bs.hp.T, self.bs.em.T
         wz, wx, wy = hk.gyro_true_k(S)
         lean = hk.tilt_true_k(S, HP[L.H_SLOPE] if self.hardware else 0.0,
                               HP[L.H_SLOPE_DIR] if self.hardware else 0.0)
@@ -286,7 +276,7 @@ class _Core:
         g_on, t_on = HP[L.H_GYRO] > 0.5, HP[L.H_TILT] > 0.5
         enc = np.where(HP[L.H_ENC] > 0.5, hk.encoder_reading_k(S[4], HP[L.H_ENC_CPR]), S[4])
         # the last camera frame delivered: not pending, exposure + latency passed
-        t = self.K * self.Tc
+        t = self.bs.t
         slots = np.arange(L.CAM_BUF)
         base = L.E_CAM0 + L.CAM_SLOT * slots
         zx, zy = EM[base], EM[base + 1]
@@ -311,11 +301,12 @@ class _Core:
         return out
 
     def infos(self) -> dict[str, np.ndarray]:
-        return {"t": self.K * self.Tc, "fell": self.FELL.copy(),
-                "distance_to_goal": self.D.copy(), "applied_action": self.U.copy()}
+        st = self.bs.status
+        return {"t": self.bs.t, "fell": st == R_FELL, "non_finite": st == R_NON_FINITE,
+                "distance_to_goal": self.D.copy(), "applied_action": self.bs.applied.copy()}
 
     def close(self) -> None:
-        self.stepper.close()
+        self.bs.close()
 
 
 def _spaces(core: _Core) -> tuple[spaces.Box, spaces.Box]:
