@@ -109,3 +109,77 @@ def test_bad_arguments_are_refused():
         env.reset(np.zeros((3, 8)))
     with pytest.raises(ValueError, match="finite"):
         env.reset(np.full((2, 8), np.nan))
+
+
+@pytest.mark.parametrize("engine", ["numba", "numpy"])
+def test_a_run_reset_mid_way_is_the_run_started_fresh(engine):
+    """Per-run clocks: a run reset at sample 40 (the others running on) restarts at
+    k = 0 with its new seed; on the Sec. 7 hardware (sensor schedules and noise depend on
+    k and the seed) it then equals a fresh BatchStep's run, bit for bit."""
+    robot = build_robot("torque", Realism.preset("paper"))
+    s0 = _starts(3, seed=8)
+    s0[:, 3] = math.pi / 2 + 0.02
+    s0[:, 7] = steady_turn_gamma_dot(P, s0[:, 3], s0[:, 5])
+    rng = np.random.default_rng(1)
+    acts = rng.uniform(-0.05, 0.05, size=(60, 3, 2))
+    env = BatchStep(robot, plant_params=P.as_array(), n=3, engine=engine)
+    env.reset(s0)
+    for a in acts[:40]:
+        env.step(a)
+    mask = np.array([False, True, False])
+    seeds = np.array([0, 12345, 0], dtype=np.uint64)
+    obs = env.reset(s0, mask, seeds=seeds)
+    assert list(env.k) == [40, 0, 40]
+    fresh = BatchStep(robot, plant_params=P.as_array(), n=1, engine=engine,
+                      seeds=seeds[1:2])
+    fobs = fresh.reset(s0[1:2])
+    np.testing.assert_array_equal(obs[1], fobs[0])
+    for a in acts[40:]:
+        state, obs, _ = env.step(a)
+        fstate, fobs, _ = fresh.step(a[1:2])
+        np.testing.assert_array_equal(state[1], fstate[0])
+        np.testing.assert_array_equal(obs[1], fobs[0])
+    assert list(env.k) == [60, 20, 60]
+
+
+def test_threads_do_not_change_the_bits():
+    n = 96
+    s0 = _starts(n, seed=2)
+    rng = np.random.default_rng(3)
+    out = []
+    for threads in (1, 3):
+        env = BatchStep("torque", plant_params=P.as_array(), n=n, threads=threads,
+                        beta_min=0.8)
+        assert env.threads == threads
+        env.reset(s0)
+        for _ in range(30):
+            state, obs, status = env.step(rng.uniform(-0.5, 0.5, size=(n, 2)))
+        out.append((state, obs, status, env.end_state.copy()))
+        env.close()
+        rng = np.random.default_rng(3)
+    assert 0 < (out[0][2] == 1).sum() < n
+    for a, b in zip(*out, strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
+@pytest.mark.parametrize("engine", ["numba", "numpy"])
+def test_step_mask_and_the_state_that_ended_a_run(engine):
+    env = BatchStep("torque", plant_params=P.as_array(), n=3, engine=engine)
+    s0 = np.zeros((3, 8))
+    s0[:, 3] = [0.35, math.pi / 2, math.pi / 2 - 0.2]
+    env.reset(s0)
+    mask = np.array([True, True, False])
+    for _ in range(100):
+        state, obs, status = env.step(np.zeros((3, 2)), mask)
+    np.testing.assert_array_equal(state[2], s0[2])  # never stepped
+    assert list(env.k) == [env.k[0], 100, 0] and list(status) == [1, 0, 0]
+    # the fallen run keeps its last state inside the bounds; end_state is past them,
+    # and the (exact) observation shows it
+    assert env.state[0, 3] > env.beta_min >= env.end_state[0, 3]
+    np.testing.assert_array_equal(obs[0], env.end_state[0])
+    with pytest.raises(ValueError, match="mask"):
+        env.step(np.zeros((3, 2)), np.ones(2, dtype=bool))
+    with pytest.raises(ValueError, match="actions"):
+        env.step(np.zeros((3, 3)))
+    with pytest.raises(ValueError, match="seeds"):
+        env.reset(s0, seeds=np.zeros(2))
