@@ -158,6 +158,11 @@ def test_bad_arguments():
 @pytest.mark.parametrize("code", [
     "import gymnasium, gyrover; gymnasium.make('gyrover/Balance-v0')",
     "import gymnasium; gymnasium.make('gyrover:gyrover/Position-v0')",
+    # gyrover first (isort's order for a project named after it): the import hook
+    "import gyrover, sys; assert 'gymnasium' not in sys.modules\n"
+    "import gymnasium as gym; gym.make('gyrover/Balance-v0')\n"
+    "gym.make_vec('gyrover/Line-v0', num_envs=2, vectorization_mode='vector_entry_point')\n"
+    "assert not any(type(f).__name__ == '_AfterGymnasium' for f in sys.meta_path)",
 ])
 def test_registration_when_gyrover_is_imported(code):
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)

@@ -7,13 +7,10 @@ Modules follow the paper: :mod:`gyrover.model` (Sec. 3, eqs. 1-6, 16-18),
 :mod:`gyrover.interop` (python-control: ``gyrover.linearize``, ``gyrover.iosys``).
 """
 
-import sys as _sys
-
 from .params import Params
 
 __version__ = "0.1.0"
 __all__ = ["Params", "__version__", "linearize", "iosys"]
-
 
 def __getattr__(name: str):
     # python-control is imported only when these are used
@@ -27,8 +24,8 @@ def __getattr__(name: str):
         return iosys
     raise AttributeError(f"module 'gyrover' has no attribute {name!r}")
 
+# the Gymnasium ids: registered now if gymnasium is imported, else when it is (a one-shot
+# import hook; gymnasium is not imported here)
+from .interop._registry import install_import_hook as _install_import_hook  # noqa: E402
 
-if "gymnasium" in _sys.modules:  # cheap check: register the environments only for its users
-    from .interop._registry import register_envs as _register_envs
-
-    _register_envs()
+_install_import_hook()
