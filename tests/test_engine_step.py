@@ -183,3 +183,32 @@ def test_step_mask_and_the_state_that_ended_a_run(engine):
         env.step(np.zeros((3, 3)))
     with pytest.raises(ValueError, match="seeds"):
         env.reset(s0, seeds=np.zeros(2))
+
+
+@pytest.mark.parametrize("n", [70, 5])
+def test_lane_step_equals_the_per_run_step_bit_for_bit(n):
+    """The SIMD lane step (blocks of LANES runs, padded; one-run blocks below LANES) gives
+    the per-run plant step's bits: falls, a step mask, resets mid-way, sub-steps."""
+    s0 = _starts(n, seed=5)
+    rng = np.random.default_rng(9)
+    acts = rng.uniform(-0.4, 0.4, size=(40, n, 2))
+    masks = rng.random((40, n)) > 0.1
+    out = []
+    for lanes in (True, False):
+        env = BatchStep("torque", plant_params=P.as_array(), n=n, lanes=lanes,
+                        beta_min=0.8, control_period=0.01, max_step=2.5e-3)
+        assert env.lanes is lanes
+        env.reset(s0)
+        rows = []
+        for j, (a, m) in enumerate(zip(acts, masks, strict=True)):
+            if j == 20:
+                env.reset(s0[::-1].copy(), mask=env.status != 0)
+            rows.append(env.step(a, m) + (env.end_state.copy(), env.k.copy()))
+        out.append(rows)
+        env.close()
+    assert 0 < (out[0][19][2] == 1).sum() < n  # falls before the reset
+    for ra, rb in zip(*out, strict=True):
+        for a, b in zip(ra, rb, strict=True):
+            np.testing.assert_array_equal(a, b)
+    with pytest.raises(ValueError, match="lane"):
+        BatchStep("velocity", plant_params=P.as_array(), n=2, lanes=True)

@@ -12,6 +12,11 @@ the raised inlining threshold, they inline and the loop body becomes straight-li
 SIMD code (the polynomial sin/cos of ``sincos_k`` needs no library call). Finished runs
 are masked, not branched on; a block stops when all its runs have ended.
 
+:func:`lane_step_engine` is the same for one control period under actions given from
+outside (:class:`gyrover.engine.step.BatchStep` on a robot declaring ``lanes``): the
+plant step of :mod:`gyrover.engine.loop` on the ideal torque robot (no hold, no
+disturbance: RK4 sub-steps and the end check), observed exactly.
+
 The sequence per control period and the end codes are those of
 :mod:`gyrover.engine.loop` (the end check is its :func:`~gyrover.engine.loop.end_code_k`),
 and the results equal the per-run driver's bit for bit (tests/test_engine_lanes.py).
@@ -31,9 +36,9 @@ from ..model import torque_rates_s_k
 from .cache import enable_cache, source_hash
 from .entry import Engine
 from .loop import end_code_k
-from .spec import R_DURATION, BatchSpec
+from .spec import R_DURATION, R_NON_FINITE, BatchSpec
 
-__all__ = ["LANES", "lanes_cover", "lane_engine", "rk4_torque"]
+__all__ = ["LANES", "lanes_cover", "lane_engine", "lane_step_engine", "rk4_torque"]
 
 #: Lanes per block: 4 AVX2 doubles x a few registers' worth of runs (16 is slower, 64 no
 #: faster on the 2-core development machine).
@@ -243,3 +248,89 @@ def lane_engine() -> Engine:
         if not _ENGINE:
             _ENGINE.append(_build())
         return _ENGINE[0]
+
+
+def _make_step_block(L: int):
+    """The kernel advancing block ``b`` of ``L`` runs by one control period of the ideal
+    torque robot (the plant step of :func:`gyrover.engine.loop.bind_plant`)."""
+    NS = 8
+    SN, PPr, Ur = 0, 8, 13  # rows of the block workspace
+
+    @kernel
+    def step_block(b, S, U, PP, active, K, n_sub, h, beta_min, o_status, o_end, SH):
+        n = S.shape[0]
+        i0 = b * L
+        nl = min(L, n - i0)
+        W = np.zeros(15 * L)
+        for l in range(L):
+            i = i0 + (l if l < nl else 0)  # padding lanes copy the first run, never stored
+            for j in range(NS):
+                W[(SN + j) * L + l] = S[i, j]
+            for j in range(5):
+                W[(PPr + j) * L + l] = PP[i, j]
+            W[Ur * L + l] = U[i, 0]
+            W[(Ur + 1) * L + l] = U[i, 1]
+        for _ in range(n_sub):
+            for l in range(L):
+                sn = rk4_torque(W[PPr * L + l], W[(PPr + 1) * L + l], W[(PPr + 2) * L + l],
+                                W[(PPr + 3) * L + l], W[(PPr + 4) * L + l], W[SN * L + l],
+                                W[(SN + 1) * L + l], W[(SN + 2) * L + l],
+                                W[(SN + 3) * L + l], W[(SN + 4) * L + l],
+                                W[(SN + 5) * L + l], W[(SN + 6) * L + l],
+                                W[(SN + 7) * L + l], W[Ur * L + l], W[(Ur + 1) * L + l], h)
+                for j in range(NS):
+                    W[(SN + j) * L + l] = sn[j]
+        for l in range(nl):
+            i = i0 + l
+            if not active[i]:
+                continue
+            fin = np.isfinite(W[SN * L + l])
+            for j in range(1, NS):
+                fin = fin & np.isfinite(W[(SN + j) * L + l])
+            code = end_code_k(fin, W[(SN + 3) * L + l], beta_min)
+            o_status[i] = code
+            K[i] += 1
+            for j in range(NS):
+                o_end[i, j] = W[(SN + j) * L + l]
+            if code == R_DURATION:
+                for j in range(NS):
+                    S[i, j] = o_end[i, j]
+            if code != R_NON_FINITE:  # the exact observation (a fall: of its end state)
+                for j in range(NS):
+                    SH[i, j] = o_end[i, j]
+
+    return step_block
+
+
+def _build_step() -> Engine:
+    block = _make_step_block(LANES)
+    one = _make_step_block(1)
+
+    @njit(nogil=True)
+    def blocks(b_lo, b_hi, S, U, PP, active, K, n_sub, h, beta_min, o_status, o_end, SH):
+        for b in range(b_lo, b_hi):
+            block(b, S, U, PP, active, K, n_sub, h, beta_min, o_status, o_end, SH)
+
+    @njit(nogil=True)
+    def small(b_lo, b_hi, S, U, PP, active, K, n_sub, h, beta_min, o_status, o_end, SH):
+        for b in range(b_lo, b_hi):  # one run per block: fewer runs than LANES
+            one(b, S, U, PP, active, K, n_sub, h, beta_min, o_status, o_end, SH)
+
+    key = source_hash()
+    enable_cache(blocks, key, f"step_lanes{LANES}")
+    enable_cache(small, key, "step_lanes1")
+    return Engine(blocks, LANES, small, kind="lanes")
+
+
+_STEP_ENGINE: list[Engine] = []
+
+
+def lane_step_engine() -> Engine:
+    """The (one) lane engine of :class:`gyrover.engine.step.BatchStep`, built on first
+    use: ``fn(b_lo, b_hi, S, U, PP, active, K, n_sub, h, beta_min, o_status, o_end,
+    SH)`` over blocks of :data:`LANES` runs, ``small`` (same arguments) over blocks of
+    one run."""
+    with _LOCK:
+        if not _STEP_ENGINE:
+            _STEP_ENGINE.append(_build_step())
+        return _STEP_ENGINE[0]

@@ -44,6 +44,7 @@ from ..robot import Robot, ideal_robot
 from .cache import enable_cache, source_hash
 from .compiled import _ptr, _ref
 from .entry import _call
+from .lanes import lane_step_engine
 from .loop import bind_plant
 from .spec import DEFAULT_BETA_MIN, R_DURATION, R_FELL, R_NON_FINITE, _rows
 
@@ -53,6 +54,12 @@ _LOCK = threading.Lock()
 _STEPPERS: dict[str, tuple] = {}
 #: Fewest runs per thread worth a thread (below, one call steps all runs).
 MIN_RUNS_PER_THREAD = 32
+
+
+def _split(n: int, parts: int) -> list[tuple[int, int]]:
+    """``parts`` contiguous ranges covering ``0 .. n - 1`` (fewer if n is smaller)."""
+    edges = np.linspace(0, n, min(parts, n) + 1).astype(np.int64)
+    return [(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:], strict=True)]
 
 
 def _compiled_step(robot: Robot):
@@ -135,6 +142,11 @@ class BatchStep:
     control_period, max_step, beta_min : float
         As for :func:`gyrover.engine.simulate_batch`.
     engine : {"numba", "numpy"}
+    lanes : bool, optional
+        Step blocks of :data:`gyrover.engine.lanes.LANES` runs in SIMD lanes
+        (:func:`gyrover.engine.lanes.lane_step_engine`; same bits as the per-run step).
+        Default: when the robot declares ``lanes`` (the ideal torque robot) and
+        ``engine="numba"``.
     threads : int, optional
         Threads stepping disjoint ranges of runs (default ``numba.get_num_threads()``;
         at most one per :data:`MIN_RUNS_PER_THREAD` runs). The result does not depend
@@ -164,7 +176,7 @@ class BatchStep:
                  hw_params: np.ndarray | None = None, seeds: np.ndarray | None = None,
                  control_period: float = 1e-3, max_step: float = 1e-3,
                  beta_min: float = DEFAULT_BETA_MIN, engine: str = "numba",
-                 threads: int | None = None) -> None:
+                 threads: int | None = None, lanes: bool | None = None) -> None:
         if engine not in ("numba", "numpy"):
             raise ValueError(f"unknown engine {engine!r} (numpy or numba)")
         if not (np.isfinite(control_period) and control_period > 0):
@@ -201,13 +213,23 @@ class BatchStep:
         if engine == "numpy":
             self._plant = bind_plant(self.robot.deriv, self.robot.on_sample,
                                      self.robot.disturb)
+        can_lanes = engine == "numba" and self.robot.lanes and self.robot.kind == "torque" \
+            and self.robot.n_state == 8
+        if lanes and not can_lanes:
+            raise ValueError("the lane step covers the numba engine on a robot declaring "
+                             "lanes (the ideal torque robot)")
+        self.lanes = bool(can_lanes if lanes is None else lanes)
         if threads is None:
             import numba
 
             threads = numba.get_num_threads()
         nt = max(1, min(int(threads), self.n // MIN_RUNS_PER_THREAD))
-        edges = np.linspace(0, self.n, nt + 1).astype(np.int64)
-        self._ranges = [(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:], strict=True)]
+        self._ranges = _split(self.n, nt)
+        if self.lanes:
+            eng = lane_step_engine()
+            big = self.n >= eng.lanes
+            self._lane_fn = eng.fn if big else eng.small
+            self._blocks = _split(-(-self.n // eng.lanes) if big else self.n, nt)
         self._pool = ThreadPoolExecutor(nt) if nt > 1 and engine == "numba" else None
 
     @property
@@ -218,14 +240,15 @@ class BatchStep:
     @property
     def threads(self) -> int:
         """Threads a step runs on."""
-        return len(self._ranges) if self._pool is not None else 1
+        return len(self._blocks if self.lanes else self._ranges) if self._pool else 1
 
-    def _run(self, fn, *args) -> None:
+    def _run(self, fn, *args, ranges: list[tuple[int, int]] | None = None) -> None:
+        ranges = self._ranges if ranges is None else ranges
         _call(fn, 0, 0, *args)  # compile (or load from the cache) only
-        if self._pool is None:
-            fn(0, self.n, *args)
+        if self._pool is None or len(ranges) == 1:
+            fn(ranges[0][0], ranges[-1][1], *args)
             return
-        for f in [self._pool.submit(fn, a, b, *args) for a, b in self._ranges]:
+        for f in [self._pool.submit(fn, a, b, *args) for a, b in ranges]:
             f.result()
 
     def reset(self, s0: np.ndarray, mask: np.ndarray | None = None,
@@ -304,7 +327,12 @@ class BatchStep:
                 raise ValueError(f"mask must have shape ({self.n},), got {m.shape}")
             active &= m
         status = np.zeros(self.n, dtype=np.int64)
-        if self._fn is not None:
+        if self.lanes:
+            with np.errstate(all="ignore"):
+                self._run(self._lane_fn, self.state, u, self.pp, active, self.k, self.n_sub,
+                          self.h, self.beta_min, status, self.end_state, self.obs,
+                          ranges=self._blocks)
+        elif self._fn is not None:
             with np.errstate(all="ignore"):
                 self._run(self._fn[0], self.state, u, self.pp, self.hp, self.seed, self.em,
                           self.obs, active, self.k, self.n_sub, self.h, self.control_period,
@@ -348,4 +376,3 @@ class BatchStep:
         if self._pool is not None:
             self._pool.shutdown()
             self._pool = None
-            self._ranges = [(0, self.n)]
