@@ -1,7 +1,8 @@
 """Gymnasium environments of the Gyrover: ``gyrover/Balance-v0``, ``Position-v0``, ``Line-v0``.
 
-Registered when :mod:`gyrover` is imported after :mod:`gymnasium` (``import gymnasium``
-first, as isort orders them), when this module is imported, or through
+Registered when :mod:`gyrover` and :mod:`gymnasium` are both imported, in either order
+(gyrover first: a one-shot import hook of :mod:`gyrover.interop._registry`; Gymnasium
+1.x reads no plugin entry points), when this module is imported, or through
 ``gymnasium.make("gyrover:gyrover/Balance-v0")`` (which imports gyrover). The full
 robot's ``gyrover/Stand-v0`` has its place in :data:`ENVS` once ``gyrover.full`` exists.
 
@@ -60,7 +61,12 @@ turn at the perturbed start (eq. 15, beta_ddot(0) = 0); Position and Line ``x0, 
 sensor-noise seed of the episode is drawn from ``np_random`` too.
 
 **Termination**: a fall, beta leaving ``(beta_min, pi - beta_min)`` (or a non-finite
-state). **Truncation**: the scenario's ``duration`` (15 s Balance, 40 s Position, Line).
+state). The observation and reward of the terminating step are those of the state at the
+end of that control period (beta past the threshold:
+:attr:`gyrover.engine.step.BatchStep.end_state`); after a non-finite step, of the last
+finite state. ``info``: ``t``, ``fell``,
+``non_finite``, ``distance_to_goal``, ``applied_action`` (the command as the robot's hold
+applied it). **Truncation**: the scenario's ``duration`` (15 s Balance, 40 s Position, Line).
 
 **Arguments** (``gymnasium.make`` kwargs): ``obs``, ``start_noise``, ``start_noise_xy``,
 ``start_noise_heading``, and every scenario key (``gyrover keys``: ``realism`` and its
