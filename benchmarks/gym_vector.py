@@ -10,7 +10,9 @@ random (a Balance env falls and is reset now and then). Wall time is what a user
 CPU time (all threads of the process) is what the step costs, which a loaded machine
 distorts less. Rows: the default
 ``max_step = 1 ms`` (10 RK4 sub-steps per env-step) and ``max_step = 10 ms`` (one RK4 step
-per env-step), with realism = ideal, obs = state; and realism = paper, obs = sensors. Each
+per env-step), with realism = ideal, obs = state; and realism = paper, obs = sensors. The ``step``
+column says how :class:`gyrover.engine.step.BatchStep` steps the envs (SIMD ``lanes`` on
+the ideal torque robot, else ``per-run``) and on how many threads. Each
 row is timed after a warm-up that compiles (or loads) the step and resets the envs; the
 random actions are drawn before timing. Prints one Markdown table.
 """
@@ -37,6 +39,8 @@ def measure(env_id: str, n: int, steps: int, **kw) -> dict:
     hi = env.single_action_space.high
     acts = rng.uniform(-0.2, 0.2, size=(steps, n, 2)) * hi
     env.reset(seed=0)
+    bs = env.unwrapped._core.bs
+    step = ("lanes" if bs.lanes else "per-run") + f", {bs.threads} thr"
     for a in acts[:5]:  # warm-up: compile or load, first calls
         env.step(a)
     resets = 0
@@ -48,7 +52,18 @@ def measure(env_id: str, n: int, steps: int, **kw) -> dict:
     env.close()
     return {"env": env_id, "num_envs": n, "steps": steps, "wall_s": wall, "cpu_s": cpu,
             "env_steps_per_s": n * steps / wall, "env_steps_per_cpu_s": n * steps / cpu,
-            "episode_ends": resets, **kw}
+            "episode_ends": resets, "step": step, **kw}
+
+
+def _cpu() -> str:
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return "unknown CPU"
 
 
 def main() -> None:
@@ -67,15 +82,15 @@ def main() -> None:
     ]
     for env_id, kw in cases:
         rows.append(measure(env_id, a.envs, a.steps, control_period=0.01, **kw))
-    print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f}; "
-          f"env step 10 ms; {a.envs} envs x {a.steps} steps per row\n")
-    print("| env | realism / obs | max_step [s] | RK4 sub-steps | wall [s] | env-steps/s "
-          "| CPU [s] | env-steps per CPU-second |")
-    print("|---|---|---:|---:|---:|---:|---:|---:|")
+    print(f"machine: {_cpu()}, {os.cpu_count()} cores, load average "
+          f"{os.getloadavg()[0]:.2f}; env step 10 ms; {a.envs} envs x {a.steps} steps per row\n")
+    print("| env | realism / obs | step | max_step [s] | RK4 sub-steps | wall [s] | "
+          "env-steps/s | CPU [s] | env-steps per CPU-second |")
+    print("|---|---|---|---:|---:|---:|---:|---:|---:|")
     for r in rows:
         sub = round(0.01 / r["max_step"])
         print(f"| {r['env']} | {r.get('realism', 'ideal')} / {r.get('obs', 'state')} | "
-              f"{r['max_step']:g} | {sub} | {r['wall_s']:.3f} | "
+              f"{r['step']} | {r['max_step']:g} | {sub} | {r['wall_s']:.3f} | "
               f"{r['env_steps_per_s'] / 1e6:.3f} M | {r['cpu_s']:.3f} | "
               f"{r['env_steps_per_cpu_s'] / 1e6:.3f} M |")
     if a.json:

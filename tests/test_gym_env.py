@@ -95,9 +95,15 @@ def test_one_call_steps_all_envs():
     venv = gym.make_vec("gyrover/Balance-v0", num_envs=5, vectorization_mode=VEC)
     bs = venv.unwrapped._core.bs
     assert isinstance(bs, BatchStep)
+    step_kernel = bs._lane_fn if bs.lanes else bs._fn[0]
     calls = []
     inner = bs._run
-    bs._run = lambda fn, *a: (calls.append((fn is bs._fn[0], a[0].shape[0])), inner(fn, *a))
+
+    def spy(fn, *a, **kw):
+        calls.append((fn is step_kernel, a[0].shape[0]))
+        inner(fn, *a, **kw)
+
+    bs._run = spy
     venv.reset(seed=0)
     for _ in range(3):
         venv.step(np.zeros((5, 2)))
