@@ -8,7 +8,7 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 
-import gyrover  # noqa: F401  (registers the environments: gymnasium is imported first)
+import gyrover  # noqa: F401  (registers the environments; either import order works)
 
 env = gym.make("gyrover/Balance-v0", realism="paper", obs="sensors")
 obs, info = env.reset(seed=0)

@@ -12,6 +12,8 @@ Layout (each module imports only those above it)::
     compiled.py      the loop compiled per run, threads over ranges of runs
     lanes.py         SIMD lanes for laws and robots that declare ``lanes = True``
     step.py          one control period for N runs under actions given from outside
+                     (per-run clocks, reset/step masks; lanes where the robot has them):
+                     what the Gymnasium envs step
     continuous.py    continuous control with solve_ivp
     simulate.py      simulate_batch / simulate
 
