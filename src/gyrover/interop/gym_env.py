@@ -13,8 +13,8 @@ Specification (for every environment)
 state, instant actuators; ``"paper"``: the Sec. 7 hardware of :mod:`gyrover.hardware`:
 sensors, estimator, motor limits and lag, friction). One env step is one control period
 ``control_period`` (default here 0.01 s; the plant is integrated with RK4 at a step of at
-most ``max_step``, default 1 ms), exactly as in :mod:`gyrover.batch`: the action is held
-(zero-order hold) over the period.
+most ``max_step``, default 1 ms), exactly as :func:`gyrover.engine.simulate_batch` does
+(the same plant step): the action is held (zero-order hold) over the period.
 
 **Action space** ``Box(-a_max, a_max, (2,), float64)``, clipped to the box:
 
@@ -170,7 +170,6 @@ class _Core:
             self.a_max = np.array([real.act_steer_rate_max, real.act_drive_rate_max])
         s = sc.sim
         self.Tc = s.control_period
-        self.n_sub = max(1, math.ceil(s.control_period / s.max_step - 1e-9))
         self.n_ctrl = int(round(s.duration / s.control_period))
         self.beta_min = s.beta_min
         self.e_max = 0.5 * math.pi - s.beta_min
