@@ -88,15 +88,26 @@ def test_vector_env_equals_single_envs_bit_for_bit(env_id, kw):
 
 
 def test_one_call_steps_all_envs():
+    """Each vector step is one call of the engine's compiled step over all envs (on its
+    threads: disjoint ranges of the same call), not a loop over single envs."""
+    from gyrover.engine.step import BatchStep
+
     venv = gym.make_vec("gyrover/Balance-v0", num_envs=5, vectorization_mode=VEC)
-    core = venv.unwrapped._core
+    bs = venv.unwrapped._core.bs
+    assert isinstance(bs, BatchStep)
+    step_kernel = bs._lane_fn if bs.lanes else bs._fn[0]
     calls = []
-    inner = core.stepper.step
-    core.stepper.step = lambda *a: (calls.append(a[1].shape[0]), inner(*a))
+    inner = bs._run
+
+    def spy(fn, *a, **kw):
+        calls.append((fn is step_kernel, a[0].shape[0]))
+        inner(fn, *a, **kw)
+
+    bs._run = spy
     venv.reset(seed=0)
     for _ in range(3):
         venv.step(np.zeros((5, 2)))
-    assert calls == [5, 5, 5]
+    assert calls[1:] == [(True, 5)] * 3  # calls[0]: the observation at the reset
 
 
 def test_prop1_as_policy_equals_gyrover_simulate():
@@ -153,6 +164,11 @@ def test_bad_arguments():
 @pytest.mark.parametrize("code", [
     "import gymnasium, gyrover; gymnasium.make('gyrover/Balance-v0')",
     "import gymnasium; gymnasium.make('gyrover:gyrover/Position-v0')",
+    # gyrover first (isort's order for a project named after it): the import hook
+    "import gyrover, sys; assert 'gymnasium' not in sys.modules\n"
+    "import gymnasium as gym; gym.make('gyrover/Balance-v0')\n"
+    "gym.make_vec('gyrover/Line-v0', num_envs=2, vectorization_mode='vector_entry_point')\n"
+    "assert not any(type(f).__name__ == '_AfterGymnasium' for f in sys.meta_path)",
 ])
 def test_registration_when_gyrover_is_imported(code):
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
