@@ -175,16 +175,28 @@ def test_prop3_reaches_the_line_and_stalls_on_it(paper_runs):
     assert np.all(np.abs(ug.mean(axis=0)) < 0.05)  # no net rolling
 
 
-def test_prop3_falls_from_a_fig6_start(paper_runs):
-    """Measured: from (0, 0.3), heading 0.5 rad, upright, Prop. 3 falls after about 32 s:
-    sliding on the line crosswise with f2 = 0 leaves only u_k, and the eq. (22) slip
-    turns the lean loop unstable (see test_eq22_slip_makes_the_lean_diverge_when_f2_is_off)."""
+def test_prop3_falls_from_a_fig6_start_or_not_by_a_hair(paper_runs):
+    """Measured (scripts/prop3_fall_sensitivity.py): from (0, 0.3), heading 0.5 rad,
+    upright, whether Prop. 3 falls within 40 s is decided far below any sensor's
+    resolution. With numpy's and libm's sin/atan2/hypot it fell at 32.49 s; moving y0 by
+    7 nm or more removed that fall. With gyrover's own functions (same bits on every CPU,
+    docs/numerics.md) the two computations agree to 1e-15 until 22.6 s, take one switching
+    decision differently at 26.4 s, and it stays up. Starts 1 um apart: 2 of 16 fall,
+    at 6.8 s and 24.8 s. The fall mechanism itself (sliding crosswise with f2 = 0 leaves
+    only u_k, and the eq. (22) slip destabilises the lean) is
+    test_eq22_slip_makes_the_lean_diverge_when_f2_is_off."""
     s0, out = paper_runs
     r = out["paper"]
     i = 2
     assert s0[i, 1] == 0.3 and s0[i, 2] == 0.5 and s0[i, 3] == HALF_PI
-    assert r.fell[i]
-    assert 25.0 < r.t_fall[i] < 40.0
+    assert not r.fell[i]
+    near = np.repeat(s0[i][None], 16, 0)
+    near[:, 1] += 1e-6 * np.arange(16)
+    c = get_controller("line", "paper")
+    f = simulate_batch(c, near, engine="numba", plant_params=PP, ref=REF, duration=40.0,
+                       distance=ln.line_distance_k)
+    assert 1 <= f.fell.sum() <= 4  # a few of the neighbours fall ...
+    assert np.nanmax(f.t_fall) - np.nanmin(f.t_fall) > 10.0  # ... at unrelated times
 
 
 def test_prop3_tanh_stands_still_or_falls(paper_runs):
