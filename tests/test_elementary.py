@@ -272,3 +272,51 @@ def test_no_fused_multiply_add_in_compiled_elementary_functions():
     asm = "\n".join(loop.inspect_asm().values())
     assert "vmulsd" in asm or "mulsd" in asm or "vmulpd" in asm
     assert not _FMA.search(asm)
+
+
+_ENGINE_ASM = """
+import sys, warnings
+import numpy as np
+from gyrover import Params
+from gyrover._rng import seed_for
+from gyrover.batch import compile_engine, rollout_numba
+from gyrover.control import get_controller
+from gyrover.hardware import Realism, build_robot
+from gyrover.scenario import load_scenario
+from gyrover.sim import make_batch_spec
+
+for task, name in (("balance", "improved"), ("route", "improved")):
+    c = get_controller(task, name)
+    sc = load_scenario(task, name)
+    rb = build_robot(c.plant, Realism.preset("paper"))
+    spec = make_batch_spec(c, np.repeat(sc.s0[None], 2, 0), plant_params=Params().as_array(),
+                           gains=c.gain_vector(sc.gains), ref=sc.ref, distance=sc.task.distance,
+                           robot=rb, hw_params=rb.hp, seeds=seed_for(1, np.arange(2)),
+                           duration=0.01, control_period=1e-3)
+    rollout_numba(spec)
+    fn = compile_engine(spec)
+    mod = sys.modules[fn.__module__]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # "Inspection disabled for cached code" must not pass
+        for f in (fn, mod._one):
+            for asm in f.inspect_asm().values():
+                sys.stdout.write(asm)
+"""
+
+
+def test_no_fused_multiply_add_in_the_compiled_engines(tmp_path):
+    """The engine entry points compiled afresh (numba cannot inspect cached code): the
+    balance/improved and route/improved engines with the paper hardware cover every law
+    kernel family, the plant, the hardware layer and the noise."""
+    import os
+    import subprocess
+    import sys
+
+    env = dict(os.environ, PYTHONPATH=str(ROOT / "src"), GYROVER_CACHE_DIR=str(tmp_path),
+               NUMBA_CACHE_DIR=str(tmp_path / "numba"))
+    p = subprocess.run([sys.executable, "-c", _ENGINE_ASM], env=env, capture_output=True,
+                       text=True, timeout=900)
+    assert p.returncode == 0, p.stderr[-2000:]
+    asm = p.stdout
+    assert len(asm) > 100_000 and re.search(r"\bv?mul[sp]d\b", asm)
+    assert not _FMA.search(asm), _FMA.search(asm).group(0)
