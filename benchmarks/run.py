@@ -33,7 +33,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import plain  # noqa: E402  (benchmarks/plain.py)
 
 from gyrover import Params  # noqa: E402
-from gyrover.batch import LANES, rollout_numba  # noqa: E402
+from gyrover.batch import LANES, rollout_numba  # noqa: E402  (the public facade)
 from gyrover.control import get_controller  # noqa: E402
 from gyrover.sim import make_batch_spec, rollout_numpy, simulate  # noqa: E402
 from gyrover.study import steady_turn_gamma_dot_v, steps_taken  # noqa: E402
@@ -70,20 +70,21 @@ def machine() -> dict:
                 break
     except OSError:
         pass
-    return {"cpu": model, "cores": os.cpu_count(), "load_avg_1min": os.getloadavg()[0],
+    return {"cpu": model, "cpu_flags": cpu_flags(), "cores": os.cpu_count(),
+            "load_avg_1min": os.getloadavg()[0],
             "python": platform.python_version(), "numpy": np.__version__,
             "numba": numba.__version__, "numba_threads": numba.get_num_threads(),
             "svml": bool(getattr(numba.config, "USING_SVML", False))}
 
 
-def run_balance_batch(n: int, duration: float, engine: str, fused: bool | None = None):
+def run_balance_batch(n: int, duration: float, engine: str, lanes: bool | None = None):
     s0 = balance_starts(n)
     spec = make_batch_spec(PROP1, s0, plant_params=P.as_array(), duration=duration)
     if engine == "numba":
         for m in (1, LANES):  # both entry points of the lane engine (one lane, blocks)
             rollout_numba(make_batch_spec(PROP1, s0[:m], plant_params=P.as_array(),
-                                          duration=0.01), fused)
-        r, dt = timed(lambda: rollout_numba(spec, fused))
+                                          duration=0.01), lanes)
+        r, dt = timed(lambda: rollout_numba(spec, lanes))
     else:
         r, dt = timed(lambda: rollout_numpy(spec))
     return steps_taken(r, duration, H), dt
@@ -144,6 +145,52 @@ def jit_times() -> dict:
     return out
 
 
+_ISA_PROBE = """
+import math, re, warnings, numpy as np
+from gyrover import Params
+from gyrover.control import get_controller
+from gyrover.engine import make_batch_spec
+from gyrover.engine.compiled import compile_engine, rollout_compiled
+P = Params(); c = get_controller("balance", "paper")
+s0 = np.repeat([[0, 0, 0, math.pi / 2 + 0.1, 0, 0.5, 0, -8.0]], 64, 0)
+spec = make_batch_spec(c, s0, plant_params=P.as_array(), duration=0.01)
+for lanes in (True, False):
+    rollout_compiled(spec, lanes=lanes)
+    asm = "\\n".join(compile_engine(spec, lanes=lanes).fn.inspect_asm().values())
+    n = {w: len(re.findall(r"\\tv\\w+pd\\t[^\\n]*%" + w, asm)) for w in ("zmm", "ymm", "xmm")}
+    print("lanes" if lanes else "per-run", n["zmm"], n["ymm"], n["xmm"])
+"""
+
+
+def vector_width() -> dict:
+    """Packed-double instructions in the compiled lane and per-run engines, by register
+    width (zmm: 8 doubles, ymm: 4, xmm: 2), compiled in a fresh process with an empty
+    cache (numba cannot show the assembly of code loaded from its cache)."""
+    with tempfile.TemporaryDirectory() as d:
+        env = {**os.environ, "GYROVER_CACHE_DIR": d}
+        r = subprocess.run([sys.executable, "-c", _ISA_PROBE], env=env, capture_output=True,
+                           text=True, check=True)
+    out = {}
+    for line in r.stdout.strip().splitlines():
+        name, z, y, x = line.split()
+        z, y, x = int(z), int(y), int(x)
+        width = 8 if z else 4 if y else 2 if x else 1
+        out[name] = {"zmm": z, "ymm": y, "xmm": x, "widest_doubles": width}
+    return out
+
+
+def cpu_flags() -> list[str]:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("flags"):
+                have = set(line.split(":", 1)[1].split())
+                return [f for f in ("avx2", "fma", "avx512f", "avx512dq", "avx512vl")
+                        if f in have]
+    except OSError:
+        pass
+    return []
+
+
 def sweep_100k() -> dict:
     """The acceptance sweep: 100,000 runs of Prop. 1, 10 s at 1 ms, through the CLI."""
     cmd = [sys.executable, "-m", "gyrover", "sweep", "balance", "--param", "k2=0.5:2:10",
@@ -198,8 +245,8 @@ def main(argv: list[str] | None = None) -> int:
     add("numpy batch engine", 1000, T, steps, dt)
     # compiled generic template vs the lane engine
     T = 2.0 * q
-    steps, dt = run_balance_batch(10_000, T, "numba", fused=False)
-    add("batched numba, generic template", 10_000, T, steps, dt)
+    steps, dt = run_balance_batch(10_000, T, "numba", lanes=False)
+    add("batched numba, per-run driver", 10_000, T, steps, dt)
     for n, T in ((1_000, 10.0 * q), (10_000, 2.0 * q), (100_000, 0.5 * q)):
         steps, dt = run_balance_batch(n, T, "numba")
         add("batched numba (Prop. 1 lane engine)", n, T, steps, dt, "target >= 50 M/s")
@@ -215,9 +262,11 @@ def main(argv: list[str] | None = None) -> int:
             "target >= 20 M/s" if realism == "paper" else "")
     base = rows[0]["steps_per_s"]
     jit = jit_times()
+    isa = vector_width()
     sweep = sweep_100k() if a.sweep else None
 
-    print(f"\nMachine: {mach['cpu']}, {mach['cores']} cores, load average "
+    print(f"\nMachine: {mach['cpu']} ({' '.join(mach['cpu_flags'])}), {mach['cores']} cores, "
+          f"load average "
           f"{mach['load_avg_1min']:.2f} at start; Python {mach['python']}, numpy "
           f"{mach['numpy']}, numba {mach['numba']} ({mach['numba_threads']} threads, "
           f"SVML {'on' if mach['svml'] else 'off'})\n")
@@ -232,13 +281,19 @@ def main(argv: list[str] | None = None) -> int:
     print("|---|---:|---:|")
     for case in _JIT_CASES:
         print(f"| {case} | {jit[case + ': cold']:.1f} | {jit[case + ': warm']:.1f} |")
+    print("\nVector width of the compiled code (packed-double instructions by register):\n")
+    print("| engine | zmm (8 doubles) | ymm (4) | xmm (2) | widest, doubles |")
+    print("|---|---:|---:|---:|---:|")
+    for name, v in isa.items():
+        print(f"| {name} | {v['zmm']} | {v['ymm']} | {v['xmm']} | "
+              f"{v['widest_doubles']} |")
     if sweep:
         print(f"\nSweep of {sweep['n_runs']:,} runs (Prop. 1, 10 s, 1 ms) through `gyrover sweep`:"
               f" {sweep['wall_s']:.1f} s wall ({sweep['steps_per_s'] / 1e6:.1f} M steps/s), "
               f"max RSS {sweep['max_rss_mib']:.0f} MiB (targets: < 60 s, < 1024 MiB)")
     if a.json:
         a.json.write_text(json.dumps({"machine": mach, "rows": rows, "jit": jit,
-                                      "sweep": sweep}, indent=2) + "\n")
+                                      "vector_width": isa, "sweep": sweep}, indent=2) + "\n")
     return 0
 
 

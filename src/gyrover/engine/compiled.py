@@ -86,15 +86,13 @@ def _build_per_run(rollout, n_stages: int):
         nhp = HP.shape[1]
         ng = G.shape[1]
         nref = REF.shape[1]
-        nw = (4 + n_stages) * ns + npp + npc + nhp + ng + nref + 2 * (n_cs + n_em) + 12
+        nw = (3 + n_stages) * ns + npp + npc + nhp + ng + nref + n_cs + n_em + 10
         for i in range(i_lo, i_hi):
             # one private workspace per run; the kernels get views of it without a
             # meminfo (carray): no atomic reference counting, no shared cache lines
             W = np.zeros(nw)
             o = 0
             s = carray(_ptr(W, o), ns)
-            o += ns
-            s2 = carray(_ptr(W, o), ns)
             o += ns
             sn = carray(_ptr(W, o), ns)
             o += ns
@@ -114,17 +112,11 @@ def _build_per_run(rollout, n_stages: int):
             o += nref
             cs = carray(_ptr(W, o), n_cs)
             o += n_cs
-            cs2 = carray(_ptr(W, o), n_cs)
-            o += n_cs
             em = carray(_ptr(W, o), n_em)
-            o += n_em
-            em2 = carray(_ptr(W, o), n_em)
             o += n_em
             sh = carray(_ptr(W, o), 8)
             o += 8
             u = carray(_ptr(W, o), 2)
-            o += 2
-            u2 = carray(_ptr(W, o), 2)
             for j in range(ns):
                 s[j] = S0[i, j]
             for j in range(npp):
@@ -137,9 +129,11 @@ def _build_per_run(rollout, n_stages: int):
                 g[j] = G[i, j]
             for j in range(nref):
                 ref[j] = REF[i, j]
+            # one run is active whenever its loop body runs (it stops when it ends), so
+            # the sample's staging buffers are the state itself (s2 = s, ...)
             maxlean, dmin, tgoal, reason, t_end, nrec = rollout(
-                i, s, pp, pc, hp, g, ref, SEED[i], cs, em, sh, u, s2, cs2, em2, u2, sn, K,
-                tmp, n_ctrl, n_sub, h, Tc, beta_min, tol, stop, rec_every, o_traj)
+                i, s, pp, pc, hp, g, ref, SEED[i], cs, em, sh, u, s, cs, em, u, sn, K, tmp,
+                n_ctrl, n_sub, h, Tc, beta_min, tol, stop, rec_every, o_traj)
             for j in range(ns):
                 o_final[i, j] = s[j]
             o_reason[i] = reason

@@ -210,7 +210,7 @@ def _build() -> Engine:
     block = _make_block(LANES)
     one = _make_block(1)
 
-    @njit(nogil=True)
+    @njit(nogil=True, error_model="numpy")
     def blocks(b_lo, b_hi, S0, PP, PC, HP, G, REF, SEED, n_ctrl, n_sub, h, Tc, beta_min,
                tol, stop, rec_every, n_cs, n_em, o_final, o_reason, o_tend, o_maxlean,
                o_dmin, o_tgoal, o_u, o_traj, o_nrec):
@@ -218,7 +218,7 @@ def _build() -> Engine:
             block(b, S0, PP, PC, G, REF, n_ctrl, n_sub, h, Tc, beta_min, rec_every, o_final,
                   o_reason, o_tend, o_maxlean, o_u, o_traj, o_nrec)
 
-    @njit(nogil=True)
+    @njit(nogil=True, error_model="numpy")
     def small(S0, PP, PC, HP, G, REF, SEED, n_ctrl, n_sub, h, Tc, beta_min, tol, stop,
               rec_every, n_cs, n_em, o_final, o_reason, o_tend, o_maxlean, o_dmin, o_tgoal,
               o_u, o_traj, o_nrec):

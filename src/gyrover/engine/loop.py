@@ -140,7 +140,9 @@ def bind(law: Callable, init: Callable, deriv: Callable, on_sample: Callable,
     ``rollout(run, s, pp, pc, hp, g, ref, seed, cs, em, sh, u, s2, cs2, em2, u2, sn, K,
     tmp, n_ctrl, n_sub, h, Tc, beta_min, tol, stop, rec_every, traj)`` runs a whole
     rollout from the state ``s`` (updated in place, as ``cs``, ``em``, ``u``; ``s2 ...
-    tmp`` are workspaces of the same shapes, ``K`` of ``(stages,) + s.shape``), writes
+    tmp`` are workspaces of the same shapes, ``K`` of ``(stages,) + s.shape``; a
+    one-run driver may pass ``s, cs, em, u`` themselves as ``s2, cs2, em2, u2``, since
+    a run that has ended leaves the loop), writes
     trajectory rows into ``traj[row, run]`` and returns ``(maxlean, dmin, tgoal, reason,
     t_end, nrec)`` (scalars for one run, arrays over a batch).
     """

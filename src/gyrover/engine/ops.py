@@ -50,8 +50,9 @@ def copy_k(dst, src):
 @overload(copy_k)
 def _copy_nb(dst, src):
     def impl(dst, src):
-        for j in range(dst.shape[0]):
-            dst[j] = src[j]
+        if dst.ctypes.data != src.ctypes.data:  # a driver may alias them: nothing to do
+            for j in range(dst.shape[0]):
+                dst[j] = src[j]
 
     return impl
 
@@ -98,7 +99,7 @@ def commit_k(mask, dst, src):
 @overload(commit_k)
 def _commit_nb(mask, dst, src):
     def impl(mask, dst, src):
-        if mask:
+        if mask and dst.ctypes.data != src.ctypes.data:
             for j in range(dst.shape[0]):
                 dst[j] = src[j]
 
