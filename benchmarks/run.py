@@ -54,8 +54,11 @@ def balance_starts(n: int, seed: int = 0) -> np.ndarray:
 
 
 def timed(fn):
-    t0 = time.perf_counter()
+    """(result, wall seconds); ``timed.cpu`` holds the process CPU seconds of the call
+    (all threads), which a machine shared with other jobs inflates less than wall time."""
+    t0, c0 = time.perf_counter(), time.process_time()
     out = fn()
+    timed.cpu = time.process_time() - c0
     return out, time.perf_counter() - t0
 
 
@@ -70,7 +73,10 @@ def machine() -> dict:
                 break
     except OSError:
         pass
+    from gyrover.engine import isa
+
     return {"cpu": model, "cpu_flags": cpu_flags(), "cores": os.cpu_count(),
+            "vector_width": isa.vector_width_setting(),
             "load_avg_1min": os.getloadavg()[0],
             "python": platform.python_version(), "numpy": np.__version__,
             "numba": numba.__version__, "numba_threads": numba.get_num_threads(),
@@ -215,8 +221,10 @@ def main(argv: list[str] | None = None) -> int:
     rows: list[dict] = []
 
     def add(case, n, duration, steps, wall, note=""):
+        cpu = timed.cpu  # of the timed call just made
         rows.append({"case": case, "N": n, "duration_s": duration, "wall_s": wall,
-                     "steps_per_s": steps / wall, "note": note})
+                     "steps_per_s": steps / wall, "cpu_s": cpu,
+                     "ns_cpu_per_step": cpu / steps * 1e9, "note": note})
         print(f"  {case:<46} N={n:<7} {steps / wall / 1e6:9.3f} M steps/s", file=sys.stderr)
 
     print("benchmarking (progress on stderr) ...", file=sys.stderr)
@@ -266,15 +274,17 @@ def main(argv: list[str] | None = None) -> int:
     sweep = sweep_100k() if a.sweep else None
 
     print(f"\nMachine: {mach['cpu']} ({' '.join(mach['cpu_flags'])}), {mach['cores']} cores, "
-          f"load average "
-          f"{mach['load_avg_1min']:.2f} at start; Python {mach['python']}, numpy "
+          f"load average {mach['load_avg_1min']:.2f} at start, {os.getloadavg()[0]:.2f} at the "
+          f"end; vector width setting {mach['vector_width']}; Python {mach['python']}, numpy "
           f"{mach['numpy']}, numba {mach['numba']} ({mach['numba_threads']} threads, "
           f"SVML {'on' if mach['svml'] else 'off'})\n")
-    print("| case | N | simulated [s] | wall [s] | trajectory-steps/s | x plain Python | note |")
-    print("|---|---:|---:|---:|---:|---:|---|")
+    print("| case | N | simulated [s] | wall [s] | trajectory-steps/s | x plain Python | "
+          "CPU ns/step | note |")
+    print("|---|---:|---:|---:|---:|---:|---:|---|")
     for r in rows:
         print(f"| {r['case']} | {r['N']:,} | {r['duration_s']:g} | {r['wall_s']:.3f} | "
-              f"{r['steps_per_s'] / 1e6:.3f} M | {r['steps_per_s'] / base:,.3g} | {r['note']} |")
+              f"{r['steps_per_s'] / 1e6:.3f} M | {r['steps_per_s'] / base:,.3g} | "
+              f"{r['ns_cpu_per_step']:.1f} | {r['note']} |")
     print("\nJIT, fresh process to first result (cold: empty cache, target < 10 s; warm: "
           "cached on disk):\n")
     print("| engine | cold [s] | warm [s] |")

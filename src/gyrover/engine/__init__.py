@@ -12,6 +12,7 @@ Layout (each module imports only those above it)::
     compiled.py      the loop compiled per run, threads over ranges of runs
     lanes.py         SIMD lanes for laws and robots that declare ``lanes = True``
     step.py          one control period for N runs under actions given from outside
+    isa.py           the vector width (512-bit on AVX-512 CPUs unless told otherwise)
     continuous.py    continuous control with solve_ivp
     simulate.py      simulate_batch / simulate
 
@@ -20,9 +21,13 @@ its state stops being finite (reason ``non_finite``, not a fall) or, with
 ``stop_at_goal``, at its goal; its state then freezes and the reason is reported.
 """
 
-from ..robot import Robot, ideal_robot
-from .simulate import ENGINES, simulate, simulate_batch
-from .spec import (
+from . import isa
+
+isa.configure()  # before anything compiles: the lane driver's vector width (engine/isa.py)
+
+from ..robot import Robot, ideal_robot  # noqa: E402
+from .simulate import ENGINES, simulate, simulate_batch  # noqa: E402
+from .spec import (  # noqa: E402
     COLUMNS,
     DEFAULT_BETA_MIN,
     REASONS,
