@@ -165,7 +165,8 @@ for lanes in (True, False):
     rollout_compiled(spec, lanes=lanes)
     asm = "\\n".join(compile_engine(spec, lanes=lanes).fn.inspect_asm().values())
     n = {w: len(re.findall(r"\\tv\\w+pd\\t[^\\n]*%" + w, asm)) for w in ("zmm", "ymm", "xmm")}
-    print("lanes" if lanes else "per-run", n["zmm"], n["ymm"], n["xmm"])
+    fma = len(re.findall(r"\\tv?f(n)?m(add|sub)(132|213|231)?[sp][sd]\\t", asm))
+    print("lanes" if lanes else "per-run", n["zmm"], n["ymm"], n["xmm"], fma)
 """
 
 
@@ -179,10 +180,10 @@ def vector_width() -> dict:
                            text=True, check=True)
     out = {}
     for line in r.stdout.strip().splitlines():
-        name, z, y, x = line.split()
+        name, z, y, x, fma = line.split()
         z, y, x = int(z), int(y), int(x)
         width = 8 if z else 4 if y else 2 if x else 1
-        out[name] = {"zmm": z, "ymm": y, "xmm": x, "widest_doubles": width}
+        out[name] = {"zmm": z, "ymm": y, "xmm": x, "widest_doubles": width, "fma": int(fma)}
     return out
 
 
@@ -202,12 +203,16 @@ def sweep_100k() -> dict:
     """The acceptance sweep: 100,000 runs of Prop. 1, 10 s at 1 ms, through the CLI."""
     cmd = [sys.executable, "-m", "gyrover", "sweep", "balance", "--param", "k2=0.5:2:10",
            "--runs-per-point", "10000", "--duration", "10", "--json", "--no-progress"]
+    ru0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     r = subprocess.run(cmd, capture_output=True, text=True, check=True)
     wall = time.perf_counter() - t0
-    rss = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024  # KiB -> MiB
+    ru = resource.getrusage(resource.RUSAGE_CHILDREN)
+    rss = ru.ru_maxrss / 1024  # KiB -> MiB
     s = json.loads(r.stdout)
-    return {"wall_s": wall, "max_rss_mib": rss, "n_runs": s["n_runs"],
+    cpu = (ru.ru_utime + ru.ru_stime) - (ru0.ru_utime + ru0.ru_stime)
+    return {"wall_s": wall, "cpu_s": cpu, "max_rss_mib": rss,
+            "n_runs": s["n_runs"],
             "steps_per_s": s["trajectory_steps_per_s"], "success": s["success_rate_overall"]}
 
 
@@ -293,14 +298,15 @@ def main(argv: list[str] | None = None) -> int:
     for case in _JIT_CASES:
         print(f"| {case} | {jit[case + ': cold']:.1f} | {jit[case + ': warm']:.1f} |")
     print("\nVector width of the compiled code (packed-double instructions by register):\n")
-    print("| engine | zmm (8 doubles) | ymm (4) | xmm (2) | widest, doubles |")
-    print("|---|---:|---:|---:|---:|")
+    print("| engine | zmm (8 doubles) | ymm (4) | xmm (2) | widest, doubles | FMA |")
+    print("|---|---:|---:|---:|---:|---:|")
     for name, v in isa.items():
         print(f"| {name} | {v['zmm']} | {v['ymm']} | {v['xmm']} | "
-              f"{v['widest_doubles']} |")
+              f"{v['widest_doubles']} | {v['fma']} |")
     if sweep:
         print(f"\nSweep of {sweep['n_runs']:,} runs (Prop. 1, 10 s, 1 ms) through `gyrover sweep`:"
               f" {sweep['wall_s']:.1f} s wall ({sweep['steps_per_s'] / 1e6:.1f} M steps/s), "
+              f"{sweep['cpu_s']:.1f} s CPU, "
               f"max RSS {sweep['max_rss_mib']:.0f} MiB (targets: < 60 s, < 1024 MiB)")
     if a.json:
         a.json.write_text(json.dumps({"machine": mach, "rows": rows, "jit": jit,

@@ -17,7 +17,7 @@ from gyrover.sim import simulate, simulate_batch
 
 P = Params()
 FIELDS = ("final_state", "fell", "t_fall", "max_abs_lean_error", "min_distance",
-          "time_to_goal", "final_input")
+          "time_to_goal", "final_input", "reason", "t_end")
 
 
 def starts(task: str, n: int, rng: np.random.Generator) -> np.ndarray:
@@ -62,13 +62,10 @@ def test_numba_engine_equals_numpy_engine_bit_for_bit(c, realism):
         b = simulate_batch(c, s0, engine="numba", **kw)
         for f in FIELDS:
             np.testing.assert_array_equal(getattr(b, f), getattr(a, f), err_msg=f)
-        # trajectories: a fallen run's rows stop at its fall in the compiled engine (NaN
-        # after), while the numpy engine keeps its frozen state; compare up to the fall
-        m = b.trajectory.shape[0]  # the compiled engine records up to the longest run
-        assert m == a.trajectory.shape[0] or a.fell.all()
-        for i in range(4):
-            rows = a.t[:m] <= a.t_fall[i] if a.fell[i] else slice(None)
-            np.testing.assert_array_equal(b.trajectory[:m][rows, i], a.trajectory[:m][rows, i])
+        # trajectories too, whole: both drivers run the one rollout of gyrover.engine.loop
+        # (a run's rows stop at its end, NaN after), not two loops that agree
+        np.testing.assert_array_equal(b.trajectory, a.trajectory)
+        np.testing.assert_array_equal(b.t, a.t)
         if realism == "ideal":
             break  # no noise: the seed changes nothing
 

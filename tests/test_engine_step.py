@@ -11,11 +11,11 @@ import pytest
 
 from gyrover import Params
 from gyrover.control import get_controller
+from gyrover.control.balance import steady_turn_gamma_dot
 from gyrover.engine import simulate_batch
 from gyrover.engine.step import BatchStep
 from gyrover.hardware import build_robot
 from gyrover.hardware.settings import Realism
-from gyrover.study import steady_turn_gamma_dot_v
 
 P = Params()
 
@@ -25,7 +25,7 @@ def _starts(n: int, seed: int = 4) -> np.ndarray:
     s0 = np.zeros((n, 8))
     s0[:, 3] = math.pi / 2 + rng.uniform(-0.9, 0.9, n)  # some fall
     s0[:, 5] = rng.choice([-1.0, 1.0], n) * rng.uniform(0.2, 1.2, n)
-    s0[:, 7] = steady_turn_gamma_dot_v(P, s0[:, 3], s0[:, 5])
+    s0[:, 7] = steady_turn_gamma_dot(P, s0[:, 3], s0[:, 5])
     return s0
 
 
@@ -73,7 +73,7 @@ def test_external_actions_on_the_sec7_hardware_equal_the_engine():
     robot = build_robot("torque", Realism.preset("paper"))
     s0 = _starts(4, seed=6)
     s0[:, 3] = math.pi / 2 + 0.05
-    s0[:, 7] = steady_turn_gamma_dot_v(P, s0[:, 3], s0[:, 5])
+    s0[:, 7] = steady_turn_gamma_dot(P, s0[:, 3], s0[:, 5])
     steps = 300
     env = BatchStep(robot, plant_params=P.as_array(), n=len(s0))
     state, status = _drive(env, c, s0, steps)

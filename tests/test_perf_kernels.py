@@ -19,7 +19,8 @@ from gyrover.control.balance import steady_turn_gamma_dot
 from gyrover.sim import make_batch_spec, rollout_numpy
 
 P = Params()
-FIELDS = ("final_state", "fell", "t_fall", "max_abs_lean_error", "final_input")
+FIELDS = ("final_state", "fell", "t_fall", "max_abs_lean_error", "final_input", "reason",
+          "t_end")
 
 
 @pytest.mark.parametrize("lo, hi", [(-1.0, 1.0), (0.3, 2.9), (-100.0, 100.0), (-1e5, 1e5),
