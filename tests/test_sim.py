@@ -225,3 +225,14 @@ def test_critical_rate_separates_stable_from_unstable(p):
     assert exc[1.1, 0.05] / exc[1.1, 0.01] == pytest.approx(5.0, rel=0.05)
     assert exc[0.9, 0.01] > 0.3 and exc[0.9, 0.05] > 0.3
     assert exc[0.9, 0.05] / exc[0.9, 0.01] == pytest.approx(1.0, rel=0.05)
+
+
+def test_steps_taken_counts_each_run_to_its_end():
+    """A non-finite run ends after one period, an upright one at the duration: the study's
+    step count (trajectory-steps per second in every study summary) follows t_end."""
+    from gyrover.study import steps_taken
+
+    s0 = np.stack([_state(H, gd=10.0), _state(H)])
+    b = simulate_batch(NAN, s0, engine="numpy", plant_params=THIN.as_array(), duration=0.1,
+                       control_period=1e-3)
+    assert steps_taken(b, 0.1, 1e-3) == 1 + 100

@@ -156,8 +156,11 @@ def criterion(sc: Scenario, duration: float, stop_at_goal: bool = False, **value
 
 
 def steps_taken(r, duration: float, control_period: float, stop_at_goal: bool = False) -> int:
-    """Trajectory-steps (control samples) a batch actually simulated: fallen runs end at
-    their fall, and with ``stop_at_goal`` successful runs at their goal sample."""
+    """Trajectory-steps (control samples) a batch actually simulated: every run ends at its
+    ``t_end`` (the duration, a fall, a non-finite state, or with ``stop_at_goal`` its
+    goal sample); ``duration`` and ``stop_at_goal`` serve results without ``t_end``."""
+    if getattr(r, "t_end", None) is not None:
+        return int(np.sum(np.round(np.asarray(r.t_end) / control_period)))
     t = np.where(r.fell, r.t_fall, duration)
     if stop_at_goal:
         t = np.where(~r.fell & np.isfinite(r.time_to_goal), r.time_to_goal, t)
