@@ -14,6 +14,7 @@ Layout (each module imports only those above it)::
     step.py          one control period for N runs under actions given from outside
                      (per-run clocks, reset/step masks; lanes where the robot has them):
                      what the Gymnasium envs step
+    isa.py           the vector width (512-bit on AVX-512 CPUs unless told otherwise)
     continuous.py    continuous control with solve_ivp
     simulate.py      simulate_batch / simulate
 
@@ -22,9 +23,13 @@ its state stops being finite (reason ``non_finite``, not a fall) or, with
 ``stop_at_goal``, at its goal; its state then freezes and the reason is reported.
 """
 
-from ..robot import Robot, ideal_robot
-from .simulate import ENGINES, simulate, simulate_batch
-from .spec import (
+from . import isa
+
+isa.configure()  # before anything compiles: the lane driver's vector width (engine/isa.py)
+
+from ..robot import Robot, ideal_robot  # noqa: E402
+from .simulate import ENGINES, simulate, simulate_batch  # noqa: E402
+from .spec import (  # noqa: E402
     COLUMNS,
     DEFAULT_BETA_MIN,
     REASONS,
