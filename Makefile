@@ -1,10 +1,10 @@
-# `make test` and `make demo` each create .venv if it is missing and install the package with its dev extras.
+# `make test`, `make demo` and `make docs` each create .venv if it is missing and install the package with its dev extras.
 PY ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: test demo lint bench clean
+.PHONY: test demo docs lint bench clean
 
 $(STAMP): pyproject.toml
 	test -d $(VENV) || $(PY) -m venv $(VENV)
@@ -18,6 +18,10 @@ test: $(STAMP)
 
 demo: $(STAMP)
 	$(BIN)/gyrover reproduce --out report
+
+# Regenerate every generated block of README.md and docs/*.md (docs/gen); not part of `test`.
+docs: $(STAMP)
+	$(BIN)/python -m docs.gen
 
 lint: $(STAMP)
 	$(BIN)/ruff check src tests benchmarks

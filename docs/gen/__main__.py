@@ -44,13 +44,18 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     outputs: dict[str, str] = {}
-    changed = []
+    changed, failed = [], []
     for path, (text, blocks) in docs.items():
         for b in blocks:
             if b.name in outputs or (a.names and b.name not in a.names):
                 continue
             t = time.perf_counter()
-            outputs[b.name] = GENERATORS[b.name]()
+            try:
+                outputs[b.name] = GENERATORS[b.name]()
+            except Exception as exc:  # keep the old block; the others still get written
+                failed.append(b.name)
+                print(f"error: {b.name}: {type(exc).__name__}: {exc}", file=sys.stderr)
+                continue
             print(f"{b.name}: {time.perf_counter() - t:.1f} s", file=sys.stderr, flush=True)
         current = {b.name: "\n".join(text.splitlines()[b.begin + 1:b.end]) for b in blocks}
         new = rewrite(text, {**current, **outputs}, str(path))
@@ -60,7 +65,7 @@ def main(argv: list[str] | None = None) -> int:
             path.write_text(new)
     for path in changed:
         print(f"{'differs' if a.check else 'rewrote'}: {path}", file=sys.stderr)
-    return 1 if a.check and changed else 0
+    return 1 if failed or (a.check and changed) else 0
 
 
 if __name__ == "__main__":

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import textwrap
+
 import numpy as np
 
 from gyrover.control.registry import get_controller
@@ -82,3 +84,9 @@ def g2(x: float) -> str:
         return f"{x:.2g}"
     m, e = f"{x:.0e}".split("e")
     return f"{m}e{int(e)}"
+
+
+def para(text: str, indent: str = "") -> str:
+    """``text`` wrapped at 100 columns (continuation lines indented by ``indent``)."""
+    return textwrap.fill(text, width=100, subsequent_indent=indent, break_on_hyphens=False,
+                         break_long_words=False)

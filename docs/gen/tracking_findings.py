@@ -27,7 +27,7 @@ from gyrover.sim import simulate_batch
 from gyrover.tasks.line import line_distance_k
 from gyrover.tasks.route import route_distance_k
 
-from ._common import GOAL, HALF_PI, PP, f, g2, run, starts, stats, table
+from ._common import GOAL, HALF_PI, PP, f, g2, para, run, starts, stats, table
 
 _ELAPSED: dict[str, float] = {}
 
@@ -86,13 +86,14 @@ def table_a() -> str:
     lean_t = ", ".join(f(float(rt_.t_fall[i]), 2) for i in lean if rt_.fell[i])
     text = table(["alpha0 [rad]", "lean0 [rad]", "fell", "final e [m]",
                   "e0 abs(sin(psi0)) [m]"], rows)
-    text += (f"\n\n{'None' if reached == 0 else reached} of the ten reach"
-             f"{'es' if reached == 0 else ''} the goal (the start is 5 m away). "
-             f"The same starts under Tanh: {up_fell} of the five upright ones fall"
-             f"{' (the others keep driving straight)' if up_fell < 5 else ''}; "
-             f"{int(rt_.fell[lean].sum())} of the five leaning ones fall"
-             + (f", at {lean_t} s." if lean_t else "."))
-    return text
+    ups = ("the five upright ones do not fall (they keep driving straight)" if up_fell == 0
+           else f"{up_fell} of the five upright ones fall")
+    nl = int(rt_.fell[lean].sum())
+    leans = (("the five leaning ones fall" if nl == 5 else f"{nl} of the five leaning ones fall")
+             + (f" at {lean_t} s." if lean_t else "."))
+    return text + "\n\n" + para(
+        f"{'None' if reached == 0 else reached} of the ten reach{'es' if reached == 0 else ''} "
+        f"the goal (the start is 5 m away). The same starts under Tanh: {ups}; {leans}")
 
 
 # ---------------------------------------------------------------- B, C, D
@@ -116,11 +117,13 @@ def part_b() -> str:
     e0, _, psi0 = geo.polar_error_k(s0[:, 0], s0[:, 1], s0[:, 2], 0.0, 0.0)
     fin = np.hypot(r.final_state[:, 0], r.final_state[:, 1])
     ug = r.trajectory[late, :, 10]
-    reach = (f"{st['reached']} reach" + (f"es, at {st['t_goal_median']:.1f} s"
-                                         if st["reached"] == 1 else "es"))
+    reach = (f"{st['reached']} run{'s' if st['reached'] != 1 else ''} reach"
+             f"{'es' if st['reached'] == 1 else ''} the goal"
+             + (f", at {st['t_goal_median']:.1f} s" if st["reached"] == 1 else ""))
     return "\n".join([
-        f"- {st['fell']} falls and {reach}. The median final distance is "
-        f"{st['final_dist_median']:.2f} m, from a median start of {st['d0_median']:.2f} m.",
+        para(f"- {st['fell']} falls; {reach}. The median final distance is "
+             f"{st['final_dist_median']:.2f} m, from a median start of {st['d0_median']:.2f} m.",
+             "  "),
         f"- {int(np.sum(frac > 0.9))} of 100 runs spend more than 90% of t > 10 s within "
         f"abs(cos psi) < 0.02; the median is {100 * np.median(frac):.0f}%.",
         f"- From 10 s to 40 s, e falls by a median of {100 * np.median(de):.1f} cm. In "
@@ -209,7 +212,7 @@ def table_e() -> str:
     for task, k6, d in _part_e():
         t = d.get("t_fall_median")
         auth = (f"{g2(d['auth_median'])} ({d['auth_lt']})" if "auth_median" in d else "-")
-        rows.append([task, f"{k6:g}", d["fell"], "-" if t is None else f"{t:.3g}",
+        rows.append([task, f"{k6:g}", d["fell"], "-" if t is None else f"{t:.2f}",
                      d["reached"], auth])
     return table(["task", "k6 (= k7)", "falls /100", "median t_fall [s]", "reached",
                   "authority at the onset: median (runs < 0.05)"], rows)
@@ -217,6 +220,7 @@ def table_e() -> str:
 
 # ---------------------------------------------------------------- F
 F_STARTS = ((-0.3, 0.0), (0.3, 0.5), (-0.5, 2.0))
+F_ALPHA = {0.0: "0", 0.5: "0.5", 2.0: "2.0"}
 F_LEANS = (0.0, 0.05, -0.1)
 
 
@@ -234,7 +238,7 @@ def table_f() -> str:
     for i in range(len(s0)):
         fs = r.final_state[i]
         fell = f"**at {r.t_fall[i]:.2f} s**" if r.fell[i] else "no"
-        rows.append([f"{s0[i, 1]:g}", f"{s0[i, 2]:g}", f"{s0[i, 3] - HALF_PI:g}", fell,
+        rows.append([f"{s0[i, 1]:g}", F_ALPHA[float(s0[i, 2])], f"{s0[i, 3] - HALF_PI:g}", fell,
                      f(float(fs[0]), 3), f(abs(float(fs[1])), 4),
                      f(float(np.hypot(fs[0] - 5, fs[1])), 3)])
     ok = ~r.fell
@@ -245,13 +249,18 @@ def table_f() -> str:
     lean_t = rt_.t_fall[~up & rt_.fell]
     text = table(["y0 [m]", "alpha0 [rad]", "lean0 [rad]", "fell", "final x [m]",
                   "final e [m]", "final d [m]"], rows)
-    text += (f"\n\nEvery run that does not fall is on the line (e < {1000 * emax:.1f} mm) and "
-             f"still at least {dmin:.2f} m from its end after 40 s. Under Tanh/Uanh, "
-             f"{int(rt_.fell[up].sum())} of the three upright starts fall. The start heading "
-             f"along the line (alpha0 = 0) moves {moved:.3g} m: S = 0, so u_alpha = u_gamma = 0. "
-             f"{int(rt_.fell[~up].sum())} of the six leaning starts fall"
-             + (f", at {lean_t.min():.2f}-{lean_t.max():.2f} s." if len(lean_t) else "."))
-    return text
+    nu, nl = int(rt_.fell[up].sum()), int(rt_.fell[~up].sum())
+    who = "Every run" if ok.all() else "Every run that does not fall"
+    return text + "\n\n" + para(
+        f"{who} is on the line (e < {1000 * emax:.1f} mm) and still at least {dmin:.2f} m from "
+        "its end after 40 s. Under Tanh/Uanh, "
+        + ("the three upright starts do not fall" if nu == 0
+           else f"{nu} of the three upright starts fall")
+        + ". The start heading along the line (alpha0 = 0) "
+        + ("does not move at all" if moved < 1e-9 else f"moves {moved:.3g} m")
+        + ": S = 0, so u_alpha = u_gamma = 0. "
+        + ("The six leaning starts fall" if nl == 6 else f"{nl} of the six leaning starts fall")
+        + (f" at {lean_t.min():.2f}-{lean_t.max():.2f} s." if len(lean_t) else "."))
 
 
 @_timed
@@ -274,13 +283,13 @@ def part_f_random() -> str:
     return "\n".join([
         f"- {int(np.sum(np.any(e < 0.01, axis=0)))} of 100 reach the line (e < 0.01 m), after "
         f"a median of {np.median(t[hit]):.1f} s;",
-        f"- over the last 30 s, the median run that does not fall spends "
+        f"- over the last 30 s, the median run that does not fall spends\n  "
         f"{100 * np.median(np.mean(e[late] < 0.005, axis=0)[ok]):.0f}% of the time within "
         "5 mm of the line;",
         f"- the mean of abs(u_gamma) after 10 s is "
         f"{np.mean(np.abs(r.trajectory[late][:, ok, 10])):.2f} rad/s;",
-        "- the final d equals the along-track distance of the start from P2, with a median "
-        f"difference of {1000 * np.median((d[-1] - along0)[ok]):.0f} mm;",
+        "- the final d equals the along-track distance of the start from P2, with a median\n"
+        f"  difference of {1000 * np.median((d[-1] - along0)[ok]):.0f} mm;",
         f"- from 10 s to 40 s, d falls by a median of "
         f"{100 * np.median((d[np.searchsorted(t, 10.0)] - d[-1])[ok]):.1f} cm;",
         f"- {st['reached']} run{'s' if st['reached'] != 1 else ''} reach"
@@ -363,12 +372,16 @@ def part_g() -> str:
     """Part G: the published route law on the default route."""
     r = _part_g()
     x, y = r.final_state[0, :2]
-    how = f"falls at {r.t_fall[0]:.2f} s" if r.fell[0] else "ends the\n40 s"
-    return (f"`route/paper` runs Prop. 3 on the current segment and switches within 0.05 m of its "
-            f"end. On the default route {rt.DEFAULT_WAYPOINTS}, started from (0, -0.3) upright, "
-            f"it {how} at ({x:.3f}, {abs(y) if abs(y) < 5e-4 else y:.3f}), "
-            f"{np.hypot(4 - x, y):.2f} m from W1 = (4, 0)"
-            + ("" if np.isnan(r.time_to_goal[0]) else ", and reaches the last point") + ".")
+    how = (f"falls at {r.t_fall[0]:.2f} s" if r.fell[0] else
+           "reaches the first segment's line and ends the 40 s" if abs(y) < 0.01 else
+           "ends the 40 s")
+    w1 = float(np.hypot(4 - x, y))
+    return para(
+        f"`route/paper` runs Prop. 3 on the current segment and switches within 0.05 m of its "
+        f"end. On the default route {rt.DEFAULT_WAYPOINTS}, started from (0, -0.3) upright, "
+        f"it {how} at ({x:.3f}, {abs(y) if abs(y) < 5e-4 else y:.3f}), {w1:.2f} m from "
+        "W1 = (4, 0)" + (", so it never switches segment" if w1 > 0.05 else "")
+        + ("" if np.isnan(r.time_to_goal[0]) else ", and reaches the last point"))
 
 
 # ---------------------------------------------------------------- H
@@ -394,6 +407,12 @@ def _part_h(task: str):
     for seed in H_SEEDS:
         s0 = starts(200, seed, GOAL[task])
         rows.append((f"{task}, seed {seed} (200)", stats(task, run(task, "improved", s0), s0)))
+    return rows
+
+
+@_timed
+def _part_h_more(task: str):
+    rows = []
     for label, kw in H_FAMILIES:
         s0 = starts(100, 11, GOAL[task], **kw)
         rows.append((f"{task}, {label} (100)", stats(task, run(task, "improved", s0), s0)))
@@ -411,7 +430,8 @@ def table_h() -> str:
     rows = [[label, d["fell"], d["reached"],
              f"{f(d.get('t_goal_median'), 2)} / {f(d.get('t_goal_max'), 2)}",
              f(d["max_lean"], 3)]
-            for task in ("position", "line") for label, d in _part_h(task)]
+            for part in (_part_h, _part_h_more) for task in ("position", "line")
+            for label, d in part(task)]
     return table(["task, starts", "fell", "reached", "median / max time to goal [s]",
                   "max lean [rad]"], rows)
 
@@ -454,6 +474,7 @@ def part_h_after() -> str:
         f"- max abs(u_gamma) is {max(p['ug'], ln['ug']):.2f} rad/s.",
         "",
         "Line task, cross-track error over the last 0.5 m before P2 is first reached:",
+        "",
         "",
     ])
     rows = [[f"more than 3 m before P2 ({ln['room'][0]} runs)", f"{ln['room'][1]:.3f}",
@@ -522,7 +543,8 @@ def summary() -> str:
     rg = _part_g()
     lean_a = np.arange(len(ra.fell)) % 2 == 1
     lean_f = np.abs(s0f[:, 3] - HALF_PI) > 1e-12
-    h = [d for task in ("position", "line") for _, d in _part_h(task)]
+    h = [d for part in (_part_h, _part_h_more) for task in ("position", "line")
+         for _, d in part(task)]
     hp, hl = _part_h_after("position"), _part_h_after("line")
     i_rows = [r for rows in _part_i().values() for r in rows]
     n_imp = sum(d["n"] for d in h) + 400 + len(i_rows)
@@ -581,6 +603,7 @@ def run_time() -> str:
         fn()
     for task in ("position", "line"):
         _part_h(task)
+        _part_h_more(task)
         _part_h_after(task)
     total = sum(_ELAPSED.values())
     return (f"On this run the measurements took {total / 60:.1f} min on the compiled engine "
