@@ -10,11 +10,11 @@ from gyrover._rng import seed_for
 from gyrover.scenario import engine_kwargs, load_scenario
 from gyrover.sim import simulate_batch
 
-from ._common import HALF_PI, g2, table
+from ._common import HALF_PI, g2, para, table
 
 #: The generators of this module, by function name.
-GENERATED: tuple[str, ...] = ("balance_table", "position_table", "line_sentence",
-                              "push_sentence")
+GENERATED: tuple[str, ...] = ("balance_table", "balance_improved", "position_table",
+                              "line_sentence", "push_sentence")
 
 N_SEEDS = 20
 SEED = 2024
@@ -80,13 +80,21 @@ def balance_table() -> str:
             f"{g2(d['lean'])} rad, alpha_dot {g2(d['alpha_dot'])}, gamma_dot "
             f"{g2(d['gamma_dot'])} rad/s")
         rows.append([label, f"**{falls}**" if bold else falls, f"**{tf}**" if bold else tf, fin])
-    imp = _run("balance", "improved", "paper", {})
-    text = table(["realism", "falls", "median t_fall [s]",
+    return table(["realism", "falls", "median t_fall [s]",
                   "final |lean| (median, runs up), final |alpha_dot|, |gamma_dot|"], rows)
-    text += (f"\n\nThe other balance law in the registry (`balance/improved`) under `realism = "
-             f"paper`: {imp['fell']}/{N_SEEDS} falls, final lean "
-             f"{'-' if imp['lean'] is None else g2(imp['lean'])} rad (median).")
-    return text
+
+
+def balance_improved() -> str:
+    """The improved balance law in the same cases as Prop. 1."""
+    res = [_run("balance", "improved", realism, over) for _, realism, over in BALANCE_CASES]
+    up = sum(d["fell"] == 0 for d in res)
+    pap = res[[label for label, _, _ in BALANCE_CASES].index("**paper**")]
+    return para(
+        "The other balance law in the registry (`balance/improved`) "
+        + ("stays up in all these cases" if up == len(res)
+           else f"stays up in {up} of these {len(res)} cases")
+        + f" (paper: {pap['fell']}/{N_SEEDS} falls, final lean "
+        + ("-" if pap["lean"] is None else g2(pap["lean"])) + " rad).")
 
 
 POSITION_CASES = (
@@ -113,8 +121,18 @@ def position_table() -> str:
         if label.startswith("**"):
             falls, reached, tg = f"**{falls}**", f"**{reached}**", f"**{tg}**"
         rows.append([name, label, falls, reached, tg, cl])
+    ideal = _run("position", "improved", "ideal", {})
+    paper = _run("position", "improved", "paper", {})
+    later = paper["t_goal"] - ideal["t_goal"]
+    every = ("in every seed" if paper["reached"] == N_SEEDS
+             else f"in {paper['reached']} of {N_SEEDS} seeds")
     return table(["controller", "realism", "falls", "reached (5 cm)", "median time to goal [s]",
-                  "median closest [m]"], rows)
+                  "median closest [m]"], rows) + "\n\n" + para(
+        f"`position/improved` reaches the goal under the paper hardware {every}, {later:.2f} s "
+        f"{'later' if later >= 0 else 'earlier'} than ideal (medians); its closest approach is "
+        "then set by the camera (1 px = 1 cm, 1 px noise). The published laws do not reach the "
+        "goal even ideally from this start; with noise they leave the (unstable) upright they "
+        "otherwise keep and fall.")
 
 
 def line_sentence() -> str:
@@ -126,7 +144,7 @@ def line_sentence() -> str:
         parts.append((ctrl, di, dp))
     def tf(d):
         return "-" if d["t_fall"] is None else f"{d['t_fall']:.1f} s"
-    return (f"**Line** (Sec. 7.3, to (5, 0) m): `line/improved`: ideal {imp_i['reached']}/"
+    return para(f"**Line** (Sec. 7.3, to (5, 0) m): `line/improved`: ideal {imp_i['reached']}/"
             f"{N_SEEDS} reached ({imp_i['t_goal']:.2f} s), paper {imp_p['reached']}/{N_SEEDS} "
             f"({imp_p['t_goal']:.2f} s), {imp_i['fell'] + imp_p['fell']} falls. "
             + " ".join(f"`line/{c}`: ideal {di['reached']}/{N_SEEDS} reached, {di['fell']} "
