@@ -57,6 +57,8 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"error: {b.name}: {type(exc).__name__}: {exc}", file=sys.stderr)
                 continue
             print(f"{b.name}: {time.perf_counter() - t:.1f} s", file=sys.stderr, flush=True)
+        text = path.read_text()  # again: the generators may have run for minutes
+        blocks = find_blocks(text, str(path))
         current = {b.name: "\n".join(text.splitlines()[b.begin + 1:b.end]) for b in blocks}
         new = rewrite(text, {**current, **outputs}, str(path))
         if strip_wall_clock(new) != strip_wall_clock(text):
