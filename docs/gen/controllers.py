@@ -244,13 +244,13 @@ def balance_robustness() -> str:
     for label, ctrl, over in ROBUSTNESS_ROWS:
         s = robustness("balance", ctrl, runs=100, seed=0, overrides=over)
         n = s["runs"]
-        up = s["fell"] < n
+        up = s["fell"] == 0  # the ratios of fallen runs mean nothing
         fl = s["final_lean_error"]["max"] if up else None
         a, g = s["final_alpha_dot_ratio"], s["final_gamma_dot_ratio"]
         rows.append([label, f"{100 * s['success'] / n:.0f} %", s["fell"],
                      "-" if fl is None else f"{fl:.2g}",
                      "-" if not up else f"{a['p50']:.2g} / {a['p90']:.2g}",
-                     "-" if not up else f"{g['p90']:.2g}",
+                     "-" if not up else f"{g['p90']:.2f}",
                      f"{100 * s['rates_below_0.5_of_start'] / n:.0f} %"])
     return table(["setting", "success", "fell", "largest final lean error [rad]",
                   "`alpha_dot` ratio p50 / p90", "`gamma_dot` ratio p90",
