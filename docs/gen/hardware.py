@@ -70,7 +70,7 @@ def balance_table() -> str:
         d = _run("balance", "paper", realism, over)
         if label == "ideal":
             hw = _run("balance", "paper", "ideal", {"push": False})  # the hardware robot, all off
-            same = np.array_equal(hw["final"], d["final"])
+            same = np.array_equal(hw["final"][:, :8], d["final"][:, :8])  # + actuator states
             label = ("ideal (and the hardware robot with every switch off, "
                      + ("identical)" if same else "NOT identical)"))
         bold = label.startswith("**")
@@ -81,7 +81,7 @@ def balance_table() -> str:
             f"{g2(d['gamma_dot'])} rad/s")
         rows.append([label, f"**{falls}**" if bold else falls, f"**{tf}**" if bold else tf, fin])
     return table(["realism", "falls", "median t_fall [s]",
-                  "final |lean| (median, runs up), final |alpha_dot|, |gamma_dot|"], rows)
+                  "final abs(lean) (median, runs up), final abs(alpha_dot), abs(gamma_dot)"], rows)
 
 
 def balance_improved() -> str:
@@ -165,9 +165,13 @@ def push_sentence() -> str:
             a = _run(task, ctrl, realism, {})
             b = _run(task, ctrl, realism, {"push": True})
             if (a["fell"], a["reached"]) != (b["fell"], b["reached"]):
-                diff.append(f"`{task}/{ctrl}` under {realism}: falls {a['fell']} -> {b['fell']}, "
-                            f"reached {a['reached']} -> {b['reached']}")
+                what = [f"falls {a['fell']} -> {b['fell']}"] if a["fell"] != b["fell"] else []
+                if a["reached"] != b["reached"]:
+                    what.append(f"reached {a['reached']} -> {b['reached']}")
+                diff.append(f"`{task}/{ctrl}` under `realism = {realism}` ({', '.join(what)} "
+                            f"of {N_SEEDS})")
     if not diff:
         return ("A push of 0.3 rad/s at t = 2 s (`push = 1`) changes none of these counts of "
                 "falls and reaches.")
-    return ("A push of 0.3 rad/s at t = 2 s (`push = 1`) changes: " + "; ".join(diff) + ".")
+    return para("A push of 0.3 rad/s at t = 2 s (`push = 1`) changes the counts of falls and "
+                "reaches of these laws only for " + "; ".join(diff) + ".")
