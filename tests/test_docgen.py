@@ -70,7 +70,8 @@ def test_bad_markers_are_refused(text, msg):
 
 
 def test_rewrite_replaces_only_the_bodies():
-    text = f"head\n{B.format('m.one')}\nold 1\nold 2\n{E}\nmiddle\n  {B.format('m.two')}\n{E}\ntail\n"
+    text = (f"head\n{B.format('m.one')}\nold 1\nold 2\n{E}\nmiddle\n  {B.format('m.two')}\n"
+            f"{E}\ntail\n")
     new = rewrite(text, {"m.one": "new 1\n", "m.two": "  | t |"})
     assert new == (f"head\n{B.format('m.one')}\nnew 1\n{E}\nmiddle\n  {B.format('m.two')}\n"
                    f"  | t |\n{E}\ntail\n")
