@@ -38,6 +38,7 @@ def summarise(sc: Scenario, res: Result, engine: str = "numba") -> dict:
         "plant": sc.controller.plant,
         "fell": bool(res.fell),
         "t_fall": _finite_or_none(res.t_fall),
+        "end_reason": res.reason,  # duration, fell, non_finite or goal
         "duration": float(res.t[-1]),
         "control_period": sc.sim.control_period,
         "seed": sc.sim.seed,
@@ -69,7 +70,8 @@ def summarise(sc: Scenario, res: Result, engine: str = "numba") -> dict:
     if sc.task.summary is not None:
         summary.update(sc.task.summary(sfinal, sc.ref))
     ttg = summary.get("time_to_goal")
-    summary["success"] = bool(sc.task.success(np.array(res.fell), sfinal,
+    failed = bool(res.fell) or res.reason == "non_finite"
+    summary["success"] = bool(sc.task.success(np.array(failed), sfinal,
                                               np.nan if ttg is None else ttg, sc.values))
     summary["criterion"] = sc.task.criterion(sc.values)
     return summary

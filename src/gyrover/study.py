@@ -146,7 +146,8 @@ def batch_kwargs(sc: Scenario, duration: float | None = None) -> dict[str, Any]:
 def success(sc: Scenario, r, **values: Any) -> np.ndarray:
     """The task's success criterion (:mod:`gyrover.tasks`) over a batch result; ``values``
     override scenario keys (e.g. ``lean_tolerance``)."""
-    return sc.task.success(r.fell, r.final_state, r.time_to_goal, {**sc.values, **values})
+    failed = np.asarray(r.fell) | (np.asarray(r.reason) == "non_finite")
+    return sc.task.success(failed, r.final_state, r.time_to_goal, {**sc.values, **values})
 
 
 def criterion(sc: Scenario, duration: float, stop_at_goal: bool = False, **values: Any) -> str:

@@ -5,12 +5,15 @@ the task reference vector ``ref`` (the ``ref`` argument of every control law) fr
 scenario keys, how far the robot is from its goal (a kernel, monitored during the run),
 the default start and duration, the figures a run summary adds, and when a run
 succeeds. One criterion per task, used by ``gyrover run``, ``robustness``, ``sweep``,
-``roa`` and the report (see docs/scenarios.md, "Success criteria"):
+``roa`` and the report (each task in docs/scenarios.md states it):
 
-* **balance**: the run did not fall (nor go non-finite) and ``|beta(T) - pi/2| <
+* **balance**: the run did not fall nor go non-finite, and ``|beta(T) - pi/2| <
   lean_tolerance`` at its end ``T`` (0.02 rad by default);
-* **tracking** (position, line, route): the run did not fall and came within
-  ``goal_tolerance`` of its goal at some control sample (0.05 m by default).
+* **tracking** (position, line, route): the run did not fall nor go non-finite, and came
+  within ``goal_tolerance`` of its goal at some control sample (0.05 m by default).
+
+The ``fell`` argument of the success functions is true for a run that fell or went
+non-finite.
 """
 
 from __future__ import annotations
