@@ -58,7 +58,12 @@ def main(argv: list[str] | None = None) -> int:
                 continue
             print(f"{b.name}: {time.perf_counter() - t:.1f} s", file=sys.stderr, flush=True)
         text = path.read_text()  # again: the generators may have run for minutes
-        blocks = find_blocks(text, str(path))
+        try:
+            blocks = find_blocks(text, str(path))
+        except MarkerError as exc:  # edited meanwhile into a broken state: leave it
+            print(f"error: {exc}", file=sys.stderr)
+            failed.append(str(path))
+            continue
         current = {b.name: "\n".join(text.splitlines()[b.begin + 1:b.end]) for b in blocks}
         new = rewrite(text, {**current, **outputs}, str(path))
         if strip_wall_clock(new) != strip_wall_clock(text):
