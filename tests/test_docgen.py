@@ -110,3 +110,13 @@ def test_make_docs_is_not_part_of_make_test():
     test_rule = re.search(r"^test:.*?(?=^\S)", mk, re.S | re.M).group(0)
     assert "docs.gen" not in test_rule
     assert re.search(r"^docs: \$\(STAMP\)\n\t\$\(BIN\)/python -m docs\.gen", mk, re.M)
+
+
+def test_driver_refuses_an_unknown_generator(capsys):
+    from docs.gen.__main__ import main
+
+    assert main(["no_such.generator"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "unknown generator 'no_such.generator'" in err
+    assert main(["--list"]) == 0
+    assert set(capsys.readouterr().out.split()) == set(GENERATORS)
