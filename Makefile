@@ -13,7 +13,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 test: $(STAMP)
-	$(BIN)/ruff check src tests benchmarks
+	$(BIN)/ruff check src tests benchmarks scripts examples docs/gen
 	$(BIN)/pytest
 
 demo: $(STAMP)
@@ -24,7 +24,7 @@ docs: $(STAMP)
 	$(BIN)/python -m docs.gen
 
 lint: $(STAMP)
-	$(BIN)/ruff check src tests benchmarks
+	$(BIN)/ruff check src tests benchmarks scripts examples docs/gen
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/run.py
