@@ -9,13 +9,13 @@ from gyrover.system.controller import LawRunner
 from gyrover.system.hardware import HardwareError, SimulatedRobot
 
 
-def _offline(sc, duration):
+def _offline(sc, duration, engine="numpy"):
     s = sc.sim
     return simulate(sc.controller, sc.s0, plant_params=sc.params, gains=sc.gains, ref=sc.ref,
                     duration=duration, control_period=s.control_period, max_step=s.max_step,
                     beta_min=s.beta_min, record_period=s.control_period, robot=sc.robot,
                     hw_params=None if sc.robot is None else sc.robot.hp, seed=s.seed,
-                    engine="numpy")
+                    engine=engine)
 
 
 def _live(sc, duration, engine="numpy"):
@@ -36,25 +36,20 @@ def _live(sc, duration, engine="numpy"):
     return np.array(rows)
 
 
+@pytest.mark.parametrize("engine", ["numpy", "numba"])
 @pytest.mark.parametrize("task,ctrl,sets", [
     ("balance", "paper", {}),
     ("balance", "improved", {"realism": "paper", "seed": 4}),
     ("position", "improved", {"realism": "paper", "seed": 2}),
 ])
-def test_same_run_as_offline_numpy_engine_bit_for_bit(task, ctrl, sets):
-    # same kernels, same arrays, same order: every bit must agree
+def test_same_run_as_offline_engine_bit_for_bit(task, ctrl, sets, engine):
+    # the engine's own stages, in the rollout's order: every bit must agree, for both
+    # engines (their kernels use only gyrover.elementary: docs/numerics.md)
     sc = load_scenario(task, ctrl, overrides=sets)
-    off = _offline(sc, 0.4).data
-    live = _live(sc, 0.4)
+    off = _offline(sc, 0.4, engine).data
+    live = _live(sc, 0.4, engine)
     assert live.shape == off.shape
     assert np.array_equal(live, off)
-
-
-def test_numba_engine_agrees_to_rounding():
-    # compiled scalar code vs numpy ufuncs: the same operations, libm's last bit may differ
-    sc = load_scenario("balance", "improved", overrides={"realism": "paper"})
-    a, b = _live(sc, 0.3), _live(sc, 0.3, engine="numba")
-    assert np.abs(a - b).max() < 1e-9
 
 
 def test_bad_commands_are_refused():

@@ -31,19 +31,18 @@ class Engine:
     kind: str = "per-run"
 
 
-def _call(fn, *args) -> None:
-    """Call a compiled function; the first call (which compiles it or loads it from the
-    cache) runs with :data:`LLVM_OPTIONS` set."""
+def _call(fn, *args):
+    """Call a compiled function and return its result; the first call (which compiles it
+    or loads it from the cache) runs with :data:`LLVM_OPTIONS` set."""
     if fn.signatures:
-        fn(*args)
-        return
+        return fn(*args)
     import llvmlite.binding as llvm
 
     with _COMPILE_LOCK:
         try:
             for o in LLVM_OPTIONS[:-1]:
                 llvm.set_option("gyrover", o)
-            fn(*args)
+            return fn(*args)
         finally:
             llvm.set_option("gyrover", LLVM_OPTIONS[-1])
 

@@ -41,7 +41,8 @@ from .ops import any_k, commit_k, copy_k, full_k, record_k
 from .rk4 import RK4, Tableau, make_step
 from .spec import R_DURATION, R_FELL, R_GOAL, R_NON_FINITE
 
-__all__ = ["Loop", "Plant", "bind", "bind_plant", "end_status_k", "end_code_k"]
+__all__ = ["Loop", "Plant", "bind", "bind_plant", "bind_control", "end_status_k",
+           "end_code_k"]
 
 
 @kernel
@@ -132,6 +133,22 @@ def bind_plant(deriv: Callable, on_sample: Callable, disturb: Callable,
     return Plant(hold, advance, plant_step, rk_step, tableau.stages)
 
 
+def bind_control(law: Callable, init: Callable) -> Callable:
+    """The law side of the controller step: ``control(t, first, sh, pc, g, ref, cs, u)``
+    runs ``init`` (the law's memory ``cs`` from the estimate ``sh``) when ``first``, then
+    the law (writes ``u``, updates ``cs``). :attr:`Loop.controller_step` calls it after
+    ``observe`` with ``first = (k == 0)``; a live controller process, whose estimate comes
+    from another process, calls it alone (``first`` at a law's start or a takeover)."""
+
+    @kernel
+    def control(t, first, sh, pc, g, ref, cs, u):
+        if first:
+            init(sh, pc, g, ref, cs)
+        law(t, sh, pc, g, ref, cs, u)
+
+    return control
+
+
 def bind(law: Callable, init: Callable, deriv: Callable, on_sample: Callable,
          observe: Callable, disturb: Callable, distance: Callable | None = None,
          tableau: Tableau = RK4) -> Loop:
@@ -148,13 +165,12 @@ def bind(law: Callable, init: Callable, deriv: Callable, on_sample: Callable,
     dist = distance if has_dist else _no_distance
     plant = bind_plant(deriv, on_sample, disturb, tableau)
     hold, advance = plant.hold, plant.advance
+    control = bind_control(law, init)
 
     @kernel
     def controller_step(t, k, s, pc, hp, g, ref, seed, cs, em, sh, u):
         observe(t, k, s, hp, seed, em, sh)
-        if k == 0:
-            init(sh, pc, g, ref, cs)
-        law(t, sh, pc, g, ref, cs, u)
+        control(t, k == 0, sh, pc, g, ref, cs, u)
 
     @kernel
     def monitor(s, ref, t, tol, maxlean, dmin, tgoal):

@@ -1,8 +1,8 @@
 """The controller program: the registered laws on the live sensor stream, and the modes.
 
-:class:`LawRunner` calls a law's kernels (``init`` at its first sample, then ``law`` every
-sample) exactly as the offline engine does (:func:`gyrover.sim.rollout_numpy`): same
-arrays, same order, so a lockstep run reproduces the offline run bit for bit.
+:class:`LawRunner` runs a law through the offline engine's controller step
+(:func:`gyrover.engine.loop.bind_control`: ``init`` at its first sample, then ``law`` every
+sample), so a lockstep run reproduces the offline run bit for bit, with either engine.
 :class:`ModeMachine` holds the mode (idle, manual, balance, position, line, route,
 safe-stop), validates supervising commands, applies them at the next period boundary and
 answers them. ``python -m gyrover.system.controller CONFIG`` runs the program.
@@ -21,6 +21,7 @@ import numpy as np
 
 from ..control import get_controller
 from ..control.base import Controller
+from ..engine.stages import ControlStages
 from . import messages as M
 from .config import MODE_TASK, RunConfig
 from .laws import MANUAL, SAFE_STOP
@@ -36,42 +37,29 @@ class CommandError(ValueError):
 
 
 class LawRunner:
-    """One law on the live stream: its memory, gains and reference (component-first)."""
+    """One law on the live stream through the engine's controller step
+    (:class:`gyrover.engine.stages.ControlStages`): its memory, gains and reference."""
 
     def __init__(self, controller: Controller, pc: np.ndarray, gains: np.ndarray,
                  ref: np.ndarray, engine: str = "numpy") -> None:
         self.c = controller
-        self._mod = None
-        if engine == "numba":
-            from .compiled import law_module
-
-            self._mod = law_module(controller)
-        self.pc = np.asarray(pc, dtype=float)[:, None]
-        self.g = np.asarray(gains, dtype=float)[:, None]
-        self.ref = np.asarray(ref, dtype=float)[:, None]
-        self.cs = np.zeros((controller.n_memory, 1))
-        self.u = np.zeros((2, 1))
+        self.stages = ControlStages(controller, engine)
+        self.pc = np.array(pc, dtype=float).reshape(-1)
+        self.g = np.array(gains, dtype=float).reshape(-1)
+        self.ref = np.array(ref, dtype=float).reshape(-1)
+        self.cs = np.zeros(controller.n_memory)
+        self.u = np.zeros(2)
         self.started = False
 
     def step(self, t: float, sh: np.ndarray) -> np.ndarray:
-        """The law's output (2,) for the estimate ``sh`` (8,) at time t."""
-        s = np.asarray(sh, dtype=float).reshape(8, 1)
-        m = self._mod
-        with np.errstate(all="ignore"):
-            if not self.started:  # first sample (or a takeover): memory from the live state
-                if m is not None:
-                    m.init(s[:, 0], self.pc[:, 0], self.g[:, 0], self.ref[:, 0], self.cs[:, 0])
-                else:
-                    self.c.init(s, self.pc, self.g, self.ref, self.cs)
-                self.started = True
-            cs_new, u_new = self.cs.copy(), self.u.copy()
-            if m is not None:
-                m.law(t, s[:, 0], self.pc[:, 0], self.g[:, 0], self.ref[:, 0], cs_new[:, 0],
-                      u_new[:, 0])
-            else:
-                self.c.law(t, s, self.pc, self.g, self.ref, cs_new, u_new)
+        """The law's output (2,) for the estimate ``sh`` (8,) at time t; at the first
+        sample (or a takeover) the law's memory starts from the live estimate."""
+        s = np.array(sh, dtype=float).reshape(8)
+        cs_new, u_new = self.cs.copy(), self.u.copy()
+        self.stages.control(t, not self.started, s, self.pc, self.g, self.ref, cs_new, u_new)
+        self.started = True
         self.cs, self.u = cs_new, u_new
-        return u_new[:, 0].copy()
+        return u_new.copy()
 
     def warm_up(self, sh: np.ndarray) -> None:
         """Compile (or load) the law before the run, on copies: nothing changes."""
@@ -81,10 +69,10 @@ class LawRunner:
         self.cs, self.u, self.started = keep
 
     def set_gains(self, gains: np.ndarray) -> None:
-        self.g = np.asarray(gains, dtype=float)[:, None]
+        self.g = np.array(gains, dtype=float).reshape(-1)
 
     def set_ref(self, ref: np.ndarray) -> None:
-        self.ref = np.asarray(ref, dtype=float)[:, None]
+        self.ref = np.array(ref, dtype=float).reshape(-1)
 
 
 def _finite(name: str, xs) -> list[float]:
@@ -287,7 +275,7 @@ class ModeMachine:
         if self.runner is None:
             return "off", np.zeros(2)
         if frame.dropout:  # a held estimate: hold the last command, keep the law's memory
-            return self.kind, self.runner.u[:, 0].copy()
+            return self.kind, self.runner.u.copy()
         sh = np.array([getattr(frame, f) for f in M.STATE_FIELDS])
         u = self.runner.step(frame.t, sh)
         if self.mode == "safe_stop":
