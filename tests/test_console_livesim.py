@@ -48,19 +48,19 @@ def test_goto_reaches_the_goal_then_balances(sim):
     n = steps(sim, 1500, until=lambda s: s.mode != "goto")
     m = sim.latest()
     assert sim.mode == "balance" and sim.ended is None, (n, m)
-    assert math.hypot(sim._s[0, 0] - 2.0, sim._s[1, 0] - 2.0) <= 0.05
+    assert math.hypot(sim._s[0] - 2.0, sim._s[1] - 2.0) <= 0.05
 
 
 def test_manual_drive_turns_and_moves_and_deadman_falls_back(sim):
     steps(sim, 50)
-    a0, x0, y0 = (float(sim._s[i, 0]) for i in range(3))
+    a0, x0, y0 = (float(sim._s[i]) for i in range(3))
     for i in range(150):
         if i % 5 == 0:
             cmd(sim, type="drive", speed=0.6, turn=0.5)
         sim._step()
     assert sim.mode == "manual"
-    assert abs(float(sim._s[2, 0]) - a0) > 0.3  # heading changed
-    assert math.hypot(float(sim._s[0, 0]) - x0, float(sim._s[1, 0]) - y0) > 0.5
+    assert abs(float(sim._s[2]) - a0) > 0.3  # heading changed
+    assert math.hypot(float(sim._s[0]) - x0, float(sim._s[1]) - y0) > 0.5
     cmd(sim, type="drive", speed=0.0, turn=0.0)  # let go
     assert sim.mode == "balance"
     cmd(sim, type="drive", speed=0.5, turn=0.0)
@@ -78,7 +78,7 @@ def test_bad_params_change_nothing_good_ones_apply(sim):
         assert sim.describe_params() == before
     cmd(sim, type="set", values={"kp": 50.0})
     assert sim.describe_params()["balance"]["kp"]["value"] == 50.0
-    assert sim._g[0, 0] == 50.0  # the running balance law uses it
+    assert sim._g[0] == 50.0  # the running balance law uses it
 
 
 def test_estop_refuses_commands_until_reset(sim):
@@ -102,7 +102,7 @@ def test_line_preset_runs_the_paper_experiment(sim):
     cmd(sim, type="preset", name="line")
     steps(sim, 2000, until=lambda s: s.mode != "line")
     assert sim.mode == "balance" and sim.ended is None
-    assert abs(float(sim._s[0, 0]) - 5.0) < 0.06 and abs(float(sim._s[1, 0])) < 0.06
+    assert abs(float(sim._s[0]) - 5.0) < 0.06 and abs(float(sim._s[1])) < 0.06
 
 
 def test_log_records_commands_and_response_and_gyrover_log_exports_it(tmp_path):
@@ -148,3 +148,28 @@ def test_a_truncated_log_reads_back_up_to_its_last_chunk(tmp_path):
     cut.write_bytes(data[: len(data) // 2])  # as if the process were killed
     n = len(log_msgs(cut, "sim/truth"))
     assert 50 <= n < 300
+
+
+@pytest.mark.parametrize("engine", ["numpy", "numba"])
+def test_balance_is_the_offline_engine_run_bit_for_bit(tmp_path, engine):
+    # the stand-in steps the engine's own stages in the rollout's order: the telemetry
+    # is the offline simulator's trajectory, every bit, for either engine
+    import numpy as np
+
+    from gyrover.control import get_controller
+    from gyrover.sim import simulate
+
+    s = LiveSim(tmp_path / "run", engine=engine)
+    try:
+        s0 = s._s.copy()
+        rows = []
+        for _ in range(100):
+            s._step()
+            m = s.latest()
+            rows.append([m[c] for c in COLUMNS])
+    finally:
+        s.close()
+    c = get_controller("balance", "improved")
+    off = simulate(c, s0, plant_params=s.params, duration=100 * s.Tc, control_period=s.Tc,
+                   max_step=0.005, record_period=s.Tc, engine=engine)
+    assert np.array_equal(np.array(rows), off.data[:100])

@@ -4,8 +4,9 @@ The on-board system of issue 12 (sensor server, controller, communication server
 separate processes) is where the console belongs; this backend lets the console run,
 and be tested, on its own: it implements the console's backend interface
 (:class:`~gyrover.system.console.backend.ConsoleBackend`) with the project's own laws
-and plant kernels, stepped by the reference loop of :func:`gyrover.sim.rollout_numpy`
-for one run, on the ideal robot:
+and plant kernels, stepped by the offline engine's own stages for one run
+(:mod:`gyrover.engine.stages`: observe, control, hold, advance, in the rollout's order),
+on the ideal robot:
 
 * balance: ``balance/improved`` (torque plant, eq. 1);
 * goto, line, route: ``position/improved``, ``line/improved``, ``route/improved``
@@ -41,7 +42,9 @@ from pydantic import BaseModel, ValidationError
 from ...control import get_controller
 from ...model import STATE_NAMES
 from ...params import Params
-from ...sim import DEFAULT_BETA_MIN, _rk4, ideal_robot
+from ...engine import DEFAULT_BETA_MIN, ideal_robot
+from ...engine.spec import R_DURATION
+from ...engine.stages import ControlStages, PlantStages
 from ...tasks import get_task
 from .. import messages as M
 from ..recorder import FLUSH_S
@@ -100,25 +103,32 @@ class LiveSim:
         Manual turning rate at full stick [rad/s].
     deadman_s : float
         Manual mode falls back to balance after this long without a drive message [s].
+    engine : {"numpy", "numba"}
+        How the engine's stages run (the same bits; numba compiles them at start-up).
     """
 
     def __init__(self, run_dir: Path, *, control_period: float = 0.02, max_step: float = 0.005,
                  time_scale: float = 1.0, v_max: float = SPEED_MAX,
                  turn_rate_max: float = TURN_RATE_MAX, lookahead_m: float = 1.0,
-                 deadman_s: float = 0.5, beta_min: float = DEFAULT_BETA_MIN):
+                 deadman_s: float = 0.5, beta_min: float = DEFAULT_BETA_MIN,
+                 engine: str = "numpy"):
         if not (control_period > 0 and max_step > 0 and time_scale > 0 and v_max > 0
                 and deadman_s > 0):
             raise ValueError("control_period, max_step, time_scale, v_max, deadman_s must be > 0")
         self.run_dir = Path(run_dir)
         self.run_dir.mkdir(parents=True, exist_ok=True)
         self.params = Params()
-        self._pp = self.params.as_array().reshape(-1, 1)
+        self._pp = self.params.as_array().astype(float)
         self.Tc, self.time_scale = float(control_period), float(time_scale)
         self.n_sub = max(1, math.ceil(control_period / max_step - 1e-9))
         self.v_max, self.lookahead, self.deadman = float(v_max), float(lookahead_m), deadman_s
         self.w_max = float(turn_rate_max)
         self.beta_min = beta_min
         self._ctrl = {m: get_controller(t, "improved") for m, t in _TASK_OF.items()}
+        self._control = {m: ControlStages(c, engine) for m, c in self._ctrl.items()}
+        self._plant = {kind: PlantStages(ideal_robot(kind), control_period=self.Tc,
+                                         max_step=max_step, beta_min=beta_min, engine=engine)
+                       for kind in ("torque", "velocity")}
         self._gains: dict[str, BaseModel] = {t: self._ctrl[m].gains()
                                              for m, t in _TASK_OF.items()}
         self.log = SystemLog(str(self.run_dir / "log.mcap"), self.params.R)
@@ -140,9 +150,10 @@ class LiveSim:
 
             st["gamma_dot0"] = steady_turn_gamma_dot(self.params, st["beta0"], st["alpha_dot0"])
         self.t = 0.0
+        self._k = 0  # samples since the reset: t = k Tc, as the engine's rollout
         self.seq = 0
-        self._s = np.array([[st[f"{n}0"]] for n in STATE_NAMES], dtype=float)
-        self._u = np.zeros((2, 1))
+        self._s = np.array([st[f"{n}0"] for n in STATE_NAMES], dtype=float)
+        self._u = np.zeros(2)
         self.ended: str | None = None  # "fell", "safe_stop", "estop"
         self.goal: tuple[float, float] | None = None
         self.line: tuple[float, float, float, float] | None = None
@@ -159,13 +170,15 @@ class LiveSim:
             c = self._ctrl[mode]
             self._c = c
             self._robot = ideal_robot(c.plant)
-            self._g = c.gain_vector(self._gains[c.task]).reshape(-1, 1)
-            self._ref = (np.zeros((1, 1)) if ref is None else ref.reshape(-1, 1))
-            self._cs = np.zeros((c.n_memory, 1))
-            c.init(self._s, self._pp, self._g, self._ref, self._cs)
+            self._g = c.gain_vector(self._gains[c.task]).astype(float)
+            self._ref = np.zeros(1) if ref is None else np.array(ref, dtype=float).reshape(-1)
+            self._cs = np.zeros(c.n_memory)
+            self._first = True  # the law's memory starts at its first sample (init)
         else:
             self._c = None
             self._robot = ideal_robot("velocity" if mode == "safe_stop" else "torque")
+        self._em = np.zeros(self._robot.n_em)
+        self._sh = np.zeros(8)
         self._event("mode", to=mode)
 
     def _record(self, topic: str, msg) -> None:
@@ -233,7 +246,7 @@ class LiveSim:
             return self._set_params(cmd.values)
         if isinstance(cmd, SafeStop):
             self._safe_t0 = self.t
-            self._safe_from = (float(self._s[5, 0]), float(self._s[7, 0]))
+            self._safe_from = (float(self._s[5]), float(self._s[7]))
             self._set_mode("safe_stop")
         elif isinstance(cmd, SetMode):
             self._set_mode("balance")
@@ -271,15 +284,15 @@ class LiveSim:
             return
         if self.mode != "manual":
             self.goal = self.line = self.waypoints = None
-        x, y, a = (float(self._s[i, 0]) for i in range(3))
+        x, y, a = (float(self._s[i]) for i in range(3))
         heading = a + w * 1.0 + (math.pi if v < 0 else 0.0)
         gx, gy = x + self.lookahead * math.cos(heading), y + self.lookahead * math.sin(heading)
         g = self._gains["position"].model_copy(update={"v_cruise": max(abs(v), 0.05)})
         self._carrot = (gx, gy)
         if self.mode != "manual":
             self._set_mode("manual", np.array([gx, gy]))
-        self._g = self._ctrl["manual"].gain_vector(g).reshape(-1, 1)
-        self._ref = np.array([[gx], [gy]])
+        self._g = self._ctrl["manual"].gain_vector(g).astype(float)
+        self._ref = np.array([gx, gy])
 
     def _set_params(self, values: dict[str, float]) -> dict:
         """All or nothing: every key must be a gain of one of the laws, every value valid."""
@@ -300,7 +313,7 @@ class LiveSim:
             raise CommandError(f"unknown parameter {unknown[0]!r}")
         self._gains = new
         if self._c is not None and self.mode != "manual":
-            self._g = self._c.gain_vector(self._gains[self._c.task]).reshape(-1, 1)
+            self._g = self._c.gain_vector(self._gains[self._c.task]).astype(float)
         self._event("params_set", values=dict(values))
         return {"params": self.describe_params()}
 
@@ -319,52 +332,55 @@ class LiveSim:
 
     # ---------------------------------------------------------------------- the loop
     def _step(self) -> None:
-        s, u, c = self._s, self._u, self._c
         if self.ended is None and self.mode == "manual" and \
                 time.monotonic() - self._drive_mono > self.deadman:
             self.stats["deadman"] += 1
             self._set_mode("balance")
-            c = self._c
+        s, u, c = self._s, self._u, self._c
+        plant = self._plant[self._robot.kind]
+        hp = self._robot.hp
         if self.ended is None and self.mode == "estop":
             u[:] = 0.0
         elif self.mode == "safe_stop":
             # rates ramp to zero over 3 s; the velocity plant holds them exactly (eq. 18)
             f = max(0.0, 1.0 - (self.t - self._safe_t0) / 3.0)
-            u[0, 0], u[1, 0] = f * self._safe_from[0], f * self._safe_from[1]
-        elif c is not None and self.ended is None:
-            c.law(self.t, s, self._pp, self._g, self._ref, self._cs, u)
+            u[0], u[1] = f * self._safe_from[0], f * self._safe_from[1]
+        elif c is not None and self.ended is None:  # the engine's controller step
+            plant.observe(self.t, self._k, s, hp, np.uint64(0), self._em, self._sh)
+            self._control[self.mode].control(self.t, self._first, self._sh, self._pp,
+                                             self._g, self._ref, self._cs, u)
+            self._first = False
         if self.ended is None:
-            self._robot.on_sample(self.t, s, u, self._robot.hp)
+            plant.hold(self.t, s, u, hp)
         self._publish()
         if self.ended is not None:
-            self.t += self.Tc
+            self._tick()
             return
-        k = [np.empty_like(s) for _ in range(4)]
-        h = self.Tc / self.n_sub
-        with np.errstate(all="ignore"):
-            sn = s
-            for _ in range(self.n_sub):
-                sn = _rk4(self._robot.deriv, self._pp, self._robot.hp, sn, u, h, *k)
-        self.t += self.Tc
-        ok = bool(np.all(np.isfinite(sn))) and self.beta_min < sn[3, 0] < math.pi - self.beta_min
-        if ok:
+        sn = s.copy()
+        status = plant.advance(self.t, sn, u, self._pp, hp)
+        self._tick()
+        if status == R_DURATION:
             self._s = sn
-        else:
+        else:  # the last valid state is kept
             self.ended = {"safe_stop": "safe_stop", "estop": "estop"}.get(self.mode, "fell")
             self._event("ended", ended=self.ended)
         if self.mode in ("goto", "route", "line") and self._goal_reached():
             self._event("goal_reached")
             self._set_mode("balance")
 
+    def _tick(self) -> None:
+        self._k += 1
+        self.t = self._k * self.Tc
+
     def _goal_reached(self) -> bool:
-        x, y = float(self._s[0, 0]), float(self._s[1, 0])
+        x, y = float(self._s[0]), float(self._s[1])
         tol = self._gains["position"].model_dump().get("goal_tolerance", 0.05)
         end = (self.goal if self.mode == "goto" else
                self.line[2:] if self.mode == "line" else self.waypoints[-1])
         return math.hypot(x - end[0], y - end[1]) <= max(tol, 0.05)
 
     def _publish(self) -> None:
-        s, u = self._s[:, 0], self._u[:, 0]
+        s, u = self._s, self._u
         mono = time.monotonic_ns()
         self.seq += 1
         state = {n: float(s[i]) for i, n in enumerate(STATE_NAMES)}
