@@ -23,11 +23,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .._rng import seed_for
-from ..hardware.layout import E_GX, E_GY, E_GZ, E_TILT, H_EST_CAMK
-from ..params import Params
 from ..engine import DEFAULT_BETA_MIN, Robot, ideal_robot
 from ..engine.spec import R_DURATION
 from ..engine.stages import PlantStages
+from ..hardware.layout import E_GX, E_GY, E_GZ, E_TILT, H_EST_CAMK
+from ..params import Params
 
 __all__ = ["Hardware", "Reading", "SimulatedRobot", "HardwareError", "KINDS"]
 

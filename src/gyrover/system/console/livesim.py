@@ -40,11 +40,11 @@ import numpy as np
 from pydantic import BaseModel, ValidationError
 
 from ...control import get_controller
-from ...model import STATE_NAMES
-from ...params import Params
 from ...engine import DEFAULT_BETA_MIN, ideal_robot
 from ...engine.spec import R_DURATION
 from ...engine.stages import ControlStages, PlantStages
+from ...model import STATE_NAMES
+from ...params import Params
 from ...tasks import get_task
 from .. import messages as M
 from ..recorder import FLUSH_S
