@@ -12,6 +12,8 @@ Layout (each module imports only those above it)::
     compiled.py      the loop compiled per run, threads over ranges of runs
     lanes.py         SIMD lanes for laws and robots that declare ``lanes = True``
     step.py          one control period for N runs under actions given from outside
+    stages.py        the loop's stages for one run as entry points (observe, control,
+                     hold, advance): the live system and the console's stand-in robot
     continuous.py    continuous control with solve_ivp
     simulate.py      simulate_batch / simulate
 

@@ -15,8 +15,10 @@ so the compiled drivers inline the law and the robot as if they were written in 
 Every driver calls them: the numpy driver (:mod:`gyrover.engine.numpy_driver`) runs
 :attr:`Loop.rollout` once over the whole batch, the compiled per-run driver
 (:mod:`gyrover.engine.compiled`) once per run, and external sources of actions (a
-Gymnasium vector environment, a live controller process) call :attr:`Loop.plant_step`
-through :mod:`gyrover.engine.step`.
+Gymnasium vector environment) call :attr:`Loop.plant_step` through
+:mod:`gyrover.engine.step`; loops whose parts live apart (the live system's sensor server
+and controller process) call the stages one by one through :mod:`gyrover.engine.stages`
+(:func:`bind_plant` and :func:`bind_control`, the law side of the controller step).
 
 Semantics of :attr:`Loop.rollout` (the reference for every driver): at sample ``k``
 (``t = k Tc``) the controller step and the hold act on a copy of the state; a run that
