@@ -129,3 +129,30 @@ def test_the_checks_can_fail():
     assert "model" in GRAPH["control.balance"]
     assert "tasks" in GRAPH["scenario"] or "tasks.base" in GRAPH["scenario"]
     assert layer_of("cli") > layer_of("scenario") > layer_of("sim") > layer_of("control")
+
+
+#: Names that compile or generate code; outside gyrover.engine they would be a second copy
+#: of the loop or a second code generator (issue 9, item 3).
+_CODEGEN = {"njit", "jit", "exec_module", "spec_from_file_location"}
+_BUILTINS = {"exec", "compile", "eval"}  # as bare names (re.compile is not code generation)
+
+
+def _codegen_uses(path: Path) -> list[str]:
+    tree = ast.parse(path.read_text(), filename=str(path))
+    out = []
+    for node in ast.walk(tree):
+        name = (node.id if isinstance(node, ast.Name) else
+                node.attr if isinstance(node, ast.Attribute) else None)
+        if name in _CODEGEN or (isinstance(node, ast.Name) and name in _BUILTINS):
+            out.append(f"{path.relative_to(SRC)}:{node.lineno}: {name}")
+    return out
+
+
+def test_the_live_system_compiles_nothing_of_its_own():
+    # the sensor server, the controller and the console's stand-in step the robot and the
+    # laws through gyrover.engine.stages: no njit, no generated module in gyrover.system
+    bad = [u for m, p in sorted(FILES.items()) if m.startswith("system")
+           for u in _codegen_uses(p)]
+    assert not bad, "\n".join(bad)
+    # and the check sees what it looks for
+    assert _codegen_uses(SRC / "engine" / "stages.py")
