@@ -63,6 +63,21 @@ def test_lockstep_log_equals_offline_simulator_bit_for_bit(lockstep):
     assert np.array_equal(live, off.data)
 
 
+def test_lockstep_with_the_numba_engine_is_the_same_run(lockstep, tmp_path):
+    # --engine numba: the programs call the engine's compiled stages; the log is the
+    # same run, every bit, as the numpy programs' (and so as the offline simulator's)
+    d, _ = lockstep
+    r = _cli("robot", "--headless", "--clock", "sim", "--engine", "numba", "--mode", "balance",
+             "--duration", "0.3", "--log", str(tmp_path / "run.mcap"), "--run-dir",
+             str(tmp_path / "run"), "--json", *SETS)
+    assert r.returncode == 0, r.stderr
+    assert json.loads(r.stdout)["ended"] == "duration"
+    fast = trajectory(list(read_log(tmp_path / "run.mcap")))
+    ref = trajectory(list(read_log(d / "run.mcap")))
+    assert fast.shape == ref.shape == (301, 11)
+    assert np.array_equal(fast, ref)
+
+
 def test_processes_json_and_no_orphans(lockstep):
     d, summary = lockstep
     procs = json.loads((d / "run" / "processes.json").read_text())
