@@ -133,7 +133,7 @@ def test_launcher_killed_leaves_no_orphans(tmp_path):
         while True:
             assert time.monotonic() < t_end and p.poll() is None
             f = run / "processes.json"
-            if f.exists() and len(json.loads(f.read_text())) >= 7:  # launcher, 5 programs, sock_dir
+            if f.exists() and len(json.loads(f.read_text())) >= 6:  # launcher, 4 programs (no log), sock_dir
                 break
             time.sleep(0.2)
         pids = [v["pid"] for k, v in json.loads(f.read_text()).items()
@@ -156,3 +156,14 @@ def test_launcher_killed_leaves_no_orphans(tmp_path):
     for q in left:
         os.kill(q, signal.SIGKILL)
     assert not left
+
+
+def test_route_mode_without_a_log(tmp_path):
+    # no --log: no recorder is started (it used to exit, be restarted, and stall the start)
+    r = _cli("robot", "--headless", "--mode", "route", "--waypoints", "0,0 4,0 4,4",
+             "--duration", "0.1", "--run-dir", str(tmp_path / "run"), "--json")
+    assert r.returncode == 0, r.stderr
+    s = json.loads(r.stdout)
+    assert s["ended"] == "duration" and s["t_end"] == pytest.approx(0.1)
+    assert "recorder" not in s["exit_codes"] and all(v == 0 for v in s["restarts"].values())
+    assert s["final_distance_to_goal"] > 0

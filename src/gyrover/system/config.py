@@ -7,7 +7,7 @@ import math
 from pathlib import Path
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from .messages import MODES
 
@@ -44,6 +44,13 @@ class RunConfig(BaseModel):
     circle: float | None = Field(None, gt=0, allow_inf_nan=False)  #: balance circles [m]
     programs: tuple[str, ...] = ("sensor", "controller", "camera", "comm", "recorder")
     rate_limit: float = Field(50.0, gt=0)  #: supervising commands per second per client
+
+    @model_validator(mode="after")
+    def _recorder_needs_a_log(self):
+        if self.log is None and "recorder" in self.programs:
+            object.__setattr__(self, "programs",
+                               tuple(p for p in self.programs if p != "recorder"))
+        return self
 
     @field_validator("mode")
     @classmethod

@@ -4,7 +4,7 @@
   in ``<run>/<name>.log`` and ``PR_SET_PDEATHSIG`` = SIGTERM (a killed launcher leaves no
   orphan);
 * ``<run>/processes.json``: name, pid and restarts of each program (rewritten on restart);
-* a program that dies before the end of the run is restarted (at most
+* a program that dies (non-zero status or a signal) before the end of the run is restarted (at most
   :data:`MAX_RESTARTS` times); the sensor server ends the run (its duration, a fall, a
   safe-stop ending) with a ``run_end`` event;
 * SIGINT/SIGTERM to the launcher, or the end of the run: controller, camera and
@@ -130,8 +130,9 @@ class Launcher:
             if rc is None:
                 continue
             self.exits[name].append(rc)
-            if name == "sensor" and rc == 0:
-                continue  # the run ended; the run_end event follows or has come
+            if rc == 0:  # a program that ends by itself is done (the sensor server: the run)
+                del self.procs[name]
+                continue
             if self.restarts[name] >= MAX_RESTARTS:
                 del self.procs[name]
                 self.events.append({"source": "launcher", "kind": f"gave_up_{name}", "t": 0.0})
