@@ -133,7 +133,8 @@ def test_launcher_killed_leaves_no_orphans(tmp_path):
         while True:
             assert time.monotonic() < t_end and p.poll() is None
             f = run / "processes.json"
-            if f.exists() and len(json.loads(f.read_text())) >= 6:  # launcher, 4 programs (no log), sock_dir
+            # launcher, 4 programs (no log), sock_dir
+            if f.exists() and len(json.loads(f.read_text())) >= 6:
                 break
             time.sleep(0.2)
         pids = [v["pid"] for k, v in json.loads(f.read_text()).items()
