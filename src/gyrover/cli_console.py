@@ -104,7 +104,10 @@ def serve(backend, *, host: str, port: int, runs_root: Path, tls_cert: Path | No
 @click.option("--time-scale", default=1.0, show_default=True, type=float,
               help="simulated seconds per real second")
 @click.option("--duration", type=float, help="stop after this many seconds")
-def console(host, port, runs_root, tls_cert, tls_key, open_browser, time_scale, duration) -> None:
+@click.option("--engine", type=click.Choice(("numpy", "numba")), default="numpy",
+              show_default=True, help="how the engine's stages run (the same bits)")
+def console(host, port, runs_root, tls_cert, tls_key, open_browser, time_scale, duration,
+            engine) -> None:
     """Serve the operator console on a simulated live robot (stand-in for `gyrover robot`)."""
     from .system.console.livesim import LiveSim
 
@@ -123,7 +126,7 @@ def console(host, port, runs_root, tls_cert, tls_key, open_browser, time_scale, 
         raise InputError(f"--host {host} is beyond loopback: give --tls-cert and --tls-key")
     run_dir = Path(runs_root) / time.strftime(f"%Y%m%d-%H%M%S-{os.getpid()}")
     try:
-        backend = LiveSim(run_dir, time_scale=time_scale)
+        backend = LiveSim(run_dir, time_scale=time_scale, engine=engine)
     except OSError as e:
         raise InputError(f"cannot create the run directory {run_dir}: {e.strerror or e}") from None
     backend.start()
