@@ -19,7 +19,7 @@ when called in the rollout's order (tests/test_engine_stages.py)::
 
     observe(t, k, s, hp, seed, em, sh); control(t, k == 0, sh, ...u)   # controller step
     hold(t, s, u, hp)                                                   # plant step ...
-    status = advance(t, s_copy, u, pp, hp)   # ... on a copy: keep s if status != 0
+    sn = s.copy(); status = advance(t, sn, u, pp, hp)  # ... s = sn only if status == 0
 """
 
 from __future__ import annotations
