@@ -63,6 +63,21 @@ def test_lockstep_log_equals_offline_simulator_bit_for_bit(lockstep):
     assert np.array_equal(live, off.data)
 
 
+def test_lockstep_with_the_numba_engine_is_the_same_run(lockstep, tmp_path):
+    # --engine numba: the programs call the engine's compiled stages; the log is the
+    # same run, every bit, as the numpy programs' (and so as the offline simulator's)
+    d, _ = lockstep
+    r = _cli("robot", "--headless", "--clock", "sim", "--engine", "numba", "--mode", "balance",
+             "--duration", "0.3", "--log", str(tmp_path / "run.mcap"), "--run-dir",
+             str(tmp_path / "run"), "--json", *SETS)
+    assert r.returncode == 0, r.stderr
+    assert json.loads(r.stdout)["ended"] == "duration"
+    fast = trajectory(list(read_log(tmp_path / "run.mcap")))
+    ref = trajectory(list(read_log(d / "run.mcap")))
+    assert fast.shape == ref.shape == (301, 11)
+    assert np.array_equal(fast, ref)
+
+
 def test_processes_json_and_no_orphans(lockstep):
     d, summary = lockstep
     procs = json.loads((d / "run" / "processes.json").read_text())
@@ -133,7 +148,8 @@ def test_launcher_killed_leaves_no_orphans(tmp_path):
         while True:
             assert time.monotonic() < t_end and p.poll() is None
             f = run / "processes.json"
-            if f.exists() and len(json.loads(f.read_text())) >= 7:  # launcher, 5 programs, sock_dir
+            # launcher, 4 programs (no log), sock_dir
+            if f.exists() and len(json.loads(f.read_text())) >= 6:
                 break
             time.sleep(0.2)
         pids = [v["pid"] for k, v in json.loads(f.read_text()).items()
@@ -156,3 +172,14 @@ def test_launcher_killed_leaves_no_orphans(tmp_path):
     for q in left:
         os.kill(q, signal.SIGKILL)
     assert not left
+
+
+def test_route_mode_without_a_log(tmp_path):
+    # no --log: no recorder is started (it used to exit, be restarted, and stall the start)
+    r = _cli("robot", "--headless", "--mode", "route", "--waypoints", "0,0 4,0 4,4",
+             "--duration", "0.1", "--run-dir", str(tmp_path / "run"), "--json")
+    assert r.returncode == 0, r.stderr
+    s = json.loads(r.stdout)
+    assert s["ended"] == "duration" and s["t_end"] == pytest.approx(0.1)
+    assert "recorder" not in s["exit_codes"] and all(v == 0 for v in s["restarts"].values())
+    assert s["final_distance_to_goal"] > 0

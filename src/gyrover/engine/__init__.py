@@ -15,6 +15,8 @@ Layout (each module imports only those above it)::
                      (per-run clocks, reset/step masks; lanes where the robot has them):
                      what the Gymnasium envs step
     isa.py           the vector width (512-bit on AVX-512 CPUs unless told otherwise)
+    stages.py        the loop's stages for one run as entry points (observe, control,
+                     hold, advance): the live system and the console's stand-in robot
     continuous.py    continuous control with solve_ivp
     simulate.py      simulate_batch / simulate
 
