@@ -44,7 +44,7 @@ def controllers():
 @pytest.mark.parametrize("realism", ["ideal", "paper"])
 @pytest.mark.parametrize("c", controllers())
 def test_numba_engine_equals_numpy_engine_bit_for_bit(c, realism):
-    """Every task x controller x realism, 3 s at 1 ms, two seeds: the same bits.
+    """Every task x controller x realism, 3 s at 1 ms, four runs with four seeds: the same bits.
 
     Both engines run the same kernels, built from correctly rounded IEEE operations only
     (gyrover.elementary, no FMA, fixed order of every sum), so equality is exact on any
@@ -58,18 +58,17 @@ def test_numba_engine_equals_numpy_engine_bit_for_bit(c, realism):
     if realism == "paper":
         rb = build_robot(c.plant, Realism.preset("paper"))
         kw |= dict(robot=rb, hw_params=rb.hp)
-    for base in (1, 2):
-        kw["seeds"] = seed_for(base, np.arange(4))
-        a = simulate_batch(c, s0, engine="numpy", **kw)
-        b = simulate_batch(c, s0, engine="numba", **kw)
-        for f in FIELDS:
-            np.testing.assert_array_equal(getattr(b, f), getattr(a, f), err_msg=f)
-        # trajectories too, whole: both drivers run the one rollout of gyrover.engine.loop
-        # (a run's rows stop at its end, NaN after), not two loops that agree
-        np.testing.assert_array_equal(b.trajectory, a.trajectory)
-        np.testing.assert_array_equal(b.t, a.t)
-        if realism == "ideal":
-            break  # no noise: the seed changes nothing
+    # each run its own seed (the noise differs run to run); one batch keeps the suite's
+    # time down: the numpy engine under realism=paper costs seconds per simulated second
+    kw["seeds"] = seed_for(1, np.arange(4))
+    a = simulate_batch(c, s0, engine="numpy", **kw)
+    b = simulate_batch(c, s0, engine="numba", **kw)
+    for f in FIELDS:
+        np.testing.assert_array_equal(getattr(b, f), getattr(a, f), err_msg=f)
+    # trajectories too, whole: both drivers run the one rollout of gyrover.engine.loop
+    # (a run's rows stop at its end, NaN after), not two loops that agree
+    np.testing.assert_array_equal(b.trajectory, a.trajectory)
+    np.testing.assert_array_equal(b.t, a.t)
 
 
 def test_batch_equals_single_runs():

@@ -34,6 +34,7 @@ import numpy as np
 from numba.extending import overload
 
 from .._jit import kernel
+from ..elementary import tanh_k
 from ..model import accelerations_s_k, sincos_k
 from ..robot import Robot
 from .derivation import PARAM_SYMBOLS
@@ -204,7 +205,7 @@ def onboard_nonlinear(t, s, u, hp):
         td = td - hp[H_KD0 + j] * x
         tt = tt - hp[H_KT0 + j] * x * where_pos(h_ratio)
     m = hp[H_TILT_TMAX]
-    _hold(s, td, m * np.tanh(tt / m), hp)
+    _hold(s, td, m * tanh_k(tt / m), hp)
 
 
 @kernel
