@@ -74,3 +74,48 @@ def test_a_fresh_process_loads_the_engine_from_the_cache(tmp_path):
     assert runs[1][:2] == ["1", "0"]  # warm: loaded, not compiled
     assert runs[0][2] == runs[1][2]
     assert len(list(tmp_path.iterdir())) == 1  # one directory: the current source hash
+
+
+_TWO_ENGINES = """
+import sys
+import numpy as np
+from gyrover import Params
+from gyrover.control import get_controller
+from gyrover.hardware import Realism, build_robot
+from gyrover.scenario import load_scenario
+from gyrover.sim import simulate_batch
+
+def run(name, realism, engine):
+    c = get_controller("line", name)
+    sc = load_scenario("line", name)
+    s0 = np.repeat(sc.s0[None], 3, 0)
+    s0[:, 1] += np.array([0.0, 0.2, -0.2])
+    kw = dict(plant_params=Params().as_array(), gains=c.gain_vector(sc.gains), ref=sc.ref,
+              duration=0.5, control_period=1e-3, distance=sc.task.distance)
+    if realism == "paper":
+        rb = build_robot(c.plant, Realism.preset("paper"))
+        kw |= dict(robot=rb, hw_params=rb.hp)
+    return simulate_batch(c, s0, engine=engine, **kw).final_state
+
+which = sys.argv[1]
+cases = [("improved", "ideal"), ("paper-tanh", "paper")]
+if which != "both":
+    run(*cases[int(which)], "numba")  # compile and cache one engine
+else:
+    for name, realism in cases:  # both loaded from the cache in one process
+        assert np.array_equal(run(name, realism, "numba"), run(name, realism, "numpy")), name
+"""
+
+
+def test_engines_compiled_in_two_processes_load_together_in_a_third(tmp_path):
+    # numba names compiled closures by qualname and a per-process counter: without names
+    # of their own (engine.loop.unique_names), two cached engines loaded into one process
+    # shared symbols and one ran the other's code (found in the suite: line/paper-tanh
+    # under realism=paper ran after line/improved gave another trajectory)
+    env = {**os.environ, "GYROVER_CACHE_DIR": str(tmp_path / "jit")}
+    script = tmp_path / "two.py"
+    script.write_text(_TWO_ENGINES)
+    for arg in ("0", "1", "both"):
+        r = subprocess.run([sys.executable, str(script), arg], env=env, capture_output=True,
+                           text=True, timeout=600)
+        assert r.returncode == 0, r.stderr[-2000:]

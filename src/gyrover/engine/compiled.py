@@ -25,7 +25,7 @@ from numba.extending import intrinsic
 from .cache import enable_cache, source_hash
 from .entry import Engine, run_entry
 from .lanes import lane_engine, lanes_cover
-from .loop import bind
+from .loop import bind, unique_names
 from .spec import BatchResult, BatchSpec, batch_result
 
 __all__ = ["rollout_compiled", "compile_engine", "per_run_engine"]
@@ -70,6 +70,7 @@ def per_run_engine(spec: BatchSpec) -> Engine:
         loop = bind(c.law, c.init, rb.deriv, rb.on_sample, rb.observe, rb.disturb,
                     spec.distance)
         eng = Engine(_build_per_run(loop.rollout, loop.stages))
+        unique_names(kernels, eng.fn)
         enable_cache(eng.fn, source_hash(kernels), "run_" + tag)
         _ENGINES[key] = eng
         return eng

@@ -32,6 +32,7 @@ every ``rec_every`` samples while the run is active, and one final row at its en
 
 from __future__ import annotations
 
+import hashlib
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -111,6 +112,23 @@ class Plant:
     stages: int
 
 
+def unique_names(kernels: tuple, *closures: Callable) -> None:
+    """Suffix each closure's ``__qualname__`` with a hash of the kernels it binds.
+
+    numba names compiled code by qualname and a per-process counter. Two engines built
+    from the same closure source but different kernels, compiled in two processes and both
+    loaded from the on-disk cache into a third, could then carry the same symbol names,
+    and the linker would resolve one engine's calls to the other's code. Names of their
+    own avoid that (compilation is lazy, so renaming before the first call is enough).
+    """
+    refs = " ".join(f"{getattr(k, '__module__', '')}:{getattr(k, '__qualname__', repr(k))}"
+                    for k in kernels)
+    suffix = hashlib.sha256(refs.encode()).hexdigest()[:12]
+    for f in closures:
+        fn = getattr(f, "py_func", f)
+        fn.__qualname__ = f"{fn.__qualname__}_{suffix}"
+
+
 def bind_plant(deriv: Callable, on_sample: Callable, disturb: Callable,
                tableau: Tableau = RK4) -> Plant:
     """The plant step of a robot: hold, RK sub-steps, disturbances, end check."""
@@ -132,6 +150,8 @@ def bind_plant(deriv: Callable, on_sample: Callable, disturb: Callable,
         hold(t, s, u, hp)
         return advance(t, s, u, pp, hp, n_sub, h, Tc, beta_min, K, tmp)
 
+    unique_names((deriv, on_sample, disturb, repr(tableau)), hold, advance, plant_step,
+                 rk_step)
     return Plant(hold, advance, plant_step, rk_step, tableau.stages)
 
 
@@ -148,6 +168,7 @@ def bind_control(law: Callable, init: Callable) -> Callable:
             init(sh, pc, g, ref, cs)
         law(t, sh, pc, g, ref, cs, u)
 
+    unique_names((law, init), control)
     return control
 
 
@@ -233,5 +254,7 @@ def bind(law: Callable, init: Callable, deriv: Callable, on_sample: Callable,
             nrec = record_k(traj, nrec, run, full_k(row, True), t_end, s, u)
         return maxlean, dmin, tgoal, reason, t_end, nrec
 
+    unique_names((law, init, deriv, on_sample, observe, disturb, distance, repr(tableau)),
+                 controller_step, monitor, rollout)
     return Loop(controller_step, hold, advance, plant.plant_step, monitor, rollout,
                 plant.rk_step, plant.stages)

@@ -36,7 +36,7 @@ from ..robot import Robot
 from .cache import enable_cache, source_hash
 from .compiled import _ref
 from .entry import _call
-from .loop import bind_control, bind_plant
+from .loop import bind_control, bind_plant, unique_names
 from .spec import DEFAULT_BETA_MIN
 
 __all__ = ["PlantStages", "ControlStages", "ENGINES"]
@@ -60,6 +60,7 @@ def _compiled(tag: str, kernels: tuple, build: Callable) -> tuple:
         if name not in _BUILT:
             fns = build()
             key = source_hash(kernels)
+            unique_names(kernels, *fns)
             for i, fn in enumerate(fns):
                 enable_cache(fn, key, f"{name}_{i}")
             _BUILT[name] = fns

@@ -45,7 +45,7 @@ from .cache import enable_cache, source_hash
 from .compiled import _ptr, _ref
 from .entry import _call
 from .lanes import lane_step_engine
-from .loop import bind_plant
+from .loop import bind_plant, unique_names
 from .spec import DEFAULT_BETA_MIN, R_DURATION, R_FELL, R_NON_FINITE, _rows
 
 __all__ = ["BatchStep"]
@@ -70,6 +70,7 @@ def _compiled_step(robot: Robot):
             return _STEPPERS[tag]
         fns = _build(bind_plant(robot.deriv, robot.on_sample, robot.disturb), robot.observe)
         key = source_hash(kernels)
+        unique_names(kernels, *fns)
         enable_cache(fns[0], key, "step_" + tag)
         enable_cache(fns[1], key, "observe_" + tag)
         _STEPPERS[tag] = fns
