@@ -62,13 +62,7 @@ def run(task, scenario, controller, robot, duration, sets, seed, waypoints, out,
         _run_full(task, scenario, controller, duration, sets, seed, waypoints, out, as_json)
         return
     try:
-        overrides: dict = parse_sets(list(sets))
-        if duration is not None:
-            overrides["duration"] = duration
-        if seed is not None:
-            overrides["seed"] = seed
-        if waypoints is not None:
-            overrides["waypoints"] = waypoints
+        overrides = _overrides(sets, duration, seed, waypoints)
         sc = load_scenario(task, controller, file=scenario, overrides=overrides)
     except ScenarioError as e:
         raise InputError(str(e)) from None
@@ -84,18 +78,21 @@ def run(task, scenario, controller, robot, duration, sets, seed, waypoints, out,
         _print_summary(result.summary)
 
 
+def _overrides(sets, duration, seed, waypoints) -> dict:
+    """Scenario keys from --set and the options that stand for keys."""
+    overrides: dict = parse_sets(list(sets))
+    for key, value in (("duration", duration), ("seed", seed), ("waypoints", waypoints)):
+        if value is not None:
+            overrides[key] = value
+    return overrides
+
+
 def _run_full(task, scenario, controller, duration, sets, seed, waypoints, out,
               as_json) -> None:
     from .full.run import load_full_scenario, run_full, write_full_outputs
 
     try:
-        overrides: dict = parse_sets(list(sets))
-        if duration is not None:
-            overrides["duration"] = duration
-        if seed is not None:
-            overrides["seed"] = seed
-        if waypoints is not None:
-            overrides["waypoints"] = waypoints
+        overrides = _overrides(sets, duration, seed, waypoints)
         sc = load_full_scenario(task, controller, file=scenario, overrides=overrides)
     except ScenarioError as e:
         raise InputError(str(e)) from None
