@@ -294,13 +294,11 @@ for task, name in (("balance", "improved"), ("route", "improved")):
                            robot=rb, hw_params=rb.hp, seeds=seed_for(1, np.arange(2)),
                            duration=0.01, control_period=1e-3)
     rollout_numba(spec)
-    fn = compile_engine(spec)
-    mod = sys.modules[fn.__module__]
+    fn = compile_engine(spec).fn  # the per-run driver: its library links every kernel in
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # "Inspection disabled for cached code" must not pass
-        for f in (fn, mod._one):
-            for asm in f.inspect_asm().values():
-                sys.stdout.write(asm)
+        for asm in fn.inspect_asm().values():
+            sys.stdout.write(asm)
 """
 
 
