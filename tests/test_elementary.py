@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from kernel_scan import kernel_functions, kernel_modules
 
 from gyrover import elementary as el
 from gyrover._jit import kernel
@@ -147,18 +148,13 @@ MATH_ALLOWED = {"pi", "inf", "nan", "tau", "e"}
 
 
 def _kernel_modules() -> list[Path]:
-    return sorted(p for p in SRC.rglob("*.py") if "@kernel" in p.read_text())
+    return kernel_modules()
 
 
 def _violations(path: Path) -> list[str]:
     tree = ast.parse(path.read_text())
     out = []
-    for fn in ast.walk(tree):
-        if not (
-            isinstance(fn, ast.FunctionDef)
-            and any(isinstance(d, ast.Name) and d.id == "kernel" for d in fn.decorator_list)
-        ):
-            continue
+    for fn in kernel_functions(tree):
         for node in ast.walk(fn):
             where = f"{path.relative_to(SRC)}:{getattr(node, 'lineno', '?')} in {fn.name}"
             if isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name):

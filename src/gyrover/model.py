@@ -42,7 +42,7 @@ import numpy as np
 
 from ._jit import kernel
 from .elementary import sincos_k
-from .params import Params
+from .params import P_G, P_IX, P_IZ, P_M, P_R, Params
 
 __all__ = [
     "STATE_NAMES",
@@ -69,7 +69,12 @@ __all__ = [
 STATE_NAMES: tuple[str, ...] = (
     "x", "y", "alpha", "beta", "gamma", "alpha_dot", "beta_dot", "gamma_dot",
 )
+#: Indices of the state components in ``s`` (and of their rates in ``ds``).
 SX, SY, SA, SB, SG, SAD, SBD, SGD = range(8)
+N_STATE = len(STATE_NAMES)
+#: Indices of the inputs in ``u``: the one on alpha (steering torque u1 of eq. 1, or the
+#: commanded rate u_alpha of eq. 18) and the one on gamma (drive torque u2, or u_gamma).
+UA, UG = 0, 1
 #: Input matrix B of eq. (1): u1 acts on alpha, u2 on gamma.
 B: np.ndarray = np.array([[1.0, 0.0], [0.0, 0.0], [0.0, 1.0]])
 B.setflags(write=False)
@@ -93,7 +98,7 @@ def mass_terms_s_k(m, R, Ix, Iz, sb, cb):
 @kernel
 def mass_terms_sc_k(p, sb, cb):
     """(M11, M13, M22, M33) from sb = sin(beta), cb = cos(beta)."""
-    return mass_terms_s_k(p[0], p[1], p[2], p[3], sb, cb)
+    return mass_terms_s_k(p[P_M], p[P_R], p[P_IX], p[P_IZ], sb, cb)
 
 
 @kernel
@@ -106,7 +111,7 @@ def mass_terms_k(p, beta):
 @kernel
 def nonlinear_terms_sc_k(p, sb, cb, ad, bd, gd):
     """(N1, N2, N3) from sb = sin(beta), cb = cos(beta)."""
-    return nonlinear_terms_s_k(p[0], p[1], p[2], p[3], p[4], sb, cb, ad, bd, gd)
+    return nonlinear_terms_s_k(p[P_M], p[P_R], p[P_IX], p[P_IZ], p[P_G], sb, cb, ad, bd, gd)
 
 
 @kernel
@@ -130,7 +135,7 @@ def nonlinear_terms_k(p, beta, ad, bd, gd):
 @kernel
 def reduced_coefficients_k(p):
     """(G_m, I_m, J_m) of eq. (6), general I_z."""
-    return reduced_coefficients_s_k(p[0], p[1], p[2], p[3], p[4])
+    return reduced_coefficients_s_k(p[P_M], p[P_R], p[P_IX], p[P_IZ], p[P_G])
 
 
 @kernel
@@ -158,7 +163,7 @@ def lean_acceleration_k(p, beta, ad, gd):
 @kernel
 def accelerations_sc_k(p, sb, cb, ad, bd, gd, u1, u2):
     """:func:`accelerations_k` from sb = sin(beta), cb = cos(beta)."""
-    return accelerations_s_k(p[0], p[1], p[2], p[3], p[4], sb, cb, ad, bd, gd, u1, u2)
+    return accelerations_s_k(p[P_M], p[P_R], p[P_IX], p[P_IZ], p[P_G], sb, cb, ad, bd, gd, u1, u2)
 
 
 @kernel
@@ -182,7 +187,7 @@ def accelerations_k(p, beta, ad, bd, gd, u1, u2):
 @kernel
 def computed_torque_sc_k(p, sb, cb, ad, bd, gd, u5, u6):
     """:func:`computed_torque_k` from sb = sin(beta), cb = cos(beta)."""
-    return computed_torque_s_k(p[0], p[1], p[2], p[3], p[4], sb, cb, ad, bd, gd, u5, u6)
+    return computed_torque_s_k(p[P_M], p[P_R], p[P_IX], p[P_IZ], p[P_G], sb, cb, ad, bd, gd, u5, u6)
 
 
 @kernel
@@ -214,31 +219,31 @@ def torque_rates_s_k(m, R, Ix, Iz, g, alpha, beta, ad, bd, gd, u1, u2):
 @kernel
 def torque_deriv_k(p, s, u, ds):
     """ds/dt of the 8-state under torques u (eq. 1 with the contact kinematics eq. 17)."""
-    xd, yd, aa, bb, gg = torque_rates_s_k(p[0], p[1], p[2], p[3], p[4], s[2], s[3], s[5],
-                                          s[6], s[7], u[0], u[1])
-    ds[0] = xd
-    ds[1] = yd
-    ds[2] = s[5]
-    ds[3] = s[6]
-    ds[4] = s[7]
-    ds[5] = aa
-    ds[6] = bb
-    ds[7] = gg
+    xd, yd, aa, bb, gg = torque_rates_s_k(p[P_M], p[P_R], p[P_IX], p[P_IZ], p[P_G], s[SA],
+                                          s[SB], s[SAD], s[SBD], s[SGD], u[UA], u[UG])
+    ds[SX] = xd
+    ds[SY] = yd
+    ds[SA] = s[SAD]
+    ds[SB] = s[SBD]
+    ds[SG] = s[SGD]
+    ds[SAD] = aa
+    ds[SBD] = bb
+    ds[SGD] = gg
 
 
 @kernel
 def velocity_deriv_k(p, s, u, ds):
     """ds/dt of the 8-state under rate commands u = (u_alpha, u_gamma), eq. (18)."""
-    R = p[1]
-    sa, ca = sincos_k(s[2])
-    ds[0] = R * u[1] * ca
-    ds[1] = R * u[1] * sa
-    ds[2] = u[0]
-    ds[3] = s[6]
-    ds[4] = u[1]
-    ds[5] = 0.0 * s[5]
-    ds[6] = lean_acceleration_k(p, s[3], u[0], u[1])
-    ds[7] = 0.0 * s[7]
+    R = p[P_R]
+    sa, ca = sincos_k(s[SA])
+    ds[SX] = R * u[UG] * ca
+    ds[SY] = R * u[UG] * sa
+    ds[SA] = u[UA]
+    ds[SB] = s[SBD]
+    ds[SG] = u[UG]
+    ds[SAD] = 0.0 * s[SAD]
+    ds[SBD] = lean_acceleration_k(p, s[SB], u[UA], u[UG])
+    ds[SGD] = 0.0 * s[SGD]
 
 
 @kernel
@@ -247,7 +252,7 @@ def energy_k(p, beta, ad, bd, gd):
     sb, cb = sincos_k(beta)
     M11, M13, M22, M33 = mass_terms_sc_k(p, sb, cb)
     T = 0.5 * (M11 * ad * ad + 2.0 * M13 * ad * gd + M22 * bd * bd + M33 * gd * gd)
-    return T + p[0] * p[4] * p[1] * sb
+    return T + p[P_M] * p[P_G] * p[P_R] * sb
 
 
 # ------------------------------------------------------------------ public array API
@@ -401,7 +406,7 @@ def velocity_model(params: Params | np.ndarray, s: np.ndarray, u: np.ndarray) ->
     """
     sc, uc = _split(s, 8, "s"), _split(u, 2, "u")
     ds = np.empty((8,) + np.broadcast_shapes(sc.shape[1:], uc.shape[1:]))
-    velocity_deriv_k(_p(params, sc[3]), sc, uc, ds)
+    velocity_deriv_k(_p(params, sc[SB]), sc, uc, ds)
     return np.moveaxis(ds, 0, -1)
 
 
@@ -409,8 +414,9 @@ def torque_model(params: Params | np.ndarray, s: np.ndarray, u: np.ndarray) -> n
     """Time derivative of the 8-state under torques u = [u1, u2], eq. (1) with eq. (17)."""
     sc, uc = _split(s, 8, "s"), _split(u, 2, "u")
     ds = np.empty((8,) + np.broadcast_shapes(sc.shape[1:], uc.shape[1:]))
-    torque_deriv_k(_p(params, sc[3]), sc, uc, ds)
+    torque_deriv_k(_p(params, sc[SB]), sc, uc, ds)
     return np.moveaxis(ds, 0, -1)
 
 
-__all__ += ["torque_model", "SX", "SY", "SA", "SB", "SG", "SAD", "SBD", "SGD"]
+__all__ += ["torque_model", "SX", "SY", "SA", "SB", "SG", "SAD", "SBD", "SGD", "N_STATE", "UA",
+            "UG"]

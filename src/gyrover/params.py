@@ -14,10 +14,13 @@ import math
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
-__all__ = ["Params", "PHYS_NAMES"]
+__all__ = ["Params", "PHYS_NAMES", "P_M", "P_R", "P_IX", "P_IZ", "P_G"]
 
 #: Order of the physical parameters in the flat vectors the kernels use.
 PHYS_NAMES: tuple[str, ...] = ("m", "R", "Ix", "Iz", "g")
+_P = {n: i for i, n in enumerate(PHYS_NAMES)}
+#: Indices of m, R, I_x, I_z, g in the parameter vector ``p`` (``pc``, ``pp``) of the kernels.
+P_M, P_R, P_IX, P_IZ, P_G = _P["m"], _P["R"], _P["Ix"], _P["Iz"], _P["g"]
 
 _M_DEFAULT = 7.0
 _R_DEFAULT = 0.17
@@ -88,7 +91,7 @@ class Params(BaseModel):
 
     def as_array(self) -> np.ndarray:
         """The parameters as a float vector in the order of :data:`PHYS_NAMES`."""
-        return np.array([self.m, self.R, self.Ix, self.Iz, self.g], dtype=float)
+        return np.array([getattr(self, n) for n in PHYS_NAMES], dtype=float)
 
     def replace(self, **changes: float) -> Params:
         """A copy with some fields changed (validated again)."""

@@ -8,7 +8,10 @@ from dataclasses import dataclass, field
 import numpy as np
 from pydantic import BaseModel
 
-__all__ = ["Controller", "UnknownControllerError"]
+__all__ = ["Controller", "UnknownControllerError", "C_UNUSED"]
+
+#: The one memory slot of a law without memory (``n_memory = 1``): written 0 at t = 0.
+C_UNUSED = 0
 
 
 class UnknownControllerError(KeyError, ValueError):
@@ -57,5 +60,8 @@ class Controller:
     lanes: bool = False
 
     def gain_vector(self, gains: BaseModel | None = None) -> np.ndarray:
+        """The gains as a float vector, fields in order (the layout
+        :func:`gyrover.layout.field_index` names)."""
         gains = gains if gains is not None else self.gains()
-        return np.array([float(v) for v in gains.model_dump().values()], dtype=float)
+        return np.array([float(getattr(gains, k)) for k in type(gains).model_fields],
+                        dtype=float)

@@ -36,9 +36,13 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from .._jit import kernel, where
 from ..elementary import sin_k
-from .base import Controller
+from ..layout import field_index
+from ..model import SA, SB, SBD, SX, SY, UA, UG
+from .base import C_UNUSED, Controller
 from .geometry import line_error_k
 from .position import (
+    G_LATCH_BAND,
+    G_OVERSHOOT,
     HALF_PI,
     ImprovedGains,
     improved_inputs_k,
@@ -95,46 +99,57 @@ class PaperTanhLineGains(PaperLineGains):
     k7: float = Field(10.0, gt=0, allow_inf_nan=False, description="slope of Uanh, eq. (31)")
 
 
+#: Gain indices of the published laws (the Tanh variant extends the Sgn one's layout).
+GP = field_index(PaperTanhLineGains, base=PaperLineGains)
+GP_K3, GP_K5, GP_K6, GP_K7 = GP["k3"], GP["k5"], GP["k6"], GP["k7"]
+GP_ALPHA_DOT_MAX, GP_GAMMA_DOT_MAX = GP["alpha_dot_max"], GP["gamma_dot_max"]
+#: Reference of the line task: the line's first point P1 and its second point P2 (the
+#: goal) [m].
+RF_X1, RF_Y1, RF_X2, RF_Y2 = 0, 1, 2, 3
+N_REF = 4
+
+
 @kernel
 def _paper_terms(s, x1, y1, x2, y2):
-    r, theta, phi, n, e, d, chi, p = line_error_k(s[0], s[1], s[2], x1, y1, x2, y2)
-    S = sin_k(phi - s[2]) * sin_k(phi - theta)
-    sig = s[3] - HALF_PI + s[6]
+    r, theta, phi, n, e, d, chi, p = line_error_k(s[SX], s[SY], s[SA], x1, y1, x2, y2)
+    S = sin_k(phi - s[SA]) * sin_k(phi - theta)
+    sig = s[SB] - HALF_PI + s[SBD]
     return S, sig, p
 
 
 @kernel
 def paper_line_inputs_k(s, pc, g, x1, y1, x2, y2):
     """(u_alpha, u_gamma) of Prop. 3, eq. (25), for the line P1 -> P2, saturated."""
-    k3, k5 = g[0], g[1]
+    k3, k5 = g[GP_K3], g[GP_K5]
     S, sig, p = _paper_terms(s, x1, y1, x2, y2)
     sw = sgn_k(S)
-    uk = paper_uk_k(pc, s[3], sig, k3)
+    uk = paper_uk_k(pc, s[SB], sig, k3)
     f2 = k5 * step_k(p * sw)
-    return sat_k(-k3 * sw * sgn_k(sig), g[2]), sat_k(-(f2 + uk) * sw, g[3])
+    return (sat_k(-k3 * sw * sgn_k(sig), g[GP_ALPHA_DOT_MAX]),
+            sat_k(-(f2 + uk) * sw, g[GP_GAMMA_DOT_MAX]))
 
 
 @kernel
 def _paper_law(t, s, pc, g, ref, cs, u):
-    ua, ug = paper_line_inputs_k(s, pc, g, ref[0], ref[1], ref[2], ref[3])
-    u[0] = ua
-    u[1] = ug
+    ua, ug = paper_line_inputs_k(s, pc, g, ref[RF_X1], ref[RF_Y1], ref[RF_X2], ref[RF_Y2])
+    u[UA] = ua
+    u[UG] = ug
 
 
 @kernel
 def _paper_tanh_law(t, s, pc, g, ref, cs, u):
-    k3, k5, k6, k7 = g[0], g[1], g[4], g[5]
-    S, sig, p = _paper_terms(s, ref[0], ref[1], ref[2], ref[3])
+    k3, k5, k6, k7 = g[GP_K3], g[GP_K5], g[GP_K6], g[GP_K7]
+    S, sig, p = _paper_terms(s, ref[RF_X1], ref[RF_Y1], ref[RF_X2], ref[RF_Y2])
     sw = tanh_k(S, k6)
-    uk = paper_uk_k(pc, s[3], sig, k3)
+    uk = paper_uk_k(pc, s[SB], sig, k3)
     f2 = k5 * uanh_k(p * sw, k7)
-    u[0] = sat_k(-k3 * sw * tanh_k(sig, k6), g[2])
-    u[1] = sat_k(-(f2 + uk) * sw, g[3])
+    u[UA] = sat_k(-k3 * sw * tanh_k(sig, k6), g[GP_ALPHA_DOT_MAX])
+    u[UG] = sat_k(-(f2 + uk) * sw, g[GP_GAMMA_DOT_MAX])
 
 
 @kernel
 def _no_init(s, pc, g, ref, cs):
-    cs[0] = 0.0 * s[0]
+    cs[C_UNUSED] = 0.0 * s[SX]
 
 
 PAPER = Controller(
@@ -193,35 +208,46 @@ class ImprovedLineGains(ImprovedGains):
         return self
 
 
-#: index of ``turn_planning`` in the gain vector (the other planning gains follow it)
-PLAN_INDEX = len(ImprovedGains.model_fields)
+#: Gain indices of the improved line law: :class:`ImprovedGains`' (the names ``G_*`` of
+#: :mod:`gyrover.control.position`, at the same positions) and the turn planning.
+GL = field_index(ImprovedLineGains, base=ImprovedGains)
+GL_TURN_PLANNING, GL_CROSS_TOLERANCE, GL_TURN_MARGIN = (
+    GL["turn_planning"], GL["cross_tolerance"], GL["turn_margin"])
+GL_LOOKAHEAD_MIN, GL_JOIN_BAND, GL_V_TURN_MIN = (
+    GL["lookahead_min"], GL["join_band"], GL["v_turn_min"])
+GL_JOIN_ZONE, GL_JOIN_TURN = GL["join_zone"], GL["join_turn"]
+#: Memory of the improved line law: direction of travel (+1 towards P2), turn latch.
+C_DIR, C_LATCH = 0, 1
 
 
 @kernel
 def plan_gains_k(g):
     """``plan_g`` of :func:`~gyrover.control.position.improved_inputs_k`: the turn-planning
-    entries of an :class:`ImprovedLineGains` gain vector, in field order."""
-    i = PLAN_INDEX
-    return (g[i], g[i + 1], g[i + 2], g[i + 3], g[i + 4], g[i + 5], g[i + 6], g[i + 7])
+    entries of an :class:`ImprovedLineGains` gain vector."""
+    return (g[GL_TURN_PLANNING], g[GL_CROSS_TOLERANCE], g[GL_TURN_MARGIN],
+            g[GL_LOOKAHEAD_MIN], g[GL_JOIN_BAND], g[GL_V_TURN_MIN], g[GL_JOIN_ZONE],
+            g[GL_JOIN_TURN])
 
 
 @kernel
 def _improved_init(s, pc, g, ref, cs):
-    cs[0] = 1.0 + 0.0 * s[0]
-    ua, ug, err, s_t = improved_inputs_k(s, pc, g, ref[0], ref[1], ref[2], ref[3], cs[0],
-                                         1.0 + 0.0 * s[0], 0.0, plan_gains_k(g))
-    cs[1] = where(err >= 0.0, 1.0, -1.0)
+    cs[C_DIR] = 1.0 + 0.0 * s[SX]
+    ua, ug, err, s_t = improved_inputs_k(s, pc, g, ref[RF_X1], ref[RF_Y1], ref[RF_X2],
+                                         ref[RF_Y2], cs[C_DIR], 1.0 + 0.0 * s[SX], 0.0,
+                                         plan_gains_k(g))
+    cs[C_LATCH] = where(err >= 0.0, 1.0, -1.0)
 
 
 @kernel
 def _improved_law(t, s, pc, g, ref, cs, u):
-    ua, ug, err, s_t = improved_inputs_k(s, pc, g, ref[0], ref[1], ref[2], ref[3], cs[0],
-                                         cs[1], 0.0, plan_gains_k(g))
-    u[0] = ua
-    u[1] = ug
-    cs[1] = update_latch_k(err, cs[1], g[12])
+    ua, ug, err, s_t = improved_inputs_k(s, pc, g, ref[RF_X1], ref[RF_Y1], ref[RF_X2],
+                                         ref[RF_Y2], cs[C_DIR], cs[C_LATCH], 0.0,
+                                         plan_gains_k(g))
+    u[UA] = ua
+    u[UG] = ug
+    cs[C_LATCH] = update_latch_k(err, cs[C_LATCH], g[G_LATCH_BAND])
     # past P2 by more than `overshoot` (in the travel direction): travel the line back
-    cs[0] = where(s_t > g[11], -cs[0], cs[0])
+    cs[C_DIR] = where(s_t > g[G_OVERSHOOT], -cs[C_DIR], cs[C_DIR])
 
 
 IMPROVED = Controller(

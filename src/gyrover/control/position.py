@@ -43,8 +43,10 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 from .._jit import kernel, where
 from ..elementary import atan_k, cos_k, hypot_k, sin_k, sincos_k
 from ..elementary import tanh_k as _tanh
-from ..model import reduced_coefficients_k
-from .base import Controller
+from ..layout import field_index
+from ..model import SA, SB, SBD, SX, SY, UA, UG, reduced_coefficients_k
+from ..params import P_R
+from .base import C_UNUSED, Controller
 from .geometry import polar_error_k, segment_frame_k, wrap_k
 
 __all__ = [
@@ -149,36 +151,46 @@ class PaperTanhPositionGains(PaperPositionGains):
     k6: float = Field(10.0, gt=0, allow_inf_nan=False, description="slope of Tanh, eq. (30)")
 
 
+#: Gain indices of the published laws (the Tanh variant extends the Sgn one's layout).
+GP = field_index(PaperTanhPositionGains, base=PaperPositionGains)
+GP_K3, GP_K4, GP_K6 = GP["k3"], GP["k4"], GP["k6"]
+GP_ALPHA_DOT_MAX, GP_GAMMA_DOT_MAX = GP["alpha_dot_max"], GP["gamma_dot_max"]
+#: Reference of the position task: the goal (x, y) [m].
+RF_GOAL_X, RF_GOAL_Y = 0, 1
+N_REF = 2
+
+
 @kernel
 def _paper_core(s, pc, ref, k3, k4, sw_c, sw_s):
-    e, theta, psi = polar_error_k(s[0], s[1], s[2], ref[0], ref[1])
-    sig = s[3] - HALF_PI + s[6]
-    uk = paper_uk_k(pc, s[3], sig, k3)
+    e, theta, psi = polar_error_k(s[SX], s[SY], s[SA], ref[RF_GOAL_X], ref[RF_GOAL_Y])
+    sig = s[SB] - HALF_PI + s[SBD]
+    uk = paper_uk_k(pc, s[SB], sig, k3)
     return -k3 * sw_c * sw_s, -(k4 * e + uk) * sw_c
 
 
 @kernel
 def _paper_law(t, s, pc, g, ref, cs, u):
-    e, theta, psi = polar_error_k(s[0], s[1], s[2], ref[0], ref[1])
-    sig = s[3] - HALF_PI + s[6]
-    ua, ug = _paper_core(s, pc, ref, g[0], g[1], sgn_k(cos_k(psi)), sgn_k(sig))
-    u[0] = sat_k(ua, g[2])
-    u[1] = sat_k(ug, g[3])
+    e, theta, psi = polar_error_k(s[SX], s[SY], s[SA], ref[RF_GOAL_X], ref[RF_GOAL_Y])
+    sig = s[SB] - HALF_PI + s[SBD]
+    ua, ug = _paper_core(s, pc, ref, g[GP_K3], g[GP_K4], sgn_k(cos_k(psi)), sgn_k(sig))
+    u[UA] = sat_k(ua, g[GP_ALPHA_DOT_MAX])
+    u[UG] = sat_k(ug, g[GP_GAMMA_DOT_MAX])
 
 
 @kernel
 def _paper_tanh_law(t, s, pc, g, ref, cs, u):
-    e, theta, psi = polar_error_k(s[0], s[1], s[2], ref[0], ref[1])
-    sig = s[3] - HALF_PI + s[6]
-    k6 = g[4]
-    ua, ug = _paper_core(s, pc, ref, g[0], g[1], tanh_k(cos_k(psi), k6), tanh_k(sig, k6))
-    u[0] = sat_k(ua, g[2])
-    u[1] = sat_k(ug, g[3])
+    e, theta, psi = polar_error_k(s[SX], s[SY], s[SA], ref[RF_GOAL_X], ref[RF_GOAL_Y])
+    sig = s[SB] - HALF_PI + s[SBD]
+    k6 = g[GP_K6]
+    ua, ug = _paper_core(s, pc, ref, g[GP_K3], g[GP_K4], tanh_k(cos_k(psi), k6),
+                         tanh_k(sig, k6))
+    u[UA] = sat_k(ua, g[GP_ALPHA_DOT_MAX])
+    u[UG] = sat_k(ug, g[GP_GAMMA_DOT_MAX])
 
 
 @kernel
 def _no_init(s, pc, g, ref, cs):
-    cs[0] = 0.0 * s[0]
+    cs[C_UNUSED] = 0.0 * s[SX]
 
 
 PAPER = Controller(
@@ -275,6 +287,19 @@ class ImprovedGains(BaseModel):
         return self
 
 
+#: Gain indices of the improved laws; the line and route gains extend this layout.
+G = field_index(ImprovedGains)
+G_ALPHA_DOT_MAX, G_GAMMA_DOT_MAX = G["alpha_dot_max"], G["gamma_dot_max"]
+G_V_CRUISE, G_V_MIN, G_SLOW_RADIUS = G["v_cruise"], G["v_min"], G["slow_radius"]
+G_LOOKAHEAD, G_K_HEADING, G_TURN_RATE_MAX = G["lookahead"], G["k_heading"], G["turn_rate_max"]
+G_LEAN_MAX, G_LEAN_BANDWIDTH, G_LEAN_DAMPING = (
+    G["lean_max"], G["lean_bandwidth"], G["lean_damping"])
+G_OVERSHOOT, G_LATCH_BAND, G_AUTHORITY = G["overshoot"], G["latch_band"], G["authority"]
+#: Memory of the improved position law: the approach line's start point, the direction of
+#: travel along it (+1 towards the goal) and the turn-direction latch.
+C_X1, C_Y1, C_DIR, C_LATCH = 0, 1, 2, 3
+
+
 @kernel
 def lean_steering_k(pc, beta, beta_dot, ug, lean_ref, wn, zeta, ua_max):
     """Steering-rate command that makes the lean follow ``pi/2 + lean_ref``.
@@ -331,7 +356,7 @@ def steady_turn_rate_k(pc, v, lean):
     needs that lean: ``inf`` is returned. For ``0 < lean < pi/2`` and ``v > 0``.
     """
     Gm, Im, Jm = reduced_coefficients_k(pc)
-    b = Jm * v / pc[1]
+    b = Jm * v / pc[P_R]
     sl, cl = sincos_k(lean)
     gt = Gm * sl / cl
     disc = b * b - 4.0 * Im * sl * gt
@@ -358,7 +383,7 @@ def speed_for_radius_k(pc, rho, w_max, lean_max):
     """
     Gm, Im, Jm = reduced_coefficients_k(pc)
     sl, cl = sincos_k(lean_max)
-    den = Jm * rho / pc[1] - Im * sl
+    den = Jm * rho / pc[P_R] - Im * sl
     w_lean = np.sqrt(Gm * (sl / cl) / np.maximum(den, 1e-300))
     w = where(den > 0.0, np.minimum(w_lean, w_max), w_max + 0.0 * den)
     return rho * w
@@ -402,14 +427,15 @@ def improved_inputs_k(s, pc, g, x1, y1, x2, y2, sd, latch, dist_extra, plan_g):
     more runs at ``v_slow``, which is also the lowest speed. ``plan = 0`` (:data:`NO_PLAN`)
     is the law without it: the position law, and the line law before issue 15.
     """
-    ua_max, ug_max = g[0], g[1]
-    v_cruise, v_min, slow_radius = g[2], g[3], g[4]
-    look, k_h, w_max, lean_max = g[5], g[6], g[7], g[8]
-    wn, zeta, band, auth = g[9], g[10], g[12], g[13]
+    ua_max, ug_max = g[G_ALPHA_DOT_MAX], g[G_GAMMA_DOT_MAX]
+    v_cruise, v_min, slow_radius = g[G_V_CRUISE], g[G_V_MIN], g[G_SLOW_RADIUS]
+    look, k_h, w_max, lean_max = g[G_LOOKAHEAD], g[G_K_HEADING], g[G_TURN_RATE_MAX], g[G_LEAN_MAX]
+    wn, zeta = g[G_LEAN_BANDWIDTH], g[G_LEAN_DAMPING]
+    band, auth = g[G_LATCH_BAND], g[G_AUTHORITY]
     plan, tol, margin, look_min, join_band, v_slow, join_zone, join_turn = plan_g
-    R = pc[1]
+    R = pc[P_R]
     Gm, Im, Jm = reduced_coefficients_k(pc)
-    x, y, alpha, beta, beta_dot = s[0], s[1], s[2], s[3], s[6]
+    x, y, alpha, beta, beta_dot = s[SX], s[SY], s[SA], s[SB], s[SBD]
     s_al, lat, phi, L = segment_frame_k(x, y, x1, y1, x2, y2)
     phi_t = where(sd > 0.0, phi, phi + np.pi)
     s_t = sd * s_al
@@ -470,25 +496,26 @@ def update_latch_k(err, latch, band):
 @kernel
 def _improved_init(s, pc, g, ref, cs):
     # approach line: from the start point to the goal (heading alpha if already there)
-    e = hypot_k(ref[0] - s[0], ref[1] - s[1])
+    gx, gy = ref[RF_GOAL_X], ref[RF_GOAL_Y]
+    e = hypot_k(gx - s[SX], gy - s[SY])
     far = e > 1e-9
-    cs[0] = where(far, s[0], ref[0] - cos_k(s[2]))
-    cs[1] = where(far, s[1], ref[1] - sin_k(s[2]))
-    cs[2] = 1.0 + 0.0 * s[0]
-    ua, ug, err, s_t = improved_inputs_k(s, pc, g, cs[0], cs[1], ref[0], ref[1], cs[2],
-                                         1.0 + 0.0 * s[0], 0.0, NO_PLAN)
-    cs[3] = where(err >= 0.0, 1.0, -1.0)
+    cs[C_X1] = where(far, s[SX], gx - cos_k(s[SA]))
+    cs[C_Y1] = where(far, s[SY], gy - sin_k(s[SA]))
+    cs[C_DIR] = 1.0 + 0.0 * s[SX]
+    ua, ug, err, s_t = improved_inputs_k(s, pc, g, cs[C_X1], cs[C_Y1], gx, gy, cs[C_DIR],
+                                         1.0 + 0.0 * s[SX], 0.0, NO_PLAN)
+    cs[C_LATCH] = where(err >= 0.0, 1.0, -1.0)
 
 
 @kernel
 def _improved_law(t, s, pc, g, ref, cs, u):
-    ua, ug, err, s_t = improved_inputs_k(s, pc, g, cs[0], cs[1], ref[0], ref[1], cs[2], cs[3],
-                                         0.0, NO_PLAN)
-    u[0] = ua
-    u[1] = ug
-    cs[3] = update_latch_k(err, cs[3], g[12])
+    ua, ug, err, s_t = improved_inputs_k(s, pc, g, cs[C_X1], cs[C_Y1], ref[RF_GOAL_X],
+                                         ref[RF_GOAL_Y], cs[C_DIR], cs[C_LATCH], 0.0, NO_PLAN)
+    u[UA] = ua
+    u[UG] = ug
+    cs[C_LATCH] = update_latch_k(err, cs[C_LATCH], g[G_LATCH_BAND])
     # past the goal by more than `overshoot`: turn back along the same line
-    cs[2] = where(s_t > g[11], -cs[2], cs[2])
+    cs[C_DIR] = where(s_t > g[G_OVERSHOOT], -cs[C_DIR], cs[C_DIR])
 
 
 IMPROVED = Controller(

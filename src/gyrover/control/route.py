@@ -36,9 +36,11 @@ from pydantic import Field
 
 from .._jit import kernel, where
 from ..elementary import hypot_k
+from ..layout import field_index
+from ..model import SX, SY, UA, UG
 from .base import Controller
 from .line import ImprovedLineGains, PaperLineGains, paper_line_inputs_k, plan_gains_k
-from .position import improved_inputs_k, update_latch_k
+from .position import G_LATCH_BAND, G_OVERSHOOT, improved_inputs_k, update_latch_k
 
 __all__ = [
     "MAX_WAYPOINTS",
@@ -55,8 +57,11 @@ __all__ = [
 
 #: Largest number of waypoints a route may have.
 MAX_WAYPOINTS = 16
+#: Route reference: the number of waypoints, the last waypoint (x, y), then the waypoints
+#: (x at RF_W0 + 2 i, y at RF_W0 + 2 i + 1).
+RF_N, RF_X_LAST, RF_Y_LAST, RF_W0 = 0, 1, 2, 3
 #: Length of the route reference vector.
-REF_LEN = 3 + 2 * MAX_WAYPOINTS
+REF_LEN = RF_W0 + 2 * MAX_WAYPOINTS
 #: The default route: three 4 m segments with two right-angle turns.
 DEFAULT_WAYPOINTS = "0,0 4,0 4,4 0,4"
 
@@ -70,8 +75,10 @@ class RouteGains(ImprovedLineGains):
     )
 
 
-#: index of ``switch_distance`` in the gain vector
-SWITCH_INDEX = len(ImprovedLineGains.model_fields)
+#: Gain indices of the improved route law: the improved line law's (``G_*``, ``GL_*``) and
+#: the switching distance.
+GR = field_index(RouteGains, base=ImprovedLineGains)
+GR_SWITCH_DISTANCE = GR["switch_distance"]
 
 
 class PaperRouteGains(PaperLineGains):
@@ -79,6 +86,15 @@ class PaperRouteGains(PaperLineGains):
 
     switch_radius: float = Field(0.05, gt=0, allow_inf_nan=False,
                                  description="switch segment within this distance of its end [m]")
+
+
+#: Gain indices of the published route law: Prop. 3's (``GP_*`` of gyrover.control.line)
+#: and the switching radius.
+GRP = field_index(PaperRouteGains, base=PaperLineGains)
+GRP_SWITCH_RADIUS = GRP["switch_radius"]
+#: Memory of the route laws: the current segment, the turn latch and the direction of
+#: travel (improved; the published law keeps the segment only).
+C_SEG, C_LATCH, C_DIR = 0, 1, 2
 
 
 # ------------------------------------------------------------------------ reference
@@ -127,8 +143,8 @@ def route_ref(waypoints: np.ndarray) -> np.ndarray:
 def waypoints_of(ref: np.ndarray) -> np.ndarray:
     """The waypoints (n, 2) stored in a route reference vector."""
     ref = np.asarray(ref, dtype=float)
-    n = int(ref[0])
-    return ref[3:3 + 2 * n].reshape(n, 2)
+    n = int(ref[RF_N])
+    return ref[RF_W0:RF_W0 + 2 * n].reshape(n, 2)
 
 
 def distance_to_polyline(xy: np.ndarray, waypoints: np.ndarray) -> float:
@@ -149,17 +165,17 @@ def _segment_k(ref, seg):
     its end point and whether it is the last segment (all component-first)."""
     # selection by arithmetic (exactly one j matches): np.where would change the type of
     # the loop variables under numba (it returns 0-d arrays for scalars)
-    n = ref[0]
+    n = ref[RF_N]
     x1 = 0.0 * seg
     y1 = 0.0 * seg
     x2 = 0.0 * seg
     y2 = 0.0 * seg
     rest = 0.0 * seg
     for j in range(MAX_WAYPOINTS - 1):
-        ax = ref[3 + 2 * j]
-        ay = ref[4 + 2 * j]
-        bx = ref[5 + 2 * j]
-        by = ref[6 + 2 * j]
+        ax = ref[RF_W0 + 2 * j]
+        ay = ref[RF_W0 + 1 + 2 * j]
+        bx = ref[RF_W0 + 2 + 2 * j]
+        by = ref[RF_W0 + 3 + 2 * j]
         here = 1.0 * (seg == j)
         x1 = x1 + here * ax
         y1 = y1 + here * ay
@@ -173,27 +189,28 @@ def _segment_k(ref, seg):
 # -------------------------------------------------------------------- improved route
 @kernel
 def _improved_init(s, pc, g, ref, cs):
-    cs[0] = 0.0 * s[0]
-    cs[2] = 1.0 + 0.0 * s[0]
-    x1, y1, x2, y2, rest, last = _segment_k(ref, cs[0])
-    ua, ug, err, s_t = improved_inputs_k(s, pc, g, x1, y1, x2, y2, cs[2], 1.0 + 0.0 * s[0],
-                                         rest, plan_gains_k(g))
-    cs[1] = where(err >= 0.0, 1.0, -1.0)
+    cs[C_SEG] = 0.0 * s[SX]
+    cs[C_DIR] = 1.0 + 0.0 * s[SX]
+    x1, y1, x2, y2, rest, last = _segment_k(ref, cs[C_SEG])
+    ua, ug, err, s_t = improved_inputs_k(s, pc, g, x1, y1, x2, y2, cs[C_DIR],
+                                         1.0 + 0.0 * s[SX], rest, plan_gains_k(g))
+    cs[C_LATCH] = where(err >= 0.0, 1.0, -1.0)
 
 
 @kernel
 def _improved_law(t, s, pc, g, ref, cs, u):
-    x1, y1, x2, y2, rest, last = _segment_k(ref, cs[0])
-    sd = where(last, cs[2], 1.0)
-    ua, ug, err, s_t = improved_inputs_k(s, pc, g, x1, y1, x2, y2, sd, cs[1], rest,
+    x1, y1, x2, y2, rest, last = _segment_k(ref, cs[C_SEG])
+    sd = where(last, cs[C_DIR], 1.0)
+    ua, ug, err, s_t = improved_inputs_k(s, pc, g, x1, y1, x2, y2, sd, cs[C_LATCH], rest,
                                          plan_gains_k(g))
-    u[0] = ua
-    u[1] = ug
-    cs[1] = update_latch_k(err, cs[1], g[12])
+    u[UA] = ua
+    u[UG] = ug
+    cs[C_LATCH] = update_latch_k(err, cs[C_LATCH], g[G_LATCH_BAND])
     # end point reached (its normal passed, less switch_distance): next segment
-    cs[0] = where(np.logical_not(last) & (s_t >= -g[SWITCH_INDEX]), cs[0] + 1.0, cs[0])
+    cs[C_SEG] = where(np.logical_not(last) & (s_t >= -g[GR_SWITCH_DISTANCE]), cs[C_SEG] + 1.0,
+                      cs[C_SEG])
     # last segment: shuttle through the last waypoint as the line law does
-    cs[2] = where(last & (s_t > g[11]), -cs[2], cs[2])
+    cs[C_DIR] = where(last & (s_t > g[G_OVERSHOOT]), -cs[C_DIR], cs[C_DIR])
 
 
 IMPROVED = Controller(
@@ -207,17 +224,17 @@ IMPROVED = Controller(
 # ----------------------------------------------------------------------- paper route
 @kernel
 def _paper_init(s, pc, g, ref, cs):
-    cs[0] = 0.0 * s[0]
+    cs[C_SEG] = 0.0 * s[SX]
 
 
 @kernel
 def _paper_law(t, s, pc, g, ref, cs, u):
-    x1, y1, x2, y2, rest, last = _segment_k(ref, cs[0])
+    x1, y1, x2, y2, rest, last = _segment_k(ref, cs[C_SEG])
     ua, ug = paper_line_inputs_k(s, pc, g, x1, y1, x2, y2)
-    u[0] = ua
-    u[1] = ug
-    near = hypot_k(s[0] - x2, s[1] - y2) < g[4]
-    cs[0] = where(np.logical_not(last) & near, cs[0] + 1.0, cs[0])
+    u[UA] = ua
+    u[UG] = ug
+    near = hypot_k(s[SX] - x2, s[SY] - y2) < g[GRP_SWITCH_RADIUS]
+    cs[C_SEG] = where(np.logical_not(last) & near, cs[C_SEG] + 1.0, cs[C_SEG])
 
 
 PAPER = Controller(

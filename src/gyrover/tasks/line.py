@@ -13,7 +13,9 @@ import numpy as np
 
 from .._jit import kernel
 from ..control.geometry import line_error_k
+from ..control.line import N_REF, RF_X1, RF_X2, RF_Y1, RF_Y2
 from ..elementary import hypot_k
+from ..model import SA, SX, SY
 from .base import GOAL_TOLERANCE, HALF_PI, TaskSpec
 
 __all__ = ["line_distance_k", "line_offset_k", "TASK"]
@@ -22,14 +24,14 @@ __all__ = ["line_distance_k", "line_offset_k", "TASK"]
 @kernel
 def line_distance_k(s, ref):
     """Distance [m] from the contact point A to the line's end point P2 (the paper's d)."""
-    return hypot_k(s[0] - ref[2], s[1] - ref[3])
+    return hypot_k(s[SX] - ref[RF_X2], s[SY] - ref[RF_Y2])
 
 
 @kernel
 def line_offset_k(s, ref):
     """Distance [m] from A to the (infinite) line through P1 and P2 (the paper's e)."""
-    r, theta, phi, n, e, d, chi, p = line_error_k(s[0], s[1], s[2], ref[0], ref[1], ref[2],
-                                                  ref[3])
+    r, theta, phi, n, e, d, chi, p = line_error_k(s[SX], s[SY], s[SA], ref[RF_X1], ref[RF_Y1],
+                                                  ref[RF_X2], ref[RF_Y2])
     return e
 
 
@@ -37,7 +39,9 @@ def _line_ref(cfg: dict) -> np.ndarray:
     x2, y2 = float(cfg["line_x2"]), float(cfg["line_y2"])
     if x2 == 0.0 and y2 == 0.0:
         raise ValueError("line_x2, line_y2: the line needs a second point other than the origin")
-    return np.array([0.0, 0.0, x2, y2])
+    ref = np.zeros(N_REF)  # P1 at the origin
+    ref[RF_X2], ref[RF_Y2] = x2, y2
+    return ref
 
 
 def _line_summary(final_state: np.ndarray, ref: np.ndarray) -> dict:

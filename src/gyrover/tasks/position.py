@@ -11,7 +11,9 @@ from __future__ import annotations
 import numpy as np
 
 from .._jit import kernel
+from ..control.position import N_REF, RF_GOAL_X, RF_GOAL_Y
 from ..elementary import hypot_k
+from ..model import SX, SY
 from .base import GOAL_TOLERANCE, HALF_PI, TaskSpec
 
 __all__ = ["position_distance_k", "TASK"]
@@ -19,12 +21,14 @@ __all__ = ["position_distance_k", "TASK"]
 
 @kernel
 def position_distance_k(s, ref):
-    """Distance [m] from the contact point A to the goal ``(ref[0], ref[1])``."""
-    return hypot_k(s[0] - ref[0], s[1] - ref[1])
+    """Distance [m] from the contact point A to the goal ``(ref[RF_GOAL_X], ref[RF_GOAL_Y])``."""
+    return hypot_k(s[SX] - ref[RF_GOAL_X], s[SY] - ref[RF_GOAL_Y])
 
 
 def _position_ref(cfg: dict) -> np.ndarray:
-    return np.array([float(cfg["goal_x"]), float(cfg["goal_y"])])
+    ref = np.zeros(N_REF)
+    ref[RF_GOAL_X], ref[RF_GOAL_Y] = float(cfg["goal_x"]), float(cfg["goal_y"])
+    return ref
 
 
 def _position_summary(final_state: np.ndarray, ref: np.ndarray) -> dict:

@@ -15,12 +15,15 @@ import numpy as np
 from .._jit import kernel
 from ..control.route import (
     DEFAULT_WAYPOINTS,
+    RF_X_LAST,
+    RF_Y_LAST,
     distance_to_polyline,
     parse_waypoints,
     route_ref,
     waypoints_of,
 )
 from ..elementary import hypot_k
+from ..model import SX, SY
 from .base import GOAL_TOLERANCE, HALF_PI, TaskSpec
 
 __all__ = ["route_distance_k", "TASK"]
@@ -29,7 +32,7 @@ __all__ = ["route_distance_k", "TASK"]
 @kernel
 def route_distance_k(s, ref):
     """Distance [m] from the contact point A to the last waypoint."""
-    return hypot_k(s[0] - ref[1], s[1] - ref[2])
+    return hypot_k(s[SX] - ref[RF_X_LAST], s[SY] - ref[RF_Y_LAST])
 
 
 def _route_make_ref(cfg: dict) -> np.ndarray:
