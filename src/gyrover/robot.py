@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ._jit import kernel
-from .model import SAD, SGD, torque_deriv_k, velocity_deriv_k
+from .model import N_STATE, SAD, SGD, UA, UG, torque_deriv_k, velocity_deriv_k
 
 __all__ = ["Robot", "ideal_robot"]
 
@@ -41,13 +41,13 @@ def _hold_nothing(t, s, u, hp):
 @kernel
 def _hold_rates(t, s, u, hp):
     # eq. (18): the rates are the commands, exactly and at once
-    s[SAD] = u[0]
-    s[SGD] = u[1]
+    s[SAD] = u[UA]
+    s[SGD] = u[UG]
 
 
 @kernel
 def _observe_exact(t, k, s, hp, seed, em, sh):
-    for j in range(8):
+    for j in range(N_STATE):
         sh[j] = s[j]
 
 

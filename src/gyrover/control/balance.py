@@ -35,13 +35,21 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from .._jit import kernel, where
+from ..layout import field_index
 from ..model import (
+    SAD,
+    SB,
+    SBD,
+    SGD,
+    UA,
+    UG,
     computed_torque_s_k,
     lean_acceleration_sc_k,
     reduced_coefficients_k,
     reduced_coefficients_s_k,
     sincos_k,
 )
+from ..params import P_G, P_IX, P_IZ, P_M, P_R
 from .base import Controller
 
 __all__ = [
@@ -64,6 +72,12 @@ class BalanceGains(BaseModel):
     k1: float = Field(1.0, gt=0, allow_inf_nan=False, description="Sec. 7.1 gain (1 = Prop. 1)")
     k2: float = Field(1.0, gt=0, allow_inf_nan=False, description="eq. (8) gain on V^(1/4)")
     h3_min: float = Field(1e-6, gt=0, allow_inf_nan=False, description="guard on |h3|")
+
+
+G = field_index(BalanceGains)
+G_K1, G_K2, G_H3_MIN = G["k1"], G["k2"], G["h3_min"]
+#: Memory: s0 of eq. (8), the sign of alpha_dot(0).
+C_S0 = 0
 
 
 @kernel
@@ -94,8 +108,8 @@ def lyapunov_v_k(k1, e, ed, edd):
 @kernel
 def balance_accelerations_sc_k(pc, s, sb, cb, k1, k2, s0, h3_min):
     """:func:`balance_accelerations_k` with sb = sin(beta), cb = cos(beta) given."""
-    return balance_accelerations_s_k(pc[0], pc[1], pc[2], pc[3], pc[4], s[3], sb, cb, s[5],
-                                     s[6], s[7], k1, k2, s0, h3_min)
+    return balance_accelerations_s_k(pc[P_M], pc[P_R], pc[P_IX], pc[P_IZ], pc[P_G], s[SB], sb,
+                                     cb, s[SAD], s[SBD], s[SGD], k1, k2, s0, h3_min)
 
 
 @kernel
@@ -115,7 +129,7 @@ def balance_accelerations_s_k(m, R, Ix, Iz, g, beta, sb, cb, ad, bd, gd, k1, k2,
 @kernel
 def balance_accelerations_k(pc, s, k1, k2, s0, h3_min):
     """(u5, u6) of eqs. (8)-(9) / Sec. 7.1 at state s."""
-    sb, cb = sincos_k(s[3])
+    sb, cb = sincos_k(s[SB])
     return balance_accelerations_sc_k(pc, s, sb, cb, k1, k2, s0, h3_min)
 
 
@@ -130,15 +144,15 @@ def balance_torques_s_k(m, R, Ix, Iz, g, beta, ad, bd, gd, k1, k2, s0, h3_min):
 
 @kernel
 def _law(t, s, pc, g, ref, cs, u):
-    u1, u2 = balance_torques_s_k(pc[0], pc[1], pc[2], pc[3], pc[4], s[3], s[5], s[6], s[7],
-                                 g[0], g[1], cs[0], g[2])
-    u[0] = u1
-    u[1] = u2
+    u1, u2 = balance_torques_s_k(pc[P_M], pc[P_R], pc[P_IX], pc[P_IZ], pc[P_G], s[SB], s[SAD],
+                                 s[SBD], s[SGD], g[G_K1], g[G_K2], cs[C_S0], g[G_H3_MIN])
+    u[UA] = u1
+    u[UG] = u2
 
 
 @kernel
 def _init(s, pc, g, ref, cs):
-    cs[0] = where(s[5] > 0.0, 1.0, -1.0)
+    cs[C_S0] = where(s[SAD] > 0.0, 1.0, -1.0)
 
 
 PAPER = Controller(
@@ -173,7 +187,7 @@ def balance_accelerations(params, s: np.ndarray, gains: BalanceGains | None = No
 
     gains = gains or BalanceGains()
     sc = np.moveaxis(np.asarray(s, dtype=float), -1, 0)
-    s0 = np.where(sc[5] > 0, 1.0, -1.0)
+    s0 = np.where(sc[SAD] > 0, 1.0, -1.0)
     return balance_accelerations_k(phys_array(params), sc, gains.k1, gains.k2, s0, gains.h3_min)
 
 

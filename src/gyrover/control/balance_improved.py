@@ -75,7 +75,18 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from .._jit import kernel, where
 from ..elementary import cos_k, sin_k
-from ..model import computed_torque_k, lean_acceleration_k, reduced_coefficients_k
+from ..layout import field_index
+from ..model import (
+    SAD,
+    SB,
+    SBD,
+    SGD,
+    UA,
+    UG,
+    computed_torque_k,
+    lean_acceleration_k,
+    reduced_coefficients_k,
+)
 from .base import Controller
 
 __all__ = ["ImprovedBalanceGains", "IMPROVED", "improved_accelerations"]
@@ -110,6 +121,17 @@ class ImprovedBalanceGains(BaseModel):
     bias_max: float = _pos(0.05, "limit on the lean-offset estimate [rad]")
 
 
+G = field_index(ImprovedBalanceGains)
+G_KP, G_KD, G_K_STEER, G_K_ROLL, G_K_SPIN = G["kp"], G["kd"], G["k_steer"], G["k_roll"], G["k_spin"]
+G_GD_FLOOR, G_FLOOR_FRAC, G_GD_MIN = G["gd_floor"], G["floor_frac"], G["gd_min"]
+G_AD_CAP, G_AD_MAX, G_U5_MAX, G_U6_MAX = G["ad_cap"], G["ad_max"], G["u5_max"], G["u6_max"]
+G_W_BIAS, G_BIAS_MAX = G["w_bias"], G["bias_max"]
+#: Memory: the wheel's sign s_g and floor rate (fixed at t = 0), the lean-offset estimate,
+#: the time of the last sample and the observer's lean rate z.
+C_SG, C_FLOOR, C_B_HAT, C_T_PREV, C_Z = 0, 1, 2, 3, 4
+N_MEMORY = 5
+
+
 @kernel
 def _clip(x, lim):
     return np.minimum(np.maximum(x, -lim), lim)
@@ -118,10 +140,10 @@ def _clip(x, lim):
 @kernel
 def improved_accelerations_k(pc, s, g, sg, floor, b_hat):
     """(u5, u6) of the improved law at (estimated) state s, the lean taken as
-    ``s[3] - b_hat``; sg, floor, b_hat from the memory."""
-    kp, kd, k_steer, k_roll, k_spin = g[0], g[1], g[2], g[3], g[4]
-    ad_cap, ad_max, u5_max, u6_max = g[8], g[9], g[10], g[11]
-    beta, ad, bd, gd = s[3] - b_hat, s[5], s[6], s[7]
+    ``beta - b_hat``; sg, floor, b_hat from the memory."""
+    kp, kd, k_steer, k_roll, k_spin = g[G_KP], g[G_KD], g[G_K_STEER], g[G_K_ROLL], g[G_K_SPIN]
+    ad_cap, ad_max, u5_max, u6_max = g[G_AD_CAP], g[G_AD_MAX], g[G_U5_MAX], g[G_U6_MAX]
+    beta, ad, bd, gd = s[SB] - b_hat, s[SAD], s[SBD], s[SGD]
     Gm, Im, Jm = reduced_coefficients_k(pc)
     sb = np.maximum(sin_k(beta), SIN_BETA_MIN)
     cb = cos_k(beta)
@@ -142,8 +164,8 @@ def improved_accelerations_k(pc, s, g, sg, floor, b_hat):
     #    gd_min while the wheel is slower than that or rolls the other way; dividing by
     #    anything larger than gd would cut the lean loop's gain, and below about
     #    G_m / (kp + G_m) of it gravity is no longer compensated)
-    ok = sg * gd >= 0.5 * g[7]
-    gdg = where(ok, gd, sg * 0.5 * g[7])
+    ok = sg * gd >= 0.5 * g[G_GD_MIN]
+    gdg = where(ok, gd, sg * 0.5 * g[G_GD_MIN])
     dgdg = where(ok, u6, 0.0)
     ad_raw = w_s / gdg
     ad_t = _clip(ad_raw, ad_max)
@@ -167,30 +189,30 @@ def lean_offset_update_k(pc, s, g, b_hat, z, dt):
     ``x'' + 2 w_b x' + (h1 / G_m) w_b^2 x = 0`` (h1 of eq. 7, G_m at the upright) whatever
     the controller does. Returns (b_hat, z)."""
     Gm, Im, Jm = reduced_coefficients_k(pc)
-    wb = g[12]
-    r = s[6] - z
-    edd = lean_acceleration_k(pc, s[3] - b_hat, s[5], s[7])
+    wb = g[G_W_BIAS]
+    r = s[SBD] - z
+    edd = lean_acceleration_k(pc, s[SB] - b_hat, s[SAD], s[SGD])
     z_new = z + dt * (edd + 2.0 * wb * r)
-    b_new = _clip(b_hat - dt * (wb * wb / Gm) * r, g[13])
+    b_new = _clip(b_hat - dt * (wb * wb / Gm) * r, g[G_BIAS_MAX])
     return b_new, z_new
 
 
 @kernel
 def _law(t, s, pc, g, ref, cs, u):
-    dt = t - cs[3]
-    b_hat, z = lean_offset_update_k(pc, s, g, cs[2], cs[4], dt)
-    cs[2] = b_hat
-    cs[3] = t
-    cs[4] = z
-    u5, u6 = improved_accelerations_k(pc, s, g, cs[0], cs[1], b_hat)
-    u1, u2 = computed_torque_k(pc, s[3] - b_hat, s[5], s[6], s[7], u5, u6)
-    u[0] = u1
-    u[1] = u2
+    dt = t - cs[C_T_PREV]
+    b_hat, z = lean_offset_update_k(pc, s, g, cs[C_B_HAT], cs[C_Z], dt)
+    cs[C_B_HAT] = b_hat
+    cs[C_T_PREV] = t
+    cs[C_Z] = z
+    u5, u6 = improved_accelerations_k(pc, s, g, cs[C_SG], cs[C_FLOOR], b_hat)
+    u1, u2 = computed_torque_k(pc, s[SB] - b_hat, s[SAD], s[SBD], s[SGD], u5, u6)
+    u[UA] = u1
+    u[UG] = u2
 
 
 @kernel
 def _init(s, pc, g, ref, cs):
-    beta, ad, bd, gd0 = s[3], s[5], s[6], s[7]
+    beta, ad, bd, gd0 = s[SB], s[SAD], s[SBD], s[SGD]
     Gm, Im, Jm = reduced_coefficients_k(pc)
     sb = sin_k(beta)
     cb = cos_k(beta)
@@ -200,12 +222,12 @@ def _init(s, pc, g, ref, cs):
     # of the lean's turn unless the wheel already rolls the other way at least half as fast
     X = gd0 * ad * ad * Jm * sb + 0.5 * P * ad
     X = where(X == 0.0, gd0, X)
-    cs[0] = where(X >= 0.0, 1.0, -1.0)
-    gd_floor, floor_frac, gd_min = g[5], g[6], g[7]
-    cs[1] = np.maximum(gd_min, np.minimum(gd_floor, floor_frac * np.abs(gd0)))
-    cs[2] = 0.0 * gd0  # lean offset estimate
-    cs[3] = 0.0 * gd0  # time of the last sample
-    cs[4] = bd  # the observer's lean rate
+    cs[C_SG] = where(X >= 0.0, 1.0, -1.0)
+    gd_floor, floor_frac, gd_min = g[G_GD_FLOOR], g[G_FLOOR_FRAC], g[G_GD_MIN]
+    cs[C_FLOOR] = np.maximum(gd_min, np.minimum(gd_floor, floor_frac * np.abs(gd0)))
+    cs[C_B_HAT] = 0.0 * gd0  # lean offset estimate
+    cs[C_T_PREV] = 0.0 * gd0  # time of the last sample
+    cs[C_Z] = bd  # the observer's lean rate
 
 
 IMPROVED = Controller(
@@ -215,7 +237,7 @@ IMPROVED = Controller(
     gains=ImprovedBalanceGains,
     law=_law,
     init=_init,
-    n_memory=5,
+    n_memory=N_MEMORY,
     describe="lean PD realised through alpha_dot*gamma_dot by a backstepped steering-rate "
              "loop; wheel rate relaxed to a floor; lean-offset (sensor bias) estimate",
     extra={"stateful": True},
@@ -233,6 +255,6 @@ def improved_accelerations(params, s: np.ndarray, gains: ImprovedBalanceGains | 
     sc = np.moveaxis(np.asarray(s, dtype=float), -1, 0)
     s0c = sc if s0 is None else np.moveaxis(np.asarray(s0, dtype=float), -1, 0)
     pc = phys_array(params)
-    cs = np.zeros((IMPROVED.n_memory,) + np.shape(s0c[7]))
+    cs = np.zeros((IMPROVED.n_memory,) + np.shape(s0c[SGD]))
     _init(s0c, pc, g, np.zeros(1), cs)
-    return improved_accelerations_k(pc, sc, g, cs[0], cs[1], lean_offset)
+    return improved_accelerations_k(pc, sc, g, cs[C_SG], cs[C_FLOOR], lean_offset)

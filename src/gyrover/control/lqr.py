@@ -36,8 +36,9 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, computed_field
 
 from .._jit import kernel
-from ..params import Params
-from .base import Controller
+from ..model import SAD, SB, SBD, SGD, SX, UA, UG
+from ..params import PHYS_NAMES, Params
+from .base import C_UNUSED, Controller
 
 __all__ = ["LQRGains", "lqr_design", "lqr_gain_vector", "LQR"]
 
@@ -91,7 +92,7 @@ def _design_vector(g: LQRGains, params: Params) -> np.ndarray:
 @lru_cache(maxsize=64)
 def _design_cached(key: tuple, phys: tuple) -> np.ndarray:
     qb, qa, qbd, qg, r1, r2, ad_ref, gd_ref = key
-    p = Params(**dict(zip(("m", "R", "Ix", "Iz", "g"), phys, strict=True)))
+    p = Params(**dict(zip(PHYS_NAMES, phys, strict=True)))
     K, xr = lqr_design(p, ad_ref, gd_ref, np.diag([qb, qa, qbd, qg]), np.diag([r1, r2]))
     return np.concatenate([K.ravel(), xr])
 
@@ -103,19 +104,26 @@ def lqr_gain_vector(gains: LQRGains | None = None, params: Params | None = None)
     return np.concatenate([fields, _design_vector(g, params or Params())])
 
 
+#: Gain vector of the law: the design fields, then K row-major (row u1, row u2; columns
+#: beta, alpha_dot, beta_dot, gamma_dot), then x_ref in the same column order.
+G_K1_B, G_K1_AD, G_K1_BD, G_K1_GD = range(_N_DESIGN, _N_DESIGN + 4)
+G_K2_B, G_K2_AD, G_K2_BD, G_K2_GD = range(_N_DESIGN + 4, _N_DESIGN + 8)
+G_XR_B, G_XR_AD, G_XR_BD, G_XR_GD = range(_N_DESIGN + 8, _N_DESIGN + 12)
+
+
 @kernel
 def _law(t, s, pc, g, ref, cs, u):
-    d0 = s[3] - g[16]
-    d1 = s[5] - g[17]
-    d2 = s[6] - g[18]
-    d3 = s[7] - g[19]
-    u[0] = -(g[8] * d0 + g[9] * d1 + g[10] * d2 + g[11] * d3)
-    u[1] = -(g[12] * d0 + g[13] * d1 + g[14] * d2 + g[15] * d3)
+    d0 = s[SB] - g[G_XR_B]
+    d1 = s[SAD] - g[G_XR_AD]
+    d2 = s[SBD] - g[G_XR_BD]
+    d3 = s[SGD] - g[G_XR_GD]
+    u[UA] = -(g[G_K1_B] * d0 + g[G_K1_AD] * d1 + g[G_K1_BD] * d2 + g[G_K1_GD] * d3)
+    u[UG] = -(g[G_K2_B] * d0 + g[G_K2_AD] * d1 + g[G_K2_BD] * d2 + g[G_K2_GD] * d3)
 
 
 @kernel
 def _init(s, pc, g, ref, cs):
-    cs[0] = 0.0 * s[0]
+    cs[C_UNUSED] = 0.0 * s[SX]
 
 
 class _LQRController(Controller):

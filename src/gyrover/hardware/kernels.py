@@ -37,10 +37,31 @@ import numpy as np
 from .._jit import kernel, where
 from .._rng import normal_k
 from ..elementary import acos_k, cos_k, exp_k, sin_k
-from ..model import lean_acceleration_k, torque_deriv_k, velocity_deriv_k
+from ..model import (
+    SA,
+    SAD,
+    SB,
+    SBD,
+    SG,
+    SGD,
+    SX,
+    SY,
+    UA,
+    UG,
+    lean_acceleration_k,
+    torque_deriv_k,
+    velocity_deriv_k,
+)
+from ..params import P_G, P_IX, P_M, P_R
 from .layout import (
     CAM_BUF,
+    CAM_PENDING,
     CAM_SLOT,
+    CAM_T,
+    CAM_XR,
+    CAM_YR,
+    CAM_ZX,
+    CAM_ZY,
     CH_BASE,
     CH_CAM_X,
     CH_CAM_Y,
@@ -206,7 +227,7 @@ def slope_forces_k(pp, alpha, beta, slope, slope_dir):
     term ``-m g R cb`` is already in N2, so this returns the difference (all zero on the
     flat, exactly).
     """
-    m, R, g = pp[0], pp[1], pp[4]
+    m, R, g = pp[P_M], pp[P_R], pp[P_G]
     mgR = m * g * R
     st = sin_k(slope)
     ct = cos_k(slope)
@@ -248,11 +269,11 @@ def plant_deriv_k(pp, hp, s, ta, tg, ds):
     torques (a tuple serves as its input vector in both engines), plus the beta-row
     terms. With friction and slope off the added terms are exact zeros, so this is
     ``torque_deriv_k(pp, s, (ta, tg), ds)`` to the last bit."""
-    fa, fb, fg = joint_friction_k(hp, s[5], s[6], s[7])
-    qa, qb, qg = slope_forces_k(pp, s[2], s[3], hp[H_SLOPE], hp[H_SLOPE_DIR])
+    fa, fb, fg = joint_friction_k(hp, s[SAD], s[SBD], s[SGD])
+    qa, qb, qg = slope_forces_k(pp, s[SA], s[SB], hp[H_SLOPE], hp[H_SLOPE_DIR])
     torque_deriv_k(pp, s, (ta - fa + qa, tg - fg + qg), ds)
-    M22 = pp[2] + pp[0] * pp[1] * pp[1]
-    ds[6] = ds[6] + (qb - fb) / M22
+    M22 = pp[P_IX] + pp[P_M] * pp[P_R] * pp[P_R]
+    ds[SBD] = ds[SBD] + (qb - fb) / M22
 
 
 @kernel
@@ -269,17 +290,17 @@ def lag_k(hp, cmd, state):
 def on_sample_torque(t, s, u, hp):
     """Torque kind, at each sample: add the friction compensation (eq. 29 at the joint
     rates of this sample) to the law's torques and saturate at the motor limits."""
-    fa, fg = friction_model_k(hp, s[5], s[7])
+    fa, fg = friction_model_k(hp, s[SAD], s[SGD])
     c = hp[H_COMP]
-    u[0] = sat_k(u[0] + c * fa, hp[H_TMAX_A])
-    u[1] = sat_k(u[1] + c * fg, hp[H_TMAX_G])
+    u[UA] = sat_k(u[UA] + c * fa, hp[H_TMAX_A])
+    u[UG] = sat_k(u[UG] + c * fg, hp[H_TMAX_G])
 
 
 @kernel
 def deriv_torque(pp, hp, s, u, ds):
     """Torque kind: the held command through the motor lag into eq. (1) with friction."""
-    ta, dta = lag_k(hp, u[0], s[S_TAU_A])
-    tg, dtg = lag_k(hp, u[1], s[S_TAU_G])
+    ta, dta = lag_k(hp, u[UA], s[S_TAU_A])
+    tg, dtg = lag_k(hp, u[UG], s[S_TAU_G])
     plant_deriv_k(pp, hp, s, ta, tg, ds)
     ds[S_TAU_A] = dta
     ds[S_TAU_G] = dtg
@@ -289,8 +310,8 @@ def deriv_torque(pp, hp, s, u, ds):
 @kernel
 def on_sample_velocity_pi(t, s, u, hp):
     """Velocity kind with actuators: the rate commands are limited; the loops run in deriv."""
-    u[0] = sat_k(u[0], hp[H_RMAX_A])
-    u[1] = sat_k(u[1], hp[H_RMAX_G])
+    u[UA] = sat_k(u[UA], hp[H_RMAX_A])
+    u[UG] = sat_k(u[UG], hp[H_RMAX_G])
 
 
 @kernel
@@ -307,10 +328,10 @@ def deriv_velocity_pi(pp, hp, s, u, ds):
     """Velocity kind with actuators: PI loops on alpha_dot and gamma_dot drive the
     torque model eq. (1) (with motor lag, friction and feed-forward compensation
     ``friction_comp * F(u)`` at the commanded rates)."""
-    fa, fg = friction_model_k(hp, u[0], u[1])
+    fa, fg = friction_model_k(hp, u[UA], u[UG])
     c = hp[H_COMP]
-    ca, dia = pi_loop_k(u[0] - s[5], s[S_INT_A], hp[H_KP_A], hp[H_KI_A], c * fa, hp[H_TMAX_A])
-    cg, dig = pi_loop_k(u[1] - s[7], s[S_INT_G], hp[H_KP_G], hp[H_KI_G], c * fg, hp[H_TMAX_G])
+    ca, dia = pi_loop_k(u[UA] - s[SAD], s[S_INT_A], hp[H_KP_A], hp[H_KI_A], c * fa, hp[H_TMAX_A])
+    cg, dig = pi_loop_k(u[UG] - s[SGD], s[S_INT_G], hp[H_KP_G], hp[H_KI_G], c * fg, hp[H_TMAX_G])
     ta, dta = lag_k(hp, ca, s[S_TAU_A])
     tg, dtg = lag_k(hp, cg, s[S_TAU_G])
     plant_deriv_k(pp, hp, s, ta, tg, ds)
@@ -323,10 +344,10 @@ def deriv_velocity_pi(pp, hp, s, u, ds):
 @kernel
 def on_sample_velocity_instant(t, s, u, hp):
     """Velocity kind without actuator dynamics: eq. (18), the rates are the commands."""
-    u[0] = sat_k(u[0], hp[H_RMAX_A])
-    u[1] = sat_k(u[1], hp[H_RMAX_G])
-    s[5] = u[0]
-    s[7] = u[1]
+    u[UA] = sat_k(u[UA], hp[H_RMAX_A])
+    u[UG] = sat_k(u[UG], hp[H_RMAX_G])
+    s[SAD] = u[UA]
+    s[SGD] = u[UG]
 
 
 @kernel
@@ -334,10 +355,10 @@ def deriv_velocity_instant(pp, hp, s, u, ds):
     """Eq. (18) (:func:`gyrover.model.velocity_deriv_k`), plus slope and lean friction
     on the beta row (both exactly zero when off)."""
     velocity_deriv_k(pp, s, u, ds)
-    fa, fb, fg = joint_friction_k(hp, s[5], s[6], s[7])
-    qa, qb, qg = slope_forces_k(pp, s[2], s[3], hp[H_SLOPE], hp[H_SLOPE_DIR])
-    M22 = pp[2] + pp[0] * pp[1] * pp[1]
-    ds[6] = ds[6] + (qb - fb) / M22
+    fa, fb, fg = joint_friction_k(hp, s[SAD], s[SBD], s[SGD])
+    qa, qb, qg = slope_forces_k(pp, s[SA], s[SB], hp[H_SLOPE], hp[H_SLOPE_DIR])
+    M22 = pp[P_IX] + pp[P_M] * pp[P_R] * pp[P_R]
+    ds[SBD] = ds[SBD] + (qb - fb) / M22
 
 
 # ----------------------------------------------------------------------- disturbance
@@ -350,9 +371,9 @@ def disturb(t0, t1, s, hp):
     pt = hp[H_PUSH_T]
     hit = (hp[H_PUSH] > 0.5) & (pt >= t0) & (pt < t1)
     dad = where(hit, hp[H_PUSH_DAD], 0.0)
-    s[6] = s[6] + where(hit, hp[H_PUSH_DBD], 0.0)
-    s[7] = s[7] - dad * cos_k(s[3])
-    s[5] = s[5] + dad
+    s[SBD] = s[SBD] + where(hit, hp[H_PUSH_DBD], 0.0)
+    s[SGD] = s[SGD] - dad * cos_k(s[SB])
+    s[SAD] = s[SAD] + dad
 
 
 # --------------------------------------------------------------------------- sensors
@@ -365,9 +386,9 @@ def gyro_true_k(s):
     reads ``alpha_dot sin b``, the pitch axis ``alpha_dot cos b``, and the roll gyro
     (mounted so that it reads +beta_dot) ``beta_dot``.
     """
-    sb = sin_k(s[3])
-    cb = cos_k(s[3])
-    return s[5] * sb, s[6], s[5] * cb
+    sb = sin_k(s[SB])
+    cb = cos_k(s[SB])
+    return s[SAD] * sb, s[SBD], s[SAD] * cb
 
 
 @kernel
@@ -383,9 +404,9 @@ def tilt_true_k(s, slope, slope_dir):
     On the flat this is beta; on a slope, ``arccos(cos th cos b - sin th sin b sin a)``
     with ``a = alpha - slope_dir`` (the sensor knows gravity, not the ground plane).
     """
-    c = cos_k(slope) * cos_k(s[3]) - sin_k(slope) * sin_k(s[3]) * sin_k(s[2] - slope_dir)
+    c = cos_k(slope) * cos_k(s[SB]) - sin_k(slope) * sin_k(s[SB]) * sin_k(s[SA] - slope_dir)
     c = np.minimum(np.maximum(c, -1.0), 1.0)
-    return where(slope != 0.0, acos_k(c), s[3])
+    return where(slope != 0.0, acos_k(c), s[SB])
 
 
 @kernel
@@ -464,10 +485,10 @@ def observe(t, k, s, hp, seed, em, sh):
     em[E_TIDX] = t_idx
     em[E_TILT] = where(t_fresh, tilt_reading_k(lean_t, hp[H_TILT_BIAS], hp[H_TILT_NOISE],
                                                hp[H_TILT_RES], seed, k, CH_TILT), em[E_TILT])
-    zb = where(hp[H_TILT] > 0.5, em[E_TILT], s[3])
+    zb = where(hp[H_TILT] > 0.5, em[E_TILT], s[SB])
 
     # --- wheel encoder (every sample)
-    zg = where(hp[H_ENC] > 0.5, encoder_reading_k(s[4], hp[H_ENC_CPR]), s[4])
+    zg = where(hp[H_ENC] > 0.5, encoder_reading_k(s[SG], hp[H_ENC_CPR]), s[SG])
 
     # --- encoder tracker (third order): gamma, gamma_dot, gamma_ddot
     gd_prev = em[E_GAMD]
@@ -475,7 +496,7 @@ def observe(t, k, s, hp, seed, em, sh):
     pred = em[E_GAM] + dt * gd_prev + 0.5 * dt * dt * gdd
     r = zg - pred
     gam = where(first, zg, pred + dt * hp[H_EST_L1] * r)
-    gamd = where(first, s[7], gd_prev + dt * gdd + dt * hp[H_EST_L2] * r)
+    gamd = where(first, s[SGD], gd_prev + dt * gdd + dt * hp[H_EST_L2] * r)
     gdd = where(first, 0.0 * gdd, gdd + dt * hp[H_EST_L3] * r)
 
     # --- complementary filter: beta, beta_dot
@@ -489,22 +510,22 @@ def observe(t, k, s, hp, seed, em, sh):
     # --- heading rate and heading
     adot = wz * sin_k(beta) + wy * cos_k(beta)
     a_prev = em[E_ALPHA]
-    alpha = where(first, s[2], a_prev + 0.5 * dt * (em[E_ADOT] + adot))
+    alpha = where(first, s[SA], a_prev + 0.5 * dt * (em[E_ADOT] + adot))
 
     # --- dead reckoning of the contact point, eq. (17)
     vx0 = R * gd_prev * cos_k(a_prev)
     vy0 = R * gd_prev * sin_k(a_prev)
-    x = where(first, s[0], em[E_X] + 0.5 * dt * (vx0 + R * gamd * cos_k(alpha)))
-    y = where(first, s[1], em[E_Y] + 0.5 * dt * (vy0 + R * gamd * sin_k(alpha)))
+    x = where(first, s[SX], em[E_X] + 0.5 * dt * (vx0 + R * gamd * cos_k(alpha)))
+    y = where(first, s[SY], em[E_Y] + 0.5 * dt * (vy0 + R * gamd * sin_k(alpha)))
 
     # --- camera: expose a frame at camera_rate, deliver it camera_latency later
     crate = hp[H_CAM_RATE]
     c_idx = np.floor(t * crate + T_EPS)
     expose = (crate > 0.0) & (first | (c_idx > em[E_CIDX]))
     em[E_CIDX] = where(expose, c_idx, em[E_CIDX])
-    cb_t = cos_k(s[3])
-    Xc = s[0] + R * sin_k(s[2]) * cb_t
-    Yc = s[1] - R * cos_k(s[2]) * cb_t
+    cb_t = cos_k(s[SB])
+    Xc = s[SX] + R * sin_k(s[SA]) * cb_t
+    Yc = s[SY] - R * cos_k(s[SA]) * cb_t
     zx, zy, inside = camera_reading_k(Xc, Yc, hp, seed, k)
     cbe = cos_k(beta)
     zx = zx - R * sin_k(alpha) * cbe  # centre projection -> contact point (estimated pose)
@@ -514,29 +535,29 @@ def observe(t, k, s, hp, seed, em, sh):
     for j in range(CAM_BUF):
         o = E_CAM0 + CAM_SLOT * j
         w = expose & (slot == j)
-        em[o] = where(w, zx, em[o])
-        em[o + 1] = where(w, zy, em[o + 1])
-        em[o + 2] = where(w, x - cx, em[o + 2])
-        em[o + 3] = where(w, y - cy, em[o + 3])
-        em[o + 4] = where(w, t, em[o + 4])
-        em[o + 5] = where(w, where(inside, 1.0, 0.0), em[o + 5])
+        em[o + CAM_ZX] = where(w, zx, em[o + CAM_ZX])
+        em[o + CAM_ZY] = where(w, zy, em[o + CAM_ZY])
+        em[o + CAM_XR] = where(w, x - cx, em[o + CAM_XR])
+        em[o + CAM_YR] = where(w, y - cy, em[o + CAM_YR])
+        em[o + CAM_T] = where(w, t, em[o + CAM_T])
+        em[o + CAM_PENDING] = where(w, where(inside, 1.0, 0.0), em[o + CAM_PENDING])
     gain = hp[H_EST_CAMK]
     lat = hp[H_CAM_LAT]
     for j in range(CAM_BUF):
         o = E_CAM0 + CAM_SLOT * j
-        due = (em[o + 5] > 0.5) & (t >= em[o + 4] + lat - T_EPS)
-        dx = where(due, gain * (em[o] - (em[o + 2] + cx)), 0.0 * x)
-        dy = where(due, gain * (em[o + 1] - (em[o + 3] + cy)), 0.0 * y)
+        due = (em[o + CAM_PENDING] > 0.5) & (t >= em[o + CAM_T] + lat - T_EPS)
+        dx = where(due, gain * (em[o + CAM_ZX] - (em[o + CAM_XR] + cx)), 0.0 * x)
+        dy = where(due, gain * (em[o + CAM_ZY] - (em[o + CAM_YR] + cy)), 0.0 * y)
         x = x + dx
         y = y + dy
         cx = cx + dx
         cy = cy + dy
-        em[o + 5] = where(due, 0.0, em[o + 5])
+        em[o + CAM_PENDING] = where(due, 0.0, em[o + CAM_PENDING])
     em[E_CX] = cx
     em[E_CY] = cy
     c_on = hp[H_CAM] > 0.5
-    x = where(c_on, x, s[0])
-    y = where(c_on, y, s[1])
+    x = where(c_on, x, s[SX])
+    y = where(c_on, y, s[SY])
 
     # --- memory and output
     em[E_TPREV] = t + 0.0 * x
@@ -550,14 +571,14 @@ def observe(t, k, s, hp, seed, em, sh):
     em[E_X] = x
     em[E_Y] = y
     on = hp[H_EST] > 0.5
-    sh[0] = where(on, x, s[0])
-    sh[1] = where(on, y, s[1])
-    sh[2] = where(on, alpha, s[2])
-    sh[3] = where(on, beta, s[3])
-    sh[4] = where(on, gam, s[4])
-    sh[5] = where(on, adot, s[5])
-    sh[6] = where(on, bdot, s[6])
-    sh[7] = where(on, gamd, s[7])
+    sh[SX] = where(on, x, s[SX])
+    sh[SY] = where(on, y, s[SY])
+    sh[SA] = where(on, alpha, s[SA])
+    sh[SB] = where(on, beta, s[SB])
+    sh[SG] = where(on, gam, s[SG])
+    sh[SAD] = where(on, adot, s[SAD])
+    sh[SBD] = where(on, bdot, s[SBD])
+    sh[SGD] = where(on, gamd, s[SGD])
 
 
 # --------------------------------------------------------------- inspection helpers
@@ -567,11 +588,11 @@ def accelerometer_true_k(pp, s, slope, slope_dir):
     accelerometer). With v_C = R((ad cb + gd) L.x + bd L.y) and the frame rate
     ``ad Z - bd A.x``: ``f_y = R bdd + R ad sb (ad cb + gd) + g (up . L.y)``, where bdd
     is the model's lean acceleration (it does not depend on the torques)."""
-    R, g = pp[1], pp[4]
-    sb = sin_k(s[3])
-    cb = cos_k(s[3])
-    qa, qb, qg = slope_forces_k(pp, s[2], s[3], slope, slope_dir)
-    M22 = pp[2] + pp[0] * pp[1] * pp[1]
-    bdd = lean_acceleration_k(pp, s[3], s[5], s[7]) + qb / M22
-    up_y = cos_k(slope) * cb - sin_k(slope) * sb * sin_k(s[2] - slope_dir)
-    return R * bdd + R * s[5] * sb * (s[5] * cb + s[7]) + g * up_y
+    R, g = pp[P_R], pp[P_G]
+    sb = sin_k(s[SB])
+    cb = cos_k(s[SB])
+    qa, qb, qg = slope_forces_k(pp, s[SA], s[SB], slope, slope_dir)
+    M22 = pp[P_IX] + pp[P_M] * pp[P_R] * pp[P_R]
+    bdd = lean_acceleration_k(pp, s[SB], s[SAD], s[SGD]) + qb / M22
+    up_y = cos_k(slope) * cb - sin_k(slope) * sb * sin_k(s[SA] - slope_dir)
+    return R * bdd + R * s[SAD] * sb * (s[SAD] * cb + s[SGD]) + g * up_y

@@ -82,6 +82,9 @@ E_GAMDD = 18  #: encoder tracker: gamma_ddot
 E_CAM0 = 19  #: camera frame buffer: CAM_BUF slots of CAM_SLOT numbers
 CAM_BUF = 8  #: frames in flight at most (latency * rate <= CAM_BUF - 2)
 CAM_SLOT = 6  #: per frame: z_x, z_y, x_hat - C_x, y_hat - C_y at exposure, t_exposure, pending
+#: offsets in a camera slot: the reading (z_x, z_y), the estimate less the corrections
+#: applied so far at exposure, the exposure time, and 1.0 while the frame is pending
+CAM_ZX, CAM_ZY, CAM_XR, CAM_YR, CAM_T, CAM_PENDING = range(CAM_SLOT)
 N_EM = E_CAM0 + CAM_BUF * CAM_SLOT
 
 # ----------------------------------------------------------------- noise channels

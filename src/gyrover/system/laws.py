@@ -25,6 +25,9 @@ from pydantic import BaseModel, ConfigDict, Field
 from .._jit import kernel, where
 from ..control.base import Controller
 from ..control.position import lean_steering_k, sat_k, steady_lean_k
+from ..layout import field_index
+from ..model import SAD, SB, SBD, SGD, SX, UA, UG
+from ..params import P_R
 
 __all__ = ["ManualGains", "SafeStopGains", "MANUAL", "SAFE_STOP"]
 
@@ -62,43 +65,67 @@ class SafeStopGains(BaseModel):
                            lt=1.5)
 
 
+GM = field_index(ManualGains)
+GM_ALPHA_DOT_MAX, GM_GAMMA_DOT_MAX = GM["alpha_dot_max"], GM["gamma_dot_max"]
+GM_LEAN_BANDWIDTH, GM_LEAN_DAMPING, GM_GD_FLOOR = (
+    GM["lean_bandwidth"], GM["lean_damping"], GM["gd_floor"])
+GM_SPEED_MAX, GM_TURN_RATE_MAX = GM["speed_max"], GM["turn_rate_max"]
+GM_K_TURN, GM_TURN_LEAN_MAX = GM["k_turn"], GM["turn_lean_max"]
+GS = field_index(SafeStopGains)
+GS_ALPHA_DOT_MAX, GS_GAMMA_DOT_MAX = GS["alpha_dot_max"], GS["gamma_dot_max"]
+GS_LEAN_BANDWIDTH, GS_LEAN_DAMPING, GS_GD_FLOOR = (
+    GS["lean_bandwidth"], GS["lean_damping"], GS["gd_floor"])
+GS_LEAN_RATE, GS_LEAN_FINAL = GS["lean_rate"], GS["lean_final"]
+#: References: manual ``[speed, turn_rate]``, safe-stop ``[t_start]``.
+RF_SPEED, RF_TURN_RATE = 0, 1
+RF_T_START = 0
+#: Memory: manual ``[direction, lean correction (turning-rate integral), last sample time
+#: (-1 before the first)]``; safe-stop ``[direction, side it lies down to]``.
+CM_DIR, CM_TURN_LEAN, CM_T_PREV = 0, 1, 2
+CS_DIR, CS_SIDE = 0, 1
+
+
 @kernel
 def _manual_init(s, pc, g, ref, cs):
-    cs[0] = where(s[7] < 0.0, -1.0, 1.0)
-    cs[1] = 0.0 * s[0]
-    cs[2] = -1.0 + 0.0 * s[0]
+    cs[CM_DIR] = where(s[SGD] < 0.0, -1.0, 1.0)
+    cs[CM_TURN_LEAN] = 0.0 * s[SX]
+    cs[CM_T_PREV] = -1.0 + 0.0 * s[SX]
 
 
 @kernel
 def _manual_law(t, s, pc, g, ref, cs, u):
-    v = sat_k(ref[0], g[5])
-    w = sat_k(ref[1], g[6])
-    sg = where(v > 0.0, 1.0, where(v < 0.0, -1.0, cs[0]))
-    cs[0] = sg
-    ug = sat_k(sg * np.maximum(np.abs(v) / pc[1], g[4]), g[1])
+    v = sat_k(ref[RF_SPEED], g[GM_SPEED_MAX])
+    w = sat_k(ref[RF_TURN_RATE], g[GM_TURN_RATE_MAX])
+    sg = where(v > 0.0, 1.0, where(v < 0.0, -1.0, cs[CM_DIR]))
+    cs[CM_DIR] = sg
+    ug = sat_k(sg * np.maximum(np.abs(v) / pc[P_R], g[GM_GD_FLOOR]), g[GM_GAMMA_DOT_MAX])
     # the steady-turn lean alone turns at the wrong rate when the lean estimate is biased
     # (a tilt-sensor bias of 5 mrad: -0.36 rad/s at 0.4 m/s): integral action on the
     # measured turning rate corrects the lean reference
-    dt = where(cs[2] < 0.0, 0.0, t - cs[2])
-    cs[2] = t + 0.0 * cs[2]
-    cs[1] = sat_k(cs[1] + dt * g[7] * (w - s[5]), g[8])
-    lean_ref = steady_lean_k(pc, w, ug) + sg * cs[1]
-    u[0] = lean_steering_k(pc, s[3], s[6], ug, lean_ref, g[2], g[3], g[0])
-    u[1] = ug
+    dt = where(cs[CM_T_PREV] < 0.0, 0.0, t - cs[CM_T_PREV])
+    cs[CM_T_PREV] = t + 0.0 * cs[CM_T_PREV]
+    cs[CM_TURN_LEAN] = sat_k(cs[CM_TURN_LEAN] + dt * g[GM_K_TURN] * (w - s[SAD]),
+                             g[GM_TURN_LEAN_MAX])
+    lean_ref = steady_lean_k(pc, w, ug) + sg * cs[CM_TURN_LEAN]
+    u[UA] = lean_steering_k(pc, s[SB], s[SBD], ug, lean_ref, g[GM_LEAN_BANDWIDTH],
+                            g[GM_LEAN_DAMPING], g[GM_ALPHA_DOT_MAX])
+    u[UG] = ug
 
 
 @kernel
 def _safe_stop_init(s, pc, g, ref, cs):
-    cs[0] = where(s[7] < 0.0, -1.0, 1.0)
-    cs[1] = where(s[3] < 0.5 * np.pi, -1.0, 1.0)  # lie down on the side it leans to
+    cs[CS_DIR] = where(s[SGD] < 0.0, -1.0, 1.0)
+    cs[CS_SIDE] = where(s[SB] < 0.5 * np.pi, -1.0, 1.0)  # lie down on the side it leans to
 
 
 @kernel
 def _safe_stop_law(t, s, pc, g, ref, cs, u):
-    ug = sat_k(cs[0] * g[4], g[1])
-    lean = cs[1] * np.minimum(g[5] * np.maximum(t - ref[0], 0.0), g[6])
-    u[0] = lean_steering_k(pc, s[3], s[6], ug, lean, g[2], g[3], g[0])
-    u[1] = ug
+    ug = sat_k(cs[CS_DIR] * g[GS_GD_FLOOR], g[GS_GAMMA_DOT_MAX])
+    lean = cs[CS_SIDE] * np.minimum(g[GS_LEAN_RATE] * np.maximum(t - ref[RF_T_START], 0.0),
+                                    g[GS_LEAN_FINAL])
+    u[UA] = lean_steering_k(pc, s[SB], s[SBD], ug, lean, g[GS_LEAN_BANDWIDTH],
+                            g[GS_LEAN_DAMPING], g[GS_ALPHA_DOT_MAX])
+    u[UG] = ug
 
 
 MANUAL = Controller("manual", "joystick", "velocity", ManualGains, _manual_law, _manual_init,
