@@ -2,7 +2,8 @@
 
 Do not edit: regenerate. Kernels of the full Gyrover (wheel, mechanism, flywheel):
 ``p`` is the parameter vector in the order of
-:data:`gyrover.full.derivation.PARAM_SYMBOLS`; ``sb, cb, st, ct, sba, cba`` are sin/cos
+:data:`gyrover.full.derivation.PARAM_SYMBOLS`, read by the names ``FP_*`` defined there
+(a reordering moves them with it); ``sb, cb, st, ct, sba, cba`` are sin/cos
 of beta, theta and beta_a; ``ad .. gad`` the six coordinate rates (alpha, beta, gamma,
 theta, beta_a, gamma_a); ``tau_d, tau_t, tau_s`` the drive, tilt and spin torques.
 """
@@ -11,6 +12,22 @@ theta, beta_a, gamma_a); ``tau_d, tau_t, tau_s`` the drive, tilt and spin torque
 from __future__ import annotations
 
 from .._jit import kernel
+from .derivation import (  # the parameters' positions in p
+    FP_C_YAW,
+    FP_G,
+    FP_IX_F,
+    FP_IX_I,
+    FP_IX_W,
+    FP_IZ_F,
+    FP_IZ_I,
+    FP_IZ_W,
+    FP_L_F,
+    FP_L_I,
+    FP_M_F,
+    FP_M_I,
+    FP_M_W,
+    FP_R,
+)
 
 __all__ = [
     "accelerations_k", "accelerations_locked_k", "contact_force_k", "energy_k", "momentum_k",
@@ -21,20 +38,20 @@ __all__ = [
 @kernel
 def accelerations_k(p, sb, cb, st, ct, sba, cba, ad, bd, gd, td, bad, gad, tau_d, tau_t, tau_s):
     """Coordinate accelerations solving M(q) u_dot = F(q, u, tau) (Kane)."""
-    m_w = p[0]
-    R = p[1]
-    Ix_w = p[2]
-    Iz_w = p[3]
-    m_i = p[4]
-    l_i = p[5]
-    Ix_i = p[6]
-    Iz_i = p[7]
-    m_f = p[8]
-    l_f = p[9]
-    Ix_f = p[10]
-    Iz_f = p[11]
-    g = p[12]
-    c_yaw = p[13]
+    m_w = p[FP_M_W]
+    R = p[FP_R]
+    Ix_w = p[FP_IX_W]
+    Iz_w = p[FP_IZ_W]
+    m_i = p[FP_M_I]
+    l_i = p[FP_L_I]
+    Ix_i = p[FP_IX_I]
+    Iz_i = p[FP_IZ_I]
+    m_f = p[FP_M_F]
+    l_f = p[FP_L_F]
+    Ix_f = p[FP_IX_F]
+    Iz_f = p[FP_IZ_F]
+    g = p[FP_G]
+    c_yaw = p[FP_C_YAW]
     x0 = sb*sb
     x1 = cb*cb
     x2 = st*st
@@ -205,20 +222,20 @@ def accelerations_k(p, sb, cb, st, ct, sba, cba, ad, bd, gd, td, bad, gad, tau_d
 def accelerations_locked_k(p, sb, cb, st, ct, sba, cba, ad, bd, gd, td, bad, gad, tau_d, tau_t, tau_s):
     """As accelerations_k with the tilt joint rigid (beta_a fixed, bad = 0: its row
     and column dropped); returns 0 for beta_a_ddot."""
-    m_w = p[0]
-    R = p[1]
-    Ix_w = p[2]
-    Iz_w = p[3]
-    m_i = p[4]
-    l_i = p[5]
-    Ix_i = p[6]
-    Iz_i = p[7]
-    m_f = p[8]
-    l_f = p[9]
-    Ix_f = p[10]
-    Iz_f = p[11]
-    g = p[12]
-    c_yaw = p[13]
+    m_w = p[FP_M_W]
+    R = p[FP_R]
+    Ix_w = p[FP_IX_W]
+    Iz_w = p[FP_IZ_W]
+    m_i = p[FP_M_I]
+    l_i = p[FP_L_I]
+    Ix_i = p[FP_IX_I]
+    Iz_i = p[FP_IZ_I]
+    m_f = p[FP_M_F]
+    l_f = p[FP_L_F]
+    Ix_f = p[FP_IX_F]
+    Iz_f = p[FP_IZ_F]
+    g = p[FP_G]
+    c_yaw = p[FP_C_YAW]
     x0 = sb*sb
     x1 = cb*cb
     x2 = st*st
@@ -367,13 +384,13 @@ def accelerations_locked_k(p, sb, cb, st, ct, sba, cba, ad, bd, gd, td, bad, gad
 @kernel
 def contact_force_k(p, sb, cb, st, ct, sba, cba, ad, bd, gd, td, bad, gad, add, bdd, gdd, tdd, badd, gadd):
     """Contact force on the wheel (A.x, A.y, N.z components) [N]."""
-    m_w = p[0]
-    R = p[1]
-    m_i = p[4]
-    l_i = p[5]
-    m_f = p[8]
-    l_f = p[9]
-    g = p[12]
+    m_w = p[FP_M_W]
+    R = p[FP_R]
+    m_i = p[FP_M_I]
+    l_i = p[FP_L_I]
+    m_f = p[FP_M_F]
+    l_f = p[FP_L_F]
+    g = p[FP_G]
     x0 = m_f + m_i + m_w
     x1 = R*m_w
     x2 = ad*sb
@@ -421,19 +438,19 @@ def contact_force_k(p, sb, cb, st, ct, sba, cba, ad, bd, gd, td, bad, gad, add, 
 @kernel
 def energy_k(p, sb, cb, st, ct, sba, cba, ad, bd, gd, td, bad, gad):
     """Total energy T + U [J] (potential zero with the centres on the ground)."""
-    m_w = p[0]
-    R = p[1]
-    Ix_w = p[2]
-    Iz_w = p[3]
-    m_i = p[4]
-    l_i = p[5]
-    Ix_i = p[6]
-    Iz_i = p[7]
-    m_f = p[8]
-    l_f = p[9]
-    Ix_f = p[10]
-    Iz_f = p[11]
-    g = p[12]
+    m_w = p[FP_M_W]
+    R = p[FP_R]
+    Ix_w = p[FP_IX_W]
+    Iz_w = p[FP_IZ_W]
+    m_i = p[FP_M_I]
+    l_i = p[FP_L_I]
+    Ix_i = p[FP_IX_I]
+    Iz_i = p[FP_IZ_I]
+    m_f = p[FP_M_F]
+    l_f = p[FP_L_F]
+    Ix_f = p[FP_IX_F]
+    Iz_f = p[FP_IZ_F]
+    g = p[FP_G]
     x0 = g*sb
     x1 = bd*bd
     x2 = ad*cb
@@ -475,6 +492,6 @@ def energy_k(p, sb, cb, st, ct, sba, cba, ad, bd, gd, td, bad, gad):
 @kernel
 def momentum_k(p, sb, cb, st, ct, sba, cba, ad, bd, gd, td, bad, gad):
     """Flywheel axial momentum h = Iz_f (omega_F . G.y) [N m s]."""
-    Iz_f = p[11]
+    Iz_f = p[FP_IZ_F]
     h = Iz_f*(ad*(cb*cba + ct*sb*sba) - bd*sba*st + cba*td + gad)
     return h

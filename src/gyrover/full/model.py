@@ -12,7 +12,8 @@ import numba
 import numpy as np
 
 from .._jit import kernel
-from ..model import STATE_NAMES, sincos_k
+from ..model import N_STATE, SA, SAD, SB, SBD, SG, SGD, STATE_NAMES, SX, SY, sincos_k
+from .derivation import FP_R
 from .kernels import accelerations_k, accelerations_locked_k, contact_force_k, energy_k, momentum_k
 from .params import FullParams
 
@@ -25,14 +26,14 @@ __all__ = [
 FULL_STATE_NAMES: tuple[str, ...] = (
     *STATE_NAMES, "theta", "beta_a", "gamma_a", "theta_dot", "beta_a_dot", "gamma_a_dot",
 )
-S_TH, S_BA, S_GA, S_THD, S_BAD, S_GAD = range(8, 14)
-N_MECH = 14
+S_TH, S_BA, S_GA, S_THD, S_BAD, S_GAD = range(N_STATE, N_STATE + 6)  # after the disk's 8
+N_MECH = len(FULL_STATE_NAMES)
 
 
 @kernel
 def trig_k(s):
     """sin/cos of beta, theta, beta_a of the state ``s`` (component-first)."""
-    sb, cb = sincos_k(s[3])
+    sb, cb = sincos_k(s[SB])
     st, ct = sincos_k(s[S_TH])
     sba, cba = sincos_k(s[S_BA])
     return sb, cb, st, ct, sba, cba
@@ -40,16 +41,16 @@ def trig_k(s):
 
 @kernel
 def _store_k(p, s, a0, a1, a2, a3, a4, a5, ds):
-    sa, ca = sincos_k(s[2])
-    R = p[1]
-    ds[0] = R * s[7] * ca
-    ds[1] = R * s[7] * sa
-    ds[2] = s[5]
-    ds[3] = s[6]
-    ds[4] = s[7]
-    ds[5] = a0
-    ds[6] = a1
-    ds[7] = a2
+    sa, ca = sincos_k(s[SA])
+    R = p[FP_R]
+    ds[SX] = R * s[SGD] * ca
+    ds[SY] = R * s[SGD] * sa
+    ds[SA] = s[SAD]
+    ds[SB] = s[SBD]
+    ds[SG] = s[SGD]
+    ds[SAD] = a0
+    ds[SBD] = a1
+    ds[SGD] = a2
     ds[S_TH] = s[S_THD]
     ds[S_BA] = s[S_BAD]
     ds[S_GA] = s[S_GAD]
@@ -63,7 +64,7 @@ def mech_deriv_k(p, s, tau_d, tau_t, tau_s, ds):
     """ds/dt of the 14 mechanical states under the three motor torques."""
     sb, cb, st, ct, sba, cba = trig_k(s)
     a0, a1, a2, a3, a4, a5 = accelerations_k(
-        p, sb, cb, st, ct, sba, cba, s[5], s[6], s[7], s[S_THD], s[S_BAD], s[S_GAD],
+        p, sb, cb, st, ct, sba, cba, s[SAD], s[SBD], s[SGD], s[S_THD], s[S_BAD], s[S_GAD],
         tau_d, tau_t, tau_s)
     _store_k(p, s, a0, a1, a2, a3, a4, a5, ds)
 
@@ -73,7 +74,7 @@ def mech_deriv_locked_k(p, s, tau_d, tau_t, tau_s, ds):
     """:func:`mech_deriv_k` with the tilt joint rigid (s[S_BAD] must be 0; tau_t unused)."""
     sb, cb, st, ct, sba, cba = trig_k(s)
     a0, a1, a2, a3, a4, a5 = accelerations_locked_k(
-        p, sb, cb, st, ct, sba, cba, s[5], s[6], s[7], s[S_THD], s[S_BAD], s[S_GAD],
+        p, sb, cb, st, ct, sba, cba, s[SAD], s[SBD], s[SGD], s[S_THD], s[S_BAD], s[S_GAD],
         tau_d, tau_t, tau_s)
     _store_k(p, s, a0, a1, a2, a3, a4, a5, ds)
 
@@ -82,8 +83,8 @@ def mech_deriv_locked_k(p, s, tau_d, tau_t, tau_s, ds):
 def contact_k(p, s, ds):
     """Contact force (longitudinal, lateral, normal) [N] from the state and its rates."""
     sb, cb, st, ct, sba, cba = trig_k(s)
-    return contact_force_k(p, sb, cb, st, ct, sba, cba, s[5], s[6], s[7], s[S_THD],
-                           s[S_BAD], s[S_GAD], ds[5], ds[6], ds[7], ds[S_THD], ds[S_BAD],
+    return contact_force_k(p, sb, cb, st, ct, sba, cba, s[SAD], s[SBD], s[SGD], s[S_THD],
+                           s[S_BAD], s[S_GAD], ds[SAD], ds[SBD], ds[SGD], ds[S_THD], ds[S_BAD],
                            ds[S_GAD])
 
 
@@ -91,7 +92,7 @@ def contact_k(p, s, ds):
 def energy_state_k(p, s):
     """Total energy of the state ``s`` [J]."""
     sb, cb, st, ct, sba, cba = trig_k(s)
-    return energy_k(p, sb, cb, st, ct, sba, cba, s[5], s[6], s[7], s[S_THD], s[S_BAD],
+    return energy_k(p, sb, cb, st, ct, sba, cba, s[SAD], s[SBD], s[SGD], s[S_THD], s[S_BAD],
                     s[S_GAD])
 
 
@@ -99,7 +100,7 @@ def energy_state_k(p, s):
 def momentum_state_k(p, s):
     """Flywheel axial momentum h of the state ``s`` [N m s]."""
     sb, cb, st, ct, sba, cba = trig_k(s)
-    return momentum_k(p, sb, cb, st, ct, sba, cba, s[5], s[6], s[7], s[S_THD], s[S_BAD],
+    return momentum_k(p, sb, cb, st, ct, sba, cba, s[SAD], s[SBD], s[SGD], s[S_THD], s[S_BAD],
                       s[S_GAD])
 
 
@@ -125,7 +126,7 @@ def _state(q, u) -> np.ndarray:
     qc, uc = _cols(q, 6, "q"), _cols(u, 6, "u")
     shape = np.broadcast_shapes(qc.shape[1:], uc.shape[1:])
     s = np.zeros((N_MECH,) + shape)
-    s[2:5], s[5:8] = qc[:3], uc[:3]
+    s[SA:SG + 1], s[SAD:SGD + 1] = qc[:3], uc[:3]
     s[S_TH:S_GA + 1], s[S_THD:S_GAD + 1] = qc[3:], uc[3:]
     return s
 
@@ -152,7 +153,7 @@ def state_from(q: np.ndarray, u: np.ndarray, xy: np.ndarray | None = None) -> np
     """The 14-state (:data:`FULL_STATE_NAMES`), batch-last-free: shape (..., 14)."""
     s = _state(q, u)
     if xy is not None:
-        s[:2] = _cols(xy, 2, "xy")
+        s[SX:SY + 1] = _cols(xy, 2, "xy")
     return np.moveaxis(s, 0, -1)
 
 
@@ -178,7 +179,7 @@ def accelerations(params: FullParams | np.ndarray, q: np.ndarray, u: np.ndarray,
     the tilt joint is rigid (beta_a_dot taken as 0; beta_a_ddot returned as 0).
     """
     _, ds = _deriv(params, q, u, tau, tilt_locked)
-    return np.moveaxis(np.concatenate([ds[5:8], ds[S_THD:]]), 0, -1)
+    return np.moveaxis(np.concatenate([ds[SAD:SGD + 1], ds[S_THD:]]), 0, -1)
 
 
 def contact_force(params: FullParams | np.ndarray, q: np.ndarray, u: np.ndarray,
