@@ -56,6 +56,7 @@ import numpy as np
 
 from .._jit import kernel, where
 from ..elementary import atan2_k, cos_k, hypot_k, sin_k
+from ..model import N_STATE, SA, SX, SY, UA, UG
 
 __all__ = [
     "wrap_k",
@@ -165,7 +166,7 @@ def segment_frame_k(x, y, x1, y1, x2, y2):
 # ------------------------------------------------------------------ public array API
 def _comp(s: np.ndarray) -> np.ndarray:
     s = np.asarray(s, dtype=float)
-    if s.shape[-1:] != (8,):
+    if s.shape[-1:] != (N_STATE,):
         raise ValueError(f"states must have shape (..., 8), got {s.shape}")
     return np.moveaxis(s, -1, 0)
 
@@ -173,7 +174,7 @@ def _comp(s: np.ndarray) -> np.ndarray:
 def polar_errors(s: np.ndarray, goal: tuple[float, float] = (0.0, 0.0)) -> dict[str, np.ndarray]:
     """Sec. 5 quantities ``e, theta, psi`` for states ``s`` of shape (..., 8)."""
     c = _comp(s)
-    e, theta, psi = polar_error_k(c[0], c[1], c[2], float(goal[0]), float(goal[1]))
+    e, theta, psi = polar_error_k(c[SX], c[SY], c[SA], float(goal[0]), float(goal[1]))
     return dict(zip(POLAR_NAMES, (e, theta, psi), strict=True))
 
 
@@ -183,8 +184,8 @@ def polar_rates(
     """Rates ``e_dot, psi_dot`` of eq. (19) (corrected) for states (..., 8), inputs (..., 2)."""
     c = _comp(s)
     uc = np.moveaxis(np.asarray(u, dtype=float), -1, 0)
-    e, _, psi = polar_error_k(c[0], c[1], c[2], float(goal[0]), float(goal[1]))
-    ed, pd = polar_rates_k(R, e, psi, uc[0], uc[1])
+    e, _, psi = polar_error_k(c[SX], c[SY], c[SA], float(goal[0]), float(goal[1]))
+    ed, pd = polar_rates_k(R, e, psi, uc[UA], uc[UG])
     return {"e_dot": ed, "psi_dot": pd}
 
 
@@ -193,7 +194,7 @@ def line_errors(
 ) -> dict[str, np.ndarray]:
     """Sec. 6 quantities (:data:`LINE_NAMES`) for states of shape (..., 8)."""
     c = _comp(s)
-    out = line_error_k(c[0], c[1], c[2], float(p1[0]), float(p1[1]), float(p2[0]),
+    out = line_error_k(c[SX], c[SY], c[SA], float(p1[0]), float(p1[1]), float(p2[0]),
                        float(p2[1]))
     return dict(zip(LINE_NAMES, out, strict=True))
 
@@ -205,8 +206,8 @@ def line_rates(
     """Rates ``r_dot, theta_dot, n_dot, e_dot, d_dot, p_dot, chi_dot`` of Sec. 6."""
     c = _comp(s)
     uc = np.moveaxis(np.asarray(u, dtype=float), -1, 0)
-    r, th, phi, n, _, d, chi, p = line_error_k(c[0], c[1], c[2], float(p1[0]), float(p1[1]),
+    r, th, phi, n, _, d, chi, p = line_error_k(c[SX], c[SY], c[SA], float(p1[0]), float(p1[1]),
                                                float(p2[0]), float(p2[1]))
-    out = line_rates_k(R, r, th, phi, n, d, chi, p, c[2], uc[0], uc[1])
+    out = line_rates_k(R, r, th, phi, n, d, chi, p, c[SA], uc[UA], uc[UG])
     names = ("r_dot", "theta_dot", "n_dot", "e_dot", "d_dot", "p_dot", "chi_dot")
     return dict(zip(names, out, strict=True))

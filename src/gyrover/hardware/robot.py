@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._rng import seed_for
+from ..model import N_STATE, SAD, SGD, UA, UG
 from ..params import Params
 from ..robot import Robot
 from . import kernels as K
@@ -82,12 +83,12 @@ def replay_estimates(robot: Robot, trajectory: np.ndarray, seed: int | np.uint64
     """
     data = np.asarray(trajectory, dtype=float)
     t = data[:, 0]
-    S = data[:, 1:9].copy()
+    S = data[:, 1:1 + N_STATE].copy()
     if robot.on_sample is K.on_sample_velocity_instant:
         first = S[0].copy() if s0 is None else np.asarray(s0, dtype=float)
-        S[1:, 5] = data[:-1, 9]
-        S[1:, 7] = data[:-1, 10]
-        S[0, 5], S[0, 7] = first[5], first[7]
+        S[1:, SAD] = data[:-1, 1 + N_STATE + UA]  # trajectory columns: t, s, u
+        S[1:, SGD] = data[:-1, 1 + N_STATE + UG]
+        S[0, SAD], S[0, SGD] = first[SAD], first[SGD]
     hp = robot.hp if hp is None else np.asarray(hp, dtype=float)
     sd = np.asarray([seed], dtype=np.uint64) if raw_seed else seed_for(int(seed), 0)[None]
     em = np.zeros((robot.n_em, 1))
