@@ -117,3 +117,60 @@ def test_a_reintroduced_gain_literal_is_caught():
     assert "g[G_OVERSHOOT]" in text
     bad = literal_subscripts(text.replace("g[G_OVERSHOOT]", "g[11]"), _rel(path))
     assert bad and all("g[11]" in b for b in bad), bad
+
+
+# ------------------------------------------------------ reordering fields keeps the law
+def _reordered_position(literal: tuple[str, str] | None = None):
+    """gyrover.control.position with ImprovedGains' fields in reverse order (and, with
+    ``literal = (name, text)``, one named index put back as a literal), as a new module."""
+    import importlib.util
+
+    tree = ast.parse((SRC / "control" / "position.py").read_text())
+    cls = next(n for n in tree.body if isinstance(n, ast.ClassDef) and n.name == "ImprovedGains")
+    fields = [n for n in cls.body if isinstance(n, ast.AnnAssign)]
+    first = cls.body.index(fields[0])
+    cls.body[first:first + len(fields)] = fields[::-1]
+    src = ast.unparse(tree)
+    if literal:
+        assert src.count(literal[0]) >= 1
+        src = src.replace(literal[0], literal[1])
+    name = "gyrover.control._position_reordered"
+    spec = importlib.util.spec_from_loader(name, loader=None)
+    mod = importlib.util.module_from_spec(spec)
+    mod.__package__ = "gyrover.control"
+    exec(compile(src, "<reordered position.py>", "exec"), mod.__dict__)
+    return mod
+
+
+def _improved_commands(mod, n=64):
+    """u and memory of the improved position law (numpy engine) after init and one step,
+    for n random states around the goal."""
+    import numpy as np
+
+    from gyrover import Params
+
+    rng = np.random.default_rng(10)
+    s = np.zeros((8, n))
+    s[0], s[1] = rng.uniform(-3, 3, n), rng.uniform(-3, 3, n)
+    s[2], s[3] = rng.uniform(-np.pi, np.pi, n), np.pi / 2 + rng.uniform(-0.2, 0.2, n)
+    s[5], s[6], s[7] = rng.normal(0, 1, n), rng.normal(0, 0.5, n), rng.normal(0, 5, n)
+    g = mod.IMPROVED.gain_vector(mod.ImprovedGains())
+    pc, ref = Params().as_array()[:, None], np.array([0.3, -0.2])
+    cs, u = np.zeros((mod.IMPROVED.n_memory, n)), np.zeros((2, n))
+    mod.IMPROVED.init(s, pc, g, ref, cs)
+    mod.IMPROVED.law(0.0, s, pc, g, ref, cs, u)
+    return np.concatenate([u, cs])
+
+
+def test_reordering_the_gain_fields_does_not_change_the_law():
+    import numpy as np
+
+    from gyrover.control import position
+
+    rev = _reordered_position()
+    assert list(rev.ImprovedGains.model_fields) == list(position.ImprovedGains.model_fields)[::-1]
+    assert rev.G_OVERSHOOT != position.G_OVERSHOOT  # the indices moved with the fields
+    np.testing.assert_array_equal(_improved_commands(rev), _improved_commands(position))
+    # and the check can fail: the steering-rate limit read by its old position
+    old = _reordered_position(("g[G_ALPHA_DOT_MAX]", "g[0]"))
+    assert not np.array_equal(_improved_commands(old), _improved_commands(position))
