@@ -3,7 +3,7 @@ memory, inputs).
 
 The kernels take plain float vectors, so a quantity is a position in a vector. Positions
 are written by name, never as a literal: module-level ``int`` constants, which the numba
-engine freezes into the compiled code (a constant index, the same machine code as a literal)
+engine freezes into the compiled code as constant indices
 and the numpy engine uses as plain indices. A gain vector is built from a pydantic model's
 fields in order (:meth:`gyrover.control.base.Controller.gain_vector`), so its indices are
 derived from the model here: reordering the fields moves the indices with them and cannot
