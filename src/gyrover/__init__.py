@@ -3,7 +3,8 @@
 Modules follow the paper: :mod:`gyrover.model` (Sec. 3, eqs. 1-6, 16-18),
 :mod:`gyrover.derivation` (independent Kane derivation), :mod:`gyrover.control`
 (Props. 1-3 and improved laws), :mod:`gyrover.sim` (integration, sampling, falls),
-:mod:`gyrover.experiments` (Sec. 7 scenarios and the report), :mod:`gyrover.cli`;
+:mod:`gyrover.studies` (batch studies), :mod:`gyrover.report` (Sec. 7 and the report),
+:mod:`gyrover.cli`;
 :mod:`gyrover.interop` (python-control: ``gyrover.linearize``, ``gyrover.iosys``).
 """
 

@@ -15,7 +15,7 @@ Two generators:
   :func:`~gyrover.elementary.sincos_k`) draws from it inside the engines.
 * SplitMix64 (Steele, Lea & Flood 2014) applied twice, :func:`uniform_k`: used outside
   the engines, for the per-run seeds (:func:`seed_for`) and the random starts of
-  :mod:`gyrover.study`.
+  :mod:`gyrover.studies`.
 """
 
 from __future__ import annotations

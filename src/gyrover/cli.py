@@ -131,7 +131,7 @@ def _print_summary(s: dict) -> None:
 @click.option("--quick", is_flag=True, help="shorter runs (for tests)")
 def reproduce(out: Path, quick: bool) -> None:
     """Run the paper's experiments (Sec. 7) and write report.md / report.html with figures."""
-    from .experiments import reproduce as _reproduce
+    from .report.reproduce import reproduce as _reproduce
 
     try:
         out.mkdir(parents=True, exist_ok=True)
@@ -153,7 +153,7 @@ def reproduce(out: Path, quick: bool) -> None:
 @click.option("--json", "as_json", is_flag=True, help="print the summary as JSON")
 def robustness(task, controller, runs, seed, mismatch, sets, as_json) -> None:
     """Monte Carlo robustness: N seeded variations (noise, +-10 % m, R, Ix, start)."""
-    from .robustness import robustness as _robustness
+    from .studies.robustness import robustness as _robustness
 
     try:
         overrides = parse_sets(list(sets))

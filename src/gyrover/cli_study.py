@@ -1,4 +1,4 @@
-"""Study commands: ``gyrover roa TASK`` and ``gyrover sweep TASK`` (see :mod:`gyrover.study`).
+"""Study commands: ``gyrover roa TASK`` and ``gyrover sweep TASK`` (see :mod:`gyrover.studies`).
 
 Registered on :data:`gyrover.cli.cli` when :mod:`gyrover.cli` starts. Bad input (unknown
 parameter or key, malformed range such as ``k3=2:1:x``, non-finite values, unreachable
@@ -14,7 +14,7 @@ from pathlib import Path
 import click
 
 from .cli import InputError, cli, dumps
-from .tasks import task_names
+from .tasks import LEAN_TOLERANCE, task_names
 
 __all__ = ["roa", "sweep"]
 
@@ -65,7 +65,7 @@ def _overrides(sets, duration) -> dict:
 
 
 def _grid(spec: str | None, what: str):
-    from .study import parse_grid
+    from .studies.grids import parse_grid
 
     if spec is None:
         return None
@@ -136,7 +136,7 @@ def _print_table(title: str, summary: dict) -> None:
 @click.option("--y0", "y0_spec", metavar="LO:HI:N", help="tracking: grid of start y [m]")
 @click.option("--alpha0", "alpha0_spec", metavar="LO:HI:N|A,B,..",
               help="tracking: start headings [rad] (default -pi,-pi/2,0,pi/2)")
-@click.option("--tol", type=float, default=0.02, show_default=True,
+@click.option("--tol", type=float, default=LEAN_TOLERANCE, show_default=True,
               help="balance: convergence tolerance on |beta(T) - pi/2| [rad]")
 @_stop_option
 @_common
@@ -149,7 +149,8 @@ def roa(task, beta0_offset, beta_dot0, alpha_dot0, x0_spec, y0_spec, alpha0_spec
     the steady-turn rate, compared with the domain D of Prop. 1 (sigma < pi/2).
     position|line|route: success over the start position (x0, y0) and heading alpha0.
     """
-    from . import study
+    from . import studies as study
+    from .studies import figures
 
     ov = _overrides(sets, None)
     if not (tol > 0 and tol < 3.2):
@@ -170,7 +171,7 @@ def roa(task, beta0_offset, beta_dot0, alpha_dot0, x0_spec, y0_spec, alpha0_spec
                                    ("alpha_dot0", _grid(alpha_dot0, "--alpha-dot0")))
                  if g is not None}
         res = _run_study(study.roa_balance, controller, tol=tol, **grids, **kw)
-        fig = study.roa_balance_figure
+        fig = figures.roa_balance_figure
     else:
         for name, v in (("--beta0-offset", beta0_offset), ("--beta-dot0", beta_dot0),
                         ("--alpha-dot0", alpha_dot0)):
@@ -182,7 +183,7 @@ def roa(task, beta0_offset, beta_dot0, alpha_dot0, x0_spec, y0_spec, alpha0_spec
                                    ("alpha0", _grid(alpha0_spec, "--alpha0"))) if g is not None}
         res = _run_study(study.roa_tracking, task, controller, **grids,
                          stop_at_goal=stop_at_goal, **kw)
-        fig = study.roa_tracking_figure
+        fig = figures.roa_tracking_figure
     if out is not None:
         _write(out, res, fig, f"roa_{task}")
     if as_json:
@@ -201,7 +202,7 @@ def roa(task, beta0_offset, beta_dot0, alpha_dot0, x0_spec, y0_spec, alpha0_spec
 @click.option("--vary", multiple=True, metavar="KEY=LO:HI",
               help="uniform start range of a state key (x0 ... gamma_dot0); replaces the "
                    "task's default ranges")
-@click.option("--tol", type=float, default=0.02, show_default=True,
+@click.option("--tol", type=float, default=LEAN_TOLERANCE, show_default=True,
               help="balance: convergence tolerance on |beta(T) - pi/2| [rad]")
 @_stop_option
 @_common
@@ -213,7 +214,8 @@ def sweep(task, params, runs, vary, tol, stop_at_goal, controller, duration, set
     ranges, default per task). Without --param: a Monte Carlo estimate at the scenario's
     gains.
     """
-    from . import study
+    from . import studies as study
+    from .studies import figures
 
     ov = _overrides(sets, None)
     if duration is not None and not (0 < duration < float("inf")):
@@ -242,7 +244,7 @@ def sweep(task, params, runs, vary, tol, stop_at_goal, controller, duration, set
                      chunk_size=chunk_size, progress=_progress_flag(progress),
                      stop_at_goal=stop_at_goal)
     if out is not None:
-        _write(out, res, study.sweep_figure, f"sweep_{task}")
+        _write(out, res, figures.sweep_figure, f"sweep_{task}")
     if as_json:
         s = dict(res["summary"])
         s["grid"] = _grid_rows(res)

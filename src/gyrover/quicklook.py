@@ -109,7 +109,7 @@ def plot_run(run_dir: str | Path, out: str | Path | None = None,
     """
     import matplotlib.pyplot as plt
 
-    from . import plots  # noqa: F401  (Agg backend and the house style)
+    from .studies import figures  # noqa: F401  (Agg backend and the house style)
 
     cols, summary = load_run(run_dir)
     t = cols["t"]
@@ -202,7 +202,7 @@ def animate_run(run_dir: str | Path, out: str | Path | None = None, *, fps: floa
     import matplotlib.pyplot as plt
     from matplotlib import animation
 
-    from . import plots  # noqa: F401
+    from .studies import figures  # noqa: F401
 
     cols, summary = load_run(run_dir)
     if fmt not in ("auto", "mp4", "gif"):

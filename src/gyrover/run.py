@@ -70,9 +70,8 @@ def summarise(sc: Scenario, res: Result, engine: str = "numba") -> dict:
     if sc.task.summary is not None:
         summary.update(sc.task.summary(sfinal, sc.ref))
     ttg = summary.get("time_to_goal")
-    failed = bool(res.fell) or res.reason == "non_finite"
-    summary["success"] = bool(sc.task.success(np.array(failed), sfinal,
-                                              np.nan if ttg is None else ttg, sc.values))
+    summary["success"] = bool(sc.task.judge(res.fell, res.reason, sfinal,
+                                            np.nan if ttg is None else ttg, sc.values))
     summary["criterion"] = sc.task.criterion(sc.values)
     return summary
 

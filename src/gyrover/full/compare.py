@@ -136,7 +136,7 @@ def standstill_roa_map(fp: FullParams | None = None, quick: bool = False) -> dic
 
 
 def _roa_figure(m: dict, path):
-    from .. import plots  # sets the Agg backend first
+    from ..studies import figures as plots  # sets the Agg backend first
 
     plt = plots.plt
 

@@ -55,7 +55,7 @@ def _runs(name: str, T: float, realism: str = "ideal", **start) -> dict:
 def _realism_batch(name: str, n: int, T: float, seed: int) -> dict:
     from ..distributed import run_batch
     from ..scenario import load_scenario
-    from ..study import batch_kwargs
+    from ..studies.batch import batch_kwargs
 
     sc = load_scenario("balance", name, overrides={"realism": "paper", "duration": T})
     kw = batch_kwargs(sc)
@@ -73,7 +73,7 @@ def _realism_batch(name: str, n: int, T: float, seed: int) -> dict:
 
 def compare(quick: bool = False) -> dict:
     """Measure both laws: per start, region of attraction, realism = paper (module doc)."""
-    from ..study import roa_balance
+    from ..studies.roa import roa_balance
 
     T = 8.0 if quick else 15.0
     per_start = []
@@ -96,8 +96,8 @@ def compare(quick: bool = False) -> dict:
 
 def lqr_section(out: Path, quick: bool = False, progress=None):
     """Report section: LQR baseline against Prop. 1."""
-    from .. import plots
     from ..report import Section
+    from ..studies import figures as plots
 
     c = compare(quick)
     sec = Section("LQR baseline against Prop. 1")

@@ -93,6 +93,14 @@ class TaskSpec:
     success: Callable = tracking_success
     criterion: Callable[[Mapping], str] = _tracking_criterion
 
+    def judge(self, fell, reason, final_state, time_to_goal, values: Mapping) -> np.ndarray:
+        """The success criterion applied to what a run reports: ``fell`` and the end
+        ``reason`` (a run that went ``"non_finite"`` fails as a fall does), the final
+        state and the time to goal. ``gyrover run`` and every study call this, so a
+        criterion is written once, in :attr:`success`."""
+        failed = np.asarray(fell, dtype=bool) | (np.asarray(reason) == "non_finite")
+        return self.success(failed, final_state, time_to_goal, values)
+
     @property
     def is_tracking(self) -> bool:
         """Whether the task has a goal (a distance to it)."""

@@ -1,7 +1,9 @@
-"""The paper's experiments (Sec. 7) as scenarios, and the report (``gyrover reproduce``).
+"""The paper's experiments (Sec. 7) as scenarios: the sections of ``gyrover reproduce``.
 
 Each ``*_section`` function runs one experiment, writes its figures into the report
 directory and returns a :class:`~gyrover.report.Section` with the measured outcomes.
+Success is always the task's criterion (:func:`gyrover.studies.batch.success`), and the
+criterion's words in the text come from the task (:func:`gyrover.studies.batch.criterion`).
 """
 
 from __future__ import annotations
@@ -11,28 +13,27 @@ from pathlib import Path
 
 import numpy as np
 
-from . import plots
-from .control.balance import closed_form_lean_error
-from .report import Report, Section
-from .run import RunOutput, run_scenario
-from .sampling import uniforms
-from .scenario import load_scenario
+from ..control.balance import closed_form_lean_error
+from ..model import SA, SB, STATE_NAMES, SX, SY
+from ..run import RunOutput, run_scenario
+from ..scenario import load_scenario
+from ..sim import simulate_batch
+from ..studies import figures as plots
+from ..studies import turns as ts
+from ..studies.batch import batch_kwargs, criterion, success
+from ..studies.robustness import robustness
+from ..studies.sampling import uniforms
+from ..tasks import GOAL_TOLERANCE
+from .document import Section
 
-__all__ = ["run", "balance_section", "reproduce"]
+__all__ = ["run", "balance_section", "tracking_section", "route_section", "turn_section",
+           "realism_section", "robustness_section", "spread_study", "random_starts",
+           "REALISM_CONTROLLERS"]
 
 
 def run(task: str, controller: str = "paper", **overrides) -> RunOutput:
     """Run a scenario given as keyword overrides (the same keys as ``--set``)."""
     return run_scenario(load_scenario(task, controller, overrides=overrides))
-
-
-def _progress(total: int, description: str):
-    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
-
-    p = Progress(TextColumn("[bold]{task.description}"), BarColumn(),
-                 TextColumn("{task.completed}/{task.total}"), TimeElapsedColumn(),
-                 transient=False)
-    return p, p.add_task(description, total=total)
 
 
 def balance_section(out: Path, quick: bool = False, progress=None) -> Section:
@@ -131,8 +132,8 @@ def _tracking_row(name: str, r: RunOutput) -> list:
             s.get("final_distance_to_line"), s["max_abs_lean_error"], s["fell"], s["t_fall"]]
 
 
-TRACKING_HEADERS = ["controller", "reached 0.05 m", "time to goal [s]", "final distance [m]",
-                    "final distance to line [m]", "max |β−π/2| [rad]", "fell", "t_fall [s]"]
+TRACKING_HEADERS = ["controller", f"reached {GOAL_TOLERANCE:g} m", "time to goal [s]",
+                    "final distance [m]", "final distance to line [m]", "max |β−π/2| [rad]", "fell", "t_fall [s]"]
 
 
 def random_starts(task: str, n: int, seed: int, ref: np.ndarray) -> np.ndarray:
@@ -143,20 +144,18 @@ def random_starts(task: str, n: int, seed: int, ref: np.ndarray) -> np.ndarray:
     d = 1.0 + 7.0 * u[:, 0]
     ang = math.pi * (2 * u[:, 1] - 1)
     centre = ref[:2] if task == "position" else np.zeros(2)
-    s0 = np.zeros((n, 8))
-    s0[:, 0] = centre[0] + d * np.cos(ang)
-    s0[:, 1] = centre[1] + d * np.sin(ang)
-    s0[:, 2] = math.pi * (2 * u[:, 2] - 1)
-    s0[:, 3] = math.pi / 2 + 0.1 * (2 * u[:, 3] - 1)
+    s0 = np.zeros((n, len(STATE_NAMES)))
+    s0[:, SX] = centre[0] + d * np.cos(ang)
+    s0[:, SY] = centre[1] + d * np.sin(ang)
+    s0[:, SA] = math.pi * (2 * u[:, 2] - 1)
+    s0[:, SB] = math.pi / 2 + 0.1 * (2 * u[:, 3] - 1)
     return s0
 
 
 def spread_study(task: str, controller: str, n: int, seed: int = 2024,
                  duration: float = 40.0) -> dict:
-    """Success of one controller over ``n`` random starts (compiled batch engine)."""
-    from .sim import simulate_batch
-    from .study import batch_kwargs, success
-
+    """Success of one controller over ``n`` random starts (compiled batch engine), by the
+    task's criterion; ``criterion`` says it in words."""
     sc = load_scenario(task, controller, overrides={"control_period": 1e-3})
     s0 = random_starts(task, n, seed, sc.ref)
     b = simulate_batch(sc.controller, s0, engine="numba", **batch_kwargs(sc, duration))
@@ -168,6 +167,7 @@ def spread_study(task: str, controller: str, n: int, seed: int = 2024,
         "time_to_goal_median": float(np.nanmedian(b.time_to_goal)) if reached.any() else None,
         "time_to_goal_max": float(np.nanmax(b.time_to_goal)) if reached.any() else None,
         "closest_median": float(np.nanmedian(b.min_distance)),
+        "criterion": criterion(sc, duration),
     }
 
 
@@ -218,8 +218,7 @@ def tracking_section(task: str, out: Path, quick: bool = False, progress=None) -
                      st["time_to_goal_max"], st["closest_median"]])
     sec.text(f"Spread: {n} random starts (seeded), 1-8 m from the "
              f"{'goal' if task == 'position' else 'line start'}, any heading, lean within "
-             f"0.1 rad of upright, at rest; success = within 0.05 m of the goal within {T:g} s "
-             "and no fall.")
+             f"0.1 rad of upright, at rest; success = {st['criterion']}.")
     sec.table(["controller", "runs", "success", "fell", "median time to goal [s]",
                "max time to goal [s]", "median closest approach [m]"], rows)
     if progress:
@@ -249,8 +248,6 @@ def route_section(out: Path, quick: bool = False, progress=None) -> Section:
 
 def turn_section(out: Path, quick: bool = False, progress=None) -> Section:
     """Issue 15: the improved line law turning round, before and with planned turns."""
-    from . import turn_study as ts
-
     sec = Section("Line tracking that turns round: planned turns (issue 15)")
     offsets, heads = ((-1.0, 0.0, 1.0), 8) if quick else (ts.OFFSETS, ts.N_HEADINGS)
     st = ts.turn_study(offsets, heads)
@@ -271,7 +268,8 @@ def turn_section(out: Path, quick: bool = False, progress=None) -> Section:
         f"{a['runs']} within {ts.CRITERION:g} m), every start reaches the end (median "
         f"{a['time_to_goal_median']:.2f} s, longest {a['time_to_goal_max']:.2f} s, against "
         f"{b['time_to_goal_median']:.2f} s and {b['time_to_goal_max']:.2f} s before). "
-        "Regenerate the full study with `python -m gyrover.turn_study --out docs`.")
+        "The full study is regenerated by `make docs` (`python -m docs.gen turns.table "
+        "turns.totals`).")
     sec.table(["offset [m]", "law", "worst cross-track after L/5 [m]", "at heading [deg]",
                f"within {ts.CRITERION:g} m", "reached P2", "time to P2 median [s]",
                "max [s]"],
@@ -331,15 +329,15 @@ def realism_section(out: Path, quick: bool = False, progress=None) -> Section:
 
 def robustness_section(out: Path, quick: bool = False, progress=None) -> Section:
     """Monte Carlo robustness with realism = paper (``gyrover robustness``)."""
-    from .robustness import robustness
-
     sec = Section("Robustness: 100 seeded variations per task (realism = paper)")
     n = 20 if quick else 100
     rows = []
+    crit: dict[str, str] = {}
     for task, names in REALISM_CONTROLLERS.items():
         ov = {"duration": 10.0} if task == "balance" else ({"duration": 20.0} if quick else {})
         for name in names:
             r = robustness(task, name, runs=n, seed=7, overrides=ov)
+            crit[task] = r["criterion"]
             ttg = r.get("time_to_goal", {})
             rows.append([task, name, r["runs"], r["success_rate"], r["fell"],
                          ttg.get("p50"), ttg.get("p90"), r["max_abs_lean_error"]["p50"],
@@ -350,9 +348,8 @@ def robustness_section(out: Path, quick: bool = False, progress=None) -> Section
              f"factor uniform in [0.9, 1.1]; the controller keeps the nominal model) and the "
              f"start (lean +-0.05 rad; tracking: position +-0.5 m, heading +-0.3 rad; balance: "
              f"alpha_dot(0) +-20 %, gamma_dot(0) of the steady turn). Success is each task's "
-             f"criterion (the same in every study; docs/scenarios.md): tracking, within "
-             f"0.05 m of the goal during the run and no fall; balance, no fall and "
-             f"|beta - pi/2| < 0.02 rad at the end (10 s). The last column counts the balance "
+             f"criterion (the same in every study; docs/scenarios.md): tracking, "
+             f"{crit['position']}; balance, {crit['balance']}. The last column counts the balance "
              f"runs that also brought |alpha_dot| and |gamma_dot| below half their start, as "
              f"Prop. 1 claims. Reproduce one line with e.g. "
              f"`gyrover robustness position --controller improved --runs {n} --seed 7`.")
@@ -360,68 +357,3 @@ def robustness_section(out: Path, quick: bool = False, progress=None) -> Section
                "p90 [s]", "max |β−π/2| p50 [rad]", "p90 [rad]", "balance: rates < 1/2 start"],
               rows)
     return sec
-
-
-def _warm_one(task: str, controller: str, realism: str) -> None:
-    run(task, controller, duration=0.002, realism=realism)
-
-
-def warm_engines(combos: list[tuple[str, str, str]], processes: int | None = None) -> None:
-    """Compile the engines of ``combos`` (task, controller, realism) in parallel processes;
-    they land in the on-disk JIT cache, so the runs that follow only load them."""
-    import os
-    from concurrent.futures import ProcessPoolExecutor
-
-    processes = processes or min(len(combos), os.cpu_count() or 1)
-    if processes <= 1:
-        for c in combos:
-            _warm_one(*c)
-        return
-    with ProcessPoolExecutor(processes) as ex:
-        list(ex.map(_warm_one, *zip(*combos, strict=True)))
-
-
-INTRO = """
-Reproduction of Ou & Xu, "Gyroscopically Stabilized Robot: Balance and Tracking", with the
-`gyrover` package. Every figure below is simulated from the model of Sec. 3 as derived
-independently (Kane's method) and with the corrections listed in `docs/errata.md`.
-Default parameters: m = 7 kg, R = 0.17 m, thin disk (I_x = m R^2/4, I_z = 2 I_x), g = 9.81.
-The paper publishes no numbers for its robot: these are representative, not measured. m and R
-are round figures for the third-generation Gyrover of the authors' other publications (a
-wheel of about 34 cm diameter, about 7 kg); the inertias are the thin disk's that the
-paper's printed model assumes; g is standard gravity. The Sec. 7 friction coefficients of
-eq. (29) are the paper's own; the other hardware figures are listed with their sources in
-`docs/hardware.md`.
-Regenerate with `make demo` (or `gyrover reproduce --out report`).
-"""
-
-
-def reproduce(out: Path, quick: bool = False) -> Path:
-    """Run every experiment and write ``report.md`` and ``report.html`` into ``out``."""
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    report = Report("Gyrover: balance and tracking, reproduced", INTRO)
-    from functools import partial
-
-    from .interop.compare import lqr_section
-    from .study import reproduce_section as roa_section
-
-    sections = [(balance_section, 3), (partial(tracking_section, "position"), 3),
-                (partial(tracking_section, "line"), 3), (turn_section, 1), (route_section, 1),
-                (realism_section, 3), (robustness_section, 3), (roa_section, 3),
-                (lqr_section, 1)]
-    if not quick:  # the full robot compiles an engine per law and loop (minutes, once)
-        from .full.compare import full_robot_section
-
-        sections.append((full_robot_section, 2))
-    combos = [("balance", "paper", "ideal"), ("route", "improved", "ideal"),
-              ("balance", "lqr", "ideal"), ("balance", "lqr", "paper")]
-    for t, names in REALISM_CONTROLLERS.items():
-        combos += [(t, n, r) for n in names for r in ("ideal", "paper")]
-    progress, task = _progress(sum(k for _, k in sections), "reproducing Sec. 7")
-    with progress:
-        progress.console.print("compiling the simulation engines (cached after the first run)")
-        warm_engines(combos)
-        for fn, _ in sections:
-            report.add(fn(out, quick=quick, progress=lambda: progress.advance(task)))
-    return report.write(out)

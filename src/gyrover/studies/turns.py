@@ -7,9 +7,12 @@ start: the worst cross-track error once the robot has covered a fifth of the lin
 along-track coordinate from P1 has reached ``L / 5``), up to the time it first reaches
 the end point P2, and that time. Ideal sensing, 1 ms control, the compiled batch engine.
 
-Regenerate the table and figure of ``docs/controllers.md``::
+The table and figure of ``docs/line-turns.md`` and the totals in ``docs/controllers.md``
+are generated blocks of ``make docs`` (``python -m docs.gen line_turns.table
+controllers.turn_totals``, see :mod:`docs.gen.turns`); a study of other starts or gains
+runs from the command line::
 
-    python -m gyrover.turn_study --out docs
+    python -m gyrover.studies.turns --quick --set join_band=0.3
 """
 
 from __future__ import annotations
@@ -22,8 +25,17 @@ from pathlib import Path
 
 import numpy as np
 
+from ..control import get_controller
+from ..engine.spec import COLUMNS
+from ..model import SA, SB, STATE_NAMES, SX, SY
+from ..params import Params
+from ..sim import simulate_batch
+from ..tasks import GOAL_TOLERANCE
+from ..tasks.line import line_distance_k
+
 __all__ = ["TurnStudy", "turn_starts", "worst_after_fifth", "turn_study", "table_markdown",
-           "figure", "run_starts", "write", "main", "LAWS", "OFFSETS", "N_HEADINGS", "CRITERION"]
+           "totals_markdown", "document", "figure", "save_svg", "run_starts", "write", "main",
+           "LAWS", "OFFSETS", "N_HEADINGS", "CRITERION"]
 
 #: The two laws compared: label -> value of ``turn_planning``.
 LAWS: dict[str, bool] = {"before issue 15": False, "planned turns": True}
@@ -57,13 +69,13 @@ def turn_starts(offsets, n_headings: int, line=LINE) -> tuple[np.ndarray, np.nda
     phi = math.atan2(line[1], line[0])
     left = np.array([-math.sin(phi), math.cos(phi)])
     heads = np.arange(n_headings) * (2.0 * math.pi / n_headings)
-    s0 = np.zeros((len(offsets) * n_headings, 8))
+    s0 = np.zeros((len(offsets) * n_headings, len(STATE_NAMES)))
     k = 0
     for o in offsets:
         for h in heads:
-            s0[k, :2] = o * left
-            s0[k, 2] = phi + h
-            s0[k, 3] = 0.5 * math.pi
+            s0[k, SX], s0[k, SY] = o * left
+            s0[k, SA] = phi + h
+            s0[k, SB] = 0.5 * math.pi
             k += 1
     return s0, heads
 
@@ -101,12 +113,6 @@ def run_starts(s0: np.ndarray, line=LINE, duration: float = 40.0,
     ``time_to_goal``, ``fell`` and ``max_lean``. ``gains``: further gains of the improved
     line law, applied to both laws.
     """
-    from .control import get_controller
-    from .params import Params
-    from .sim import simulate_batch
-    from .tasks import GOAL_TOLERANCE
-    from .tasks.line import line_distance_k
-
     c = get_controller("line", "improved")
     ref = np.array([0.0, 0.0, float(line[0]), float(line[1])])
     gv = np.array([c.gain_vector(c.gains(**{**(gains or {}), "turn_planning": on}))
@@ -118,7 +124,8 @@ def run_starts(s0: np.ndarray, line=LINE, duration: float = 40.0,
                        ref=ref, duration=duration, control_period=1e-3,
                        distance=line_distance_k, goal_tolerance=GOAL_TOLERANCE,
                        record_period=record_period, stop_at_goal=True)
-    w = worst_after_fifth(r.t, r.trajectory[:, :, 1:3], r.time_to_goal, line)
+    xy = r.trajectory[:, :, [COLUMNS.index("x"), COLUMNS.index("y")]]
+    w = worst_after_fifth(r.t, xy, r.time_to_goal, line)
     return {"worst": w.reshape(nl, n), "time_to_goal": r.time_to_goal.reshape(nl, n),
             "fell": r.fell.reshape(nl, n), "max_lean": r.max_abs_lean_error.reshape(nl, n)}
 
@@ -197,7 +204,7 @@ def figure(st: TurnStudy):
     against the start heading, one curve per offset, one column per law."""
     import matplotlib.pyplot as plt
 
-    from . import plots  # noqa: F401  (Agg backend and the project's style)
+    from . import figures  # noqa: F401  (Agg backend and the project's style)
 
     nl = len(st.laws)
     fig, axes = plt.subplots(2, nl, figsize=(4.2 * nl, 6.0), sharex=True, sharey="row",
@@ -222,19 +229,18 @@ def figure(st: TurnStudy):
     return fig
 
 
-def _save_svg(fig, path: Path) -> Path:
+def save_svg(st: TurnStudy, path: str | Path) -> Path:
+    """Write :func:`figure` as an SVG that is byte-for-byte the same on every run (fixed
+    hash salt, no date). Returns the path."""
     import matplotlib
     import matplotlib.pyplot as plt
 
-    # fixed hash salt and no date: the SVG is byte-for-byte reproducible
+    fig = figure(st)
+    path = Path(path)
     with matplotlib.rc_context({"svg.hashsalt": "gyrover-turn-study", "svg.fonttype": "none"}):
         fig.savefig(path, format="svg", bbox_inches="tight", metadata={"Date": None})
     plt.close(fig)
     return path
-
-
-BEGIN = "<!-- turn-study:begin (python -m gyrover.turn_study --out docs) -->"
-END = "<!-- turn-study:end -->"
 
 
 def totals_markdown(st: TurnStudy) -> str:
@@ -243,34 +249,28 @@ def totals_markdown(st: TurnStudy) -> str:
     return "\n".join(rows[:2] + rows[-len(st.laws):])
 
 
-def write(st: TurnStudy, out: Path) -> tuple[Path, ...]:
-    """Write ``line-turns.md`` (the table) and ``line-turns.svg`` (the figure) into ``out``,
-    and the totals between :data:`BEGIN` and :data:`END` of ``out/controllers.md`` if it
-    has them. Returns the paths written."""
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    md = out / "line-turns.md"
-    written = [md]
-    ctl = out / "controllers.md"
-    if ctl.exists():
-        text = ctl.read_text()
-        if BEGIN in text and END in text:
-            a, rest = text.split(BEGIN, 1)
-            ctl.write_text(a + BEGIN + "\n" + totals_markdown(st) + "\n" + END
-                           + rest.split(END, 1)[1])
-            written.append(ctl)
-    md.write_text(
-        "# Turn-round study of the improved line law (issue 15)\n\n"
-        "Generated by `python -m gyrover.turn_study --out docs`; do not edit by hand. "
-        "See [controllers.md](controllers.md), \"Planned turns\".\n\n"
+def document(st: TurnStudy, svg: str = "line-turns.svg") -> str:
+    """The study in words, its table and the figure ``svg`` (the body of
+    ``docs/line-turns.md``)."""
+    return (
         f"Line from the origin to ({st.line[0]:g}, {st.line[1]:g}) m; starts abeam of P1 at "
         f"the signed offsets below (positive: left of the line), {len(st.headings)} headings "
         "evenly over 360 degrees, upright and at rest. Ideal sensing, 1 ms control, 40 s "
-        "runs ended at P2 (0.05 m). \"Worst cross-track after L/5\": the largest distance to "
-        "the line once the along-track coordinate has reached a fifth of the line, up to the "
-        f"first arrival at P2. Criterion of issue 15: at most {CRITERION:g} m.\n\n"
-        + table_markdown(st) + "\n\n![turn study](line-turns.svg)\n")
-    return (*written, _save_svg(figure(st), out / "line-turns.svg"))
+        f"runs ended at P2 (goal_tolerance = {GOAL_TOLERANCE:g} m). \"Worst cross-track after "
+        "L/5\": the largest distance to the line once the along-track coordinate has reached "
+        "a fifth of the line, up to the first arrival at P2. Criterion of issue 15: at most "
+        f"{CRITERION:g} m.\n\n" + table_markdown(st) + f"\n\n![turn study]({svg})")
+
+
+def write(st: TurnStudy, out: str | Path) -> tuple[Path, Path]:
+    """Write ``line-turns.md`` (:func:`document`) and ``line-turns.svg`` into ``out``.
+    Returns the two paths. (The docs' copy is a generated block of ``make docs``.)"""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    md = out / "line-turns.md"
+    md.write_text("# Turn-round study of the improved line law (issue 15)\n\n"
+                  + document(st) + "\n")
+    return md, save_svg(st, out / "line-turns.svg")
 
 
 def _gains(sets: list[str]) -> dict | str:
@@ -278,8 +278,8 @@ def _gains(sets: list[str]) -> dict | str:
     message (str) for bad input."""
     from pydantic import ValidationError
 
-    from .control.line import ImprovedLineGains
-    from .scenario import ScenarioError, _number, _switch
+    from ..control.line import ImprovedLineGains
+    from ..scenario import ScenarioError, _number, _switch
 
     out: dict = {}
     try:
@@ -306,11 +306,11 @@ class _Parser(argparse.ArgumentParser):
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m gyrover.turn_study [--out DIR] [--quick] [--offsets N] [--headings N]
+    """``python -m gyrover.studies.turns [--out DIR] [--quick] [--offsets N] [--headings N]
     [--line X2,Y2] [--set GAIN=VALUE ...]``; returns the exit status (2 for bad input)."""
     import json
 
-    ap = _Parser(prog="python -m gyrover.turn_study", description=__doc__
+    ap = _Parser(prog="python -m gyrover.studies.turns", description=__doc__
                                  .split("\n\n")[0])
     ap.add_argument("--out", type=Path, help="write line-turns.md and line-turns.svg here")
     ap.add_argument("--quick", action="store_true", help="3 offsets, 8 headings")

@@ -4,7 +4,7 @@ Each run ``i`` of a study with base seed ``S`` gets its own uint64 seed
 ``seed_for(S, i)`` (sensor noise), its own plant parameters (m, R, Ix each scaled by a
 factor uniform in [1 - mismatch, 1 + mismatch]; the controller keeps the nominal model)
 and a perturbed start. Everything is drawn by the one start sampler
-(:func:`gyrover.sampling.uniforms`, counter-based), so a run does not depend on how many
+(:func:`gyrover.studies.sampling.uniforms`, counter-based), so a run does not depend on how many
 runs are made or how they are chunked.
 
 Success is the task's criterion (:mod:`gyrover.tasks`), as in every study: balance, not
@@ -20,18 +20,26 @@ import math
 
 import numpy as np
 
-from ._rng import seed_for
+from .._rng import seed_for
+from ..control.balance import steady_turn_gamma_dot
+from ..distributed import run_batch
+from ..model import SA, SAD, SB, SGD, SX, SY
+from ..scenario import Scenario, load_scenario
+from .batch import batch_kwargs, criterion, success
 from .sampling import uniforms
-from .scenario import Scenario, load_scenario
 
-__all__ = ["variations", "robustness"]
+__all__ = ["variations", "robustness", "SPREAD"]
+
+#: Half-widths of the start perturbations (times ``start_spread``): lean [rad], balance
+#: steering and wheel rates (relative), tracking start position [m] and heading [rad].
+SPREAD: dict[str, float] = {"beta0": 0.05, "alpha_dot0": 0.2, "gamma_dot0": 0.2,
+                            "x0": 0.5, "y0": 0.5, "alpha0": 0.3}
 
 
 def variations(sc: Scenario, runs: int, seed: int, mismatch: float = 0.1,
                start_spread: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
-    """(s0 (runs, 8), plant parameters (runs, 5)) for a study; see the module docstring."""
-    from .control.balance import steady_turn_gamma_dot
-
+    """(s0 (runs, 8), plant parameters (runs, 5)) for a study; see the module docstring
+    and :data:`SPREAD`."""
     p0 = sc.params
     s0 = np.repeat(sc.s0[None], runs, 0)
     pp = np.repeat(p0.as_array()[None], runs, 0)
@@ -41,17 +49,17 @@ def variations(sc: Scenario, runs: int, seed: int, mismatch: float = 0.1,
     for i in range(runs):
         p = p0.replace(m=p0.m * f[i, 0], R=p0.R * f[i, 1], Ix=p0.Ix * f[i, 2])
         pp[i] = p.as_array()
-        s0[i, 3] += 0.05 * z[i, 0]
-        if sc.task.name == "balance":
-            s0[i, 5] *= 1.0 + 0.2 * z[i, 1]
-            if sc.notes.get("gamma_dot0"):  # it was the steady turn: keep it one
-                s0[i, 7] = steady_turn_gamma_dot(p0, s0[i, 3], s0[i, 5])
-            else:
-                s0[i, 7] *= 1.0 + 0.2 * z[i, 2]
+    s0[:, SB] += SPREAD["beta0"] * z[:, 0]
+    if sc.task.name == "balance":
+        s0[:, SAD] *= 1.0 + SPREAD["alpha_dot0"] * z[:, 1]
+        if sc.notes.get("gamma_dot0"):  # it was the steady turn: keep it one
+            s0[:, SGD] = steady_turn_gamma_dot(p0, s0[:, SB], s0[:, SAD])
         else:
-            s0[i, 0] += 0.5 * z[i, 1]
-            s0[i, 1] += 0.5 * z[i, 2]
-            s0[i, 2] += 0.3 * z[i, 3]
+            s0[:, SGD] *= 1.0 + SPREAD["gamma_dot0"] * z[:, 2]
+    else:
+        s0[:, SX] += SPREAD["x0"] * z[:, 1]
+        s0[:, SY] += SPREAD["y0"] * z[:, 2]
+        s0[:, SA] += SPREAD["alpha0"] * z[:, 3]
     return s0, pp
 
 
@@ -76,9 +84,6 @@ def robustness(task: str, controller: str = "improved", *, runs: int = 100, seed
         raise ValueError("runs must be at least 1")
     if not 0 <= mismatch < 1:
         raise ValueError("mismatch must lie in [0, 1)")
-    from .distributed import run_batch
-    from .study import batch_kwargs, criterion, success
-
     ov = {"realism": "paper", **(overrides or {})}
     sc = load_scenario(task, controller, overrides=ov)
     kw = batch_kwargs(sc)
@@ -96,9 +101,9 @@ def robustness(task: str, controller: str = "improved", *, runs: int = 100, seed
     if task == "balance":
         # how far the rates came down: Prop. 1 claims alpha_dot, gamma_dot -> 0, the
         # improved law keeps a floor wheel rate (reported, not part of the criterion)
-        e_end = np.abs(fs[:, 3] - math.pi / 2)
-        ad_ratio = np.abs(fs[:, 5]) / np.maximum(np.abs(s0[:, 5]), 1e-12)
-        gd_ratio = np.abs(fs[:, 7]) / np.maximum(np.abs(s0[:, 7]), 1e-12)
+        e_end = np.abs(fs[:, SB] - math.pi / 2)
+        ad_ratio = np.abs(fs[:, SAD]) / np.maximum(np.abs(s0[:, SAD]), 1e-12)
+        gd_ratio = np.abs(fs[:, SGD]) / np.maximum(np.abs(s0[:, SGD]), 1e-12)
         extra |= {"final_lean_error": _pct(e_end), "final_alpha_dot_ratio": _pct(ad_ratio),
                   "final_gamma_dot_ratio": _pct(gd_ratio),
                   f"rates_below_{rate_fraction:g}_of_start": int(

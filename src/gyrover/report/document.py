@@ -1,4 +1,4 @@
-"""A small report builder: sections of text, figures and tables, written as Markdown and
+"""The report document: sections of text, figures and tables, written as Markdown and
 as one self-contained HTML file (figures embedded as base64 PNG)."""
 
 from __future__ import annotations

@@ -13,7 +13,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from ._rng import seed_for, uniform_k
+from .._rng import seed_for, uniform_k
 
 __all__ = ["uniforms", "draw_starts", "START_COUNTER"]
 
