@@ -37,7 +37,7 @@ from gyrover.batch import LANES, rollout_numba  # noqa: E402  (the public facade
 from gyrover.control import get_controller  # noqa: E402
 from gyrover.control.balance import steady_turn_gamma_dot  # noqa: E402
 from gyrover.sim import make_batch_spec, rollout_numpy, simulate  # noqa: E402
-from gyrover.study import steps_taken  # noqa: E402
+from gyrover.studies.batch import steps_taken  # noqa: E402
 
 P = Params()
 PROP1 = get_controller("balance", "paper")
@@ -99,7 +99,8 @@ def run_balance_batch(n: int, duration: float, engine: str, lanes: bool | None =
 
 def run_tracking_batch(n: int, duration: float, realism: str):
     from gyrover.scenario import load_scenario
-    from gyrover.study import batch_kwargs, default_vary
+    from gyrover.studies.batch import batch_kwargs
+    from gyrover.studies.sweep import default_vary
 
     sc = load_scenario("position", "improved", overrides={"realism": realism})
     rng = np.random.default_rng(1)
@@ -126,7 +127,7 @@ _JIT_CASES = {
         "simulate_batch(c, s0, engine='numba', plant_params=P.as_array(), duration=0.01)"),
     "position/improved realism=paper, 100 runs": (
         "from gyrover.scenario import load_scenario;"
-        "from gyrover.study import batch_kwargs;"
+        "from gyrover.studies.batch import batch_kwargs;"
         "sc=load_scenario('position','improved',overrides={'realism':'paper'});"
         "kw={**batch_kwargs(sc, 0.01)};"
         "simulate_batch(sc.controller, np.repeat(sc.s0[None], 100, 0), engine='numba', **kw)"),

@@ -8,7 +8,9 @@ Layers, from the bottom up (``gyrover/__init__.py``, the public facade, is left 
     1 parts      control (laws), hardware and robots, tasks
     2 engine     sim, batch, engine, distributed
     3 scenario   scenario, keys, run
-    4 front      studies, report, experiments, plots, sampling, the live system, interop
+    4 front      studies (grids, the start sampler, roa, sweep, robustness, turns, figures),
+                 report (document, Sec. 7 experiments, reproduce), the live system, interop,
+                 quicklook; within it the report sits on the studies, never the reverse
     5 cli        cli, cli_*, __main__
 """
 
@@ -30,8 +32,7 @@ LAYERS: dict[str, int] = {
     "control": 1, "hardware": 1, "tasks": 1, "robot": 1, "full": 1,
     "sim": 2, "batch": 2, "engine": 2, "distributed": 2,
     "scenario": 3, "keys": 3, "run": 3,
-    "study": 4, "studies": 4, "robustness": 4, "experiments": 4, "report": 4, "plots": 4,
-    "sampling": 4, "system": 4, "interop": 4, "quicklook": 4, "envs": 4, "turn_study": 4,
+    "studies": 4, "report": 4, "system": 4, "interop": 4, "quicklook": 4, "envs": 4,
     "cli": 5, "cli_study": 5, "__main__": 5,
 }
 
@@ -123,6 +124,17 @@ def test_no_import_cycles():
     for m in sorted(GRAPH):
         if m not in state:
             visit(m)
+
+
+def test_the_studies_do_not_import_the_report():
+    # within layer 4: the report (and the sections of full.compare and interop.compare)
+    # assembles studies; a study that imported the report would be a loop in the design
+    bad = [f"gyrover.{m} imports gyrover.{t}" for m, ts in sorted(GRAPH.items())
+           if m == "studies" or m.startswith("studies.") for t in sorted(ts)
+           if t == "report" or t.startswith("report.")]
+    assert not bad, "\n".join(bad)
+    # and the check sees the edge it looks for, the other way round
+    assert "studies.roa" in GRAPH["report.roa"]
 
 
 def test_the_checks_can_fail():

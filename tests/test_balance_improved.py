@@ -5,7 +5,7 @@ controller's model, sampled control at 1 ms and 5 ms, initial conditions spread 
 Sec. 7.1-style starts (lean error up to 0.15 rad, alpha_dot 0.3..1 rad/s of either sign,
 gamma_dot the steady-turn value or not, small or rolling backwards), and the hardware of
 ``realism = paper`` (sensors and estimator, torque limits and motor lag, compensated joint
-friction) in the Monte Carlo study of :mod:`gyrover.robustness`.
+friction) in the Monte Carlo study of :mod:`gyrover.studies.robustness`.
 """
 
 from __future__ import annotations
@@ -289,7 +289,7 @@ def test_paper_realism_robustness_study():
     m, R, I_x of the plant within +-10 %; starts spread around the balance default):
     no fall, upright within 0.02 rad at 10 s, both rates below half their start, in at
     least 95 % of the runs (the full 100-run study: `gyrover robustness balance`)."""
-    from gyrover.robustness import robustness
+    from gyrover.studies.robustness import robustness
 
     r = robustness("balance", "improved", runs=40, seed=0, overrides={"duration": 10.0})
     print(f"\npaper realism, 40 runs: success {100 * r['success_rate']:.0f} %, fell {r['fell']}, "
@@ -306,7 +306,7 @@ def test_uncompensated_friction_does_not_tip_the_lean_loop():
     floor, which would scale the lean loop's gain by gd / floor and, below about
     G_m / (kp + G_m) = 0.54, leave gravity uncompensated: a drift into a steady turn with
     alpha_dot ~ 2 rad/s was the result). The criterion still holds in >= 90 % of runs."""
-    from gyrover.robustness import robustness
+    from gyrover.studies.robustness import robustness
 
     r = robustness("balance", "improved", runs=20, seed=1,
                    overrides={"duration": 10.0, "friction_comp": 0.0})

@@ -8,7 +8,8 @@ import math
 import numpy as np
 import pytest
 
-from gyrover import Params, study
+from gyrover import Params, studies
+from gyrover._rng import seed_for
 from gyrover.control import get_controller
 from gyrover.control.balance import steady_turn_gamma_dot
 from gyrover.distributed import SUMMARY_FIELDS, chunk_ranges, run_batch
@@ -44,7 +45,7 @@ def test_chunk_ranges():
 
 def test_chunking_does_not_change_results():
     c, s0, kw = balance_inputs(23)
-    whole = simulate_batch(c, s0, engine="numba", seeds=study.seed_for(0, np.arange(23)), **kw)
+    whole = simulate_batch(c, s0, engine="numba", seeds=seed_for(0, np.arange(23)), **kw)
     for cs in (1, 5, 23, 1000):
         assert_same(run_batch(c, s0, chunk_size=cs, **kw), whole)
 
@@ -52,7 +53,7 @@ def test_chunking_does_not_change_results():
 def test_chunked_trajectories():
     c, s0, kw = balance_inputs(6)
     whole = simulate_batch(c, s0, engine="numba", record_period=0.5,
-                           seeds=study.seed_for(0, np.arange(6)), **kw)
+                           seeds=seed_for(0, np.arange(6)), **kw)
     r = run_batch(c, s0, chunk_size=4, record_period=0.5, **kw)
     np.testing.assert_array_equal(r.trajectory, whole.trajectory)
     np.testing.assert_array_equal(r.t, whole.t)
@@ -63,7 +64,7 @@ def test_dask_local_cluster_equals_local_bit_for_bit():
     c, s0, kw = balance_inputs(40)
     local = run_batch(c, s0, **kw)  # also fills the on-disk JIT cache the workers load
     sweep_kw = dict(runs_per_point=5, duration=2.0)
-    sweep_local = study.sweep("balance", "paper", {"k2": [0.5, 2.0]}, **sweep_kw)
+    sweep_local = studies.sweep("balance", "paper", {"k2": [0.5, 2.0]}, **sweep_kw)
     with distributed.LocalCluster(n_workers=2, processes=True, threads_per_worker=1,
                                   host="127.0.0.1", dashboard_address=None,
                                   protocol="tcp") as cluster, \
@@ -71,7 +72,7 @@ def test_dask_local_cluster_equals_local_bit_for_bit():
         assert len(client.scheduler_info()["workers"]) == 2
         remote = run_batch(c, s0, dask=client, chunk_size=6, **kw)
         # the same sweep through an address string (a client of its own)
-        sweep_remote = study.sweep("balance", "paper", {"k2": [0.5, 2.0]},
+        sweep_remote = studies.sweep("balance", "paper", {"k2": [0.5, 2.0]},
                                    dask=cluster.scheduler_address, chunk_size=3, **sweep_kw)
         ran_on = client.run(lambda: __import__("os").getpid())
     assert_same(remote, local)

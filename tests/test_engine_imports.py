@@ -118,9 +118,9 @@ def test_no_import_cycle_through_the_engine():
 def test_engine_does_not_import_the_front_end():
     """The engine sits below the scenario, study, report and CLI layers."""
     g = import_graph()
-    front = ("gyrover.sim", "gyrover.batch", "gyrover.scenario", "gyrover.study",
+    front = ("gyrover.sim", "gyrover.batch", "gyrover.scenario", "gyrover.studies",
              "gyrover.run", "gyrover.cli", "gyrover.distributed", "gyrover.hardware",
-             "gyrover.tasks", "gyrover.keys", "gyrover.report", "gyrover.experiments")
+             "gyrover.tasks", "gyrover.keys", "gyrover.report")
     for m, deps in g.items():
         if m.startswith("gyrover.engine"):
             bad = {d for d in deps if d.startswith(front)}

@@ -300,7 +300,7 @@ def test_issue_15_example_from_the_command_line(capsys):
     import json
 
     from gyrover.cli import main
-    from gyrover.turn_study import worst_after_fifth
+    from gyrover.studies.turns import worst_after_fifth
 
     common = ["run", "line", "--controller", "improved", "--set", "line_x2=0", "--set",
               "line_y2=-4", "--set", "x0=0.4", "--set", "y0=0", "--set", "alpha0=0.5",

@@ -230,7 +230,7 @@ def test_critical_rate_separates_stable_from_unstable(p):
 def test_steps_taken_counts_each_run_to_its_end():
     """A non-finite run ends after one period, an upright one at the duration: the study's
     step count (trajectory-steps per second in every study summary) follows t_end."""
-    from gyrover.study import steps_taken
+    from gyrover.studies.batch import steps_taken
 
     s0 = np.stack([_state(H, gd=10.0), _state(H)])
     b = simulate_batch(NAN, s0, engine="numpy", plant_params=THIN.as_array(), duration=0.1,

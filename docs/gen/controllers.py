@@ -5,11 +5,11 @@ from __future__ import annotations
 from functools import cache
 
 import numpy as np
+from gyrover.robustness import robustness
 
 from gyrover._rng import seed_for
 from gyrover.control.balance import steady_turn_gamma_dot
 from gyrover.params import Params
-from gyrover.robustness import robustness
 from gyrover.scenario import engine_kwargs, load_scenario
 from gyrover.sim import simulate_batch
 

@@ -133,7 +133,8 @@ def _tracking_row(name: str, r: RunOutput) -> list:
 
 
 TRACKING_HEADERS = ["controller", f"reached {GOAL_TOLERANCE:g} m", "time to goal [s]",
-                    "final distance [m]", "final distance to line [m]", "max |β−π/2| [rad]", "fell", "t_fall [s]"]
+                    "final distance [m]", "final distance to line [m]", "max |β−π/2| [rad]",
+                    "fell", "t_fall [s]"]
 
 
 def random_starts(task: str, n: int, seed: int, ref: np.ndarray) -> np.ndarray:

@@ -10,9 +10,9 @@ import pytest
 
 from gyrover.cli import main
 from gyrover.params import PHYS_NAMES, Params
-from gyrover.robustness import robustness, variations
 from gyrover.scenario import load_scenario
 from gyrover.sim import simulate
+from gyrover.studies.robustness import robustness, variations
 
 
 def test_variations_do_not_depend_on_the_number_of_runs():

@@ -11,8 +11,8 @@ import numpy as np
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-from gyrover.experiments import balance_section  # noqa: E402
 from gyrover.report import Report, Section  # noqa: E402
+from gyrover.report.experiments import balance_section  # noqa: E402
 
 
 def test_report_markdown_and_html(tmp_path):
@@ -57,8 +57,8 @@ def test_balance_section_measures_the_closed_form(tmp_path):
 
 
 def test_turn_section_reports_both_laws(tmp_path):
-    from gyrover import turn_study as ts
-    from gyrover.experiments import turn_section
+    from gyrover.report.experiments import turn_section
+    from gyrover.studies import turns as ts
 
     sec = turn_section(tmp_path, quick=True)
     figs = [b[1] for b in sec.blocks if b[0] == "figure"]

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from gyrover import turn_study as ts
+from gyrover.studies import turns as ts
 
 
 def test_worst_after_fifth_by_hand():
