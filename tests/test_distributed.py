@@ -8,12 +8,13 @@ import math
 import numpy as np
 import pytest
 
-from gyrover import Params, studies
+from gyrover import Params
 from gyrover._rng import seed_for
 from gyrover.control import get_controller
 from gyrover.control.balance import steady_turn_gamma_dot
 from gyrover.distributed import SUMMARY_FIELDS, chunk_ranges, run_batch
 from gyrover.sim import simulate_batch
+from gyrover.studies.sweep import sweep
 
 P = Params()
 
@@ -64,7 +65,7 @@ def test_dask_local_cluster_equals_local_bit_for_bit():
     c, s0, kw = balance_inputs(40)
     local = run_batch(c, s0, **kw)  # also fills the on-disk JIT cache the workers load
     sweep_kw = dict(runs_per_point=5, duration=2.0)
-    sweep_local = studies.sweep("balance", "paper", {"k2": [0.5, 2.0]}, **sweep_kw)
+    sweep_local = sweep("balance", "paper", {"k2": [0.5, 2.0]}, **sweep_kw)
     with distributed.LocalCluster(n_workers=2, processes=True, threads_per_worker=1,
                                   host="127.0.0.1", dashboard_address=None,
                                   protocol="tcp") as cluster, \
@@ -72,8 +73,8 @@ def test_dask_local_cluster_equals_local_bit_for_bit():
         assert len(client.scheduler_info()["workers"]) == 2
         remote = run_batch(c, s0, dask=client, chunk_size=6, **kw)
         # the same sweep through an address string (a client of its own)
-        sweep_remote = studies.sweep("balance", "paper", {"k2": [0.5, 2.0]},
-                                   dask=cluster.scheduler_address, chunk_size=3, **sweep_kw)
+        sweep_remote = sweep("balance", "paper", {"k2": [0.5, 2.0]},
+                             dask=cluster.scheduler_address, chunk_size=3, **sweep_kw)
         ran_on = client.run(lambda: __import__("os").getpid())
     assert_same(remote, local)
     for k in ("success_rate", "fell_rate", "max_lean_mean"):

@@ -44,6 +44,7 @@ def test_the_converted_documents_have_blocks():
     assert any(n.startswith("tracking_findings.") for n in names["tracking-findings.md"])
     assert any(n.startswith("controllers.") for n in names["controllers.md"])
     assert any(n.startswith("hardware.") for n in names["hardware.md"])
+    assert "turns.table" in names["line-turns.md"] and "turns.totals" in names["controllers.md"]
 
 
 def test_every_generator_is_used_by_some_block():

@@ -87,16 +87,16 @@ def test_table_summary_and_reproducible_svg(tmp_path):
     s = ts.summary(st)
     assert s["planned turns"]["worst_after_fifth"] == pytest.approx(st.worst[1].max())
     assert s["planned turns"]["within_criterion"] == int(np.sum(st.worst[1] <= 0.15))
-    (tmp_path / "a").mkdir()
-    (tmp_path / "a" / "controllers.md").write_text(f"x\n{ts.BEGIN}\nold\n{ts.END}\ny\n")
     paths = ts.write(st, tmp_path / "a")
     ts.write(st, tmp_path / "b")
     svg = [(tmp_path / d / "line-turns.svg").read_bytes() for d in "ab"]
     assert svg[0] == svg[1]  # fixed hash salt, no date
     assert b"<svg" in svg[0]
-    ctl = (tmp_path / "a" / "controllers.md").read_text()
-    assert ctl == f"x\n{ts.BEGIN}\n{ts.totals_markdown(st)}\n{ts.END}\ny\n"
-    assert len(paths) == 3 and not (tmp_path / "b" / "controllers.md").exists()
+    doc = ts.document(st)
+    assert md in doc and "goal_tolerance = 0.05 m" in doc and "(line-turns.svg)" in doc
+    assert paths[0].read_text().endswith(doc + "\n")
+    tot = ts.totals_markdown(st).split("\n")
+    assert tot[:2] == rows[:2] and tot[2:] == rows[-2:]
 
 
 def test_main_rejects_an_unwritable_out(tmp_path, capsys):

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from . import controllers, hardware, tracking_findings
+from . import controllers, hardware, tracking_findings, turns
 
 __all__ = ["GENERATORS"]
 
@@ -36,4 +36,5 @@ GENERATORS: dict[str, Callable[[], str]] = {
           "part_g", "table_h", "part_h_after", "table_i", "run_time"),
     **_of(controllers, *controllers.GENERATED),
     **_of(hardware, *hardware.GENERATED),
+    **_of(turns, *turns.GENERATED),
 }

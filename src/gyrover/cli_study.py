@@ -149,8 +149,8 @@ def roa(task, beta0_offset, beta_dot0, alpha_dot0, x0_spec, y0_spec, alpha0_spec
     the steady-turn rate, compared with the domain D of Prop. 1 (sigma < pi/2).
     position|line|route: success over the start position (x0, y0) and heading alpha0.
     """
-    from . import studies as study
-    from .studies import figures
+    from .studies import figures, grids
+    from .studies.roa import roa_balance, roa_tracking
 
     ov = _overrides(sets, None)
     if not (tol > 0 and tol < 3.2):
@@ -170,7 +170,7 @@ def roa(task, beta0_offset, beta_dot0, alpha_dot0, x0_spec, y0_spec, alpha0_spec
                                    ("beta_dot0", _grid(beta_dot0, "--beta-dot0")),
                                    ("alpha_dot0", _grid(alpha_dot0, "--alpha-dot0")))
                  if g is not None}
-        res = _run_study(study.roa_balance, controller, tol=tol, **grids, **kw)
+        res = _run_study(roa_balance, controller, tol=tol, **grids, **kw)
         fig = figures.roa_balance_figure
     else:
         for name, v in (("--beta0-offset", beta0_offset), ("--beta-dot0", beta_dot0),
@@ -181,7 +181,7 @@ def roa(task, beta0_offset, beta_dot0, alpha_dot0, x0_spec, y0_spec, alpha0_spec
         grids = {k: g for k, g in (("x0", _grid(x0_spec, "--x0")),
                                    ("y0", _grid(y0_spec, "--y0")),
                                    ("alpha0", _grid(alpha0_spec, "--alpha0"))) if g is not None}
-        res = _run_study(study.roa_tracking, task, controller, **grids,
+        res = _run_study(roa_tracking, task, controller, **grids,
                          stop_at_goal=stop_at_goal, **kw)
         fig = figures.roa_tracking_figure
     if out is not None:
@@ -214,8 +214,8 @@ def sweep(task, params, runs, vary, tol, stop_at_goal, controller, duration, set
     ranges, default per task). Without --param: a Monte Carlo estimate at the scenario's
     gains.
     """
-    from . import studies as study
-    from .studies import figures
+    from .studies import figures, grids
+    from .studies.sweep import sweep as run_sweep
 
     ov = _overrides(sets, None)
     if duration is not None and not (0 < duration < float("inf")):
@@ -227,19 +227,19 @@ def sweep(task, params, runs, vary, tol, stop_at_goal, controller, duration, set
     grid: dict = {}
     try:
         for item in params:
-            k, spec = study.parse_assignment(item, "--param")
+            k, spec = grids.parse_assignment(item, "--param")
             if k in grid:
                 raise ValueError(f"--param {k} given twice")
-            grid[k] = study.parse_grid(spec, f"--param {k}")
+            grid[k] = grids.parse_grid(spec, f"--param {k}")
         vr: dict | None = None
         if vary:
             vr = {}
             for item in vary:
-                k, spec = study.parse_assignment(item, "--vary")
-                vr[k] = study.parse_interval(spec, f"--vary {k}")
+                k, spec = grids.parse_assignment(item, "--vary")
+                vr[k] = grids.parse_interval(spec, f"--vary {k}")
     except ValueError as e:
         raise InputError(str(e)) from None
-    res = _run_study(study.sweep, task, controller, grid, runs_per_point=runs, vary=vr,
+    res = _run_study(run_sweep, task, controller, grid, runs_per_point=runs, vary=vr,
                      duration=duration, tol=tol, overrides=ov, seed=seed, dask=dask_address,
                      chunk_size=chunk_size, progress=_progress_flag(progress),
                      stop_at_goal=stop_at_goal)

@@ -15,20 +15,9 @@ One module per concern, each below the report (:mod:`gyrover.report`) and the CL
 
 Every run's start comes from :mod:`~gyrover.studies.sampling` or a grid, every engine
 argument from :func:`gyrover.scenario.engine_kwargs`, every verdict from the task.
+
+Import from the modules (``from gyrover.studies.sweep import sweep``): this ``__init__``
+re-exports nothing, so ``gyrover.studies.sweep`` and ``gyrover.studies.robustness`` are
+always the modules, never the functions of the same name.
 """
 
-from __future__ import annotations
-
-from .batch import batch_kwargs, criterion, steps_taken, success
-from .grids import parse_assignment, parse_grid, parse_interval
-from .roa import BALANCE_TOL, DEFAULT_BALANCE_GRID, DEFAULT_HEADINGS, roa_balance, roa_tracking
-from .robustness import robustness, variations
-from .sampling import draw_starts, uniforms
-from .sweep import default_vary, monte_carlo, sweep
-
-__all__ = [
-    "BALANCE_TOL", "DEFAULT_BALANCE_GRID", "DEFAULT_HEADINGS", "batch_kwargs", "criterion",
-    "default_vary", "draw_starts", "monte_carlo", "parse_assignment", "parse_grid",
-    "parse_interval", "roa_balance", "roa_tracking", "robustness", "steps_taken", "success",
-    "sweep", "uniforms", "variations",
-]
