@@ -5,13 +5,13 @@ from __future__ import annotations
 from functools import cache
 
 import numpy as np
-from gyrover.robustness import robustness
 
 from gyrover._rng import seed_for
 from gyrover.control.balance import steady_turn_gamma_dot
 from gyrover.params import Params
 from gyrover.scenario import engine_kwargs, load_scenario
 from gyrover.sim import simulate_batch
+from gyrover.studies.robustness import robustness
 
 from ._common import HALF_PI, para, table
 
@@ -116,7 +116,8 @@ def family_runs(controller: str, realism: str, period: float) -> dict:
             len(s0)), seeds=seed_for(1000 + i, np.arange(len(s0))), **kw)
         fs = r.final_state
         e = np.abs(fs[:, 3] - HALF_PI)
-        upright = ~r.fell & np.isfinite(e) & (e < 0.02)
+        # upright: the balance task's own criterion (|beta(T) - pi/2| < lean_tolerance)
+        upright = sc.task.judge(r.fell, r.reason, fs, r.time_to_goal, sc.values)
         ar = np.abs(fs[:, 5] / s0[:, 5])
         gr = np.abs(fs[:, 7] / s0[:, 7])
         crit = upright & (ar < 0.5) & (gr < 0.5)

@@ -99,6 +99,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from ..engine.spec import R_DURATION, R_FELL, R_NON_FINITE
+from ..tasks import GOAL_TOLERANCE
 from ._registry import register_envs
 
 __all__ = ["GyroverEnv", "GyroverVectorEnv", "BalanceEnv", "PositionEnv", "LineEnv",
@@ -173,7 +174,7 @@ class _Core:
         self.n_ctrl = int(round(s.duration / s.control_period))
         self.beta_min = s.beta_min
         self.e_max = 0.5 * math.pi - s.beta_min
-        self.tol = float(sc.values.get("goal_tolerance") or 0.05)
+        self.tol = float(sc.values.get("goal_tolerance") or GOAL_TOLERANCE)
         self.noise = (float(start_noise), float(start_noise_xy), float(start_noise_heading))
         self.steady_gd = task == "balance" and "gamma_dot0" not in keys
         self._steady_turn = steady_turn_gamma_dot

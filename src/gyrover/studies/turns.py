@@ -25,13 +25,12 @@ from pathlib import Path
 
 import numpy as np
 
-from ..control import get_controller
 from ..engine.spec import COLUMNS
 from ..model import SA, SB, STATE_NAMES, SX, SY
-from ..params import Params
+from ..scenario import load_scenario
 from ..sim import simulate_batch
 from ..tasks import GOAL_TOLERANCE
-from ..tasks.line import line_distance_k
+from .batch import batch_kwargs
 
 __all__ = ["TurnStudy", "turn_starts", "worst_after_fifth", "turn_study", "table_markdown",
            "totals_markdown", "document", "figure", "save_svg", "run_starts", "write", "main",
@@ -113,17 +112,17 @@ def run_starts(s0: np.ndarray, line=LINE, duration: float = 40.0,
     ``time_to_goal``, ``fell`` and ``max_lean``. ``gains``: further gains of the improved
     line law, applied to both laws.
     """
-    c = get_controller("line", "improved")
-    ref = np.array([0.0, 0.0, float(line[0]), float(line[1])])
-    gv = np.array([c.gain_vector(c.gains(**{**(gains or {}), "turn_planning": on}))
+    sc = load_scenario("line", "improved", overrides={
+        "line_x2": float(line[0]), "line_y2": float(line[1]), "control_period": 1e-3,
+        "duration": duration, "realism": "ideal", **(gains or {})})
+    kw = batch_kwargs(sc)  # the one scenario -> engine mapping
+    gv = np.array([sc.controller.gain_vector(sc.gains.model_copy(update={"turn_planning": on}))
                    for on in LAWS.values()])
     s0 = np.atleast_2d(np.asarray(s0, dtype=float))
     nl, n = len(LAWS), len(s0)
-    r = simulate_batch(c, np.tile(s0, (nl, 1)), engine="numba",
-                       plant_params=Params().as_array(), gains=np.repeat(gv, n, axis=0),
-                       ref=ref, duration=duration, control_period=1e-3,
-                       distance=line_distance_k, goal_tolerance=GOAL_TOLERANCE,
-                       record_period=record_period, stop_at_goal=True)
+    kw["gains"] = np.repeat(gv, n, axis=0)
+    r = simulate_batch(sc.controller, np.tile(s0, (nl, 1)), engine="numba",
+                       record_period=record_period, stop_at_goal=True, **kw)
     xy = r.trajectory[:, :, [COLUMNS.index("x"), COLUMNS.index("y")]]
     w = worst_after_fifth(r.t, xy, r.time_to_goal, line)
     return {"worst": w.reshape(nl, n), "time_to_goal": r.time_to_goal.reshape(nl, n),
