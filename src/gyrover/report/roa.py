@@ -12,10 +12,8 @@ from pathlib import Path
 import numpy as np
 
 from ..control import UnknownControllerError, get_controller
-from ..model import SAD, SB, SBD, SGD, STATE_NAMES
-from ..params import Params
+from ..run import run_scenario
 from ..scenario import load_scenario
-from ..sim import simulate
 from ..studies.figures import roa_balance_figure, roa_tracking_figure
 from ..studies.roa import default_tracking_axes, roa_balance, roa_tracking
 from .document import Section
@@ -60,21 +58,21 @@ def roa_section(out: str | Path, quick: bool = False, progress=None):
     if len(bad):
         i, j, k = bad[len(bad) // 2]
         A, Bd, Ad = (rb["axes"][n] for n in ("beta0_offset", "beta_dot0", "alpha_dot0"))
-        s0 = np.zeros(len(STATE_NAMES))
-        s0[SB], s0[SAD], s0[SBD] = HALF_PI + A[i], Ad[k], Bd[j]
-        s0[SGD] = rb["gamma_dot0"][i, j, k]
-        fine = simulate(get_controller("balance", s["controller"]), s0, plant_params=Params(),
-                        duration=s["duration"], control_period=1e-4, max_step=1e-4,
-                        record_period=0.1)
-        e_end = abs(fine["beta"][-1] - HALF_PI)
-        ok = not fine.fell and e_end < s["tol"]
+        # the same start through the scenario, the law sampled every 0.1 ms, judged by
+        # the task's criterion at the map's tolerance
+        fine = run_scenario(load_scenario("balance", s["controller"], overrides={
+            "beta0": HALF_PI + float(A[i]), "alpha_dot0": float(Ad[k]),
+            "beta_dot0": float(Bd[j]), "gamma_dot0": float(rb["gamma_dot0"][i, j, k]),
+            "duration": s["duration"], "control_period": 1e-4, "max_step": 1e-4,
+            "record_period": 0.1, "lean_tolerance": s["tol"]})).summary
+        e_end, ok = abs(fine["final_lean_error"]), fine["success"]
         sec.text(
             f"Check of one start of D that does not converge with 1 ms control (beta(0) - "
             f"pi/2 = {A[i]:.3g}, beta_dot(0) = {Bd[j]:.3g}, alpha_dot(0) = {Ad[k]:.3g}, "
             f"gamma_dot(0) = {rb['gamma_dot0'][i, j, k]:.3g} rad/s): with the law sampled "
             f"every 0.1 ms it {'converges' if ok else 'does not converge either'} "
             f"(final |beta - pi/2| = {e_end:.1e} rad"
-            f"{', fell' if fine.fell else ''}). "
+            f"{', fell' if fine['fell'] else ''}). "
             + ("The starts of D that fail at 1 ms are a sampling effect (small alpha_dot(0) "
                "means a large steady-turn wheel rate), not a counterexample to Prop. 1."
                if ok else ""))
