@@ -24,6 +24,7 @@ from gyrover.elementary import cos_k, sin_k
 from gyrover.model import reduced_coefficients_k
 from gyrover.params import Params
 from gyrover.sim import simulate_batch
+from gyrover.tasks import GOAL_TOLERANCE
 from gyrover.tasks.line import line_distance_k
 from gyrover.tasks.route import route_distance_k
 
@@ -376,11 +377,12 @@ def part_g() -> str:
            "reaches the first segment's line and ends the 40 s" if abs(y) < 0.01 else
            "ends the 40 s")
     w1 = float(np.hypot(4 - x, y))
+    sw = get_controller("route", "paper").gains().switch_radius
     return para(
-        f"`route/paper` runs Prop. 3 on the current segment and switches within 0.05 m of its "
+        f"`route/paper` runs Prop. 3 on the current segment and switches within {sw:g} m of its "
         f"end. On the default route {rt.DEFAULT_WAYPOINTS}, started from (0, -0.3) upright, "
         f"it {how} at ({x:.3f}, {abs(y) if abs(y) < 5e-4 else y:.3f}), {w1:.2f} m from "
-        "W1 = (4, 0)" + (", so it never switches segment" if w1 > 0.05 else "")
+        "W1 = (4, 0)" + (", so it never switches segment" if w1 > sw else "")
         + ("" if np.isnan(r.time_to_goal[0]) else ", and reaches the last point"))
 
 
@@ -446,7 +448,7 @@ def _part_h_after(task: str):
     out = dict(fell=int(r.fell.sum()), reached=int(np.sum(~np.isnan(r.time_to_goal))),
                after=float(max(d[t >= r.time_to_goal[i], i].max() for i in range(len(s0))
                                if not np.isnan(r.time_to_goal[i]))),
-               not_back=int(np.sum(d[t >= 30.0].min(axis=0) > 0.05)),
+               not_back=int(np.sum(d[t >= 30.0].min(axis=0) > GOAL_TOLERANCE)),
                ua=float(np.abs(tr[:, :, 9]).max()), ug=float(np.abs(tr[:, :, 10]).max()))
     if task == "line":
         q = geo.line_error_k(tr[:, :, 1], tr[:, :, 2], tr[:, :, 3], 0.0, 0.0, 5.0, 0.0)
@@ -468,7 +470,7 @@ def part_h_after() -> str:
         "",
         f"- the robot is never more than {max(p['after'], ln['after']):.2f} m from the goal;",
         "- " + ("every run passes" if back == 0 else f"all but {back} runs pass")
-        + " within 0.05 m of the goal again in the last 10 s;",
+        + f" within {GOAL_TOLERANCE:g} m of the goal again in the last 10 s;",
         f"- max abs(u_alpha) is {max(p['ua'], ln['ua']):.1f} rad/s (the limit, in brief "
         "transients);",
         f"- max abs(u_gamma) is {max(p['ug'], ln['ug']):.2f} rad/s.",

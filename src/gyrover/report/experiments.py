@@ -21,7 +21,7 @@ from ..sim import simulate_batch
 from ..studies import figures as plots
 from ..studies import turns as ts
 from ..studies.batch import batch_kwargs, criterion, success
-from ..studies.robustness import robustness
+from ..studies.robustness import SPREAD, robustness
 from ..studies.sampling import uniforms
 from ..tasks import GOAL_TOLERANCE
 from .document import Section
@@ -347,9 +347,10 @@ def robustness_section(out: Path, quick: bool = False, progress=None) -> Section
             progress()
     sec.text(f"Each run varies the sensor-noise seed, the plant's m, R and I_x (each by a "
              f"factor uniform in [0.9, 1.1]; the controller keeps the nominal model) and the "
-             f"start (lean +-0.05 rad; tracking: position +-0.5 m, heading +-0.3 rad; balance: "
-             f"alpha_dot(0) +-20 %, gamma_dot(0) of the steady turn). Success is each task's "
-             f"criterion (the same in every study; docs/scenarios.md): tracking, "
+             f"start (lean +-{SPREAD['beta0']:g} rad; tracking: position +-{SPREAD['x0']:g} m, "
+             f"heading +-{SPREAD['alpha0']:g} rad; balance: alpha_dot(0) "
+             f"+-{100 * SPREAD['alpha_dot0']:g} %, gamma_dot(0) of the steady turn). Success is "
+             f"each task's criterion (the same in every study; docs/scenarios.md): tracking, "
              f"{crit['position']}; balance, {crit['balance']}. The last column counts the balance "
              f"runs that also brought |alpha_dot| and |gamma_dot| below half their start, as "
              f"Prop. 1 claims. Reproduce one line with e.g. "
