@@ -150,6 +150,7 @@ def roa_balance_figure(result: Mapping[str, Any], path: str | Path) -> Path:
         im = ax.pcolormesh(_edges(A), _edges(Bd), m.T, cmap="viridis", vmin=0, vmax=1,
                            shading="flat")
         _d_boundary(ax, A, Bd)
+        ax.grid(False)  # a map: the house style's grid would cross its cells
         ax.set_xlabel("beta(0) - pi/2 [rad]")
         ax.set_title(title, fontsize=9)
     axes[0].set_ylabel("beta_dot(0) [rad/s]")
@@ -185,6 +186,7 @@ def roa_tracking_figure(result: Mapping[str, Any], path: str | Path) -> Path:
     fig.colorbar(im1, ax=axes[1], label="median time to goal [s]")
     ref = s.get("ref", [])
     for ax in axes:
+        ax.grid(False)  # a map: the house style's grid would cross its cells
         if s["task"] == "position" and len(ref) >= 2:
             ax.plot(ref[0], ref[1], "r*", ms=12, label="goal")
         elif s["task"] == "line" and len(ref) >= 4:
@@ -231,6 +233,7 @@ def sweep_figure(result: Mapping[str, Any], path: str | Path) -> Path:
                                shading="flat", **({"vmin": 0, "vmax": 1} if cmap == "viridis"
                                                   else {}))
             fig.colorbar(im, ax=ax, label=label)
+            ax.grid(False)  # a map: the house style's grid would cross its cells
             ax.set_xlabel(names[0])
             ax.set_ylabel(names[1])
     axes[0].set_title("success rate", fontsize=9)
