@@ -1,4 +1,4 @@
-"""Study commands: ``gyrover roa TASK`` and ``gyrover sweep TASK`` (see :mod:`gyrover.study`).
+"""Study commands: ``gyrover roa TASK`` and ``gyrover sweep TASK`` (see :mod:`gyrover.studies`).
 
 Registered on :data:`gyrover.cli.cli` when :mod:`gyrover.cli` starts. Bad input (unknown
 parameter or key, malformed range such as ``k3=2:1:x``, non-finite values, unreachable
@@ -14,7 +14,7 @@ from pathlib import Path
 import click
 
 from .cli import InputError, cli, dumps
-from .tasks import task_names
+from .tasks import LEAN_TOLERANCE, task_names
 
 __all__ = ["roa", "sweep"]
 
@@ -65,7 +65,7 @@ def _overrides(sets, duration) -> dict:
 
 
 def _grid(spec: str | None, what: str):
-    from .study import parse_grid
+    from .studies.grids import parse_grid
 
     if spec is None:
         return None
@@ -136,7 +136,7 @@ def _print_table(title: str, summary: dict) -> None:
 @click.option("--y0", "y0_spec", metavar="LO:HI:N", help="tracking: grid of start y [m]")
 @click.option("--alpha0", "alpha0_spec", metavar="LO:HI:N|A,B,..",
               help="tracking: start headings [rad] (default -pi,-pi/2,0,pi/2)")
-@click.option("--tol", type=float, default=0.02, show_default=True,
+@click.option("--tol", type=float, default=LEAN_TOLERANCE, show_default=True,
               help="balance: convergence tolerance on |beta(T) - pi/2| [rad]")
 @_stop_option
 @_common
@@ -149,7 +149,8 @@ def roa(task, beta0_offset, beta_dot0, alpha_dot0, x0_spec, y0_spec, alpha0_spec
     the steady-turn rate, compared with the domain D of Prop. 1 (sigma < pi/2).
     position|line|route: success over the start position (x0, y0) and heading alpha0.
     """
-    from . import study
+    from .studies import figures, grids
+    from .studies.roa import roa_balance, roa_tracking
 
     ov = _overrides(sets, None)
     if not (tol > 0 and tol < 3.2):
@@ -169,8 +170,8 @@ def roa(task, beta0_offset, beta_dot0, alpha_dot0, x0_spec, y0_spec, alpha0_spec
                                    ("beta_dot0", _grid(beta_dot0, "--beta-dot0")),
                                    ("alpha_dot0", _grid(alpha_dot0, "--alpha-dot0")))
                  if g is not None}
-        res = _run_study(study.roa_balance, controller, tol=tol, **grids, **kw)
-        fig = study.roa_balance_figure
+        res = _run_study(roa_balance, controller, tol=tol, **grids, **kw)
+        fig = figures.roa_balance_figure
     else:
         for name, v in (("--beta0-offset", beta0_offset), ("--beta-dot0", beta_dot0),
                         ("--alpha-dot0", alpha_dot0)):
@@ -180,9 +181,9 @@ def roa(task, beta0_offset, beta_dot0, alpha_dot0, x0_spec, y0_spec, alpha0_spec
         grids = {k: g for k, g in (("x0", _grid(x0_spec, "--x0")),
                                    ("y0", _grid(y0_spec, "--y0")),
                                    ("alpha0", _grid(alpha0_spec, "--alpha0"))) if g is not None}
-        res = _run_study(study.roa_tracking, task, controller, **grids,
+        res = _run_study(roa_tracking, task, controller, **grids,
                          stop_at_goal=stop_at_goal, **kw)
-        fig = study.roa_tracking_figure
+        fig = figures.roa_tracking_figure
     if out is not None:
         _write(out, res, fig, f"roa_{task}")
     if as_json:
@@ -201,7 +202,7 @@ def roa(task, beta0_offset, beta_dot0, alpha_dot0, x0_spec, y0_spec, alpha0_spec
 @click.option("--vary", multiple=True, metavar="KEY=LO:HI",
               help="uniform start range of a state key (x0 ... gamma_dot0); replaces the "
                    "task's default ranges")
-@click.option("--tol", type=float, default=0.02, show_default=True,
+@click.option("--tol", type=float, default=LEAN_TOLERANCE, show_default=True,
               help="balance: convergence tolerance on |beta(T) - pi/2| [rad]")
 @_stop_option
 @_common
@@ -213,7 +214,8 @@ def sweep(task, params, runs, vary, tol, stop_at_goal, controller, duration, set
     ranges, default per task). Without --param: a Monte Carlo estimate at the scenario's
     gains.
     """
-    from . import study
+    from .studies import figures, grids
+    from .studies.sweep import sweep as run_sweep
 
     ov = _overrides(sets, None)
     if duration is not None and not (0 < duration < float("inf")):
@@ -225,24 +227,24 @@ def sweep(task, params, runs, vary, tol, stop_at_goal, controller, duration, set
     grid: dict = {}
     try:
         for item in params:
-            k, spec = study.parse_assignment(item, "--param")
+            k, spec = grids.parse_assignment(item, "--param")
             if k in grid:
                 raise ValueError(f"--param {k} given twice")
-            grid[k] = study.parse_grid(spec, f"--param {k}")
+            grid[k] = grids.parse_grid(spec, f"--param {k}")
         vr: dict | None = None
         if vary:
             vr = {}
             for item in vary:
-                k, spec = study.parse_assignment(item, "--vary")
-                vr[k] = study.parse_interval(spec, f"--vary {k}")
+                k, spec = grids.parse_assignment(item, "--vary")
+                vr[k] = grids.parse_interval(spec, f"--vary {k}")
     except ValueError as e:
         raise InputError(str(e)) from None
-    res = _run_study(study.sweep, task, controller, grid, runs_per_point=runs, vary=vr,
+    res = _run_study(run_sweep, task, controller, grid, runs_per_point=runs, vary=vr,
                      duration=duration, tol=tol, overrides=ov, seed=seed, dask=dask_address,
                      chunk_size=chunk_size, progress=_progress_flag(progress),
                      stop_at_goal=stop_at_goal)
     if out is not None:
-        _write(out, res, study.sweep_figure, f"sweep_{task}")
+        _write(out, res, figures.sweep_figure, f"sweep_{task}")
     if as_json:
         s = dict(res["summary"])
         s["grid"] = _grid_rows(res)
