@@ -28,6 +28,7 @@ import numpy as np
 from ._jit import kernel, where
 
 __all__ = [
+    "sat_k",
     "sincos_k", "sin_k", "cos_k", "exp_k", "expm1_k", "log_k", "tanh_k", "atan_k",
     "atan2_k", "acos_k", "hypot_k",
 ]
@@ -48,6 +49,12 @@ _S1, _S2, _S3 = -1.66666666666666324348e-01, 8.33333333332248946124e-03, -1.9841
 _S4, _S5, _S6 = 2.75573137070700676789e-06, -2.50507602534068634195e-08, 1.58969099521155010221e-10
 _C1, _C2, _C3 = 4.16666666666666019037e-02, -1.38888888888741095749e-03, 2.48015872894767294178e-05
 _C4, _C5, _C6 = -2.75573143513906633035e-07, 2.08757232129817482790e-09, -1.13596475577881948265e-11
+
+
+@kernel
+def sat_k(x, lim):
+    """x limited to [-lim, lim] (lim may be inf: then x exactly). Only comparisons: exact."""
+    return np.minimum(np.maximum(x, -lim), lim)
 
 
 @kernel

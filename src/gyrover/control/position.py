@@ -41,7 +41,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from .._jit import kernel, where
-from ..elementary import atan_k, cos_k, hypot_k, sin_k, sincos_k
+from ..elementary import atan_k, cos_k, hypot_k, sat_k, sin_k, sincos_k
 from ..elementary import tanh_k as _tanh
 from ..layout import field_index
 from ..model import SA, SB, SBD, SX, SY, UA, UG, reduced_coefficients_k
@@ -97,12 +97,6 @@ def tanh_k(x, k6):
 def uanh_k(x, k7):
     """``Uanh`` of eq. (31): 1 / (1 + exp(-k7 x)), computed as (1 + tanh(k7 x/2)) / 2."""
     return 0.5 * (1.0 + _tanh(0.5 * k7 * x))
-
-
-@kernel
-def sat_k(x, lim):
-    """x limited to [-lim, lim]."""
-    return np.minimum(np.maximum(x, -lim), lim)
 
 
 @kernel

@@ -36,7 +36,7 @@ import numpy as np
 
 from .._jit import kernel, where
 from .._rng import normal_k
-from ..elementary import acos_k, cos_k, exp_k, sin_k
+from ..elementary import acos_k, cos_k, exp_k, sat_k, sin_k
 from ..model import (
     SA,
     SAD,
@@ -162,12 +162,6 @@ T_EPS = 1e-9
 
 
 # ---------------------------------------------------------------------- primitives
-@kernel
-def sat_k(x, lim):
-    """x limited to [-lim, lim] (lim may be inf: then x exactly)."""
-    return np.minimum(np.maximum(x, -lim), lim)
-
-
 @kernel
 def smooth_sign_k(x, eps):
     """sgn(x) smoothed: ``x / sqrt(x^2 + eps^2)`` (odd, slope 1/eps at 0, -> +-1).

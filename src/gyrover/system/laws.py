@@ -24,7 +24,8 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from .._jit import kernel, where
 from ..control.base import Controller
-from ..control.position import lean_steering_k, sat_k, steady_lean_k
+from ..control.position import lean_steering_k, steady_lean_k
+from ..elementary import sat_k
 from ..layout import field_index
 from ..model import SAD, SB, SBD, SGD, SX, UA, UG
 from ..params import P_R
