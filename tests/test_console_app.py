@@ -98,7 +98,7 @@ def test_without_the_token_everything_is_401(server):
         st, _h, body = raw_get(server, path)
         assert st == 401, path
         assert b"token" in body
-    st, _h, _ = raw_get(server, "/api/runs", {"Cookie": "gyrover_console=forged"})
+    st, _h, _ = raw_get(server, "/api/runs", {"Cookie": "gyrover_session=forged"})
     assert st == 401
 
 
@@ -115,14 +115,14 @@ def test_host_and_origin_are_checked(server):
     cookie = session(server)
     port = server.netloc.split(":")[1]
     st, _h, _ = raw_get(server, "/", {"Host": f"attacker.example:{port}", "Cookie": cookie})
-    assert st == 400  # DNS rebinding: the server answers only to its own name
+    assert st == 421  # DNS rebinding: the server answers only to its own name
     with pytest.raises(InvalidStatus) as e:
         ws_connect(server, cookie, origin="http://attacker.example")
     assert e.value.response.status_code == 403  # no cross-site WebSocket
 
 
 def test_a_wrong_token_gets_401_and_no_command_is_accepted(server):
-    for cookie in (None, "gyrover_console=forged-session-id"):
+    for cookie in (None, "gyrover_session=forged-session-id"):
         with pytest.raises(InvalidStatus) as e:
             ws_connect(server, cookie)
         assert e.value.response.status_code == 401

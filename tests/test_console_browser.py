@@ -77,9 +77,9 @@ def fresh(pg, server):
 
 def test_open_with_the_token_gets_an_httponly_session_and_live_plots(page, server, tmp_path):
     assert page.url == server.base + "/"  # the token left the address bar
-    assert "gyrover_console" not in page.evaluate("document.cookie")  # HttpOnly
+    assert "gyrover_session" not in page.evaluate("document.cookie")  # HttpOnly
     cookies = page.context.cookies()
-    assert any(c["name"] == "gyrover_console" and c["httpOnly"] for c in cookies)
+    assert any(c["name"] == "gyrover_session" and c["httpOnly"] for c in cookies)
     for tid in ("mode-balance", "mode-goto", "mode-line", "mode-route", "estop", "lean-readout",
                 "wheel-rate-readout", "joystick-left", "joystick-right", "download-log", "map"):
         assert page.get_by_test_id(tid).is_visible(), tid

@@ -74,7 +74,7 @@ def test_console_drives_the_onboard_system(robot, browser, tmp_path):
     assert pg.goto(base + "/console/?token=wrong-token-0123456789").status == 401
     pg.goto(url)
     assert pg.url == base + "/console/"
-    assert any(c["name"] == "gyrover_console" and c["httpOnly"] for c in ctx.cookies())
+    assert any(c["name"] == "gyrover_session" and c["httpOnly"] for c in ctx.cookies())
     wait_for(lambda: readout(pg, "role-readout") == "driver", timeout=30)
     # the programs warm up before the run starts: a minute or more on a loaded machine
     wait_for(lambda: readout(pg, "t-readout") != "-", timeout=200)

@@ -130,6 +130,194 @@ def test_token_required(robot):
     assert anon.get("/api/status").status_code == 200
 
 
+def _netloc(robot):
+    return robot.url.split("://", 1)[1]
+
+
+def raw(robot, method, path, headers=None, body=b""):
+    """One HTTP request exactly as written (path not normalised, Host as given)."""
+    import http.client
+
+    c = http.client.HTTPConnection(_netloc(robot), timeout=30)
+    c.putrequest(method, path, skip_host=True, skip_accept_encoding=True)
+    for k, v in {"Host": _netloc(robot), **(headers or {})}.items():
+        if v is not None:
+            c.putheader(k, v)
+    if body:
+        c.putheader("Content-Length", str(len(body)))
+    c.endheaders(body or None)
+    r = c.getresponse()
+    out = r.status, {k.lower(): v for k, v in r.getheaders()}, r.read()
+    c.close()
+    return out
+
+
+def handshake(robot, path, headers):
+    """A raw WebSocket opening handshake: the HTTP status of the answer (101: accepted)."""
+    host, port = _netloc(robot).split(":")
+    h = {"Host": _netloc(robot), "Upgrade": "websocket", "Connection": "Upgrade",
+         "Sec-WebSocket-Key": "dGhlIHNhbXBsZSBub25jZQ==", "Sec-WebSocket-Version": "13",
+         **headers}
+    req = f"GET {path} HTTP/1.1\r\n" + "".join(f"{k}: {v}\r\n" for k, v in h.items()
+                                               if v is not None) + "\r\n"
+    with socket.create_connection((host, int(port)), timeout=30) as s:
+        s.sendall(req.encode())
+        data = b""
+        while b"\r\n\r\n" not in data:
+            chunk = s.recv(4096)
+            if not chunk:
+                break
+            data += chunk
+    return int(data.split(b" ", 2)[1])
+
+
+BEARER = {"Authorization": f"Bearer {TOKEN}"}
+
+
+def own_origin(robot):
+    return robot.url  # http://127.0.0.1:PORT
+
+
+def test_host_header_is_checked_on_every_route_and_the_websocket(robot):
+    port = _netloc(robot).split(":")[1]
+    ok = {**BEARER, "Origin": own_origin(robot)}
+    for host in (f"attacker.example:{port}", "127.0.0.1:1", "attacker.example", ""):
+        for path in ("/api/health", "/api/status", "/api/params", "/console/",
+                     "/console/api/runs", "/console/static/console.js"):
+            st, _h, body = raw(robot, "GET", path, {**BEARER, "Host": host})
+            assert st == 421, (host, path, st)  # DNS rebinding gets nothing
+            assert b"Host" in body
+        for path in ("/ws", "/console/ws"):
+            assert handshake(robot, path, {**ok, "Host": host}) == 421, (host, path)
+    for host in (f"localhost:{port}", f"127.0.0.1:{port}"):  # its own names
+        assert raw(robot, "GET", "/api/status", {**BEARER, "Host": host})[0] == 200
+
+
+def test_origin_is_checked_on_the_websocket_and_state_changing_requests(robot):
+    before = robot.status()["counters"]["accepted"]
+    # a missing Origin on the WebSocket is refused too (browsers always send one)
+    for origin in ("http://attacker.example", f"https://{_netloc(robot)}",
+                   f"http://{_netloc(robot)}.attacker.example", "null", None):
+        for path in ("/ws", "/console/ws"):
+            assert handshake(robot, path, {**BEARER, "Origin": origin}) == 403, (path, origin)
+    cmd = json.dumps({"type": "mode", "mode": "safe_stop", "seq": 10**9}).encode()
+    st, _h, _b = raw(robot, "POST", "/api/command",
+                     {**BEARER, "Origin": "http://attacker.example"}, cmd)
+    assert st == 403
+    sid = _session(robot)  # a browser's cookie without its Origin: refused
+    st, _h, _b = raw(robot, "POST", "/api/command", {"Cookie": f"gyrover_session={sid}"}, cmd)
+    assert st == 403
+    assert robot.status()["counters"]["accepted"] == before
+    assert robot.status()["status"]["mode"] == "balance"
+    assert handshake(robot, "/ws", {**BEARER, "Origin": own_origin(robot)}) == 101
+
+
+def _session(robot, path="/console/"):
+    st, h, _b = raw(robot, "GET", f"{path}?token={TOKEN}")
+    assert st == 303 and h["location"] == path, (st, h)
+    cookie = h["set-cookie"]
+    assert cookie.startswith("gyrover_session=")
+    return cookie.split(";")[0].split("=", 1)[1]
+
+
+def test_the_token_is_exchanged_for_a_random_server_side_session(robot):
+    st, h, _b = raw(robot, "GET", f"/console/?token={TOKEN}&x=1")
+    assert st == 303 and h["location"] == "/console/?x=1"  # the token leaves the address
+    flags = [f.strip().lower() for f in h["set-cookie"].split(";")]
+    assert "httponly" in flags and "samesite=strict" in flags and "path=/" in flags
+    sids = {_session(robot), _session(robot, "/"), h["set-cookie"].split(";")[0].split("=")[1]}
+    r = httpx.post(robot.url + "/api/session", json={"token": TOKEN}, timeout=10)
+    assert r.status_code == 200
+    sids.add(r.cookies["gyrover_session"])
+    assert len(sids) == 4 and TOKEN not in sids and all(len(s) >= 40 for s in sids)
+    for sid in sids:  # each one works on the API and the console
+        for path in ("/api/status", "/console/api/runs"):
+            assert raw(robot, "GET", path, {"Cookie": f"gyrover_session={sid}"})[0] == 200
+    for forged in (TOKEN, "x" * 43, ""):  # the token itself is no session
+        assert raw(robot, "GET", "/api/status", {"Cookie": f"gyrover_session={forged}"})[0] \
+            == 401
+    assert httpx.post(robot.url + "/api/session", json={"token": "wrong-token-0123456789"},
+                      timeout=10).status_code == 401
+
+
+def test_a_wrong_or_missing_session_is_401_on_pages_downloads_and_the_websocket(robot):
+    before = robot.status()["counters"]["accepted"]
+    origin = own_origin(robot)
+    wrong = ({}, {"Cookie": "gyrover_session=forged-session-id-0123456789"},
+             {"Authorization": "Bearer wrong-token-0123456789"},
+             {"Cookie": f"gyrover_session={TOKEN}"})
+    for h in wrong:
+        for path in ("/api/status", "/api/params", "/api/params/describe", "/console/",
+                     "/console/static/console.js", "/console/api/runs",
+                     "/console/api/runs/run/log.mcap", "/console/api/runs/run/trajectory.csv"):
+            assert raw(robot, "GET", path, h)[0] == 401, (h, path)
+        cmd = json.dumps({"type": "mode", "mode": "safe_stop", "seq": 10**9}).encode()
+        assert raw(robot, "POST", "/api/command", {**h, "Origin": origin}, cmd)[0] == 401
+        for path in ("/ws", "/console/ws", f"/ws?token={TOKEN}"):
+            # refused before it is accepted, with a real HTTP 401 (not a 403 or a close)
+            assert handshake(robot, path, {**h, "Origin": origin}) == 401, (h, path)
+    assert raw(robot, "GET", "/console/?token=wrong-token-0123456789")[0] == 401
+    assert raw(robot, "GET", "/api/health")[0] == 200  # the one open route
+    assert robot.status()["counters"]["accepted"] == before  # no command got through
+    assert robot.status()["counters"]["unauthorized"] > 0
+    assert robot.status()["status"]["mode"] == "balance"
+
+
+def test_one_operator_drives_the_others_watch(robot):
+    from websockets.sync.client import connect
+
+    def ws():
+        return connect(f"ws://{_netloc(robot)}/ws", origin=own_origin(robot),
+                       additional_headers=BEARER, open_timeout=30, close_timeout=2)
+
+    def ask(conn, seq, **cmd):
+        conn.send(json.dumps({"seq": seq, **cmd}))
+        while True:  # telemetry comes in between
+            m = json.loads(conn.recv(timeout=10))
+            if m["type"] == "reply":
+                return m
+
+    with ws() as a:
+        # A drives once the HTTP client's lease (2 s after its last command) is over
+        t_end = time.monotonic() + 20
+        seq = 0
+        while True:
+            seq += 1
+            r = ask(a, seq, type="mode", mode="balance")
+            if r["ok"]:
+                break
+            assert "driving" in r["error"] and time.monotonic() < t_end, r
+            time.sleep(0.2)
+        r = robot.send(type="mode", mode="safe_stop")  # another operator, over HTTP
+        assert r.status_code == 400 and "another operator is driving" in r.json()["error"]
+        with ws() as b:
+            r = ask(b, 1, type="mode", mode="safe_stop")
+            assert not r["ok"] and "watching" in r["error"]
+            now = time.monotonic_ns()
+            assert ask(b, 2, type="heartbeat", station_ns=now, mono_ns=now)["ok"]  # may watch
+        assert robot.status()["status"]["mode"] == "balance"
+    # A has gone: the HTTP client drives again
+    robot.wait_for(lambda s: robot.send(type="mode", mode="balance").status_code == 200)
+
+
+def test_path_traversal_on_downloads_is_refused(robot, tmp_path):
+    # the console serves the runs beside the run directory (robot.d); this is outside
+    (tmp_path / "log.mcap").write_text("secret outside the runs")
+    (robot.d / "escape").symlink_to(tmp_path, target_is_directory=True)
+    for path in ("/console/api/runs/../../../../etc/passwd",
+                 "/console/api/runs/..%2F..%2F..%2Fetc%2Fpasswd/log.mcap",
+                 "/console/api/runs/%2e%2e/log.mcap", "/console/api/runs/escape/log.mcap",
+                 "/console/api/runs/run/csv/..%2F..%2Fconfig.csv",
+                 "/console/api/runs/run%00/log.mcap", "/console/static/../app.py",
+                 "/console/static/%2e%2e/app.py", "/console/static/..%2f..%2fcomm_server.py",
+                 "/../etc/passwd", "/console/../../etc/passwd", "/%2e%2e/%2e%2e/etc/passwd"):
+        st, _h, body = raw(robot, "GET", path, BEARER)
+        assert st in (400, 404), (path, st)
+        assert b"secret" not in body and b"root:" not in body and b"import" not in body
+    st, _h, body = raw(robot, "GET", "/console/api/runs", BEARER)
+    assert st == 200 and "escape" not in body.decode()
+
+
 def test_params_get_describe_set(robot):
     v = robot.http.get("/api/params").json()
     assert v["ok"] and v["data"]["law"] == "balance/improved"

@@ -21,7 +21,7 @@ from pathlib import Path
 import click
 
 from .cli import InputError, cli
-from .system.console.security import new_token
+from .system.security import new_token
 
 __all__ = ["console", "serve"]
 

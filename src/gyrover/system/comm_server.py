@@ -2,13 +2,20 @@
 reach it (HTTP + one WebSocket, Starlette on uvicorn, 127.0.0.1 by default), and the relay
 of the tripod camera's fixes to the robot.
 
-Security: every request needs the run's access token (``Authorization: Bearer TOKEN``,
-the ``gyrover_session`` cookie that ``POST /api/session`` sets from it, or ``?token=`` on
-the WebSocket); a wrong or missing token gets 401 and nothing is forwarded. Supervising
-commands are rate limited per client (token bucket, ``rate_limit`` per second), must carry
-an increasing ``seq`` per client (a replay is rejected) and, once the clock offset is
-known from heartbeats, a station time ``mono_ns`` less than :data:`STALE_S` old. Every
-rejection is answered, counted and published as an event.
+Security (:mod:`gyrover.system.security`, one :class:`~gyrover.system.security.Guard`
+around the whole app, the console's routes included): the Host header must be this
+server's (else 421), the Origin of a WebSocket and of a state-changing request too (else
+403); the run's access token is exchanged once (``GET PATH?token=``, or ``POST
+/api/session``) for a random server-side session id in an HttpOnly, SameSite=Strict
+cookie; every route but ``/api/health`` needs that session or ``Authorization: Bearer
+TOKEN`` (scripts), else 401, the WebSocket handshake included. One operator drives at a
+time (:class:`~gyrover.system.security.Operators`): a WebSocket while it is connected, an
+HTTP client for 2 s after its last driving command; the others may read and send
+heartbeats. Supervising commands are rate limited per client (token bucket,
+``rate_limit`` per second), must carry an increasing ``seq`` per client (a replay is
+rejected) and, once the clock offset is known from heartbeats, a station time
+``mono_ns`` less than :data:`STALE_S` old. Every rejection is answered, counted and
+published as an event.
 
 Seam for the operator console (issue 13): :func:`create_app` ``(bridge, routes=[...])``
 builds the Starlette app; :class:`Bridge` is the bus side (``await bridge.command(msg)``,
@@ -24,9 +31,7 @@ WebSocket ``/ws`` messages (JSON text): client -> server: a supervising command
 from __future__ import annotations
 
 import asyncio
-import hmac
 import json
-import secrets
 import sys
 import threading
 import time
@@ -43,11 +48,15 @@ from starlette.websockets import WebSocket, WebSocketDisconnect
 from . import messages as M
 from .config import RunConfig, load_config
 from .runtime import Program
+from .security import COOKIE, Guard, Operators, Sessions, new_token
 
-__all__ = ["Bridge", "create_app", "main", "STALE_S", "COOKIE"]
+__all__ = ["Bridge", "create_app", "main", "STALE_S", "COOKIE", "PUBLIC"]
 
 STALE_S = 1.0
-COOKIE = "gyrover_session"
+#: the routes that need no session (still Host- and Origin-checked)
+PUBLIC = (("GET", "/api/health"), ("POST", "/api/session"))
+#: commands that only read or keep the link: anyone with a session may send them
+_READ_ONLY = (M.Heartbeat, M.ParamsGet, M.ParamsDescribe)
 TELEMETRY_HZ = 50.0
 _JSON = msgspec.json.Encoder()
 
@@ -78,7 +87,9 @@ class Bridge:
                              "camera": None}
         self.counters = {"accepted": 0, "rejected": 0, "unauthorized": 0, "rate_limited": 0,
                          "replayed": 0, "stale": 0, "malformed": 0, "fault_refused": 0,
+                         "not_driver": 0, "forbidden": 0, "misdirected": 0,
                          "camera_relayed": 0}
+        self.operators = Operators()
         self.clients: dict[str, dict] = {}
         self.offsets: deque = deque(maxlen=20)
         self.queues: set[asyncio.Queue] = set()
@@ -123,8 +134,11 @@ class Bridge:
         self.prog.event("command_rejected", {"reason": what, "error": error})
         return M.Reply(id=cid, ok=False, error=error)
 
-    async def submit(self, client: str, data: bytes | str) -> M.Reply:
-        """Check a station message (schema, rate, sequence, age) and forward it."""
+    async def submit(self, client: str, data: bytes | str, drives=None) -> M.Reply:
+        """Check a station message (schema, rate, driver, sequence, age) and forward it.
+
+        ``drives``: a callable that says whether this client may drive now (one operator
+        at a time); None when the caller has checked that itself (the console)."""
         st = self.clients.setdefault(client, {"seq": 0, "bucket": _Bucket(self.cfg.rate_limit)})
         if not st["bucket"].take():
             return self._reject("rate_limited", "rate limit exceeded")
@@ -134,6 +148,9 @@ class Bridge:
             return self._reject("malformed", f"malformed command: {e}")
         if isinstance(msg, M.Fault) and not self.cfg.allow_faults:
             return self._reject("fault_refused", "fault injection is off", msg.id)
+        if drives is not None and not isinstance(msg, _READ_ONLY) and not drives():
+            return self._reject("not_driver", "watching only: another operator is driving",
+                                msg.id)
         if msg.seq <= st["seq"]:
             return self._reject("replayed", f"seq {msg.seq} not after {st['seq']} (replayed "
                                 "or out of order)", msg.id)
@@ -192,29 +209,20 @@ class Bridge:
                 q.put_nowait(d)
 
 
-def _authorized(token: str, headers, cookies, query) -> bool:
-    cand = ""
-    auth = headers.get("authorization", "")
-    if auth.lower().startswith("bearer "):
-        cand = auth[7:].strip()
-    cand = cand or cookies.get(COOKIE, "") or query.get("token", "")
-    return bool(token) and hmac.compare_digest(cand.encode(), token.encode())
+def create_app(bridge: Bridge, routes: list | None = None) -> Guard:
+    """The app: the supervising API (below) plus ``routes`` (the console's), all behind one
+    :class:`~gyrover.system.security.Guard`.
 
-
-def create_app(bridge: Bridge, routes: list | None = None) -> Starlette:
-    """The Starlette app: the supervising API (below) plus ``routes`` (the console's).
-
-    ``GET /api/health`` (no token), ``POST /api/session`` ({"token"} -> HttpOnly cookie),
-    ``GET /api/status``, ``POST /api/command`` (one supervising command, JSON; the reply),
-    ``GET /api/params``, ``GET /api/params/describe``, ``WS /ws``.
+    ``GET /api/health`` (no session), ``POST /api/session`` ({"token"} -> HttpOnly session
+    cookie, no session needed), ``GET /api/status``, ``POST /api/command`` (one supervising
+    command, JSON; the reply), ``GET /api/params``, ``GET /api/params/describe``, ``WS /ws``.
+    A run without a token (``cfg.token`` empty) gets a random one nobody knows: locked.
     """
-    token = bridge.cfg.token
+    sessions = Sessions(bridge.cfg.token or new_token())
+    counter = {401: "unauthorized", 403: "forbidden", 421: "misdirected"}
 
-    def guard(request: Request) -> JSONResponse | None:
-        if not _authorized(token, request.headers, request.cookies, request.query_params):
-            bridge.counters["unauthorized"] += 1
-            return JSONResponse({"error": "unauthorized"}, status_code=401)
-        return None
+    def denied(status: int) -> None:
+        bridge.counters[counter.get(status, "forbidden")] += 1
 
     async def health(request: Request) -> JSONResponse:
         return JSONResponse({"ok": True})
@@ -224,29 +232,29 @@ def create_app(bridge: Bridge, routes: list | None = None) -> Starlette:
             body = await request.json()
         except ValueError:
             body = {}
-        given = str(body.get("token", "")) if isinstance(body, dict) else ""
-        if not (token and hmac.compare_digest(given.encode(), token.encode())):
-            bridge.counters["unauthorized"] += 1
+        given = body.get("token") if isinstance(body, dict) else None
+        if not sessions.check_token(given if isinstance(given, str) else None):
+            denied(401)
             return JSONResponse({"error": "unauthorized"}, status_code=401)
         r = JSONResponse({"ok": True})
-        r.set_cookie(COOKIE, token, httponly=True, samesite="strict")
+        r.set_cookie(COOKIE, sessions.issue(), httponly=True, samesite="strict", path="/")
         return r
 
     async def status(request: Request) -> JSONResponse:
-        return guard(request) or JSONResponse(json.loads(_JSON.encode(bridge.telemetry_dict())))
+        return JSONResponse(json.loads(_JSON.encode(bridge.telemetry_dict())))
 
-    def client_of(request) -> str:
-        return request.headers.get("x-gyrover-client", "") or "http"
+    def client_of(request) -> tuple[str, str]:
+        # the operator (session or bearer) and the client name it chose (its seq space)
+        name = request.headers.get("x-gyrover-client", "") or "http"
+        return request.scope["state"]["operator"], name
 
     async def command(request: Request) -> JSONResponse:
-        if (g := guard(request)) is not None:
-            return g
-        r = await bridge.submit(client_of(request), await request.body())
+        op, name = client_of(request)
+        r = await bridge.submit(f"http:{op}:{name}", await request.body(),
+                                drives=lambda: bridge.operators.lease((op, name)))
         return JSONResponse(msgspec.to_builtins(r), status_code=200 if r.ok else 400)
 
     async def params(request: Request, kind: str) -> JSONResponse:
-        if (g := guard(request)) is not None:
-            return g
         st = bridge.clients.setdefault("params", {"seq": 0,
                                                    "bucket": _Bucket(bridge.cfg.rate_limit)})
         body = json.dumps({"type": kind, "seq": st["seq"] + 1})
@@ -260,14 +268,10 @@ def create_app(bridge: Bridge, routes: list | None = None) -> Starlette:
         return await params(request, "params_describe")
 
     async def ws(websocket: WebSocket) -> None:
-        if not _authorized(token, websocket.headers, websocket.cookies,
-                           websocket.query_params):
-            bridge.counters["unauthorized"] += 1
-            await websocket.close(code=4401)
-            return
-        await websocket.accept()
+        await websocket.accept()  # the Guard has checked Host, Origin and the session
+        cid = bridge.operators.join(websocket)
         q = bridge.telemetry()
-        client = f"ws{id(websocket)}"
+        client = f"ws{cid}"
 
         async def sender() -> None:
             while True:
@@ -278,19 +282,23 @@ def create_app(bridge: Bridge, routes: list | None = None) -> Starlette:
         try:
             while True:
                 data = await websocket.receive_text()
-                r = await bridge.submit(client, data)
+                # it drives if it does, or takes over when nobody does
+                r = await bridge.submit(client, data, drives=lambda: bridge.operators.take(cid))
                 await websocket.send_text(_JSON.encode(r).decode())
         except WebSocketDisconnect:
             pass
         finally:
             task.cancel()
             bridge.queues.discard(q)
+            bridge.operators.leave(cid)
 
     base = [Route("/api/health", health), Route("/api/session", session, methods=["POST"]),
             Route("/api/status", status), Route("/api/command", command, methods=["POST"]),
             Route("/api/params", params_get), Route("/api/params/describe", params_describe),
             WebSocketRoute("/ws", ws)]
-    return Starlette(routes=base + list(routes or []))
+    app = Starlette(routes=base + list(routes or []))
+    return Guard(app, sessions=sessions, host=bridge.cfg.host, tls=False, public=PUBLIC,
+                 on_deny=denied)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -301,7 +309,7 @@ def main(argv: list[str] | None = None) -> int:
     bridge = Bridge(prog, cfg)
     from .console.robot_backend import console_routes  # the operator console (issue 13)
 
-    app = create_app(bridge, routes=console_routes(bridge, cfg))
+    app = create_app(bridge, routes=console_routes(bridge, cfg))  # one Guard for both
     if cfg.host not in ("127.0.0.1", "localhost", "::1"):
         prog.event("refused", {"host": cfg.host, "why": "only loopback without TLS"})
         prog.close()
@@ -337,10 +345,6 @@ def main(argv: list[str] | None = None) -> int:
     prog.stats.update(counters=bridge.counters)
     prog.close()
     return 0
-
-
-def new_token() -> str:
-    return secrets.token_urlsafe(24)
 
 
 if __name__ == "__main__":  # pragma: no cover

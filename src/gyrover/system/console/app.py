@@ -5,10 +5,11 @@
 :mod:`gyrover.cli_console`) or be mounted in the communication server of the
 on-board system.
 
-Routes (all behind :class:`Guard`: Host, Origin, session):
+Routes (all behind :class:`gyrover.system.security.Guard`: Host, Origin, session; the
+Guard also exchanges ``GET /?token=T`` for the session cookie; mounted in the
+communication server, that server's one Guard covers the console too):
 
 =================================  =====================================================
-``GET /?token=T``                  exchange the token for a session cookie, redirect
 ``GET /``                          the page
 ``GET /static/...``                its scripts (three.js vendored, works offline)
 ``WS /ws``                         telemetry out (about 50 Hz, latest only), commands in
@@ -28,15 +29,12 @@ import json
 import re
 import time
 from pathlib import Path
-from urllib.parse import parse_qs
 
 from starlette.applications import Starlette
-from starlette.datastructures import Headers
 from starlette.requests import Request
 from starlette.responses import (
     HTMLResponse,
     PlainTextResponse,
-    RedirectResponse,
     Response,
     StreamingResponse,
 )
@@ -44,11 +42,11 @@ from starlette.routing import Mount, Route, WebSocketRoute
 from starlette.staticfiles import StaticFiles
 from starlette.websockets import WebSocket, WebSocketDisconnect
 
+from ..security import Guard, Operators, Sessions
 from .backend import ConsoleBackend
 from .commands import CommandError, Drive, Heartbeat, TakeControl, parse_command
-from .security import COOKIE, Sessions, host_names
 
-__all__ = ["create_console_app", "Guard", "Operators", "TELEMETRY_HZ"]
+__all__ = ["create_console_app", "TELEMETRY_HZ"]
 
 STATIC = Path(__file__).parent / "static"
 TELEMETRY_HZ = 50.0
@@ -62,88 +60,10 @@ def _dumps(obj) -> str:
     return json.dumps(obj, allow_nan=False, separators=(",", ":"))
 
 
-class Guard:
-    """ASGI middleware: Host check, Origin check, session check, for HTTP and WebSocket.
-
-    The Host header must be one of ``names`` with the port the server listens on (from
-    the ASGI scope, so that the check holds when the port was chosen by the OS). The one
-    request let through without a session is ``GET /`` (of the console's mount point)
-    with a ``token`` query parameter: the page route checks it and exchanges it for the
-    cookie.
-    """
-
-    def __init__(self, app, sessions: Sessions, names: frozenset[str], scheme: str):
-        self.app, self.sessions, self.names, self.scheme = app, sessions, names, scheme
-
-    def authed(self, headers: Headers) -> bool:
-        auth = headers.get("authorization", "")
-        if auth.startswith("Bearer ") and self.sessions.check_token(auth[7:].strip()):
-            return True
-        cookies = {}
-        for part in headers.get("cookie", "").split(";"):
-            k, _, v = part.strip().partition("=")
-            cookies[k] = v
-        return self.sessions.valid(cookies.get(COOKIE))
-
-    async def __call__(self, scope, receive, send):
-        if scope["type"] not in ("http", "websocket"):
-            return await self.app(scope, receive, send)
-        headers = Headers(scope=scope)
-        ws = scope["type"] == "websocket"
-        server = scope.get("server") or ("", 0)
-        hosts = {f"{h}:{server[1]}" for h in self.names}
-        origins = {f"{self.scheme}://{h}" for h in hosts}
-        path = scope["path"][len(scope.get("root_path", "")):] or "/"
-        deny = None
-        if headers.get("host") not in hosts:
-            deny = (400, "bad Host header")
-        elif (ws or scope.get("method") not in ("GET", "HEAD")) and \
-                headers.get("origin") not in origins:
-            deny = (403, "cross-origin request refused")
-        elif not self.authed(headers):
-            q = parse_qs(scope.get("query_string", b"").decode(errors="replace"))
-            if not (path == "/" and not ws and "token" in q):
-                deny = (401, "a valid access token is needed (open the URL printed at start)")
-        if deny is None:
-            return await self.app(scope, receive, send)
-        resp = PlainTextResponse(deny[1] + "\n", status_code=deny[0])
-        if ws:
-            await WebSocket(scope, receive, send).send_denial_response(resp)
-        else:
-            await resp(scope, receive, send)
-
-
 async def _call(fn, *args):
     """Call a backend method that may be a coroutine function."""
     r = fn(*args)
     return await r if inspect.isawaitable(r) else r
-
-
-class Operators:
-    """Who is connected and who drives: one driving operator at a time, the others watch."""
-
-    def __init__(self):
-        self.driver: int | None = None
-        self.conns: dict[int, WebSocket] = {}
-        self._n = 0
-
-    def join(self, ws: WebSocket) -> int:
-        self._n += 1
-        self.conns[self._n] = ws
-        if self.driver is None:
-            self.driver = self._n
-        return self._n
-
-    def leave(self, cid: int) -> bool:
-        """Forget ``cid``; True if it was driving."""
-        self.conns.pop(cid, None)
-        if self.driver == cid:
-            self.driver = None
-            return True
-        return False
-
-    def role(self, cid: int) -> str:
-        return "driver" if self.driver == cid else "watcher"
 
 
 class LogError(ValueError):
@@ -173,42 +93,37 @@ def export_file(log: Path, file: str) -> str | None:
         return (Path(d) / file).read_text() if file in names else None
 
 
-def create_console_app(backend: ConsoleBackend, *, token: str, host: str = "127.0.0.1",
-                       tls: bool = False, runs_root: Path | None = None,
-                       max_msgs_per_s: float = 200.0) -> Starlette:
-    """The console as a Starlette app.
+def create_console_app(backend: ConsoleBackend, *, token: str | None = None,
+                       host: str = "127.0.0.1", tls: bool = False,
+                       runs_root: Path | None = None, max_msgs_per_s: float = 200.0,
+                       operators: Operators | None = None):
+    """The console as an ASGI app.
 
     Parameters
     ----------
     backend : ConsoleBackend
         The robot: telemetry source, command sink.
-    token : str
-        This start's access token.
+    token : str, optional
+        This start's access token: the app comes behind its own
+        :class:`~gyrover.system.security.Guard`. None: the bare Starlette app, for a server
+        that puts its one Guard around everything (the communication server).
     host : str
         The address the server listens on (the Host and Origin checks take the port from
         the listening socket).
     tls : bool
         Served over HTTPS (then the cookie is ``Secure``).
+    operators : Operators, optional
+        Who drives, shared with the server's other routes (default: the console's own).
     runs_root : Path, optional
         The directory of the runs (default: the parent of ``backend.run_dir``); nothing
         outside it is ever served.
     max_msgs_per_s : float
         Rate limit of commands per connection (beyond: an error reply, nothing applied).
     """
-    sessions = Sessions(token)
-    names = host_names(host)
     root = Path(runs_root if runs_root is not None else Path(backend.run_dir).parent).resolve()
-    ops = Operators()
+    ops = operators if operators is not None else Operators()
 
     async def page(request: Request) -> Response:
-        tok = request.query_params.get("token")
-        if tok is not None:
-            if not sessions.check_token(tok):
-                return PlainTextResponse("wrong access token\n", status_code=401)
-            r = RedirectResponse(request.scope.get("root_path", "") + "/", status_code=303)
-            r.set_cookie(COOKIE, sessions.issue(), httponly=True, samesite="strict",
-                         secure=tls, path="/")
-            return r
         html = (STATIC / "index.html").read_text()
         return HTMLResponse(html, headers={
             "Cache-Control": "no-store",
@@ -370,9 +285,8 @@ def create_console_app(backend: ConsoleBackend, *, token: str, host: str = "127.
                         mid = mid if isinstance(mid, int) else None
                     cmd = parse_command(obj)
                     if isinstance(cmd, TakeControl):
-                        if ops.driver not in (None, cid):
+                        if not ops.take(cid):
                             raise CommandError("another operator is driving")
-                        ops.driver = cid
                         reply = {"role": "driver"}
                     elif ops.role(cid) != "driver" and not isinstance(cmd, _WATCHER_OK):
                         raise CommandError("watching only: another operator is driving")
@@ -409,5 +323,6 @@ def create_console_app(backend: ConsoleBackend, *, token: str, host: str = "127.
         Mount("/static", StaticFiles(directory=STATIC, follow_symlink=False), name="static"),
     ]
     app = Starlette(routes=routes)
-    app.add_middleware(Guard, sessions=sessions, names=names, scheme="https" if tls else "http")
-    return app
+    if token is None:
+        return app
+    return Guard(app, sessions=Sessions(token), host=host, tls=tls)

@@ -177,13 +177,15 @@ class BridgeBackend:
 def console_routes(bridge, cfg) -> list:
     """The console, mounted at ``/console`` in the communication server's app.
 
-    The console asks for the run's token (``cfg.token``) once, then uses its own session
-    cookie; it serves the runs in the run directory's parent.
+    The communication server's one Guard covers it (the token exchange at
+    ``/console/?token=``, the session, Host, Origin); its operators are the server's (one
+    driver among the console's and the API's clients). It serves the runs in the run
+    directory's parent.
     """
     from starlette.routing import Mount
 
     from .app import create_console_app
 
     backend = BridgeBackend(bridge, Path(cfg.run_dir))
-    app = create_console_app(backend, token=cfg.token, host=cfg.host)
+    app = create_console_app(backend, host=cfg.host, operators=bridge.operators)
     return [Mount("/console", app=app)]
