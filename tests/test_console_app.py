@@ -246,3 +246,55 @@ def test_sigterm_stops_cleanly_with_a_closed_log_and_a_summary(tmp_path):
     info = json.loads((s.run_dir / "summary.json").read_text())
     assert info["run"] == s.run_dir.name and info["ended"] is None
     assert any(m.kind == "shutdown" for m in log_msgs(s.log, "event"))
+
+
+def test_a_60_s_manual_drive_leaves_commands_and_response_in_a_log_gyrover_log_exports(
+        tmp_path):
+    # issue 13's Done-when, on the stand-in robot at 10x real time: 60 s of robot time in
+    # about 6 s. The drive is what the page sends: both sticks' values repeated at 20 Hz.
+    import csv
+    import math
+    import subprocess
+    import sys
+
+    s = ConsoleProcess(tmp_path / "runs", "--time-scale", "10")
+    try:
+        with ws_connect(s, session(s)) as ws:
+            assert recv_type(ws, "hello")["role"] == "driver"
+            t0 = latest_telemetry(ws)["t"]
+            t = t0
+            while t - t0 < 60.0:  # left turn for 30 s, then right
+                ws.send(json.dumps({"type": "drive", "speed": 0.6,
+                                    "turn": 0.4 if t - t0 < 30.0 else -0.4}))
+                time.sleep(0.05)  # the page's 20 Hz repeat
+                t = latest_telemetry(ws)["t"]
+            ws.send(json.dumps({"type": "drive", "speed": 0.0, "turn": 0.0}))  # let go
+            wait_for(lambda: latest_telemetry(ws)["mode"] == "balance", timeout=10)
+    finally:
+        assert s.stop() == 0
+    out = tmp_path / "csv"
+    r = subprocess.run([sys.executable, "-m", "gyrover", "log", "export", str(s.log), "--out",
+                        str(out)], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    cmds = [row for row in csv.DictReader((out / "supervisor_command.csv").open())
+            if row["type"] == "joystick"]
+    held = [c for c in cmds if c["deadman"] == "True"]
+    # 20 Hz of wall time is 2 per robot second at 10x; under load fewer, never none
+    assert len(held) >= 60 and float(held[0]["speed"]) > 0.5
+    assert cmds[-1]["deadman"] == "False" and float(cmds[-1]["speed"]) == 0.0  # the let-go
+    with (out / "trajectory.csv").open() as f:
+        rows = [{k: float(v) for k, v in row.items()} for row in csv.DictReader(f)]
+    # the robot's response, in the same log: 60 s driven, left then right
+    first = int(held[0]["log_time_ns"])
+    truth = list(csv.DictReader((out / "sim_truth.csv").open()))
+    driven = [row for row in truth if int(row["log_time_ns"]) >= first]
+    t_a, t_b = float(driven[0]["t"]), float(driven[-1]["t"])
+    assert t_b - t_a >= 60.0
+    seg = [r for r in rows if t_a <= r["t"] <= t_b]
+    mid = min(seg, key=lambda r: abs(r["t"] - (t_a + 30.0)))
+    assert mid["alpha"] - seg[0]["alpha"] > 2.0 and seg[-1]["alpha"] - mid["alpha"] < -2.0
+    path = sum(math.hypot(b["x"] - a["x"], b["y"] - a["y"])
+               for a, b in zip(seg[:-1], seg[1:], strict=True))
+    assert path > 30.0  # 0.6 of the 1.5 m/s full stick for 60 s: about 54 m
+    manual = sum(row["kind"] == "velocity" for row in driven)  # the manual law's plant input
+    assert manual > 0.5 * len(driven), (manual, len(driven))

@@ -3,6 +3,13 @@ the real ``gyrover console`` process on 127.0.0.1.
 
 Without Chromium these tests fail when ``CI=true`` (and are skipped elsewhere). Set
 ``GYROVER_SCREENSHOTS=DIR`` to keep the screenshots they take.
+
+One server, one browser and one driving page serve the module (the tests that need their
+own context make it). The robot is a real-time process on a shared machine: under load its
+loop falls behind real time and the page's 20 Hz drive repeats pause (the dead-man then
+falls back to balance until the next one). So no test sleeps for a fixed time and expects
+the robot to have moved: each waits, with a generous deadline, for the robot's own time,
+its readouts or its log to show what it asserts.
 """
 
 import math
@@ -18,6 +25,8 @@ from gyrover.sim import COLUMNS
 from gyrover.system import messages as M
 
 CHROMIUM = "/usr/bin/chromium"
+#: deadlines: a page to load, the robot to do something (generous: a loaded machine)
+LOAD_S, ROBOT_S = 60.0, 90.0
 ARGS = ["--no-sandbox", "--headless", "--disable-gpu", "--disable-background-networking",
         "--disable-component-update", "--disable-sync", "--no-first-run"]
 
@@ -43,22 +52,33 @@ def server(tmp_path_factory):
     s.stop()
 
 
-@pytest.fixture
-def page(browser, server, tmp_path):
-    ctx = browser.new_context(viewport={"width": 1480, "height": 1000}, accept_downloads=True)
+@pytest.fixture(scope="module")
+def page(browser, server):
+    # touch too: a touch screen's page takes mouse, pen and touch alike
+    ctx = browser.new_context(viewport={"width": 1480, "height": 1000}, accept_downloads=True,
+                              has_touch=True)
     pg = ctx.new_page()
-    errors = []
-    pg.on("pageerror", lambda e: errors.append(str(e)))
+    pg.errors = []
+    pg.on("pageerror", lambda e: pg.errors.append(str(e)))
     pg.goto(server.url)
-    wait_for(lambda: readout(pg, "role-readout") == "driver", timeout=15)
+    wait_for(lambda: readout(pg, "role-readout") == "driver", timeout=LOAD_S)
     yield pg
+    ctx.close()
+
+
+@pytest.fixture(autouse=True)
+def _checks(request, server, tmp_path):
+    """After each test: the server is alive, the page threw nothing; screenshots kept."""
+    yield
     server.alive()
+    if "page" in request.fixturenames:
+        pg = request.getfixturevalue("page")
+        errors, pg.errors[:] = list(pg.errors), []
+        assert errors == []
     shots = os.environ.get("GYROVER_SCREENSHOTS")
     if shots:
         for p in tmp_path.glob("*.png"):
             shutil.copy(p, Path(shots) / p.name)
-    ctx.close()
-    assert errors == []
 
 
 def readout(pg, testid) -> str:
@@ -72,7 +92,21 @@ def number(pg, testid) -> float:
 def fresh(pg, server):
     """Back to a known start: reset, balance."""
     pg.get_by_test_id("reset").click()
-    wait_for(lambda: readout(pg, "mode-readout") == "balance" and number(pg, "t-readout") < 2)
+    wait_for(lambda: readout(pg, "mode-readout") == "balance" and number(pg, "t-readout") < 2,
+             timeout=ROBOT_S)
+
+
+def robot_time_passes(pg, dt):
+    """Wait until the robot's own clock (its t readout) has run ``dt`` seconds on."""
+    t0 = number(pg, "t-readout")
+    wait_for(lambda: number(pg, "t-readout") >= t0 + dt, timeout=ROBOT_S)
+
+
+def logged(server, topic, pred, n=1):
+    """Wait until the flight log holds ``n`` messages of ``topic`` that satisfy ``pred``
+    (the log is written in 100 ms chunks by the robot's thread); those messages."""
+    return wait_for(lambda: (lambda ms: ms if len(ms) >= n else None)(
+        [m for m in log_msgs(server.log, topic) if pred(m)]), timeout=ROBOT_S)
 
 
 def test_open_with_the_token_gets_an_httponly_session_and_live_plots(page, server, tmp_path):
@@ -84,9 +118,8 @@ def test_open_with_the_token_gets_an_httponly_session_and_live_plots(page, serve
                 "wheel-rate-readout", "joystick-left", "joystick-right", "download-log", "map"):
         assert page.get_by_test_id(tid).is_visible(), tid
     # frames are drawn (the >= 20 frames/s target is measured in benchmarks/console_fps.py)
-    wait_for(lambda: readout(page, "fps-readout") not in ("-", "0"), timeout=5)
-    t0 = number(page, "t-readout")
-    wait_for(lambda: number(page, "t-readout") > t0 + 0.2, timeout=3)  # telemetry is live
+    wait_for(lambda: readout(page, "fps-readout") not in ("-", "0"), timeout=LOAD_S)
+    robot_time_passes(page, 0.2)  # telemetry is live
     page.screenshot(path=tmp_path / "console-open.png")
 
 
@@ -102,19 +135,23 @@ def test_drive_with_a_joystick_changes_heading_and_position_in_readouts_and_log(
     page.mouse.move(cx, cy)
     page.mouse.down()
     page.mouse.move(cx, cy - 55, steps=6)  # push the speed stick forward
-    wait_for(lambda: readout(page, "mode-readout") == "manual", timeout=3)
-    time.sleep(2.0)
+    wait_for(lambda: readout(page, "mode-readout") == "manual", timeout=ROBOT_S)
+    robot_time_passes(page, 2.0)
     page.keyboard.down("KeyA")  # and turn left from the keyboard while the stick drives
-    time.sleep(1.5)
+
+    def moved():
+        a, x, y = (number(page, t) for t in ("heading-readout", "x-readout", "y-readout"))
+        return a - a0 > 0.5 and math.hypot(x - x0, y - y0) > 1.0  # turned left, and drove
+
+    wait_for(moved, timeout=ROBOT_S)
     page.screenshot(path=tmp_path / "console-drive.png")
-    a1, x1, y1 = (number(page, t) for t in ("heading-readout", "x-readout", "y-readout"))
     page.mouse.up()
     page.keyboard.up("KeyA")
-    wait_for(lambda: readout(page, "mode-readout") == "balance", timeout=3)  # let go: balance
-    time.sleep(0.3)  # the log's last chunk
+    wait_for(lambda: readout(page, "mode-readout") == "balance", timeout=ROBOT_S)  # let go
+    # the let-go is in the log (its chunk written) before the log is downloaded
+    logged(server, "supervisor/command", lambda m: isinstance(m, M.Joystick)
+           and m.mono_ns > ns_start and not m.deadman and m.speed == 0.0)
     ns_end = time.monotonic_ns()
-    assert a1 - a0 > 0.5  # turned left (alpha grows)
-    assert math.hypot(x1 - x0, y1 - y0) > 1.0
     # the log holds the joystick commands and the robot's response to them
     with page.expect_download() as dl:
         page.get_by_test_id("download-log").click()
@@ -137,43 +174,46 @@ def test_click_a_goal_on_the_map_and_see_it_reached(page, server, tmp_path):
     page.get_by_test_id("mode-goto").click()
     box = page.get_by_test_id("map").bounding_box()
     page.mouse.click(box["x"] + box["width"] * 0.8, box["y"] + box["height"] * 0.25)
-    wait_for(lambda: readout(page, "mode-readout") == "goto", timeout=3)
+    wait_for(lambda: readout(page, "mode-readout") == "goto", timeout=ROBOT_S)
     gx, gy = (float(v) for v in readout(page, "goal-readout").split(","))
     x0, y0 = number(page, "x-readout"), number(page, "y-readout")
     assert math.hypot(gx - x0, gy - y0) > 1.0  # a goal worth driving to
     page.screenshot(path=tmp_path / "console-goto.png")
-    wait_for(lambda: readout(page, "mode-readout") == "balance", timeout=30)  # reached
-    time.sleep(0.3)  # the log's last chunk
-    # CLOCK_MONOTONIC is one clock for every process on the machine
-    hit = [m.mono_ns for m in log_msgs(server.log, "event") if m.kind == "goal_reached"][-1]
+    ns = time.monotonic_ns()  # CLOCK_MONOTONIC: one clock for every process on the machine
+    wait_for(lambda: readout(page, "mode-readout") == "balance", timeout=ROBOT_S)  # reached
+    hit = logged(server, "event", lambda m: m.kind == "goal_reached" and m.mono_ns > ns)
+    hit = hit[-1].mono_ns
     at = [m for m in log_msgs(server.log, "sim/truth") if m.mono_ns < hit][-1]
     assert math.hypot(at.x - gx, at.y - gy) <= 0.06  # within the goal tolerance
 
 
 def test_estop_stops_the_motors_and_refuses_commands_until_reset(page, server):
     fresh(page, server)
+    ns0 = time.monotonic_ns()
     page.get_by_test_id("estop").click()
-    wait_for(lambda: readout(page, "mode-readout") == "estop", timeout=3)
+    wait_for(lambda: readout(page, "mode-readout") == "estop", timeout=ROBOT_S)
     page.get_by_test_id("mode-balance").click()
-    wait_for(lambda: "reset" in readout(page, "status-message"), timeout=3)
+    wait_for(lambda: "reset" in readout(page, "status-message"), timeout=ROBOT_S)
     assert readout(page, "mode-readout") == "estop"
-    ns = [m.mono_ns for m in log_msgs(server.log, "supervisor/command")
-          if isinstance(m, M.Mode) and m.mode == "idle"][-1]  # the e-stop: motors off
-    after = [m for m in log_msgs(server.log, "sim/truth") if m.mono_ns > ns]
-    assert after and all(m.u1 == 0.0 and m.u2 == 0.0 for m in after)
+    ns = logged(server, "supervisor/command", lambda m: isinstance(m, M.Mode)
+                and m.mode == "idle" and m.mono_ns > ns0)[-1].mono_ns  # the e-stop: motors off
+    after = logged(server, "sim/truth", lambda m: m.mono_ns > ns, n=10)
+    assert all(m.u1 == 0.0 and m.u2 == 0.0 for m in after)
     page.get_by_test_id("reset").click()
-    wait_for(lambda: readout(page, "mode-readout") == "balance", timeout=3)
+    wait_for(lambda: readout(page, "mode-readout") == "balance", timeout=ROBOT_S)
 
 
 def test_a_hidden_tab_lets_go_of_the_drive(page, server):
     fresh(page, server)
     page.keyboard.down("KeyW")
-    wait_for(lambda: readout(page, "mode-readout") == "manual", timeout=3)
+    wait_for(lambda: readout(page, "mode-readout") == "manual", timeout=ROBOT_S)
     # as the browser does when the tab goes to the background
     page.evaluate("""Object.defineProperty(document, 'hidden', {value: true, configurable: true});
                      document.dispatchEvent(new Event('visibilitychange'))""")
-    wait_for(lambda: readout(page, "mode-readout") == "balance", timeout=2)
+    wait_for(lambda: readout(page, "mode-readout") == "balance", timeout=ROBOT_S)
     page.keyboard.up("KeyW")
+    page.evaluate("""delete document.hidden;
+                     document.dispatchEvent(new Event('visibilitychange'))""")
 
 
 def test_bad_gains_get_a_message_and_change_nothing(page, server):
@@ -182,24 +222,25 @@ def test_bad_gains_get_a_message_and_change_nothing(page, server):
     for bad, words in (("abc", "finite"), ("-1", "kp")):
         field.fill(bad)
         page.get_by_test_id("params-apply").click()
-        wait_for(lambda w=words: w in readout(page, "params-message"), timeout=3)
+        wait_for(lambda w=words: w in readout(page, "params-message"), timeout=ROBOT_S)
         assert page.context.request.get(server.base + "/api/params").json() == before
     field.fill("45")
     page.get_by_test_id("params-apply").click()
-    wait_for(lambda: readout(page, "params-message") == "applied", timeout=3)
+    wait_for(lambda: readout(page, "params-message") == "applied", timeout=ROBOT_S)
     now = page.context.request.get(server.base + "/api/params").json()
     assert now["balance"]["kp"]["value"] == 45.0
     page.get_by_test_id("param-balance-kp").fill(str(before["balance"]["kp"]["value"]))
     page.get_by_test_id("params-apply").click()
-    wait_for(lambda: readout(page, "params-message") == "applied", timeout=3)
+    wait_for(lambda: readout(page, "params-message") == "applied", timeout=ROBOT_S)
 
 
 def test_presets_and_downloads(page, server, tmp_path):
+    ns = time.monotonic_ns()
     page.get_by_test_id("preset-position").click()  # Sec. 7.2: (3, 4) -> (0, 0)
-    wait_for(lambda: readout(page, "mode-readout") == "goto", timeout=3)
+    wait_for(lambda: readout(page, "mode-readout") == "goto", timeout=ROBOT_S)
     assert readout(page, "goal-readout") == "0.00, 0.00"
-    start = [m for m in log_msgs(server.log, "event") if m.kind == "console_command"][-1]
-    first = [m for m in log_msgs(server.log, "sim/truth") if m.mono_ns > start.mono_ns][0]
+    start = logged(server, "event", lambda m: m.kind == "console_command" and m.mono_ns > ns)[-1]
+    first = logged(server, "sim/truth", lambda m: m.mono_ns > start.mono_ns)[0]
     assert (first.x, first.y) == (3.0, 4.0) and first.t == 0.0  # put at the paper's start
     with page.expect_download() as dl:
         page.get_by_test_id("download-csv").click()
@@ -207,6 +248,7 @@ def test_presets_and_downloads(page, server, tmp_path):
     dl.value.save_as(p)
     assert p.read_text().splitlines()[0] == ",".join(COLUMNS)
     page.get_by_test_id("reset").click()
+    wait_for(lambda: readout(page, "mode-readout") == "balance", timeout=ROBOT_S)
     runs = page.get_by_test_id("runs").inner_text()
     assert server.run_dir.name in runs
 
@@ -237,24 +279,25 @@ def test_a_wrong_token_is_refused_and_can_send_nothing(browser, server, tmp_path
     assert opened is False
     pg.screenshot(path=tmp_path / "console-401.png")
     ctx.close()
-    time.sleep(0.5)
+    ns1 = time.monotonic_ns()
+    # the log is written in order: once it holds a sample from after the attempt, it holds
+    # any command the attempt could have made
+    logged(server, "sim/truth", lambda m: m.mono_ns > ns1)
     assert not [m for m in log_msgs(server.log, "supervisor/command")
                 if isinstance(m, M.Mode) and m.mode == "idle" and m.mono_ns > ns0]
-    with browser.new_context().new_page() as ok:  # the robot never saw it
-        ok.goto(server.url)
-        wait_for(lambda: readout(ok, "mode-readout") not in ("-", ""), timeout=10)
-        assert readout(ok, "mode-readout") != "estop"
+    ctx = browser.new_context()
+    ok = ctx.new_page()  # the robot never saw it
+    ok.goto(server.url)
+    wait_for(lambda: readout(ok, "mode-readout") not in ("-", ""), timeout=LOAD_S)
+    assert readout(ok, "mode-readout") != "estop"
+    ctx.close()
 
 
-def test_a_touch_drag_on_the_stick_drives(browser, server):
-    ctx = browser.new_context(viewport={"width": 1480, "height": 1000}, has_touch=True)
-    pg = ctx.new_page()
-    pg.goto(server.url)
-    wait_for(lambda: readout(pg, "role-readout") == "driver", timeout=15)
-    fresh(pg, server)
-    box = pg.get_by_test_id("joystick-left").bounding_box()
+def test_a_touch_drag_on_the_stick_drives(page, server):
+    fresh(page, server)
+    box = page.get_by_test_id("joystick-left").bounding_box()
     cx, cy = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
-    cdp = ctx.new_cdp_session(pg)  # real touch input, as a touch screen gives it
+    cdp = page.context.new_cdp_session(page)  # real touch input, as a touch screen gives it
 
     def touch(kind, y):
         pts = [] if kind == "touchEnd" else [{"x": cx, "y": y, "id": 1}]
@@ -263,8 +306,8 @@ def test_a_touch_drag_on_the_stick_drives(browser, server):
     touch("touchStart", cy)
     for k in range(1, 6):
         touch("touchMove", cy - 10 * k)
-    wait_for(lambda: readout(pg, "mode-readout") == "manual", timeout=3)
-    assert float(readout(pg, "drive-readout").split(",")[0]) > 0.5
+    wait_for(lambda: readout(page, "mode-readout") == "manual", timeout=ROBOT_S)
+    assert float(readout(page, "drive-readout").split(",")[0]) > 0.5
     touch("touchEnd", cy)
-    wait_for(lambda: readout(pg, "mode-readout") == "balance", timeout=3)
-    ctx.close()
+    wait_for(lambda: readout(page, "mode-readout") == "balance", timeout=ROBOT_S)
+    cdp.detach()
