@@ -110,7 +110,9 @@ class _Log:
         data = self.enc.encode(msg)
         log_ns = M.now_ns()
         with self.lock:
-            cid = self.channel("/" + topic, f"gyrover.{tp.__name__}", M.json_schema(tp))
+            cid = self.channels.get("/" + topic)
+            if cid is None:  # the schema once per channel (building it costs ~10 ms)
+                cid = self.channel("/" + topic, f"gyrover.{tp.__name__}", M.json_schema(tp))
             self.w.add_message(channel_id=cid, log_time=log_ns, publish_time=msg.mono_ns,
                                data=data, sequence=msg.seq & 0xFFFFFFFF)
             self.count += 1
