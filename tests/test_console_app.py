@@ -158,7 +158,7 @@ def test_downloads_serve_the_current_run(server):
     runs = json.loads(body)
     assert [r["run"] for r in runs if r["current"]] == [server.run_dir.name]
     assert not {"escape", "linked"} & {r["run"] for r in runs}  # nothing outside the runs directory
-    time.sleep(1.0)  # a few chunks in the log
+    wait_for(lambda: log_msgs(server.log, "sim/truth"), timeout=60)  # a chunk in the log
     st, _h, body = raw_get(server, f"/api/runs/{server.run_dir.name}/log.mcap", {"Cookie": cookie})
     assert st == 200 and body[:5] == b"\x89MCAP"
     st, h, body = raw_get(server, f"/api/runs/{server.run_dir.name}/trajectory.csv",
@@ -172,10 +172,15 @@ def test_websocket_telemetry_is_decimated_json(server):
         hello = recv_type(ws, "hello")
         assert hello["run"] == server.run_dir.name and "balance" in hello["params"]
         t0 = time.monotonic()
-        seqs = [recv_type(ws, "telemetry")["seq"] for _ in range(25)]
+        got = [recv_type(ws, "telemetry") for _ in range(25)]
         rate = 24 / (time.monotonic() - t0)
-        assert seqs == sorted(set(seqs))
-        assert 15 < rate < 60  # about 50 Hz (the robot's 50 Hz samples, the latest only)
+        seqs = [m["seq"] for m in got]
+        assert seqs == sorted(set(seqs))  # each sample once, in order
+        assert rate < 60  # decimated: about 50 Hz, never more
+        # one message per new robot sample (20 ms of robot time), at most every other one
+        # lost (the latest only); under load the robot itself falls behind real time, so
+        # there is no lower bound on the wall rate
+        assert 24 <= round((got[-1]["t"] - got[0]["t"]) / 0.02) <= 48
 
 
 def test_a_stalled_client_does_not_slow_the_robot(server):
@@ -189,11 +194,10 @@ def test_a_stalled_client_does_not_slow_the_robot(server):
             ws_connect(server, cookie) as ws:
         recv_type(stalled, "hello")  # then never reads again: the server's sends back up
         t0 = latest_telemetry(ws)["t"]
-        time.sleep(3.0)
-        t1 = latest_telemetry(ws)["t"]
-    # the robot's loop never waits for a client: its time ran on (under a loaded machine it
-    # may fall behind real time by itself, so no tighter bound than this)
-    assert t1 - t0 > 1.0
+        # the robot's loop never waits for a client: its time runs on (3 s of it: by then
+        # the stalled socket is full); under load it may fall behind real time by itself,
+        # hence a deadline and no rate
+        wait_for(lambda: latest_telemetry(ws)["t"] > t0 + 3.0, timeout=90)
 
 
 def test_one_operator_drives_the_others_watch_and_the_driver_holds_the_deadman(server):
@@ -237,8 +241,8 @@ def test_cli_refuses_bad_options_in_one_line(tmp_path, capsys):
 
 def test_sigterm_stops_cleanly_with_a_closed_log_and_a_summary(tmp_path):
     s = ConsoleProcess(tmp_path)
-    wait_for(lambda: raw_get(s, "/")[0] == 401)  # serving
-    time.sleep(0.5)
+    wait_for(lambda: raw_get(s, "/")[0] == 401, timeout=60)  # serving
+    wait_for(lambda: len(log_msgs(s.log, "sim/truth")) > 10, timeout=60)
     assert s.stop(signal.SIGTERM) == 0
     with open(s.log, "rb") as f:
         summary = make_reader(f).get_summary()  # finished: the footer is there

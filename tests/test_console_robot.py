@@ -95,19 +95,26 @@ def test_console_drives_the_onboard_system(robot, browser, tmp_path):
     pg.mouse.move(cx, cy)
     pg.mouse.down()
     pg.mouse.move(cx, cy - 30, steps=4)  # a gentle push forward
-    time.sleep(1.5)
-    seen = readout(pg, "mode-readout"), readout(pg, "status-message")
+
+    def ended() -> bool:
+        return readout(pg, "ended-readout") != "-"
+
+    # the drive takes (manual), or the run ends (under load the robot can fall: docs/console.md)
+    seen = wait_for(lambda: "manual" if readout(pg, "mode-readout") == "manual"
+                    else "ended" if ended() else None, timeout=90)
     pg.screenshot(path=tmp_path / "console-robot.png")
     pg.mouse.up()
-    time.sleep(0.5)
-    ns1 = time.monotonic_ns()
-    if readout(pg, "ended-readout") == "-":  # still up: the drive took, the let-go ends it
-        assert seen[0] == "manual", seen
-        wait_for(lambda: readout(pg, "mode-readout") == "balance", timeout=10)
-    else:  # the run ended (under load the robot can fall within seconds: docs/console.md)
-        print("on-board run ended during the drive:", readout(pg, "ended-readout"), seen)
-    time.sleep(0.5)  # the recorder's last chunk
-    joy = [m for m in log_msgs(run / "log.mcap", "supervisor/command")
-           if isinstance(m, M.Joystick) and ns0 <= m.mono_ns <= ns1]
-    assert [m for m in joy if m.deadman and m.speed > 0] and not joy[-1].deadman  # recorded
+    if seen == "manual":  # the drive took; the let-go ends it
+        wait_for(lambda: readout(pg, "mode-readout") == "balance" or ended(), timeout=90)
+    if ended():
+        print("on-board run ended during the drive:", readout(pg, "ended-readout"),
+              readout(pg, "status-message"))
+
+    def drive_logged():  # the recorder writes in chunks: wait for the let-go's
+        joy = [m for m in log_msgs(run / "log.mcap", "supervisor/command")
+               if isinstance(m, M.Joystick) and m.mono_ns >= ns0]
+        return joy if joy and not joy[-1].deadman else None
+
+    joy = wait_for(drive_logged, timeout=90)
+    assert [m for m in joy if m.deadman and m.speed > 0]  # the held stick, recorded
     ctx.close()
