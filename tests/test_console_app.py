@@ -7,6 +7,7 @@ import json
 import signal
 import socket
 import time
+from pathlib import Path
 
 import pytest
 from console_proc import ConsoleProcess, log_msgs, wait_for
@@ -302,3 +303,37 @@ def test_a_60_s_manual_drive_leaves_commands_and_response_in_a_log_gyrover_log_e
     assert path > 30.0  # 0.6 of the 1.5 m/s full stick for 60 s: about 54 m
     manual = sum(row["kind"] == "velocity" for row in driven)  # the manual law's plant input
     assert manual > 0.5 * len(driven), (manual, len(driven))
+
+
+def test_over_tls_the_session_cookie_is_secure_and_origins_are_https(tmp_path):
+    # a self-signed pair for 127.0.0.1, made for this test only (tests/data, never a secret)
+    import ssl
+
+    import httpx
+
+    data = Path(__file__).parent / "data"
+    s = ConsoleProcess(tmp_path, "--tls-cert", str(data / "tls-test-cert.pem"), "--tls-key",
+                       str(data / "tls-test-key.pem"))
+    try:
+        assert s.url.startswith("https://127.0.0.1:")
+        with httpx.Client(base_url=s.base, verify=False, timeout=30) as c:
+            r = c.get(f"/?token={s.token}", follow_redirects=False)
+            assert r.status_code == 303
+            flags = [f.strip().lower() for f in r.headers["set-cookie"].split(";")]
+            assert "secure" in flags and "httponly" in flags and "samesite=strict" in flags
+            sid = r.cookies["gyrover_session"]
+            assert sid != s.token
+            assert c.get("/api/runs", headers={"Cookie": f"gyrover_session={sid}"}).status_code == 200
+            assert c.get("/api/runs", headers={"Host": "attacker.example"},
+                         headers={"Cookie": f"gyrover_session={sid}"}).status_code == 421
+        ctx = ssl.create_default_context()
+        ctx.check_hostname, ctx.verify_mode = False, ssl.CERT_NONE
+        for origin, status in ((f"http://{s.netloc}", 403), (f"https://{s.netloc}", None)):
+            try:
+                with connect(f"wss://{s.netloc}/ws", ssl=ctx, origin=origin, open_timeout=30,
+                             additional_headers={"Cookie": f"gyrover_session={sid}"}) as ws:
+                    assert status is None and recv_type(ws, "hello")["role"]
+            except InvalidStatus as e:
+                assert e.response.status_code == status
+    finally:
+        assert s.stop() == 0
