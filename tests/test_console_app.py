@@ -323,9 +323,10 @@ def test_over_tls_the_session_cookie_is_secure_and_origins_are_https(tmp_path):
             assert "secure" in flags and "httponly" in flags and "samesite=strict" in flags
             sid = r.cookies["gyrover_session"]
             assert sid != s.token
-            assert c.get("/api/runs", headers={"Cookie": f"gyrover_session={sid}"}).status_code == 200
-            assert c.get("/api/runs", headers={"Host": "attacker.example"},
-                         headers={"Cookie": f"gyrover_session={sid}"}).status_code == 421
+            cookie = {"Cookie": f"gyrover_session={sid}"}
+            assert c.get("/api/runs", headers=cookie).status_code == 200
+            assert c.get("/api/runs", headers={**cookie, "Host": "attacker.example"}
+                         ).status_code == 421
         ctx = ssl.create_default_context()
         ctx.check_hostname, ctx.verify_mode = False, ssl.CERT_NONE
         for origin, status in ((f"http://{s.netloc}", 403), (f"https://{s.netloc}", None)):
