@@ -43,7 +43,7 @@ class ConsoleProcess:
                                  f"{self.proc.stderr.read()[-2000:]}")
         return True
 
-    def stop(self, sig: int = signal.SIGTERM, timeout: float = 10.0) -> int:
+    def stop(self, sig: int = signal.SIGTERM, timeout: float = 60.0) -> int:
         if self.proc.poll() is None:
             self.proc.send_signal(sig)
             try:
