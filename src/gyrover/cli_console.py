@@ -21,7 +21,6 @@ from pathlib import Path
 import click
 
 from .cli import InputError, cli
-from .system.security import new_token
 
 __all__ = ["console", "serve"]
 
@@ -55,6 +54,7 @@ def serve(backend, *, host: str, port: int, runs_root: Path, tls_cert: Path | No
     import uvicorn
 
     from .system.console.app import create_console_app
+    from .system.security import new_token
 
     tls = tls_cert is not None
     sock = _bind(host, port)
