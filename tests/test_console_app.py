@@ -15,6 +15,8 @@ from mcap.reader import make_reader
 from websockets.exceptions import InvalidStatus
 from websockets.sync.client import connect
 
+from gyrover.system.recorder import LogError
+
 
 @pytest.fixture(scope="module")
 def server(tmp_path_factory):
@@ -243,7 +245,14 @@ def test_cli_refuses_bad_options_in_one_line(tmp_path, capsys):
 def test_sigterm_stops_cleanly_with_a_closed_log_and_a_summary(tmp_path):
     s = ConsoleProcess(tmp_path)
     wait_for(lambda: raw_get(s, "/")[0] == 401, timeout=60)  # serving
-    wait_for(lambda: len(log_msgs(s.log, "sim/truth")) > 10, timeout=60)
+
+    def logged() -> bool:
+        try:
+            return len(log_msgs(s.log, "sim/truth")) > 10
+        except LogError:  # its first chunk not written yet
+            return False
+
+    wait_for(logged, timeout=60)
     assert s.stop(signal.SIGTERM) == 0
     with open(s.log, "rb") as f:
         summary = make_reader(f).get_summary()  # finished: the footer is there
