@@ -150,6 +150,8 @@ def main(argv: list[str] | None = None) -> int:
     log = _Log(path, R)
     last = [time.monotonic()]
     seen = [False]
+    truth_k = [-1]
+    run_ended = threading.Event()
 
     def on_msg(topic: str, data: bytes) -> None:
         last[0] = time.monotonic()
@@ -160,6 +162,23 @@ def main(argv: list[str] | None = None) -> int:
         log.add(topic, msg)
         if topic == "sensor/frame":
             seen[0] = True
+        elif topic == "sim/truth":
+            truth_k[0] = max(truth_k[0], msg.k)
+        elif topic == "event" and msg.source == "sensor" and msg.kind == "run_end":
+            run_ended.set()
+
+    def confirm() -> None:
+        # after the run's end, say which Truth has been written, until stopped: the sensor
+        # server keeps its session (and its queued messages) open until it hears its last
+        run_ended.wait()
+        said = None
+        while not prog.stopping:
+            if truth_k[0] != said:  # events are reliable: say each new value once
+                said = truth_k[0]
+                prog.event("recorded", {"truth_k": said})
+            prog.wait(0.02)
+
+    threading.Thread(target=confirm, daemon=True).start()
 
     prog.bus.subscribe("**", on_msg, raw=True)
     prog.announce_ready(until=lambda: seen[0])

@@ -44,6 +44,9 @@ SAFETY_LAW = ("balance", "improved")
 APPLY_MARGIN_NS = 150_000
 #: a wake-up later than this is a stall of the machine, counted apart [s]
 STALL_S = 0.020
+#: at the end of a lockstep run, how long the sensor server keeps its bus open for the
+#: recorder to confirm the last Truth (closing a zenoh session drops what its queues hold)
+RECORDER_ACK_S = 20.0
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -88,6 +91,16 @@ def main(argv: list[str] | None = None) -> int:
     prog.bus.subscribe("ready", on_ready)
     prog.bus.subscribe("robot/camera", on_cam)
     prog.bus.subscribe("fault", on_fault)
+    recorded = threading.Event()
+    box["recorded_k"] = -1
+
+    def on_event(m) -> None:
+        if isinstance(m, M.Event) and m.source == "recorder" and m.kind == "recorded":
+            box["recorded_k"] = int(m.detail.get("truth_k", -1))
+            if box["recorded_k"] >= box.get("final_k", math.inf):
+                recorded.set()
+
+    prog.bus.subscribe("event", on_event)
 
     # lockstep start: every program has declared its subscriptions
     need = set(cfg.programs) - {"sensor"} if not os.environ.get("GYROVER_RESTARTED") else set()
@@ -276,8 +289,16 @@ def main(argv: list[str] | None = None) -> int:
         summary["time_to_goal"] = t_goal
         summary["goal_tolerance"] = goal_tol
     prog.stats.update(summary=summary)
+    box["final_k"] = k
     prog.event("run_end", summary, t=t_end)
-    time.sleep(0.05)
+    if cfg.clock == "sim" and cfg.log is not None and "recorder" in cfg.programs:
+        # lockstep loses nothing: the recorder confirms the final Truth (k) before this
+        # session closes (in real time the per-period streams may drop, and are counted)
+        if box["recorded_k"] < k and not recorded.wait(RECORDER_ACK_S):
+            prog.event("recorder_behind", {"final_k": k, "recorded_k": box["recorded_k"]},
+                       t=t_end)
+    else:
+        time.sleep(0.05)
     prog.close()
     return 0
 
