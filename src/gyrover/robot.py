@@ -8,6 +8,12 @@ for real hardware implements the same roles. Another plant (the full robot with 
 flywheel) is another Robot: a longer state (``n_state``), its own ``deriv``; the first 8
 components keep the meaning of :data:`gyrover.model.STATE_NAMES`, which the end check
 (beta) and the trajectory columns read.
+
+A robot may add to what the engine records and to how a run ends, both declared by name:
+``output_names`` and an ``outputs`` kernel (signals recorded in the trajectory after the
+disk's columns, with their smallest and largest values over the run), ``end_reasons``
+and a ``check`` kernel (0, or the 1-based index of the reason that ends the run at this
+sample). The disk robots declare none.
 """
 
 from __future__ import annotations
@@ -56,6 +62,16 @@ def _no_disturbance(t0, t1, s, hp):
     return
 
 
+@kernel
+def _no_outputs(pp, hp, s, u, ds, out):  # never called: the robot declares no outputs
+    return
+
+
+@kernel
+def _no_check(t, s, u, hp, out):  # never called: the robot declares no end reasons
+    return 0
+
+
 @dataclass(frozen=True)
 class Robot:
     """What a controller drives: plant, actuators, sensors and estimator, as kernels.
@@ -87,6 +103,19 @@ class Robot:
         Declares that these kernels have a SIMD lane implementation in the lane driver
         (:mod:`gyrover.engine.lanes`); the driver is used when the controller declares
         it too.
+    output_names : tuple of str
+        Signals the robot adds to the trajectory (after ``t``, the 8 states, ``u1``,
+        ``u2``), in the order ``outputs`` writes them.
+    outputs : kernel ``outputs(pp, hp, s, u, ds, out)``
+        Writes ``out[j]`` (signal ``output_names[j]``) of the state ``s`` under the held
+        command ``u``; ``ds`` is a workspace of the shape of ``s`` (e.g. for ``deriv``).
+        Evaluated at every control sample after the hold, and at the end of the run.
+    end_reasons : tuple of str
+        Ways a run of this robot can end besides the engine's own
+        (:data:`gyrover.engine.spec.REASONS`).
+    check : kernel ``check(t, s, u, hp, out) -> int``
+        At every control sample, after the hold and ``outputs``: 0 to go on, or ``k``
+        (1-based) to end the run here with reason ``end_reasons[k - 1]``.
     """
 
     name: str
@@ -100,6 +129,21 @@ class Robot:
     n_em: int = 1
     continuous_ok: bool = True
     lanes: bool = False
+    output_names: tuple[str, ...] = ()
+    outputs: Callable = _no_outputs
+    end_reasons: tuple[str, ...] = ()
+    check: Callable = _no_check
+
+    def __post_init__(self) -> None:
+        names = tuple(self.output_names) + tuple(self.end_reasons)
+        if len(set(self.output_names)) != len(self.output_names) or \
+                len(set(self.end_reasons)) != len(self.end_reasons):
+            raise ValueError(f"robot {self.name!r}: output and end reason names must be "
+                             f"unique, got {names}")
+        if self.output_names and self.outputs is _no_outputs:
+            raise ValueError(f"robot {self.name!r} names outputs but has no outputs kernel")
+        if self.end_reasons and self.check is _no_check:
+            raise ValueError(f"robot {self.name!r} names end reasons but has no check kernel")
 
     def initial_state(self, s0: np.ndarray) -> np.ndarray:
         """Full state from the 8 mechanical components (actuator states start at 0)."""

@@ -25,7 +25,7 @@ from numba.extending import intrinsic
 from .cache import enable_cache, source_hash
 from .entry import Engine, run_entry
 from .lanes import lane_engine, lanes_cover
-from .loop import bind, unique_names
+from .loop import bind_run, unique_names
 from .spec import BatchResult, BatchSpec, batch_result
 
 __all__ = ["rollout_compiled", "compile_engine", "per_run_engine"]
@@ -54,8 +54,8 @@ def _ref(fn: Callable) -> str:
 
 def _kernels(spec: BatchSpec) -> tuple:
     c, rb = spec.controller, spec.robot
-    return (c.law, c.init, rb.deriv, rb.on_sample, rb.observe, rb.disturb) + (
-        (spec.distance,) if spec.distance is not None else ())
+    return (c.law, c.init, rb.deriv, rb.on_sample, rb.observe, rb.disturb, rb.outputs,
+            rb.check) + ((spec.distance,) if spec.distance is not None else ())
 
 
 def per_run_engine(spec: BatchSpec) -> Engine:
@@ -66,28 +66,29 @@ def per_run_engine(spec: BatchSpec) -> Engine:
     with _LOCK:
         if key in _ENGINES:
             return _ENGINES[key]
-        c, rb = spec.controller, spec.robot
-        loop = bind(c.law, c.init, rb.deriv, rb.on_sample, rb.observe, rb.disturb,
-                    spec.distance)
-        eng = Engine(_build_per_run(loop.rollout, loop.stages))
+        loop = bind_run(spec.controller, spec.robot, spec.distance)
+        eng = Engine(_build_per_run(loop.rollout, loop.stages,
+                                    len(spec.robot.output_names)))
         unique_names(kernels, eng.fn)
         enable_cache(eng.fn, source_hash(kernels), "run_" + tag)
         _ENGINES[key] = eng
         return eng
 
 
-def _build_per_run(rollout, n_stages: int):
+def _build_per_run(rollout, n_stages: int, n_out: int):
+    n_o = max(n_out, 1)  # the outputs' workspaces (one unused entry when there are none)
+
     @njit(nogil=True, error_model="numpy")
     def run_range(i_lo, i_hi, S0, PP, PC, HP, G, REF, SEED, n_ctrl, n_sub, h, Tc, beta_min,
                   tol, stop, rec_every, n_cs, n_em, o_final, o_reason, o_tend, o_maxlean,
-                  o_dmin, o_tgoal, o_u, o_traj, o_nrec):
+                  o_dmin, o_tgoal, o_u, o_traj, o_nrec, o_omin, o_omax):
         ns = S0.shape[1]
         npp = PP.shape[1]
         npc = PC.shape[1]
         nhp = HP.shape[1]
         ng = G.shape[1]
         nref = REF.shape[1]
-        nw = (3 + n_stages) * ns + npp + npc + nhp + ng + nref + n_cs + n_em + 10
+        nw = (3 + n_stages) * ns + npp + npc + nhp + ng + nref + n_cs + n_em + 10 + 3 * n_o
         for i in range(i_lo, i_hi):
             # one private workspace per run; the kernels get views of it without a
             # meminfo (carray): no atomic reference counting, no shared cache lines
@@ -118,6 +119,15 @@ def _build_per_run(rollout, n_stages: int):
             sh = carray(_ptr(W, o), 8)
             o += 8
             u = carray(_ptr(W, o), 2)
+            o += 2
+            out = carray(_ptr(W, o), n_o)
+            o += n_o
+            omin = carray(_ptr(W, o), n_o)
+            o += n_o
+            omax = carray(_ptr(W, o), n_o)
+            for j in range(n_o):
+                omin[j] = np.inf
+                omax[j] = -np.inf
             for j in range(ns):
                 s[j] = S0[i, j]
             for j in range(npp):
@@ -134,7 +144,7 @@ def _build_per_run(rollout, n_stages: int):
             # the sample's staging buffers are the state itself (s2 = s, ...)
             maxlean, dmin, tgoal, reason, t_end, nrec = rollout(
                 i, s, pp, pc, hp, g, ref, SEED[i], cs, em, sh, u, s, cs, em, u, sn, K, tmp,
-                n_ctrl, n_sub, h, Tc, beta_min, tol, stop, rec_every, o_traj)
+                out, omin, omax, n_ctrl, n_sub, h, Tc, beta_min, tol, stop, rec_every, o_traj)
             for j in range(ns):
                 o_final[i, j] = s[j]
             o_reason[i] = reason
@@ -145,6 +155,9 @@ def _build_per_run(rollout, n_stages: int):
             o_u[i, 0] = u[0]
             o_u[i, 1] = u[1]
             o_nrec[i] = nrec
+            for j in range(n_o):
+                o_omin[i, j] = omin[j]
+                o_omax[i, j] = omax[j]
             W[0] = 0.0  # used after the views: keeps W alive while they are
 
     return run_range
@@ -173,9 +186,12 @@ def rollout_compiled(b: BatchSpec, lanes: bool | None = None) -> BatchResult:
     o_dmin = np.full(n, np.nan)
     o_tgoal = np.full(n, np.nan)
     o_u = np.zeros((n, 2))
+    n_out = len(b.robot.output_names)
     n_rec = (b.n_ctrl // b.rec_every + 2) if b.rec_every else 1
-    o_traj = np.full((n_rec, n if b.rec_every else 1, 11), np.nan)
+    o_traj = np.full((n_rec, n if b.rec_every else 1, 11 + n_out), np.nan)
     o_nrec = np.zeros(n, dtype=np.int64)
+    o_omin = np.full((n, max(n_out, 1)), np.inf)
+    o_omax = np.full((n, max(n_out, 1)), -np.inf)
     with np.errstate(all="ignore"):
         # scalars cast, so that one compiled signature serves every call
         run_entry(eng, n, (b.s0, b.pp, b.pc, b.hp, b.g, b.ref, b.seed, int(b.n_ctrl),
@@ -183,6 +199,6 @@ def rollout_compiled(b: BatchSpec, lanes: bool | None = None) -> BatchResult:
                            float(b.beta_min), float(b.goal_tolerance), bool(b.stop_at_goal),
                            int(b.rec_every), int(b.controller.n_memory), int(b.robot.n_em),
                            o_final, o_reason, o_tend, o_maxlean, o_dmin, o_tgoal, o_u,
-                           o_traj, o_nrec))
+                           o_traj, o_nrec, o_omin, o_omax))
     return batch_result(o_final, o_reason, o_tend, o_maxlean, o_dmin, o_tgoal, o_u,
-                        o_traj if b.rec_every else None, o_nrec)
+                        o_traj if b.rec_every else None, o_nrec, b.robot, o_omin, o_omax)

@@ -54,6 +54,7 @@ def lanes_cover(spec: BatchSpec) -> bool:
     are those of Prop. 1 on the ideal torque robot."""
     c, rb = spec.controller, spec.robot
     return bool(c.lanes and rb.lanes and spec.distance is None and rb.n_state == 8
+                and not rb.output_names and not rb.end_reasons
                 and spec.g.shape[1] == 3 and spec.pp.shape[1] == 5 and spec.pc.shape[1] == 5)
 
 
@@ -218,7 +219,8 @@ def _build() -> Engine:
     @njit(nogil=True, error_model="numpy")
     def blocks(b_lo, b_hi, S0, PP, PC, HP, G, REF, SEED, n_ctrl, n_sub, h, Tc, beta_min,
                tol, stop, rec_every, n_cs, n_em, o_final, o_reason, o_tend, o_maxlean,
-               o_dmin, o_tgoal, o_u, o_traj, o_nrec):
+               o_dmin, o_tgoal, o_u, o_traj, o_nrec, o_omin, o_omax):
+        # o_omin, o_omax: the robot outputs' extremes (a lane robot declares none)
         for b in range(b_lo, b_hi):
             block(b, S0, PP, PC, G, REF, n_ctrl, n_sub, h, Tc, beta_min, rec_every, o_final,
                   o_reason, o_tend, o_maxlean, o_u, o_traj, o_nrec)
@@ -226,7 +228,7 @@ def _build() -> Engine:
     @njit(nogil=True, error_model="numpy")
     def small(S0, PP, PC, HP, G, REF, SEED, n_ctrl, n_sub, h, Tc, beta_min, tol, stop,
               rec_every, n_cs, n_em, o_final, o_reason, o_tend, o_maxlean, o_dmin, o_tgoal,
-              o_u, o_traj, o_nrec):
+              o_u, o_traj, o_nrec, o_omin, o_omax):
         # fewer runs than LANES (a single interactive run): one lane per block, no padding
         for b in range(S0.shape[0]):
             one(b, S0, PP, PC, G, REF, n_ctrl, n_sub, h, Tc, beta_min, rec_every, o_final,

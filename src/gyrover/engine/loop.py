@@ -7,7 +7,9 @@ One control period of one run (or of a batch, component-first: see
     plant step        hold (the robot's on_sample latch of u); then advance:
                       n_sub RK4 sub-steps of deriv under the held u, disturbances
                       (pushes) in [t, t + Tc), and the end check (fall / non-finite)
-    monitors          max |beta - pi/2|, smallest goal distance, first time within tol
+    monitors          max |beta - pi/2|, smallest goal distance, first time within tol;
+                      the robot's outputs (if it declares any) and their extremes
+    robot check       the robot's own ends (if it declares any): lift-off, slip, ...
 
 :func:`bind` returns these kernels for one (controller, robot, goal distance) triple, as
 closures over the bound kernels; numba compiles a closure's free variables as constants,
@@ -23,11 +25,16 @@ and controller process) call the stages one by one through :mod:`gyrover.engine.
 Semantics of :attr:`Loop.rollout` (the reference for every driver): at sample ``k``
 (``t = k Tc``) the controller step and the hold act on a copy of the state; a run that
 has ended keeps its state, memory and command. Monitors see the state after the hold.
-With ``stop`` a run ends at its first sample within ``tol`` of the goal (reason
-``goal``), before that sample is recorded. A run whose state after a control period is
-not finite ends with reason ``non_finite``; one whose lean left ``(beta_min, pi -
-beta_min)`` with ``fell``; both keep their last valid state. The trajectory gets a row
-every ``rec_every`` samples while the run is active, and one final row at its end.
+A robot that declares end reasons may end a run at a sample (after the hold and the
+monitors: its ``check`` sees the state, the held command and its outputs), with reason
+code ``R_ROBOT + k``, before that sample is recorded; then, with ``stop``, a run ends at
+its first sample within ``tol`` of the goal (reason ``goal``), likewise. A run whose
+state after a control period is not finite ends with reason ``non_finite``; one whose
+lean left ``(beta_min, pi - beta_min)`` with ``fell``; both keep their last valid state.
+The trajectory gets a row every ``rec_every`` samples while the run is active, and one
+final row at its end; each row holds ``t``, the 8 model states, the held command and the
+robot's outputs of that state and command (their extremes are taken over the same
+samples and the final state).
 """
 
 from __future__ import annotations
@@ -40,11 +47,11 @@ import numpy as np
 
 from .._jit import kernel, where
 from ..model import SB
-from .ops import any_k, commit_k, copy_k, full_k, record_k
+from .ops import any_k, commit_k, copy_k, extremes_k, full_k, record_k, record_out_k
 from .rk4 import RK4, Tableau, make_step
-from .spec import R_DURATION, R_FELL, R_GOAL, R_NON_FINITE
+from .spec import R_DURATION, R_FELL, R_GOAL, R_NON_FINITE, R_ROBOT
 
-__all__ = ["Loop", "Plant", "bind", "bind_plant", "bind_control", "end_status_k",
+__all__ = ["Loop", "Plant", "bind", "bind_run", "bind_plant", "bind_control", "end_status_k",
            "end_code_k"]
 
 
@@ -71,6 +78,16 @@ def _no_distance(s, ref):  # never called: HAS_DIST is False
     return 0.0 * s[0]
 
 
+@kernel
+def _no_outputs(pp, hp, s, u, ds, out):  # never called: n_out is 0
+    return
+
+
+@kernel
+def _no_check(t, s, u, hp, out):  # never called: the robot has no end reasons
+    return 0
+
+
 @dataclass(frozen=True)
 class Loop:
     """The stage kernels of one (controller, robot, distance) triple; see the module
@@ -87,6 +104,10 @@ class Loop:
     plant_step : ``(t, s, u, pp, hp, n_sub, h, Tc, beta_min, K, tmp) -> status``
         ``hold`` then ``advance``: one control period under a given command.
     monitor : ``(s, ref, t, tol, maxlean, dmin, tgoal) -> (maxlean, dmin, tgoal)``
+    signals : ``(pp, hp, s, u, ds, out, omin, omax)``
+        The robot's outputs into ``out``, folded into their extremes.
+    check : ``(t, s, u, hp, out) -> code``
+        The robot's end check (0: go on; else ``k``, 1-based, of its end reasons).
     rollout : see :func:`bind`.
     """
 
@@ -98,6 +119,8 @@ class Loop:
     rollout: Callable
     rk_step: Callable
     stages: int
+    signals: Callable
+    check: Callable
 
 
 @dataclass(frozen=True)
@@ -174,20 +197,28 @@ def bind_control(law: Callable, init: Callable) -> Callable:
 
 def bind(law: Callable, init: Callable, deriv: Callable, on_sample: Callable,
          observe: Callable, disturb: Callable, distance: Callable | None = None,
-         tableau: Tableau = RK4) -> Loop:
+         tableau: Tableau = RK4, *, outputs: Callable | None = None, n_out: int = 0,
+         check: Callable | None = None) -> Loop:
     """The loop's kernels for these controller and robot kernels.
 
     ``rollout(run, s, pp, pc, hp, g, ref, seed, cs, em, sh, u, s2, cs2, em2, u2, sn, K,
-    tmp, n_ctrl, n_sub, h, Tc, beta_min, tol, stop, rec_every, traj)`` runs a whole
-    rollout from the state ``s`` (updated in place, as ``cs``, ``em``, ``u``; ``s2 ...
-    tmp`` are workspaces of the same shapes, ``K`` of ``(stages,) + s.shape``; a
-    one-run driver may pass ``s, cs, em, u`` themselves as ``s2, cs2, em2, u2``, since
-    a run that has ended leaves the loop), writes
-    trajectory rows into ``traj[row, run]`` and returns ``(maxlean, dmin, tgoal, reason,
-    t_end, nrec)`` (scalars for one run, arrays over a batch).
+    tmp, out, omin, omax, n_ctrl, n_sub, h, Tc, beta_min, tol, stop, rec_every, traj)``
+    runs a whole rollout from the state ``s`` (updated in place, as ``cs``, ``em``,
+    ``u``; ``s2 ... tmp`` are workspaces of the same shapes, ``K`` of ``(stages,) +
+    s.shape``; a one-run driver may pass ``s, cs, em, u`` themselves as ``s2, cs2, em2,
+    u2``, since a run that has ended leaves the loop), writes trajectory rows into
+    ``traj[row, run]`` (columns 11 .. for the robot's ``n_out`` outputs, written by
+    ``outputs`` into the workspace ``out``; their extremes into ``omin``, ``omax``,
+    which start at +inf and -inf) and returns ``(maxlean, dmin, tgoal, reason, t_end,
+    nrec)`` (scalars for one run, arrays over a batch). ``check``: the robot's end check
+    (:attr:`gyrover.robot.Robot.check`), None when it declares no end reasons.
     """
     has_dist = distance is not None
     dist = distance if has_dist else _no_distance
+    has_out = n_out > 0
+    robot_outputs = outputs if has_out else _no_outputs
+    has_check = check is not None
+    robot_check = check if has_check else _no_check
     plant = bind_plant(deriv, on_sample, disturb, tableau)
     hold, advance = plant.hold, plant.advance
     control = bind_control(law, init)
@@ -208,8 +239,14 @@ def bind(law: Callable, init: Callable, deriv: Callable, on_sample: Callable,
         return maxlean, dmin, tgoal
 
     @kernel
+    def signals(pp, hp, s, u, ds, out, omin, omax):
+        robot_outputs(pp, hp, s, u, ds, out)
+        extremes_k(out, omin, omax, n_out)
+
+    @kernel
     def rollout(run, s, pp, pc, hp, g, ref, seed, cs, em, sh, u, s2, cs2, em2, u2, sn, K,
-                tmp, n_ctrl, n_sub, h, Tc, beta_min, tol, stop, rec_every, traj):
+                tmp, out, omin, omax, n_ctrl, n_sub, h, Tc, beta_min, tol, stop, rec_every,
+                traj):
         row = s[0]
         active = full_k(row, True)
         reason = full_k(row, R_DURATION)
@@ -231,6 +268,16 @@ def bind(law: Callable, init: Callable, deriv: Callable, on_sample: Callable,
             commit_k(active, em, em2)
             commit_k(active, u, u2)
             maxlean, dmin, tgoal = monitor(s, ref, t, tol, maxlean, dmin, tgoal)
+            if has_out:
+                signals(pp, hp, s, u, tmp, out, omin, omax)
+            if has_check:
+                code = robot_check(t, s, u, hp, out)
+                hit = active & (code != 0)
+                reason = where(hit, R_ROBOT + code, reason)
+                t_end = where(hit, t, t_end)
+                active = active & np.logical_not(hit)
+                if not any_k(active):
+                    break
             if stop:
                 at_goal = active & np.logical_not(np.isnan(tgoal))
                 reason = where(at_goal, R_GOAL, reason)
@@ -239,6 +286,8 @@ def bind(law: Callable, init: Callable, deriv: Callable, on_sample: Callable,
                 if not any_k(active):
                     break
             if rec_every > 0 and k % rec_every == 0:
+                if has_out:
+                    record_out_k(traj, nrec, run, active, out, n_out)
                 nrec = record_k(traj, nrec, run, active, t, s, u)
             copy_k(sn, s)
             status = advance(t, sn, u, pp, hp, n_sub, h, Tc, beta_min, K, tmp)
@@ -250,11 +299,26 @@ def bind(law: Callable, init: Callable, deriv: Callable, on_sample: Callable,
             if not any_k(active):
                 break
         maxlean, dmin, tgoal = monitor(s, ref, t_end, tol, maxlean, dmin, tgoal)
+        if has_out:
+            signals(pp, hp, s, u, tmp, out, omin, omax)
         if rec_every > 0:
-            nrec = record_k(traj, nrec, run, full_k(row, True), t_end, s, u)
+            every = full_k(row, True)
+            if has_out:
+                record_out_k(traj, nrec, run, every, out, n_out)
+            nrec = record_k(traj, nrec, run, every, t_end, s, u)
         return maxlean, dmin, tgoal, reason, t_end, nrec
 
-    unique_names((law, init, deriv, on_sample, observe, disturb, distance, repr(tableau)),
-                 controller_step, monitor, rollout)
+    unique_names((law, init, deriv, on_sample, observe, disturb, distance, repr(tableau),
+                  outputs, n_out, check), controller_step, monitor, signals, rollout)
     return Loop(controller_step, hold, advance, plant.plant_step, monitor, rollout,
-                plant.rk_step, plant.stages)
+                plant.rk_step, plant.stages, signals, robot_check)
+
+
+def bind_run(controller, robot, distance: Callable | None = None) -> Loop:
+    """:func:`bind` for a :class:`gyrover.control.base.Controller` and a
+    :class:`gyrover.robot.Robot` (with the robot's outputs and end check, if it declares
+    any): what the drivers call."""
+    return bind(controller.law, controller.init, robot.deriv, robot.on_sample,
+                robot.observe, robot.disturb, distance, outputs=robot.outputs,
+                n_out=len(robot.output_names),
+                check=robot.check if robot.end_reasons else None)

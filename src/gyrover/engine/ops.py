@@ -15,7 +15,8 @@ import numpy as np
 from numba import types
 from numba.extending import overload
 
-__all__ = ["any_k", "full_k", "record_k", "copy_k", "commit_k", "axpy_k", "combine_k"]
+__all__ = ["any_k", "full_k", "record_k", "record_out_k", "copy_k", "commit_k", "axpy_k",
+           "combine_k", "extremes_k"]
 
 
 def any_k(mask):
@@ -131,5 +132,44 @@ def _record_nb(traj, nrec, run, mask, t, s, u):
         traj[nrec, run, 9] = u[0]
         traj[nrec, run, 10] = u[1]
         return nrec + 1
+
+    return impl
+
+
+def record_out_k(traj, nrec, run, mask, out, n_out):
+    """Write the robot's ``n_out`` outputs ``out`` into columns ``11 ..`` of the row
+    :func:`record_k` is about to append (row ``nrec``) for every run in ``mask``."""
+    sel = np.flatnonzero(mask)
+    rows, cols = nrec[sel], run[sel]
+    for j in range(n_out):
+        traj[rows, cols, 11 + j] = out[j][sel]
+
+
+@overload(record_out_k)
+def _record_out_nb(traj, nrec, run, mask, out, n_out):
+    def impl(traj, nrec, run, mask, out, n_out):
+        if mask:
+            for j in range(n_out):
+                traj[nrec, run, 11 + j] = out[j]
+
+    return impl
+
+
+def extremes_k(out, omin, omax, n_out):
+    """Fold the outputs ``out`` into their running extremes ``omin``, ``omax`` (in place;
+    a NaN output leaves them as they are)."""
+    for j in range(n_out):
+        omin[j] = np.where(out[j] < omin[j], out[j], omin[j])
+        omax[j] = np.where(out[j] > omax[j], out[j], omax[j])
+
+
+@overload(extremes_k)
+def _extremes_nb(out, omin, omax, n_out):
+    def impl(out, omin, omax, n_out):
+        for j in range(n_out):
+            if out[j] < omin[j]:
+                omin[j] = out[j]
+            if out[j] > omax[j]:
+                omax[j] = out[j]
 
     return impl

@@ -15,7 +15,7 @@ from ..robot import Robot, ideal_robot
 from .compiled import rollout_compiled
 from .continuous import simulate_continuous
 from .numpy_driver import rollout_numpy
-from .spec import COLUMNS, DEFAULT_BETA_MIN, BatchResult, Result, make_batch_spec
+from .spec import DEFAULT_BETA_MIN, BatchResult, Result, make_batch_spec
 
 __all__ = ["simulate", "simulate_batch", "ENGINES"]
 
@@ -104,7 +104,7 @@ def simulate(
         meta.update(max_abs_lean_error=float(b.max_abs_lean_error[0]),
                     time_to_goal=None if math.isnan(tg) else tg, final_full_state=b.final_state[0])
         meta["t_end"] = float(b.t_end[0])
-        return Result(traj[:, 0], traj, COLUMNS, fell, float(b.t_fall[0]) if fell else None,
+        return Result(traj[:, 0], traj, b.columns, fell, float(b.t_fall[0]) if fell else None,
                       meta, str(b.reason[0]))
     if controller.extra.get("stateful", False):
         raise ValueError(f"controller {controller.name!r} keeps memory; use control_period > 0")

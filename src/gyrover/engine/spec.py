@@ -5,7 +5,12 @@ trajectory with named columns).
 How a run ends (``reason``, :data:`REASONS`): ``"duration"`` (it ran to the end),
 ``"fell"`` (beta left ``(beta_min, pi - beta_min)``), ``"non_finite"`` (a state
 component overflowed or became NaN: not a fall, a numerical failure, reported apart) or
-``"goal"`` (with ``stop_at_goal``, its first sample within the goal tolerance).
+``"goal"`` (with ``stop_at_goal``, its first sample within the goal tolerance), or one
+of the robot's own :attr:`gyrover.robot.Robot.end_reasons` (code ``R_ROBOT + k`` for its
+``k``-th, 1-based: the full robot's lift-off, slip, tilt range, tilt rate).
+
+A robot's :attr:`~gyrover.robot.Robot.output_names` are further trajectory columns, after
+:data:`COLUMNS` (:func:`columns_of`).
 """
 
 from __future__ import annotations
@@ -23,8 +28,8 @@ from ..robot import Robot, ideal_robot
 
 __all__ = [
     "COLUMNS", "DEFAULT_BETA_MIN", "REASONS", "R_DURATION", "R_FELL", "R_NON_FINITE",
-    "R_GOAL", "Result", "BatchResult", "BatchSpec", "make_batch_spec", "reason_names",
-    "batch_result",
+    "R_GOAL", "R_ROBOT", "Result", "BatchResult", "BatchSpec", "make_batch_spec",
+    "reason_names", "batch_result", "columns_of", "reasons_of",
 ]
 
 #: Columns of a trajectory (x, y: the contact point A; u1, u2: the applied plant input).
@@ -34,11 +39,23 @@ DEFAULT_BETA_MIN = 0.3
 #: How a run ends, by code (the compiled loop keeps the integer code).
 REASONS: tuple[str, ...] = ("duration", "fell", "non_finite", "goal")
 R_DURATION, R_FELL, R_NON_FINITE, R_GOAL = range(4)
+#: A robot's k-th end reason (1-based) has code R_ROBOT + k.
+R_ROBOT = len(REASONS) - 1
 
 
-def reason_names(codes: np.ndarray) -> np.ndarray:
-    """Reason strings (:data:`REASONS`) of integer codes."""
-    return np.asarray(REASONS)[np.asarray(codes, dtype=np.int64)]
+def columns_of(robot: Robot) -> tuple[str, ...]:
+    """Trajectory columns of a run of ``robot``: :data:`COLUMNS`, then its outputs."""
+    return COLUMNS + tuple(robot.output_names)
+
+
+def reasons_of(robot: Robot) -> tuple[str, ...]:
+    """End reasons of a run of ``robot`` by code: :data:`REASONS`, then its own."""
+    return REASONS + tuple(robot.end_reasons)
+
+
+def reason_names(codes: np.ndarray, reasons: tuple[str, ...] = REASONS) -> np.ndarray:
+    """Reason strings (``reasons``, default :data:`REASONS`) of integer codes."""
+    return np.asarray(reasons)[np.asarray(codes, dtype=np.int64)]
 
 
 @dataclass
@@ -82,8 +99,13 @@ class BatchResult:
     final_input: np.ndarray  #: (N, 2)
     reason: np.ndarray  #: (N,) str: how each run ended, one of :data:`REASONS`
     t_end: np.ndarray  #: (N,) time each run ended [s]
-    trajectory: np.ndarray | None = None  #: (T, N, 11) when recorded
+    trajectory: np.ndarray | None = None  #: (T, N, len(columns)) when recorded
     t: np.ndarray | None = None
+    columns: tuple[str, ...] = COLUMNS  #: of the trajectory (:func:`columns_of`)
+    n_rows: np.ndarray | None = None  #: (N,) rows of each run in the trajectory
+    #: (N, n_out): smallest and largest value of each robot output over the run
+    output_min: np.ndarray | None = None
+    output_max: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -156,6 +178,9 @@ def make_batch_spec(
     n = s0.shape[0]
     if s0.shape[1] == 8 and robot.n_state != 8:
         s0 = robot.initial_state(s0)
+    clash = (set(robot.output_names) & set(COLUMNS)) | (set(robot.end_reasons) & set(REASONS))
+    if clash:
+        raise ValueError(f"robot {robot.name!r} redefines the engine's {sorted(clash)}")
     if s0.shape[1] != robot.n_state:
         raise ValueError(f"s0 must have shape (N, 8) or (N, {robot.n_state}), got {s0.shape}")
     pp = _rows(plant_params, n, "plant_params")
@@ -178,14 +203,21 @@ def make_batch_spec(
 
 def batch_result(final: np.ndarray, reason: np.ndarray, t_end: np.ndarray,
                  maxlean: np.ndarray, dmin: np.ndarray, tgoal: np.ndarray, u: np.ndarray,
-                 traj: np.ndarray | None, nrec: np.ndarray) -> BatchResult:
+                 traj: np.ndarray | None, nrec: np.ndarray, robot: Robot,
+                 omin: np.ndarray, omax: np.ndarray) -> BatchResult:
     """A :class:`BatchResult` from a driver's per-run outputs (run-first arrays; integer
-    reason codes; ``traj`` (rows, N, 11) with ``nrec`` rows written per run, or None)."""
+    reason codes; ``traj`` (rows, N, len(columns_of(robot))) with ``nrec`` rows written
+    per run, or None; ``omin``/``omax`` (N, >= n_out) the outputs' extremes)."""
     t = None
     if traj is not None:
         traj = traj[:int(nrec.max())]
         t = traj[:, int(np.argmax(nrec)), 0].copy()  # the longest run (runs end early)
     reason = np.asarray(reason, dtype=np.int64)
     fell = reason == R_FELL
+    n_out = len(robot.output_names)
     return BatchResult(final, fell, np.where(fell, t_end, np.nan), maxlean, dmin, tgoal, u,
-                       reason_names(reason), np.asarray(t_end, dtype=float), traj, t)
+                       reason_names(reason, reasons_of(robot)),
+                       np.asarray(t_end, dtype=float), traj, t, columns_of(robot),
+                       None if traj is None else np.asarray(nrec, dtype=np.int64),
+                       omin[:, :n_out] if n_out else None,
+                       omax[:, :n_out] if n_out else None)

@@ -33,12 +33,23 @@ import math
 import numpy as np
 from numba.extending import overload
 
-from .._jit import kernel
+from .._jit import kernel, where
 from ..elementary import tanh_k
 from ..model import accelerations_s_k, sincos_k
 from ..robot import Robot
 from .derivation import PARAM_SYMBOLS
-from .model import N_MECH, S_BA, S_BAD, S_GAD, S_TH, S_THD, mech_deriv_k, mech_deriv_locked_k
+from .model import (
+    N_MECH,
+    S_BA,
+    S_BAD,
+    S_GA,
+    S_GAD,
+    S_TH,
+    S_THD,
+    contact_k,
+    mech_deriv_k,
+    mech_deriv_locked_k,
+)
 from .params import FullParams
 
 __all__ = ["HP_NAMES", "STATE_NAMES", "LQR_STATES", "build_full_robot", "hp_vector",
@@ -383,8 +394,11 @@ def build_full_robot(fp: FullParams, onboard: str, *, kind: str = "torque",
                    tilt_servo=onboard in ("torque", "velocity"), period=period,
                    schedule=schedule)
     deriv = deriv_full_locked if fp.tilt_locked else deriv_full
+    outputs = outputs_full_locked if fp.tilt_locked else outputs_full
     return Robot(f"full/{onboard}", kind, deriv, on_sample=ONBOARD[onboard],
-                 observe=observe_full, hp=hp, n_state=N_STATE, continuous_ok=False)
+                 observe=observe_full, hp=hp, n_state=N_STATE, continuous_ok=False,
+                 output_names=OUTPUT_NAMES, outputs=outputs, end_reasons=END_REASONS,
+                 check=check_full)
 
 
 def initial_state(fp: FullParams, s8: np.ndarray) -> np.ndarray:
@@ -401,3 +415,59 @@ def initial_state(fp: FullParams, s8: np.ndarray) -> np.ndarray:
 
 __all__ += ["initial_state", "spin_torque_k", "tilt_torque_k", "deriv_full", "deriv_full_locked",
             "observe_full"]
+
+
+# ---------------------------------------------------------------- what the engine records
+#: Signals the engine records for the full robot (trajectory columns after the disk's
+#: ``t``, 8 states, ``u1``, ``u2``): the mechanism's and flywheel's states, the contact
+#: normal force ``N`` [N], the friction use ``|F_t| / N`` and the three motor torques.
+OUTPUT_NAMES: tuple[str, ...] = (
+    "theta", "beta_a", "gamma_a", "theta_dot", "beta_a_dot", "gamma_a_dot",
+    "normal_force", "friction_use", "tau_d", "tau_t", "tau_s",
+)
+_OUT_STATES = (S_TH, S_BA, S_GA, S_THD, S_BAD, S_GAD)  # the first six outputs
+O_NORMAL, O_USE, O_TAU_D, O_TAU_T, O_TAU_S = range(6, 11)
+#: How a run of the full robot ends besides the engine's own reasons.
+END_REASONS: tuple[str, ...] = ("lift-off", "slip", "tilt range", "tilt rate")
+E_LIFT_OFF, E_SLIP, E_TILT_RANGE, E_TILT_RATE = range(1, 5)
+
+
+@kernel
+def _signals(hp, s, ds, out):
+    """:data:`OUTPUT_NAMES` from the state and its rates ``ds``."""
+    for j in range(6):
+        out[j] = s[_OUT_STATES[j]]
+    fx, fy, fz = contact_k(hp, s, ds)
+    out[O_NORMAL] = fz
+    out[O_USE] = where(fz > 0.0, np.sqrt(fx * fx + fy * fy) / fz, np.inf)
+    out[O_TAU_D] = s[S_TAU_D]
+    out[O_TAU_T] = tilt_torque_k(hp, s)
+    out[O_TAU_S] = spin_torque_k(hp, s)
+
+
+@kernel
+def outputs_full(pp, hp, s, u, ds, out):
+    """The robot's recorded signals (:data:`OUTPUT_NAMES`) under the held torques."""
+    deriv_full(pp, hp, s, u, ds)
+    _signals(hp, s, ds, out)
+
+
+@kernel
+def outputs_full_locked(pp, hp, s, u, ds, out):
+    """:func:`outputs_full` with the tilt joint rigid."""
+    deriv_full_locked(pp, hp, s, u, ds)
+    _signals(hp, s, ds, out)
+
+
+@kernel
+def check_full(t, s, u, hp, out):
+    """End of a run at a control sample (after the on-board loop's hold): lift-off
+    (``N <= 0``), slip (``|F_t| / N > mu``), tilt out of ``+-tilt_max``, tilt rate out of
+    ``+-tilt_rate_max``; 0 while none holds (codes: 1-based in :data:`END_REASONS`)."""
+    return where(out[O_NORMAL] <= 0.0, E_LIFT_OFF,
+                 where(out[O_USE] > hp[H_MU], E_SLIP,
+                       where(np.abs(s[S_BA]) > hp[H_TILT_MAX], E_TILT_RANGE,
+                             where(np.abs(s[S_BAD]) > hp[H_TILT_RMAX], E_TILT_RATE, 0))))
+
+
+__all__ += ["OUTPUT_NAMES", "END_REASONS", "outputs_full", "outputs_full_locked", "check_full"]
