@@ -31,11 +31,20 @@ from ..scenario import (
 )
 from ..tasks import TaskSpec, get_task
 from .params import FullParams
-from .robot import S_BAD, S_TH, S_THD, build_full_robot, initial_state
-from .sim import COLUMNS, FullResult, simulate_full
+from .robot import (
+    N_STATE,
+    O_NORMAL,
+    O_USE,
+    S_BAD,
+    S_TH,
+    S_THD,
+    STATE_NAMES,
+    build_full_robot,
+    initial_state,
+)
 
 __all__ = ["FullScenario", "load_full_scenario", "run_full", "FULL_STATE_KEYS", "EXTRA_KEYS",
-           "FULL_MAX_STEP"]
+           "FULL_MAX_STEP", "FullResult", "simulate_full", "COLUMNS", "STATUS"]
 
 FULL_STATE_KEYS: tuple[str, ...] = ("theta0", "theta_dot0", "beta_a_dot0")
 EXTRA_KEYS: dict = {"h_comp": 0.0, "inner_loop": "track"}
@@ -185,8 +194,127 @@ def load_full_scenario(task: str, controller: str = "paper", *, file: str | Path
                         schedule)
 
 
-def simulate_scenario(sc: FullScenario) -> FullResult:
-    """Run a resolved full-robot scenario."""
+#: Why a run ended (index = status code): the engine's reasons
+#: (:data:`gyrover.engine.spec.REASONS`, ``duration`` read as ``running``) and the full
+#: robot's (:data:`gyrover.full.robot.END_REASONS`).
+STATUS: tuple[str, ...] = ("running", "fell", "lift-off", "slip", "tilt range", "tilt rate",
+                           "not finite", "goal")
+_STATUS_OF = {"duration": "running", "non_finite": "not finite"}
+#: Trajectory columns of the full robot (the engine's columns, reordered).
+COLUMNS: tuple[str, ...] = ("t", *STATE_NAMES[:14], "normal_force", "friction_use",
+                            "tau_d", "tau_t", "tau_s", "u1", "u2")
+
+
+@dataclass
+class FullResult:
+    """Runs of the full robot: a view of the engine's
+    :class:`~gyrover.engine.spec.BatchResult` (arrays over runs; trajectory (T, N,
+    len(COLUMNS)))."""
+
+    final_state: np.ndarray
+    status: np.ndarray  #: codes of :data:`STATUS`
+    t_end: np.ndarray
+    min_normal_force: np.ndarray  #: over every control sample and the final state
+    max_friction_use: np.ndarray  #: likewise
+    min_distance: np.ndarray
+    time_to_goal: np.ndarray
+    max_abs_lean_error: np.ndarray
+    trajectory: np.ndarray | None = None
+    n_rows: np.ndarray | None = None
+    meta: dict = field(default_factory=dict)
+
+    @property
+    def reason(self) -> list[str]:
+        """Why each run ended (``"running"``: it lasted the whole duration)."""
+        return [STATUS[int(c)] for c in self.status]
+
+    @property
+    def ended_early(self) -> np.ndarray:
+        return self.status != 0
+
+    def column(self, name: str, run: int = 0) -> np.ndarray:
+        """One trajectory column of one run (its recorded rows only)."""
+        if self.trajectory is None:
+            raise ValueError("no trajectory recorded (record_period=None)")
+        try:
+            c = COLUMNS.index(name)
+        except ValueError:
+            raise KeyError(f"no column {name!r}; columns are {', '.join(COLUMNS)}") from None
+        return self.trajectory[: self.n_rows[run], run, c]
+
+    def to_csv(self, path, run: int = 0) -> None:
+        """Write one run's trajectory with a header row, at full precision."""
+        rows = self.trajectory[: self.n_rows[run], run, :]
+        np.savetxt(path, rows, delimiter=",", header=",".join(COLUMNS), comments="",
+                   fmt="%.17g")
+
+
+def full_result(b, meta: dict | None = None) -> FullResult:
+    """The :class:`FullResult` view of an engine result ``b`` of the full robot."""
+    status = np.array([STATUS.index(_STATUS_OF.get(r, r)) for r in b.reason], dtype=np.int64)
+    traj = None
+    if b.trajectory is not None:
+        traj = b.trajectory[:, :, [b.columns.index(c) for c in COLUMNS]]
+    return FullResult(b.final_state, status, b.t_end, b.output_min[:, O_NORMAL],
+                      b.output_max[:, O_USE], b.min_distance, b.time_to_goal,
+                      b.max_abs_lean_error, traj, b.n_rows, dict(meta or {}))
+
+
+def simulate_full(
+    controller: Controller,
+    robot,
+    s0: np.ndarray,
+    *,
+    ctrl_params: np.ndarray,
+    gains: np.ndarray | None = None,
+    ref: np.ndarray | None = None,
+    hw_params: np.ndarray | None = None,
+    duration: float,
+    control_period: float = 1e-3,
+    max_step: float = FULL_MAX_STEP,
+    beta_min: float = 0.3,
+    record_period: float | None = 0.01,
+    distance=None,
+    goal_tolerance: float = 0.05,
+    engine: str = "numba",
+) -> FullResult:
+    """Run N closed loops of the full robot in the engine
+    (:func:`gyrover.engine.simulate_batch`).
+
+    Parameters
+    ----------
+    controller : Controller
+        Outer law on the disk's 8 states; its commands go to the robot's on-board loop.
+    robot : Robot
+        From :func:`gyrover.full.robot.build_full_robot`.
+    s0 : array (N, n_state) or (n_state,)
+        Initial full states (:data:`gyrover.full.robot.STATE_NAMES`).
+    ctrl_params : array (N, 5) or (5,)
+        The disk parameters the outer law uses (``FullParams.disk_params()``); the
+        plant's own parameters are in the hardware vector.
+    hw_params : array (N, n_hp) or (n_hp,)
+        Per-run hardware vectors (default ``robot.hp``).
+    engine : {"numba", "numpy"}
+        The compiled per-run driver or the numpy reference (the same bits).
+    """
+    from ..engine import simulate_batch
+
+    s0 = np.atleast_2d(np.asarray(s0, dtype=float))
+    if s0.shape[1] != N_STATE:
+        raise ValueError(f"s0 must have shape (N, {N_STATE}), got {s0.shape}")
+    if not (duration > 0 and control_period > 0 and max_step > 0):
+        raise ValueError("duration, control_period and max_step must be > 0")
+    b = simulate_batch(controller, s0, engine=engine, plant_params=ctrl_params,
+                       ctrl_params=ctrl_params, gains=gains, ref=ref, robot=robot,
+                       hw_params=hw_params, seeds=np.zeros(s0.shape[0], dtype=np.uint64),
+                       duration=duration, control_period=control_period,
+                       max_step=max_step, beta_min=beta_min, distance=distance,
+                       goal_tolerance=goal_tolerance, record_period=record_period)
+    return full_result(b, {"control_period": control_period, "robot": robot.name})
+
+def simulate_scenario(sc: FullScenario, engine: str = "numba") -> FullResult:
+    """Run a resolved full-robot scenario in the engine (``engine``: ``numba``, the
+    compiled per-run driver, or ``numpy``, the reference: the same bits)."""
     rb = build_full_robot(sc.params, sc.onboard, kind=sc.controller.plant, h_comp=sc.h_comp,
                           K=sc.K, gamma_ref=float(sc.s0[4]), period=sc.sim.control_period,
                           schedule=sc.schedule)
@@ -196,7 +324,7 @@ def simulate_scenario(sc: FullScenario) -> FullResult:
         gains=sc.controller.gain_vector(sc.gains), ref=sc.ref, duration=s.duration,
         control_period=s.control_period, max_step=s.max_step, beta_min=s.beta_min,
         record_period=s.record_period, distance=sc.task.distance,
-        goal_tolerance=float(sc.values.get("goal_tolerance") or 0.05),
+        goal_tolerance=float(sc.values.get("goal_tolerance") or 0.05), engine=engine,
     )
 
 
@@ -258,7 +386,7 @@ def run_full(sc: FullScenario) -> FullRunOutput:
 
 
 def write_full_outputs(out: FullRunOutput, directory: str | Path) -> None:
-    """``trajectory.csv`` (columns :data:`gyrover.full.sim.COLUMNS`) and ``summary.json``."""
+    """``trajectory.csv`` (columns :data:`COLUMNS`) and ``summary.json``."""
     import json
 
     d = Path(directory)
