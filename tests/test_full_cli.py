@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from gyrover.cli import main
-from gyrover.full.sim import COLUMNS
+from gyrover.full.run import COLUMNS
 
 
 def run_cli(capsys, *args: str):

@@ -9,7 +9,7 @@ from gyrover.control import get_controller
 from gyrover.full.control import closed_loop_eigenvalues, lqr_gain
 from gyrover.full.params import FullParams
 from gyrover.full.robot import build_full_robot, initial_state
-from gyrover.full.sim import simulate_full
+from gyrover.full.run import simulate_full
 from gyrover.sim import simulate_batch
 
 P = FullParams()
@@ -142,9 +142,10 @@ def test_tracking_loop_balances_while_rolling():
     from gyrover.full.control import tracking_schedule
 
     S = tracking_schedule(P)
-    rb = build_full_robot(P, "track", kind="velocity", schedule=S)
+    c = get_controller("stand", "none")  # zero commands: the track loop reads zero rates
+    rb = build_full_robot(P, "track", kind=c.plant, schedule=S)
     s0 = initial_state(P, np.array([0, 0, 0, 1.60, 0, 0, 0, 5.0]))
-    r = simulate_full(get_controller("stand", "none"), rb, s0,
+    r = simulate_full(c, rb, s0,
                       ctrl_params=P.disk_params().as_array(), duration=5.0)
     assert r.reason == ["running"]
     t, gd = r.column("t"), r.column("gamma_dot")

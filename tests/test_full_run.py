@@ -93,38 +93,3 @@ def test_bad_input():
         simulate_full(c, rb, initial_state(P, np.array([0, 0, 0, 1.6, 0, 0, 0, 0.0])),
                       ctrl_params=P.disk_params().as_array(), duration=0.0)
 
-
-def test_engine_reproduces_the_old_full_loop(lqr_runs):
-    # gyrover/full/sim.py (the full robot's own copy of the loop, deleted in the next
-    # commit) against the engine, on the same six runs. Equal to the bit, except where
-    # the engine's semantics differ, each checked here:
-    # * a run ended at a sample (slip, lift-off) has one final row in the engine; the old
-    #   loop wrote that sample's row twice;
-    # * a tilt end is found at the sample after the control period (the same physical
-    #   time and mechanical state), after that sample's hold: the held torques and the
-    #   command of its final row and final state are the new sample's; the engine's
-    #   monitors (min N, max friction use, max lean) include that sample.
-    from gyrover.full.sim import simulate_full as old_simulate_full
-
-    rb, s0, pc, hp = _lqr_batch()
-    old = old_simulate_full(get_controller("stand", "lqr"), rb, s0, ctrl_params=pc,
-                            hw_params=hp, duration=0.3)
-    new = lqr_runs[1]
-    assert old.reason == new.reason
-    np.testing.assert_array_equal(old.t_end, new.t_end)
-    mech = [COLUMNS.index(c) for c in COLUMNS[:15]]  # t and the 14 mechanical states
-    for i in range(6):
-        a, b = old.trajectory[:old.n_rows[i], i], new.trajectory[:new.n_rows[i], i]
-        if old.reason[i] == "running":
-            np.testing.assert_array_equal(a, b)
-            np.testing.assert_array_equal(old.final_state[i], new.final_state[i])
-            for f in ("min_normal_force", "max_friction_use", "max_abs_lean_error"):
-                assert getattr(old, f)[i] == getattr(new, f)[i]
-        elif old.reason[i] in ("slip", "lift-off"):
-            np.testing.assert_array_equal(a[0], a[1])
-            np.testing.assert_array_equal(a[1:], b)
-            np.testing.assert_array_equal(old.final_state[i], new.final_state[i])
-        else:
-            np.testing.assert_array_equal(a[:-1], b[:-1])
-            np.testing.assert_array_equal(a[-1, mech], b[-1, mech])
-            np.testing.assert_array_equal(old.final_state[i, :14], new.final_state[i, :14])

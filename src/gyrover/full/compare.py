@@ -76,7 +76,7 @@ def standstill_roa(quick: bool = False) -> tuple[list[float], list[list]]:
     from ..control import get_controller
     from .control import lqr_gain
     from .robot import build_full_robot, initial_state
-    from .sim import simulate_full
+    from .run import simulate_full
 
     base = FullParams()
     leans = list(np.round(np.arange(0.05, 0.91 if not quick else 0.61, 0.05), 2))
@@ -113,7 +113,7 @@ def standstill_roa_map(fp: FullParams | None = None, quick: bool = False) -> dic
     from ..control import get_controller
     from .control import lqr_gain
     from .robot import build_full_robot, initial_state
-    from .sim import simulate_full
+    from .run import simulate_full
 
     fp = fp or FullParams()
     n = 9 if quick else 17
