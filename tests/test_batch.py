@@ -167,3 +167,40 @@ def test_stop_at_goal_trajectory_ends_at_the_last_goal():
         assert np.all(np.diff(r.t) > 0)  # no sample recorded twice
         last = np.max(r.time_to_goal)
         assert r.t[-1] == last < kw["duration"]
+
+
+def test_full_robot_batch_through_rollout_numba():
+    # the full robot is a Robot like the disk's: gyrover.batch runs a batch of its starts
+    # (a region-of-attraction grid, a sweep) with its own signals and ends of a run, and
+    # each run of the batch is the run made alone
+    from gyrover.batch import compile_engine, rollout_numba
+    from gyrover.engine.spec import COLUMNS, REASONS, make_batch_spec
+    from gyrover.full.control import lqr_gain
+    from gyrover.full.params import FullParams
+    from gyrover.full.robot import END_REASONS, OUTPUT_NAMES, build_full_robot, initial_state
+    from gyrover.full.run import simulate_full
+
+    fp = FullParams()
+    rb = build_full_robot(fp, "lqr", K=lqr_gain(fp))
+    c = get_controller("stand", "lqr")
+    s8 = np.zeros((4, 8))
+    s8[:, 3] = math.pi / 2 + np.array([0.05, 0.3, -0.6, 0.0])
+    s8[:, 6] = [0.0, 1.0, -2.0, 25.0]  # the last one throws the wheel off the ground
+    s0 = initial_state(fp, s8)
+    spec = make_batch_spec(c, s0, plant_params=fp.disk_params().as_array(), robot=rb,
+                           duration=1.0, max_step=2.5e-4, record_period=0.01)
+    assert compile_engine(spec).kind == "per-run"
+    b = rollout_numba(spec)
+    assert b.columns == COLUMNS + OUTPUT_NAMES
+    assert set(b.reason) <= set(REASONS + END_REASONS)
+    assert b.reason[0] == "duration" and b.reason[3] == "lift-off"
+    assert b.output_min.shape == (4, len(OUTPUT_NAMES))
+    for i in range(4):
+        one = simulate_full(c, rb, s0[i], ctrl_params=fp.disk_params().as_array(),
+                            duration=1.0)
+        np.testing.assert_array_equal(one.final_state[0], b.final_state[i])
+        assert one.t_end[0] == b.t_end[i]
+        rows = b.trajectory[:b.n_rows[i], i]
+        np.testing.assert_array_equal(one.column("normal_force"),
+                                      rows[:, b.columns.index("normal_force")])
+        np.testing.assert_array_equal(one.column("beta"), rows[:, b.columns.index("beta")])
