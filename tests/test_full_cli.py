@@ -85,3 +85,17 @@ def test_bad_inner_loop(capsys):
     code, out, err = run_cli(capsys, "run", "position", "--robot", "full", "--set",
                              "inner_loop=fast")
     assert code == 2 and "inner_loop" in err and len(err.strip().splitlines()) == 1
+
+
+def test_engine_numpy_gives_the_compiled_runs_bits(tmp_path, capsys):
+    # --engine numpy (the reference loop) on the full robot: the same trajectory.csv and
+    # summary as the compiled driver, byte for byte
+    outs = []
+    for engine in ("numba", "numpy"):
+        d = tmp_path / engine
+        code, out, err = run_cli(capsys, "run", "stand", "--robot", "full", "--set",
+                                 "beta0=1.62", "--duration", "0.15", "--engine", engine,
+                                 "--json", "--out", str(d))
+        assert code == 0, err
+        outs.append((out, (d / "trajectory.csv").read_bytes()))
+    assert outs[0] == outs[1]

@@ -59,7 +59,8 @@ def run(task, scenario, controller, robot, duration, sets, seed, waypoints, out,
     if task == "stand" and robot == "disk":
         raise InputError("task stand needs --robot full (the disk model has no flywheel)")
     if robot == "full":
-        _run_full(task, scenario, controller, duration, sets, seed, waypoints, out, as_json)
+        _run_full(task, scenario, controller, duration, sets, seed, waypoints, out, as_json,
+                  engine)
         return
     try:
         overrides = _overrides(sets, duration, seed, waypoints)
@@ -88,7 +89,7 @@ def _overrides(sets, duration, seed, waypoints) -> dict:
 
 
 def _run_full(task, scenario, controller, duration, sets, seed, waypoints, out,
-              as_json) -> None:
+              as_json, engine="numba") -> None:
     from .full.run import load_full_scenario, run_full, write_full_outputs
 
     try:
@@ -96,7 +97,7 @@ def _run_full(task, scenario, controller, duration, sets, seed, waypoints, out,
         sc = load_full_scenario(task, controller, file=scenario, overrides=overrides)
     except ScenarioError as e:
         raise InputError(str(e)) from None
-    result = run_full(sc)
+    result = run_full(sc, engine=engine)
     if out is not None:
         try:
             write_full_outputs(result, out)

@@ -379,9 +379,9 @@ class FullRunOutput:
     summary: dict
 
 
-def run_full(sc: FullScenario) -> FullRunOutput:
-    """Simulate and summarise."""
-    r = simulate_scenario(sc)
+def run_full(sc: FullScenario, engine: str = "numba") -> FullRunOutput:
+    """Simulate (``engine``: see :func:`simulate_scenario`) and summarise."""
+    r = simulate_scenario(sc, engine)
     return FullRunOutput(sc, r, summarise_full(sc, r))
 
 
