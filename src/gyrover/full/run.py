@@ -14,6 +14,7 @@ gyroscopic reaction, u2 or the rate loops by the drive). The disk model's
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -21,6 +22,8 @@ import numpy as np
 from pydantic import BaseModel, ValidationError
 
 from ..control import Controller, get_controller
+from ..engine.spec import BatchResult
+from ..robot import Robot
 from ..scenario import (
     STATE_KEYS,
     ScenarioError,
@@ -249,7 +252,7 @@ class FullResult:
                    fmt="%.17g")
 
 
-def full_result(b, meta: dict | None = None) -> FullResult:
+def full_result(b: BatchResult, meta: dict | None = None) -> FullResult:
     """The :class:`FullResult` view of an engine result ``b`` of the full robot."""
     status = np.array([STATUS.index(_STATUS_OF.get(r, r)) for r in b.reason], dtype=np.int64)
     traj = None
@@ -262,7 +265,7 @@ def full_result(b, meta: dict | None = None) -> FullResult:
 
 def simulate_full(
     controller: Controller,
-    robot,
+    robot: Robot,
     s0: np.ndarray,
     *,
     ctrl_params: np.ndarray,
@@ -274,7 +277,7 @@ def simulate_full(
     max_step: float = FULL_MAX_STEP,
     beta_min: float = 0.3,
     record_period: float | None = 0.01,
-    distance=None,
+    distance: Callable | None = None,
     goal_tolerance: float = 0.05,
     engine: str = "numba",
 ) -> FullResult:
