@@ -212,3 +212,14 @@ def test_lane_step_equals_the_per_run_step_bit_for_bit(n):
             np.testing.assert_array_equal(a, b)
     with pytest.raises(ValueError, match="lane"):
         BatchStep("velocity", plant_params=P.as_array(), n=2, lanes=True)
+
+
+def test_a_robot_with_its_own_end_reasons_is_refused():
+    # the full robot's lift-off, slip and tilt ends are checked in the rollout only: a
+    # stepper that ignored them would step a robot off the ground
+    from gyrover.full.params import FullParams
+    from gyrover.full.robot import build_full_robot
+
+    fp = FullParams()
+    with pytest.raises(ValueError, match="end reasons"):
+        BatchStep(build_full_robot(fp, "none"), plant_params=fp.disk_params().as_array(), n=2)

@@ -191,6 +191,11 @@ class BatchStep:
         if threads is not None and (isinstance(threads, bool) or int(threads) < 1):
             raise ValueError(f"threads must be >= 1, got {threads!r}")
         self.robot = ideal_robot(robot) if isinstance(robot, str) else robot
+        if self.robot.end_reasons:
+            # its check runs in the rollout (gyrover.engine.loop), not in the plant step
+            raise ValueError(f"robot {self.robot.name!r} has end reasons of its own "
+                             f"({', '.join(self.robot.end_reasons)}) that BatchStep does "
+                             "not check yet")
         self.n = int(n)
         self.engine = engine
         self.pp = _rows(plant_params, self.n, "plant_params")
