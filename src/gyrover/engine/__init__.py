@@ -21,8 +21,10 @@ Layout (each module imports only those above it)::
     simulate.py      simulate_batch / simulate
 
 A run *ends* at the duration, at a fall (beta leaves ``(beta_min, pi - beta_min)``), when
-its state stops being finite (reason ``non_finite``, not a fall) or, with
-``stop_at_goal``, at its goal; its state then freezes and the reason is reported.
+its state stops being finite (reason ``non_finite``, not a fall), at a sample where the
+robot's own ``check`` ends it (its ``end_reasons``: the full robot's lift-off, slip, tilt
+range, tilt rate) or, with ``stop_at_goal``, at its goal; its state then freezes and the
+reason is reported. A robot's ``output_names`` are further trajectory columns.
 """
 
 from . import isa
