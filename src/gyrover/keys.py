@@ -47,22 +47,25 @@ def _model_rows(model: type[BaseModel], defaults: dict | None = None) -> list[st
 
 def _full_robot_rows() -> list[str]:
     from .full.params import FullParams
-    from .full.run import FULL_MAX_STEP
+    from .scenario import FULL_MAX_STEP
 
-    out = ["## Full robot (`--robot full`)", "",
-           "The wheel, the internal mechanism and the tilting flywheel "
-           "([full-robot.md](full-robot.md)). These keys replace the disk model's `m Ix Iz` "
-           "(which are then unknown keys); the initial state, simulation, gain and task keys "
-           f"stay, with `max_step` defaulting to {FULL_MAX_STEP:g} s. `realism` must be "
-           "`ideal`.", "",
+    out = ["## Full robot (`robot = \"full\"`, `--robot full`)", "",
+           "The key `robot` (`disk`, the default, or `full`; `--robot` wins) chooses the "
+           "robot. The full robot is the wheel, the internal mechanism and the tilting "
+           "flywheel ([full-robot.md](full-robot.md)). Its keys replace the disk model's "
+           "`m Ix Iz` (which are then unknown keys); the initial state, simulation, gain and "
+           f"task keys stay, with `max_step` defaulting to {FULL_MAX_STEP:g} s. `realism` "
+           "must be `ideal`.", "",
            "| key | default | meaning |", "|---|---|---|",
            "| `theta0` | 0 | initial mechanism swing theta [rad] |",
            "| `theta_dot0` | 0 | initial swing rate [rad/s] |",
            "| `beta_a_dot0` | 0 | initial flywheel tilt rate [rad/s] |",
            "| `h_comp` | 0 | 1: the disk laws see gamma_dot + h / (Iz + m R^2) |",
-           "| `inner_loop` | `track` | how the disk laws drive the full robot: `track` "
-           "(gain-scheduled balance-and-steer loop) or `direct` (u1 by the tilt's "
-           "gyroscopic reaction) |"]
+           "| `inner_loop` | `model` | how the disk laws drive the full robot: `model` "
+           "(model following: the law closes its lean loop on a reference disk, the robot "
+           "realises that disk's yaw and wheel rates), `track` (the gain-scheduled "
+           "balance-and-steer loop on the law's commands, the law seeing the robot's lean) "
+           "or `direct` (u1 by the tilt's gyroscopic reaction) |"]
     out += _model_rows(FullParams)
     out.append("")
     return out

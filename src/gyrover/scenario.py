@@ -31,7 +31,8 @@ from .params import Params
 from .robot import Robot
 from .tasks import GOAL_TOLERANCE, TaskSpec, get_task
 
-__all__ = ["ScenarioError", "SimSettings", "Scenario", "load_scenario", "STATE_KEYS"]
+__all__ = ["ScenarioError", "SimSettings", "Scenario", "FullSetup", "load_scenario", "STATE_KEYS",
+           "ROBOTS", "FULL_STATE_KEYS", "FULL_EXTRA_KEYS", "INNER_LOOPS", "FULL_MAX_STEP"]
 
 STATE_KEYS: tuple[str, ...] = tuple(f"{n}0" for n in STATE_NAMES)
 PARAM_KEYS: tuple[str, ...] = ("m", "R", "Ix", "Iz", "g")
@@ -74,6 +75,8 @@ class Scenario:
     notes: dict = field(default_factory=dict)  #: e.g. whether gamma_dot0 was defaulted
     robot: Robot | None = None  #: the simulated hardware (None: ideal)
     realism: object | None = None  #: gyrover.hardware.Realism when realism != ideal
+    kind: str = "disk"  #: the robot (key ``robot``): "disk" or "full"
+    full: FullSetup | None = None  #: the full robot's parameters and on-board loop
 
 
 def _switch(key: str, v: object) -> bool:
@@ -82,9 +85,12 @@ def _switch(key: str, v: object) -> bool:
         return v
     if isinstance(v, str) and v.strip().lower() in ("true", "false"):
         return v.strip().lower() == "true"
-    x = _number(key, v)
+    try:
+        x = _number(key, v)
+    except ScenarioError:
+        raise ScenarioError(f"{key}: expected true or false (or 1/0), got {v!r}") from None
     if x not in (0.0, 1.0):
-        raise ScenarioError(f"{key}: expected true/false or 1/0, got {v!r}")
+        raise ScenarioError(f"{key}: expected true or false (or 1/0), got {v!r}")
     return x == 1.0
 
 
@@ -141,6 +147,30 @@ def parse_sets(items: list[str] | None) -> dict[str, str]:
     return out
 
 
+#: the robots a scenario can run on (key ``robot``)
+ROBOTS: tuple[str, ...] = ("disk", "full")
+#: initial-state keys of the full robot beyond the disk's (``beta_a0`` is a robot key)
+FULL_STATE_KEYS: tuple[str, ...] = ("theta0", "theta_dot0", "beta_a_dot0")
+#: keys of the full robot's on-board loops, with their defaults
+FULL_EXTRA_KEYS: dict = {"h_comp": 0.0, "inner_loop": "model"}
+#: how the disk laws drive the full robot (key ``inner_loop``)
+INNER_LOOPS: tuple[str, ...] = ("model", "track", "direct")
+#: the full robot's default RK4 step [s] (the gimbal's nutation is fast)
+FULL_MAX_STEP = 2.5e-4
+
+
+@dataclass(frozen=True)
+class FullSetup:
+    """What a scenario on the full robot (``robot = "full"``) adds: its parameters and
+    the on-board loop that realises the law's commands (:mod:`gyrover.full.robot`)."""
+
+    params: Any  #: gyrover.full.params.FullParams
+    onboard: str  #: a key of gyrover.full.robot.ONBOARD
+    h_comp: bool
+    K: np.ndarray | None = None  #: standstill LQR gain (stand / lqr, nonlinear)
+    schedule: np.ndarray | None = None  #: gain schedule of the balance-and-steer loop
+
+
 def load_scenario(
     task: str,
     controller: str = "paper",
@@ -148,9 +178,14 @@ def load_scenario(
     file: str | Path | None = None,
     overrides: dict | None = None,
     extra_keys: dict | None = None,
+    robot: str | None = None,
 ) -> Scenario:
     """Resolve a scenario: task defaults, then the file, then ``overrides``.
 
+    ``robot`` (or the key ``robot``; the argument wins): ``"disk"`` (default, the paper's
+    model) or ``"full"`` (wheel, mechanism and flywheel: the model keys are those of
+    :class:`gyrover.full.params.FullParams`, ``sc.full`` holds the on-board loop and
+    ``sc.params`` is the disk model the laws use, ``FullParams.disk_params()``).
     ``extra_keys`` lets a caller (e.g. the hardware layer) accept more keys with defaults.
     Raises :class:`ScenarioError` for unknown keys, non-numeric or non-finite values and
     physically impossible parameters or states.
@@ -164,28 +199,56 @@ def load_scenario(
     if file is not None:
         raw.update(read_toml(file))
     raw.update(overrides or {})
+    kind = str(robot if robot is not None else raw.get("robot", "disk")).strip()
+    raw.pop("robot", None)
+    if kind not in ROBOTS:
+        raise ScenarioError(f"robot: expected {' or '.join(ROBOTS)}, got {kind!r}")
+    full = kind == "full"
+    if task == "stand" and not full:
+        raise ScenarioError("task stand needs the full robot (robot = full): the disk model "
+                            "has no flywheel")
 
     gain_keys = tuple(ctrl.gains.model_fields)
     task_keys = dict(tspec.keys)
     extra = dict(extra_keys or {})
-    hw_keys = _hardware_keys()
-    known = set(STATE_KEYS) | set(SIM_KEYS) | set(PARAM_KEYS) | set(gain_keys) | set(task_keys)
-    known |= set(extra) | set(hw_keys)
+    state_keys = STATE_KEYS + (FULL_STATE_KEYS if full else ())
+    if full:
+        from .full.params import FullParams
+
+        model_keys: tuple[str, ...] = tuple(FullParams.model_fields)
+        hw_keys: dict = {"realism": "ideal"}
+        extra = {**FULL_EXTRA_KEYS, **extra}
+    else:
+        model_keys = PARAM_KEYS
+        hw_keys = _hardware_keys()
+    known = set(state_keys) | set(SIM_KEYS) | set(model_keys) | set(gain_keys) | set(task_keys)
+    known |= set(extra) | set(hw_keys) | {"robot"}
     unknown = sorted(set(raw) - known)
     if unknown:
-        raise ScenarioError(f"unknown key {unknown[0]!r} (known keys: {', '.join(sorted(known))})")
+        hint = ""
+        if full:
+            hint = " for the full robot" + (" (it has per-body masses and inertias)"
+                                            if unknown[0] in PARAM_KEYS else "")
+        raise ScenarioError(f"unknown key {unknown[0]!r}{hint} "
+                            f"(known keys: {', '.join(sorted(known))})")
 
     def num_or_none(k, v):
         return None if v is None else _number(k, v)
 
     # model parameters
-    pvals = {k: _number(k, raw[k]) for k in PARAM_KEYS if k in raw}
-    try:
-        params = Params(**pvals)
-    except ValidationError as e:
-        raise ScenarioError(_validation_message(e)) from None
+    if full:
+        fp = _full_params({k: raw[k] for k in model_keys if k in raw})
+        params = fp.disk_params()
+    else:
+        pvals = {k: _number(k, raw[k]) for k in PARAM_KEYS if k in raw}
+        try:
+            params = Params(**pvals)
+        except ValidationError as e:
+            raise ScenarioError(_validation_message(e)) from None
     # simulation settings
     svals: dict = {"duration": tspec.duration}
+    if full:
+        svals["max_step"] = FULL_MAX_STEP
     for k in SIM_KEYS:
         if k in raw:
             x = _number(k, raw[k])
@@ -212,9 +275,9 @@ def load_scenario(
             else num_or_none(k, v)
     for k, default in extra.items():
         v = raw.get(k, default)
-        extra[k] = v if isinstance(default, str) else num_or_none(k, v)
+        extra[k] = v.strip() if isinstance(default, str) else num_or_none(k, v)
     # initial state
-    st = {k: num_or_none(k, raw.get(k, tspec.start.get(k, 0.0))) for k in STATE_KEYS}
+    st = {k: num_or_none(k, raw.get(k, tspec.start.get(k, 0.0))) for k in state_keys}
     if not 0.0 < st["beta0"] < math.pi:
         raise ScenarioError(f"beta0 must lie in (0, pi), got {st['beta0']!r}")
     if not sim.beta_min < st["beta0"] < math.pi - sim.beta_min:
@@ -243,16 +306,81 @@ def load_scenario(
         how = f" ({notes[bad]})" if bad in notes else ""
         raise ScenarioError(f"initial state is not finite: {bad} = {s0[STATE_KEYS.index(bad)]!r}"
                             f"{how}")
-    robot, realism, hw_values = _robot(ctrl.plant, {k: raw[k] for k in hw_keys if k in raw},
-                                       params)
-    if sim.control_period == 0 and robot is not None:
-        raise ScenarioError("control_period = 0 (continuous control) needs realism = ideal")
     if sim.control_period == 0 and ctrl.extra.get("stateful", False):
         raise ScenarioError(f"controller {ctrl.name!r} for {task!r} keeps memory between "
                             "samples: control_period must be > 0")
+    if full:
+        setup, s0 = _full_setup(fp, ctrl, controller, gains, sim, st, s0, extra,
+                                str(raw.get("realism", "ideal")).strip())
+        values = {**st, **sim.model_dump(), **fp.model_dump(), **gains.model_dump(), **tvals,
+                  **extra, "h_comp": float(setup.h_comp), "realism": "ideal", "robot": "full"}
+        return Scenario(tspec, ctrl, params, gains, sim, s0, ref, values, notes, None, None,
+                        "full", setup)
+    robot_, realism, hw_values = _robot(ctrl.plant, {k: raw[k] for k in hw_keys if k in raw},
+                                        params)
+    if sim.control_period == 0 and robot_ is not None:
+        raise ScenarioError("control_period = 0 (continuous control) needs realism = ideal")
     values = {**st, **sim.model_dump(), **params.model_dump(), **gains.model_dump(), **tvals,
               **extra, **hw_values}
-    return Scenario(tspec, ctrl, params, gains, sim, s0, ref, values, notes, robot, realism)
+    return Scenario(tspec, ctrl, params, gains, sim, s0, ref, values, notes, robot_, realism)
+
+
+def _full_params(given: dict):
+    """:class:`gyrover.full.params.FullParams` from scenario values (``tilt_locked`` a
+    switch, every other field a number)."""
+    from .full.params import FullParams
+
+    vals = {k: _switch(k, v) if k == "tilt_locked" else _number(k, v) for k, v in given.items()}
+    try:
+        return FullParams(**vals)
+    except ValidationError as e:
+        raise ScenarioError(_validation_message(e)) from None
+
+
+def _full_setup(fp, ctrl: Controller, controller: str, gains: BaseModel, sim: SimSettings,
+                st: dict,
+                s8: np.ndarray, extra: dict, realism: str) -> tuple[FullSetup, np.ndarray]:
+    """The full robot's checks, initial state and on-board loop for a resolved scenario."""
+    from .full.robot import S_BAD, S_TH, S_THD, initial_state
+
+    if realism != "ideal":
+        raise ScenarioError("realism: the full robot is simulated with ideal sensors only "
+                            "(realism = ideal)")
+    if sim.control_period == 0:
+        raise ScenarioError("control_period = 0 (continuous control) is not available for "
+                            "the full robot")
+    if abs(st["theta0"]) >= math.pi:
+        raise ScenarioError(f"theta0 = {st['theta0']!r} must lie in (-pi, pi)")
+    h_comp = extra["h_comp"]
+    if h_comp not in (0.0, 1.0):
+        raise ScenarioError(f"h_comp: expected 0 or 1, got {h_comp!r}")
+    inner = extra["inner_loop"]
+    if inner not in INNER_LOOPS:
+        raise ScenarioError(f"inner_loop: expected {' or '.join(INNER_LOOPS)}, got {inner!r}")
+    s0 = initial_state(fp, s8)
+    s0[S_TH], s0[S_THD], s0[S_BAD] = st["theta0"], st["theta_dot0"], st["beta_a_dot0"]
+    K = schedule = None
+    if controller in ("lqr", "nonlinear"):
+        from .full.control import lqr_gain
+
+        try:
+            K = lqr_gain(fp, gains)
+        except ValueError as e:
+            raise ScenarioError(str(e)) from None
+        onboard = controller
+    elif controller == "none":
+        onboard = "none"
+    elif inner == "direct":
+        onboard = ctrl.plant  # torque (eq. 1) or velocity (eq. 18) commands, tilt realised
+    else:
+        from .full.control import tracking_schedule
+
+        if fp.tilt_locked:
+            raise ScenarioError(f"inner_loop = {inner} steers by the flywheel tilt: tilt_locked "
+                                "must be false")
+        schedule = tracking_schedule(fp)
+        onboard = inner + ("-torque" if ctrl.plant == "torque" else "")
+    return FullSetup(fp, onboard, bool(h_comp), K, schedule), s0
 
 
 def _hardware_keys() -> dict:

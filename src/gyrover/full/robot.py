@@ -1,8 +1,10 @@
 """The full robot as a :class:`gyrover.sim.Robot`: plant, motors and on-board loops.
 
-Full state (:data:`STATE_NAMES`, 16 components): the 14 mechanical states of
-:data:`gyrover.full.model.FULL_STATE_NAMES` then the held motor commands ``tau_d``
-(drive) and ``tau_t`` (tilt) written by the on-board loop at every control sample. The
+Full state (:data:`STATE_NAMES`, :data:`N_STATE` components): the 14 mechanical states of
+:data:`gyrover.full.model.FULL_STATE_NAMES`, the held motor commands ``tau_d``
+(drive) and ``tau_t`` (tilt) written by the on-board loop at every control sample, the
+two references of the tracking loop and the four states of the model-following loop's
+reference disk. The
 spin motor is an analogue speed servo inside ``deriv``: ``tau_s = clip(spin_gain
 (flywheel_rate - gamma_a_dot), spin_torque_max)``.
 
@@ -35,7 +37,8 @@ from numba.extending import overload
 
 from .._jit import kernel
 from ..elementary import tanh_k
-from ..model import accelerations_s_k, sincos_k
+from ..model import SAD, SB, SBD, SGD, accelerations_s_k, lean_acceleration_sc_k, \
+    reduced_coefficients_s_k, sincos_k
 from ..robot import Robot
 from .derivation import PARAM_SYMBOLS
 from .model import N_MECH, S_BA, S_BAD, S_GAD, S_TH, S_THD, mech_deriv_k, mech_deriv_locked_k
@@ -47,17 +50,21 @@ __all__ = ["HP_NAMES", "STATE_NAMES", "LQR_STATES", "build_full_robot", "hp_vect
 S_TAU_D, S_TAU_T = N_MECH, N_MECH + 1
 #: references of the tracking loop for torque-kind laws: integrated alpha_ddot, gamma_ddot
 S_AREF, S_GREF = N_MECH + 2, N_MECH + 3
-N_STATE = N_MECH + 4
+#: the reference disk of the model-following loop (:func:`onboard_model`): its lean, lean
+#: rate, yaw rate and wheel rate
+S_BM, S_BMD, S_ADM, S_GDM = N_MECH + 4, N_MECH + 5, N_MECH + 6, N_MECH + 7
+N_STATE = N_MECH + 8
 STATE_NAMES: tuple[str, ...] = (
     "x", "y", "alpha", "beta", "gamma", "alpha_dot", "beta_dot", "gamma_dot",
     "theta", "beta_a", "gamma_a", "theta_dot", "beta_a_dot", "gamma_a_dot", "tau_d", "tau_t",
-    "alpha_dot_ref", "gamma_dot_ref",
+    "alpha_dot_ref", "gamma_dot_ref", "beta_model", "beta_dot_model", "alpha_dot_model",
+    "gamma_dot_model",
 )
 #: States of the tracking loop (deviations from the steady turn at the commanded rates).
 TRACK_STATES: tuple[str, ...] = (
     "beta", "theta", "beta_a", "alpha_dot", "beta_dot", "gamma_dot", "theta_dot", "beta_a_dot",
 )
-_TRACK_IDX = (3, S_TH, S_BA, 5, 6, 7, S_THD, S_BAD)
+_TRACK_IDX = (SB, S_TH, S_BA, SAD, SBD, SGD, S_THD, S_BAD)
 N_TRACK = len(TRACK_STATES)
 #: wheel-rate grid of the gain schedule [rad/s]
 SCHED_LO, SCHED_STEP, SCHED_N = -20.0, 2.0, 21
@@ -79,7 +86,7 @@ HP_NAMES: tuple[str, ...] = (
     "k_wheel", "h_comp", "J_disk", "M11_disk", "gamma_ref", "beta_a_ref", "tilt_servo",
     *(f"K_{i}_{j}" for i in ("d", "t") for j in range(len(LQR_STATES))),
     "yaw_rate_max", "yaw_accel_max", "wheel_accel_max", "period",
-    "disk_m", "disk_R", "disk_Ix", "disk_Iz", "disk_g",
+    "disk_m", "disk_R", "disk_Ix", "disk_Iz", "disk_g", "model_view",
     *(f"sched_{k}_{j}" for k in range(SCHED_N) for j in range(SCHED_STRIDE)),
 )
 _I = {n: i for i, n in enumerate(HP_NAMES)}
@@ -96,6 +103,7 @@ H_SERVO = _I["tilt_servo"]
 H_PERIOD, H_DISK = _I["period"], _I["disk_m"]
 H_YMAX, H_YACC, H_WACC = _I["yaw_rate_max"], _I["yaw_accel_max"], _I["wheel_accel_max"]
 H_SCHED = _I["sched_0_0"]
+H_MODEL = _I["model_view"]
 H_IZF = PARAM_SYMBOLS.index("Iz_f")
 N_LQR = len(LQR_STATES)
 N_HP = len(HP_NAMES)
@@ -123,14 +131,20 @@ def tilt_torque_k(hp, s):
 
 
 @kernel
+def _held(s, ds):
+    """The held commands, references and the reference disk change only at samples."""
+    for j in range(S_TAU_D, N_STATE):
+        ds[j] = 0.0 * s[j]
+
+
+@kernel
 def deriv_full(pp, hp, s, u, ds):
     """Plant under the held drive torque, the tilt motor and the spin servo (pp unused:
     the plant's parameters are hp[:14])."""
     mech_deriv_k(hp, s, s[S_TAU_D], tilt_torque_k(hp, s), spin_torque_k(hp, s), ds)
     ds[S_TAU_D] = 0.0 * s[S_TAU_D]
     ds[S_TAU_T] = 0.0 * s[S_TAU_T]
-    ds[S_AREF] = 0.0 * s[S_AREF]
-    ds[S_GREF] = 0.0 * s[S_GREF]
+    _held(s, ds)
 
 
 @kernel
@@ -139,17 +153,25 @@ def deriv_full_locked(pp, hp, s, u, ds):
     mech_deriv_locked_k(hp, s, s[S_TAU_D], 0.0 * s[S_TAU_T], spin_torque_k(hp, s), ds)
     ds[S_TAU_D] = 0.0 * s[S_TAU_D]
     ds[S_TAU_T] = 0.0 * s[S_TAU_T]
-    ds[S_AREF] = 0.0 * s[S_AREF]
-    ds[S_GREF] = 0.0 * s[S_GREF]
+    _held(s, ds)
 
 
 @kernel
 def observe_full(t, k, s, hp, seed, em, sh):
-    """Exact disk states; with h_comp = 1, gamma_dot + h / (Iz + m R^2) for gamma_dot."""
+    """Exact disk states; with h_comp = 1, gamma_dot + h / (Iz + m R^2) for gamma_dot.
+
+    With ``model_view = 1`` (the model-following loop, :func:`onboard_model`) the lean,
+    lean rate, yaw rate and wheel rate are the reference disk's; the position, heading
+    and rolling angle stay the robot's."""
     for j in range(8):
         sh[j] = s[j]
+    v = hp[H_MODEL]
+    sh[SB] = s[SB] + v * (s[S_BM] - s[SB])
+    sh[SBD] = s[SBD] + v * (s[S_BMD] - s[SBD])
+    sh[SAD] = s[SAD] + v * (s[S_ADM] - s[SAD])
+    sh[SGD] = s[SGD] + v * (s[S_GDM] - s[SGD])
     h = hp[H_IZF] * hp[H_RATE]
-    sh[7] = s[7] + hp[H_HCOMP] * h / hp[H_JDISK]
+    sh[SGD] = sh[SGD] + hp[H_HCOMP] * h / hp[H_JDISK]
 
 
 @kernel
@@ -322,15 +344,95 @@ def onboard_track_torque(t, s, u, hp):
     _track(s, s[S_AREF], s[S_GREF], hp)
 
 
+@kernel
+def _disk_lean_rk4(hp, b, bd, ad, gd, dt):
+    """One RK4 step of length dt of the velocity-command disk's lean (eq. 18, corrected):
+    ``beta'' = -G_m cos b - I_m cos b sin b ad^2 - J_m sin b ad gd`` at held rates."""
+    Gm, Im, Jm = reduced_coefficients_s_k(hp[H_DISK], hp[H_DISK + 1], hp[H_DISK + 2],
+                                          hp[H_DISK + 3], hp[H_DISK + 4])
+    s1, c1 = sincos_k(b)
+    a1 = lean_acceleration_sc_k(Gm, Im, Jm, s1, c1, ad, gd)
+    s2, c2 = sincos_k(b + 0.5 * dt * bd)
+    a2 = lean_acceleration_sc_k(Gm, Im, Jm, s2, c2, ad, gd)
+    s3, c3 = sincos_k(b + 0.5 * dt * (bd + 0.5 * dt * a1))
+    a3 = lean_acceleration_sc_k(Gm, Im, Jm, s3, c3, ad, gd)
+    s4, c4 = sincos_k(b + dt * (bd + 0.5 * dt * a2))
+    a4 = lean_acceleration_sc_k(Gm, Im, Jm, s4, c4, ad, gd)
+    b_new = b + dt * bd + dt * dt / 6.0 * (a1 + a2 + a3)
+    bd_new = bd + dt / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+    return b_new, bd_new
+
+
+@kernel
+def _disk_acc(hp, b, ad, bd, gd, u1, u2):
+    sb, cb = sincos_k(b)
+    return accelerations_s_k(hp[H_DISK], hp[H_DISK + 1], hp[H_DISK + 2], hp[H_DISK + 3],
+                             hp[H_DISK + 4], sb, cb, ad, bd, gd, u1, u2)
+
+
+@kernel
+def _disk_rk4(hp, b, ad, bd, gd, u1, u2, dt):
+    """One RK4 step of the torque-driven disk (eq. 1) in (beta, alpha_dot, beta_dot,
+    gamma_dot) under held torques (u1, u2); alpha, gamma and the contact point are not
+    needed (eq. 1 does not depend on them)."""
+    h2 = 0.5 * dt
+    a1, b1, g1 = _disk_acc(hp, b, ad, bd, gd, u1, u2)
+    a2, b2, g2 = _disk_acc(hp, b + h2 * bd, ad + h2 * a1, bd + h2 * b1, gd + h2 * g1, u1, u2)
+    bd2 = bd + h2 * b1
+    a3, b3, g3 = _disk_acc(hp, b + h2 * bd2, ad + h2 * a2, bd + h2 * b2, gd + h2 * g2, u1, u2)
+    bd3 = bd + h2 * b2
+    a4, b4, g4 = _disk_acc(hp, b + dt * bd3, ad + dt * a3, bd + dt * b3, gd + dt * g3, u1, u2)
+    bd4 = bd + dt * b3
+    w = dt / 6.0
+    return (b + w * (bd + 2.0 * bd2 + 2.0 * bd3 + bd4),
+            ad + w * (a1 + 2.0 * a2 + 2.0 * a3 + a4),
+            bd + w * (b1 + 2.0 * b2 + 2.0 * b3 + b4),
+            gd + w * (g1 + 2.0 * g2 + 2.0 * g3 + g4))
+
+
+@kernel
+def onboard_model(t, s, u, hp):
+    """Model following for eq. (18)'s rate commands (alpha_dot*, gamma_dot*) = u.
+
+    The law closes its lean loop on a reference disk (the velocity-command model of
+    eq. 18, advanced one sample under u, exactly as the disk it was designed for), and
+    the robot realises that disk's rates with the balance-and-steer loop
+    (:func:`_track`): the lean the robot needs for those rates is the flywheel robot's
+    own (held by the loop), not the disk's, so the law never answers it."""
+    b, bd = _disk_lean_rk4(hp, s[S_BM], s[S_BMD], u[0], u[1], hp[H_PERIOD])
+    s[S_BM] = b
+    s[S_BMD] = bd
+    s[S_ADM] = u[0] + 0.0 * b
+    s[S_GDM] = u[1] + 0.0 * b
+    _slew(s, s[S_ADM], s[S_GDM], hp)
+    _track(s, s[S_AREF], s[S_GREF], hp)
+
+
+@kernel
+def onboard_model_torque(t, s, u, hp):
+    """Model following for eq. (1)'s torques (u1, u2) = u: a reference disk (eq. 1,
+    advanced one sample under u) whose lean and rates the law sees; the robot realises
+    the disk's yaw and wheel rates with :func:`_track`."""
+    b, ad, bd, gd = _disk_rk4(hp, s[S_BM], s[S_ADM], s[S_BMD], s[S_GDM], u[0], u[1],
+                              hp[H_PERIOD])
+    s[S_BM] = b
+    s[S_ADM] = ad
+    s[S_BMD] = bd
+    s[S_GDM] = gd
+    _slew(s, ad, gd, hp)
+    _track(s, s[S_AREF], s[S_GREF], hp)
+
+
 ONBOARD = {"none": onboard_none, "lqr": onboard_lqr, "nonlinear": onboard_nonlinear,
            "torque": onboard_torque, "velocity": onboard_velocity, "track": onboard_track,
-           "track-torque": onboard_track_torque}
+           "track-torque": onboard_track_torque, "model": onboard_model,
+           "model-torque": onboard_model_torque}
 
 
 def hp_vector(fp: FullParams, *, spin_on: bool = True, h_comp: bool = False,
               K: np.ndarray | None = None, gamma_ref: float = 0.0,
               tilt_servo: bool = False, period: float = 1e-3,
-              schedule: np.ndarray | None = None) -> np.ndarray:
+              schedule: np.ndarray | None = None, model_view: bool = False) -> np.ndarray:
     """The hardware vector of :data:`HP_NAMES` for the robot ``fp``."""
     hp = np.zeros(N_HP)
     hp[:len(PARAM_SYMBOLS)] = fp.vector()
@@ -347,6 +449,7 @@ def hp_vector(fp: FullParams, *, spin_on: bool = True, h_comp: bool = False,
         "yaw_rate_max": fp.yaw_rate_max, "yaw_accel_max": fp.yaw_accel_max,
         "wheel_accel_max": fp.wheel_accel_max, "period": period,
         "disk_m": dp.m, "disk_R": dp.R, "disk_Ix": dp.Ix, "disk_Iz": dp.Iz, "disk_g": dp.g,
+        "model_view": 1.0 if model_view else 0.0,
     }
     for k, v in vals.items():
         hp[_I[k]] = v
@@ -368,7 +471,7 @@ def build_full_robot(fp: FullParams, onboard: str, *, kind: str = "torque",
                      h_comp: bool = False, K: np.ndarray | None = None,
                      gamma_ref: float = 0.0, period: float = 1e-3,
                      schedule: np.ndarray | None = None) -> Robot:
-    """The full robot as a :class:`gyrover.sim.Robot` (n_state 16).
+    """The full robot as a :class:`gyrover.sim.Robot` (n_state :data:`N_STATE`).
 
     ``onboard``: a key of :data:`ONBOARD`; ``kind``: the commands the outer controller
     gives (``torque``: eq. 1, ``velocity``: eq. 18).
@@ -377,25 +480,29 @@ def build_full_robot(fp: FullParams, onboard: str, *, kind: str = "torque",
         raise ValueError(f"unknown on-board loop {onboard!r} (choose from {', '.join(ONBOARD)})")
     if onboard in ("lqr", "nonlinear") and K is None:
         raise ValueError(f"on-board loop {onboard!r} needs the gain K")
-    if onboard in ("track", "track-torque") and schedule is None:
+    if onboard in ("track", "track-torque", "model", "model-torque") and schedule is None:
         raise ValueError(f"on-board loop {onboard!r} needs the gain schedule")
     hp = hp_vector(fp, spin_on=onboard != "none", h_comp=h_comp, K=K, gamma_ref=gamma_ref,
                    tilt_servo=onboard in ("torque", "velocity"), period=period,
-                   schedule=schedule)
+                   schedule=schedule, model_view=onboard in ("model", "model-torque"))
     deriv = deriv_full_locked if fp.tilt_locked else deriv_full
     return Robot(f"full/{onboard}", kind, deriv, on_sample=ONBOARD[onboard],
                  observe=observe_full, hp=hp, n_state=N_STATE, continuous_ok=False)
 
 
 def initial_state(fp: FullParams, s8: np.ndarray) -> np.ndarray:
-    """16-state from the disk's 8 (flywheel at its rate, tilt beta_a0, rest at 0)."""
+    """Full state from the disk's 8 (flywheel at its rate, tilt beta_a0, rest at 0)."""
     s8 = np.asarray(s8, dtype=float)
     s = np.zeros(s8.shape[:-1] + (N_STATE,))
     s[..., :8] = s8
     s[..., S_BA] = fp.beta_a0
     s[..., S_GAD] = fp.flywheel_rate
-    s[..., S_AREF] = s8[..., 5]
-    s[..., S_GREF] = s8[..., 7]
+    s[..., S_AREF] = s8[..., SAD]
+    s[..., S_GREF] = s8[..., SGD]
+    s[..., S_BM] = s8[..., SB]
+    s[..., S_BMD] = s8[..., SBD]
+    s[..., S_ADM] = s8[..., SAD]
+    s[..., S_GDM] = s8[..., SGD]
     return s
 
 

@@ -1,198 +1,55 @@
-"""``gyrover run TASK --robot full``: resolve a scenario for the full robot, run it,
-summarise it.
+"""``gyrover run TASK --robot full``: run a scenario on the full robot and summarise it.
 
-Keys: the disk's initial state (``x0 .. gamma_dot0``) plus ``theta0``,
-``theta_dot0``, ``beta_a_dot0`` (``beta_a0`` is a robot key); the simulation settings
-(``max_step`` defaults to 2.5e-4 s here: the gimbal's nutation is fast); every field of
-:class:`gyrover.full.params.FullParams`; the controller's gains; the task's keys;
-``h_comp`` (1: the disk laws see ``gamma_dot + h / (Iz + m R^2)``); ``inner_loop``
-(``track``: the gain-scheduled balance-and-steer loop; ``direct``: u1 by the tilt's
-gyroscopic reaction, u2 or the rate loops by the drive). The disk model's
-``m, Ix, Iz`` are not keys of the full robot (its masses and inertias are per body).
+Scenarios are resolved by the one loader, :func:`gyrover.scenario.load_scenario` with
+``robot = "full"`` (its keys: the disk's initial state plus ``theta0``, ``theta_dot0``,
+``beta_a_dot0``; the simulation settings, ``max_step`` defaulting to 2.5e-4 s; every
+field of :class:`gyrover.full.params.FullParams` in place of the disk's ``m R Ix Iz g``;
+the controller's gains; the task's keys; ``h_comp`` and ``inner_loop``, see
+docs/scenarios.md). :func:`load_full_scenario` is that call.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from pydantic import BaseModel, ValidationError
 
-from ..control import Controller, get_controller
+from ..model import SB, SG
 from ..scenario import (
-    STATE_KEYS,
-    ScenarioError,
-    SimSettings,
-    _number,
-    _validation_message,
-    read_toml,
+    FULL_EXTRA_KEYS,
+    FULL_MAX_STEP,
+    FULL_STATE_KEYS,
+    INNER_LOOPS,
+    Scenario,
+    load_scenario,
 )
-from ..tasks import TaskSpec, get_task
-from .params import FullParams
-from .robot import S_BAD, S_TH, S_THD, build_full_robot, initial_state
+from .robot import build_full_robot
 from .sim import COLUMNS, FullResult, simulate_full
 
-__all__ = ["FullScenario", "load_full_scenario", "run_full", "FULL_STATE_KEYS", "EXTRA_KEYS",
-           "FULL_MAX_STEP"]
+__all__ = ["load_full_scenario", "run_full", "FULL_STATE_KEYS", "EXTRA_KEYS", "FULL_MAX_STEP",
+           "INNER_LOOPS", "simulate_scenario", "summarise_full", "write_full_outputs"]
 
-FULL_STATE_KEYS: tuple[str, ...] = ("theta0", "theta_dot0", "beta_a_dot0")
-EXTRA_KEYS: dict = {"h_comp": 0.0, "inner_loop": "track"}
-FULL_MAX_STEP = 2.5e-4
-
-
-@dataclass(frozen=True)
-class FullScenario:
-    task: TaskSpec
-    controller: Controller
-    params: FullParams
-    gains: BaseModel
-    sim: SimSettings
-    s0: np.ndarray  #: (16,)
-    ref: np.ndarray
-    onboard: str
-    h_comp: bool
-    K: np.ndarray | None
-    values: dict = field(default_factory=dict)
-    schedule: np.ndarray | None = None
+EXTRA_KEYS = FULL_EXTRA_KEYS
 
 
 def load_full_scenario(task: str, controller: str = "paper", *, file: str | Path | None = None,
-                       overrides: dict | None = None) -> FullScenario:
-    """Resolve a full-robot scenario; raises :class:`ScenarioError` on bad input."""
-    try:
-        tspec = get_task(task)
-        ctrl = get_controller(task, controller)
-    except (ValueError, KeyError) as e:
-        raise ScenarioError(str(e).strip("'\"")) from None
-    raw: dict = {}
-    if file is not None:
-        raw.update(read_toml(file))
-    raw.update(overrides or {})
-    fkeys = tuple(FullParams.model_fields)
-    gain_keys = tuple(ctrl.gains.model_fields)
-    known = (set(STATE_KEYS) | set(FULL_STATE_KEYS) | set(SimSettings.model_fields) | set(fkeys)
-             | set(gain_keys) | set(tspec.keys) | set(EXTRA_KEYS) | {"realism"})
-    unknown = sorted(set(raw) - known)
-    if unknown:
-        hint = " (the full robot has per-body masses and inertias)" \
-            if unknown[0] in ("m", "Ix", "Iz") else ""
-        raise ScenarioError(f"unknown key {unknown[0]!r} for --robot full{hint} "
-                            f"(known keys: {', '.join(sorted(known))})")
-    if str(raw.get("realism", "ideal")).strip() != "ideal":
-        raise ScenarioError("realism: the full robot is simulated with ideal sensors only "
-                            "(realism = ideal)")
-    fvals = {}
-    for k in fkeys:
-        if k not in raw:
-            continue
-        v = raw[k]
-        if k == "tilt_locked":
-            if isinstance(v, str) and v.strip().lower() in ("true", "1", "yes"):
-                v = True
-            elif isinstance(v, str) and v.strip().lower() in ("false", "0", "no"):
-                v = False
-            elif isinstance(v, int | float) and not isinstance(v, bool) and v in (0, 1):
-                v = bool(v)
-            if not isinstance(v, bool):
-                raise ScenarioError(f"tilt_locked: expected true or false, got {v!r}")
-            fvals[k] = v
-        else:
-            fvals[k] = _number(k, v)
-    try:
-        fp = FullParams(**fvals)
-    except ValidationError as e:
-        raise ScenarioError(_validation_message(e)) from None
-    svals: dict = {"duration": tspec.duration, "max_step": FULL_MAX_STEP}
-    for k in SimSettings.model_fields:
-        if k in raw:
-            x = _number(k, raw[k])
-            if k == "seed":
-                if x != int(x):
-                    raise ScenarioError(f"seed: expected an integer, got {raw[k]!r}")
-                x = int(x)
-            svals[k] = x
-    try:
-        sim = SimSettings(**svals)
-    except ValidationError as e:
-        raise ScenarioError(_validation_message(e)) from None
-    if sim.control_period == 0:
-        raise ScenarioError("control_period = 0 (continuous control) is not available for "
-                            "the full robot")
-    try:
-        gains = ctrl.gains(**{k: _number(k, raw[k]) for k in gain_keys if k in raw})
-    except ValidationError as e:
-        raise ScenarioError(_validation_message(e)) from None
-    tvals = {}
-    for k, default in tspec.keys.items():
-        v = raw.get(k, default)
-        tvals[k] = v if isinstance(default, str) or (default is None and isinstance(v, str)) \
-            else (None if v is None else _number(k, v))
-    h_comp = _number("h_comp", raw.get("h_comp", 0.0))
-    if h_comp not in (0.0, 1.0):
-        raise ScenarioError(f"h_comp: expected 0 or 1, got {raw.get('h_comp')!r}")
-    st = {k: raw.get(k, tspec.start.get(k, 0.0)) for k in (*STATE_KEYS, *FULL_STATE_KEYS)}
-    st = {k: None if v is None else _number(k, v) for k, v in st.items()}
-    if not sim.beta_min < st["beta0"] < math.pi - sim.beta_min:
-        raise ScenarioError(f"beta0 = {st['beta0']!r} must lie in (beta_min, pi - beta_min)")
-    if abs(st["theta0"]) >= math.pi:
-        raise ScenarioError(f"theta0 = {st['theta0']!r} must lie in (-pi, pi)")
-    dp = fp.disk_params()
-    if st["gamma_dot0"] is None:
-        if task == "balance":
-            from ..control.balance import steady_turn_gamma_dot
-
-            try:
-                st["gamma_dot0"] = steady_turn_gamma_dot(dp, st["beta0"], st["alpha_dot0"])
-            except ValueError as e:
-                raise ScenarioError(f"gamma_dot0 not given and {e}") from None
-        else:
-            st["gamma_dot0"] = 0.0
-    try:
-        ref = np.asarray(tspec.make_ref(tvals), dtype=float)
-    except ValueError as e:
-        raise ScenarioError(str(e)) from None
-    s0 = initial_state(fp, np.array([st[k] for k in STATE_KEYS]))
-    s0[S_TH], s0[S_THD], s0[S_BAD] = st["theta0"], st["theta_dot0"], st["beta_a_dot0"]
-    inner = str(raw.get("inner_loop", "track")).strip()
-    if inner not in ("track", "direct"):
-        raise ScenarioError(f"inner_loop: expected track or direct, got {inner!r}")
-    K = schedule = None
-    if controller in ("lqr", "nonlinear"):
-        from .control import lqr_gain
-
-        try:
-            K = lqr_gain(fp, gains)
-        except ValueError as e:
-            raise ScenarioError(str(e)) from None
-        onboard = controller
-    elif controller == "none":
-        onboard = "none"
-    elif inner == "direct":
-        onboard = ctrl.plant  # torque (eq. 1) or velocity (eq. 18) commands, tilt realised
-    else:
-        from .control import tracking_schedule
-
-        if fp.tilt_locked:
-            raise ScenarioError("inner_loop = track steers by the flywheel tilt: tilt_locked "
-                                "must be false")
-        schedule = tracking_schedule(fp)
-        onboard = "track-torque" if ctrl.plant == "torque" else "track"
-    values = {**st, **sim.model_dump(), **fp.model_dump(), **gains.model_dump(), **tvals,
-              "h_comp": h_comp, "inner_loop": inner, "realism": "ideal"}
-    return FullScenario(tspec, ctrl, fp, gains, sim, s0, ref, onboard, bool(h_comp), K, values,
-                        schedule)
+                       overrides: dict | None = None) -> Scenario:
+    """``load_scenario(..., robot="full")``; raises :class:`~gyrover.scenario.ScenarioError`
+    on bad input."""
+    return load_scenario(task, controller, file=file, overrides=overrides, robot="full")
 
 
-def simulate_scenario(sc: FullScenario) -> FullResult:
+def simulate_scenario(sc: Scenario) -> FullResult:
     """Run a resolved full-robot scenario."""
-    rb = build_full_robot(sc.params, sc.onboard, kind=sc.controller.plant, h_comp=sc.h_comp,
-                          K=sc.K, gamma_ref=float(sc.s0[4]), period=sc.sim.control_period,
-                          schedule=sc.schedule)
+    f = _setup(sc)
+    rb = build_full_robot(f.params, f.onboard, kind=sc.controller.plant, h_comp=f.h_comp,
+                          K=f.K, gamma_ref=float(sc.s0[SG]), period=sc.sim.control_period,
+                          schedule=f.schedule)
     s = sc.sim
     return simulate_full(
-        sc.controller, rb, sc.s0, ctrl_params=sc.params.disk_params().as_array(),
+        sc.controller, rb, sc.s0, ctrl_params=sc.params.as_array(),
         gains=sc.controller.gain_vector(sc.gains), ref=sc.ref, duration=s.duration,
         control_period=s.control_period, max_step=s.max_step, beta_min=s.beta_min,
         record_period=s.record_period, distance=sc.task.distance,
@@ -204,7 +61,13 @@ def _f(x) -> float | None:
     return None if x is None or not math.isfinite(float(x)) else float(x)
 
 
-def summarise_full(sc: FullScenario, r: FullResult) -> dict:
+def _setup(sc: Scenario):
+    if sc.full is None:
+        raise ValueError("not a full-robot scenario (load it with robot='full')")
+    return sc.full
+
+
+def summarise_full(sc: Scenario, r: FullResult) -> dict:
     """Summary of run 0 (every figure from its trajectory or its final state)."""
     fs = r.final_state[0]
     names = COLUMNS[1:15]
@@ -213,16 +76,16 @@ def summarise_full(sc: FullScenario, r: FullResult) -> dict:
     x, y = r.column("x"), r.column("y")
     out: dict = {
         "task": sc.task.name, "controller": sc.controller.name, "robot": "full",
-        "onboard": sc.onboard, "h_comp": sc.h_comp,
+        "onboard": sc.full.onboard, "h_comp": sc.full.h_comp,
         "fell": bool(r.status[0] != 0), "end_reason": r.reason[0],
         "t_end": float(r.t_end[0]), "duration": sc.sim.duration,
         "control_period": sc.sim.control_period, "max_step": sc.sim.max_step,
         "final_state": {n: _f(fs[i]) for i, n in enumerate(names)},
-        "final_lean_error": _f(fs[3] - math.pi / 2),
+        "final_lean_error": _f(fs[SB] - math.pi / 2),
         "max_abs_lean_error": _f(r.max_abs_lean_error[0]),
         "min_normal_force": _f(r.min_normal_force[0]),
-        "max_friction_use": _f(r.max_friction_use[0]), "mu": sc.params.mu,
-        "flywheel_momentum": sc.params.h,
+        "max_friction_use": _f(r.max_friction_use[0]), "mu": sc.full.params.mu,
+        "flywheel_momentum": sc.full.params.h,
         "max_abs_tilt": _f(np.max(np.abs(r.column("beta_a")))),
         "max_abs_tilt_rate": _f(np.max(np.abs(r.column("beta_a_dot")))),
         "max_abs_tau_t": _f(np.max(np.abs(r.column("tau_t")))),
@@ -246,7 +109,7 @@ def summarise_full(sc: FullScenario, r: FullResult) -> dict:
 
 @dataclass
 class FullRunOutput:
-    scenario: FullScenario
+    scenario: Scenario
     result: FullResult
     summary: dict
 
