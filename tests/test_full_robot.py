@@ -152,3 +152,106 @@ def test_tracking_loop_balances_while_rolling():
     assert abs(r.final_state[0, 3] - np.pi / 2) < 0.01
     # the wheel slows no faster than the 3 rad/s^2 slew (plus the loop's lag)
     assert gd[np.searchsorted(t, 1.0)] > 5.0 - 3.0 * 1.0 - 0.3
+
+
+# ------------------------------------------------------------ the model-following loop
+def test_reference_disk_lean_step_against_eq1_lean_row():
+    # the velocity-command reference disk (eq. 18) stepped by its RK4 over 2 s at held
+    # rates equals eq. (1)'s lean row (gyrover.model.accelerations_k: mass and nonlinear
+    # terms, another code path) integrated by scipy at rtol 1e-12, with those rates held
+    from scipy.integrate import solve_ivp
+
+    from gyrover.full.robot import H_PERIOD, _disk_lean_rk4, hp_vector
+    from gyrover.model import accelerations_k
+
+    hp = hp_vector(P)
+    pc = P.disk_params().as_array()
+    ad, gd, dt = 0.7, 6.0, hp[H_PERIOD]
+
+    def f(t, y):
+        return [y[1], accelerations_k(pc, y[0], ad, y[1], gd, 0.0, 0.0)[1]]
+
+    ref = solve_ivp(f, (0.0, 2.0), [1.45, 0.3], rtol=1e-12, atol=1e-12).y[:, -1]
+    b, bd = 1.45, 0.3
+    for _ in range(round(2.0 / dt)):
+        b, bd = _disk_lean_rk4(hp, b, bd, ad, gd, dt)
+    assert abs(b - ref[0]) < 1e-9 and abs(bd - ref[1]) < 1e-9
+
+
+def test_reference_disk_torque_step_against_solve_ivp():
+    # the torque-driven reference disk (eq. 1 in beta and the three rates) stepped by its
+    # RK4 under held torques equals scipy's integration of gyrover.model.accelerations_k
+    from scipy.integrate import solve_ivp
+
+    from gyrover.full.robot import H_PERIOD, _disk_rk4, hp_vector
+    from gyrover.model import accelerations_k
+
+    hp = hp_vector(P)
+    pc = P.disk_params().as_array()
+    u1, u2, dt = 0.01, 0.05, hp[H_PERIOD]
+
+    def f(t, y):
+        b, ad, bd, gd = y
+        a, bb, g = accelerations_k(pc, b, ad, bd, gd, u1, u2)
+        return [bd, a, bb, g]
+
+    y0 = [1.55, 0.2, 0.0, 8.0]  # rolling, leaning: a gyroscopic wobble, no fall
+    ref = solve_ivp(f, (0.0, 1.0), y0, rtol=1e-12, atol=1e-12).y[:, -1]
+    y = tuple(y0)
+    for _ in range(round(1.0 / dt)):
+        y = _disk_rk4(hp, y[0], y[1], y[2], y[3], u1, u2, dt)
+    assert np.allclose(y, ref, rtol=0, atol=1e-9)
+
+
+def test_model_loop_matches_the_numpy_engine():
+    # the model-following kernels run alike in numpy (per-run arrays) and under numba
+    from gyrover.full.control import tracking_schedule
+
+    S = tracking_schedule(P)
+    rb = build_full_robot(P, "model", kind="velocity", schedule=S)
+    s0 = initial_state(P, np.array([[3.0, 4.0, 0, np.pi / 2, 0, 0, 0, 0.0],
+                                    [0, -0.3, 0, 1.55, 0, 0.2, 0.1, 4.0]]))
+    c = get_controller("position", "improved")
+    kw = dict(ctrl_params=P.disk_params().as_array(), gains=c.gain_vector(), ref=[0.0, 0.0],
+              duration=0.02)
+    mine = simulate_full(c, rb, s0, record_period=None, **kw)
+    ref = simulate_batch(c, s0, engine="numpy", plant_params=kw.pop("ctrl_params"), robot=rb,
+                         control_period=1e-3, max_step=2.5e-4, **kw)
+    assert not mine.ended_early.any() and not ref.fell.any()
+    assert np.allclose(mine.final_state, ref.final_state, rtol=1e-10, atol=1e-10)
+
+
+@pytest.mark.parametrize("task, law, duration, keys", [
+    ("position", "improved", 20.0, {}),
+    ("line", "improved", 20.0, {}),
+    ("position", "improved", 12.0, {"alpha_dot_max": 1.5, "turn_rate_max": 0.8}),
+    ("line", "improved", 12.0, {"alpha_dot_max": 1.5, "turn_rate_max": 0.8}),
+])
+def test_model_loop_tracking_laws_reach_their_goals(task, law, duration, keys):
+    # the paper's starts (the tasks' defaults), ideal sensing, the default inner loop
+    # (model following): the improved laws reach their goals on the full robot
+    from gyrover.full.run import load_full_scenario, run_full
+
+    sc = load_full_scenario(task, law, overrides={"duration": duration, **keys})
+    assert sc.full.onboard == "model"
+    s = run_full(sc).summary
+    assert s["end_reason"] == "running"
+    assert s["time_to_goal"] is not None and s["time_to_goal"] < duration
+    assert s["max_abs_tilt"] < P.tilt_max and s["min_normal_force"] > 0
+
+
+def test_model_loop_prop1_balances_the_full_robot():
+    # Prop. 1 from the paper's balance start (lean 0.1 rad, steady turn): the reference
+    # disk settles upright as on the disk, and the robot's own lean ends within the
+    # balance task's tolerance (the vertical angular momentum of the start, conserved,
+    # stays in a residual yaw and the flywheel's tilt)
+    from gyrover.full.robot import S_BM
+    from gyrover.full.run import load_full_scenario, run_full
+    from gyrover.tasks.base import LEAN_TOLERANCE
+
+    sc = load_full_scenario("balance", "paper", overrides={"duration": 15.0})
+    assert sc.full.onboard == "model-torque"
+    out = run_full(sc)
+    assert out.summary["end_reason"] == "running"
+    assert abs(out.summary["final_lean_error"]) < LEAN_TOLERANCE
+    assert abs(out.result.final_state[0, S_BM] - np.pi / 2) < 1e-4

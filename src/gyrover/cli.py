@@ -39,8 +39,9 @@ def cli() -> None:
 @click.option("--controller", default=None,
               help="paper | paper-tanh | improved | none; stand: lqr | nonlinear | none "
                    "(default: paper; stand: lqr)")
-@click.option("--robot", type=click.Choice(("disk", "full")), default="disk", show_default=True,
-              help="disk: the paper's model (Sec. 3); full: wheel, mechanism and flywheel")
+@click.option("--robot", type=click.Choice(("disk", "full")), default=None,
+              help="disk: the paper's model (Sec. 3); full: wheel, mechanism and flywheel "
+                   "(default: the scenario's key robot, else disk)")
 @click.option("--duration", type=float, help="run length [s]")
 @click.option("--set", "sets", multiple=True, metavar="KEY=VALUE", help="override a key")
 @click.option("--seed", type=int, help="random seed")
@@ -56,16 +57,14 @@ def run(task, scenario, controller, robot, duration, sets, seed, waypoints, out,
 
     if controller is None:
         controller = "lqr" if task == "stand" else "paper"
-    if task == "stand" and robot == "disk":
-        raise InputError("task stand needs --robot full (the disk model has no flywheel)")
-    if robot == "full":
-        _run_full(task, scenario, controller, duration, sets, seed, waypoints, out, as_json)
-        return
     try:
         overrides = _overrides(sets, duration, seed, waypoints)
-        sc = load_scenario(task, controller, file=scenario, overrides=overrides)
+        sc = load_scenario(task, controller, file=scenario, overrides=overrides, robot=robot)
     except ScenarioError as e:
         raise InputError(str(e)) from None
+    if sc.kind == "full":
+        _run_full(sc, out, as_json)
+        return
     result = run_scenario(sc, engine=engine)
     if out is not None:
         try:
@@ -87,15 +86,9 @@ def _overrides(sets, duration, seed, waypoints) -> dict:
     return overrides
 
 
-def _run_full(task, scenario, controller, duration, sets, seed, waypoints, out,
-              as_json) -> None:
-    from .full.run import load_full_scenario, run_full, write_full_outputs
+def _run_full(sc, out, as_json) -> None:
+    from .full.run import run_full, write_full_outputs
 
-    try:
-        overrides = _overrides(sets, duration, seed, waypoints)
-        sc = load_full_scenario(task, controller, file=scenario, overrides=overrides)
-    except ScenarioError as e:
-        raise InputError(str(e)) from None
     result = run_full(sc)
     if out is not None:
         try:

@@ -205,8 +205,8 @@ def load_scenario(
         raise ScenarioError(f"robot: expected {' or '.join(ROBOTS)}, got {kind!r}")
     full = kind == "full"
     if task == "stand" and not full:
-        raise ScenarioError("task stand needs the full robot (robot = full): the disk model "
-                            "has no flywheel")
+        raise ScenarioError("task stand needs --robot full (key robot = full): the disk "
+                            "model has no flywheel")
 
     gain_keys = tuple(ctrl.gains.model_fields)
     task_keys = dict(tspec.keys)

@@ -24,10 +24,16 @@ CASES: tuple[tuple[str, str], ...] = (
     ("balance", "paper"), ("balance", "improved"), ("position", "paper"),
     ("position", "improved"), ("line", "paper"), ("line", "improved"),
 )
-#: how the full robot realises the disk laws: (label, inner_loop, h_comp)
-VARIANTS: tuple[tuple[str, str, float], ...] = (
-    ("full, direct tilt", "direct", 0.0), ("full, track", "track", 0.0),
-    ("full, track + h", "track", 1.0),
+#: how the full robot realises the disk laws: (label, scenario keys); keys a law does not
+#: have (the improved laws' limits) mean the row is skipped for that law
+VARIANTS: tuple[tuple[str, dict], ...] = (
+    ("full, direct tilt", {"inner_loop": "direct"}),
+    ("full, track", {"inner_loop": "track"}),
+    ("full, track + h", {"inner_loop": "track", "h_comp": 1.0}),
+    ("full, model", {"inner_loop": "model"}),
+    ("full, model + h", {"inner_loop": "model", "h_comp": 1.0}),
+    ("full, model, law limits", {"inner_loop": "model", "alpha_dot_max": 1.5,
+                                 "turn_rate_max": 0.8}),
 )
 
 
@@ -40,32 +46,52 @@ def _xy_distance(t_a, xy_a, t_b, xy_b) -> float:
     return float(np.max(d))
 
 
+def _goal(task: str, s: dict, fell: bool) -> str:
+    """Goal reached: balance, the final lean within the task's lean tolerance; tracking,
+    within the goal tolerance at some time of the run; never after a fall."""
+    from ..tasks.base import LEAN_TOLERANCE
+
+    if fell:
+        return "no"
+    if task == "balance":
+        return "yes" if abs(s["final_lean_error"]) < LEAN_TOLERANCE else "no"
+    return "yes" if s.get("time_to_goal") is not None else "no"
+
+
 def compare_starts(quick: bool = False) -> list[list]:
-    """One row per (case, robot): end, final lean error, goal reached, distance of the
-    contact path from the disk's."""
+    """One row per (case, robot): end, goal reached, final lean error, time to goal, final
+    distance, distance of the contact path from the disk's. The disk is the simplified
+    model of the same robot (``FullParams().disk_params()``: the model the laws use on the
+    full robot too)."""
+    from ..control import get_controller
     from ..run import run_scenario
     from ..scenario import load_scenario
     from .run import load_full_scenario, run_full
 
+    dp = FullParams().disk_params().model_dump()
     rows = []
     for task, name in CASES:
         T = (10.0 if quick else 15.0) if task == "balance" else (20.0 if quick else 40.0)
-        disk = run_scenario(load_scenario(task, name, overrides={"duration": T}))
+        disk = run_scenario(load_scenario(task, name, overrides={"duration": T, **dp}))
         ds = disk.summary
         t_d = disk.result.t
         xy_d = np.column_stack([disk.result["x"], disk.result["y"]])
-        rows.append([task, name, "disk", "fell" if ds["fell"] else "ran", ds["final_lean_error"],
+        rows.append([task, name, "disk", "fell" if ds["fell"] else "ran",
+                     _goal(task, ds, ds["fell"]), ds["final_lean_error"],
                      ds.get("time_to_goal"), ds.get("final_distance_to_goal"), 0.0])
-        for label, inner, hc in VARIANTS:
-            sc = load_full_scenario(task, name, overrides={"duration": T, "inner_loop": inner,
-                                                           "h_comp": hc})
+        gain_keys = set(get_controller(task, name).gains.model_fields)
+        for label, keys in VARIANTS:
+            law_keys = set(keys) - {"inner_loop", "h_comp"}
+            if not law_keys <= gain_keys:
+                continue
+            sc = load_full_scenario(task, name, overrides={"duration": T, **keys})
             out = run_full(sc)
             s = out.summary
             r = out.result
             xy = np.column_stack([r.column("x"), r.column("y")])
             rows.append([task, name, label, s["end_reason"] if s["fell"] else "ran",
-                         s["final_lean_error"], s.get("time_to_goal"),
-                         s.get("final_distance_to_goal"),
+                         _goal(task, s, s["fell"]), s["final_lean_error"],
+                         s.get("time_to_goal"), s.get("final_distance_to_goal"),
                          _xy_distance(t_d, xy_d, r.column("t"), xy)])
     return rows
 
@@ -150,7 +176,7 @@ def _roa_figure(m: dict, path):
     return plots.save(fig, path)
 
 
-START_HEADERS = ["task", "controller", "robot", "end", "final β−π/2 [rad]",
+START_HEADERS = ["task", "controller", "robot", "end", "goal", "final β−π/2 [rad]",
                  "time to goal [s]", "final distance [m]", "max path distance from disk [m]"]
 ROA_HEADERS = ["h [N m s]", "h / sqrt(m g R A')", "LQR: largest lean [rad]", "LQR stops by",
                "nonlinear: largest lean [rad]", "nonlinear stops by"]
@@ -248,6 +274,17 @@ def side_numbers() -> dict:
     out["side: potential energy to the upright [J]"] = p0.mgl * (1.0 - math.sin(b))
     out["side: yaw rate for a gyroscopic lean moment equal to gravity's [rad/s]"] = moment / p0.h
     out["tilt: largest yaw torque h tilt_rate_max [N m]"] = p0.h * p0.tilt_rate_max
+    # steady turns of the balance-and-steer loop's design model, per unit yaw rate
+    from .control import tracking_schedule
+    from .robot import N_TRACK, SCHED_LO, SCHED_STEP
+
+    sched = tracking_schedule(FullParams())
+    for om in (0.0, 6.0):
+        k = int(round((om - SCHED_LO) / SCHED_STEP))
+        out[f"steady turn at gamma_dot = {om:g}: lean per yaw rate [rad/(rad/s)]"] = \
+            sched[k, 2 * N_TRACK]
+        out[f"steady turn at gamma_dot = {om:g}: tilt torque per yaw rate [N m/(rad/s)]"] = \
+            sched[k, 2 * N_TRACK + 4]
     out["tilt: yaw impulse over the range 2 h tilt_max [N m s]"] = 2 * p0.h * p0.tilt_max
     return out
 

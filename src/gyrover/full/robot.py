@@ -37,8 +37,16 @@ from numba.extending import overload
 
 from .._jit import kernel
 from ..elementary import tanh_k
-from ..model import SAD, SB, SBD, SGD, accelerations_s_k, lean_acceleration_sc_k, \
-    reduced_coefficients_s_k, sincos_k
+from ..model import (
+    SAD,
+    SB,
+    SBD,
+    SGD,
+    accelerations_s_k,
+    lean_acceleration_sc_k,
+    reduced_coefficients_s_k,
+    sincos_k,
+)
 from ..robot import Robot
 from .derivation import PARAM_SYMBOLS
 from .model import N_MECH, S_BA, S_BAD, S_GAD, S_TH, S_THD, mech_deriv_k, mech_deriv_locked_k

@@ -114,7 +114,7 @@ class FullRunOutput:
     summary: dict
 
 
-def run_full(sc: FullScenario) -> FullRunOutput:
+def run_full(sc: Scenario) -> FullRunOutput:
     """Simulate and summarise."""
     r = simulate_scenario(sc)
     return FullRunOutput(sc, r, summarise_full(sc, r))
