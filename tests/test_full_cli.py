@@ -85,3 +85,32 @@ def test_bad_inner_loop(capsys):
     code, out, err = run_cli(capsys, "run", "position", "--robot", "full", "--set",
                              "inner_loop=fast")
     assert code == 2 and "inner_loop" in err and len(err.strip().splitlines()) == 1
+
+
+def test_robot_key_in_a_scenario_file(tmp_path, capsys):
+    # one loader: the key robot chooses the robot, --robot wins over it
+    f = tmp_path / "s.toml"
+    f.write_text('robot = "full"\nbeta0 = 1.60\n')
+    code, out, err = run_cli(capsys, "run", "stand", "--scenario", str(f), "--json",
+                             "--duration", "0.5")
+    assert code == 0, err
+    assert json.loads(out)["robot"] == "full"
+    code, out, err = run_cli(capsys, "run", "balance", "--scenario", str(f), "--robot", "disk",
+                             "--json", "--duration", "0.2")
+    assert code == 0, err
+    assert "onboard" not in json.loads(out)  # the disk's summary: no on-board loop
+
+
+@pytest.mark.parametrize("args, match", [
+    (["run", "balance", "--set", "robot=moon"], "robot: expected disk or full"),
+    (["run", "balance", "--robot", "full", "--set", "m_w=abc"], "m_w: expected a number"),
+    (["run", "balance", "--robot", "full", "--set", "k_yaw=inf"], "finite"),
+    (["run", "balance", "--robot", "full", "--set", "beta0=0.1"], "already fallen"),
+    (["run", "balance", "--robot", "full", "--set", "theta0=4"], "theta0"),
+    (["run", "balance", "--robot", "full", "--set", "inner_loop=fast"], "inner_loop"),
+])
+def test_bad_input_one_loader(capsys, args, match):
+    code, out, err = run_cli(capsys, *args)
+    assert code == 2
+    assert len(err.strip().splitlines()) == 1
+    assert match in err

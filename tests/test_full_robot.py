@@ -222,10 +222,8 @@ def test_model_loop_matches_the_numpy_engine():
 
 
 @pytest.mark.parametrize("task, law, duration, keys", [
-    ("position", "improved", 20.0, {}),
-    ("line", "improved", 20.0, {}),
-    ("position", "improved", 12.0, {"alpha_dot_max": 1.5, "turn_rate_max": 0.8}),
-    ("line", "improved", 12.0, {"alpha_dot_max": 1.5, "turn_rate_max": 0.8}),
+    ("position", "improved", 15.0, {}),
+    ("line", "improved", 15.0, {}),
 ])
 def test_model_loop_tracking_laws_reach_their_goals(task, law, duration, keys):
     # the paper's starts (the tasks' defaults), ideal sensing, the default inner loop

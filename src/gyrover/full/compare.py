@@ -3,7 +3,8 @@ standstill region of attraction against the flywheel's momentum.
 
 ``python -m gyrover.full.compare [--quick]`` prints both tables as Markdown (the numbers
 in ``docs/full-robot.md`` come from it; ``--numbers`` prints the other figures quoted
-there; ``--map FILE.png`` adds the standstill ROA map over lean and lean rate);
+there; ``--sweep`` the model-following loop over its reference limits; ``--map FILE.png``
+adds the standstill ROA map over lean and lean rate);
 :func:`full_robot_section` is the report's section.
 """
 
@@ -24,16 +25,14 @@ CASES: tuple[tuple[str, str], ...] = (
     ("balance", "paper"), ("balance", "improved"), ("position", "paper"),
     ("position", "improved"), ("line", "paper"), ("line", "improved"),
 )
-#: how the full robot realises the disk laws: (label, scenario keys); keys a law does not
-#: have (the improved laws' limits) mean the row is skipped for that law
+#: how the full robot realises the disk laws: (label, scenario keys); a row whose keys
+#: include gains a law does not have is skipped for that law
 VARIANTS: tuple[tuple[str, dict], ...] = (
     ("full, direct tilt", {"inner_loop": "direct"}),
     ("full, track", {"inner_loop": "track"}),
     ("full, track + h", {"inner_loop": "track", "h_comp": 1.0}),
     ("full, model", {"inner_loop": "model"}),
     ("full, model + h", {"inner_loop": "model", "h_comp": 1.0}),
-    ("full, model, law limits", {"inner_loop": "model", "alpha_dot_max": 1.5,
-                                 "turn_rate_max": 0.8}),
 )
 
 
@@ -93,6 +92,33 @@ def compare_starts(quick: bool = False) -> list[list]:
                          _goal(task, s, s["fell"]), s["final_lean_error"],
                          s.get("time_to_goal"), s.get("final_distance_to_goal"),
                          _xy_distance(t_d, xy_d, r.column("t"), xy)])
+    return rows
+
+
+#: reference limits of the model-following loop swept by :func:`inner_loop_sweep`
+SWEEP_YAW_RATE: tuple[float, ...] = (0.5, 1.0, 1.5)
+SWEEP_YAW_ACCEL: tuple[float, ...] = (1.0, 3.0, 10.0)
+SWEEP_HEADERS = ["yaw_rate_max [rad/s]", "yaw_accel_max [rad/s^2]", "law", "end", "goal",
+                 "time to goal [s]", "max |tau_t| [N m]", "max |beta_a| [rad]",
+                 "max |β−π/2| [rad]"]
+
+
+def inner_loop_sweep(duration: float = 40.0) -> list[list]:
+    """The improved position and line laws through the model-following loop from the
+    paper's starts, over the yaw-rate and yaw-slew limits of its references."""
+    from .run import load_full_scenario, run_full
+
+    rows = []
+    for yr in SWEEP_YAW_RATE:
+        for ya in SWEEP_YAW_ACCEL:
+            for task in ("position", "line"):
+                sc = load_full_scenario(task, "improved", overrides={
+                    "duration": duration, "inner_loop": "model", "yaw_rate_max": yr,
+                    "yaw_accel_max": ya})
+                s = run_full(sc).summary
+                rows.append([yr, ya, f"{task}/improved", s["end_reason"] if s["fell"] else "ran",
+                             _goal(task, s, s["fell"]), s.get("time_to_goal"),
+                             s["max_abs_tau_t"], s["max_abs_tilt"], s["max_abs_lean_error"]])
     return rows
 
 
@@ -285,6 +311,11 @@ def side_numbers() -> dict:
             sched[k, 2 * N_TRACK]
         out[f"steady turn at gamma_dot = {om:g}: tilt torque per yaw rate [N m/(rad/s)]"] = \
             sched[k, 2 * N_TRACK + 4]
+    # the disk the laws are designed on (eq. 18): lean per yaw rate J_m gamma_dot / G_m
+    from ..model import reduced_coefficients_k
+
+    Gm, _, Jm = reduced_coefficients_k(FullParams().disk_params().as_array())
+    out["disk (eq. 18) at gamma_dot = 6: lean per yaw rate [rad/(rad/s)]"] = Jm * 6.0 / Gm
     out["tilt: yaw impulse over the range 2 h tilt_max [N m s]"] = 2 * p0.h * p0.tilt_max
     return out
 
@@ -294,6 +325,9 @@ def main(argv: list[str] | None = None) -> int:
     if "--numbers" in argv:
         for k, v in side_numbers().items():
             print(f"{k}: {v:.4g}")
+        return 0
+    if "--sweep" in argv:
+        print(_md(SWEEP_HEADERS, inner_loop_sweep()))
         return 0
     quick = "--quick" in argv
     print(_md(START_HEADERS, compare_starts(quick)))

@@ -79,13 +79,14 @@ class FullParams(BaseModel):
         (gamma_dot* - gamma_dot)`` [N m s/rad].
     yaw_rate_max, yaw_accel_max, wheel_accel_max : float
         Limits of the references of the balance-and-steer loop (inner loops ``track`` and
-        ``model``): |alpha_dot*| <= 1 rad/s: a steady yaw alpha_dot costs a tilt torque
-        ``h alpha_dot`` (3 N m of the motor's 5 at 1 rad/s) and a lean of about 0.31 rad
-        per rad/s at standstill, 0.44 at 6 rad/s of wheel rate (``python -m
+        ``model``): |alpha_dot*| <= 0.5 rad/s: a steady yaw alpha_dot costs a tilt torque
+        ``h alpha_dot`` (1.5 N m of the motor's 5 at 0.5 rad/s) and a lean of about 0.31
+        rad per rad/s at standstill, 0.44 at 6 rad/s of wheel rate (``python -m
         gyrover.full.compare --numbers``); slews of 10 rad/s^2 (yaw: the size of the
-        reference step the loop's LQR sees; 3 rad/s^2 and less leave the heading lagging
-        the laws' commands, docs/full-robot.md) and 3 rad/s^2 (wheel; the drive's
-        sustained torque over the rolling inertia is about 7 rad/s^2).
+        reference step the loop's LQR sees; at 1 rad/s^2 the heading lags the laws'
+        commands: ``python -m gyrover.full.compare --sweep``, docs/full-robot.md) and
+        3 rad/s^2 (wheel; the drive's sustained torque over the rolling inertia is about
+        7 rad/s^2).
     """
 
     model_config = ConfigDict(frozen=True, extra="forbid")
@@ -118,7 +119,7 @@ class FullParams(BaseModel):
     k_center: float = Field(0.5, ge=0, description="tilt centring in the steering loop [1/s]")
     k_yaw: float = Field(1.0, gt=0, description="yaw-rate loop gain [N m s/rad]")
     k_wheel: float = Field(1.0, gt=0, description="wheel-rate loop gain [N m s/rad]")
-    yaw_rate_max: float = Field(1.0, gt=0, description="tracking loop: largest yaw rate [rad/s]")
+    yaw_rate_max: float = Field(0.5, gt=0, description="tracking loop: largest yaw rate [rad/s]")
     yaw_accel_max: float = Field(10.0, gt=0, description="tracking loop: yaw slew [rad/s^2]")
     wheel_accel_max: float = Field(3.0, gt=0, description="tracking loop: wheel slew [rad/s^2]")
 
