@@ -96,7 +96,7 @@ def compare_starts(quick: bool = False) -> list[list]:
 
 
 #: reference limits of the model-following loop swept by :func:`inner_loop_sweep`
-SWEEP_YAW_RATE: tuple[float, ...] = (0.5, 1.0, 1.5)
+SWEEP_YAW_RATE: tuple[float, ...] = (0.4, 0.5, 0.7, 1.0, 1.5)
 SWEEP_YAW_ACCEL: tuple[float, ...] = (1.0, 3.0, 10.0)
 SWEEP_HEADERS = ["yaw_rate_max [rad/s]", "yaw_accel_max [rad/s^2]", "law", "end", "goal",
                  "time to goal [s]", "max |tau_t| [N m]", "max |beta_a| [rad]",
@@ -224,10 +224,23 @@ def full_robot_section(out=None, quick: bool = False, progress=None) -> Section:
         "drive it through an inner loop: `direct` realises the steering torque u1 by the "
         "tilt's gyroscopic reaction -h beta_a_dot cos(beta_a) and u2 (or the rate loops) by "
         "the drive; `track` is the gain-scheduled balance-and-steer loop (LQR about upright "
-        "rolling, slew- and rate-limited references); `+ h` gives the laws gamma_dot + "
-        "h / (Iz + m R^2) in place of gamma_dot. Same starts as the disk runs (the tasks' "
+        "rolling, slew- and rate-limited references) on the law's commands, the law seeing "
+        "the robot's lean; `model` (the default) is model following: the law closes its "
+        "lean loop on a reference disk advanced under its commands (eq. 18 or eq. 1), and "
+        "the balance-and-steer loop realises that disk's yaw and wheel rates; `+ h` gives "
+        "the laws gamma_dot + h / (Iz + m R^2) in place of gamma_dot. Same starts as the "
+        "disk runs (the tasks' "
         "defaults, the paper's Figs. 8-13). Regenerate: `python -m gyrover.full.compare`.")
     sec.table(START_HEADERS, rows)
+    by = {(r[0], r[1], r[2]): r for r in rows}
+    reached = [f"{task}/{name}" for task, name in CASES
+               if by.get((task, name, "full, model"), [None] * 5)[4] == "yes"]
+    disk_ok = [f"{task}/{name}" for task, name in CASES if by[(task, name, "disk")][4] == "yes"]
+    sec.text(
+        "Goal reached on the disk: " + (", ".join(disk_ok) or "none") + "; on the full "
+        "robot through model following: " + (", ".join(reached) or "none") + ". Why the "
+        "other loops miss and what model following cannot realise (the yaw-rate limit, the "
+        "robot's own lean): docs/full-robot.md.")
     sec.text(
         "Standstill balance (task `stand`): the largest initial lean (rates zero) from "
         f"which the LQR and the nonlinear law settle (|beta - pi/2| < 0.01 rad after 10 s, "
