@@ -114,3 +114,12 @@ def test_bad_input_one_loader(capsys, args, match):
     assert code == 2
     assert len(err.strip().splitlines()) == 1
     assert match in err
+
+
+def test_disk_engines_refuse_a_full_robot_scenario():
+    from gyrover.scenario import ScenarioError, engine_kwargs, load_scenario
+
+    sc = load_scenario("stand", "none", overrides={"robot": "full"})
+    assert sc.kind == "full" and sc.full.onboard == "none"
+    with pytest.raises(ScenarioError, match="disk model only"):
+        engine_kwargs(sc)

@@ -275,7 +275,8 @@ def load_scenario(
             else num_or_none(k, v)
     for k, default in extra.items():
         v = raw.get(k, default)
-        extra[k] = v.strip() if isinstance(default, str) else num_or_none(k, v)
+        extra[k] = ((v.strip() if isinstance(v, str) else v) if isinstance(default, str)
+                    else num_or_none(k, v))
     # initial state
     st = {k: num_or_none(k, raw.get(k, tspec.start.get(k, 0.0))) for k in state_keys}
     if not 0.0 < st["beta0"] < math.pi:
@@ -354,7 +355,7 @@ def _full_setup(fp, ctrl: Controller, controller: str, gains: BaseModel, sim: Si
     h_comp = extra["h_comp"]
     if h_comp not in (0.0, 1.0):
         raise ScenarioError(f"h_comp: expected 0 or 1, got {h_comp!r}")
-    inner = extra["inner_loop"]
+    inner = str(extra["inner_loop"])
     if inner not in INNER_LOOPS:
         raise ScenarioError(f"inner_loop: expected {' or '.join(INNER_LOOPS)}, got {inner!r}")
     s0 = initial_state(fp, s8)
@@ -419,6 +420,9 @@ def engine_kwargs(sc: Scenario, duration: float | None = None) -> dict[str, Any]
     period, integration step, fall threshold, the goal distance kernel and tolerance, and
     the simulated robot when realism is not ideal.
     """
+    if sc.kind != "disk":
+        raise ScenarioError(f"this runs the disk model only (robot = disk); a robot = {sc.kind} "
+                            "scenario runs with gyrover run --robot full")
     s = sc.sim
     tol = sc.values.get("goal_tolerance")
     robot = getattr(sc, "robot", None)
