@@ -221,16 +221,16 @@ def test_model_loop_matches_the_numpy_engine():
     assert np.allclose(mine.final_state, ref.final_state, rtol=1e-10, atol=1e-10)
 
 
-@pytest.mark.parametrize("task, law, duration, keys", [
-    ("position", "improved", 15.0, {}),
-    ("line", "improved", 15.0, {}),
+@pytest.mark.parametrize("task, law, duration", [
+    ("position", "improved", 15.0),
+    ("line", "improved", 15.0),
 ])
-def test_model_loop_tracking_laws_reach_their_goals(task, law, duration, keys):
+def test_model_loop_tracking_laws_reach_their_goals(task, law, duration):
     # the paper's starts (the tasks' defaults), ideal sensing, the default inner loop
     # (model following): the improved laws reach their goals on the full robot
     from gyrover.full.run import load_full_scenario, run_full
 
-    sc = load_full_scenario(task, law, overrides={"duration": duration, **keys})
+    sc = load_full_scenario(task, law, overrides={"duration": duration})
     assert sc.full.onboard == "model"
     s = run_full(sc).summary
     assert s["end_reason"] == "running"
@@ -253,3 +253,14 @@ def test_model_loop_prop1_balances_the_full_robot():
     assert out.summary["end_reason"] == "running"
     assert abs(out.summary["final_lean_error"]) < LEAN_TOLERANCE
     assert abs(out.result.final_state[0, S_BM] - np.pi / 2) < 1e-4
+
+
+def test_track_loop_misses_the_goal_that_model_following_reaches():
+    # the finding behind model following: a law that sees the flywheel robot's own lean
+    # (inner_loop = track) answers a lean about three times what its disk model predicts
+    # for the turn, and does not reach the goal that model following reaches in 15 s
+    from gyrover.full.run import load_full_scenario, run_full
+
+    s = run_full(load_full_scenario("position", "improved",
+                                    overrides={"duration": 15.0, "inner_loop": "track"})).summary
+    assert s["end_reason"] == "running" and s["time_to_goal"] is None
