@@ -3,7 +3,8 @@ standstill region of attraction against the flywheel's momentum.
 
 ``python -m gyrover.full.compare [--quick]`` prints both tables as Markdown (the numbers
 in ``docs/full-robot.md`` come from it; ``--numbers`` prints the other figures quoted
-there; ``--map FILE.png`` adds the standstill ROA map over lean and lean rate);
+there; ``--sweep`` the model-following loop over its reference limits; ``--map FILE.png``
+adds the standstill ROA map over lean and lean rate);
 :func:`full_robot_section` is the report's section.
 """
 
@@ -24,10 +25,14 @@ CASES: tuple[tuple[str, str], ...] = (
     ("balance", "paper"), ("balance", "improved"), ("position", "paper"),
     ("position", "improved"), ("line", "paper"), ("line", "improved"),
 )
-#: how the full robot realises the disk laws: (label, inner_loop, h_comp)
-VARIANTS: tuple[tuple[str, str, float], ...] = (
-    ("full, direct tilt", "direct", 0.0), ("full, track", "track", 0.0),
-    ("full, track + h", "track", 1.0),
+#: how the full robot realises the disk laws: (label, scenario keys); a row whose keys
+#: include gains a law does not have is skipped for that law
+VARIANTS: tuple[tuple[str, dict], ...] = (
+    ("full, direct tilt", {"inner_loop": "direct"}),
+    ("full, track", {"inner_loop": "track"}),
+    ("full, track + h", {"inner_loop": "track", "h_comp": 1.0}),
+    ("full, model", {"inner_loop": "model"}),
+    ("full, model + h", {"inner_loop": "model", "h_comp": 1.0}),
 )
 
 
@@ -40,33 +45,80 @@ def _xy_distance(t_a, xy_a, t_b, xy_b) -> float:
     return float(np.max(d))
 
 
+def _goal(task: str, s: dict, fell: bool) -> str:
+    """Goal reached: balance, the final lean within the task's lean tolerance; tracking,
+    within the goal tolerance at some time of the run; never after a fall."""
+    from ..tasks.base import LEAN_TOLERANCE
+
+    if fell:
+        return "no"
+    if task == "balance":
+        return "yes" if abs(s["final_lean_error"]) < LEAN_TOLERANCE else "no"
+    return "yes" if s.get("time_to_goal") is not None else "no"
+
+
 def compare_starts(quick: bool = False) -> list[list]:
-    """One row per (case, robot): end, final lean error, goal reached, distance of the
-    contact path from the disk's."""
+    """One row per (case, robot): end, goal reached, final lean error, time to goal, final
+    distance, distance of the contact path from the disk's. The disk is the simplified
+    model of the same robot (``FullParams().disk_params()``: the model the laws use on the
+    full robot too)."""
+    from ..control import get_controller
     from ..run import run_scenario
     from ..scenario import load_scenario
     from .run import load_full_scenario, run_full
 
+    dp = FullParams().disk_params().model_dump()
     rows = []
     for task, name in CASES:
         T = (10.0 if quick else 15.0) if task == "balance" else (20.0 if quick else 40.0)
-        disk = run_scenario(load_scenario(task, name, overrides={"duration": T}))
+        disk = run_scenario(load_scenario(task, name, overrides={"duration": T, **dp}))
         ds = disk.summary
         t_d = disk.result.t
         xy_d = np.column_stack([disk.result["x"], disk.result["y"]])
-        rows.append([task, name, "disk", "fell" if ds["fell"] else "ran", ds["final_lean_error"],
+        rows.append([task, name, "disk", "fell" if ds["fell"] else "ran",
+                     _goal(task, ds, ds["fell"]), ds["final_lean_error"],
                      ds.get("time_to_goal"), ds.get("final_distance_to_goal"), 0.0])
-        for label, inner, hc in VARIANTS:
-            sc = load_full_scenario(task, name, overrides={"duration": T, "inner_loop": inner,
-                                                           "h_comp": hc})
+        gain_keys = set(get_controller(task, name).gains.model_fields)
+        for label, keys in VARIANTS:
+            law_keys = set(keys) - {"inner_loop", "h_comp"}
+            if not law_keys <= gain_keys:
+                continue
+            sc = load_full_scenario(task, name, overrides={"duration": T, **keys})
             out = run_full(sc)
             s = out.summary
             r = out.result
             xy = np.column_stack([r.column("x"), r.column("y")])
             rows.append([task, name, label, s["end_reason"] if s["fell"] else "ran",
-                         s["final_lean_error"], s.get("time_to_goal"),
-                         s.get("final_distance_to_goal"),
+                         _goal(task, s, s["fell"]), s["final_lean_error"],
+                         s.get("time_to_goal"), s.get("final_distance_to_goal"),
                          _xy_distance(t_d, xy_d, r.column("t"), xy)])
+    return rows
+
+
+#: reference limits of the model-following loop swept by :func:`inner_loop_sweep`
+SWEEP_YAW_RATE: tuple[float, ...] = (0.4, 0.5, 0.7, 1.0, 1.5)
+SWEEP_YAW_ACCEL: tuple[float, ...] = (1.0, 3.0, 10.0)
+SWEEP_HEADERS = ["yaw_rate_max [rad/s]", "yaw_accel_max [rad/s^2]", "law", "end", "goal",
+                 "time to goal [s]", "max |tau_t| [N m]", "max |beta_a| [rad]",
+                 "max |β−π/2| [rad]"]
+
+
+def inner_loop_sweep(duration: float = 40.0) -> list[list]:
+    """The improved position and line laws through the model-following loop from the
+    paper's starts, over the yaw-rate and yaw-slew limits of its references."""
+    from .run import load_full_scenario, run_full
+
+    rows = []
+    for yr in SWEEP_YAW_RATE:
+        for ya in SWEEP_YAW_ACCEL:
+            for task in ("position", "line"):
+                sc = load_full_scenario(task, "improved", overrides={
+                    "duration": duration, "inner_loop": "model", "yaw_rate_max": yr,
+                    "yaw_accel_max": ya})
+                s = run_full(sc).summary
+                rows.append([yr, ya, f"{task}/improved", s["end_reason"] if s["fell"] else "ran",
+                             _goal(task, s, s["fell"]), s.get("time_to_goal"),
+                             s["max_abs_tau_t"], s["max_abs_tilt"], s["max_abs_lean_error"]])
     return rows
 
 
@@ -150,7 +202,7 @@ def _roa_figure(m: dict, path):
     return plots.save(fig, path)
 
 
-START_HEADERS = ["task", "controller", "robot", "end", "final β−π/2 [rad]",
+START_HEADERS = ["task", "controller", "robot", "end", "goal", "final β−π/2 [rad]",
                  "time to goal [s]", "final distance [m]", "max path distance from disk [m]"]
 ROA_HEADERS = ["h [N m s]", "h / sqrt(m g R A')", "LQR: largest lean [rad]", "LQR stops by",
                "nonlinear: largest lean [rad]", "nonlinear stops by"]
@@ -172,10 +224,23 @@ def full_robot_section(out=None, quick: bool = False, progress=None) -> Section:
         "drive it through an inner loop: `direct` realises the steering torque u1 by the "
         "tilt's gyroscopic reaction -h beta_a_dot cos(beta_a) and u2 (or the rate loops) by "
         "the drive; `track` is the gain-scheduled balance-and-steer loop (LQR about upright "
-        "rolling, slew- and rate-limited references); `+ h` gives the laws gamma_dot + "
-        "h / (Iz + m R^2) in place of gamma_dot. Same starts as the disk runs (the tasks' "
+        "rolling, slew- and rate-limited references) on the law's commands, the law seeing "
+        "the robot's lean; `model` (the default) is model following: the law closes its "
+        "lean loop on a reference disk advanced under its commands (eq. 18 or eq. 1), and "
+        "the balance-and-steer loop realises that disk's yaw and wheel rates; `+ h` gives "
+        "the laws gamma_dot + h / (Iz + m R^2) in place of gamma_dot. Same starts as the "
+        "disk runs (the tasks' "
         "defaults, the paper's Figs. 8-13). Regenerate: `python -m gyrover.full.compare`.")
     sec.table(START_HEADERS, rows)
+    by = {(r[0], r[1], r[2]): r for r in rows}
+    reached = [f"{task}/{name}" for task, name in CASES
+               if by.get((task, name, "full, model"), [None] * 5)[4] == "yes"]
+    disk_ok = [f"{task}/{name}" for task, name in CASES if by[(task, name, "disk")][4] == "yes"]
+    sec.text(
+        "Goal reached on the disk: " + (", ".join(disk_ok) or "none") + "; on the full "
+        "robot through model following: " + (", ".join(reached) or "none") + ". Why the "
+        "other loops miss and what model following cannot realise (the yaw-rate limit, the "
+        "robot's own lean): docs/full-robot.md.")
     sec.text(
         "Standstill balance (task `stand`): the largest initial lean (rates zero) from "
         f"which the LQR and the nonlinear law settle (|beta - pi/2| < 0.01 rad after 10 s, "
@@ -248,6 +313,22 @@ def side_numbers() -> dict:
     out["side: potential energy to the upright [J]"] = p0.mgl * (1.0 - math.sin(b))
     out["side: yaw rate for a gyroscopic lean moment equal to gravity's [rad/s]"] = moment / p0.h
     out["tilt: largest yaw torque h tilt_rate_max [N m]"] = p0.h * p0.tilt_rate_max
+    # steady turns of the balance-and-steer loop's design model, per unit yaw rate
+    from .control import tracking_schedule
+    from .robot import N_TRACK, SCHED_LO, SCHED_STEP
+
+    sched = tracking_schedule(FullParams())
+    for om in (0.0, 6.0):
+        k = int(round((om - SCHED_LO) / SCHED_STEP))
+        out[f"steady turn at gamma_dot = {om:g}: lean per yaw rate [rad/(rad/s)]"] = \
+            sched[k, 2 * N_TRACK]
+        out[f"steady turn at gamma_dot = {om:g}: tilt torque per yaw rate [N m/(rad/s)]"] = \
+            sched[k, 2 * N_TRACK + 4]
+    # the disk the laws are designed on (eq. 18): lean per yaw rate J_m gamma_dot / G_m
+    from ..model import reduced_coefficients_k
+
+    Gm, _, Jm = reduced_coefficients_k(FullParams().disk_params().as_array())
+    out["disk (eq. 18) at gamma_dot = 6: lean per yaw rate [rad/(rad/s)]"] = Jm * 6.0 / Gm
     out["tilt: yaw impulse over the range 2 h tilt_max [N m s]"] = 2 * p0.h * p0.tilt_max
     return out
 
@@ -257,6 +338,9 @@ def main(argv: list[str] | None = None) -> int:
     if "--numbers" in argv:
         for k, v in side_numbers().items():
             print(f"{k}: {v:.4g}")
+        return 0
+    if "--sweep" in argv:
+        print(_md(SWEEP_HEADERS, inner_loop_sweep()))
         return 0
     quick = "--quick" in argv
     print(_md(START_HEADERS, compare_starts(quick)))
