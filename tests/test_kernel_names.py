@@ -26,20 +26,8 @@ from kernel_scan import SRC, kernel_functions, kernel_modules
 #: quantities.
 EXEMPT: dict[tuple[str, str], str] = {
     ("elementary.py", "atan_k"): "fdlibm's tables atan(0.5), atan(1), atan(1.5), atan(inf)",
+    ("engine/rk4.py", "step"): "K[0]: the tableau's first stage, not a quantity",
 }
-
-#: Modules being rewritten by other work (issue 9: the engine, the full robot's engine-side
-#: files). Their kernels still carry literal indices; empty this set as each is converted.
-PENDING: frozenset[str] = frozenset({
-    "engine/lanes.py",
-    "engine/loop.py",
-    "engine/rk4.py",
-    "full/control.py",
-    "full/robot.py",
-    "full/run.py",
-    "full/sim.py",
-})
-
 
 def _literal_int(node: ast.AST | None) -> bool:
     if isinstance(node, ast.UnaryOp) and isinstance(node.op, ast.USub | ast.UAdd):
@@ -78,13 +66,11 @@ def test_kernel_modules_are_found():
     assert {"model.py", "control/position.py", "control/line.py", "control/route.py",
             "control/balance.py", "control/balance_improved.py", "control/lqr.py",
             "hardware/kernels.py", "full/kernels.py", "full/model.py", "system/laws.py",
-            "tasks/position.py", "robot.py"} <= found
-    # a pending module that no longer defines kernels (or no longer exists) leaves the set
-    assert PENDING <= found | {"full/run.py", "full/sim.py"}
+            "tasks/position.py", "robot.py", "engine/loop.py", "engine/lanes.py",
+            "full/robot.py", "full/control.py"} <= found
 
 
-@pytest.mark.parametrize("path", [p for p in kernel_modules() if _rel(p) not in PENDING],
-                         ids=_rel)
+@pytest.mark.parametrize("path", kernel_modules(), ids=_rel)
 def test_no_literal_index_in_kernels(path):
     bad = literal_subscripts(path.read_text(), _rel(path))
     assert not bad, "index by name (gyrover.layout):\n" + "\n".join(bad)

@@ -30,12 +30,13 @@ import numpy as np
 from numba import njit
 
 from .._jit import kernel
+from ..control.balance import C_S0, balance_torques_s_k
 from ..control.balance import _init as balance_init
-from ..control.balance import balance_torques_s_k
-from ..model import torque_rates_s_k
+from ..model import N_STATE, UA, UG, torque_rates_s_k
 from .cache import enable_cache, source_hash
 from .entry import Engine
 from .loop import end_code_k
+from .ops import TR_STATE, TR_T, TR_UA, TR_UG
 from .spec import R_DURATION, R_NON_FINITE, BatchSpec
 
 __all__ = ["LANES", "lanes_cover", "lane_engine", "lane_step_engine", "rk4_torque"]
@@ -93,11 +94,11 @@ def rk4_torque(m, R, Ix, Iz, g, x, y, a, b, c, ad, bd, gd, u1, u2, h):
 
 @kernel
 def _record_lane(o_traj, r, i, t, W, off, stride, u0, u1):
-    o_traj[r, i, 0] = t
-    for j in range(8):
-        o_traj[r, i, 1 + j] = W[off + j * stride]
-    o_traj[r, i, 9] = u0
-    o_traj[r, i, 10] = u1
+    o_traj[r, i, TR_T] = t
+    for j in range(N_STATE):
+        o_traj[r, i, TR_STATE + j] = W[off + j * stride]
+    o_traj[r, i, TR_UA] = u0
+    o_traj[r, i, TR_UG] = u1
 
 
 def _make_block(L: int):
@@ -122,7 +123,7 @@ def _make_block(L: int):
             for j in range(3):
                 W[(G_ + j) * L + l] = G[i, j]
             balance_init(S0[i], PC[i], G[i], REF[i], cs)  # exact observation at t = 0
-            W[CS_ * L + l] = cs[0]
+            W[CS_ * L + l] = cs[C_S0]
             W[AL_ * L + l] = 1.0 if l < nl else 0.0
             W[RS_ * L + l] = R_DURATION
             W[TE_ * L + l] = n_ctrl * Tc
@@ -205,8 +206,8 @@ def _make_block(L: int):
             o_reason[i] = int(W[RS_ * L + l])
             o_tend[i] = t_end
             o_maxlean[i] = ml
-            o_u[i, 0] = W[U_ * L + l]
-            o_u[i, 1] = W[(U_ + 1) * L + l]
+            o_u[i, UA] = W[(U_ + UA) * L + l]
+            o_u[i, UG] = W[(U_ + UG) * L + l]
             o_nrec[i] = NR[l]
 
     return block
@@ -270,8 +271,8 @@ def _make_step_block(L: int):
                 W[(SN + j) * L + l] = S[i, j]
             for j in range(5):
                 W[(PPr + j) * L + l] = PP[i, j]
-            W[Ur * L + l] = U[i, 0]
-            W[(Ur + 1) * L + l] = U[i, 1]
+            W[(Ur + UA) * L + l] = U[i, UA]
+            W[(Ur + UG) * L + l] = U[i, UG]
         for _ in range(n_sub):
             for l in range(L):
                 sn = rk4_torque(W[PPr * L + l], W[(PPr + 1) * L + l], W[(PPr + 2) * L + l],

@@ -46,7 +46,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._jit import kernel, where
-from ..model import SB
+from ..model import SB, SX
 from .ops import any_k, commit_k, copy_k, extremes_k, full_k, record_k, record_out_k
 from .rk4 import RK4, Tableau, make_step
 from .spec import R_DURATION, R_FELL, R_GOAL, R_NON_FINITE, R_ROBOT
@@ -67,15 +67,15 @@ def end_code_k(finite, beta, beta_min):
 @kernel
 def end_status_k(s, beta_min):
     """:func:`end_code_k` of the full state ``s``."""
-    fin = np.isfinite(s[0])
-    for j in range(1, s.shape[0]):
+    fin = np.isfinite(s[SX])
+    for j in range(SX + 1, s.shape[0]):
         fin = fin & np.isfinite(s[j])
     return end_code_k(fin, s[SB], beta_min)
 
 
 @kernel
 def _no_distance(s, ref):  # never called: HAS_DIST is False
-    return 0.0 * s[0]
+    return 0.0 * s[SX]  # a zero shaped like one state component
 
 
 @kernel
@@ -247,7 +247,7 @@ def bind(law: Callable, init: Callable, deriv: Callable, on_sample: Callable,
     def rollout(run, s, pp, pc, hp, g, ref, seed, cs, em, sh, u, s2, cs2, em2, u2, sn, K,
                 tmp, out, omin, omax, n_ctrl, n_sub, h, Tc, beta_min, tol, stop, rec_every,
                 traj):
-        row = s[0]
+        row = s[SX]  # one state component: a scalar (numba) or a row of runs (numpy)
         active = full_k(row, True)
         reason = full_k(row, R_DURATION)
         t_end = full_k(row, n_ctrl * Tc)

@@ -15,7 +15,10 @@ import numpy as np
 from numba import types
 from numba.extending import overload
 
-__all__ = ["any_k", "full_k", "record_k", "record_out_k", "copy_k", "commit_k", "axpy_k",
+from ..model import N_STATE, UA, UG
+
+__all__ = ["TR_T", "TR_STATE", "TR_UA", "TR_UG", "TR_OUT",
+           "any_k", "full_k", "record_k", "record_out_k", "copy_k", "commit_k", "axpy_k",
            "combine_k", "extremes_k"]
 
 
@@ -107,17 +110,26 @@ def _commit_nb(mask, dst, src):
     return impl
 
 
+#: trajectory columns: t, the 8 model states, the held command (u1, u2), then the robot's
+#: outputs
+TR_T = 0
+TR_STATE = 1
+TR_UA = TR_STATE + N_STATE
+TR_UG = TR_UA + 1
+TR_OUT = TR_UG + 1
+
+
 def record_k(traj, nrec, run, mask, t, s, u):
     """Append a trajectory row (t, the 8 model states, the held command) for every run in
-    ``mask``; ``traj`` is (rows, runs, 11), ``nrec`` the rows each run has so far, ``run``
-    its index in ``traj``. Returns the new ``nrec``."""
+    ``mask``; ``traj`` is (rows, runs, TR_OUT + outputs), ``nrec`` the rows each run has
+    so far, ``run`` its index in ``traj``. Returns the new ``nrec``."""
     sel = np.flatnonzero(mask)
     rows, cols = nrec[sel], run[sel]
-    traj[rows, cols, 0] = np.broadcast_to(t, mask.shape)[sel]
-    for j in range(8):
-        traj[rows, cols, 1 + j] = s[j][sel]
-    traj[rows, cols, 9] = u[0][sel]
-    traj[rows, cols, 10] = u[1][sel]
+    traj[rows, cols, TR_T] = np.broadcast_to(t, mask.shape)[sel]
+    for j in range(N_STATE):
+        traj[rows, cols, TR_STATE + j] = s[j][sel]
+    traj[rows, cols, TR_UA] = u[UA][sel]
+    traj[rows, cols, TR_UG] = u[UG][sel]
     return nrec + mask
 
 
@@ -126,23 +138,23 @@ def _record_nb(traj, nrec, run, mask, t, s, u):
     def impl(traj, nrec, run, mask, t, s, u):
         if not mask:
             return nrec
-        traj[nrec, run, 0] = t
-        for j in range(8):
-            traj[nrec, run, 1 + j] = s[j]
-        traj[nrec, run, 9] = u[0]
-        traj[nrec, run, 10] = u[1]
+        traj[nrec, run, TR_T] = t
+        for j in range(N_STATE):
+            traj[nrec, run, TR_STATE + j] = s[j]
+        traj[nrec, run, TR_UA] = u[UA]
+        traj[nrec, run, TR_UG] = u[UG]
         return nrec + 1
 
     return impl
 
 
 def record_out_k(traj, nrec, run, mask, out, n_out):
-    """Write the robot's ``n_out`` outputs ``out`` into columns ``11 ..`` of the row
+    """Write the robot's ``n_out`` outputs ``out`` into columns ``TR_OUT ..`` of the row
     :func:`record_k` is about to append (row ``nrec``) for every run in ``mask``."""
     sel = np.flatnonzero(mask)
     rows, cols = nrec[sel], run[sel]
     for j in range(n_out):
-        traj[rows, cols, 11 + j] = out[j][sel]
+        traj[rows, cols, TR_OUT + j] = out[j][sel]
 
 
 @overload(record_out_k)
@@ -150,7 +162,7 @@ def _record_out_nb(traj, nrec, run, mask, out, n_out):
     def impl(traj, nrec, run, mask, out, n_out):
         if mask:
             for j in range(n_out):
-                traj[nrec, run, 11 + j] = out[j]
+                traj[nrec, run, TR_OUT + j] = out[j]
 
     return impl
 

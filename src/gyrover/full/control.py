@@ -18,6 +18,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from .._jit import kernel
 from ..control.base import Controller
+from ..model import SX, UA, UG
 from .params import FullParams
 from .robot import LQR_STATES
 
@@ -47,8 +48,8 @@ class NoGains(BaseModel):
 
 @kernel
 def _zero_law(t, s, pc, g, ref, cs, u):
-    u[0] = 0.0 * s[0]
-    u[1] = 0.0 * s[0]
+    u[UA] = 0.0 * s[SX]
+    u[UG] = 0.0 * s[SX]
 
 
 @kernel

@@ -41,7 +41,10 @@ from ..model import (
     SAD,
     SB,
     SBD,
+    SG,
     SGD,
+    UA,
+    UG,
     accelerations_s_k,
     lean_acceleration_sc_k,
     reduced_coefficients_s_k,
@@ -96,7 +99,7 @@ LQR_STATES: tuple[str, ...] = (
     "beta", "gamma", "theta", "beta_a", "alpha_dot", "beta_dot", "gamma_dot", "theta_dot",
     "beta_a_dot",
 )
-_LQR_IDX = (3, 4, S_TH, S_BA, 5, 6, 7, S_THD, S_BAD)
+_LQR_IDX = (SB, SG, S_TH, S_BA, SAD, SBD, SGD, S_THD, S_BAD)
 
 HP_NAMES: tuple[str, ...] = (
     *PARAM_SYMBOLS,
@@ -205,14 +208,14 @@ def _hold(s, tau_d, tau_t, hp):
 @kernel
 def onboard_none(t, s, u, hp):
     """No tilt and no drive torque."""
-    _hold(s, 0.0 * s[3], 0.0 * s[3], hp)
+    _hold(s, 0.0 * s[SB], 0.0 * s[SB], hp)
 
 
 @kernel
 def onboard_lqr(t, s, u, hp):
     """Standstill LQR: ``(tau_d, tau_t) = -K dx`` on :data:`LQR_STATES`."""
-    td = 0.0 * s[3]
-    tt = 0.0 * s[3]
+    td = 0.0 * s[SB]
+    tt = 0.0 * s[SB]
     for j in range(N_LQR):
         x = s[_LQR_IDX[j]]
         if j == 0:
@@ -232,8 +235,8 @@ def onboard_nonlinear(t, s, u, hp):
     through ``tanh`` scaled to the tilt torque limit, so that a large lean asks for the
     largest torque rather than an impossible one, and with the gyroscopic gain scaled by
     the flywheel's actual momentum (``h / h_nominal``)."""
-    td = 0.0 * s[3]
-    tt = 0.0 * s[3]
+    td = 0.0 * s[SB]
+    tt = 0.0 * s[SB]
     h_ratio = s[S_GAD] / hp[H_RATE]
     for j in range(N_LQR):
         x = s[_LQR_IDX[j]]
@@ -268,14 +271,14 @@ def _realise_u1(s, u1, hp):
 @kernel
 def onboard_torque(t, s, u, hp):
     """Realise the disk model's torques: u1 by the tilt loop, u2 by the drive motor."""
-    _hold(s, u[1], _realise_u1(s, u[0], hp), hp)
+    _hold(s, u[UG], _realise_u1(s, u[UA], hp), hp)
 
 
 @kernel
 def onboard_velocity(t, s, u, hp):
     """Realise eq. (18)'s rate commands (alpha_dot*, gamma_dot*) by rate loops."""
-    u1 = hp[H_KYAW] * (u[0] - s[5])
-    u2 = hp[H_KWHEEL] * (u[1] - s[7])
+    u1 = hp[H_KYAW] * (u[UA] - s[SAD])
+    u2 = hp[H_KWHEEL] * (u[UG] - s[SGD])
     _hold(s, u2, _realise_u1(s, u1, hp), hp)
 
 
@@ -283,15 +286,15 @@ def onboard_velocity(t, s, u, hp):
 def _track(s, ad_ref, gd_ref, hp):
     """Balance-and-steer loop: ``u = u_ref - K(Omega) (x - x_ref)`` with K and the
     steady-turn reference interpolated on the wheel-rate grid at Omega = gamma_dot."""
-    f = (s[7] - SCHED_LO) / SCHED_STEP
+    f = (s[SGD] - SCHED_LO) / SCHED_STEP
     f = np.minimum(np.maximum(f, 0.0), SCHED_N - 1.000001)
     k0 = np.floor(f)
     w = f - k0
-    td = 0.0 * s[3]
-    tt = 0.0 * s[3]
+    td = 0.0 * s[SB]
+    tt = 0.0 * s[SB]
     for j in range(N_TRACK):
         # reference of state j (per unit yaw rate for beta, theta, beta_a)
-        ref = 0.0 * s[3]
+        ref = 0.0 * s[SB]
         if j < 3:
             ref = _sched(hp, k0, w, 2 * N_TRACK + j) * ad_ref
         elif j == 3:
@@ -346,7 +349,7 @@ def _slew(s, ad_cmd, gd_cmd, hp):
 def onboard_track(t, s, u, hp):
     """Realise eq. (18)'s rate commands (alpha_dot*, gamma_dot*) = u by the gain-scheduled
     balance-and-steer loop (:func:`_track`), through slew-limited references."""
-    _slew(s, u[0], u[1], hp)
+    _slew(s, u[UA], u[UG], hp)
     _track(s, s[S_AREF], s[S_GREF], hp)
 
 
@@ -354,10 +357,10 @@ def onboard_track(t, s, u, hp):
 def onboard_track_torque(t, s, u, hp):
     """Realise eq. (1)'s torques (u1, u2): the disk model's accelerations (alpha_ddot,
     gamma_ddot) under them, integrated into rate references, tracked by :func:`_track`."""
-    sb, cb = sincos_k(s[3])
+    sb, cb = sincos_k(s[SB])
     aa, bb, gg = accelerations_s_k(hp[H_DISK], hp[H_DISK + 1], hp[H_DISK + 2],
-                                   hp[H_DISK + 3], hp[H_DISK + 4], sb, cb, s[5], s[6],
-                                   s[7] - 0.0, u[0], u[1])
+                                   hp[H_DISK + 3], hp[H_DISK + 4], sb, cb, s[SAD], s[SBD],
+                                   s[SGD] - 0.0, u[UA], u[UG])
     dt = hp[H_PERIOD]
     _slew(s, s[S_AREF] + aa * dt, s[S_GREF] + gg * dt, hp)
     _track(s, s[S_AREF], s[S_GREF], hp)
@@ -418,11 +421,11 @@ def onboard_model(t, s, u, hp):
     the robot realises that disk's rates with the balance-and-steer loop
     (:func:`_track`): the lean the robot needs for those rates is the flywheel robot's
     own (held by the loop), not the disk's, so the law never answers it."""
-    b, bd = _disk_lean_rk4(hp, s[S_BM], s[S_BMD], u[0], u[1], hp[H_PERIOD])
+    b, bd = _disk_lean_rk4(hp, s[S_BM], s[S_BMD], u[UA], u[UG], hp[H_PERIOD])
     s[S_BM] = b
     s[S_BMD] = bd
-    s[S_ADM] = u[0] + 0.0 * b
-    s[S_GDM] = u[1] + 0.0 * b
+    s[S_ADM] = u[UA] + 0.0 * b
+    s[S_GDM] = u[UG] + 0.0 * b
     _slew(s, s[S_ADM], s[S_GDM], hp)
     _track(s, s[S_AREF], s[S_GREF], hp)
 
@@ -432,7 +435,7 @@ def onboard_model_torque(t, s, u, hp):
     """Model following for eq. (1)'s torques (u1, u2) = u: a reference disk (eq. 1,
     advanced one sample under u) whose lean and rates the law sees; the robot realises
     the disk's yaw and wheel rates with :func:`_track`."""
-    b, ad, bd, gd = _disk_rk4(hp, s[S_BM], s[S_ADM], s[S_BMD], s[S_GDM], u[0], u[1],
+    b, ad, bd, gd = _disk_rk4(hp, s[S_BM], s[S_ADM], s[S_BMD], s[S_GDM], u[UA], u[UG],
                               hp[H_PERIOD])
     s[S_BM] = b
     s[S_ADM] = ad
