@@ -125,3 +125,15 @@ def test_engine_does_not_import_the_front_end():
         if m.startswith("gyrover.engine"):
             bad = {d for d in deps if d.startswith(front)}
             assert not bad, f"{m} imports {bad}"
+
+
+def test_the_engines_goal_tolerance_default_is_the_tasks():
+    """The engine may not import the tasks, so its default is a literal: the same number."""
+    import inspect
+
+    from gyrover.engine.simulate import simulate
+    from gyrover.engine.spec import make_batch_spec
+    from gyrover.tasks import GOAL_TOLERANCE
+
+    for f in (simulate, make_batch_spec):  # simulate_batch passes its keywords to the spec
+        assert inspect.signature(f).parameters["goal_tolerance"].default == GOAL_TOLERANCE, f

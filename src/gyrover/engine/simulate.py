@@ -69,7 +69,7 @@ def simulate(
     rtol: float = 1e-11,
     atol: float = 1e-12,
     distance: Callable | None = None,
-    goal_tolerance: float = 0.05,
+    goal_tolerance: float = 0.05,  # = gyrover.tasks.GOAL_TOLERANCE (test_engine_imports)
     engine: str = "numba",
 ) -> Result:
     """Simulate one closed loop and return its trajectory.

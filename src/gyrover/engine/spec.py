@@ -161,7 +161,7 @@ def make_batch_spec(
     max_step: float = 1e-3,
     beta_min: float = DEFAULT_BETA_MIN,
     distance: Callable | None = None,
-    goal_tolerance: float = 0.05,
+    goal_tolerance: float = 0.05,  # = gyrover.tasks.GOAL_TOLERANCE (test_engine_imports)
     record_period: float | None = None,
     stop_at_goal: bool = False,
 ) -> BatchSpec:

@@ -29,6 +29,7 @@ from ..scenario import (
     Scenario,
     load_scenario,
 )
+from ..tasks.base import GOAL_TOLERANCE
 from .robot import N_STATE, O_NORMAL, O_USE, STATE_NAMES, build_full_robot
 
 __all__ = ["load_full_scenario", "run_full", "FULL_STATE_KEYS", "EXTRA_KEYS", "FULL_MAX_STEP",
@@ -126,7 +127,7 @@ def simulate_full(
     beta_min: float = 0.3,
     record_period: float | None = 0.01,
     distance: Callable | None = None,
-    goal_tolerance: float = 0.05,
+    goal_tolerance: float = GOAL_TOLERANCE,
     engine: str = "numba",
 ) -> FullResult:
     """Run N closed loops of the full robot in the engine
@@ -176,7 +177,7 @@ def simulate_scenario(sc: Scenario, engine: str = "numba") -> FullResult:
         gains=sc.controller.gain_vector(sc.gains), ref=sc.ref, duration=s.duration,
         control_period=s.control_period, max_step=s.max_step, beta_min=s.beta_min,
         record_period=s.record_period, distance=sc.task.distance,
-        goal_tolerance=float(sc.values.get("goal_tolerance") or 0.05), engine=engine,
+        goal_tolerance=float(sc.values.get("goal_tolerance") or GOAL_TOLERANCE), engine=engine,
     )
 
 

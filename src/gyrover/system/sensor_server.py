@@ -29,6 +29,7 @@ import time
 import numpy as np
 
 from ..control import get_controller
+from ..tasks.base import GOAL_TOLERANCE
 from . import messages as M
 from .config import load_config, scenario_of
 from .controller import LawRunner
@@ -143,7 +144,7 @@ def main(argv: list[str] | None = None) -> int:
     applied = np.zeros(2)
     dist = sc.task.distance
     ref = sc.ref[:, None]
-    goal_tol = float(sc.values.get("goal_tolerance") or 0.05)
+    goal_tol = float(sc.values.get("goal_tolerance") or GOAL_TOLERANCE)
     d_min, t_goal = math.inf, None
     while k < n_ctrl and not prog.stopping:
         t = k * T

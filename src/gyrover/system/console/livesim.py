@@ -46,6 +46,7 @@ from ...engine.stages import ControlStages, PlantStages
 from ...model import STATE_NAMES
 from ...params import Params
 from ...tasks import get_task
+from ...tasks.base import GOAL_TOLERANCE
 from .. import messages as M
 from ..recorder import FLUSH_S
 from ..recorder import _Log as SystemLog  # the on-board recorder's writer: one log format
@@ -374,10 +375,10 @@ class LiveSim:
 
     def _goal_reached(self) -> bool:
         x, y = float(self._s[0]), float(self._s[1])
-        tol = self._gains["position"].model_dump().get("goal_tolerance", 0.05)
+        tol = self._gains["position"].model_dump().get("goal_tolerance", GOAL_TOLERANCE)
         end = (self.goal if self.mode == "goto" else
                self.line[2:] if self.mode == "line" else self.waypoints[-1])
-        return math.hypot(x - end[0], y - end[1]) <= max(tol, 0.05)
+        return math.hypot(x - end[0], y - end[1]) <= max(tol, GOAL_TOLERANCE)
 
     def _publish(self) -> None:
         s, u = self._s, self._u
