@@ -174,11 +174,7 @@ def _register_extensions() -> None:
 
     for mod in ("gyrover.cli_study", "gyrover.cli_quicklook", "gyrover.cli_system",
                 "gyrover.cli_console"):
-        try:
-            importlib.import_module(mod)
-        except ModuleNotFoundError as e:
-            if e.name != mod:
-                raise
+        importlib.import_module(mod)
 
 
 def main(argv: list[str] | None = None) -> int:

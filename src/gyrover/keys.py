@@ -108,10 +108,8 @@ def keys_markdown() -> str:
         out += _model_rows(c.gains)
         out.append("")
     out += _full_robot_rows()
-    try:
-        from .hardware import Realism
-    except ImportError:  # pragma: no cover
-        return "\n".join(out)
+    from .hardware import Realism
+
     ideal, paper = Realism.preset("ideal"), Realism.preset("paper")
     out += ["## Realism (hardware, `gyrover.hardware`)", "",
             "`realism` = `ideal` (default: exact state, no friction, instant actuators) or "

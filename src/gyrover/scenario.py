@@ -386,10 +386,8 @@ def _full_setup(fp, ctrl: Controller, controller: str, gains: BaseModel, sim: Si
 
 def _hardware_keys() -> dict:
     """Realism keys (``realism`` and one per hardware piece) with their defaults."""
-    try:
-        from .hardware import realism_keys
-    except ImportError:  # the hardware layer is optional
-        return {"realism": "ideal"}
+    from .hardware import realism_keys
+
     return {"realism": "ideal", **realism_keys()}
 
 
@@ -398,10 +396,8 @@ def _robot(kind: str, given: dict, params: Params) -> tuple:
     name = str(given.pop("realism", "ideal")).strip()
     if name == "ideal" and not given:
         return None, None, {"realism": "ideal"}
-    try:
-        from .hardware import Realism, build_robot
-    except ImportError:
-        raise ScenarioError("realism settings need the gyrover.hardware layer") from None
+    from .hardware import Realism, build_robot
+
     try:
         realism = Realism.from_values(name, given)
     except ValidationError as e:
