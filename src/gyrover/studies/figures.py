@@ -36,7 +36,9 @@ plt.rcParams.update({
 
 
 def save(fig, path: str | Path) -> Path:
+    """Write ``fig`` to ``path`` (its folder made if missing) at the house dpi and close it."""
     path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, bbox_inches="tight")
     plt.close(fig)
     return path
@@ -161,11 +163,7 @@ def roa_balance_figure(result: Mapping[str, Any], path: str | Path) -> Path:
         f"D converges: {'n/a' if frac is None else f'{100 * frac:.1f}%'}; converged outside "
         f"D: {s['n_converged_outside_D']} of {s['n_runs'] - s['n_in_D']} starts",
         fontsize=10)
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110, bbox_inches="tight")
-    plt.close(fig)
-    return path
+    return save(fig, path)
 
 
 def roa_tracking_figure(result: Mapping[str, Any], path: str | Path) -> Path:
@@ -196,11 +194,7 @@ def roa_tracking_figure(result: Mapping[str, Any], path: str | Path) -> Path:
     axes[0].set_ylabel("y0 [m]")
     fig.suptitle(f"{s['task']}/{s['controller']}: success {100 * s['success_rate']:.1f}% of "
                  f"{s['n_runs']} starts (T = {s['duration']:g} s)", fontsize=10)
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110, bbox_inches="tight")
-    plt.close(fig)
-    return path
+    return save(fig, path)
 
 
 def sweep_figure(result: Mapping[str, Any], path: str | Path) -> Path:
@@ -241,8 +235,4 @@ def sweep_figure(result: Mapping[str, Any], path: str | Path) -> Path:
     fig.suptitle(f"sweep {s['task']}/{s['controller']}: {s['n_points']} points x "
                  f"{s['runs_per_point']} runs" + (" (axes 3+ averaged)" if len(names) > 2
                                                   else ""), fontsize=10)
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110, bbox_inches="tight")
-    plt.close(fig)
-    return path
+    return save(fig, path)
