@@ -12,9 +12,11 @@ $(STAMP): pyproject.toml
 	$(BIN)/pip install -q -e '.[dev]'
 	touch $(STAMP)
 
+# two pytest workers, a test file each at a time (module fixtures such as the live robot start
+# once): most of the suite is numba compiling, one core per engine; 11 min instead of 16
 test: $(STAMP)
 	$(BIN)/ruff check src tests benchmarks scripts examples docs/gen
-	$(BIN)/pytest
+	$(BIN)/pytest -n 2 --dist loadfile
 
 demo: $(STAMP)
 	$(BIN)/gyrover reproduce --out report
