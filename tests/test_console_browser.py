@@ -21,8 +21,10 @@ from pathlib import Path
 import pytest
 from console_proc import ConsoleProcess, log_msgs, wait_for
 
+from gyrover import Params
 from gyrover.sim import COLUMNS
 from gyrover.system import messages as M
+from gyrover.tasks import GOAL_TOLERANCE
 
 CHROMIUM = "/usr/bin/chromium"
 #: deadlines: a page to load, the robot to do something (generous: a loaded machine)
@@ -181,10 +183,16 @@ def test_click_a_goal_on_the_map_and_see_it_reached(page, server, tmp_path):
     page.screenshot(path=tmp_path / "console-goto.png")
     ns = time.monotonic_ns()  # CLOCK_MONOTONIC: one clock for every process on the machine
     wait_for(lambda: readout(page, "mode-readout") == "balance", timeout=ROBOT_S)  # reached
-    hit = logged(server, "event", lambda m: m.kind == "goal_reached" and m.mono_ns > ns)
-    hit = hit[-1].mono_ns
-    at = [m for m in log_msgs(server.log, "sim/truth") if m.mono_ns < hit][-1]
-    assert math.hypot(at.x - gx, at.y - gy) <= 0.06  # within the goal tolerance
+    hit = logged(server, "event", lambda m: m.kind == "goal_reached" and m.mono_ns > ns)[-1]
+    # the last true state published before the robot time of the event: within the goal
+    # tolerance plus the way rolled since (Truth is published at its own rate; a robot
+    # behind real time under load steps several periods between two)
+    at = [m for m in log_msgs(server.log, "sim/truth") if m.t <= hit.t][-1]
+    rolled = Params().R * abs(at.gamma_dot) * (hit.t - at.t)
+    # the goal as the robot has it (the readout shows it rounded to 1 cm)
+    goal = [m.goal for m in log_msgs(server.log, "status") if m.goal and m.t <= hit.t][-1]
+    assert math.hypot(goal[0] - gx, goal[1] - gy) <= 0.005 * math.sqrt(2) + 1e-12
+    assert math.hypot(at.x - goal[0], at.y - goal[1]) <= GOAL_TOLERANCE + 1.1 * rolled + 1e-9
 
 
 def test_estop_stops_the_motors_and_refuses_commands_until_reset(page, server):
