@@ -12,11 +12,14 @@ $(STAMP): pyproject.toml
 	$(BIN)/pip install -q -e '.[dev]'
 	touch $(STAMP)
 
-# two pytest workers, a test file each at a time (module fixtures such as the live robot start
-# once): most of the suite is numba compiling, one core per engine; 11 min instead of 16
+# Most of the suite is numba compiling, one core per engine: it runs on two pytest workers, a
+# file each at a time (module fixtures start once). The live system's and the console's tests
+# run after it, alone: their robots run in real time and fall behind on a busy machine.
+LIVE_TESTS := $(wildcard tests/test_system_*.py tests/test_console_*.py)
 test: $(STAMP)
 	$(BIN)/ruff check src tests benchmarks scripts examples docs/gen
-	$(BIN)/pytest -n 2 --dist loadfile
+	$(BIN)/pytest -n 2 --dist loadfile $(addprefix --ignore=,$(LIVE_TESTS))
+	$(BIN)/pytest $(LIVE_TESTS)
 
 demo: $(STAMP)
 	$(BIN)/gyrover reproduce --out report
