@@ -63,12 +63,14 @@ def run(task, scenario, controller, robot, duration, sets, seed, waypoints, out,
     except ScenarioError as e:
         raise InputError(str(e)) from None
     if sc.kind == "full":
-        _run_full(sc, out, as_json, engine)
-        return
-    result = run_scenario(sc, engine=engine)
+        from .full.run import run_full, write_full_outputs
+
+        result, write = run_full(sc, engine=engine), write_full_outputs
+    else:
+        result, write = run_scenario(sc, engine=engine), write_outputs
     if out is not None:
         try:
-            write_outputs(result, out)
+            write(result, out)
         except OSError as e:
             raise InputError(f"cannot write to {str(out)!r}: {e.strerror or e}") from None
     if as_json:
@@ -84,21 +86,6 @@ def _overrides(sets, duration, seed, waypoints) -> dict:
         if value is not None:
             overrides[key] = value
     return overrides
-
-
-def _run_full(sc, out, as_json, engine: str = "numba") -> None:
-    from .full.run import run_full, write_full_outputs
-
-    result = run_full(sc, engine=engine)
-    if out is not None:
-        try:
-            write_full_outputs(result, out)
-        except OSError as e:
-            raise InputError(f"cannot write to {str(out)!r}: {e.strerror or e}") from None
-    if as_json:
-        click.echo(dumps(result.summary))
-    else:
-        _print_summary(result.summary)
 
 
 def _print_summary(s: dict) -> None:
