@@ -118,6 +118,30 @@ def test_no_nan_at_edge_states():
         assert abs(cs[2]) <= ImprovedBalanceGains().bias_max
 
 
+def test_a_takeover_mid_run_starts_from_the_live_estimate():
+    """A law started at t > 0 (a mode switch, or a restarted controller in the live system)
+    gives the command a start at t = 0 gives from the same state, and its observer then
+    steps by one period: the memory starts from the live estimate, with no observer step
+    over [0, t]. (That step once set u2 to -6 N m at t = 0.5 s and felled the live robot.)"""
+    rng = np.random.default_rng(3)
+    S = random_starts(12, rng)
+    S[:, 6] = rng.uniform(-0.3, 0.3, 12)  # lean rates the observer's model does not predict
+    g, pc, ref = IMPROVED.gain_vector(), P.as_array()[:, None], np.zeros(1)
+
+    def two_samples(t0, t1):
+        cs, u = np.zeros((IMPROVED.n_memory, 12)), np.zeros((2, 12))
+        IMPROVED.init(S.T, pc, g, ref, cs)
+        IMPROVED.law(t0, S.T, pc, g, ref, cs, u)
+        u_first = u.copy()
+        IMPROVED.law(t1, S.T, pc, g, ref, cs, u)
+        return u_first, u, np.delete(cs, 3, 0)  # all the memory but the time stamp
+
+    for t0 in (0.48, 7.0):
+        dt = (t0 + 0.005) - t0  # the period as the later start sees it
+        for a, b in zip(two_samples(t0, t0 + 0.005), two_samples(0.0, dt), strict=True):
+            np.testing.assert_array_equal(a, b)
+
+
 def test_torques_realise_the_accelerations():
     """With the exact model the torques give alpha_ddot = u5 and gamma_ddot = u6 (eq. 1)."""
     rng = np.random.default_rng(0)

@@ -199,7 +199,9 @@ def lean_offset_update_k(pc, s, g, b_hat, z, dt):
 
 @kernel
 def _law(t, s, pc, g, ref, cs, u):
-    dt = t - cs[C_T_PREV]
+    # no observer step at the first sample after init (a start, or a takeover mid-run:
+    # the memory starts from the live estimate, not from an update over [0, t])
+    dt = where(cs[C_T_PREV] < 0.0, 0.0 * t, t - cs[C_T_PREV])
     b_hat, z = lean_offset_update_k(pc, s, g, cs[C_B_HAT], cs[C_Z], dt)
     cs[C_B_HAT] = b_hat
     cs[C_T_PREV] = t
@@ -226,7 +228,7 @@ def _init(s, pc, g, ref, cs):
     gd_floor, floor_frac, gd_min = g[G_GD_FLOOR], g[G_FLOOR_FRAC], g[G_GD_MIN]
     cs[C_FLOOR] = np.maximum(gd_min, np.minimum(gd_floor, floor_frac * np.abs(gd0)))
     cs[C_B_HAT] = 0.0 * gd0  # lean offset estimate
-    cs[C_T_PREV] = 0.0 * gd0  # time of the last sample
+    cs[C_T_PREV] = 0.0 * gd0 - 1.0  # time of the last sample; < 0: none yet
     cs[C_Z] = bd  # the observer's lean rate
 
 
