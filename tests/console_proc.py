@@ -53,6 +53,11 @@ class ConsoleProcess:
                 self.proc.wait()
         return self.proc.returncode
 
+    def stop_cleanly(self) -> None:
+        """SIGTERM; AssertionError with the console's stderr unless it exits 0."""
+        rc = self.stop()
+        assert rc == 0, f"gyrover console exited {rc}: {self.proc.stderr.read()[-2000:]}"
+
 
 def wait_for(pred, timeout: float = 10.0, period: float = 0.05):
     """Poll ``pred`` until it returns a truthy value; that value, or AssertionError."""

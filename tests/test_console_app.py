@@ -285,7 +285,7 @@ def test_a_60_s_manual_drive_leaves_commands_and_response_in_a_log_gyrover_log_e
             ws.send(json.dumps({"type": "drive", "speed": 0.0, "turn": 0.0}))  # let go
             wait_for(lambda: latest_telemetry(ws)["mode"] == "balance", timeout=10)
     finally:
-        assert s.stop() == 0
+        s.stop_cleanly()
     out = tmp_path / "csv"
     r = subprocess.run([sys.executable, "-m", "gyrover", "log", "export", str(s.log), "--out",
                         str(out)], capture_output=True, text=True, timeout=120)
@@ -346,4 +346,4 @@ def test_over_tls_the_session_cookie_is_secure_and_origins_are_https(tmp_path):
             except InvalidStatus as e:
                 assert e.response.status_code == status
     finally:
-        assert s.stop() == 0
+        s.stop_cleanly()
