@@ -7,8 +7,9 @@ import textwrap
 import numpy as np
 
 from gyrover.control.registry import get_controller
-from gyrover.params import Params
+from gyrover.params import P_IX, P_IZ, P_M, P_R, Params
 from gyrover.sim import simulate_batch
+from gyrover.studies.sampling import uniform_box
 from gyrover.tasks import get_task
 
 PP = Params().as_array()
@@ -17,23 +18,43 @@ GOAL = {"position": (0.0, 0.0), "line": (5.0, 0.0)}
 HALF_PI = 0.5 * np.pi
 
 
+#: The channels of :func:`starts`, in the order of :func:`gyrover.studies.sampling.uniform_box`.
+START_CHANNELS = ("distance", "bearing", "heading", "lean", "beta_dot")
+
+
 def starts(n: int, seed: int, goal, dmin: float = 1.0, dmax: float = 8.0, lean: float = 0.1,
            bdot: float = 0.0) -> np.ndarray:
     """n starts at dmin-dmax m from goal, any bearing and heading, |lean| <= lean.
 
-    Drawn from ``numpy.random.default_rng(seed)`` in the order of tracking-findings.md's
-    original script, so the seeds name the same starts.
+    Drawn by the one start sampler (:func:`gyrover.studies.sampling.uniform_box`, base seed
+    ``seed``): run i's distance, bearing, heading, lean and beta_dot are channels 0-4 of
+    run i, each uniform in its range (the distance uniform in dmin-dmax, not in area).
     """
-    rng = np.random.default_rng(seed)
-    d = rng.uniform(dmin, dmax, n)
-    b = rng.uniform(-np.pi, np.pi, n)
+    u = uniform_box(seed, n, dict(zip(START_CHANNELS, ((dmin, dmax), (-np.pi, np.pi),
+                                                       (-np.pi, np.pi), (-lean, lean),
+                                                       (-bdot, bdot)), strict=True)))
     s0 = np.zeros((n, 8))
-    s0[:, 0] = goal[0] + d * np.cos(b)
-    s0[:, 1] = goal[1] + d * np.sin(b)
-    s0[:, 2] = rng.uniform(-np.pi, np.pi, n)
-    s0[:, 3] = HALF_PI + rng.uniform(-lean, lean, n)
-    s0[:, 6] = rng.uniform(-bdot, bdot, n)
+    s0[:, 0] = goal[0] + u["distance"] * np.cos(u["bearing"])
+    s0[:, 1] = goal[1] + u["distance"] * np.sin(u["bearing"])
+    s0[:, 2] = u["heading"]
+    s0[:, 3] = HALF_PI + u["lean"]
+    s0[:, 6] = u["beta_dot"]
     return s0
+
+
+def mismatch(n: int, seed: int) -> np.ndarray:
+    """n controller models with m, R and I_x (I_z with I_x) each off by a factor in 0.9-1.1.
+
+    The factors are channels 0-2 of :func:`gyrover.studies.sampling.uniform_box` under base
+    seed ``seed`` (a seed no start of the same table uses).
+    """
+    fac = uniform_box(seed, n, {"m": (0.9, 1.1), "R": (0.9, 1.1), "I": (0.9, 1.1)})
+    pc = np.tile(PP, (n, 1))
+    pc[:, P_M] *= fac["m"]
+    pc[:, P_R] *= fac["R"]
+    pc[:, P_IX] *= fac["I"]
+    pc[:, P_IZ] *= fac["I"]
+    return pc
 
 
 def run(task: str, name: str, s0: np.ndarray, cp: float = 1e-3, rec: float | None = None,

@@ -12,8 +12,9 @@ from gyrover.params import Params
 from gyrover.scenario import engine_kwargs, load_scenario
 from gyrover.sim import simulate_batch
 from gyrover.studies.robustness import robustness
+from gyrover.studies.sampling import uniform_box
 
-from ._common import HALF_PI, para, table
+from ._common import HALF_PI, mismatch, para, table
 
 #: The generators of this module, by function name.
 GENERATED: tuple[str, ...] = ("eigenvalues", "balance_measured", "balance_measured_notes",
@@ -71,35 +72,39 @@ FAMILIES = ("steady", "spread", "barely rolling")
 DURATION = 10.0
 
 
-def family_starts(family: str, n: int = N_FAMILY, seed: int = 7) -> np.ndarray:
-    """n balance starts of ``family``, from ``numpy.random.default_rng(seed + index)``.
+#: The channels of :func:`family_starts`, in the order of ``uniform_box``.
+FAMILY_RANGES: dict[str, tuple[float, float]] = {
+    "e0": (-0.15, 0.15), "abs_alpha_dot0": (0.3, 1.0), "sign": (0.0, 1.0),
+    "beta_dot0": (-0.1, 0.1), "scale": (0.7, 1.3), "shift": (-1.0, 1.0), "low": (-0.3, 0.3)}
 
-    steady: |e0| <= 0.15, |alpha_dot0| in 0.3-1 (either sign), |beta_dot0| <= 0.1, and the
-    steady-turn gamma_dot0 (beta_ddot(0) = 0); spread: that gamma_dot0 times 0.7-1.3
-    plus +-1 rad/s; barely rolling: |gamma_dot0| <= 0.3 rad/s.
+
+def family_starts(family: str, n: int = N_FAMILY, seed: int = 7) -> np.ndarray:
+    """n balance starts of ``family``, drawn by the one start sampler.
+
+    Base seed ``seed`` plus the family's index (7, 8, 9), channels 0-6 of
+    :func:`gyrover.studies.sampling.uniform_box` in the order of :data:`FAMILY_RANGES`:
+    steady: |e0| <= 0.15, |alpha_dot0| in 0.3-1 (negative when the ``sign`` draw is below
+    1/2), |beta_dot0| <= 0.1, and the steady-turn gamma_dot0 (beta_ddot(0) = 0); spread:
+    that gamma_dot0 times 0.7-1.3 plus +-1 rad/s; barely rolling: |gamma_dot0| <= 0.3 rad/s.
     """
-    rng = np.random.default_rng(seed + FAMILIES.index(family))
-    e0 = rng.uniform(-0.15, 0.15, n)
-    ad0 = rng.uniform(0.3, 1.0, n) * rng.choice([-1.0, 1.0], n)
-    bd0 = rng.uniform(-0.1, 0.1, n)
+    u = uniform_box(seed + FAMILIES.index(family), n, FAMILY_RANGES)
+    e0 = u["e0"]
+    ad0 = u["abs_alpha_dot0"] * np.where(u["sign"] < 0.5, -1.0, 1.0)
     steady = steady_turn_gamma_dot(Params(), HALF_PI + e0, ad0)
-    scale, shift, low = rng.uniform(0.7, 1.3, n), rng.uniform(-1, 1, n), rng.uniform(-.3, .3, n)
-    gd0 = {"steady": steady, "spread": steady * scale + shift, "barely rolling": low}[family]
+    gd0 = {"steady": steady, "spread": steady * u["scale"] + u["shift"],
+           "barely rolling": u["low"]}[family]
     s0 = np.zeros((n, 8))
-    s0[:, 3], s0[:, 5], s0[:, 6], s0[:, 7] = HALF_PI + e0, ad0, bd0, gd0
+    s0[:, 3], s0[:, 5], s0[:, 6], s0[:, 7] = HALF_PI + e0, ad0, u["beta_dot0"], gd0
     return s0
 
 
-def controller_mismatch(n: int, seed: int = 17) -> np.ndarray:
+#: Base seed of the controller's +-10 % model (channels 0-2; the starts use 7-9).
+MISMATCH_SEED = 17
+
+
+def controller_mismatch(n: int, seed: int = MISMATCH_SEED) -> np.ndarray:
     """The controller's model: m, R, I_x (and I_z with I_x) each off by up to +-10 %."""
-    pp = Params().as_array()
-    fac = 1.0 + np.random.default_rng(seed).uniform(-0.1, 0.1, (n, 3))
-    pc = np.tile(pp, (n, 1))
-    pc[:, 0] *= fac[:, 0]
-    pc[:, 1] *= fac[:, 1]
-    pc[:, 2] *= fac[:, 2]
-    pc[:, 3] *= fac[:, 2]
-    return pc
+    return mismatch(n, seed)
 
 
 @cache

@@ -2,8 +2,10 @@
 
 Each public function returns the markdown of one generated block. The runs behind them
 are cached per part (``functools.cache``), so a part shared by several blocks runs once.
-The starts and runs are those of the script that first produced the file (it was pasted
-in the markdown); the engine is the compiled one (``engine="numba"``).
+The random starts are drawn by the one start sampler (``_common.starts``, through
+:func:`gyrover.studies.sampling.uniform_box`); the runs are those of the script that first
+produced the file (it was pasted in the markdown); the engine is the compiled one
+(``engine="numba"``).
 """
 
 from __future__ import annotations
@@ -28,7 +30,7 @@ from gyrover.tasks import GOAL_TOLERANCE
 from gyrover.tasks.line import line_distance_k
 from gyrover.tasks.route import route_distance_k
 
-from ._common import GOAL, HALF_PI, PP, f, g2, para, run, starts, stats, table
+from ._common import GOAL, HALF_PI, PP, f, g2, mismatch, para, run, starts, stats, table
 
 _ELAPSED: dict[str, float] = {}
 
@@ -139,7 +141,8 @@ def part_b() -> str:
     ])
 
 
-C_IDX = [0, 16, 58, 63, 94, 97, 5, 7]
+#: The starts of part C: the first 8 of part B's (chosen by index, not by outcome).
+C_IDX = list(range(8))
 C_PERIODS = ((1e-3, "1 ms"), (2e-4, "0.2 ms"), (5e-5, "0.05 ms"))
 
 
@@ -392,15 +395,8 @@ H_FAMILIES = (("lean0 within 0.3, beta_dot0 within 1 rad/s", dict(lean=0.3, bdot
               ("8-20 m", dict(dmin=8.0, dmax=20.0)), ("0.05-1 m", dict(dmin=0.05, dmax=1.0)))
 
 
-def _mismatch():
-    rng = np.random.default_rng(12)
-    fac = 1.0 + rng.uniform(-0.1, 0.1, (100, 3))
-    pcs = np.tile(PP, (100, 1))
-    pcs[:, 0] *= fac[:, 0]
-    pcs[:, 1] *= fac[:, 1]
-    pcs[:, 2] *= fac[:, 2]
-    pcs[:, 3] *= fac[:, 2]
-    return pcs
+#: Base seed of the controller-model mismatch of table H (channels 0-2; the starts use 11).
+H_MISMATCH_SEED = 12
 
 
 @_timed
@@ -423,7 +419,8 @@ def _part_h_more(task: str):
         rows.append((f"{task}, control period {1000 * cp:g} ms (100)",
                      stats(task, run(task, "improved", s0, cp=cp), s0)))
     rows.append((f"{task}, ±10% m, R, Ix mismatch in the controller (100)",
-                 stats(task, run(task, "improved", s0, ctrl_params=_mismatch()), s0)))
+                 stats(task, run(task, "improved", s0,
+                                 ctrl_params=mismatch(100, H_MISMATCH_SEED)), s0)))
     return rows
 
 

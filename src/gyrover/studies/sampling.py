@@ -15,7 +15,7 @@ import numpy as np
 
 from .._rng import seed_for, uniform_k
 
-__all__ = ["uniforms", "draw_starts", "START_COUNTER"]
+__all__ = ["uniforms", "uniform_box", "draw_starts", "START_COUNTER"]
 
 #: Counter slot of start draws (the engine's noise uses counters below 2^32).
 START_COUNTER = 2**32
@@ -29,6 +29,19 @@ def uniforms(seed: int, n: int, channels: int, first: int = 0) -> np.ndarray:
         for c in range(channels):
             out[:, c] = uniform_k(seeds, START_COUNTER, first + c)
     return out
+
+
+def uniform_box(seed: int, n: int, ranges: Mapping[str, tuple[float, float]],
+                first: int = 0) -> dict[str, np.ndarray]:
+    """``n`` draws of each named quantity, uniform in its ``(lo, hi)`` range.
+
+    The c-th key of ``ranges`` is ``lo + (hi - lo) * u`` with ``u`` channel ``first + c``
+    of :func:`uniforms` (a range with ``lo == hi`` gives that value exactly). For draws
+    that are not the studies' starts (a docs table's start family, a model mismatch)
+    whose quantities are not state keys.
+    """
+    u = uniforms(seed, n, len(ranges), first)
+    return {key: lo + (hi - lo) * u[:, c] for c, (key, (lo, hi)) in enumerate(ranges.items())}
 
 
 def draw_starts(s0: np.ndarray, state_keys: tuple[str, ...],
