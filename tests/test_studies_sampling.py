@@ -10,9 +10,10 @@ from scipy import stats
 
 import gyrover
 from gyrover.scenario import STATE_KEYS, load_scenario
-from gyrover.studies.sampling import draw_starts, uniforms
+from gyrover.studies.sampling import draw_starts, uniform_box, uniforms
 
 SRC = Path(gyrover.__file__).parent
+DOCS_GEN = Path(__file__).resolve().parents[1] / "docs" / "gen"
 
 
 def test_a_run_draws_the_same_numbers_however_many_runs_are_made():
@@ -43,6 +44,23 @@ def test_draw_starts_varies_only_the_given_keys_within_their_ranges():
     np.testing.assert_array_equal(s0[:, other], np.repeat(sc.s0[None, other], 300, 0))
 
 
+def test_uniform_box_maps_channel_c_to_the_c_th_range():
+    ranges = {"d": (1.0, 8.0), "b": (-np.pi, np.pi), "zero": (0.0, 0.0), "lean": (-0.1, 0.1)}
+    box = uniform_box(2024, 50, ranges, first=3)
+    u = uniforms(2024, 50, 4, first=3)
+    assert list(box) == list(ranges)
+    for c, (k, (lo, hi)) in enumerate(ranges.items()):
+        np.testing.assert_array_equal(box[k], lo + (hi - lo) * u[:, c])
+    np.testing.assert_array_equal(box["zero"], 0.0)
+    # the same numbers draw_starts puts into a start's keys
+    sc = load_scenario("line", "improved")
+    vary = {"y0": (-1.0, 1.0), "alpha0": (0.2, 0.3)}
+    s0 = draw_starts(sc.s0, STATE_KEYS, vary, 20, 9)
+    box = uniform_box(9, 20, vary)
+    for k in vary:
+        np.testing.assert_array_equal(s0[:, STATE_KEYS.index(k)], box[k])
+
+
 def _random_calls(text: str, where: str) -> list[str]:
     """Uses of numpy's or the standard library's generators in ``text``."""
     out = []
@@ -62,6 +80,9 @@ def test_the_studies_and_the_report_draw_only_through_the_one_sampler():
     files = [p for d in ("studies", "report") for p in (SRC / d).rglob("*.py")]
     bad = [c for p in files if p.name != "sampling.py"
            for c in _random_calls(p.read_text(), str(p.relative_to(SRC)))]
+    # the docs' generators too (their starts and model mismatches)
+    bad += [c for p in sorted(DOCS_GEN.glob("*.py"))
+            for c in _random_calls(p.read_text(), f"docs/gen/{p.name}")]
     assert not bad, "\n".join(bad)
     # and the scan sees what it looks for
     assert _random_calls("import numpy as np\nrng = np.random.default_rng(1)\n", "probe")

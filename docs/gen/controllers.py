@@ -8,16 +8,21 @@ import numpy as np
 
 from gyrover._rng import seed_for
 from gyrover.control.balance import steady_turn_gamma_dot
+from gyrover.control.registry import get_controller
 from gyrover.params import Params
 from gyrover.scenario import engine_kwargs, load_scenario
 from gyrover.sim import simulate_batch
 from gyrover.studies.robustness import robustness
 from gyrover.studies.sampling import uniform_box
 
-from ._common import HALF_PI, mismatch, para, table
+from . import tracking_findings as tf
+from ._common import GOAL, HALF_PI, mismatch, para, run, starts, stats, table
 
 #: The generators of this module, by function name.
-GENERATED: tuple[str, ...] = ("eigenvalues", "balance_measured", "balance_measured_notes",
+GENERATED: tuple[str, ...] = ("eigenvalues", "tracking_lean", "tracking_measured",
+                              "tracking_after", "tracking_further", "tracking_line_end",
+                              "balance_gd_min", "balance_families", "balance_measured",
+                              "balance_measured_notes",
                               "prop1_mismatch", "balance_robustness")
 
 
@@ -65,6 +70,128 @@ def eigenvalues() -> str:
     return "\n".join("   " + ln for ln in table(["v", "eigenvalues (1/s)"], rows).splitlines())
 
 
+# ------------------------------------------------------------ tracking: improved (part H)
+def _h_rows(task: str) -> dict[str, list[dict]]:
+    """Table H's batches of ``task``: the seeds, the other families, all of them."""
+    seeds = [d for _, d in tf._part_h(task)]
+    more = tf._part_h_more(task)
+    return {"seeds": seeds, "more": [d for _, d in more], "labels": [lb for lb, _ in more]}
+
+
+def _span(xs, nd: int, unit: str = "") -> str:
+    lo, hi = min(xs), max(xs)
+    return f"{lo:.{nd}f}{unit}" if f"{lo:.{nd}f}" == f"{hi:.{nd}f}" else \
+        f"{lo:.{nd}f}-{hi:.{nd}f}{unit}"
+
+
+def _fell(ds: list[dict]) -> str:
+    k = sum(d["fell"] for d in ds)
+    return "None falls." if k == 0 else f"{k} fall."
+
+
+@cache
+def _line_before_seeds() -> list[dict]:
+    """Table H's line starts (seeds 2-4) under the law before issue 15 (no turn planning)."""
+    out = []
+    for seed in tf.H_SEEDS:
+        s0 = starts(200, seed, GOAL["line"])
+        out.append(stats("line", run("line", "improved", s0, turn_planning=False), s0))
+    return out
+
+
+def tracking_lean() -> str:
+    """Item 1 of "Why it converges": the largest lean of table H's batches."""
+    small, big = [], []
+    for task in ("position", "line"):
+        h = _h_rows(task)
+        small += [d["max_lean"] for d in h["seeds"]]
+        for lb, d in zip(h["labels"], h["more"], strict=True):
+            (big if lb.startswith(f"{task}, lean0 within 0.3") else small).append(d["max_lean"])
+    text = para("In the batches of tracking-findings.md, part H, the largest lean error of a "
+                f"batch was {_span(small, 2)} rad from starts within 0.1 rad of upright, and "
+                f"{_span(big, 2)} rad from starts within 0.3 rad.")
+    return "\n".join("   " + ln for ln in text.splitlines())
+
+
+def tracking_measured() -> str:
+    """The "Measured" bullets of position and line (table H, seeds 2-4; line before 15)."""
+    p, ln, lb = _h_rows("position")["seeds"], _h_rows("line")["seeds"], _line_before_seeds()
+
+    def reach(ds):
+        return f"{sum(d['reached'] for d in ds)} of {sum(d['n'] for d in ds)}"
+
+    def tg(ds):
+        return (f"{_span([d['t_goal_median'] for d in ds], 1)} s",
+                f"{max(d['t_goal_max'] for d in ds):.1f} s",
+                f"{max(d['max_lean'] for d in ds):.2f} rad")
+
+    (pm, px, pl), (lm, lx, ll), (bm, bx, bl) = tg(p), tg(ln), tg(lb)
+    seeds = ", ".join(str(s) for s in tf.H_SEEDS[:-1]) + f" and {tf.H_SEEDS[-1]}"
+    return "\n".join([
+        para(f"- **position**: {reach(p)} starts reach within 0.05 m of the goal, over seeds "
+             f"{seeds} with 200 starts each. {_fell(p)} The median time to goal is {pm}; the "
+             f"longest is {px}. The largest lean error is {pl}.", "  "),
+        para("- **line** (the 5 m default line; starts around its end point, on both sides, "
+             f"before and beyond it), with planned turns: {reach(ln)} reach, with a median time "
+             f"to goal of {lm} and a longest of {lx}. {_fell(ln)} The largest lean error is "
+             f"{ll}. The law before issue 15 (`turn_planning = false`) on the same starts: "
+             f"{reach(lb)} reach, {bm} and {bx}, largest lean error {bl}. {_fell(lb)}", "  "),
+    ])
+
+
+def tracking_after() -> str:
+    """The "after the goal" bullet (part H, seed 5)."""
+    p, ln = tf._part_h_after("position"), tf._part_h_after("line")
+    back = p["not_back"] + ln["not_back"]
+    ua = max(p["ua"], ln["ua"])
+    return para(
+        f"- **after the goal** (seed 5, 200 starts per task): the robot is never more than "
+        f"{p['after']:.2f} m (position) or {ln['after']:.2f} m (line) from the goal. "
+        + ("In every run it passes" if back == 0 else f"All but {back} runs pass")
+        + " within 0.05 m of the goal again in the last 10 s. The largest `|u_alpha|` is "
+        f"{ua:.1f} rad/s" + (" (its limit, reached only in brief transients such as the first "
+                             "sample)" if ua >= 4.0 - 1e-9 else "")
+        + f"; `|u_gamma| <= {max(p['ug'], ln['ug']):.1f} rad/s`.", "  ")
+
+
+def tracking_further() -> str:
+    """The "Further checks" list (table H, seed 11, 100 starts each)."""
+    h = {t: _h_rows(t) for t in ("position", "line")}
+    n = {t: dict(zip((lb.split(", ", 1)[1] for lb in h[t]["labels"]), h[t]["more"],
+                     strict=True)) for t in h}
+    allb = [d for t in h for d in h[t]["more"]]
+    ok = all(d["fell"] == 0 and d["reached"] == d["n"] for d in allb)
+    far = [n[t]["8-20 m (100)"]["t_goal_max"] for t in ("position", "line")]
+    lean = max(n[t]["lean0 within 0.3, beta_dot0 within 1 rad/s (100)"]["max_lean"] for t in n)
+    head = ("Further checks, 100 starts each (seed 11), all successful in both tasks:" if ok else
+            "Further checks, 100 starts each (seed 11): "
+            f"{sum(d['fell'] for d in allb)} fall and "
+            f"{sum(d['n'] - d['reached'] for d in allb)} do not reach the goal in all:")
+    return "\n".join([
+        head, "",
+        f"- starts at 8-20 m (longest {far[0]:.1f} s for position, {far[1]:.1f} s for line);",
+        "- starts at 0.05-1 m;",
+        f"- initial lean up to 0.3 rad with `beta_dot` up to ±1 rad/s (largest lean {lean:.2f} "
+        "rad);",
+        "- control periods of 10 ms and 20 ms;",
+        f"- a ±10% mismatch of m, R and Ix in the controller's model (base seed "
+        f"{tf.H_MISMATCH_SEED})."])
+
+
+def tracking_line_end() -> str:
+    """The "Limits" bullet on the line's cross-track error before P2 (part H, seed 5)."""
+    a, b = tf._part_h_after("line"), tf._part_h_after("line", False)
+    return para(
+        "- In the line task, the robot joins the line before P2 when the start leaves room. For "
+        f"starts more than 3 m before the end point ({a['room'][0]} of 200, seed 5), the "
+        f"cross-track error over the last 0.5 m has a median of {1000 * a['room'][1]:.1f} mm and "
+        f"a maximum of {a['room'][2]:.3f} m (before issue 15, the same starts: "
+        f"{1000 * b['room'][1]:.1f} mm and {b['room'][2]:.3f} m). From starts abeam of or beyond "
+        "the end point, P2 can be reached at an angle. In that set the median is "
+        f"{a['other'][1]:.3f} m and the maximum {a['other'][2]:.2f} m (before: "
+        f"{b['other'][1]:.3f} m and {b['other'][2]:.2f} m).", "  ")
+
+
 # ------------------------------------------------------------ balance: improved vs Prop. 1
 #: Starts per family (the families of controllers.md, "Measured").
 N_FAMILY = 200
@@ -107,12 +234,39 @@ def controller_mismatch(n: int, seed: int = MISMATCH_SEED) -> np.ndarray:
     return mismatch(n, seed)
 
 
+def balance_families() -> str:
+    """The list of the start families of "Measured" (ranges drawn, seeds, channels)."""
+    st = family_starts("steady")[:, 7]
+    return "\n".join([
+        para("- **steady**: `|e0| <= 0.15`, `|alpha_dot0|` 0.3-1 rad/s of either sign, "
+             "`|beta_dot0| <= 0.1`, and the steady-turn `gamma_dot0` (drawn: "
+             f"{st.min():.1f} to {st.max():.1f} rad/s);", "  "),
+        "- **spread**: the same, with `gamma_dot0` scaled by 0.7-1.3 and shifted by ±1 rad/s;",
+        "- **barely rolling**: `|gamma_dot0| <= 0.3 rad/s`.",
+        "",
+        para("Each family is drawn by the one start sampler "
+             "(`gyrover.studies.sampling.uniform_box`): base seed "
+             + ", ".join(str(7 + i) for i in range(len(FAMILIES) - 1))
+             + f" and {7 + len(FAMILIES) - 1} for " + ", ".join(FAMILIES[:-1])
+             + f" and {FAMILIES[-1]}, run i's "
+             + ", ".join(f"`{k}`" for k in FAMILY_RANGES)
+             + f" on channels 0-{len(FAMILY_RANGES) - 1}, each uniform in its range (the sign "
+             "of `alpha_dot0` is negative where its draw is below 1/2). The controller's m, R "
+             f"and I_x factors, uniform in 0.9-1.1, are channels 0-2 under base seed "
+             f"{MISMATCH_SEED} (`controllers.controller_mismatch`)."),
+    ])
+
+
 @cache
-def family_runs(controller: str, realism: str, period: float) -> dict:
-    """Every family under one (law, realism, control period): 10 s runs, compiled engine."""
-    sc = load_scenario("balance", controller, overrides={"realism": realism,
-                                                         "control_period": period,
-                                                         "duration": DURATION})
+def family_runs(controller: str, realism: str, period: float, gd_min: float | None = None) -> dict:
+    """Every family under one (law, realism, control period): 10 s runs, compiled engine.
+
+    ``gd_min`` overrides the improved law's lowest floor (None: its default).
+    """
+    over = {"realism": realism, "control_period": period, "duration": DURATION}
+    if gd_min is not None:
+        over["gd_min"] = gd_min
+    sc = load_scenario("balance", controller, overrides=over)
     kw = engine_kwargs(sc)
     out = {}
     for i, fam in enumerate(FAMILIES):
@@ -215,6 +369,17 @@ def balance_measured_notes() -> str:
         "rolling starts the closest criterion that can be reached (upright and `alpha_dot` "
         f"below half its start) holds for {alt[0]:.3g} % at 1 ms and {alt[1]:.3g} % at 5 ms "
         "under `realism = paper`.")
+
+
+def balance_gd_min() -> str:
+    """The note under the table of gains: the barely rolling starts with gd_min = 0.1 and 0.3."""
+    default = get_controller("balance", "improved").gains().gd_min
+    miss = [100 * float(np.mean(~family_runs("improved", "paper", 1e-3, g)["barely rolling"]
+                                ["alpha_half"])) for g in (0.1, None)]
+    return para(
+        "With `gd_min = 0.1`, `alpha_dot` misses half its start (or the run is not upright at "
+        f"the end) in {miss[0]:.3g} % of the barely-rolling starts of \"Measured\" below "
+        f"(`realism = paper`, 1 ms), against {miss[1]:.3g} % with the default {default:g}.")
 
 
 def prop1_mismatch() -> str:

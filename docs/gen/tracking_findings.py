@@ -436,9 +436,9 @@ def table_h() -> str:
 
 
 @_timed
-def _part_h_after(task: str):
+def _part_h_after(task: str, planned: bool = True):
     s0 = starts(200, 5, GOAL[task])
-    r = run(task, "improved", s0, rec=0.02)
+    r = run(task, "improved", s0, rec=0.02, **({} if planned else {"turn_planning": False}))
     tr, t = r.trajectory, r.t
     g = GOAL[task]
     d = np.hypot(tr[:, :, 1] - g[0], tr[:, :, 2] - g[1])
