@@ -129,10 +129,13 @@ def part_b() -> str:
              "  "),
         f"- {int(np.sum(frac > 0.9))} of 100 runs spend more than 90% of t > 10 s within "
         f"abs(cos psi) < 0.02; the median is {100 * np.median(frac):.0f}%.",
-        f"- From 10 s to 40 s, e falls by a median of {100 * np.median(de):.1f} cm. In "
-        f"{int(np.sum(de > 0.1))} runs it falls by more than 0.1 m: these are",
-        "  plateaus below about 1.5 m, where the chattering band of psi, about R abs(u_gamma) "
-        "T / e wide, is wider.",
+        para(f"- From 10 s to 40 s, e falls by a median of {100 * np.median(de):.1f} cm. In "
+             f"{int(np.sum(de > 0.1))} runs it falls by more than 0.1 m: these are plateaus "
+             f"that end at most {e[-1][de > 0.1].max():.2f} m from the goal, where the "
+             "chattering band of psi, about R abs(u_gamma) T / e wide, is wider."
+             if np.any(de > 0.1) else
+             f"- From 10 s to 40 s, e falls by a median of {100 * np.median(de):.1f} cm, and "
+             "in no run by more than 0.1 m.", "  "),
         f"- After 10 s the mean of abs(u_gamma) is {np.mean(np.abs(ug)):.2f} rad/s, but the "
         f"median of abs(mean u_gamma) is {np.median(np.abs(ug.mean(0))):.3f} rad/s:",
         "  back and forth, with no net motion.",
@@ -218,8 +221,12 @@ def table_e() -> str:
         auth = (f"{g2(d['auth_median'])} ({d['auth_lt']})" if "auth_median" in d else "-")
         rows.append([task, f"{k6:g}", d["fell"], "-" if t is None else f"{t:.2f}",
                      d["reached"], auth])
+    top = {task: d["fell"] for task, k6, d in _part_e() if k6 == max(E_K6)}
     return table(["task", "k6 (= k7)", "falls /100", "median t_fall [s]", "reached",
-                  "authority at the onset: median (runs < 0.05)"], rows)
+                  "authority at the onset: median (runs < 0.05)"], rows) + "\n\n" + para(
+        f"Even at k6 = {max(E_K6):g}, where Tanh is a sign function for all but abs(x) < "
+        f"{2 / max(E_K6):g}, {top['position']} of 100 position runs and {top['line']} of 100 "
+        "line runs fall.")
 
 
 # ---------------------------------------------------------------- F
@@ -282,6 +289,9 @@ def part_f_random() -> str:
     hit = np.argmax(e < 0.01, axis=0)
     ok = ~r.fell
     along0 = np.abs(s0[:, 0] - 5.0)
+    dd = (d[-1] - along0)[ok]
+    on = ok & np.any(e < 0.01, axis=0)  # d at the first sample on the line, where there is one
+    dh = d[hit, np.arange(len(s0))]
     late = t > 10.0
     st = stats("line", r, s0)
     return "\n".join([
@@ -292,8 +302,12 @@ def part_f_random() -> str:
         "5 mm of the line;",
         f"- the mean of abs(u_gamma) after 10 s is "
         f"{np.mean(np.abs(r.trajectory[late][:, ok, 10])):.2f} rad/s;",
-        "- the final d equals the along-track distance of the start from P2, with a median\n"
-        f"  difference of {1000 * np.median((d[-1] - along0)[ok]):.0f} mm;",
+        para(f"- d freezes where the robot reaches the line: from then to the end it changes by "
+             f"a median of {100 * np.median(np.abs(d[-1] - dh)[on]):.1f} cm (p90 "
+             f"{100 * np.percentile(np.abs(d[-1] - dh)[on], 90):.1f} cm). It is not the "
+             "along-track distance of the start from P2: final d minus that distance has a "
+             f"median of {1000 * np.median(dd):.0f} mm and a p10-p90 range of "
+             f"{np.percentile(dd, 10):.2f} to {np.percentile(dd, 90):.2f} m;", "  "),
         f"- from 10 s to 40 s, d falls by a median of "
         f"{100 * np.median((d[np.searchsorted(t, 10.0)] - d[-1])[ok]):.1f} cm;",
         f"- {st['reached']} run{'s' if st['reached'] != 1 else ''} reach"
@@ -574,7 +588,7 @@ def summary() -> str:
          + (f" (at {', '.join(f'{x:.1f}' for x in t_fall_f)} s)" if len(t_fall_f) else ""),
          f"{sf['reached']}/100 random, {int(np.sum(~np.isnan(rf.time_to_goal)))}/9 Fig. 6",
          "It reaches the line (part F) and then slides on it (e = 0), with u_gamma chattering "
-         "about zero. d freezes at the along-track distance of the start from P2. The falls "
+         "about zero. d freezes where the robot reaches the line. The falls "
          "come from the eq. (22) slip in u_k."],
         ["Prop. 3, Tanh/Uanh (`line/paper-tanh`)",
          f"{el['fell']}/100 random (median at {el.get('t_fall_median', float('nan')):.1f} s), "
