@@ -313,7 +313,8 @@ def part_f_random() -> str:
         f"- {st['reached']} run{'s' if st['reached'] != 1 else ''} reach"
         f"{'es' if st['reached'] == 1 else ''} P2; {st['fell']} fall"
         f"{'s' if st['fell'] == 1 else ''}"
-        + (f" (median at {st['t_fall_median']:.0f} s)." if st["fell"] else "."),
+        + (f" ({'median ' if st['fell'] > 1 else ''}at {st['t_fall_median']:.0f} s)."
+           if st["fell"] else "."),
     ])
 
 
@@ -583,7 +584,8 @@ def summary() -> str:
          "starts keep an unstable equilibrium and drive straight."],
         ["Prop. 3, Sgn/Theta (`line/paper`)",
          f"{sf['fell']}/100 random"
-         + (f" (median at {sf['t_fall_median']:.0f} s)" if sf["fell"] else "")
+         + (f" ({'median ' if sf['fell'] > 1 else ''}at {sf['t_fall_median']:.0f} s)"
+            if sf["fell"] else "")
          + f"; {int(rf.fell.sum())}/9 Fig. 6 starts"
          + (f" (at {', '.join(f'{x:.1f}' for x in t_fall_f)} s)" if len(t_fall_f) else ""),
          f"{sf['reached']}/100 random, {int(np.sum(~np.isnan(rf.time_to_goal)))}/9 Fig. 6",
