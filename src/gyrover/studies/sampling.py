@@ -4,7 +4,8 @@ Run ``i`` of a study with base seed ``S`` draws its numbers from the counter-bas
 generator of :mod:`gyrover._rng`, keyed by ``(seed_for(S, i), channel)``: a run's draws
 depend only on the base seed, its index and the channel, never on how many runs are
 made, how they are chunked or where they run. Sweeps, ROA maps, Monte Carlo and
-robustness studies and the report all draw through :func:`uniforms`.
+robustness studies and the report all draw through :func:`uniforms`; the generators of the
+docs' numbers (``docs/gen``) through :func:`uniform_box`, its named-range form.
 """
 
 from __future__ import annotations
