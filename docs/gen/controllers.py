@@ -86,7 +86,7 @@ def _span(xs, nd: int, unit: str = "") -> str:
 
 def _fell(ds: list[dict]) -> str:
     k = sum(d["fell"] for d in ds)
-    return "None falls." if k == 0 else f"{k} fall."
+    return "None falls." if k == 0 else f"{k} runs fall." if k > 1 else "1 run falls."
 
 
 @cache
@@ -144,13 +144,14 @@ def tracking_after() -> str:
     p, ln = tf._part_h_after("position"), tf._part_h_after("line")
     back = p["not_back"] + ln["not_back"]
     ua = max(p["ua"], ln["ua"])
+    lim = min(get_controller(t, "improved").gains().alpha_dot_max for t in ("position", "line"))
     return para(
         f"- **after the goal** (seed 5, 200 starts per task): the robot is never more than "
         f"{p['after']:.2f} m (position) or {ln['after']:.2f} m (line) from the goal. "
         + ("In every run it passes" if back == 0 else f"All but {back} runs pass")
         + " within 0.05 m of the goal again in the last 10 s. The largest `|u_alpha|` is "
         f"{ua:.1f} rad/s" + (" (its limit, reached only in brief transients such as the first "
-                             "sample)" if ua >= 4.0 - 1e-9 else "")
+                             "sample)" if ua >= lim * (1 - 1e-9) else "")
         + f"; `|u_gamma| <= {max(p['ug'], ln['ug']):.1f} rad/s`.", "  ")
 
 
