@@ -432,6 +432,24 @@ def camera_reading_k(X, Y, hp, seed, k):
 
 # ------------------------------------------------------------------------- estimator
 @kernel
+def tracker3_k(z, q, qd, qdd, dt, hp, first, qd0):
+    """One step of the third-order tracking observer of an encoder angle ``z``.
+
+    States (q, qd, qdd) predicted over dt, corrected by the residual with the gains
+    ``est_l1, est_l2, est_l3`` of ``hp`` (a triple pole at -est_enc_bandwidth, no lag
+    error at constant acceleration). At the first sample it starts at (z, qd0, 0).
+    Returns the new (q, qd, qdd). The wheel's gamma tracker of :func:`observe`, and the
+    full robot's joint trackers (:func:`gyrover.full.robot.observe_full_hw`).
+    """
+    pred = q + dt * qd + 0.5 * dt * dt * qdd
+    r = z - pred
+    q_new = where(first, z, pred + dt * hp[H_EST_L1] * r)
+    qd_new = where(first, qd0, qd + dt * qdd + dt * hp[H_EST_L2] * r)
+    qdd_new = where(first, 0.0 * qdd, qdd + dt * hp[H_EST_L3] * r)
+    return q_new, qd_new, qdd_new
+
+
+@kernel
 def observe(t, k, s, hp, seed, em, sh):
     """Sensors and state estimator at control sample ``k`` (time t).
 
@@ -486,12 +504,7 @@ def observe(t, k, s, hp, seed, em, sh):
 
     # --- encoder tracker (third order): gamma, gamma_dot, gamma_ddot
     gd_prev = em[E_GAMD]
-    gdd = em[E_GAMDD]
-    pred = em[E_GAM] + dt * gd_prev + 0.5 * dt * dt * gdd
-    r = zg - pred
-    gam = where(first, zg, pred + dt * hp[H_EST_L1] * r)
-    gamd = where(first, s[SGD], gd_prev + dt * gdd + dt * hp[H_EST_L2] * r)
-    gdd = where(first, 0.0 * gdd, gdd + dt * hp[H_EST_L3] * r)
+    gam, gamd, gdd = tracker3_k(zg, em[E_GAM], gd_prev, em[E_GAMDD], dt, hp, first, s[SGD])
 
     # --- complementary filter: beta, beta_dot
     b_prev = em[E_BETA]
