@@ -169,6 +169,8 @@ class FullSetup:
     h_comp: bool
     K: np.ndarray | None = None  #: standstill LQR gain (stand / lqr, nonlinear)
     schedule: np.ndarray | None = None  #: gain schedule of the balance-and-steer loop
+    realism: Any = None  #: gyrover.hardware.Realism, None for ideal (exact states)
+    sensors: Any = None  #: gyrover.full.robot.FullSensors (its own encoders)
 
 
 def load_scenario(
@@ -216,7 +218,7 @@ def load_scenario(
         from .full.params import FullParams
 
         model_keys: tuple[str, ...] = tuple(FullParams.model_fields)
-        hw_keys: dict = {"realism": "ideal"}
+        hw_keys = _full_hardware_keys()
         extra = {**FULL_EXTRA_KEYS, **extra}
     else:
         model_keys = PARAM_KEYS
@@ -311,11 +313,12 @@ def load_scenario(
         raise ScenarioError(f"controller {ctrl.name!r} for {task!r} keeps memory between "
                             "samples: control_period must be > 0")
     if full:
-        setup, s0 = _full_setup(fp, ctrl, controller, gains, sim, st, s0, extra,
-                                str(raw.get("realism", "ideal")).strip())
+        realism, sensors, hw_values = _full_realism({k: raw[k] for k in hw_keys if k in raw})
+        setup, s0 = _full_setup(fp, ctrl, controller, gains, sim, st, s0, extra, realism,
+                                sensors)
         values = {**st, **sim.model_dump(), **fp.model_dump(), **gains.model_dump(), **tvals,
-                  **extra, "h_comp": float(setup.h_comp), "realism": "ideal", "robot": "full"}
-        return Scenario(tspec, ctrl, params, gains, sim, s0, ref, values, notes, None, None,
+                  **extra, "h_comp": float(setup.h_comp), **hw_values, "robot": "full"}
+        return Scenario(tspec, ctrl, params, gains, sim, s0, ref, values, notes, None, realism,
                         "full", setup)
     robot_, realism, hw_values = _robot(ctrl.plant, {k: raw[k] for k in hw_keys if k in raw},
                                         params)
@@ -340,13 +343,11 @@ def _full_params(given: dict):
 
 def _full_setup(fp, ctrl: Controller, controller: str, gains: BaseModel, sim: SimSettings,
                 st: dict,
-                s8: np.ndarray, extra: dict, realism: str) -> tuple[FullSetup, np.ndarray]:
+                s8: np.ndarray, extra: dict, realism: Any, sensors: Any
+                ) -> tuple[FullSetup, np.ndarray]:
     """The full robot's checks, initial state and on-board loop for a resolved scenario."""
     from .full.robot import S_BAD, S_TH, S_THD, initial_state
 
-    if realism != "ideal":
-        raise ScenarioError("realism: the full robot is simulated with ideal sensors only "
-                            "(realism = ideal)")
     if sim.control_period == 0:
         raise ScenarioError("control_period = 0 (continuous control) is not available for "
                             "the full robot")
@@ -381,7 +382,51 @@ def _full_setup(fp, ctrl: Controller, controller: str, gains: BaseModel, sim: Si
                                 "must be false")
         schedule = tracking_schedule(fp)
         onboard = inner + ("-torque" if ctrl.plant == "torque" else "")
-    return FullSetup(fp, onboard, bool(h_comp), K, schedule), s0
+    return FullSetup(fp, onboard, bool(h_comp), K, schedule, realism, sensors), s0
+
+
+def _full_hardware_keys() -> dict:
+    """Realism keys of the full robot: the disk's (:func:`_hardware_keys`) and its own
+    encoders' (:class:`gyrover.full.robot.FullSensors`)."""
+    from .full.robot import FullSensors
+
+    return {**_hardware_keys(), **FullSensors().model_dump()}
+
+
+def _full_realism(given: dict) -> tuple:
+    """(Realism or None, FullSensors, values) of the full robot from the keys given."""
+    from .full.robot import NOT_FOR_FULL, FullSensors, check_full_realism
+    from .hardware import Realism
+
+    name = str(given.pop("realism", "ideal")).strip()
+    na = sorted(set(given) & set(NOT_FOR_FULL))
+    if na:
+        raise ScenarioError(f"{na[0]}: does not apply to the full robot (its motors and "
+                            "limits are the model keys drive_torque_max, tilt_torque_max, "
+                            "tilt_rate_max, spin_torque_max; see docs/full-robot.md)")
+    own = {k: given.pop(k) for k in list(given) if k in FullSensors.model_fields}
+    try:
+        sensors = FullSensors(**{k: _number(k, v) for k, v in own.items()})
+    except ValidationError as e:
+        raise ScenarioError(_validation_message(e)) from None
+    if name == "ideal" and not given:
+        realism = None
+        if own:
+            raise ScenarioError(f"{next(iter(own))}: the full robot's encoders need a realism "
+                                "(e.g. realism = paper, or enc = true)")
+    else:
+        try:
+            realism = Realism.from_values(name, given)
+            check_full_realism(realism)
+        except ValidationError as e:
+            raise ScenarioError(_validation_message(e)) from None
+        except (ValueError, TypeError) as e:
+            raise ScenarioError(str(e)) from None
+    vals = {"realism": name}
+    if realism is not None:
+        vals.update({k: v for k, v in realism.model_dump().items() if k not in NOT_FOR_FULL})
+        vals.update(sensors.model_dump())
+    return realism, sensors, vals
 
 
 def _hardware_keys() -> dict:

@@ -34,9 +34,14 @@ import math
 
 import numpy as np
 from numba.extending import overload
+from pydantic import BaseModel, ConfigDict, Field
 
 from .._jit import kernel, where
-from ..elementary import tanh_k
+from ..elementary import exp_k, tanh_k
+from ..hardware import kernels as HK
+from ..hardware import layout as HL
+from ..hardware.settings import Realism
+from ..hardware.settings import hp_vector as hardware_hp_vector
 from ..model import (
     SAD,
     SB,
@@ -51,7 +56,7 @@ from ..model import (
     sincos_k,
 )
 from ..robot import Robot
-from .derivation import PARAM_SYMBOLS
+from .derivation import FP_C_YAW, PARAM_SYMBOLS
 from .model import (
     N_MECH,
     S_BA,
@@ -75,12 +80,22 @@ S_AREF, S_GREF = N_MECH + 2, N_MECH + 3
 #: the reference disk of the model-following loop (:func:`onboard_model`): its lean, lean
 #: rate, yaw rate and wheel rate
 S_BM, S_BMD, S_ADM, S_GDM = N_MECH + 4, N_MECH + 5, N_MECH + 6, N_MECH + 7
-N_STATE = N_MECH + 8
+#: The states the on-board loops read, in the order of the estimate registers: with
+#: realism (:func:`build_full_robot`) the on-board computer's estimates of them are held
+#: in s[S_EST0 + j] from each sample's ``observe`` to its ``on_sample``.
+EST_STATES: tuple[str, ...] = (
+    "beta", "gamma", "alpha_dot", "beta_dot", "gamma_dot", "theta", "beta_a", "theta_dot",
+    "beta_a_dot", "gamma_a_dot",
+)
+_EST_IDX = (SB, SG, SAD, SBD, SGD, S_TH, S_BA, S_THD, S_BAD, S_GAD)
+N_EST = len(EST_STATES)
+S_EST0 = N_MECH + 8
+N_STATE = S_EST0 + N_EST
 STATE_NAMES: tuple[str, ...] = (
     "x", "y", "alpha", "beta", "gamma", "alpha_dot", "beta_dot", "gamma_dot",
     "theta", "beta_a", "gamma_a", "theta_dot", "beta_a_dot", "gamma_a_dot", "tau_d", "tau_t",
     "alpha_dot_ref", "gamma_dot_ref", "beta_model", "beta_dot_model", "alpha_dot_model",
-    "gamma_dot_model",
+    "gamma_dot_model", *(f"{n}_est" for n in EST_STATES),
 )
 #: States of the tracking loop (deviations from the steady turn at the commanded rates).
 TRACK_STATES: tuple[str, ...] = (
@@ -110,6 +125,12 @@ HP_NAMES: tuple[str, ...] = (
     "yaw_rate_max", "yaw_accel_max", "wheel_accel_max", "period",
     "disk_m", "disk_R", "disk_Ix", "disk_Iz", "disk_g", "model_view",
     *(f"sched_{k}_{j}" for k in range(SCHED_N) for j in range(SCHED_STRIDE)),
+    # realism: the disk's hardware vector (gyrover.hardware.layout.HP_NAMES), then the
+    # full robot's own encoders [counts per revolution]
+    *(f"hw_{n}" for n in HL.HP_NAMES),
+    "enc_swing_cpr", "enc_gimbal_cpr", "enc_fly_cpr",
+    # gains of the joint trackers (theta, beta_a): 3 w, 3 w^2, w^3
+    "joint_l1", "joint_l2", "joint_l3",
 )
 _I = {n: i for i, n in enumerate(HP_NAMES)}
 H_RATE, H_SPIN_GAIN, H_SPIN_ON, H_SPIN_MAX = (_I["flywheel_rate"], _I["spin_gain"],
@@ -127,6 +148,16 @@ H_YMAX, H_YACC, H_WACC = _I["yaw_rate_max"], _I["yaw_accel_max"], _I["wheel_acce
 H_SCHED = _I["sched_0_0"]
 H_MODEL = _I["model_view"]
 H_IZF = PARAM_SYMBOLS.index("Iz_f")
+H_HW, N_HW = _I["hw_est"], HL.N_HP
+H_SWING_CPR, H_GIMBAL_CPR, H_FLY_CPR = (_I["enc_swing_cpr"], _I["enc_gimbal_cpr"],
+                                        _I["enc_fly_cpr"])
+H_JL1 = _I["joint_l1"]
+#: estimator memory: the disk's (gyrover.hardware.layout), then the trackers of theta
+#: and beta_a (angle, rate, acceleration each), the flywheel encoder's last count and rate
+E_TH0 = HL.N_EM
+E_BA0 = HL.N_EM + 3
+E_FLY_COUNT, E_FLY_RATE = HL.N_EM + 6, HL.N_EM + 7
+N_EM = HL.N_EM + 8
 N_LQR = len(LQR_STATES)
 N_HP = len(HP_NAMES)
 _HALF_PI = 0.5 * math.pi
@@ -212,8 +243,9 @@ def onboard_none(t, s, u, hp):
 
 
 @kernel
-def onboard_lqr(t, s, u, hp):
-    """Standstill LQR: ``(tau_d, tau_t) = -K dx`` on :data:`LQR_STATES`."""
+def _lqr_torques(s, hp, scale):
+    """``(tau_d, tau_t) = -K dx`` on :data:`LQR_STATES`, the tilt row's terms times
+    ``scale`` (1.0: the LQR itself, exactly)."""
     td = 0.0 * s[SB]
     tt = 0.0 * s[SB]
     for j in range(N_LQR):
@@ -225,7 +257,14 @@ def onboard_lqr(t, s, u, hp):
         elif j == 3:
             x = x - hp[H_BAREF]
         td = td - hp[H_KD0 + j] * x
-        tt = tt - hp[H_KT0 + j] * x
+        tt = tt - hp[H_KT0 + j] * x * scale
+    return td, tt
+
+
+@kernel
+def onboard_lqr(t, s, u, hp):
+    """Standstill LQR: ``(tau_d, tau_t) = -K dx`` on :data:`LQR_STATES`."""
+    td, tt = _lqr_torques(s, hp, 1.0)
     _hold(s, td, tt, hp)
 
 
@@ -235,19 +274,8 @@ def onboard_nonlinear(t, s, u, hp):
     through ``tanh`` scaled to the tilt torque limit, so that a large lean asks for the
     largest torque rather than an impossible one, and with the gyroscopic gain scaled by
     the flywheel's actual momentum (``h / h_nominal``)."""
-    td = 0.0 * s[SB]
-    tt = 0.0 * s[SB]
     h_ratio = s[S_GAD] / hp[H_RATE]
-    for j in range(N_LQR):
-        x = s[_LQR_IDX[j]]
-        if j == 0:
-            x = x - _HALF_PI
-        elif j == 1:
-            x = x - hp[H_GREF]
-        elif j == 3:
-            x = x - hp[H_BAREF]
-        td = td - hp[H_KD0 + j] * x
-        tt = tt - hp[H_KT0 + j] * x * where_pos(h_ratio)
+    td, tt = _lqr_torques(s, hp, where_pos(h_ratio))
     m = hp[H_TILT_TMAX]
     _hold(s, td, m * tanh_k(tt / m), hp)
 
@@ -454,8 +482,16 @@ ONBOARD = {"none": onboard_none, "lqr": onboard_lqr, "nonlinear": onboard_nonlin
 def hp_vector(fp: FullParams, *, spin_on: bool = True, h_comp: bool = False,
               K: np.ndarray | None = None, gamma_ref: float = 0.0,
               tilt_servo: bool = False, period: float = 1e-3,
-              schedule: np.ndarray | None = None, model_view: bool = False) -> np.ndarray:
-    """The hardware vector of :data:`HP_NAMES` for the robot ``fp``."""
+              schedule: np.ndarray | None = None, model_view: bool = False,
+              realism: Realism | None = None, sensors: FullSensors | None = None
+              ) -> np.ndarray:
+    """The hardware vector of :data:`HP_NAMES` for the robot ``fp``.
+
+    ``realism`` fills the ``hw_*`` slots (the disk's hardware vector,
+    :func:`gyrover.hardware.settings.hp_vector` with ``fp.disk_params()`` as the nominal
+    model; default the ideal preset) and ``sensors`` the full robot's own encoders; both
+    are read only by the kernels :func:`build_full_robot` picks when given a realism.
+    """
     hp = np.zeros(N_HP)
     hp[:len(PARAM_SYMBOLS)] = fp.vector()
     dp = fp.disk_params()
@@ -485,18 +521,33 @@ def hp_vector(fp: FullParams, *, spin_on: bool = True, h_comp: bool = False,
         schedule = np.asarray(schedule, dtype=float)
         if schedule.shape != (SCHED_N, SCHED_STRIDE):
             raise ValueError(f"schedule must have shape ({SCHED_N}, {SCHED_STRIDE})")
-        hp[H_SCHED:] = schedule.ravel()
+        hp[H_SCHED:H_SCHED + SCHED_N * SCHED_STRIDE] = schedule.ravel()
+    r = realism if realism is not None else Realism()
+    check_full_realism(r)
+    fs = sensors if sensors is not None else FullSensors()
+    hp[H_HW:H_HW + N_HW] = hardware_hp_vector(r, fp.disk_params())
+    hp[H_SWING_CPR] = fs.enc_swing_cpr
+    hp[H_GIMBAL_CPR] = fs.enc_gimbal_cpr
+    hp[H_FLY_CPR] = r.enc_fly_cpr
+    w = fs.est_joint_bandwidth
+    hp[H_JL1:H_JL1 + 3] = 3.0 * w, 3.0 * w * w, w**3
     return hp
 
 
 def build_full_robot(fp: FullParams, onboard: str, *, kind: str = "torque",
                      h_comp: bool = False, K: np.ndarray | None = None,
                      gamma_ref: float = 0.0, period: float = 1e-3,
-                     schedule: np.ndarray | None = None) -> Robot:
+                     schedule: np.ndarray | None = None, realism: Realism | None = None,
+                     sensors: FullSensors | None = None) -> Robot:
     """The full robot as a :class:`gyrover.sim.Robot` (n_state :data:`N_STATE`).
 
     ``onboard``: a key of :data:`ONBOARD`; ``kind``: the commands the outer controller
-    gives (``torque``: eq. 1, ``velocity``: eq. 18).
+    gives (``torque``: eq. 1, ``velocity``: eq. 18). ``realism`` (None: exact states, no
+    joint friction, the kernels of the ideal robot) gives the robot the disk's sensors,
+    estimator and eq. (29) friction (:func:`observe_full_hw`, :func:`deriv_full_hw`) and
+    its own encoders (``sensors``); the on-board loops then run on the estimates too
+    (:data:`SENSED`). Raises ``ValueError`` for realism pieces the full robot does not
+    have (:data:`NOT_FOR_FULL`).
     """
     if onboard not in ONBOARD:
         raise ValueError(f"unknown on-board loop {onboard!r} (choose from {', '.join(ONBOARD)})")
@@ -506,13 +557,21 @@ def build_full_robot(fp: FullParams, onboard: str, *, kind: str = "torque",
         raise ValueError(f"on-board loop {onboard!r} needs the gain schedule")
     hp = hp_vector(fp, spin_on=onboard != "none", h_comp=h_comp, K=K, gamma_ref=gamma_ref,
                    tilt_servo=onboard in ("torque", "velocity"), period=period,
-                   schedule=schedule, model_view=onboard in ("model", "model-torque"))
-    deriv = deriv_full_locked if fp.tilt_locked else deriv_full
-    outputs = outputs_full_locked if fp.tilt_locked else outputs_full
-    return Robot(f"full/{onboard}", kind, deriv, on_sample=ONBOARD[onboard],
-                 observe=observe_full, hp=hp, n_state=N_STATE, continuous_ok=False,
-                 output_names=OUTPUT_NAMES, outputs=outputs, end_reasons=END_REASONS,
-                 check=check_full)
+                   schedule=schedule, model_view=onboard in ("model", "model-torque"),
+                   realism=realism, sensors=sensors)
+    if realism is None:
+        deriv = deriv_full_locked if fp.tilt_locked else deriv_full
+        outputs = outputs_full_locked if fp.tilt_locked else outputs_full
+        return Robot(f"full/{onboard}", kind, deriv, on_sample=ONBOARD[onboard],
+                     observe=observe_full, hp=hp, n_state=N_STATE, continuous_ok=False,
+                     output_names=OUTPUT_NAMES, outputs=outputs, end_reasons=END_REASONS,
+                     check=check_full)
+    deriv = deriv_full_locked_hw if fp.tilt_locked else deriv_full_hw
+    outputs = outputs_full_locked_hw if fp.tilt_locked else outputs_full_hw
+    return Robot(f"full/{onboard}/{realism.label()}", kind, deriv, on_sample=SENSED[onboard],
+                 observe=observe_full_hw, hp=hp, n_state=N_STATE, n_em=N_EM,
+                 continuous_ok=False, output_names=OUTPUT_NAMES, outputs=outputs,
+                 end_reasons=END_REASONS, check=check_full)
 
 
 def initial_state(fp: FullParams, s8: np.ndarray) -> np.ndarray:
@@ -589,3 +648,275 @@ def check_full(t, s, u, hp, out):
 
 
 __all__ += ["OUTPUT_NAMES", "END_REASONS", "outputs_full", "outputs_full_locked", "check_full"]
+
+
+# ------------------------------------------------------------------------------ realism
+#: Realism keys of the disk's hardware layer that the full robot has no counterpart for:
+#: the disk's abstract u1/u2 actuators (the full robot's motors are its own, with the
+#: limits of :class:`FullParams`), the lean friction (beta is not a joint), the disk's
+#: push (an impulse mapped through the disk's mass matrix), the slope (gravity on a plane
+#: is not in the full derivation) and the disk's stand-in flywheel spin.
+NOT_FOR_FULL: tuple[str, ...] = (
+    "actuators", "act_steer_torque_max", "act_drive_torque_max", "act_torque_lag",
+    "act_steer_bandwidth", "act_drive_bandwidth", "act_steer_rate_max", "act_drive_rate_max",
+    "friction_lean", "push", "push_time", "push_dbeta_dot", "push_dalpha_dot", "slope",
+    "slope_dir", "enc_fly_spin",
+)
+
+
+class FullSensors(BaseModel):
+    """The full robot's sensors that the disk does not have (docs/full-robot.md).
+
+    The paper publishes no sensor figures; these are the size of a common catalogue
+    quadrature encoder (1024 lines, 4096 counts per revolution) on the joint's shaft.
+    The flywheel encoder is the disk layer's ``enc_fly_cpr`` (1000 counts per rev).
+    They act with the realism switch ``enc`` (off: exact angles), and their rates are
+    estimated with the wheel encoder's tracker (``est_enc_bandwidth``).
+    """
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+    enc_swing_cpr: int = Field(4096, gt=0, description="pendulum swing (theta) encoder counts "
+                               "per revolution")
+    enc_gimbal_cpr: int = Field(4096, gt=0, description="flywheel tilt (beta_a) encoder counts "
+                                "per revolution")
+    est_joint_bandwidth: float = Field(300.0, gt=0, le=400.0, allow_inf_nan=False,
+                                       description="bandwidth of the theta and beta_a rate "
+                                       "trackers [rad/s]")
+
+
+def check_full_realism(r: Realism) -> None:
+    """Raise ``ValueError`` when ``r`` switches on a piece the full robot does not have."""
+    if r.push or r.friction_lean or r.slope != 0.0:
+        what = "push" if r.push else "friction_lean" if r.friction_lean else "slope"
+        raise ValueError(f"{what}: not available for the full robot")
+
+
+@kernel
+def observe_full_hw(t, k, s, hp, seed, em, sh):
+    """Sensors and estimator of the full robot at control sample ``k``.
+
+    The disk's kernel (:func:`gyrover.hardware.kernels.observe` on the ``hw_*`` slots)
+    estimates the disk's 8 states from the wheel encoder, the gyros, the tilt sensor
+    and the camera; the swing (theta), gimbal (beta_a) and flywheel (gamma_a) encoders
+    are read with :func:`gyrover.hardware.kernels.encoder_reading_k`, theta and beta_a
+    tracked by :func:`gyrover.hardware.kernels.tracker3_k`, the flywheel rate taken as
+    the count change over the sample period. The estimates of :data:`EST_STATES` go to
+    the registers ``s[S_EST0 + j]`` for the on-board loop; the law sees ``sh`` with the
+    model-following and h_comp views of :func:`observe_full` applied to the estimate.
+    """
+    hw = hp[H_HW:H_HW + N_HW]
+    first = k == 0
+    dt = where(first, 0.0, t - em[HL.E_TPREV])
+    HK.observe(t, k, s, hw, seed, em, sh)
+    enc = hw[HL.H_ENC] > 0.5
+    zth = where(enc, HK.encoder_reading_k(s[S_TH], hp[H_SWING_CPR]), s[S_TH])
+    zba = where(enc, HK.encoder_reading_k(s[S_BA], hp[H_GIMBAL_CPR]), s[S_BA])
+    zfa = HK.encoder_reading_k(s[S_GA], hp[H_FLY_CPR])
+    l1, l2, l3 = hp[H_JL1], hp[H_JL1 + 1], hp[H_JL1 + 2]
+    th, thd, thdd = HK.tracker3_k(zth, em[E_TH0], em[E_TH0 + 1], em[E_TH0 + 2], dt, l1, l2,
+                                  l3, first, s[S_THD])
+    ba, bad, badd = HK.tracker3_k(zba, em[E_BA0], em[E_BA0 + 1], em[E_BA0 + 2], dt, l1, l2,
+                                  l3, first, s[S_BAD])
+    dts = where(first, 1.0, dt)
+    fly = where(first, s[S_GAD], (zfa - em[E_FLY_COUNT]) / dts)
+    fly = where(enc, fly, s[S_GAD])
+    em[E_TH0] = th
+    em[E_TH0 + 1] = thd
+    em[E_TH0 + 2] = thdd
+    em[E_BA0] = ba
+    em[E_BA0 + 1] = bad
+    em[E_BA0 + 2] = badd
+    em[E_FLY_COUNT] = zfa
+    em[E_FLY_RATE] = fly
+    on = hw[HL.H_EST] > 0.5
+    s[S_EST0] = sh[SB]
+    s[S_EST0 + 1] = sh[SG]
+    s[S_EST0 + 2] = sh[SAD]
+    s[S_EST0 + 3] = sh[SBD]
+    s[S_EST0 + 4] = sh[SGD]
+    s[S_EST0 + 5] = where(on, th, s[S_TH])
+    s[S_EST0 + 6] = where(on, ba, s[S_BA])
+    s[S_EST0 + 7] = where(on, thd, s[S_THD])
+    s[S_EST0 + 8] = where(on, bad, s[S_BAD])
+    s[S_EST0 + 9] = where(on, fly, s[S_GAD])
+    v = hp[H_MODEL]
+    sh[SB] = sh[SB] + v * (s[S_BM] - sh[SB])
+    sh[SBD] = sh[SBD] + v * (s[S_BMD] - sh[SBD])
+    sh[SAD] = sh[SAD] + v * (s[S_ADM] - sh[SAD])
+    sh[SGD] = sh[SGD] + v * (s[S_GDM] - sh[SGD])
+    h = hp[H_IZF] * hp[H_RATE]
+    sh[SGD] = sh[SGD] + hp[H_HCOMP] * h / hp[H_JDISK]
+
+
+@kernel
+def _swap_est(s):
+    """Exchange the states of :data:`EST_STATES` with their estimate registers (its own
+    inverse: twice restores both, bit for bit)."""
+    for j in range(N_EST):
+        i = _EST_IDX[j]
+        x = s[i] * 1.0
+        s[i] = s[S_EST0 + j]
+        s[S_EST0 + j] = x
+
+
+@kernel
+def drive_friction_k(hp, rel_rate):
+    """Eq. (29)'s gamma friction at the drive joint, on the wheel's rate relative to the
+    mechanism ``gamma_dot - theta_dot`` (zero, exactly, with friction off)."""
+    hw = hp[H_HW:H_HW + N_HW]
+    return hw[HL.H_FRIC] * HK.friction_k(rel_rate, hw[HL.H_MUV_G], hw[HL.H_MUD_G],
+                                         hw[HL.H_MUS_G], hw[HL.H_FRIC_D], hw[HL.H_FRIC_EPS])
+
+
+@kernel
+def yaw_friction_coefficient_k(hp, w):
+    """The contact's yaw friction ``c_yaw`` with eq. (29)'s alpha friction added as its
+    secant: ``F(w) / w = mu_v + (mu_d + (mu_s - mu_d) exp(-|w| / D)) / sqrt(w^2 + eps^2)``
+    (finite at w = 0; F(w) is :func:`gyrover.hardware.kernels.friction_k`), w the wheel's
+    spin about the vertical ``omega_D . N.z``."""
+    hw = hp[H_HW:H_HW + N_HW]
+    G = hw[HL.H_MUD_A] + (hw[HL.H_MUS_A] - hw[HL.H_MUD_A]) * exp_k(-np.abs(w) / hw[HL.H_FRIC_D])
+    eps = hw[HL.H_FRIC_EPS]
+    return hp[FP_C_YAW] + hw[HL.H_FRIC] * (hw[HL.H_MUV_A] + G / np.sqrt(w * w + eps * eps))
+
+
+@kernel
+def _plant_params(hp, s):
+    """The plant's parameters (hp[:14]) with the yaw friction of eq. (29) in c_yaw."""
+    p = hp[:len(PARAM_SYMBOLS)].copy()
+    sb, cb = sincos_k(s[SB])
+    p[FP_C_YAW] = yaw_friction_coefficient_k(hp, s[SAD] + s[SGD] * cb)
+    return p
+
+
+@kernel
+def deriv_full_hw(pp, hp, s, u, ds):
+    """:func:`deriv_full` with eq. (29) friction: the gamma entry at the drive joint
+    (:func:`drive_friction_k`), the alpha entry at the contact about the vertical
+    (:func:`yaw_friction_coefficient_k`)."""
+    tau_d = s[S_TAU_D] - drive_friction_k(hp, s[SGD] - s[S_THD])
+    mech_deriv_k(_plant_params(hp, s), s, tau_d, tilt_torque_k(hp, s), spin_torque_k(hp, s),
+                 ds)
+    ds[S_TAU_D] = 0.0 * s[S_TAU_D]
+    ds[S_TAU_T] = 0.0 * s[S_TAU_T]
+    _held(s, ds)
+
+
+@kernel
+def deriv_full_locked_hw(pp, hp, s, u, ds):
+    """:func:`deriv_full_hw` with the tilt joint rigid."""
+    tau_d = s[S_TAU_D] - drive_friction_k(hp, s[SGD] - s[S_THD])
+    mech_deriv_locked_k(_plant_params(hp, s), s, tau_d, 0.0 * s[S_TAU_T],
+                        spin_torque_k(hp, s), ds)
+    ds[S_TAU_D] = 0.0 * s[S_TAU_D]
+    ds[S_TAU_T] = 0.0 * s[S_TAU_T]
+    _held(s, ds)
+
+
+@kernel
+def outputs_full_hw(pp, hp, s, u, ds, out):
+    """:func:`outputs_full` under :func:`deriv_full_hw`."""
+    deriv_full_hw(pp, hp, s, u, ds)
+    _signals(hp, s, ds, out)
+
+
+@kernel
+def outputs_full_locked_hw(pp, hp, s, u, ds, out):
+    """:func:`outputs_full` under :func:`deriv_full_locked_hw`."""
+    deriv_full_locked_hw(pp, hp, s, u, ds)
+    _signals(hp, s, ds, out)
+
+
+@kernel
+def _comp(s, hp):
+    """Friction compensation (``friction_comp``, with friction on): the drive torque plus
+    the eq. (29) model at the estimated relative rate, within the drive limit."""
+    c = hp[H_HW + HL.H_COMP]
+    s[S_TAU_D] = _clip(s[S_TAU_D] + c * drive_friction_k(hp, s[SGD] - s[S_THD]),
+                       hp[H_DRIVE_MAX])
+
+
+# The on-board loops on the estimates: the registers swapped in, the loop, the friction
+# compensation, the true states swapped back (one kernel per loop, module-level so that
+# robots pickle by reference).
+@kernel
+def sensed_none(t, s, u, hp):
+    _swap_est(s)
+    onboard_none(t, s, u, hp)  # no inputs: no friction compensation either
+    _swap_est(s)
+
+
+@kernel
+def sensed_lqr(t, s, u, hp):
+    _swap_est(s)
+    onboard_lqr(t, s, u, hp)
+    _comp(s, hp)
+    _swap_est(s)
+
+
+@kernel
+def sensed_nonlinear(t, s, u, hp):
+    _swap_est(s)
+    onboard_nonlinear(t, s, u, hp)
+    _comp(s, hp)
+    _swap_est(s)
+
+
+@kernel
+def sensed_torque(t, s, u, hp):
+    _swap_est(s)
+    onboard_torque(t, s, u, hp)
+    _comp(s, hp)
+    _swap_est(s)
+
+
+@kernel
+def sensed_velocity(t, s, u, hp):
+    _swap_est(s)
+    onboard_velocity(t, s, u, hp)
+    _comp(s, hp)
+    _swap_est(s)
+
+
+@kernel
+def sensed_track(t, s, u, hp):
+    _swap_est(s)
+    onboard_track(t, s, u, hp)
+    _comp(s, hp)
+    _swap_est(s)
+
+
+@kernel
+def sensed_track_torque(t, s, u, hp):
+    _swap_est(s)
+    onboard_track_torque(t, s, u, hp)
+    _comp(s, hp)
+    _swap_est(s)
+
+
+@kernel
+def sensed_model(t, s, u, hp):
+    _swap_est(s)
+    onboard_model(t, s, u, hp)
+    _comp(s, hp)
+    _swap_est(s)
+
+
+@kernel
+def sensed_model_torque(t, s, u, hp):
+    _swap_est(s)
+    onboard_model_torque(t, s, u, hp)
+    _comp(s, hp)
+    _swap_est(s)
+
+
+#: The on-board loops of :data:`ONBOARD` as a robot with realism runs them.
+SENSED = {"none": sensed_none, "lqr": sensed_lqr, "nonlinear": sensed_nonlinear,
+          "torque": sensed_torque, "velocity": sensed_velocity, "track": sensed_track,
+          "track-torque": sensed_track_torque, "model": sensed_model,
+          "model-torque": sensed_model_torque}
+
+__all__ += ["NOT_FOR_FULL", "FullSensors", "check_full_realism", "observe_full_hw",
+            "deriv_full_hw", "deriv_full_locked_hw", "outputs_full_hw", "outputs_full_locked_hw",
+            "drive_friction_k", "yaw_friction_coefficient_k", "SENSED", "EST_STATES", "S_EST0",
+            "N_EM"]

@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._rng import seed_for
 from ..control import Controller
 from ..engine.spec import BatchResult
 from ..model import SB, SG
@@ -129,6 +130,7 @@ def simulate_full(
     distance: Callable | None = None,
     goal_tolerance: float = GOAL_TOLERANCE,
     engine: str = "numba",
+    seeds: np.ndarray | None = None,
 ) -> FullResult:
     """Run N closed loops of the full robot in the engine
     (:func:`gyrover.engine.simulate_batch`).
@@ -148,6 +150,8 @@ def simulate_full(
         Per-run hardware vectors (default ``robot.hp``).
     engine : {"numba", "numpy"}
         The compiled per-run driver or the numpy reference (the same bits).
+    seeds : array (N,) of uint64, optional
+        Per-run seeds of the sensor noise (default zeros; used only with realism).
     """
     from ..engine import simulate_batch
 
@@ -158,7 +162,9 @@ def simulate_full(
         raise ValueError("duration, control_period and max_step must be > 0")
     b = simulate_batch(controller, s0, engine=engine, plant_params=ctrl_params,
                        ctrl_params=ctrl_params, gains=gains, ref=ref, robot=robot,
-                       hw_params=hw_params, seeds=np.zeros(s0.shape[0], dtype=np.uint64),
+                       hw_params=hw_params,
+                       seeds=(np.zeros(s0.shape[0], dtype=np.uint64) if seeds is None
+                              else np.asarray(seeds, dtype=np.uint64)),
                        duration=duration, control_period=control_period,
                        max_step=max_step, beta_min=beta_min, distance=distance,
                        goal_tolerance=goal_tolerance, record_period=record_period)
@@ -170,7 +176,7 @@ def simulate_scenario(sc: Scenario, engine: str = "numba") -> FullResult:
     f = _setup(sc)
     rb = build_full_robot(f.params, f.onboard, kind=sc.controller.plant, h_comp=f.h_comp,
                           K=f.K, gamma_ref=float(sc.s0[SG]), period=sc.sim.control_period,
-                          schedule=f.schedule)
+                          schedule=f.schedule, realism=f.realism, sensors=f.sensors)
     s = sc.sim
     return simulate_full(
         sc.controller, rb, sc.s0, ctrl_params=sc.params.as_array(),
@@ -178,6 +184,7 @@ def simulate_scenario(sc: Scenario, engine: str = "numba") -> FullResult:
         control_period=s.control_period, max_step=s.max_step, beta_min=s.beta_min,
         record_period=s.record_period, distance=sc.task.distance,
         goal_tolerance=float(sc.values.get("goal_tolerance") or GOAL_TOLERANCE), engine=engine,
+        seeds=seed_for(s.seed, 0)[None],
     )
 
 
@@ -201,6 +208,7 @@ def summarise_full(sc: Scenario, r: FullResult) -> dict:
     out: dict = {
         "task": sc.task.name, "controller": sc.controller.name, "robot": "full",
         "onboard": sc.full.onboard, "h_comp": sc.full.h_comp,
+        "realism": sc.values.get("realism", "ideal"), "seed": sc.sim.seed,
         "fell": bool(r.status[0] != 0), "end_reason": r.reason[0],
         "t_end": float(r.t_end[0]), "duration": sc.sim.duration,
         "control_period": sc.sim.control_period, "max_step": sc.sim.max_step,

@@ -432,7 +432,7 @@ def camera_reading_k(X, Y, hp, seed, k):
 
 # ------------------------------------------------------------------------- estimator
 @kernel
-def tracker3_k(z, q, qd, qdd, dt, hp, first, qd0):
+def tracker3_k(z, q, qd, qdd, dt, l1, l2, l3, first, qd0):
     """One step of the third-order tracking observer of an encoder angle ``z``.
 
     States (q, qd, qdd) predicted over dt, corrected by the residual with the gains
@@ -443,9 +443,9 @@ def tracker3_k(z, q, qd, qdd, dt, hp, first, qd0):
     """
     pred = q + dt * qd + 0.5 * dt * dt * qdd
     r = z - pred
-    q_new = where(first, z, pred + dt * hp[H_EST_L1] * r)
-    qd_new = where(first, qd0, qd + dt * qdd + dt * hp[H_EST_L2] * r)
-    qdd_new = where(first, 0.0 * qdd, qdd + dt * hp[H_EST_L3] * r)
+    q_new = where(first, z, pred + dt * l1 * r)
+    qd_new = where(first, qd0, qd + dt * qdd + dt * l2 * r)
+    qdd_new = where(first, 0.0 * qdd, qdd + dt * l3 * r)
     return q_new, qd_new, qdd_new
 
 
@@ -504,7 +504,8 @@ def observe(t, k, s, hp, seed, em, sh):
 
     # --- encoder tracker (third order): gamma, gamma_dot, gamma_ddot
     gd_prev = em[E_GAMD]
-    gam, gamd, gdd = tracker3_k(zg, em[E_GAM], gd_prev, em[E_GAMDD], dt, hp, first, s[SGD])
+    gam, gamd, gdd = tracker3_k(zg, em[E_GAM], gd_prev, em[E_GAMDD], dt, hp[H_EST_L1],
+                                hp[H_EST_L2], hp[H_EST_L3], first, s[SGD])
 
     # --- complementary filter: beta, beta_dot
     b_prev = em[E_BETA]
