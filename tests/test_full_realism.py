@@ -14,6 +14,7 @@ from gyrover._rng import seed_for
 from gyrover.control import get_controller
 from gyrover.full.control import lqr_gain
 from gyrover.full.params import FullParams
+from gyrover.full.realism_study import realism_variants
 from gyrover.full.robot import (
     E_FLY_RATE,
     EST_STATES,
@@ -260,39 +261,13 @@ def test_slow_joint_rate_trackers_destabilise_the_standstill_lqr():
 
 
 # ---------------------------------------------------------------- closed loops, realism paper
-def _paper_variants(task, controller, duration, variants):
-    """Runs of a scenario with realism = paper, one per realism variant (a batch with
-    per-run hardware vectors; run 0's seed is the CLI's seed 0)."""
-    from gyrover.full.robot import hp_vector as hpv
-    from gyrover.full.run import simulate_scenario
-    from gyrover.model import SG
-
-    sc = load_scenario(task, controller, overrides={"realism": "paper", "duration": duration},
-                       robot="full")
-    f = sc.full
-    if variants == [{}]:
-        return sc, simulate_scenario(sc)
-    rb = build_full_robot(f.params, f.onboard, kind=sc.controller.plant, K=f.K,
-                          gamma_ref=float(sc.s0[SG]), schedule=f.schedule, realism=f.realism)
-    hp = np.array([hpv(f.params, K=f.K, gamma_ref=float(sc.s0[SG]), schedule=f.schedule,
-                       model_view=f.onboard.startswith("model"),
-                       realism=Realism.from_values("paper", v)) for v in variants])
-    n = len(variants)
-    s = sc.sim
-    r = simulate_full(sc.controller, rb, np.repeat(sc.s0[None], n, 0),
-                      ctrl_params=sc.params.as_array(), gains=sc.controller.gain_vector(sc.gains),
-                      ref=sc.ref, hw_params=hp, duration=duration, max_step=s.max_step,
-                      beta_min=s.beta_min, distance=sc.task.distance,
-                      seeds=np.full(n, seed_for(0, 0)))
-    return sc, r
-
-
 def test_stand_lqr_realism_paper_walks_the_tilt_to_its_range():
     # gyrover run stand --robot full --controller lqr --set realism=paper --duration 20:
     # the lean holds (within 0.05 rad) but the flywheel tilt walks to its 1.2 rad range
     # at 14 s: the contact's yaw friction of eq. (29) (mu_d 0.1 N m) stops the
     # precession that the tilt sensor's 5 mrad bias asks for; without friction it stands
-    _, r = _paper_variants("stand", "lqr", 20.0, [{}, {"friction": False}])
+    # (python -m gyrover.full.realism_study stand lqr 20 friction=0 prints these runs)
+    r = realism_variants("stand", "lqr", 20.0, [{}, {"friction": False}])
     assert r.reason == ["tilt range", "running"]
     assert 10.0 < r.t_end[0] < 18.0
     assert r.max_abs_lean_error[0] < 0.06
@@ -304,7 +279,7 @@ def test_stand_lqr_realism_paper_walks_the_tilt_to_its_range():
 def test_laws_reach_their_goals_with_realism_paper(task, controller):
     # Prop. 1 and the improved position and line laws through model following, from the
     # scenarios' starts, with the paper's sensors, estimator and friction
-    sc, r = _paper_variants(task, controller, 12.0, [{}])
+    r = realism_variants(task, controller, 12.0, [{}])
     assert r.reason == ["running"]
     if task == "balance":
         assert abs(r.final_state[0, 3] - math.pi / 2) < 0.02  # the task's goal
