@@ -28,7 +28,7 @@ LAYERS: dict[str, int] = {
     "elementary": 0, "layout": 0,
     "full.params": 0, "full.derivation": 0, "full.kernels": 0, "full.codegen": 0,
     "full.model": 0, "full.linearize": 0,
-    "full.run": 3, "full.compare": 4,
+    "full.run": 3, "full.realism_study": 3, "full.compare": 4,
     "control": 1, "hardware": 1, "tasks": 1, "robot": 1, "full": 1,
     "sim": 2, "batch": 2, "engine": 2, "distributed": 2,
     "scenario": 3, "keys": 3, "run": 3,

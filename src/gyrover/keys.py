@@ -47,6 +47,7 @@ def _model_rows(model: type[BaseModel], defaults: dict | None = None) -> list[st
 
 def _full_robot_rows() -> list[str]:
     from .full.params import FullParams
+    from .full.robot import NOT_FOR_FULL, FullSensors
     from .scenario import FULL_MAX_STEP
 
     out = ["## Full robot (`robot = \"full\"`, `--robot full`)", "",
@@ -55,7 +56,10 @@ def _full_robot_rows() -> list[str]:
            "flywheel ([full-robot.md](full-robot.md)). Its keys replace the disk model's "
            "`m Ix Iz` (which are then unknown keys); the initial state, simulation, gain and "
            f"task keys stay, with `max_step` defaulting to {FULL_MAX_STEP:g} s. `realism` "
-           "must be `ideal`.", "",
+           "and the realism keys below apply (full-robot.md, section Realism), except "
+           f"{', '.join(f'`{k}`' for k in NOT_FOR_FULL)} (no counterpart on the full robot: "
+           "an error); the full robot's own encoders add the keys after the model keys "
+           "(they need a realism other than a bare `ideal`).", "",
            "| key | default | meaning |", "|---|---|---|",
            "| `theta0` | 0 | initial mechanism swing theta [rad] |",
            "| `theta_dot0` | 0 | initial swing rate [rad/s] |",
@@ -67,6 +71,7 @@ def _full_robot_rows() -> list[str]:
            "balance-and-steer loop on the law's commands, the law seeing the robot's lean) "
            "or `direct` (u1 by the tilt's gyroscopic reaction) |"]
     out += _model_rows(FullParams)
+    out += _model_rows(FullSensors)
     out.append("")
     return out
 

@@ -26,6 +26,13 @@ On-board loops (``on_sample`` kernels), one per way of driving the robot:
 The controller sees the disk's 8 states (``observe``), exact; with ``h_comp = 1`` the
 wheel rate it sees is ``gamma_dot + h / (Iz + m R^2)`` (the flywheel's momentum
 accounted for in the disk laws).
+
+With a realism (:func:`build_full_robot`, ``realism=``) the robot has sensors: the disk
+hardware layer's kernels on the disk's 8 states plus the swing, gimbal and flywheel
+encoders (:func:`observe_full_hw`); the law and the on-board loops see the estimates
+(:data:`SENSED`: the loops run unchanged on the estimate registers ``s[S_EST0:]``); eq.
+(29) friction acts at the drive joint and at the contact about the vertical
+(:func:`deriv_full_hw`). docs/full-robot.md, section Realism.
 """
 
 from __future__ import annotations

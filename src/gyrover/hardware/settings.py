@@ -60,7 +60,8 @@ class Realism(BaseModel):
     # ----------------------------------------------------------------- encoders
     enc: bool = Field(False, description="wheel encoder quantization (off: exact gamma)")
     enc_wheel_cpr: int = Field(4000, gt=0, description="wheel encoder counts per wheel rev")
-    enc_fly_cpr: int = Field(1000, gt=0, description="flywheel encoder counts per rev (unused)")
+    enc_fly_cpr: int = Field(1000, gt=0, description="flywheel encoder counts per rev (the "
+                             "full robot's; unused on the disk)")
     enc_fly_spin: float = _f(300.0, "flywheel spin rate the flywheel encoder sees [rad/s] "
                              "(the model has no flywheel)", ge=0)
     # -------------------------------------------------------------------- gyros
