@@ -169,6 +169,15 @@ def test_numpy_and_compiled_engines_agree_with_realism_paper():
     np.testing.assert_array_equal(c.final_state[0], a.final_state[2])
 
 
+def test_model_following_loop_same_bits_in_both_engines_with_realism_paper():
+    # Prop. 1 through the sensed model-following loop, with friction and the camera
+    v = [{}, {"friction_comp": 0.0}]
+    a, b = (realism_variants("balance", "paper", 0.1, v, engine=e) for e in ("numpy", "numba"))
+    assert a.reason == ["running", "running"]
+    np.testing.assert_array_equal(a.trajectory, b.trajectory)
+    np.testing.assert_array_equal(a.final_state, b.final_state)
+
+
 def test_estimates_close_to_the_truth_in_a_quiet_run():
     # record every control sample, replay the robot's observe over the recorded true
     # states (observe depends on t, k, the state, hp and the seed only)

@@ -28,9 +28,10 @@ __all__ = ["realism_variants"]
 
 
 def realism_variants(task: str, controller: str, duration: float,
-                     variants: list[dict]) -> FullResult:
+                     variants: list[dict], engine: str = "numba") -> FullResult:
     """Runs of ``task``/``controller`` on the full robot, one per variant: realism keys
-    (and :class:`~gyrover.full.robot.FullSensors` keys) over the ``paper`` preset."""
+    (and :class:`~gyrover.full.robot.FullSensors` keys) over the ``paper`` preset
+    (``engine``: see :func:`gyrover.full.run.simulate_full`)."""
     sc = load_scenario(task, controller, overrides={"realism": "paper", "duration": duration},
                        robot="full")
     f = sc.full
@@ -55,7 +56,7 @@ def realism_variants(task: str, controller: str, duration: float,
         duration=duration, control_period=s.control_period, max_step=s.max_step,
         beta_min=s.beta_min, distance=sc.task.distance,
         goal_tolerance=float(sc.values.get("goal_tolerance") or GOAL_TOLERANCE),
-        seeds=np.full(n, seed_for(s.seed, 0)))
+        seeds=np.full(n, seed_for(s.seed, 0)), engine=engine)
 
 
 def _main(argv: list[str]) -> None:
