@@ -202,6 +202,155 @@ def _roa_figure(m: dict, path):
     return plots.save(fig, path)
 
 
+# ------------------------------------------------------------------ goal-reach map
+#: starts of the goal-reach map: heading change [rad] and sideways offset [m] from the
+#: paper's start (position: across the start-goal line; line: across the line)
+REACH_HEADINGS: tuple[float, ...] = (-0.5, -0.25, 0.0, 0.25, 0.5)
+REACH_OFFSETS: tuple[float, ...] = (-0.5, 0.0, 0.5)
+REACH_TASKS: tuple[str, ...] = ("position", "line")
+#: outputs of the full robot whose extremes the map records (with their limits)
+_REACH_SIGNALS = ("tau_t", "beta_a", "beta_a_dot", "tau_d", "friction_use", "normal_force")
+
+
+def reach_starts(task: str, s0: np.ndarray, ref: np.ndarray,
+                 headings=REACH_HEADINGS, offsets=REACH_OFFSETS) -> tuple[np.ndarray, list]:
+    """The disk's 8-state starts of the goal-reach map around the paper's start ``s0``:
+    heading ``alpha0 + dh``, contact point moved by ``off`` across the start-goal line
+    (position) or the line (line). Returns the starts (n, 8) and their (dh, off)."""
+    s0 = np.asarray(s0, dtype=float)[:8]
+    if task == "position":
+        d = np.array([ref[0] - s0[0], ref[1] - s0[1]])
+    else:
+        d = np.array([ref[2] - ref[0], ref[3] - ref[1]])
+    d = d / np.hypot(*d)
+    nrm = np.array([-d[1], d[0]])
+    out, keys = [], []
+    for off in offsets:
+        for dh in headings:
+            s = s0.copy()
+            s[0:2] += off * nrm
+            s[2] += dh
+            out.append(s)
+            keys.append((dh, off))
+    return np.array(out), keys
+
+
+def reach_map(settings: tuple[tuple[float, float], ...] | None = None, *,
+              tasks: tuple[str, ...] = REACH_TASKS, headings=REACH_HEADINGS,
+              offsets=REACH_OFFSETS, duration: float = 40.0, overrides: dict | None = None,
+              disk: bool = True) -> list[dict]:
+    """Goal reach of the improved laws on the full robot through the model-following loop,
+    over starts around the paper's (:func:`reach_starts`) and the loop's reference limits
+    ``settings`` ((yaw_rate_max, yaw_accel_max) pairs; default the sweep's 15). Each run
+    stops at its goal. One dict per run: task, setting, start, reached, time, how it
+    ended and the extremes of the tilt and drive signals; with ``disk``, the disk's run
+    from the same start (``robot = "disk"``, setting None)."""
+    from ..engine.simulate import simulate_batch
+    from ..scenario import engine_kwargs, load_scenario
+    from ..tasks.base import GOAL_TOLERANCE
+    from .robot import OUTPUT_NAMES, build_full_robot, initial_state
+    from .run import full_result, load_full_scenario
+
+    if settings is None:
+        settings = tuple((yr, ya) for yr in SWEEP_YAW_RATE for ya in SWEEP_YAW_ACCEL)
+    dp = FullParams().disk_params().model_dump()
+    rows: list[dict] = []
+    for task in tasks:
+        sc = load_full_scenario(task, "improved", overrides={
+            "duration": duration, "inner_loop": "model", **(overrides or {})})
+        f = sc.full
+        s8, keys = reach_starts(task, sc.s0, sc.ref, headings, offsets)
+        if disk:
+            dsc = load_scenario(task, "improved", overrides={"duration": duration, **dp})
+            b = simulate_batch(dsc.controller, s8, engine="numba", stop_at_goal=True,
+                               record_period=None, **engine_kwargs(dsc))
+            for i, (dh, off) in enumerate(keys):
+                rows.append({"task": task, "robot": "disk", "setting": None, "dh": dh,
+                             "off": off, "reached": b.reason[i] == "goal",
+                             "time": _finite(b.time_to_goal[i]), "end": b.reason[i]})
+        runs = []
+        hps = []
+        for yr, ya in settings:
+            p = f.params.replace(yaw_rate_max=yr, yaw_accel_max=ya)
+            rb = build_full_robot(p, f.onboard, kind=sc.controller.plant, h_comp=f.h_comp,
+                                  K=f.K, gamma_ref=float(sc.s0[4]),
+                                  period=sc.sim.control_period, schedule=f.schedule)
+            for k in keys:
+                runs.append(((yr, ya), k))
+                hps.append(rb.hp)
+        s_full = initial_state(f.params, np.tile(s8, (len(settings), 1)))
+        b = simulate_batch(
+            sc.controller, s_full, engine="numba", plant_params=sc.params.as_array(),
+            robot=rb, hw_params=np.array(hps), gains=sc.controller.gain_vector(sc.gains),
+            ref=sc.ref, duration=duration, control_period=sc.sim.control_period,
+            max_step=sc.sim.max_step, beta_min=sc.sim.beta_min, distance=sc.task.distance,
+            goal_tolerance=float(sc.values.get("goal_tolerance") or GOAL_TOLERANCE),
+            stop_at_goal=True, record_period=None)
+        r = full_result(b)
+        omin, omax = b.output_min, b.output_max
+        for i, (setting, (dh, off)) in enumerate(runs):
+            row = {"task": task, "robot": "full", "setting": setting, "dh": dh, "off": off,
+                   "reached": r.reason[i] == "goal", "time": _finite(r.t_end[i])
+                   if r.reason[i] == "goal" else None, "end": r.reason[i]}
+            for nme in _REACH_SIGNALS:
+                j = OUTPUT_NAMES.index(nme)
+                row[nme] = float(omin[i, j]) if nme == "normal_force" else \
+                    float(max(abs(omin[i, j]), abs(omax[i, j])))
+            rows.append(row)
+    return rows
+
+
+def _finite(x) -> float | None:
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+
+def reach_report(rows: list[dict]) -> str:
+    """Markdown summary of :func:`reach_map`: per setting the starts from which each
+    improved goal is reached (of the map's), and both; the disk's reach on the same starts;
+    how the misses end and the largest tilt torque, tilt, tilt rate and drive torque."""
+    out = []
+    n_starts = len({(r["dh"], r["off"]) for r in rows})
+    disk = [r for r in rows if r["robot"] == "disk"]
+    both_disk = {(r["dh"], r["off"]) for r in disk if r["reached"] and r["task"] == "position"} \
+        & {(r["dh"], r["off"]) for r in disk if r["reached"] and r["task"] == "line"}
+    out.append("| robot / setting (yaw_rate_max, yaw_accel_max) | position reached | line "
+               "reached | both | misses end by | max tau_t [N m] | max beta_a [rad] | "
+               "max beta_a_dot [rad/s] | max tau_d [N m] |")
+    out.append("|---|---|---|---|---|---|---|---|---|")
+    pos = {(r["dh"], r["off"]) for r in disk if r["reached"] and r["task"] == "position"}
+    lin = {(r["dh"], r["off"]) for r in disk if r["reached"] and r["task"] == "line"}
+    out.append(f"| disk | {len(pos)}/{n_starts} | {len(lin)}/{n_starts} | "
+               f"{len(both_disk)}/{n_starts} | | | | | |")
+    settings = []
+    for r in rows:
+        if r["robot"] == "full" and r["setting"] not in settings:
+            settings.append(r["setting"])
+    total_both = 0
+    for st in settings:
+        rs = [r for r in rows if r["robot"] == "full" and r["setting"] == st]
+        pos = {(r["dh"], r["off"]) for r in rs if r["reached"] and r["task"] == "position"}
+        lin = {(r["dh"], r["off"]) for r in rs if r["reached"] and r["task"] == "line"}
+        total_both += len(pos & lin)
+        ends: dict[str, int] = {}
+        for r in rs:
+            if not r["reached"]:
+                e = "no goal in time" if r["end"] == "running" else r["end"]
+                ends[e] = ends.get(e, 0) + 1
+        mx = {k: max(r[k] for r in rs) for k in ("tau_t", "beta_a", "beta_a_dot", "tau_d")}
+        out.append(f"| full ({st[0]:g}, {st[1]:g}) | {len(pos)}/{n_starts} | "
+                   f"{len(lin)}/{n_starts} | {len(pos & lin)}/{n_starts} | "
+                   + ", ".join(f"{k} {v}" for k, v in sorted(ends.items())) + " | "
+                   + " | ".join(f"{mx[k]:.3g}" for k in ("tau_t", "beta_a", "beta_a_dot",
+                                                         "tau_d")) + " |")
+    out.append("")
+    out.append(f"both goals reached: {total_both} of {len(settings) * n_starts} "
+               f"(setting, start) pairs on the full robot; the disk from "
+               f"{len(both_disk)} of {n_starts} starts")
+    return "\n".join(out)
+
+
 START_HEADERS = ["task", "controller", "robot", "end", "goal", "final β−π/2 [rad]",
                  "time to goal [s]", "final distance [m]", "max path distance from disk [m]"]
 ROA_HEADERS = ["h [N m s]", "h / sqrt(m g R A')", "LQR: largest lean [rad]", "LQR stops by",
@@ -341,6 +490,9 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     if "--sweep" in argv:
         print(_md(SWEEP_HEADERS, inner_loop_sweep()))
+        return 0
+    if "--reach" in argv:
+        print(reach_report(reach_map()))
         return 0
     quick = "--quick" in argv
     print(_md(START_HEADERS, compare_starts(quick)))
