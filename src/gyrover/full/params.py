@@ -122,6 +122,8 @@ class FullParams(BaseModel):
     yaw_rate_max: float = Field(0.5, gt=0, description="tracking loop: largest yaw rate [rad/s]")
     yaw_accel_max: float = Field(10.0, gt=0, description="tracking loop: yaw slew [rad/s^2]")
     wheel_accel_max: float = Field(3.0, gt=0, description="tracking loop: wheel slew [rad/s^2]")
+    curvature_hold: float = Field(0.0, ge=0, le=1, description="model loop: share of the "
+                                  "wheel-rate cut that keeps the commanded path curvature")
 
     @field_validator("*", mode="before")
     @classmethod

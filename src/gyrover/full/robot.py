@@ -109,6 +109,9 @@ HP_NAMES: tuple[str, ...] = (
     *(f"K_{i}_{j}" for i in ("d", "t") for j in range(len(LQR_STATES))),
     "yaw_rate_max", "yaw_accel_max", "wheel_accel_max", "period",
     "disk_m", "disk_R", "disk_Ix", "disk_Iz", "disk_g", "model_view",
+    # model-following loop (fullrobust): share of the wheel-rate reference's cut that
+    # keeps the commanded path curvature when the yaw reference is limited
+    "curvature_hold",
     *(f"sched_{k}_{j}" for k in range(SCHED_N) for j in range(SCHED_STRIDE)),
 )
 _I = {n: i for i, n in enumerate(HP_NAMES)}
@@ -126,6 +129,7 @@ H_PERIOD, H_DISK = _I["period"], _I["disk_m"]
 H_YMAX, H_YACC, H_WACC = _I["yaw_rate_max"], _I["yaw_accel_max"], _I["wheel_accel_max"]
 H_SCHED = _I["sched_0_0"]
 H_MODEL = _I["model_view"]
+H_CURV = _I["curvature_hold"]
 H_IZF = PARAM_SYMBOLS.index("Iz_f")
 N_LQR = len(LQR_STATES)
 N_HP = len(HP_NAMES)
@@ -345,6 +349,35 @@ def _slew(s, ad_cmd, gd_cmd, hp):
     s[S_GREF] = s[S_GREF] + _clip(gd_cmd - s[S_GREF], hp[H_WACC] * dt)
 
 
+#: yaw rate [rad/s] below which :func:`_path_scale` does not cut the wheel rate (the
+#: ratio of two small yaw rates says nothing about the path)
+PATH_SCALE_EPS = 0.05
+
+
+@kernel
+def _path_scale(ad_cmd, a_ref, hp):
+    """Factor on the wheel-rate command that keeps the path curvature ``alpha_dot /
+    (R gamma_dot)`` of the commands when the yaw reference ``a_ref`` falls short of the
+    command ``ad_cmd`` (rate limit or slew): ``1 - c (1 - min(1, (|a_ref| + eps) /
+    (|ad_cmd| + eps)))``, c = ``curvature_hold`` (0: no cut, exactly 1)."""
+    r = (np.abs(a_ref) + PATH_SCALE_EPS) / (np.abs(ad_cmd) + PATH_SCALE_EPS)
+    return 1.0 - hp[H_CURV] * (1.0 - np.minimum(r, 1.0))
+
+
+@kernel
+def _slew_path(s, ad_cmd, gd_cmd, hp):
+    """:func:`_slew` with the wheel-rate command cut by :func:`_path_scale`: where the robot
+    cannot yaw as fast as the law asks it rolls slower, so that its contact path keeps
+    the curvature the law commanded (eq. 17: the path depends on the heading and the
+    distance rolled, not on the time)."""
+    dt = hp[H_PERIOD]
+    a = s[S_AREF] + _clip(ad_cmd - s[S_AREF], hp[H_YACC] * dt)
+    a = _clip(a, hp[H_YMAX])
+    s[S_AREF] = a
+    gd = gd_cmd * _path_scale(ad_cmd, a, hp)
+    s[S_GREF] = s[S_GREF] + _clip(gd - s[S_GREF], hp[H_WACC] * dt)
+
+
 @kernel
 def onboard_track(t, s, u, hp):
     """Realise eq. (18)'s rate commands (alpha_dot*, gamma_dot*) = u by the gain-scheduled
@@ -426,7 +459,7 @@ def onboard_model(t, s, u, hp):
     s[S_BMD] = bd
     s[S_ADM] = u[UA] + 0.0 * b
     s[S_GDM] = u[UG] + 0.0 * b
-    _slew(s, s[S_ADM], s[S_GDM], hp)
+    _slew_path(s, s[S_ADM], s[S_GDM], hp)
     _track(s, s[S_AREF], s[S_GREF], hp)
 
 
@@ -471,7 +504,7 @@ def hp_vector(fp: FullParams, *, spin_on: bool = True, h_comp: bool = False,
         "yaw_rate_max": fp.yaw_rate_max, "yaw_accel_max": fp.yaw_accel_max,
         "wheel_accel_max": fp.wheel_accel_max, "period": period,
         "disk_m": dp.m, "disk_R": dp.R, "disk_Ix": dp.Ix, "disk_Iz": dp.Iz, "disk_g": dp.g,
-        "model_view": 1.0 if model_view else 0.0,
+        "model_view": 1.0 if model_view else 0.0, "curvature_hold": fp.curvature_hold,
     }
     for k, v in vals.items():
         hp[_I[k]] = v
