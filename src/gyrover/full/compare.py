@@ -492,7 +492,9 @@ def main(argv: list[str] | None = None) -> int:
         print(_md(SWEEP_HEADERS, inner_loop_sweep()))
         return 0
     if "--reach" in argv:
-        print(reach_report(reach_map()))
+        # KEY=VALUE words after --reach: full-robot scenario keys for every run
+        ov = {k: float(v) for k, v in (a.split("=", 1) for a in argv if "=" in a)}
+        print(reach_report(reach_map(overrides=ov)))
         return 0
     quick = "--quick" in argv
     print(_md(START_HEADERS, compare_starts(quick)))

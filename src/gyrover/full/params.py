@@ -87,6 +87,15 @@ class FullParams(BaseModel):
         commands: ``python -m gyrover.full.compare --sweep``, docs/full-robot.md) and
         3 rad/s^2 (wheel; the drive's sustained torque over the rolling inertia is about
         7 rad/s^2).
+    curvature_hold, yaw_tilt_share : float
+        Reference shaping of the model-following loop (``inner_loop = model``, velocity
+        laws): where the yaw reference falls short of the law's yaw-rate command, the
+        wheel-rate reference is cut so that the contact path keeps the commanded
+        curvature (1: fully, 0: not at all, today's loop before issue 11's robustness
+        work); and the yaw reference stays within ``yaw_tilt_share tilt_torque_max / h``
+        (0.6: 1 rad/s at h = 3 N m s), the steady tilt torque ``h alpha_dot`` leaving the
+        rest of the motor to the loop's transients (``python -m gyrover.full.compare
+        --reach``, docs/full-robot.md).
     """
 
     model_config = ConfigDict(frozen=True, extra="forbid")
@@ -122,8 +131,10 @@ class FullParams(BaseModel):
     yaw_rate_max: float = Field(0.5, gt=0, description="tracking loop: largest yaw rate [rad/s]")
     yaw_accel_max: float = Field(10.0, gt=0, description="tracking loop: yaw slew [rad/s^2]")
     wheel_accel_max: float = Field(3.0, gt=0, description="tracking loop: wheel slew [rad/s^2]")
-    curvature_hold: float = Field(0.0, ge=0, le=1, description="model loop: share of the "
+    curvature_hold: float = Field(1.0, ge=0, le=1, description="model loop: share of the "
                                   "wheel-rate cut that keeps the commanded path curvature")
+    yaw_tilt_share: float = Field(0.6, gt=0, le=1, description="model loop: share of the "
+                                  "tilt torque a steady yaw h alpha_dot may take")
 
     @field_validator("*", mode="before")
     @classmethod

@@ -112,6 +112,8 @@ HP_NAMES: tuple[str, ...] = (
     # model-following loop (fullrobust): share of the wheel-rate reference's cut that
     # keeps the commanded path curvature when the yaw reference is limited
     "curvature_hold",
+    # and the share of the tilt motor's torque a steady yaw may take (h alpha_dot)
+    "yaw_tilt_share",
     *(f"sched_{k}_{j}" for k in range(SCHED_N) for j in range(SCHED_STRIDE)),
 )
 _I = {n: i for i, n in enumerate(HP_NAMES)}
@@ -129,7 +131,7 @@ H_PERIOD, H_DISK = _I["period"], _I["disk_m"]
 H_YMAX, H_YACC, H_WACC = _I["yaw_rate_max"], _I["yaw_accel_max"], _I["wheel_accel_max"]
 H_SCHED = _I["sched_0_0"]
 H_MODEL = _I["model_view"]
-H_CURV = _I["curvature_hold"]
+H_CURV, H_YSHARE = _I["curvature_hold"], _I["yaw_tilt_share"]
 H_IZF = PARAM_SYMBOLS.index("Iz_f")
 N_LQR = len(LQR_STATES)
 N_HP = len(HP_NAMES)
@@ -365,14 +367,25 @@ def _path_scale(ad_cmd, a_ref, hp):
 
 
 @kernel
+def yaw_limit_k(hp):
+    """Largest yaw-rate reference of the model loop: ``min(yaw_rate_max, yaw_tilt_share
+    tilt_torque_max / |h|)``. A steady yaw alpha_dot costs the tilt motor ``h alpha_dot``
+    (the gimbal held against the gyroscopic torque; the schedule's steady-turn tilt
+    torque per yaw rate is -h at every wheel rate): the share left is the LQR's for its
+    transients."""
+    h = np.abs(hp[H_IZF] * hp[H_RATE])
+    return np.minimum(hp[H_YMAX], hp[H_YSHARE] * hp[H_TILT_TMAX] / np.maximum(h, 1e-12))
+
+
+@kernel
 def _slew_path(s, ad_cmd, gd_cmd, hp):
-    """:func:`_slew` with the wheel-rate command cut by :func:`_path_scale`: where the robot
-    cannot yaw as fast as the law asks it rolls slower, so that its contact path keeps
-    the curvature the law commanded (eq. 17: the path depends on the heading and the
-    distance rolled, not on the time)."""
+    """:func:`_slew` within :func:`yaw_limit_k`, with the wheel-rate command cut by
+    :func:`_path_scale`: where the robot cannot yaw as fast as the law asks it rolls
+    slower, so that its contact path keeps the curvature the law commanded (eq. 17: the
+    path depends on the heading and the distance rolled, not on the time)."""
     dt = hp[H_PERIOD]
     a = s[S_AREF] + _clip(ad_cmd - s[S_AREF], hp[H_YACC] * dt)
-    a = _clip(a, hp[H_YMAX])
+    a = _clip(a, yaw_limit_k(hp))
     s[S_AREF] = a
     gd = gd_cmd * _path_scale(ad_cmd, a, hp)
     s[S_GREF] = s[S_GREF] + _clip(gd - s[S_GREF], hp[H_WACC] * dt)
@@ -505,6 +518,7 @@ def hp_vector(fp: FullParams, *, spin_on: bool = True, h_comp: bool = False,
         "wheel_accel_max": fp.wheel_accel_max, "period": period,
         "disk_m": dp.m, "disk_R": dp.R, "disk_Ix": dp.Ix, "disk_Iz": dp.Iz, "disk_g": dp.g,
         "model_view": 1.0 if model_view else 0.0, "curvature_hold": fp.curvature_hold,
+        "yaw_tilt_share": fp.yaw_tilt_share,
     }
     for k, v in vals.items():
         hp[_I[k]] = v
