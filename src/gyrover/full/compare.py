@@ -308,46 +308,52 @@ def _finite(x) -> float | None:
 
 def reach_report(rows: list[dict]) -> str:
     """Markdown summary of :func:`reach_map`: per setting the starts from which each
-    improved goal is reached (of the map's), and both; the disk's reach on the same starts;
-    how the misses end and the largest tilt torque, tilt, tilt rate and drive torque."""
-    out = []
+    improved goal is reached (of the map's), both, and both from the paper's start; the
+    disk's reach on the same starts; how the misses end and the extremes of the tilt
+    torque, tilt, tilt rate, drive torque, friction use and normal force over the runs."""
     n_starts = len({(r["dh"], r["off"]) for r in rows})
-    disk = [r for r in rows if r["robot"] == "disk"]
-    both_disk = {(r["dh"], r["off"]) for r in disk if r["reached"] and r["task"] == "position"} \
-        & {(r["dh"], r["off"]) for r in disk if r["reached"] and r["task"] == "line"}
-    out.append("| robot / setting (yaw_rate_max, yaw_accel_max) | position reached | line "
-               "reached | both | misses end by | max tau_t [N m] | max beta_a [rad] | "
-               "max beta_a_dot [rad/s] | max tau_d [N m] |")
-    out.append("|---|---|---|---|---|---|---|---|---|")
-    pos = {(r["dh"], r["off"]) for r in disk if r["reached"] and r["task"] == "position"}
-    lin = {(r["dh"], r["off"]) for r in disk if r["reached"] and r["task"] == "line"}
-    out.append(f"| disk | {len(pos)}/{n_starts} | {len(lin)}/{n_starts} | "
-               f"{len(both_disk)}/{n_starts} | | | | | |")
-    settings = []
+    sig = ("tau_t", "beta_a", "beta_a_dot", "tau_d", "friction_use")
+
+    def reached(rs, task):
+        return {(r["dh"], r["off"]) for r in rs if r["reached"] and r["task"] == task}
+
+    out = ["| robot / setting (yaw_rate_max, yaw_accel_max) | position reached | line "
+           "reached | both | both, paper's start | misses end by | max tau_t [N m] | "
+           "max beta_a [rad] | max beta_a_dot [rad/s] | max tau_d [N m] | max friction "
+           "use | min normal force [N] |", "|" + "---|" * 12]
+    groups = [("disk", [r for r in rows if r["robot"] == "disk"])]
     for r in rows:
-        if r["robot"] == "full" and r["setting"] not in settings:
-            settings.append(r["setting"])
-    total_both = 0
-    for st in settings:
-        rs = [r for r in rows if r["robot"] == "full" and r["setting"] == st]
-        pos = {(r["dh"], r["off"]) for r in rs if r["reached"] and r["task"] == "position"}
-        lin = {(r["dh"], r["off"]) for r in rs if r["reached"] and r["task"] == "line"}
-        total_both += len(pos & lin)
-        ends: dict[str, int] = {}
-        for r in rs:
-            if not r["reached"]:
-                e = "no goal in time" if r["end"] == "running" else r["end"]
-                ends[e] = ends.get(e, 0) + 1
-        mx = {k: max(r[k] for r in rs) for k in ("tau_t", "beta_a", "beta_a_dot", "tau_d")}
-        out.append(f"| full ({st[0]:g}, {st[1]:g}) | {len(pos)}/{n_starts} | "
-                   f"{len(lin)}/{n_starts} | {len(pos & lin)}/{n_starts} | "
-                   + ", ".join(f"{k} {v}" for k, v in sorted(ends.items())) + " | "
-                   + " | ".join(f"{mx[k]:.3g}" for k in ("tau_t", "beta_a", "beta_a_dot",
-                                                         "tau_d")) + " |")
-    out.append("")
-    out.append(f"both goals reached: {total_both} of {len(settings) * n_starts} "
-               f"(setting, start) pairs on the full robot; the disk from "
-               f"{len(both_disk)} of {n_starts} starts")
+        if r["robot"] == "full" and all(g[0] != r["setting"] for g in groups):
+            groups.append((r["setting"], [q for q in rows if q["robot"] == "full"
+                                          and q["setting"] == r["setting"]]))
+    total = every = paper = 0
+    for st, rs in groups:
+        if not rs:
+            continue
+        pos, lin = reached(rs, "position"), reached(rs, "line")
+        both = pos & lin
+        label = "disk" if st == "disk" else f"full ({st[0]:g}, {st[1]:g})"
+        cells = [label, f"{len(pos)}/{n_starts}", f"{len(lin)}/{n_starts}",
+                 f"{len(both)}/{n_starts}", "yes" if (0.0, 0.0) in both else "no"]
+        if st == "disk":
+            cells += [""] * 7
+        else:
+            total += len(both)
+            every += len(both) == n_starts
+            paper += (0.0, 0.0) in both
+            ends: dict[str, int] = {}
+            for r in rs:
+                if not r["reached"]:
+                    e = "no goal in time" if r["end"] == "running" else str(r["end"])
+                    ends[e] = ends.get(e, 0) + 1
+            cells.append(", ".join(f"{k} {v}" for k, v in sorted(ends.items())))
+            cells += [f"{max(r[k] for r in rs):.3g}" for k in sig]
+            cells.append(f"{min(r['normal_force'] for r in rs):.3g}")
+        out.append("| " + " | ".join(cells) + " |")
+    n_set = len(groups) - 1
+    out += ["", f"both goals reached: {total} of {n_set * n_starts} (setting, start) pairs; "
+                f"from every start in {every} of {n_set} settings; from the paper's start in "
+                f"{paper} of {n_set} settings"]
     return "\n".join(out)
 
 
