@@ -395,7 +395,13 @@ def full_robot_section(out=None, quick: bool = False, progress=None) -> Section:
         "Goal reached on the disk: " + (", ".join(disk_ok) or "none") + "; on the full "
         "robot through model following: " + (", ".join(reached) or "none") + ". Why the "
         "other loops miss and what model following cannot realise (the yaw-rate limit, the "
-        "robot's own lean): docs/full-robot.md.")
+        "robot's own lean): docs/full-robot.md. The model loop shapes its references to "
+        "what the tilt loop can realise: where the yaw reference falls short of the law's "
+        "command the wheel rate is cut so that the path keeps the commanded curvature "
+        "(curvature_hold), and the yaw reference stays within yaw_tilt_share "
+        "tilt_torque_max / h; the goal reach of the improved laws over starts around the "
+        "paper's and over the loop's yaw limits, with and without the shaping, is mapped by "
+        "`python -m gyrover.full.compare --reach` (docs/full-robot.md).")
     sec.text(
         "Standstill balance (task `stand`): the largest initial lean (rates zero) from "
         f"which the LQR and the nonlinear law settle (|beta - pi/2| < 0.01 rad after 10 s, "
