@@ -3,7 +3,8 @@ standstill region of attraction against the flywheel's momentum.
 
 ``python -m gyrover.full.compare [--quick]`` prints both tables as Markdown (the numbers
 in ``docs/full-robot.md`` come from it; ``--numbers`` prints the other figures quoted
-there; ``--sweep`` the model-following loop over its reference limits; ``--map FILE.png``
+there; ``--sweep`` the model-following loop over its reference limits; ``--reach [--far]
+[KEY=VALUE ...]`` the goal-reach map over starts and those limits; ``--map FILE.png``
 adds the standstill ROA map over lean and lean rate);
 :func:`full_robot_section` is the report's section.
 """
@@ -208,6 +209,10 @@ def _roa_figure(m: dict, path):
 REACH_HEADINGS: tuple[float, ...] = (-0.5, -0.25, 0.0, 0.25, 0.5)
 REACH_OFFSETS: tuple[float, ...] = (-0.5, 0.0, 0.5)
 REACH_TASKS: tuple[str, ...] = ("position", "line")
+#: ``--reach --far``: starts further out, at the default limits and at 1 rad/s
+REACH_FAR_HEADINGS: tuple[float, ...] = (-1.0, -0.75, 0.0, 0.75, 1.0)
+REACH_FAR_OFFSETS: tuple[float, ...] = (-1.0, 0.0, 1.0)
+REACH_FAR_SETTINGS: tuple[tuple[float, float], ...] = ((0.5, 10.0), (1.0, 10.0))
 #: outputs of the full robot whose extremes the map records (with their limits)
 _REACH_SIGNALS = ("tau_t", "beta_a", "beta_a_dot", "tau_d", "friction_use", "normal_force")
 
@@ -506,7 +511,9 @@ def main(argv: list[str] | None = None) -> int:
     if "--reach" in argv:
         # KEY=VALUE words after --reach: full-robot scenario keys for every run
         ov = {k: float(v) for k, v in (a.split("=", 1) for a in argv if "=" in a)}
-        print(reach_report(reach_map(overrides=ov)))
+        far = {"settings": REACH_FAR_SETTINGS, "headings": REACH_FAR_HEADINGS,
+               "offsets": REACH_FAR_OFFSETS} if "--far" in argv else {}
+        print(reach_report(reach_map(overrides=ov, **far)))
         return 0
     quick = "--quick" in argv
     print(_md(START_HEADERS, compare_starts(quick)))
