@@ -105,3 +105,12 @@ def test_shaped_loop_reaches(task, keys, end):
     assert s["end_reason"] == "running"
     assert s["time_to_goal"] is not None and s["time_to_goal"] < 20.0
     assert s["max_abs_tilt"] < P.tilt_max and s["min_normal_force"] > 0
+
+
+def test_slow_yaw_slew_still_misses():
+    # the limit the shaping does not lift: a yaw slew of 1 rad/s^2 at 1 rad/s lags the
+    # law's lean-loop steering in heading (a lag, not a cut in curvature); the map gives
+    # 2 of 15 starts for both goals at this setting, and the paper's start misses both
+    for task in ("position", "line"):
+        s = _reach(task, 20.0, yaw_rate_max=1.0, yaw_accel_max=1.0)
+        assert s["end_reason"] == "running" and s["time_to_goal"] is None
