@@ -3,7 +3,8 @@ standstill region of attraction against the flywheel's momentum.
 
 ``python -m gyrover.full.compare [--quick]`` prints both tables as Markdown (the numbers
 in ``docs/full-robot.md`` come from it; ``--numbers`` prints the other figures quoted
-there; ``--sweep`` the model-following loop over its reference limits; ``--map FILE.png``
+there; ``--sweep`` the model-following loop over its reference limits; ``--reach [--far]
+[KEY=VALUE ...]`` the goal-reach map over starts and those limits; ``--map FILE.png``
 adds the standstill ROA map over lean and lean rate);
 :func:`full_robot_section` is the report's section.
 """
@@ -202,6 +203,165 @@ def _roa_figure(m: dict, path):
     return plots.save(fig, path)
 
 
+# ------------------------------------------------------------------ goal-reach map
+#: starts of the goal-reach map: heading change [rad] and sideways offset [m] from the
+#: paper's start (position: across the start-goal line; line: across the line)
+REACH_HEADINGS: tuple[float, ...] = (-0.5, -0.25, 0.0, 0.25, 0.5)
+REACH_OFFSETS: tuple[float, ...] = (-0.5, 0.0, 0.5)
+REACH_TASKS: tuple[str, ...] = ("position", "line")
+#: ``--reach --far``: starts further out, at the default limits and at 1 rad/s
+REACH_FAR_HEADINGS: tuple[float, ...] = (-1.0, -0.75, 0.0, 0.75, 1.0)
+REACH_FAR_OFFSETS: tuple[float, ...] = (-1.0, 0.0, 1.0)
+REACH_FAR_SETTINGS: tuple[tuple[float, float], ...] = ((0.5, 10.0), (1.0, 10.0))
+#: outputs of the full robot whose extremes the map records (with their limits)
+_REACH_SIGNALS = ("tau_t", "beta_a", "beta_a_dot", "tau_d", "friction_use", "normal_force")
+
+
+def reach_starts(task: str, s0: np.ndarray, ref: np.ndarray,
+                 headings=REACH_HEADINGS, offsets=REACH_OFFSETS) -> tuple[np.ndarray, list]:
+    """The disk's 8-state starts of the goal-reach map around the paper's start ``s0``:
+    heading ``alpha0 + dh``, contact point moved by ``off`` across the start-goal line
+    (position) or the line (line). Returns the starts (n, 8) and their (dh, off)."""
+    s0 = np.asarray(s0, dtype=float)[:8]
+    if task == "position":
+        d = np.array([ref[0] - s0[0], ref[1] - s0[1]])
+    else:
+        d = np.array([ref[2] - ref[0], ref[3] - ref[1]])
+    d = d / np.hypot(*d)
+    nrm = np.array([-d[1], d[0]])
+    out, keys = [], []
+    for off in offsets:
+        for dh in headings:
+            s = s0.copy()
+            s[0:2] += off * nrm
+            s[2] += dh
+            out.append(s)
+            keys.append((dh, off))
+    return np.array(out), keys
+
+
+def reach_map(settings: tuple[tuple[float, float], ...] | None = None, *,
+              tasks: tuple[str, ...] = REACH_TASKS, headings=REACH_HEADINGS,
+              offsets=REACH_OFFSETS, duration: float = 40.0, overrides: dict | None = None,
+              disk: bool = True) -> list[dict]:
+    """Goal reach of the improved laws on the full robot through the model-following loop,
+    over starts around the paper's (:func:`reach_starts`) and the loop's reference limits
+    ``settings`` ((yaw_rate_max, yaw_accel_max) pairs; default the sweep's 15). Each run
+    stops at its goal. One dict per run: task, setting, start, reached, time, how it
+    ended and the extremes of the tilt and drive signals; with ``disk``, the disk's run
+    from the same start (``robot = "disk"``, setting None)."""
+    from ..engine.simulate import simulate_batch
+    from ..scenario import engine_kwargs, load_scenario
+    from ..tasks.base import GOAL_TOLERANCE
+    from .robot import OUTPUT_NAMES, build_full_robot, initial_state
+    from .run import full_result, load_full_scenario
+
+    if settings is None:
+        settings = tuple((yr, ya) for yr in SWEEP_YAW_RATE for ya in SWEEP_YAW_ACCEL)
+    dp = FullParams().disk_params().model_dump()
+    rows: list[dict] = []
+    for task in tasks:
+        sc = load_full_scenario(task, "improved", overrides={
+            "duration": duration, "inner_loop": "model", **(overrides or {})})
+        f = sc.full
+        s8, keys = reach_starts(task, sc.s0, sc.ref, headings, offsets)
+        if disk:
+            dsc = load_scenario(task, "improved", overrides={"duration": duration, **dp})
+            b = simulate_batch(dsc.controller, s8, engine="numba", stop_at_goal=True,
+                               record_period=None, **engine_kwargs(dsc))
+            for i, (dh, off) in enumerate(keys):
+                rows.append({"task": task, "robot": "disk", "setting": None, "dh": dh,
+                             "off": off, "reached": b.reason[i] == "goal",
+                             "time": _finite(b.time_to_goal[i]), "end": b.reason[i]})
+        runs = []
+        hps = []
+        for yr, ya in settings:
+            p = f.params.replace(yaw_rate_max=yr, yaw_accel_max=ya)
+            rb = build_full_robot(p, f.onboard, kind=sc.controller.plant, h_comp=f.h_comp,
+                                  K=f.K, gamma_ref=float(sc.s0[4]),
+                                  period=sc.sim.control_period, schedule=f.schedule)
+            for k in keys:
+                runs.append(((yr, ya), k))
+                hps.append(rb.hp)
+        s_full = initial_state(f.params, np.tile(s8, (len(settings), 1)))
+        b = simulate_batch(
+            sc.controller, s_full, engine="numba", plant_params=sc.params.as_array(),
+            robot=rb, hw_params=np.array(hps), gains=sc.controller.gain_vector(sc.gains),
+            ref=sc.ref, duration=duration, control_period=sc.sim.control_period,
+            max_step=sc.sim.max_step, beta_min=sc.sim.beta_min, distance=sc.task.distance,
+            goal_tolerance=float(sc.values.get("goal_tolerance") or GOAL_TOLERANCE),
+            stop_at_goal=True, record_period=None)
+        r = full_result(b)
+        omin, omax = b.output_min, b.output_max
+        for i, (setting, (dh, off)) in enumerate(runs):
+            row = {"task": task, "robot": "full", "setting": setting, "dh": dh, "off": off,
+                   "reached": r.reason[i] == "goal", "time": _finite(r.t_end[i])
+                   if r.reason[i] == "goal" else None, "end": r.reason[i]}
+            for nme in _REACH_SIGNALS:
+                j = OUTPUT_NAMES.index(nme)
+                row[nme] = float(omin[i, j]) if nme == "normal_force" else \
+                    float(max(abs(omin[i, j]), abs(omax[i, j])))
+            rows.append(row)
+    return rows
+
+
+def _finite(x) -> float | None:
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+
+def reach_report(rows: list[dict]) -> str:
+    """Markdown summary of :func:`reach_map`: per setting the starts from which each
+    improved goal is reached (of the map's), both, and both from the paper's start; the
+    disk's reach on the same starts; how the misses end and the extremes of the tilt
+    torque, tilt, tilt rate, drive torque, friction use and normal force over the runs."""
+    n_starts = len({(r["dh"], r["off"]) for r in rows})
+    sig = ("tau_t", "beta_a", "beta_a_dot", "tau_d", "friction_use")
+
+    def reached(rs, task):
+        return {(r["dh"], r["off"]) for r in rs if r["reached"] and r["task"] == task}
+
+    out = ["| robot / setting (yaw_rate_max, yaw_accel_max) | position reached | line "
+           "reached | both | both, paper's start | misses end by | max tau_t [N m] | "
+           "max beta_a [rad] | max beta_a_dot [rad/s] | max tau_d [N m] | max friction "
+           "use | min normal force [N] |", "|" + "---|" * 12]
+    groups = [("disk", [r for r in rows if r["robot"] == "disk"])]
+    for r in rows:
+        if r["robot"] == "full" and all(g[0] != r["setting"] for g in groups):
+            groups.append((r["setting"], [q for q in rows if q["robot"] == "full"
+                                          and q["setting"] == r["setting"]]))
+    total = every = paper = 0
+    for st, rs in groups:
+        if not rs:
+            continue
+        pos, lin = reached(rs, "position"), reached(rs, "line")
+        both = pos & lin
+        label = "disk" if st == "disk" else f"full ({st[0]:g}, {st[1]:g})"
+        cells = [label, f"{len(pos)}/{n_starts}", f"{len(lin)}/{n_starts}",
+                 f"{len(both)}/{n_starts}", "yes" if (0.0, 0.0) in both else "no"]
+        if st == "disk":
+            cells += [""] * 7
+        else:
+            total += len(both)
+            every += len(both) == n_starts
+            paper += (0.0, 0.0) in both
+            ends: dict[str, int] = {}
+            for r in rs:
+                if not r["reached"]:
+                    e = "no goal in time" if r["end"] == "running" else str(r["end"])
+                    ends[e] = ends.get(e, 0) + 1
+            cells.append(", ".join(f"{k} {v}" for k, v in sorted(ends.items())))
+            cells += [f"{max(r[k] for r in rs):.3g}" for k in sig]
+            cells.append(f"{min(r['normal_force'] for r in rs):.3g}")
+        out.append("| " + " | ".join(cells) + " |")
+    n_set = len(groups) - 1
+    out += ["", f"both goals reached: {total} of {n_set * n_starts} (setting, start) pairs; "
+                f"from every start in {every} of {n_set} settings; from the paper's start in "
+                f"{paper} of {n_set} settings"]
+    return "\n".join(out)
+
+
 START_HEADERS = ["task", "controller", "robot", "end", "goal", "final β−π/2 [rad]",
                  "time to goal [s]", "final distance [m]", "max path distance from disk [m]"]
 ROA_HEADERS = ["h [N m s]", "h / sqrt(m g R A')", "LQR: largest lean [rad]", "LQR stops by",
@@ -240,7 +400,13 @@ def full_robot_section(out=None, quick: bool = False, progress=None) -> Section:
         "Goal reached on the disk: " + (", ".join(disk_ok) or "none") + "; on the full "
         "robot through model following: " + (", ".join(reached) or "none") + ". Why the "
         "other loops miss and what model following cannot realise (the yaw-rate limit, the "
-        "robot's own lean): docs/full-robot.md.")
+        "robot's own lean): docs/full-robot.md. The model loop shapes its references to "
+        "what the tilt loop can realise: where the yaw reference falls short of the law's "
+        "command the wheel rate is cut so that the path keeps the commanded curvature "
+        "(curvature_hold), and the yaw reference stays within yaw_tilt_share "
+        "tilt_torque_max / h; the goal reach of the improved laws over starts around the "
+        "paper's and over the loop's yaw limits, with and without the shaping, is mapped by "
+        "`python -m gyrover.full.compare --reach` (docs/full-robot.md).")
     sec.text(
         "Standstill balance (task `stand`): the largest initial lean (rates zero) from "
         f"which the LQR and the nonlinear law settle (|beta - pi/2| < 0.01 rad after 10 s, "
@@ -341,6 +507,13 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     if "--sweep" in argv:
         print(_md(SWEEP_HEADERS, inner_loop_sweep()))
+        return 0
+    if "--reach" in argv:
+        # KEY=VALUE words after --reach: full-robot scenario keys for every run
+        ov = {k: float(v) for k, v in (a.split("=", 1) for a in argv if "=" in a)}
+        far = {"settings": REACH_FAR_SETTINGS, "headings": REACH_FAR_HEADINGS,
+               "offsets": REACH_FAR_OFFSETS} if "--far" in argv else {}
+        print(reach_report(reach_map(overrides=ov, **far)))
         return 0
     quick = "--quick" in argv
     print(_md(START_HEADERS, compare_starts(quick)))
