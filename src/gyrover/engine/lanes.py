@@ -24,22 +24,27 @@ and the results equal the per-run driver's bit for bit (tests/test_engine_lanes.
 
 from __future__ import annotations
 
+import hashlib
 import threading
 
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.core import cgutils
+from numba.extending import intrinsic
 
 from .._jit import kernel
 from ..control.balance import C_S0, balance_torques_s_k
 from ..control.balance import _init as balance_init
+from ..control.balance import _law as balance_law
 from ..model import N_STATE, UA, UG, torque_rates_s_k
 from .cache import enable_cache, source_hash
 from .entry import Engine
-from .loop import end_code_k
+from .loop import Loop, bind_run, end_code_k, unique_names
 from .ops import TR_STATE, TR_T, TR_UA, TR_UG
 from .spec import R_DURATION, R_NON_FINITE, BatchSpec
 
-__all__ = ["LANES", "lanes_cover", "lane_engine", "lane_step_engine", "rk4_torque"]
+__all__ = ["LANES", "GENERIC_LANES", "lanes_cover", "prop1_lanes_cover", "lane_engine",
+           "generic_lane_engine", "lane_step_engine", "rk4_torque", "lane_vec", "lane_mat"]
 
 #: Lanes per block: 4 AVX2 doubles x a few registers' worth of runs (16 is slower, 64 no
 #: faster on the 2-core development machine).
@@ -51,10 +56,20 @@ S_, SN_, PP_, PC_, G_, CS_, U_, AL_, RS_, TE_, ML_, NW = (
 
 
 def lanes_cover(spec: BatchSpec) -> bool:
-    """Whether the lane driver runs ``spec``: both parts declare ``lanes`` and the shapes
-    are those of Prop. 1 on the ideal torque robot."""
+    """Whether a lane driver runs ``spec``: the controller and the robot both declare
+    ``lanes`` (their kernels have a lane form). Prop. 1 on the ideal torque robot without
+    a goal distance runs in its hand-specialised block (:func:`prop1_lanes_cover`), every
+    other declared pair in the generic lane driver (:func:`generic_lane_engine`)."""
+    return bool(spec.controller.lanes and spec.robot.lanes)
+
+
+def prop1_lanes_cover(spec: BatchSpec) -> bool:
+    """Whether the hand-specialised Prop. 1 block runs ``spec``: :func:`lanes_cover`, the
+    law's and the plant's shapes are those of Prop. 1 on the ideal torque robot, and no
+    goal distance is monitored."""
     c, rb = spec.controller, spec.robot
-    return bool(c.lanes and rb.lanes and spec.distance is None and rb.n_state == 8
+    return bool(lanes_cover(spec) and c.law is balance_law and rb.kind == "torque"
+                and spec.distance is None and rb.n_state == 8
                 and not rb.output_names and not rb.end_reasons
                 and spec.g.shape[1] == 3 and spec.pp.shape[1] == 5 and spec.pc.shape[1] == 5)
 
@@ -337,3 +352,252 @@ def lane_step_engine() -> Engine:
         if not _STEP_ENGINE:
             _STEP_ENGINE.append(_build_step())
         return _STEP_ENGINE[0]
+
+
+# ----------------------------------------------------------------- the generic driver
+#: Lanes per block of the generic lane driver.
+GENERIC_LANES = 16
+
+
+@intrinsic
+def lane_vec(typingctx, arr, offset, n, stride):
+    """The 1-D view ``arr[offset], arr[offset + stride], ...`` (``n`` float64) of a 1-D
+    float64 array, without a meminfo (no reference counting: LLVM sees plain loads and
+    stores at constant strides once the block is inlined)."""
+    aty = types.Array(types.float64, 1, "A")
+    sig = aty(arr, types.intp, types.intp, types.intp)
+
+    def codegen(context, builder, signature, args):
+        a = context.make_array(signature.args[0])(context, builder, args[0])
+        out = context.make_array(aty)(context, builder)
+        isz = context.get_constant(types.intp, 8)
+        context.populate_array(out, data=builder.gep(a.data, [args[1]]),
+                               shape=cgutils.pack_array(builder, [args[2]]),
+                               strides=cgutils.pack_array(builder, [builder.mul(args[3], isz)]),
+                               itemsize=isz, meminfo=None)
+        return out._getvalue()
+
+    return sig, codegen
+
+
+@intrinsic
+def lane_mat(typingctx, arr, offset, n0, n1, stride):
+    """The 2-D view (``n0`` x ``n1``) of rows ``offset + (i n1 + j) stride`` of a 1-D
+    float64 array, without a meminfo (as :func:`lane_vec`)."""
+    aty = types.Array(types.float64, 2, "A")
+    sig = aty(arr, types.intp, types.intp, types.intp, types.intp)
+
+    def codegen(context, builder, signature, args):
+        a = context.make_array(signature.args[0])(context, builder, args[0])
+        out = context.make_array(aty)(context, builder)
+        isz = context.get_constant(types.intp, 8)
+        st = builder.mul(args[4], isz)
+        context.populate_array(out, data=builder.gep(a.data, [args[1]]),
+                               shape=cgutils.pack_array(builder, [args[2], args[3]]),
+                               strides=cgutils.pack_array(builder, [builder.mul(st, args[3]),
+                                                                    st]),
+                               itemsize=isz, meminfo=None)
+        return out._getvalue()
+
+    return sig, codegen
+
+
+def _make_generic_block(loop: Loop, L: int, n_out: int):
+    """The kernel advancing block ``b`` of ``L`` runs through the whole rollout, by the
+    loop's stage kernels (:attr:`Loop.sample`, :attr:`Loop.record`, :attr:`Loop.period`,
+    :attr:`Loop.finish`, the sequence of :attr:`Loop.rollout`), each called once per lane
+    on the lane's views of the block workspace."""
+    sample, record, period, finish = loop.sample, loop.record, loop.period, loop.finish
+    n_st = loop.stages
+    n_o = max(n_out, 1)
+
+    @kernel
+    def block(b, S0, PP, PC, HP, G, REF, SEED, n_ctrl, n_sub, h, Tc, beta_min, tol, stop,
+              rec_every, n_cs, n_em, o_final, o_reason, o_tend, o_maxlean, o_dmin, o_tgoal,
+              o_u, o_traj, o_nrec, o_omin, o_omax):
+        n, ns = S0.shape
+        npp, npc, nhp, ng, nref = PP.shape[1], PC.shape[1], HP.shape[1], G.shape[1], REF.shape[1]
+        i0 = b * L
+        nl = min(L, n - i0)
+        # rows of the block workspace W (quantity, lane): each row holds the L lanes
+        r_s = 0
+        r_s2 = r_s + ns
+        r_sn = r_s2 + ns
+        r_tmp = r_sn + ns
+        r_K = r_tmp + ns
+        r_pp = r_K + n_st * ns
+        r_pc = r_pp + npp
+        r_hp = r_pc + npc
+        r_g = r_hp + nhp
+        r_ref = r_g + ng
+        r_cs = r_ref + nref
+        r_cs2 = r_cs + n_cs
+        r_em = r_cs2 + n_cs
+        r_em2 = r_em + n_em
+        r_sh = r_em2 + n_em
+        r_u = r_sh + 8
+        r_u2 = r_u + 2
+        r_out = r_u2 + 2
+        r_omin = r_out + n_o
+        r_omax = r_omin + n_o
+        W = np.zeros((r_omax + n_o) * L)
+        ACT = np.ones(L, dtype=np.bool_)  # padding lanes run too, never reported
+        RS = np.zeros(L, dtype=np.int64)
+        TE = np.full(L, n_ctrl * Tc)
+        ML = np.zeros(L)
+        DM = np.full(L, np.nan)
+        TG = np.full(L, np.nan)
+        NR = np.zeros(L, dtype=np.int64)
+        RUN = np.zeros(L, dtype=np.int64)
+        for l in range(L):
+            i = i0 + (l if l < nl else 0)  # padding lanes copy the block's first run
+            RUN[l] = i
+            for j in range(ns):
+                W[(r_s + j) * L + l] = S0[i, j]
+            for j in range(npp):
+                W[(r_pp + j) * L + l] = PP[i, j]
+            for j in range(npc):
+                W[(r_pc + j) * L + l] = PC[i, j]
+            for j in range(nhp):
+                W[(r_hp + j) * L + l] = HP[i, j]
+            for j in range(ng):
+                W[(r_g + j) * L + l] = G[i, j]
+            for j in range(nref):
+                W[(r_ref + j) * L + l] = REF[i, j]
+            for j in range(n_o):
+                W[(r_omin + j) * L + l] = np.inf
+                W[(r_omax + j) * L + l] = -np.inf
+        for k in range(n_ctrl):
+            t = k * Tc
+            nact = 0
+            for l in range(L):
+                was = ACT[l]
+                a, r, te, ml, dm, tg = sample(
+                    t, k, lane_vec(W, r_s * L + l, ns, L), lane_vec(W, r_pp * L + l, npp, L),
+                    lane_vec(W, r_pc * L + l, npc, L), lane_vec(W, r_hp * L + l, nhp, L),
+                    lane_vec(W, r_g * L + l, ng, L), lane_vec(W, r_ref * L + l, nref, L),
+                    SEED[RUN[l]], lane_vec(W, r_cs * L + l, n_cs, L),
+                    lane_vec(W, r_em * L + l, n_em, L), lane_vec(W, r_sh * L + l, 8, L),
+                    lane_vec(W, r_u * L + l, 2, L), lane_vec(W, r_s2 * L + l, ns, L),
+                    lane_vec(W, r_cs2 * L + l, n_cs, L), lane_vec(W, r_em2 * L + l, n_em, L),
+                    lane_vec(W, r_u2 * L + l, 2, L), lane_vec(W, r_tmp * L + l, ns, L),
+                    lane_vec(W, r_out * L + l, n_o, L), lane_vec(W, r_omin * L + l, n_o, L),
+                    lane_vec(W, r_omax * L + l, n_o, L), tol, stop, was, RS[l], TE[l],
+                    ML[l], DM[l], TG[l])
+                # an ended run leaves the per-run loop: its monitors stay as they were
+                ACT[l] = a
+                RS[l] = r
+                TE[l] = te
+                ML[l] = ml if was else ML[l]
+                DM[l] = dm if was else DM[l]
+                TG[l] = tg if was else TG[l]
+                nact += 1 if (a and l < nl) else 0
+            if nact == 0:
+                break
+            if rec_every > 0 and k % rec_every == 0:
+                for l in range(nl):
+                    NR[l] = record(o_traj, NR[l], RUN[l], ACT[l], t,
+                                   lane_vec(W, r_s * L + l, ns, L),
+                                   lane_vec(W, r_u * L + l, 2, L),
+                                   lane_vec(W, r_out * L + l, n_o, L))
+            nact = 0
+            for l in range(L):
+                a, r, te = period(t, lane_vec(W, r_s * L + l, ns, L),
+                                  lane_vec(W, r_u * L + l, 2, L),
+                                  lane_vec(W, r_pp * L + l, npp, L),
+                                  lane_vec(W, r_hp * L + l, nhp, L),
+                                  lane_vec(W, r_sn * L + l, ns, L),
+                                  lane_mat(W, r_K * L + l, n_st, ns, L),
+                                  lane_vec(W, r_tmp * L + l, ns, L), n_sub, h, Tc, beta_min,
+                                  ACT[l], RS[l], TE[l])
+                ACT[l] = a
+                RS[l] = r
+                TE[l] = te
+                nact += 1 if (a and l < nl) else 0
+            if nact == 0:
+                break
+        for l in range(nl):
+            i = RUN[l]
+            s = lane_vec(W, r_s * L + l, ns, L)
+            u = lane_vec(W, r_u * L + l, 2, L)
+            out = lane_vec(W, r_out * L + l, n_o, L)
+            omin = lane_vec(W, r_omin * L + l, n_o, L)
+            omax = lane_vec(W, r_omax * L + l, n_o, L)
+            ml, dm, tg = finish(s, lane_vec(W, r_pp * L + l, npp, L),
+                                lane_vec(W, r_hp * L + l, nhp, L), u,
+                                lane_vec(W, r_ref * L + l, nref, L),
+                                lane_vec(W, r_tmp * L + l, ns, L), out, omin, omax, tol, TE[l],
+                                ML[l], DM[l], TG[l])
+            if rec_every > 0:
+                NR[l] = record(o_traj, NR[l], i, True, TE[l], s, u, out)
+            for j in range(ns):
+                o_final[i, j] = s[j]
+            o_reason[i] = RS[l]
+            o_tend[i] = TE[l]
+            o_maxlean[i] = ml
+            o_dmin[i] = dm
+            o_tgoal[i] = tg
+            o_u[i, 0] = u[0]
+            o_u[i, 1] = u[1]
+            o_nrec[i] = NR[l]
+            for j in range(n_o):
+                o_omin[i, j] = omin[j]
+                o_omax[i, j] = omax[j]
+
+    return block
+
+
+def _build_generic(loop: Loop, n_out: int) -> tuple:
+    block = _make_generic_block(loop, GENERIC_LANES, n_out)
+    one = _make_generic_block(loop, 1, n_out)
+
+    @njit(nogil=True, error_model="numpy")
+    def blocks(b_lo, b_hi, S0, PP, PC, HP, G, REF, SEED, n_ctrl, n_sub, h, Tc, beta_min,
+               tol, stop, rec_every, n_cs, n_em, o_final, o_reason, o_tend, o_maxlean,
+               o_dmin, o_tgoal, o_u, o_traj, o_nrec, o_omin, o_omax):
+        for b in range(b_lo, b_hi):
+            block(b, S0, PP, PC, HP, G, REF, SEED, n_ctrl, n_sub, h, Tc, beta_min, tol, stop,
+                  rec_every, n_cs, n_em, o_final, o_reason, o_tend, o_maxlean, o_dmin,
+                  o_tgoal, o_u, o_traj, o_nrec, o_omin, o_omax)
+
+    @njit(nogil=True, error_model="numpy")
+    def small(S0, PP, PC, HP, G, REF, SEED, n_ctrl, n_sub, h, Tc, beta_min, tol, stop,
+              rec_every, n_cs, n_em, o_final, o_reason, o_tend, o_maxlean, o_dmin, o_tgoal,
+              o_u, o_traj, o_nrec, o_omin, o_omax):
+        # fewer runs than a block: one lane per block, no padding
+        for b in range(S0.shape[0]):
+            one(b, S0, PP, PC, HP, G, REF, SEED, n_ctrl, n_sub, h, Tc, beta_min, tol, stop,
+                rec_every, n_cs, n_em, o_final, o_reason, o_tend, o_maxlean, o_dmin, o_tgoal,
+                o_u, o_traj, o_nrec, o_omin, o_omax)
+
+    return blocks, small
+
+
+_GENERIC: dict[str, Engine] = {}
+
+
+def _ref(fn) -> str:
+    if "<locals>" in fn.__qualname__:
+        raise ValueError(f"kernel {fn.__qualname__} must be defined at module level")
+    return f"{fn.__module__}:{fn.__qualname__}"
+
+
+def generic_lane_engine(spec: BatchSpec) -> Engine:
+    """The generic lane driver for the kernels of ``spec`` (a controller and a robot that
+    declare ``lanes``), built on first use: blocks of :data:`GENERIC_LANES` runs, each
+    stage kernel of :func:`gyrover.engine.loop.bind_run` called lane by lane on views of
+    a (quantity, lane) workspace, so that LLVM can run the lanes as SIMD code."""
+    c, rb = spec.controller, spec.robot
+    kernels = (c.law, c.init, rb.deriv, rb.on_sample, rb.observe, rb.disturb, rb.outputs,
+               rb.check) + ((spec.distance,) if spec.distance is not None else ())
+    tag = hashlib.sha256(" ".join(map(_ref, kernels)).encode()).hexdigest()[:16]
+    with _LOCK:
+        if tag not in _GENERIC:
+            n_out = len(rb.output_names)
+            blocks, small = _build_generic(bind_run(c, rb, spec.distance), n_out)
+            unique_names(kernels, blocks, small)
+            key = source_hash(kernels)
+            enable_cache(blocks, key, f"glanes{GENERIC_LANES}_{tag}")
+            enable_cache(small, key, f"glanes1_{tag}")
+            _GENERIC[tag] = Engine(blocks, GENERIC_LANES, small, kind="lanes")
+        return _GENERIC[tag]
