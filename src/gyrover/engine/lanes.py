@@ -402,56 +402,61 @@ def lane_mat(typingctx, arr, offset, n0, n1, stride):
     return sig, codegen
 
 
-def _make_generic_block(loop: Loop, L: int, n_out: int):
-    """The kernel advancing block ``b`` of ``L`` runs through the whole rollout, by the
-    loop's stage kernels (:attr:`Loop.sample`, :attr:`Loop.record`, :attr:`Loop.period`,
-    :attr:`Loop.finish`, the sequence of :attr:`Loop.rollout`), each called once per lane
-    on the lane's views of the block workspace."""
-    sample, record, period, finish = loop.sample, loop.record, loop.period, loop.finish
-    n_st = loop.stages
-    n_o = max(n_out, 1)
+def _make_generic_block(loop: Loop, L: int, dims: tuple):
+    """The compiled function advancing block ``b`` of ``L`` runs through the whole
+    rollout, by the loop's stage kernels (:attr:`Loop.sample`, :attr:`Loop.record`,
+    :attr:`Loop.period`, :attr:`Loop.finish`: the sequence of :attr:`Loop.rollout`), each
+    called once per lane on the lane's views of the block workspace ``W``.
 
-    @kernel
-    def block(b, S0, PP, PC, HP, G, REF, SEED, n_ctrl, n_sub, h, Tc, beta_min, tol, stop,
-              rec_every, n_cs, n_em, o_final, o_reason, o_tend, o_maxlean, o_dmin, o_tgoal,
-              o_u, o_traj, o_nrec, o_omin, o_omax):
-        n, ns = S0.shape
-        npp, npc, nhp, ng, nref = PP.shape[1], PC.shape[1], HP.shape[1], G.shape[1], REF.shape[1]
+    ``dims`` (state, parameter, gain, reference, memory, estimator and output lengths
+    and the RK4 sub-steps per period) are compile-time constants, so that the kernels'
+    loops over components unroll and each loop over the lanes is an innermost loop; the
+    function is compiled without the reference-counting runtime (``_nrt=False``: the
+    views carry no meminfo, and nothing in it allocates), so no call is left in the
+    lane loops and LLVM can vectorise them.
+    """
+    sample, record, period, finish = loop.sample, loop.record, loop.period, loop.finish
+    ns, npp, npc, nhp, ng, nref, n_cs, n_em, n_o, n_sub = dims
+    n_st = loop.stages
+    # rows of the block workspace W (quantity, lane): each row holds the L lanes
+    r_s = 0
+    r_s2 = r_s + ns
+    r_sn = r_s2 + ns
+    r_tmp = r_sn + ns
+    r_K = r_tmp + ns
+    r_pp = r_K + n_st * ns
+    r_pc = r_pp + npp
+    r_hp = r_pc + npc
+    r_g = r_hp + nhp
+    r_ref = r_g + ng
+    r_cs = r_ref + nref
+    r_cs2 = r_cs + n_cs
+    r_em = r_cs2 + n_cs
+    r_em2 = r_em + n_em
+    r_sh = r_em2 + n_em
+    r_u = r_sh + 8
+    r_u2 = r_u + 2
+    r_out = r_u2 + 2
+    r_omin = r_out + n_o
+    r_omax = r_omin + n_o
+    # the per-run loop's scalars: active (1.0 / 0.0), reason code, t_end, the monitors
+    r_act = r_omax + n_o
+    r_rs = r_act + 1
+    r_te = r_rs + 1
+    r_ml = r_te + 1
+    r_dm = r_ml + 1
+    r_tg = r_dm + 1
+    n_rows = r_tg + 1
+
+    @njit(nogil=True, error_model="numpy", _nrt=False)
+    def core(b, W, SD, NR, S0, PP, PC, HP, G, REF, SEED, n_ctrl, h, Tc, beta_min, tol, stop,
+             rec_every, o_final, o_reason, o_tend, o_maxlean, o_dmin, o_tgoal, o_u, o_traj,
+             o_nrec, o_omin, o_omax):
+        n = S0.shape[0]
         i0 = b * L
         nl = min(L, n - i0)
-        # rows of the block workspace W (quantity, lane): each row holds the L lanes
-        r_s = 0
-        r_s2 = r_s + ns
-        r_sn = r_s2 + ns
-        r_tmp = r_sn + ns
-        r_K = r_tmp + ns
-        r_pp = r_K + n_st * ns
-        r_pc = r_pp + npp
-        r_hp = r_pc + npc
-        r_g = r_hp + nhp
-        r_ref = r_g + ng
-        r_cs = r_ref + nref
-        r_cs2 = r_cs + n_cs
-        r_em = r_cs2 + n_cs
-        r_em2 = r_em + n_em
-        r_sh = r_em2 + n_em
-        r_u = r_sh + 8
-        r_u2 = r_u + 2
-        r_out = r_u2 + 2
-        r_omin = r_out + n_o
-        r_omax = r_omin + n_o
-        W = np.zeros((r_omax + n_o) * L)
-        ACT = np.ones(L, dtype=np.bool_)  # padding lanes run too, never reported
-        RS = np.zeros(L, dtype=np.int64)
-        TE = np.full(L, n_ctrl * Tc)
-        ML = np.zeros(L)
-        DM = np.full(L, np.nan)
-        TG = np.full(L, np.nan)
-        NR = np.zeros(L, dtype=np.int64)
-        RUN = np.zeros(L, dtype=np.int64)
         for l in range(L):
             i = i0 + (l if l < nl else 0)  # padding lanes copy the block's first run
-            RUN[l] = i
             for j in range(ns):
                 W[(r_s + j) * L + l] = S0[i, j]
             for j in range(npp):
@@ -467,36 +472,45 @@ def _make_generic_block(loop: Loop, L: int, n_out: int):
             for j in range(n_o):
                 W[(r_omin + j) * L + l] = np.inf
                 W[(r_omax + j) * L + l] = -np.inf
+            SD[l] = SEED[i]
+            NR[l] = 0
+            W[r_act * L + l] = 1.0  # padding lanes run too, never reported
+            W[r_rs * L + l] = 0.0
+            W[r_te * L + l] = n_ctrl * Tc
+            W[r_ml * L + l] = 0.0
+            W[r_dm * L + l] = np.nan
+            W[r_tg * L + l] = np.nan
         for k in range(n_ctrl):
             t = k * Tc
             nact = 0
             for l in range(L):
-                was = ACT[l]
+                was = W[r_act * L + l] > 0.0
                 a, r, te, ml, dm, tg = sample(
                     t, k, lane_vec(W, r_s * L + l, ns, L), lane_vec(W, r_pp * L + l, npp, L),
                     lane_vec(W, r_pc * L + l, npc, L), lane_vec(W, r_hp * L + l, nhp, L),
                     lane_vec(W, r_g * L + l, ng, L), lane_vec(W, r_ref * L + l, nref, L),
-                    SEED[RUN[l]], lane_vec(W, r_cs * L + l, n_cs, L),
+                    SD[l], lane_vec(W, r_cs * L + l, n_cs, L),
                     lane_vec(W, r_em * L + l, n_em, L), lane_vec(W, r_sh * L + l, 8, L),
                     lane_vec(W, r_u * L + l, 2, L), lane_vec(W, r_s2 * L + l, ns, L),
                     lane_vec(W, r_cs2 * L + l, n_cs, L), lane_vec(W, r_em2 * L + l, n_em, L),
                     lane_vec(W, r_u2 * L + l, 2, L), lane_vec(W, r_tmp * L + l, ns, L),
                     lane_vec(W, r_out * L + l, n_o, L), lane_vec(W, r_omin * L + l, n_o, L),
-                    lane_vec(W, r_omax * L + l, n_o, L), tol, stop, was, RS[l], TE[l],
-                    ML[l], DM[l], TG[l])
-                # an ended run leaves the per-run loop: its monitors stay as they were
-                ACT[l] = a
-                RS[l] = r
-                TE[l] = te
-                ML[l] = ml if was else ML[l]
-                DM[l] = dm if was else DM[l]
-                TG[l] = tg if was else TG[l]
+                    lane_vec(W, r_omax * L + l, n_o, L), tol, stop, was,
+                    np.int64(W[r_rs * L + l]), W[r_te * L + l], W[r_ml * L + l],
+                    W[r_dm * L + l], W[r_tg * L + l])
+                # an ended run has left the per-run loop: its monitors stay as they were
+                W[r_act * L + l] = 1.0 if a else 0.0
+                W[r_rs * L + l] = r
+                W[r_te * L + l] = te
+                W[r_ml * L + l] = ml if was else W[r_ml * L + l]
+                W[r_dm * L + l] = dm if was else W[r_dm * L + l]
+                W[r_tg * L + l] = tg if was else W[r_tg * L + l]
                 nact += 1 if (a and l < nl) else 0
             if nact == 0:
                 break
             if rec_every > 0 and k % rec_every == 0:
                 for l in range(nl):
-                    NR[l] = record(o_traj, NR[l], RUN[l], ACT[l], t,
+                    NR[l] = record(o_traj, NR[l], i0 + l, W[r_act * L + l] > 0.0, t,
                                    lane_vec(W, r_s * L + l, ns, L),
                                    lane_vec(W, r_u * L + l, 2, L),
                                    lane_vec(W, r_out * L + l, n_o, L))
@@ -509,31 +523,33 @@ def _make_generic_block(loop: Loop, L: int, n_out: int):
                                   lane_vec(W, r_sn * L + l, ns, L),
                                   lane_mat(W, r_K * L + l, n_st, ns, L),
                                   lane_vec(W, r_tmp * L + l, ns, L), n_sub, h, Tc, beta_min,
-                                  ACT[l], RS[l], TE[l])
-                ACT[l] = a
-                RS[l] = r
-                TE[l] = te
+                                  W[r_act * L + l] > 0.0, np.int64(W[r_rs * L + l]),
+                                  W[r_te * L + l])
+                W[r_act * L + l] = 1.0 if a else 0.0
+                W[r_rs * L + l] = r
+                W[r_te * L + l] = te
                 nact += 1 if (a and l < nl) else 0
             if nact == 0:
                 break
         for l in range(nl):
-            i = RUN[l]
+            i = i0 + l
             s = lane_vec(W, r_s * L + l, ns, L)
             u = lane_vec(W, r_u * L + l, 2, L)
             out = lane_vec(W, r_out * L + l, n_o, L)
             omin = lane_vec(W, r_omin * L + l, n_o, L)
             omax = lane_vec(W, r_omax * L + l, n_o, L)
+            t_end = W[r_te * L + l]
             ml, dm, tg = finish(s, lane_vec(W, r_pp * L + l, npp, L),
                                 lane_vec(W, r_hp * L + l, nhp, L), u,
                                 lane_vec(W, r_ref * L + l, nref, L),
-                                lane_vec(W, r_tmp * L + l, ns, L), out, omin, omax, tol, TE[l],
-                                ML[l], DM[l], TG[l])
+                                lane_vec(W, r_tmp * L + l, ns, L), out, omin, omax, tol, t_end,
+                                W[r_ml * L + l], W[r_dm * L + l], W[r_tg * L + l])
             if rec_every > 0:
-                NR[l] = record(o_traj, NR[l], i, True, TE[l], s, u, out)
+                NR[l] = record(o_traj, NR[l], i, True, t_end, s, u, out)
             for j in range(ns):
                 o_final[i, j] = s[j]
-            o_reason[i] = RS[l]
-            o_tend[i] = TE[l]
+            o_reason[i] = np.int64(W[r_rs * L + l])
+            o_tend[i] = t_end
             o_maxlean[i] = ml
             o_dmin[i] = dm
             o_tgoal[i] = tg
@@ -544,21 +560,33 @@ def _make_generic_block(loop: Loop, L: int, n_out: int):
                 o_omin[i, j] = omin[j]
                 o_omax[i, j] = omax[j]
 
-    return block
+    @kernel
+    def block(b, S0, PP, PC, HP, G, REF, SEED, n_ctrl, h, Tc, beta_min, tol, stop,
+              rec_every, o_final, o_reason, o_tend, o_maxlean, o_dmin, o_tgoal, o_u, o_traj,
+              o_nrec, o_omin, o_omax):
+        W = np.zeros(n_rows * L)
+        SD = np.zeros(L, dtype=np.uint64)
+        NR = np.zeros(L, dtype=np.int64)
+        core(b, W, SD, NR, S0, PP, PC, HP, G, REF, SEED, n_ctrl, h, Tc, beta_min, tol, stop,
+             rec_every, o_final, o_reason, o_tend, o_maxlean, o_dmin, o_tgoal, o_u, o_traj,
+             o_nrec, o_omin, o_omax)
+
+    return block, core
 
 
-def _build_generic(loop: Loop, n_out: int) -> tuple:
-    block = _make_generic_block(loop, GENERIC_LANES, n_out)
-    one = _make_generic_block(loop, 1, n_out)
+def _build_generic(loop: Loop, dims: tuple) -> tuple:
+    block, core = _make_generic_block(loop, GENERIC_LANES, dims)
+    one, core1 = _make_generic_block(loop, 1, dims)
 
     @njit(nogil=True, error_model="numpy")
     def blocks(b_lo, b_hi, S0, PP, PC, HP, G, REF, SEED, n_ctrl, n_sub, h, Tc, beta_min,
                tol, stop, rec_every, n_cs, n_em, o_final, o_reason, o_tend, o_maxlean,
                o_dmin, o_tgoal, o_u, o_traj, o_nrec, o_omin, o_omax):
+        # n_sub, n_cs, n_em: compile-time constants of this engine (its key)
         for b in range(b_lo, b_hi):
-            block(b, S0, PP, PC, HP, G, REF, SEED, n_ctrl, n_sub, h, Tc, beta_min, tol, stop,
-                  rec_every, n_cs, n_em, o_final, o_reason, o_tend, o_maxlean, o_dmin,
-                  o_tgoal, o_u, o_traj, o_nrec, o_omin, o_omax)
+            block(b, S0, PP, PC, HP, G, REF, SEED, n_ctrl, h, Tc, beta_min, tol, stop,
+                  rec_every, o_final, o_reason, o_tend, o_maxlean, o_dmin, o_tgoal, o_u,
+                  o_traj, o_nrec, o_omin, o_omax)
 
     @njit(nogil=True, error_model="numpy")
     def small(S0, PP, PC, HP, G, REF, SEED, n_ctrl, n_sub, h, Tc, beta_min, tol, stop,
@@ -566,11 +594,11 @@ def _build_generic(loop: Loop, n_out: int) -> tuple:
               o_u, o_traj, o_nrec, o_omin, o_omax):
         # fewer runs than a block: one lane per block, no padding
         for b in range(S0.shape[0]):
-            one(b, S0, PP, PC, HP, G, REF, SEED, n_ctrl, n_sub, h, Tc, beta_min, tol, stop,
-                rec_every, n_cs, n_em, o_final, o_reason, o_tend, o_maxlean, o_dmin, o_tgoal,
-                o_u, o_traj, o_nrec, o_omin, o_omax)
+            one(b, S0, PP, PC, HP, G, REF, SEED, n_ctrl, h, Tc, beta_min, tol, stop,
+                rec_every, o_final, o_reason, o_tend, o_maxlean, o_dmin, o_tgoal, o_u,
+                o_traj, o_nrec, o_omin, o_omax)
 
-    return blocks, small
+    return blocks, small, (core, core1)
 
 
 _GENERIC: dict[str, Engine] = {}
@@ -583,19 +611,25 @@ def _ref(fn) -> str:
 
 
 def generic_lane_engine(spec: BatchSpec) -> Engine:
-    """The generic lane driver for the kernels of ``spec`` (a controller and a robot that
-    declare ``lanes``), built on first use: blocks of :data:`GENERIC_LANES` runs, each
-    stage kernel of :func:`gyrover.engine.loop.bind_run` called lane by lane on views of
-    a (quantity, lane) workspace, so that LLVM can run the lanes as SIMD code."""
+    """The generic lane driver for the kernels and shapes of ``spec`` (a controller and a
+    robot that declare ``lanes``), built on first use: blocks of :data:`GENERIC_LANES`
+    runs, each stage kernel of :func:`gyrover.engine.loop.bind_run` called lane by lane
+    on views of a (quantity, lane) workspace, so that LLVM can run the lanes as SIMD
+    code. The engine is specialised to the shapes of ``spec`` (state, parameter, gain,
+    reference, memory lengths; RK4 sub-steps per period): they are part of its key."""
     c, rb = spec.controller, spec.robot
     kernels = (c.law, c.init, rb.deriv, rb.on_sample, rb.observe, rb.disturb, rb.outputs,
                rb.check) + ((spec.distance,) if spec.distance is not None else ())
-    tag = hashlib.sha256(" ".join(map(_ref, kernels)).encode()).hexdigest()[:16]
+    n_out = len(rb.output_names)
+    dims = (spec.s0.shape[1], spec.pp.shape[1], spec.pc.shape[1], spec.hp.shape[1],
+            spec.g.shape[1], spec.ref.shape[1], int(c.n_memory), int(rb.n_em),
+            max(n_out, 1), int(spec.n_sub))
+    ref = " ".join(map(_ref, kernels)) + " " + " ".join(map(str, dims))
+    tag = hashlib.sha256(ref.encode()).hexdigest()[:16]
     with _LOCK:
         if tag not in _GENERIC:
-            n_out = len(rb.output_names)
-            blocks, small = _build_generic(bind_run(c, rb, spec.distance), n_out)
-            unique_names(kernels, blocks, small)
+            blocks, small, cores = _build_generic(bind_run(c, rb, spec.distance), dims)
+            unique_names((*kernels, *dims), blocks, small, *cores)
             key = source_hash(kernels)
             enable_cache(blocks, key, f"glanes{GENERIC_LANES}_{tag}")
             enable_cache(small, key, f"glanes1_{tag}")
