@@ -1,9 +1,22 @@
-"""The SIMD lane driver: blocks of :data:`LANES` runs advance together.
+"""The SIMD lane drivers: blocks of runs advance together, one lane per run.
 
-Used when the controller and the robot both declare ``lanes = True`` (today: Prop. 1,
-``balance/paper``, on the ideal torque robot) and no goal distance is monitored. A
-block's state, parameters, gains and held command live in one workspace ``W`` laid out
-row-major as (quantity, lane), so that every lane loop reads and writes unit-stride rows
+Used when the controller and the robot both declare ``lanes = True`` (:func:`lanes_cover`;
+today Prop. 1 on the ideal torque robot, and the position and line laws, published,
+Tanh and improved, on the ideal velocity robot). Two drivers:
+
+* the **generic lane driver** (:func:`generic_lane_engine`): the loop's own stage kernels
+  (:attr:`gyrover.engine.loop.Loop.sample`, ``record``, ``period``, ``finish``, the
+  sequence of ``rollout``) called lane by lane on views (:func:`lane_vec`,
+  :func:`lane_mat`: strided, no meminfo) of a (quantity, lane) workspace, compiled with
+  every shape a constant and without the reference-counting runtime; goal distances,
+  robot outputs and end checks included. Its results equal the per-run driver's bit
+  for bit (tests/test_engine_lanes.py): the same kernels, the same operations.
+* the **Prop. 1 block** (controllers declaring ``extra["lane_block"] = "prop1"``, without
+  a goal distance: :func:`prop1_lanes_cover`), hand-specialised as below, kept because it
+  is faster than the generic driver on that law (docs/performance.md).
+
+Prop. 1 block: a block's state, parameters, gains and held command live in one
+workspace ``W`` laid out row-major as (quantity, lane), so that every lane loop reads and writes unit-stride rows
 at offsets LLVM can prove disjoint. Each lane loop calls the scalar kernels of the law
 (:func:`~gyrover.control.balance.balance_torques_s_k`) and the plant
 (:func:`~gyrover.model.torque_rates_s_k`, stepped by :func:`rk4_torque`, the classical
@@ -35,7 +48,6 @@ from numba.extending import intrinsic
 from .._jit import kernel
 from ..control.balance import C_S0, balance_torques_s_k
 from ..control.balance import _init as balance_init
-from ..control.balance import _law as balance_law
 from ..model import N_STATE, UA, UG, torque_rates_s_k
 from .cache import enable_cache, source_hash
 from .entry import Engine
@@ -65,10 +77,11 @@ def lanes_cover(spec: BatchSpec) -> bool:
 
 def prop1_lanes_cover(spec: BatchSpec) -> bool:
     """Whether the hand-specialised Prop. 1 block runs ``spec``: :func:`lanes_cover`, the
-    law's and the plant's shapes are those of Prop. 1 on the ideal torque robot, and no
-    goal distance is monitored."""
+    controller declares that block (``extra["lane_block"] == "prop1"``), the shapes are
+    those of Prop. 1 on the ideal torque robot, and no goal distance is monitored."""
     c, rb = spec.controller, spec.robot
-    return bool(lanes_cover(spec) and c.law is balance_law and rb.kind == "torque"
+    return bool(lanes_cover(spec) and c.extra.get("lane_block") == "prop1"
+                and rb.kind == "torque"
                 and spec.distance is None and rb.n_state == 8
                 and not rb.output_names and not rb.end_reasons
                 and spec.g.shape[1] == 3 and spec.pp.shape[1] == 5 and spec.pc.shape[1] == 5)
