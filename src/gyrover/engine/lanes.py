@@ -17,8 +17,8 @@ Tanh and improved, on the ideal velocity robot). Two drivers:
 
 Prop. 1 block: a block's state, parameters, gains and held command live in one
 workspace ``W`` laid out row-major as (quantity, lane), so that every lane loop reads
-and writes unit-stride rows at offsets LLVM can prove disjoint. Each lane loop calls the scalar kernels of the law
-(:func:`~gyrover.control.balance.balance_torques_s_k`) and the plant
+and writes unit-stride rows at offsets LLVM can prove disjoint. Each lane loop calls
+the scalar kernels of the law (:func:`~gyrover.control.balance.balance_torques_s_k`) and the plant
 (:func:`~gyrover.model.torque_rates_s_k`, stepped by :func:`rk4_torque`, the classical
 RK4 of :data:`gyrover.engine.rk4.RK4` with the state held in registers); compiled with
 the raised inlining threshold, they inline and the loop body becomes straight-line
