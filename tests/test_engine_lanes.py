@@ -59,8 +59,10 @@ CASES = [("position", "paper"), ("position", "paper-tanh"), ("position", "improv
 def test_tracking_laws_declare_lanes_and_run_in_the_generic_driver(task, name):
     spec = _tracking_spec(task, name, 3, 0, duration=0.01)
     assert lanes_cover(spec) and not prop1_lanes_cover(spec)
-    eng = compile_engine(spec)
+    eng = compile_engine(spec, lanes=True)
     assert eng.kind == "lanes" and eng.lanes == GENERIC_LANES
+    # the default stays the per-run driver until the generic lanes are faster
+    assert compile_engine(spec).kind == "per-run"
     assert compile_engine(spec, lanes=False).kind == "per-run"
 
 

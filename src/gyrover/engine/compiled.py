@@ -164,12 +164,15 @@ def _build_per_run(rollout, n_stages: int, n_out: int):
 
 
 def compile_engine(spec: BatchSpec, lanes: bool | None = None) -> Engine:
-    """The compiled engine for ``spec``: a lane driver when ``lanes`` (default: both the
-    controller and the robot declare ``lanes = True``; Prop. 1 on the ideal torque robot
-    without a goal distance in its own block, any other pair in the generic one), else the
-    per-run driver."""
+    """The compiled engine for ``spec``: a lane driver when ``lanes`` (the controller and
+    the robot must declare ``lanes = True``: Prop. 1 on the ideal torque robot without a
+    goal distance runs in its own block, any other pair in the generic lane driver), else
+    the per-run driver. Default: the Prop. 1 block where it applies, else the per-run
+    driver (the generic lane driver, same bits, is not faster yet: docs/performance.md)."""
     if lanes is None:
-        lanes = lanes_cover(spec)
+        # by default only the Prop. 1 block: the generic lane driver is not yet faster
+        # than the per-run driver (docs/performance.md, benchmarks/lanes.py)
+        lanes = prop1_lanes_cover(spec)
     elif lanes and not lanes_cover(spec):
         raise ValueError("the lane driver does not cover this controller and robot")
     if not lanes:
