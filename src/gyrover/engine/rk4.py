@@ -102,11 +102,11 @@ def _weighted(weights: tuple[float, ...]) -> list[Callable]:
     """Kernels ``f(K, j) -> w[0] K[0, j] + w[1] K[1, j] + ...`` (summed left to right),
     the weights closure constants (a global weight array would be read through a
     pointer LLVM cannot prove untouched by the stores around it); the last is the sum."""
-    w0 = weights[0]
+    w0, k0 = weights[0], 0  # the first stage's weight and index
 
     @kernel
     def first(K, j):
-        return w0 * K[0, j]
+        return w0 * K[k0, j]
 
     made = [first]
     for i, w in enumerate(weights[1:], 1):
