@@ -4,7 +4,9 @@ Registered when :mod:`gyrover` and :mod:`gymnasium` are both imported, in either
 (gyrover first: a one-shot import hook of :mod:`gyrover.interop._registry`; Gymnasium
 1.x reads no plugin entry points), when this module is imported, or through
 ``gymnasium.make("gyrover:gyrover/Balance-v0")`` (which imports gyrover). The full
-robot's ``gyrover/Stand-v0`` has its place in :data:`ENVS` once ``gyrover.full`` exists.
+robot (:mod:`gyrover.full`) has no environment yet: its runs end by its own checks
+(lift-off, slip, tilt range), which :class:`gyrover.engine.step.BatchStep`, the engine of
+these environments, does not run yet (it refuses such a robot with a ValueError).
 
 Specification (for every environment)
 -------------------------------------
@@ -123,7 +125,8 @@ class _EnvDef:
 
 
 #: Environment ids -> task (ids registered by :mod:`gyrover.interop._registry`);
-#: ``"gyrover/Stand-v0"`` (the full robot) goes in both once ``gyrover.full`` has its task.
+#: A ``"gyrover/Stand-v0"`` of the full robot would go here once BatchStep runs a robot's
+#: own end checks (see the module docstring).
 ENVS: dict[str, _EnvDef] = {
     "gyrover/Balance-v0": _EnvDef("balance", "paper"),
     "gyrover/Position-v0": _EnvDef("position", "paper"),
