@@ -1,11 +1,12 @@
-"""Variants of one full-robot scenario under ``realism = paper``, side by side.
+r"""Variants of one full-robot scenario under ``realism = paper``, side by side.
 
 ``python -m gyrover.full.realism_study TASK CONTROLLER DURATION [KEY=VALUE ...]`` runs the
-scenario (``robot = full``, ``realism = paper``, seed 0) once per variant in one batch
-(per-run hardware vectors, one engine): the preset itself, then each ``KEY=VALUE`` group
-given (comma-separated realism, sensor or full-robot keys, e.g. ``friction=0
-tilt_bias=0,friction=0`` or ``curvature_hold=0,yaw_tilt_share=1``), and prints how
-each run ended, when it reached its goal and its largest flywheel tilt. The numbers of
+scenario (``robot = full``, ``realism = paper``, seed 0 unless ``--seeds``) once per
+variant in one batch (per-run hardware vectors, one engine): the preset itself, then
+each ``KEY=VALUE`` group given (comma-separated realism, sensor or full-robot keys,
+e.g. ``friction=0 tilt_bias=0,friction=0`` or ``curvature_hold=0,yaw_tilt_share=1``),
+and prints how each run ended, when it reached its goal, how close it came to it and its
+largest flywheel tilt. The numbers of
 docs/full-robot.md's realism section come from::
 
     python -m gyrover.full.realism_study stand lqr 20 friction=0 tilt_bias=0
@@ -93,4 +94,9 @@ def _main(argv: list[str]) -> None:
 
 
 if __name__ == "__main__":
-    _main(sys.argv[1:])
+    try:
+        _main(sys.argv[1:])
+    except (ValueError, IndexError, TypeError) as e:  # bad arguments: one line, exit 2
+        msg = str(e).splitlines()[0] if str(e) else type(e).__name__
+        print(f"realism_study: {msg}", file=sys.stderr)
+        sys.exit(2)
