@@ -26,6 +26,7 @@ from kernel_scan import SRC, kernel_functions, kernel_modules
 #: quantities.
 EXEMPT: dict[tuple[str, str], str] = {
     ("elementary.py", "atan_k"): "fdlibm's tables atan(0.5), atan(1), atan(1.5), atan(inf)",
+    ("engine/rk4.py", "step"): "K[0]: the tableau's first stage, not a quantity",
 }
 
 def _literal_int(node: ast.AST | None) -> bool:
