@@ -157,8 +157,7 @@ class Robot:
 #: reference and compile once per process).
 _IDEAL = {
     "torque": Robot("ideal", "torque", _ideal_torque_deriv, lanes=True),
-    "velocity": Robot("ideal", "velocity", _ideal_velocity_deriv, on_sample=_hold_rates,
-                      lanes=True),
+    "velocity": Robot("ideal", "velocity", _ideal_velocity_deriv, on_sample=_hold_rates),
 }
 
 
