@@ -35,6 +35,11 @@ def figures(summary: dict) -> dict:
         "sensor_to_command": t.get("sensor_to_command"),
         "frames": frames, "missed_commands": missed,
         "missed_pct": 100.0 * missed / frames if frames else None,
+        # answers that came after their own period and were applied at the next one
+        # (summaries before this counter had none: those answers were dropped as missed)
+        "late_commands": c.get("late_commands"),
+        # frames the controller never answered (it took the newest frame when behind)
+        "controller_frame_gaps": summary.get("controller_counters", {}).get("frame_gaps"),
         "overruns": c["overruns"], "overrun_periods": c.get("overrun_periods"),
         "stalls": c.get("stalls"), "stall_periods": c["stall_periods"],
         "stall": t.get("stall"), "safety_engaged": c["safety_engaged"],
@@ -62,7 +67,9 @@ def table(f: dict, load: str) -> str:
              row("sensor-to-command latency", f["sensor_to_command"]),
              row("machine stalls (> 20 ms)", f["stall"]), "",
              f"ended: {f['ended']} at t = {f['t_end_s']:.3f} s; frames {f['frames']}, "
-             f"missed commands {f['missed_commands']} ({f['missed_pct']:.2f} %), overruns "
+             f"missed commands {f['missed_commands']} ({f['missed_pct']:.2f} %), late "
+             f"commands {f['late_commands']}, frames the controller skipped "
+             f"{f['controller_frame_gaps']}, overruns "
              f"{f['overruns']} ({f['overrun_periods']} periods), stalls {f['stalls']} "
              f"({f['stall_periods']} periods), safety law engaged {f['safety_engaged']}x; "
              f"wall {f['wall_s']:.0f} s; load average when this table was made: {load}", "",

@@ -183,3 +183,35 @@ def test_route_mode_without_a_log(tmp_path):
     assert s["ended"] == "duration" and s["t_end"] == pytest.approx(0.1)
     assert "recorder" not in s["exit_codes"] and all(v == 0 for v in s["restarts"].values())
     assert s["final_distance_to_goal"] > 0
+
+
+def test_telemetry_is_the_run_at_50_hz_and_the_comm_server_takes_no_per_period_stream(
+        lockstep):
+    # the communication server gets the frame, truth and command as one telemetry message
+    # at TELEMETRY_HZ (each per-period stream costs a receiver ~0.1 core at 1 kHz)
+    from gyrover.system import messages as M
+    from gyrover.system.bus import LOSSY
+
+    d, _ = lockstep
+    comm = json.loads((d / "run" / "comm.stats.json").read_text())
+    assert "telemetry" in comm["subscriptions"]
+    assert not set(comm["subscriptions"]) & (LOSSY - {"status"})
+    msgs = list(read_log(d / "run.mcap"))
+    truth = {m.k: m for _, m, _ in msgs if isinstance(m, M.Truth)}
+    frames = {m.k: m for _, m, _ in msgs if isinstance(m, M.SensorFrame)}
+    tele = [m for _, m, _ in msgs if isinstance(m, M.Telemetry)]
+    every = round(1.0 / (M.TELEMETRY_HZ * 1e-3))  # 1 kHz control: every 20th period
+    assert [m.k for m in tele] == list(range(0, 300, every))
+    for m in tele:  # the very messages of the per-period streams, not copies that drift
+        assert m.truth == truth[m.k] and m.frame == frames[m.k]
+
+
+def test_the_real_time_pair_runs_first(lockstep):
+    # sensor server and controller at nice -10 where priorities may be raised (root),
+    # else at the default; the others yield to them
+    d, _ = lockstep
+    may_raise = os.geteuid() == 0
+    for name, nice in (("sensor", -10 if may_raise else 0), ("controller", -10 if may_raise
+                                                             else 0),
+                       ("recorder", 5), ("camera", 3), ("comm", 3)):
+        assert json.loads((d / "run" / f"{name}.stats.json").read_text())["nice"] == nice, name

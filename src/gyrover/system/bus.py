@@ -82,6 +82,8 @@ class Bus:
         self._seq: dict[str, int] = {}
         self._lock = threading.Lock()
         self.decode_errors = 0
+        #: the topics this program subscribes to (in its stats: which streams it receives)
+        self.topics: list[str] = []
 
     def _key(self, topic: str) -> str:
         return f"{self.prefix}/{topic}"
@@ -121,6 +123,7 @@ class Bus:
         ``topic`` (a key expression under the prefix; ``**`` matches all), on zenoh's
         thread (``Callback(indirect=False)``: the lowest latency; keep ``fn`` short)."""
         plen = len(self.prefix) + 1
+        self.topics.append(topic)
 
         def cb(sample: zenoh.Sample) -> None:
             data = sample.payload.to_bytes()

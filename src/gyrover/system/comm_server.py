@@ -57,7 +57,7 @@ STALE_S = 1.0
 PUBLIC = (("GET", "/api/health"), ("POST", "/api/session"))
 #: commands that only read or keep the link: anyone with a session may send them
 _READ_ONLY = (M.Heartbeat, M.ParamsGet, M.ParamsDescribe)
-TELEMETRY_HZ = 50.0
+TELEMETRY_HZ = M.TELEMETRY_HZ
 _JSON = msgspec.json.Encoder()
 
 
@@ -98,12 +98,18 @@ class Bridge:
         bus = prog.bus
         bus.subscribe("supervisor/reply", self._on_reply)
         bus.subscribe("camera/fix", self._on_camera)
-        for topic, key in (("sim/truth", "truth"), ("sensor/frame", "frame"),
-                           ("actuator/command", "command"), ("status", "status")):
-            bus.subscribe(topic, lambda m, key=key: self.latest.__setitem__(key, m))
+        # the per-period streams come as one telemetry message at TELEMETRY_HZ
+        bus.subscribe("telemetry", self._on_telemetry)
+        bus.subscribe("status", lambda m: self.latest.__setitem__("status", m))
         bus.subscribe("event", self._on_event)
 
     # ---------------------------------------------------------------- bus callbacks
+    def _on_telemetry(self, m) -> None:
+        if isinstance(m, M.Telemetry):
+            self.latest.update(truth=m.truth, frame=m.frame)
+            if m.command is not None:
+                self.latest["command"] = m.command
+
     def _on_reply(self, m) -> None:
         if isinstance(m, M.Reply) and self.loop is not None:
             fut = self.waiters.get(m.id)

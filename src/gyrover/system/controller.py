@@ -303,18 +303,43 @@ def main(argv: list[str] | None = None) -> int:
     sc = scenario_of(cfg)
     mm = ModeMachine(cfg, sc)
     frames: queue.Queue = queue.Queue()
-    latest: list = [None]
-    have = threading.Event()
     lock = threading.Lock()
+    lat = prog.samples("sensor_to_command")
+    box = {"last_seq": None, "last_status": 0.0}
+    T_ns = int(round(sc.sim.control_period * 1e9))
+
+    def answer(f: M.SensorFrame) -> None:
+        """One frame -> one command (and the events and status it leads to)."""
+        prog.got_first_frame = True
+        last_seq = box["last_seq"]
+        if last_seq is not None and f.seq > last_seq + 1:
+            mm.counters["frame_gaps"] += f.seq - last_seq - 1
+        box["last_seq"] = f.seq  # (a restarted sensor server numbers from 0 again)
+        mm.counters["frames"] += 1
+        with lock:
+            kind, u = mm.step(f, M.now_ns())
+            events, mm.events = mm.events, []
+        cmd = M.ActuatorCommand(k=f.k, t=f.t, kind=kind, u1=float(u[0]), u2=float(u[1]),
+                                mode=mm.mode, frame_mono_ns=f.mono_ns)
+        prog.bus.put("actuator/command", cmd)
+        lat.add((cmd.mono_ns - f.mono_ns) * 1e-9)
+        for kind_, detail in events:
+            prog.event(kind_, detail, t=f.t)
+        if f.t - box["last_status"] >= 0.1 or f.t < box["last_status"]:
+            box["last_status"] = f.t
+            with lock:
+                prog.bus.put("status", mm.status(f.k))
 
     def on_frame(m) -> None:
         if not isinstance(m, M.SensorFrame):
             return
         if cfg.clock == "sim":
             frames.put(m)
-        else:
-            latest[0] = m
-            have.set()
+        elif M.now_ns() - m.mono_ns < T_ns:
+            # real time: answered on the thread that delivered it (no hand-off to another
+            # thread: the round trip's tail); a frame older than a period has a newer one
+            # behind it, so it is skipped (counted as a gap), no burst of stale answers
+            answer(m)
 
     def on_cmd(m) -> None:
         if not isinstance(m, M.Supervisor):
@@ -331,40 +356,14 @@ def main(argv: list[str] | None = None) -> int:
     prog.bus.subscribe("sensor/frame", on_frame)
     prog.bus.subscribe("supervisor/command", on_cmd, on_error=on_bad)
     prog.announce_ready()
-    last_seq = None
-    last_status = 0.0
-    lat = prog.samples("sensor_to_command")
     while not prog.stopping:
-        if cfg.clock == "sim":
+        if cfg.clock == "sim":  # lockstep: every frame, in order, on this thread
             try:
-                f = frames.get(timeout=0.2)
+                answer(frames.get(timeout=0.2))
             except queue.Empty:
                 continue
         else:
-            if not have.wait(0.2):
-                continue
-            have.clear()
-            f = latest[0]
-        prog.got_first_frame = True
-        if last_seq is not None and f.seq > last_seq + 1:
-            mm.counters["frame_gaps"] += f.seq - last_seq - 1
-        if last_seq is not None and f.seq <= last_seq:
-            last_seq = None  # the sensor server restarted its numbering
-        last_seq = f.seq
-        mm.counters["frames"] += 1
-        with lock:
-            kind, u = mm.step(f, M.now_ns())
-            events, mm.events = mm.events, []
-        cmd = M.ActuatorCommand(k=f.k, t=f.t, kind=kind, u1=float(u[0]), u2=float(u[1]),
-                                mode=mm.mode, frame_mono_ns=f.mono_ns)
-        prog.bus.put("actuator/command", cmd)
-        lat.add((cmd.mono_ns - f.mono_ns) * 1e-9)
-        for kind_, detail in events:
-            prog.event(kind_, detail, t=f.t)
-        if f.t - last_status >= 0.1 or f.t < last_status:
-            last_status = f.t
-            with lock:
-                prog.bus.put("status", mm.status(f.k))
+            prog.wait(0.2)
     prog.stats.update(counters=mm.counters, mode=mm.mode)
     prog.close()
     return 0

@@ -22,10 +22,12 @@ __all__ = [
     "SCHEMA_VERSION", "TOPICS", "Topic", "SensorFrame", "ActuatorCommand", "Truth", "CameraFix",
     "Mode", "Joystick", "Heartbeat", "ParamsGet", "ParamsSet", "ParamsDescribe", "Supervisor",
     "Reply", "Fault", "Event", "Status", "Ready", "encode", "decode", "decode_supervisor",
-    "json_schema", "now_ns", "STATE_FIELDS", "MODES", "MessageError",
+    "json_schema", "now_ns", "STATE_FIELDS", "MODES", "MessageError", "Telemetry", "TELEMETRY_HZ",
 ]
 
 SCHEMA_VERSION = 1
+#: rate of the ``telemetry`` topic and of the operator station's telemetry [Hz]
+TELEMETRY_HZ = 50.0
 #: the mechanical state, in the order of :data:`gyrover.model.STATE_NAMES`
 STATE_FIELDS: tuple[str, ...] = (
     "x", "y", "alpha", "beta", "gamma", "alpha_dot", "beta_dot", "gamma_dot")
@@ -196,6 +198,18 @@ class Status(_Msg, tag="status", kw_only=True):
     circle_radius: float | None = None
 
 
+class Telemetry(_Msg, tag="telemetry", kw_only=True):
+    """Sensor server -> communication server, at :data:`TELEMETRY_HZ`: the latest sensor
+    frame, true state and actuator command, so that the process facing the operator
+    subscribes to no per-period stream (each one costs a receiving process about a tenth of
+    a core at 1 kHz in zenoh's receive path, measured: docs/system.md)."""
+
+    k: int  #: the period of the frame and the truth
+    frame: SensorFrame
+    truth: Truth
+    command: ActuatorCommand | None = None  #: the last command received (None before one)
+
+
 class Ready(_Msg, tag="ready", kw_only=True):
     """A program announces that its subscriptions are declared (lockstep start)."""
 
@@ -203,7 +217,7 @@ class Ready(_Msg, tag="ready", kw_only=True):
 
 
 Any_ = SensorFrame | ActuatorCommand | Truth | CameraFix | Mode | Joystick | Heartbeat \
-    | ParamsGet | ParamsDescribe | ParamsSet | Reply | Event | Status | Ready | Fault
+    | ParamsGet | ParamsDescribe | ParamsSet | Reply | Event | Status | Ready | Fault | Telemetry
 
 #: message type of each topic; key expressions under the run's prefix
 TOPICS: dict[str, type] = {
@@ -216,6 +230,7 @@ TOPICS: dict[str, type] = {
     "supervisor/reply": Reply,
     "event": Event,
     "status": Status,
+    "telemetry": Telemetry,  # sensor server -> communication server, TELEMETRY_HZ
     "ready": Ready,
     "fault": Fault,  # communication server -> sensor server (allow_faults only)
 }

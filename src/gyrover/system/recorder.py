@@ -191,13 +191,17 @@ def main(argv: list[str] | None = None) -> int:
     prog.bus.close()
     log.close()
     prog.stats.update(messages=log.count, log=path)
-    prog.bus = _Closed()
+    prog.bus = _Closed(prog.bus)
     prog.close()
     return 0
 
 
 class _Closed:
-    decode_errors = 0
+    """Stands for the bus once it is closed (for the program's stats)."""
+
+    def __init__(self, bus) -> None:
+        self.decode_errors = bus.decode_errors
+        self.topics = list(bus.topics)
 
     def close(self) -> None:
         pass

@@ -16,8 +16,10 @@ from .timing import HIST_EDGES_MS, Samples
 
 __all__ = ["Program", "NICE"]
 
-#: programs that yield the CPU to the sensor server and the controller under load
-NICE = {"recorder": 5, "camera": 3, "comm": 3}
+#: scheduling priority: the real-time pair (sensor server, controller) first, where the
+#: user may raise priorities (root or CAP_SYS_NICE: as on a robot's computer; else they
+#: stay at 0), the others yield the CPU to them under load
+NICE = {"sensor": -10, "controller": -10, "recorder": 5, "camera": 3, "comm": 3}
 
 
 class Program:
@@ -27,10 +29,10 @@ class Program:
     def __init__(self, name: str, cfg: RunConfig) -> None:
         self.name = name
         self.cfg = cfg
-        if name in NICE:  # the real-time pair (sensor server, controller) comes first
+        if name in NICE:  # before the bus: zenoh's threads inherit it
             try:
                 os.nice(NICE[name])
-            except OSError:
+            except OSError:  # not permitted to raise it: the default priority
                 pass
         self.stopping = False
         self._stop = threading.Event()
@@ -72,6 +74,8 @@ class Program:
         self.stats["histograms"] = {k: v.histogram(HIST_EDGES_MS)
                                     for k, v in self._samples.items()}
         self.stats["decode_errors"] = self.bus.decode_errors
+        self.stats["subscriptions"] = list(self.bus.topics)
+        self.stats["nice"] = os.nice(0)
         p = Path(self.cfg.run_dir) / f"{self.name}.stats.json"
         tmp = p.with_suffix(".tmp")
         tmp.write_text(json.dumps(self.stats, indent=2, allow_nan=False, default=_plain))

@@ -3,7 +3,9 @@ publishes a sensor frame every control period, applies the actuator commands.
 
 Per period k (time t = k T): sample the sensors and the estimator, publish the frame;
 take the controller's command for frame k (lockstep: wait for it; real time: wait until
-shortly before the next deadline); apply it (the hardware's limits); publish the true state
+shortly before the next deadline; if it has not come, the answer to an earlier frame that
+came after its own period, counted as ``late_commands``; else the command is held and the
+period counted in ``missed_commands``); apply it (the hardware's limits); publish the true state
 (simulation); let the period pass. Watchdog: after ``watchdog_periods`` periods without a
 command the on-board safety law (the improved balance law, run here through the same
 kernels) drives until commands come back. Camera fixes arrive from the communication
@@ -37,7 +39,7 @@ from .hardware import SimulatedRobot
 from .runtime import Program
 from .timing import sleep_until
 
-__all__ = ["main", "SAFETY_LAW"]
+__all__ = ["main", "SAFETY_LAW", "is_late_answer"]
 
 #: the safety law inside the sensor server
 SAFETY_LAW = ("balance", "improved")
@@ -48,6 +50,15 @@ STALL_S = 0.020
 #: at the end of a lockstep run, how long the sensor server keeps its bus open for the
 #: recorder to confirm the last Truth (closing a zenoh session drops what its queues hold)
 RECORDER_ACK_S = 20.0
+
+
+def is_late_answer(c: M.ActuatorCommand | None, k: int, last_k: int) -> bool:
+    """Whether ``c``, the newest command received, is the late answer to an earlier frame
+    than ``k``: it came after its own period, and it is newer than the last command
+    applied (frame ``last_k``), so it is fresher than the command held since and applies
+    now, one period (or more) late. A real robot's actuator takes the newest command it
+    has at its next tick in the same way."""
+    return c is not None and last_k < c.k < k
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -115,7 +126,8 @@ def main(argv: list[str] | None = None) -> int:
     prog.event("start", {"n_ctrl": n_ctrl, "control_period": T, "clock": cfg.clock,
                         "config": cfg.model_dump(mode="json", exclude={"token"})})
 
-    counters = {"frames": 0, "commands": 0, "missed_commands": 0, "safety_periods": 0,
+    counters = {"frames": 0, "commands": 0, "late_commands": 0, "missed_commands": 0,
+                "safety_periods": 0,
                 "safety_engaged": 0, "stalls": 0, "stall_periods": 0, "overruns": 0,
                 "overrun_periods": 0,
                 "dropout_periods": 0, "camera_lost_periods": 0, "camera_lost": 0}
@@ -123,6 +135,7 @@ def main(argv: list[str] | None = None) -> int:
     stall_s = prog.samples("stall")
     kind, u = "off", np.zeros(2)
     since_cmd = 0
+    last_k = -1  # the frame of the last command applied
     in_safety = False
     estimate = None
     max_lean = 0.0
@@ -130,6 +143,7 @@ def main(argv: list[str] | None = None) -> int:
     start_ns = M.now_ns()
     box["cam_ns"] = start_ns + int(1e9)  # grace: the camera's first fixes are on their way
     T_ns = int(round(T * 1e9))
+    tele_every = max(1, int(round(1.0 / (M.TELEMETRY_HZ * T))))
     t0_ns = M.now_ns() + 20_000_000
     k = 0
     ended = "duration"
@@ -207,7 +221,7 @@ def main(argv: list[str] | None = None) -> int:
         prog.bus.put("sensor/frame", frame)
         counters["frames"] += 1
         # --- the command for this frame
-        got = None
+        got, late = None, False
         with cmd_lock:
             if cfg.clock == "sim":
                 wait_s = 0.002 if in_safety else 0.5
@@ -232,8 +246,11 @@ def main(argv: list[str] | None = None) -> int:
                     if rem <= 0:
                         break
                     cmd_lock.wait(min(rem, 0.0005))
+                if got is None and is_late_answer(box["cmd"], k, last_k):
+                    got, late = box["cmd"], True
         if got is not None:
-            counters["commands"] += 1
+            counters["late_commands" if late else "commands"] += 1
+            last_k = got.k
             since_cmd = 0
             if in_safety:
                 in_safety = False
@@ -257,8 +274,13 @@ def main(argv: list[str] | None = None) -> int:
         except Exception as e:  # noqa: BLE001 - a bad command never stops the robot
             prog.event("command_rejected", {"error": str(e)}, t=t)
             applied = hw.actuate(t, "off", np.zeros(2))
+        truth = truth_msg(k, t, applied) if k % cfg.truth_every == 0 or k % tele_every == 0 \
+            else None
         if k % cfg.truth_every == 0:
-            prog.bus.put("sim/truth", truth_msg(k, t, applied))
+            prog.bus.put("sim/truth", truth)
+        if k % tele_every == 0:
+            prog.bus.put("telemetry", M.Telemetry(k=k, t=t, frame=frame, truth=truth,
+                                                  command=box["cmd"]))
         max_lean = max(max_lean, abs(hw.truth()[3] - 0.5 * math.pi))
         if dist is not None:
             d = float(dist(hw.truth()[:, None], ref)[0])

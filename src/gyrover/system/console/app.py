@@ -42,6 +42,7 @@ from starlette.routing import Mount, Route, WebSocketRoute
 from starlette.staticfiles import StaticFiles
 from starlette.websockets import WebSocket, WebSocketDisconnect
 
+from ..messages import TELEMETRY_HZ
 from ..security import Guard, Operators, Sessions
 from .backend import ConsoleBackend
 from .commands import CommandError, Drive, Heartbeat, TakeControl, parse_command
@@ -49,7 +50,6 @@ from .commands import CommandError, Drive, Heartbeat, TakeControl, parse_command
 __all__ = ["create_console_app", "TELEMETRY_HZ"]
 
 STATIC = Path(__file__).parent / "static"
-TELEMETRY_HZ = 50.0
 _RUN_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,127}$")
 _TOPIC_NAME = re.compile(r"^[A-Za-z0-9_]{1,64}$")
 #: commands a watcher (not the driving operator) may send
