@@ -3,6 +3,7 @@
     python benchmarks/system_timing.py --duration 60                 # balance, 1 kHz
     python benchmarks/system_timing.py --duration 60 --set control_period=0.005
     python benchmarks/system_timing.py --from-run RUN_DIR            # a finished run
+    python benchmarks/system_timing.py --duration 600 --log run.mcap --set ...  # recorded
 
 Runs the real programs (separate processes, zenoh over Unix sockets) headless and prints
 one Markdown table: the sensor server's period error (wake-up after the absolute
@@ -47,6 +48,36 @@ def figures(summary: dict) -> dict:
     }
 
 
+def log_figures(path: Path) -> dict:
+    """From the flight log: where the robot went (the true contact point's range, path
+    length, mean speed), the camera's fixes (how many, how many in view) and the
+    estimator's position error against the truth at the same period (median, max)."""
+    import numpy as np
+
+    from gyrover.system import messages as M
+    from gyrover.system.recorder import read_log
+
+    truth, est, fixes = {}, {}, []
+    for _, m, _ in read_log(path):
+        if isinstance(m, M.Truth):
+            truth[m.k] = (m.x, m.y)
+        elif isinstance(m, M.SensorFrame):
+            est[m.k] = (m.x, m.y)
+        elif isinstance(m, M.CameraFix):
+            fixes.append(m)
+    fixes = list({f.frame: f for f in fixes}.values())  # camera/fix and its relay
+    xy = np.array([truth[k] for k in sorted(truth)])
+    ks = sorted(set(truth) & set(est))
+    err = np.hypot(*(np.array([est[k] for k in ks]) - np.array([truth[k] for k in ks])).T)
+    path_m = float(np.hypot(*np.diff(xy, axis=0).T).sum()) if len(xy) > 1 else 0.0
+    return {"x_range_m": [float(xy[:, 0].min()), float(xy[:, 0].max())],
+            "y_range_m": [float(xy[:, 1].min()), float(xy[:, 1].max())],
+            "path_m": path_m, "camera_fixes": len(fixes),
+            "camera_fixes_in_view": sum(bool(f.in_view) for f in fixes),
+            "estimate_error_m": {"median": float(np.median(err)), "max": float(err.max())}
+            if len(ks) else None}
+
+
 def table(f: dict, load: str) -> str:
     def row(name, s):
         if not s or not s.get("n"):
@@ -86,6 +117,9 @@ def main() -> int:
     ap.add_argument("--json", type=Path)
     ap.add_argument("--plot", type=Path, help="write the histograms as a figure (SVG/PNG)")
     ap.add_argument("--title", default="")
+    ap.add_argument("--log", type=Path, help="record the run (the flight recorder runs too)")
+    ap.add_argument("--circle", type=float, help="balance mode circling with this radius [m]")
+    ap.add_argument("--goal", help="position mode's goal X,Y")
     a = ap.parse_args()
     if a.from_run is not None:
         summary = json.loads((a.from_run / "summary.json").read_text())
@@ -96,6 +130,12 @@ def main() -> int:
                "--json"]
         for s in a.set:
             cmd += ["--set", s]
+        if a.log is not None:
+            cmd += ["--log", str(a.log)]
+        if a.circle is not None:
+            cmd += ["--circle", str(a.circle)]
+        if a.goal is not None:
+            cmd += ["--goal", a.goal]
         r = subprocess.run(cmd, capture_output=True, text=True)
         if r.returncode != 0:
             print(r.stderr, file=sys.stderr)
@@ -106,6 +146,9 @@ def main() -> int:
     f = figures(summary)
     load = " ".join(f"{x:.1f}" for x in os.getloadavg())
     print(table(f, load))
+    if summary.get("log"):
+        f["from_log"] = log_figures(Path(summary["log"]))
+        print("\nfrom the flight log:", json.dumps(f["from_log"]))
     if a.json:
         a.json.write_text(json.dumps({**f, "load_average": load}, indent=2))
     if a.plot:

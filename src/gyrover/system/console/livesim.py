@@ -81,6 +81,8 @@ PRESETS: dict[str, dict] = {
              "command": {"type": "line", "x1": 0.0, "y1": 0.0, "x2": 5.0, "y2": 0.0}},
 }
 
+#: the loop's least wait between two steps [s], even when it is behind
+YIELD_S = 1e-4
 _TASK_OF = {"balance": "balance", "manual": "position", "goto": "position", "line": "line",
             "route": "route"}
 
@@ -416,8 +418,9 @@ class LiveSim:
             if now > nxt + 5 * period_ns:  # a stall: count it, restart the deadlines
                 self.stats["overruns"] += 1
                 nxt = now
-            else:
-                self._stop.wait(max(0.0, (nxt - now) / 1e9))
+            # a wait even when behind: the web handlers need the lock between steps, and a
+            # lock is not fair (re-taken at once, it starved them: fewer drive commands)
+            self._stop.wait(max(YIELD_S, (nxt - now) / 1e9))
 
     def start(self) -> None:
         """Start the real-time loop (a daemon thread)."""
