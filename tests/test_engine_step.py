@@ -214,12 +214,64 @@ def test_lane_step_equals_the_per_run_step_bit_for_bit(n):
         BatchStep("velocity", plant_params=P.as_array(), n=2, lanes=True)
 
 
-def test_a_robot_with_its_own_end_reasons_is_refused():
-    # the full robot's lift-off, slip and tilt ends are checked in the rollout only: a
-    # stepper that ignored them would step a robot off the ground
-    from gyrover.full.params import FullParams
+def _stand_robot():
+    """The full robot of ``gyrover run stand --controller lqr --robot full``: the on-board
+    LQR balances it (the outer law's command is zero)."""
     from gyrover.full.robot import build_full_robot
+    from gyrover.full.run import load_full_scenario
 
-    fp = FullParams()
-    with pytest.raises(ValueError, match="end reasons"):
-        BatchStep(build_full_robot(fp, "none"), plant_params=fp.disk_params().as_array(), n=2)
+    sc = load_full_scenario("stand", "lqr")
+    f = sc.full
+    rb = build_full_robot(f.params, f.onboard, kind=sc.controller.plant, K=f.K,
+                          period=sc.sim.control_period)
+    return sc, rb
+
+
+def _stand_starts(sc, rows):
+    from gyrover.full.robot import S_BA
+
+    s0 = np.repeat(sc.s0[None], len(rows), 0)
+    for i, (lean, tilt) in enumerate(rows):
+        s0[i, 3] = math.pi / 2 + lean
+        s0[i, S_BA] = tilt
+    return s0
+
+
+@pytest.mark.parametrize("engine,duration,rows,expect", [
+    # numba: a tilt range end mid-way (0.329 s), a tilt rate end at 5 ms, two that stand
+    ("numba", 0.35, [(-0.6, -1.0), (0.2, 0.0), (0.5, 0.0), (-0.1, 0.5)],
+     ["tilt range", "running", "tilt rate", "running"]),
+    # numpy (slow on the full robot: a short run): the tilt rate end and two that stand
+    ("numpy", 0.03, [(0.5, 0.0), (0.2, 0.0), (-0.1, 0.5)],
+     ["tilt rate", "running", "running"]),
+])
+def test_the_full_robot_in_batchstep_equals_its_rollout_bit_for_bit(engine, duration, rows,
+                                                                     expect):
+    """The full robot's own end checks (lift-off, slip, tilt range, tilt rate) run in the
+    step as in the rollout: same kernel, after the hold, on the held state. Stepped with
+    the outer law's (zero) command, BatchStep gives the states, end reasons and end times
+    of gyrover.full's rollout (simulate_full: the engine's simulate_batch), bit for bit."""
+    from gyrover.full.run import simulate_full
+
+    sc, rb = _stand_robot()
+    s0 = _stand_starts(sc, rows)
+    n = len(rows)
+    ref = simulate_full(sc.controller, rb, s0, ctrl_params=sc.params.as_array(),
+                        duration=duration, max_step=2.5e-4, record_period=None,
+                        engine=engine)
+    assert ref.reason == expect
+    env = BatchStep(rb, plant_params=sc.params.as_array(), n=n, max_step=2.5e-4,
+                    engine=engine, seeds=np.zeros(n, dtype=np.uint64))
+    assert env.reasons[4:] == ("lift-off", "slip", "tilt range", "tilt rate")
+    env.reset(s0)
+    for _ in range(round(duration / 1e-3)):
+        state, _, status = env.step(np.zeros((n, 2)))
+    np.testing.assert_array_equal(state, ref.final_state)
+    assert [r or "running" for r in env.end_reason] == ref.reason
+    np.testing.assert_array_equal(env.t, ref.t_end)  # a robot's end: at its sample
+    ended = status != 0
+    np.testing.assert_array_equal(env.end_state[ended], state[ended])
+    # an ended run stays ended, its state frozen
+    state2, _, status2 = env.step(np.ones((n, 2)))
+    np.testing.assert_array_equal(state2[ended], state[ended])
+    np.testing.assert_array_equal(status2, status)

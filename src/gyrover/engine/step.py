@@ -20,14 +20,23 @@ Every run has its own clock: sample index :attr:`BatchStep.k` (N,), time ``k Tc`
 restarts a run at ``k = 0`` with cleared estimator memory and, optionally, a new seed,
 so a run reset at any time is the same run as one started fresh.
 
-``status`` per run: 0 running, 1 fell, 2 non_finite (:data:`gyrover.engine.spec.REASONS`
-codes). As in :func:`~gyrover.engine.simulate_batch`, an ended run keeps its last valid
-state in :attr:`BatchStep.state` and ignores further actions until it is reset;
-:attr:`BatchStep.end_state` holds the state at the end of its last control period (for a
-fall, past the threshold: what a Gymnasium terminal observation shows). Observations
-come from the robot's ``observe`` kernel (sensors and estimator; the exact state for the
-ideal robot) at the new sample, with each run's seed and estimator memory; a run that
-fell is observed in its end state, a non-finite one keeps its last observation.
+``status`` per run: 0 running, 1 fell, 2 non_finite, and for a robot that declares end
+reasons of its own (the full robot's lift-off, slip, tilt range, tilt rate)
+``R_ROBOT + k`` for its ``k``-th (:data:`gyrover.engine.spec.REASONS` codes;
+:attr:`BatchStep.reasons` names every code, :attr:`BatchStep.end_reason` each run's).
+Each step runs the loop's plant half in the rollout's order (:func:`gyrover.engine.loop.bind`):
+the robot's hold of the action, which is committed to the run's state; then, if the
+robot declares end reasons, its ``outputs`` and ``check`` kernels on the held state and
+command, which may end the run at this sample (time ``k Tc``, not advanced: ``k`` stays,
+as the rollout's ``t_end``); else the RK4 sub-steps, disturbances and the fall check. As
+in :func:`~gyrover.engine.simulate_batch`, an ended run keeps its last valid state in
+:attr:`BatchStep.state` (the held state of its last sample) and ignores further actions
+until it is reset; :attr:`BatchStep.end_state` holds the state at the end of its last
+control period (for a fall, past the threshold: what a Gymnasium terminal observation
+shows; for a robot's own end, the held state that ended it). Observations come from the
+robot's ``observe`` kernel (sensors and estimator; the exact state for the ideal robot) at
+the new sample, with each run's seed and estimator memory; a run that fell is observed in
+its end state, a non-finite one, or one its robot ended, keeps its last observation.
 """
 
 from __future__ import annotations
@@ -46,7 +55,7 @@ from .compiled import _ptr, _ref
 from .entry import _call
 from .lanes import lane_step_engine
 from .loop import bind_plant, unique_names
-from .spec import DEFAULT_BETA_MIN, R_DURATION, R_FELL, R_NON_FINITE, _rows
+from .spec import DEFAULT_BETA_MIN, R_DURATION, R_FELL, R_NON_FINITE, R_ROBOT, _rows, reasons_of
 
 __all__ = ["BatchStep"]
 
@@ -62,13 +71,20 @@ def _split(n: int, parts: int) -> list[tuple[int, int]]:
     return [(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:], strict=True)]
 
 
+def _checks(robot: Robot) -> tuple:
+    """The robot's end check and outputs (what it reads) when it declares end reasons."""
+    return (robot.outputs, robot.check) if robot.end_reasons else ()
+
+
 def _compiled_step(robot: Robot):
-    kernels = (robot.deriv, robot.on_sample, robot.observe, robot.disturb)
+    kernels = (robot.deriv, robot.on_sample, robot.observe, robot.disturb) + _checks(robot)
     tag = hashlib.sha256(" ".join(map(_ref, kernels)).encode()).hexdigest()[:16]
     with _LOCK:
         if tag in _STEPPERS:
             return _STEPPERS[tag]
-        fns = _build(bind_plant(robot.deriv, robot.on_sample, robot.disturb), robot.observe)
+        fns = _build(bind_plant(robot.deriv, robot.on_sample, robot.disturb), robot.observe,
+                     robot.outputs, robot.check, len(robot.output_names),
+                     bool(robot.end_reasons))
         key = source_hash(kernels)
         unique_names(kernels, *fns)
         enable_cache(fns[0], key, "step_" + tag)
@@ -77,19 +93,22 @@ def _compiled_step(robot: Robot):
         return fns
 
 
-def _build(plant, observe):
-    plant_step = plant.plant_step
+def _build(plant, observe, outputs, check, n_out: int, has_check: bool):
+    hold, advance = plant.hold, plant.advance
     n_stages = plant.stages
+    has_out = n_out > 0
+    n_o = max(n_out, 1)  # the outputs' workspace (one unused entry when there are none)
 
     @njit(nogil=True, error_model="numpy")
     def step_range(i_lo, i_hi, S, U, PP, HP, SEED, EM, SH, active, K, n_sub, h, Tc,
                    beta_min, o_status, o_end):
         ns = S.shape[1]
-        W = np.zeros((2 + n_stages) * ns + 2)
+        W = np.zeros((2 + n_stages) * ns + 2 + n_o)
         sn = carray(_ptr(W, 0), ns)
         tmp = carray(_ptr(W, ns), ns)
         Kw = carray(_ptr(W, 2 * ns), (n_stages, ns))
         u = carray(_ptr(W, (2 + n_stages) * ns), 2)
+        out = carray(_ptr(W, (2 + n_stages) * ns + 2), n_o)
         for i in range(i_lo, i_hi):
             if not active[i]:
                 continue
@@ -100,9 +119,22 @@ def _build(plant, observe):
                 sn[j] = S[i, j]
             u[0] = U[i, 0]
             u[1] = U[i, 1]
-            status = plant_step(t, sn, u, PP[i], HP[i], n_sub, h, Tc, beta_min, Kw, tmp)
+            hold(t, sn, u, HP[i])
             U[i, 0] = u[0]  # the command as applied (after the robot's hold)
             U[i, 1] = u[1]
+            for j in range(ns):  # the held state is the run's state (the rollout commits it)
+                S[i, j] = sn[j]
+            code = 0
+            if has_check:  # the rollout's robot check: after the hold, on the held state
+                if has_out:
+                    outputs(PP[i], HP[i], sn, u, tmp, out)
+                code = check(t, sn, u, HP[i], out)
+            if code != 0:  # ended at this sample (t_end = t): not advanced, k stays
+                o_status[i] = R_ROBOT + code
+                for j in range(ns):
+                    o_end[i, j] = sn[j]
+                continue
+            status = advance(t, sn, u, PP[i], HP[i], n_sub, h, Tc, beta_min, Kw, tmp)
             o_status[i] = status
             K[i] = k + 1
             for j in range(ns):
@@ -167,7 +199,9 @@ class BatchStep:
     k : (N,) int64
         Each run's sample index (time ``k * control_period``).
     status : (N,) int64
-        0 running, 1 fell, 2 non_finite.
+        0 running, 1 fell, 2 non_finite, ``R_ROBOT + k`` the robot's ``k``-th end reason.
+    reasons : tuple of str
+        The name of every status code (:func:`gyrover.engine.spec.reasons_of`).
     applied : (N, 2)
         Each run's command of its last step as the robot's hold applied it (0 after a
         reset).
@@ -191,11 +225,8 @@ class BatchStep:
         if threads is not None and (isinstance(threads, bool) or int(threads) < 1):
             raise ValueError(f"threads must be >= 1, got {threads!r}")
         self.robot = ideal_robot(robot) if isinstance(robot, str) else robot
-        if self.robot.end_reasons:
-            # its check runs in the rollout (gyrover.engine.loop), not in the plant step
-            raise ValueError(f"robot {self.robot.name!r} has end reasons of its own "
-                             f"({', '.join(self.robot.end_reasons)}) that BatchStep does "
-                             "not check yet")
+        #: end reasons by status code: the engine's, then the robot's own
+        self.reasons = reasons_of(self.robot)
         self.n = int(n)
         self.engine = engine
         self.pp = _rows(plant_params, self.n, "plant_params")
@@ -220,7 +251,7 @@ class BatchStep:
             self._plant = bind_plant(self.robot.deriv, self.robot.on_sample,
                                      self.robot.disturb)
         can_lanes = engine == "numba" and self.robot.lanes and self.robot.kind == "torque" \
-            and self.robot.n_state == 8
+            and self.robot.n_state == 8 and not self.robot.end_reasons
         if lanes and not can_lanes:
             raise ValueError("the lane step covers the numba engine on a robot declaring "
                              "lanes (the ideal torque robot)")
@@ -242,6 +273,14 @@ class BatchStep:
     def t(self) -> np.ndarray:
         """Time of each run's current sample [s], (N,)."""
         return self.k * self.control_period
+
+    @property
+    def end_reason(self) -> np.ndarray:
+        """Why each run ended, (N,) str: ``""`` while it runs, else a name of
+        :attr:`reasons` (``"fell"``, ``"non_finite"`` or one of the robot's
+        :attr:`~gyrover.robot.Robot.end_reasons`)."""
+        names = np.asarray(("",) + self.reasons[1:])
+        return names[self.status]
 
     @property
     def threads(self) -> int:
@@ -318,7 +357,8 @@ class BatchStep:
 
         Runs outside ``mask`` (e.g. those a vector env has just reset) and ended runs
         are left as they are. Returns ``(state, obs, status)``: full states (N, n_state),
-        observations at the new sample (N, 8), and end codes (N,) (0 running, 1 fell, 2 non_finite).
+        observations at the new sample (N, 8), and end codes (N,) (0 running, 1 fell,
+        2 non_finite, ``R_ROBOT + k`` the robot's ``k``-th end reason: :attr:`end_reason`).
         ``actions`` is not modified; :attr:`applied` holds the commands as the robot's
         hold applied them (torque limits, friction compensation).
         """
@@ -356,24 +396,35 @@ class BatchStep:
             t = k * self.control_period
             sn = np.ascontiguousarray(self.state[i].T)
             U = np.ascontiguousarray(u[i].T)
+            PP = np.ascontiguousarray(self.pp[i].T)
+            HP = np.ascontiguousarray(self.hp[i].T)
             K = np.zeros((self._plant.stages,) + sn.shape)
             tmp = np.zeros_like(sn)
             with np.errstate(all="ignore"):
-                st = self._plant.plant_step(t, sn, U, np.ascontiguousarray(self.pp[i].T),
-                                            np.ascontiguousarray(self.hp[i].T), self.n_sub,
-                                            self.h, self.control_period, self.beta_min, K,
-                                            tmp)
+                self._plant.hold(t, sn, U, HP)
+                u[i] = U.T
+                self.state[i] = sn.T  # the held state is the run's state (as in the rollout)
+                code = np.zeros(i.shape, dtype=np.int64)
+                if self.robot.end_reasons:  # the rollout's robot check, on the held state
+                    out = np.zeros((max(len(self.robot.output_names), 1), i.size))
+                    if self.robot.output_names:
+                        self.robot.outputs(PP, HP, sn, U, tmp, out)
+                    code = np.broadcast_to(self.robot.check(t, sn, U, HP, out), i.shape)
+                st = self._plant.advance(t, sn, U, PP, HP, self.n_sub, self.h,
+                                         self.control_period, self.beta_min, K, tmp)
             st = np.broadcast_to(st, i.shape)
-            u[i] = U.T
-            status[i] = st
-            self.end_state[i] = sn.T
-            ok = i[st == R_DURATION]
+            hit = code != 0  # ended at this sample: not advanced, k stays
+            status[i] = np.where(hit, R_ROBOT + code, st)
+            self.end_state[i[hit]] = self.state[i[hit]]
+            go, st = i[~hit], st[~hit]
+            self.end_state[go] = sn.T[~hit]
+            ok = go[st == R_DURATION]
             self.state[ok] = self.end_state[ok]
-            self.k[i] = k + 1
+            self.k[go] = k + 1
             m = np.zeros(self.n, dtype=bool)
-            m[i[st != R_NON_FINITE]] = True  # running or fell: observed (not non_finite)
+            m[go[st != R_NON_FINITE]] = True  # running or fell: observed (not non_finite)
             fell = np.zeros(self.n, dtype=bool)
-            fell[i[st == R_FELL]] = True
+            fell[go[st == R_FELL]] = True
             obs_from = np.where(fell[:, None], self.end_state, self.state)
             self._observe_numpy(obs_from, m)
 
