@@ -14,7 +14,7 @@ from gymnasium.utils.env_checker import check_env
 from gyrover.interop.gym_env import ENVS, ControllerPolicy, GyroverVectorEnv
 from gyrover.scenario import ScenarioError
 
-IDS = list(ENVS)
+IDS = [i for i, d in ENVS.items() if d.task != "stand"]  # the disk's (Stand: test_gym_stand)
 # the mode the issue calls "vector_based" (Gymnasium 1.0-1.2) is "vector_entry_point" in 1.4
 _VM = gym.envs.registration.VectorizeMode
 VEC = getattr(_VM, "VECTOR_ENTRY_POINT", None) or _VM.VECTOR_BASED

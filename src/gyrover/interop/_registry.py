@@ -24,11 +24,11 @@ from typing import Any
 __all__ = ["ENV_IDS", "register_envs", "install_import_hook"]
 
 #: id -> class-name stem in gyrover.interop.gym_env (``<stem>Env``, ``<stem>VectorEnv``).
-#: The full robot's ``"gyrover/Stand-v0": "Stand"`` goes here once gyrover.full has a task.
 ENV_IDS: dict[str, str] = {
     "gyrover/Balance-v0": "Balance",
     "gyrover/Position-v0": "Position",
     "gyrover/Line-v0": "Line",
+    "gyrover/Stand-v0": "Stand",  # the full robot (gyrover.full), task stand
 }
 
 

@@ -100,13 +100,18 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from .._jit import kernel
 from ..engine.spec import R_DURATION, R_FELL, R_NON_FINITE
+from ..full.model import FULL_STATE_NAMES, N_MECH
+from ..full.robot import H_DRIVE_MAX, H_TILT_TMAX, S_TAU_D, S_TAU_T
+from ..model import UA, UG
 from ..tasks import GOAL_TOLERANCE
 from ._registry import register_envs
 
 __all__ = ["GyroverEnv", "GyroverVectorEnv", "BalanceEnv", "PositionEnv", "LineEnv",
-           "BalanceVectorEnv", "PositionVectorEnv", "LineVectorEnv", "ENVS", "register_envs",
-           "SENSOR_NAMES", "ControllerPolicy"]
+           "StandEnv", "BalanceVectorEnv", "PositionVectorEnv", "LineVectorEnv",
+           "StandVectorEnv", "ENVS", "register_envs", "SENSOR_NAMES", "ControllerPolicy",
+           "StandLQRPolicy", "STAND_OBS_NAMES", "STAND_ACTION_NAMES", "hold_motor_torques"]
 
 SENSOR_NAMES: tuple[str, ...] = ("gyro_yaw", "gyro_roll", "gyro_pitch", "tilt_lean",
                                  "enc_wheel", "camera_x", "camera_y", "in_view")
@@ -116,6 +121,16 @@ ENV_KEYS = ("obs", "start_noise", "start_noise_xy", "start_noise_heading", "thre
             "render_mode")
 #: Default control period of the environments [s] (the engine's default is 1 ms).
 ENV_CONTROL_PERIOD = 0.01
+#: Default control period of ``Stand-v0`` [s]: the standstill LQR (a continuous-time
+#: design) sampled at 10 ms ends by "tilt rate" within 0.1 s, at 5 ms it falls into a
+#: limit cycle on the tilt torque limit, at 2 ms it settles (tests/test_gym_stand.py).
+STAND_CONTROL_PERIOD = 0.002
+#: Stand-v0's observation (obs="state"): the full robot's 14 mechanical states.
+STAND_OBS_NAMES: tuple[str, ...] = FULL_STATE_NAMES
+#: Stand-v0's action: the drive and tilt motor torques [N m] (the spin motor is the robot's
+#: own speed servo).
+STAND_ACTION_NAMES: tuple[str, ...] = ("tau_d", "tau_t")
+A_TAU_D, A_TAU_T = UA, UG  # the action's slots in the engine's command vector
 
 
 @dataclass(frozen=True)
@@ -124,14 +139,31 @@ class _EnvDef:
     controller: str  # a law of the task's plant kind: resolves the plant and the keys
 
 
-#: Environment ids -> task (ids registered by :mod:`gyrover.interop._registry`);
-#: A ``"gyrover/Stand-v0"`` of the full robot would go here once BatchStep runs a robot's
-#: own end checks (see the module docstring).
+#: Environment ids -> task (ids registered by :mod:`gyrover.interop._registry`).
 ENVS: dict[str, _EnvDef] = {
     "gyrover/Balance-v0": _EnvDef("balance", "paper"),
     "gyrover/Position-v0": _EnvDef("position", "paper"),
     "gyrover/Line-v0": _EnvDef("line", "paper"),
+    # the full robot; "none" resolves the keys without gains (the agent is the controller)
+    "gyrover/Stand-v0": _EnvDef("stand", "none"),
 }
+
+
+@kernel
+def hold_motor_torques(t, s, u, hp):
+    """Stand-v0's on-board loop (the robot's ``on_sample``): the agent's action
+    ``(tau_d, tau_t)`` held as the drive and tilt motor torques until the next sample,
+    clipped to ``drive_torque_max`` and ``tilt_torque_max``; ``u`` becomes the torques as
+    applied. (The spin motor stays the robot's speed servo, in its ``deriv``.)"""
+    s[S_TAU_D] = np.minimum(np.maximum(u[A_TAU_D], -hp[H_DRIVE_MAX]), hp[H_DRIVE_MAX])
+    s[S_TAU_T] = np.minimum(np.maximum(u[A_TAU_T], -hp[H_TILT_TMAX]), hp[H_TILT_TMAX])
+    u[A_TAU_D] = s[S_TAU_D]
+    u[A_TAU_T] = s[S_TAU_T]
+
+
+def _core(task: str, controller: str, n: int, **kwargs: Any):
+    """The shared core of ``n`` environments of ``task`` (single env: ``n = 1``)."""
+    return (_StandCore if task == "stand" else _Core)(task, controller, n, **kwargs)
 
 
 class _Core:
@@ -189,6 +221,7 @@ class _Core:
         self.D = np.zeros(n_)  # distance to the goal after the last step
         self.start_xy = np.zeros((n_, 2))  # the camera reading before the first frame
         self.rngs = [seeding.np_random(None)[0] for _ in range(n_)]
+        self.n_obs = 8
 
     # -------------------------------------------------------------- episodes
     def seed(self, seeds: list[int | None]) -> None:
@@ -317,9 +350,137 @@ class _Core:
     def close(self) -> None:
         self.bs.close()
 
+class _StandCore:
+    """N environments of the full robot standing (``gyrover/Stand-v0``), stepped together.
 
-def _spaces(core: _Core) -> tuple[spaces.Box, spaces.Box]:
-    obs = spaces.Box(-np.inf, np.inf, shape=(8,), dtype=np.float64)
+    The robot is the full robot of :mod:`gyrover.full.robot` (ideal: exact state, spin
+    servo on) with :func:`hold_motor_torques` as its on-board loop: the agent gives the
+    motor torques. Same interface as :class:`_Core`.
+    """
+
+    #: scenario keys of the full robot that do not apply: they configure the on-board loop
+    #: that realises a disk law's commands, and here the agent gives the motor torques
+    NOT_FOR_STAND = ("h_comp", "inner_loop")
+
+    def __init__(self, task: str, controller: str, n: int, *, obs: str = "state",
+                 start_noise: float = 0.05, threads: int | None = None, **keys: Any) -> None:
+        from ..engine.step import BatchStep
+        from ..full.robot import (
+            END_REASONS,
+            OUTPUT_NAMES,
+            S_BA,
+            check_full,
+            deriv_full,
+            deriv_full_locked,
+            hp_vector,
+            observe_full,
+            outputs_full,
+            outputs_full_locked,
+        )
+        from ..full.robot import N_STATE as N_FULL
+        from ..full.run import load_full_scenario
+        from ..model import SG
+        from ..robot import Robot
+
+        if obs != "state":
+            raise ValueError(f"obs: gyrover/Stand-v0 observes the true state only "
+                             f"(obs='state'), got {obs!r} (the full robot's sensors and "
+                             "estimator are not wired into this environment)")
+        if isinstance(start_noise, bool) or not isinstance(start_noise, int | float) or not (
+                math.isfinite(start_noise) and start_noise >= 0):
+            raise ValueError(f"start_noise must be a finite number >= 0, got {start_noise!r}")
+        keys = dict(keys)
+        bad = sorted(set(keys) & set(self.NOT_FOR_STAND))
+        if bad:
+            raise ValueError(f"{bad[0]}: does not apply to gyrover/Stand-v0 (the agent gives "
+                             "the motor torques, no on-board loop realises a disk law)")
+        keys.setdefault("control_period", STAND_CONTROL_PERIOD)
+        sc = load_full_scenario(task, controller, overrides=keys)
+        if sc.full.realism is not None:
+            raise ValueError("realism: gyrover/Stand-v0 has the ideal full robot only "
+                             f"(got realism {sc.values.get('realism')!r}): its sensors, "
+                             "estimator and friction are not wired into this environment")
+        fp = sc.full.params
+        s = sc.sim
+        self.sc, self.task, self.n, self.obs_kind = sc, task, int(n), obs
+        self.fp = fp
+        self.Tc = s.control_period
+        self.n_ctrl = int(round(s.duration / s.control_period))
+        self.beta_min = s.beta_min
+        self.e_max = 0.5 * math.pi - s.beta_min
+        self.tilt0, self.tilt_max, self.s_ba = fp.beta_a0, fp.tilt_max, S_BA
+        self.noise = float(start_noise)
+        self.a_max = np.array([fp.drive_torque_max, fp.tilt_torque_max])
+        self.n_obs = N_MECH
+        hp = hp_vector(fp, spin_on=True, tilt_servo=False, gamma_ref=float(sc.s0[SG]),
+                       period=self.Tc)
+        locked = fp.tilt_locked
+        self.robot = Robot("full/agent", "torque",
+                           deriv_full_locked if locked else deriv_full,
+                           on_sample=hold_motor_torques, observe=observe_full, hp=hp,
+                           n_state=N_FULL, continuous_ok=False, output_names=OUTPUT_NAMES,
+                           outputs=outputs_full_locked if locked else outputs_full,
+                           end_reasons=END_REASONS, check=check_full)
+        # the plant half of the closed loop with the robot's end checks, in one call
+        self.bs = BatchStep(self.robot, plant_params=sc.params.as_array(), n=self.n,
+                            control_period=self.Tc, max_step=s.max_step,
+                            beta_min=self.beta_min, threads=threads)
+        self.rngs = [seeding.np_random(None)[0] for _ in range(self.n)]
+
+    def seed(self, seeds: list[int | None]) -> None:
+        for i, sd in enumerate(seeds):
+            if sd is not None:
+                self.rngs[i] = seeding.np_random(int(sd))[0]
+
+    def _start(self, i: int) -> np.ndarray:
+        v = self.sc.s0.copy()  # the full robot's initial state (gyrover.full.robot)
+        d = self.rngs[i].uniform(-1.0, 1.0, size=2)
+        v[3] += self.noise * d[0]
+        v[6] += self.noise * d[1]
+        v[3] = min(max(v[3], self.beta_min + 1e-9), math.pi - self.beta_min - 1e-9)
+        return v
+
+    def reset(self, mask: np.ndarray) -> None:
+        s0 = np.zeros_like(self.bs.state)
+        for i in np.flatnonzero(mask):
+            s0[i] = self._start(int(i))
+        self.bs.reset(s0, mask)
+
+    @property
+    def S(self) -> np.ndarray:
+        """Each env's state as observed (see :attr:`_Core.S`; a robot's own end: the
+        held state that ended it)."""
+        bs = self.bs
+        return np.where((bs.status == R_FELL)[:, None], bs.end_state, bs.state)
+
+    def step(self, actions: np.ndarray, active: np.ndarray):
+        a = np.clip(np.asarray(actions, dtype=float).reshape(self.n, 2), -self.a_max,
+                    self.a_max)
+        self.bs.step(np.where(active[:, None], a, 0.0), active)
+        s = self.S
+        e = s[:, 3] - 0.5 * math.pi
+        tilt = (s[:, self.s_ba] - self.tilt0) / self.tilt_max
+        r = 1.0 - (e / self.e_max) ** 2 - 0.1 * tilt ** 2 \
+            - 0.01 * np.sum((a / self.a_max) ** 2, axis=1)
+        term = (self.bs.status != R_DURATION) & active  # a fall, the robot's end, non-finite
+        trunc = (self.bs.k >= self.n_ctrl) & active & ~term
+        r = np.where(active, r, 0.0)
+        return r, term, trunc
+
+    def observations(self) -> np.ndarray:
+        return self.S[:, :N_MECH].copy()
+
+    def infos(self) -> dict[str, np.ndarray]:
+        st = self.bs.status
+        return {"t": self.bs.t, "fell": st == R_FELL, "non_finite": st == R_NON_FINITE,
+                "end_reason": self.bs.end_reason, "applied_action": self.bs.applied.copy()}
+
+    def close(self) -> None:
+        self.bs.close()
+
+
+def _spaces(core) -> tuple[spaces.Box, spaces.Box]:
+    obs = spaces.Box(-np.inf, np.inf, shape=(core.n_obs,), dtype=np.float64)
     act = spaces.Box(-core.a_max, core.a_max, shape=(2,), dtype=np.float64)
     return obs, act
 
@@ -334,7 +495,7 @@ class GyroverEnv(gym.Env):
                  **kwargs: Any) -> None:
         if render_mode is not None:
             raise ValueError("no render mode: use `gyrover animate` on a recorded run")
-        self._core = _Core(task, controller, 1, **kwargs)
+        self._core = _core(task, controller, 1, **kwargs)
         self.observation_space, self.action_space = _spaces(self._core)
         self.render_mode = None
 
@@ -369,7 +530,7 @@ class GyroverVectorEnv(VectorEnv):
         if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
             raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
         self.num_envs = num_envs
-        self._core = _Core(task, controller, num_envs, **kwargs)
+        self._core = _core(task, controller, num_envs, **kwargs)
         self.single_observation_space, self.single_action_space = _spaces(self._core)
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self.action_space = batch_space(self.single_action_space, num_envs)
@@ -437,12 +598,15 @@ def _vector(task: str, controller: str, env_id: str):
 BalanceEnv = _single("balance", "paper", "gyrover/Balance-v0")
 PositionEnv = _single("position", "paper", "gyrover/Position-v0")
 LineEnv = _single("line", "paper", "gyrover/Line-v0")
+StandEnv = _single("stand", "none", "gyrover/Stand-v0")
 BalanceVectorEnv = _vector("balance", "paper", "gyrover/Balance-v0")
 PositionVectorEnv = _vector("position", "paper", "gyrover/Position-v0")
 LineVectorEnv = _vector("line", "paper", "gyrover/Line-v0")
+StandVectorEnv = _vector("stand", "none", "gyrover/Stand-v0")
 for _c, _n in ((BalanceEnv, "BalanceEnv"), (PositionEnv, "PositionEnv"), (LineEnv, "LineEnv"),
                (BalanceVectorEnv, "BalanceVectorEnv"), (PositionVectorEnv, "PositionVectorEnv"),
-               (LineVectorEnv, "LineVectorEnv")):
+               (LineVectorEnv, "LineVectorEnv"), (StandEnv, "StandEnv"),
+               (StandVectorEnv, "StandVectorEnv")):
     _c.__name__ = _c.__qualname__ = _n
 
 
@@ -494,3 +658,46 @@ class ControllerPolicy:
 
 
 register_envs()
+
+
+class StandLQRPolicy:
+    """The full robot's standstill LQR (:func:`gyrover.full.control.lqr_gain`, the law of
+    ``gyrover run stand --controller lqr --robot full``) as a policy of
+    ``gyrover/Stand-v0``: ``(tau_d, tau_t) = -K dx`` on the deviations of
+    :data:`gyrover.full.robot.LQR_STATES` (``beta - pi/2``, ``gamma - gamma_ref``,
+    ``theta``, ``beta_a - beta_a0``, the rates) read from the observation (obs="state").
+
+    Computed term by term in the order of the on-board kernel
+    (:func:`gyrover.full.robot.onboard_lqr`), so the env under this policy gives the bits
+    of that rollout (tests/test_gym_stand.py).
+
+    Parameters
+    ----------
+    params : FullParams, optional
+        The robot (default ``FullParams()``; give the env's if its model keys differ).
+    gains : StandGains, optional
+        LQR weights (default ``StandGains()``).
+    gamma_ref : float
+        The rolling angle to hold [rad] (the scenario's ``gamma0``, default 0).
+    """
+
+    def __init__(self, params=None, gains=None, gamma_ref: float = 0.0) -> None:
+        from ..full.control import lqr_gain
+        from ..full.params import FullParams
+        from ..full.robot import LQR_STATES
+
+        fp = params or FullParams()
+        self.K = lqr_gain(fp, gains)
+        self.idx = [STAND_OBS_NAMES.index(n) for n in LQR_STATES]
+        ref = {"beta": 0.5 * math.pi, "gamma": float(gamma_ref), "beta_a": fp.beta_a0}
+        self.x_ref = [ref.get(n) for n in LQR_STATES]
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        o = np.atleast_2d(np.asarray(obs, dtype=float))
+        td = 0.0 * o[:, 0]
+        tt = 0.0 * o[:, 0]
+        for j, (i, r) in enumerate(zip(self.idx, self.x_ref, strict=True)):
+            x = o[:, i] if r is None else o[:, i] - r
+            td = td - self.K[0, j] * x
+            tt = tt - self.K[1, j] * x
+        return np.stack([td, tt], axis=-1)

@@ -1,0 +1,176 @@
+"""gyrover/Stand-v0, the full robot standing: check_env, the vector env equals single envs
+bit for bit, zero torques end the episode by the robot's own end check, and the full
+robot's standstill LQR (gyrover.full.control) as a policy stands and equals the rollout of
+``gyrover run stand --controller lqr --robot full`` bit for bit."""
+
+from __future__ import annotations
+
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+from gyrover.full.params import FullParams
+from gyrover.interop.gym_env import (
+    STAND_ACTION_NAMES,
+    STAND_CONTROL_PERIOD,
+    STAND_OBS_NAMES,
+    GyroverVectorEnv,
+    StandLQRPolicy,
+)
+from gyrover.scenario import ScenarioError
+
+ID = "gyrover/Stand-v0"
+_VM = gym.envs.registration.VectorizeMode
+VEC = getattr(_VM, "VECTOR_ENTRY_POINT", None) or _VM.VECTOR_BASED
+
+
+def test_check_env_and_the_spaces():
+    env = gym.make(ID, duration=0.1)
+    check_env(env.unwrapped, skip_render_check=True)
+    fp = FullParams()
+    assert env.observation_space.shape == (len(STAND_OBS_NAMES),) == (14,)
+    assert STAND_ACTION_NAMES == ("tau_d", "tau_t")
+    np.testing.assert_array_equal(env.action_space.high,
+                                  [fp.drive_torque_max, fp.tilt_torque_max])
+    o, info = env.reset(seed=1)
+    assert o.shape == (14,) and info["end_reason"] == "" and info["t"] == 0.0
+    assert abs(o[3] - (math.pi / 2 + 0.05)) <= 0.05  # the task's start, perturbed
+    env.close()
+
+
+def _episodes_single(seeds, actions, **kw):
+    """N single envs with next-step autoreset done by hand, as the vector env does."""
+    out = []
+    for i, sd in enumerate(seeds):
+        env = gym.make(ID, **kw).unwrapped
+        o, _ = env.reset(seed=sd)
+        rows, again = [(o, 0.0, False, False, "")], False
+        for a in actions[:, i]:
+            if again:
+                o, _ = env.reset()
+                rows.append((o, 0.0, False, False, ""))
+                again = False
+                continue
+            o, r, te, tr, info = env.step(a)
+            rows.append((o, r, te, tr, str(info["end_reason"])))
+            again = te or tr
+        out.append(rows)
+        env.close()
+    return out
+
+
+def test_vector_env_equals_single_envs_bit_for_bit():
+    n, steps, seed = 4, 60, 5
+    kw = dict(duration=0.04)  # 20 steps: truncations and autoresets
+    rng = np.random.default_rng(2)
+    venv = gym.make_vec(ID, num_envs=n, vectorization_mode=VEC, **kw)
+    assert isinstance(venv.unwrapped, GyroverVectorEnv)
+    lim = venv.single_action_space.high
+    actions = rng.uniform(-1.5, 1.5, size=(steps, n, 2)) * lim  # beyond the limits: clipped
+    actions[:, 0] = [0.0, lim[1]]  # env 0: full tilt torque, ends by its own checks
+    o, _ = venv.reset(seed=seed)
+    vrows = [[(o[i], 0.0, False, False, "")] for i in range(n)]
+    for a in actions:
+        o, r, te, tr, info = venv.step(a)
+        for i in range(n):
+            vrows[i].append((o[i], r[i], te[i], tr[i], str(info["end_reason"][i])))
+    venv.close()
+    srows = _episodes_single([seed + i for i in range(n)], actions, **kw)
+    ends = []
+    for i in range(n):
+        for (vo, vr, vte, vtr, ve), (so, sr, ste, s_tr, se) in zip(vrows[i], srows[i],
+                                                                    strict=True):
+            assert np.array_equal(vo, so)
+            assert vr == sr and vte == ste and vtr == s_tr and ve == se
+            ends.append(ve if vte else "truncated" if vtr else None)
+    assert "truncated" in ends
+    assert {"tilt rate", "tilt range"} & set(ends)  # env 0 ended by the robot's check
+
+
+def test_zero_torques_end_by_the_robots_own_check():
+    """No tilt torque: the free gimbal precesses and the episode ends by the robot's
+    tilt-rate limit (a fall or another end reason would also end it; which one is the
+    finding)."""
+    env = gym.make(ID, start_noise=0.0, duration=2.0)
+    env.reset(seed=0)
+    done, n = False, 0
+    while not done:
+        o, r, te, tr, info = env.step(np.zeros(2))
+        done, n = te or tr, n + 1
+    assert te and not tr
+    assert info["end_reason"] == "tilt rate" and not info["fell"]
+    # the check ends the run at the sample of the last action, before it is integrated
+    # (as the rollout's t_end): the clock did not advance in the terminating step
+    assert info["t"] == pytest.approx((n - 1) * STAND_CONTROL_PERIOD) and info["t"] < 1.0
+    assert abs(o[STAND_OBS_NAMES.index("beta_a_dot")]) > FullParams().tilt_rate_max
+
+
+def _lqr_episode(env, pol):
+    o, _ = env.reset(seed=0)
+    obs, acts, done = [o], [], False
+    while not done:
+        a = pol(o)[0]
+        o, r, te, tr, info = env.step(a)
+        obs.append(o)
+        acts.append(info["applied_action"])
+        done = te or tr
+    return np.array(obs), np.array(acts), te, tr, info
+
+
+def test_the_standstill_lqr_as_a_policy_stands_and_equals_the_rollout():
+    """gyrover.full.control's LQR evaluated outside on the observations, through the env,
+    gives the bits of the engine's rollout with the LQR on board (simulate_full of the
+    scenario stand/lqr): the same plant step, end check and hold."""
+    from gyrover.full.robot import build_full_robot
+    from gyrover.full.run import load_full_scenario, simulate_full
+
+    duration = 3.0
+    env = gym.make(ID, start_noise=0.0, duration=duration).unwrapped
+    obs, acts, te, tr, info = _lqr_episode(env, StandLQRPolicy())
+    assert tr and not te and info["end_reason"] == ""
+    beta = obs[:, STAND_OBS_NAMES.index("beta")]
+    assert np.max(np.abs(beta[-50:] - math.pi / 2)) < 1e-3  # settled upright
+    env.close()
+    Tc = STAND_CONTROL_PERIOD
+    sc = load_full_scenario("stand", "lqr", overrides={"control_period": Tc,
+                                                       "duration": duration})
+    f = sc.full
+    rb = build_full_robot(f.params, f.onboard, kind="torque", K=f.K, period=Tc)
+    r = simulate_full(sc.controller, rb, sc.s0, ctrl_params=sc.params.as_array(),
+                      duration=duration, control_period=Tc, max_step=sc.sim.max_step,
+                      record_period=Tc)
+    ref = np.stack([r.column(n) for n in STAND_OBS_NAMES], axis=-1)
+    assert ref.shape == obs.shape
+    np.testing.assert_array_equal(obs, ref)
+    np.testing.assert_array_equal(acts[:, 0], r.column("tau_d")[:-1])
+    np.testing.assert_array_equal(acts[:, 1], r.column("tau_t")[:-1])
+
+
+def test_the_lqr_sampled_at_10_ms_does_not_stand():
+    """A finding kept as a test: the LQR is a continuous-time design; held for 10 ms it
+    drives the tilt past its rate limit at once (hence Stand-v0's 2 ms default)."""
+    env = gym.make(ID, start_noise=0.0, duration=2.0, control_period=0.01).unwrapped
+    _, _, te, tr, info = _lqr_episode(env, StandLQRPolicy())
+    assert te and info["end_reason"] == "tilt rate" and info["t"] < 0.1
+
+
+def test_bad_arguments():
+    with pytest.raises(ValueError, match="obs='state'"):
+        gym.make(ID, obs="sensors")
+    with pytest.raises(ValueError, match="obs='state'"):
+        gym.make(ID, obs="estimate")
+    with pytest.raises(ValueError, match="realism"):
+        gym.make(ID, realism="paper")
+    with pytest.raises(ValueError, match="inner_loop"):
+        gym.make(ID, inner_loop="direct")
+    with pytest.raises(ScenarioError, match="unknown key 'q_lean'"):
+        gym.make(ID, q_lean=3.0)  # gains: the agent is the controller
+    with pytest.raises(ScenarioError, match="unknown key"):
+        gym.make(ID, m=3.0)  # the full robot has per-body masses
+    with pytest.raises(ScenarioError, match="finite"):
+        gym.make(ID, beta0=float("nan"))
+    with pytest.raises(ValueError, match="start_noise"):
+        gym.make(ID, start_noise=float("inf"))
