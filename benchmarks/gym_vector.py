@@ -1,16 +1,21 @@
 """Env-steps per second of the Gymnasium vector environments (gyrover.interop.gym_env).
 
-    python benchmarks/gym_vector.py                 # 1000 envs, 10 ms env step, 2 s
+    python benchmarks/gym_vector.py                 # 1000 envs x 200 steps per row
     python benchmarks/gym_vector.py --envs 1000 --steps 500 --json gym.json
+    python benchmarks/gym_vector.py --id gyrover/Stand-v0   # the full robot's rows only
 
-An *env-step* is one environment advancing one control period (here 10 ms: the action held
+An *env-step* is one environment advancing one control period (10 ms for the disk's envs,
+2 ms and 10 ms for the full robot's Stand-v0: the action held
 while the plant is integrated by RK4 sub-steps of at most ``max_step``), with its
 observation, reward, termination and truncation, and next-step autoreset; the actions are
-random (a Balance env falls and is reset now and then). Wall time is what a user waits;
+random (a Balance env falls and is reset now and then; a Stand env under random tilt
+torques soon ends by its tilt-rate check). Wall time is what a user waits;
 CPU time (all threads of the process) is what the step costs, which a loaded machine
 distorts less. Rows: the default
 ``max_step = 1 ms`` (10 RK4 sub-steps per env-step) and ``max_step = 10 ms`` (one RK4 step
-per env-step), with realism = ideal, obs = state; and realism = paper, obs = sensors. The ``step``
+per env-step), with realism = ideal, obs = state; and realism = paper, obs = sensors; then
+Stand-v0 (the full robot: 14 mechanical states and the robot's end checks, RK4 at
+0.25 ms). The ``step``
 column says how :class:`gyrover.engine.step.BatchStep` steps the envs (SIMD ``lanes`` on
 the ideal torque robot, else ``per-run``) and on how many threads. Each
 row is timed after a warm-up that compiles (or loads) the step and resets the envs; the
@@ -71,6 +76,8 @@ def main() -> None:
     ap.add_argument("--envs", type=int, default=1000)
     ap.add_argument("--steps", type=int, default=200)
     ap.add_argument("--json", help="write the rows to this file")
+    ap.add_argument("--id", action="append", help="only the rows of this env id "
+                    "(repeatable; default every row)")
     a = ap.parse_args()
     rows = []
     cases = [
@@ -79,20 +86,28 @@ def main() -> None:
         ("gyrover/Position-v0", dict(max_step=1e-3)),
         ("gyrover/Position-v0", dict(max_step=1e-2)),
         ("gyrover/Balance-v0", dict(max_step=1e-3, realism="paper", obs="sensors")),
+        # the full robot at its defaults (2 ms env step, RK4 at 0.25 ms), and at 10 ms
+        ("gyrover/Stand-v0", dict(control_period=2e-3, max_step=2.5e-4)),
+        ("gyrover/Stand-v0", dict(control_period=1e-2, max_step=2.5e-4)),
     ]
+    load0 = os.getloadavg()[0]
     for env_id, kw in cases:
-        rows.append(measure(env_id, a.envs, a.steps, control_period=0.01, **kw))
-    print(f"machine: {_cpu()}, {os.cpu_count()} cores, load average "
-          f"{os.getloadavg()[0]:.2f}; env step 10 ms; {a.envs} envs x {a.steps} steps per row\n")
-    print("| env | realism / obs | step | max_step [s] | RK4 sub-steps | wall [s] | "
-          "env-steps/s | CPU [s] | env-steps per CPU-second |")
-    print("|---|---|---|---:|---:|---:|---:|---:|---:|")
+        if a.id and env_id not in a.id:
+            continue
+        kw = {"control_period": 0.01, **kw}
+        rows.append(measure(env_id, a.envs, a.steps, **kw))
+    print(f"machine: {_cpu()}, {os.cpu_count()} cores, load average {load0:.2f} before, "
+          f"{os.getloadavg()[0]:.2f} after; {a.envs} envs x {a.steps} steps per row\n")
+    print("| env | realism / obs | step | env step [s] | max_step [s] | RK4 sub-steps | "
+          "wall [s] | env-steps/s | CPU [s] | env-steps per CPU-second | episode ends |")
+    print("|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|")
     for r in rows:
-        sub = round(0.01 / r["max_step"])
+        sub = round(r["control_period"] / r["max_step"])
         print(f"| {r['env']} | {r.get('realism', 'ideal')} / {r.get('obs', 'state')} | "
-              f"{r['step']} | {r['max_step']:g} | {sub} | {r['wall_s']:.3f} | "
+              f"{r['step']} | {r['control_period']:g} | {r['max_step']:g} | {sub} | "
+              f"{r['wall_s']:.3f} | "
               f"{r['env_steps_per_s'] / 1e6:.3f} M | {r['cpu_s']:.3f} | "
-              f"{r['env_steps_per_cpu_s'] / 1e6:.3f} M |")
+              f"{r['env_steps_per_cpu_s'] / 1e6:.3f} M | {r['episode_ends']} |")
     if a.json:
         with open(a.json, "w") as f:
             json.dump(rows, f, indent=2, allow_nan=False)

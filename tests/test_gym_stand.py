@@ -149,12 +149,21 @@ def test_the_standstill_lqr_as_a_policy_stands_and_equals_the_rollout():
     np.testing.assert_array_equal(acts[:, 1], r.column("tau_t")[:-1])
 
 
-def test_the_lqr_sampled_at_10_ms_does_not_stand():
-    """A finding kept as a test: the LQR is a continuous-time design; held for 10 ms it
-    drives the tilt past its rate limit at once (hence Stand-v0's 2 ms default)."""
+def test_the_lqr_sampled_at_10_ms_or_5_ms_does_not_stand():
+    """A finding kept as a test: the LQR is a continuous-time design. Held for 10 ms it
+    drives the tilt past its rate limit at once; held for 5 ms it keeps the robot up but
+    in a limit cycle that saturates the tilt motor (hence Stand-v0's 2 ms default, where
+    it settles: the test above)."""
     env = gym.make(ID, start_noise=0.0, duration=2.0, control_period=0.01).unwrapped
     _, _, te, tr, info = _lqr_episode(env, StandLQRPolicy())
     assert te and info["end_reason"] == "tilt rate" and info["t"] < 0.1
+    env = gym.make(ID, start_noise=0.0, duration=3.0, control_period=0.005).unwrapped
+    obs, acts, te, tr, info = _lqr_episode(env, StandLQRPolicy())
+    assert tr and not te
+    last = slice(-200, None)  # the last second
+    assert np.max(np.abs(acts[last, 1])) == FullParams().tilt_torque_max  # saturated
+    beta = obs[last, STAND_OBS_NAMES.index("beta")]
+    assert np.max(np.abs(beta - math.pi / 2)) > 5e-3  # not settled
 
 
 def test_bad_arguments():

@@ -1,15 +1,15 @@
-"""Gymnasium environments of the Gyrover: ``gyrover/Balance-v0``, ``Position-v0``, ``Line-v0``.
+"""Gymnasium environments of the Gyrover: ``gyrover/Balance-v0``, ``Position-v0``,
+``Line-v0`` (the paper's disk) and ``Stand-v0`` (the full robot, :mod:`gyrover.full`).
 
 Registered when :mod:`gyrover` and :mod:`gymnasium` are both imported, in either order
 (gyrover first: a one-shot import hook of :mod:`gyrover.interop._registry`; Gymnasium
 1.x reads no plugin entry points), when this module is imported, or through
-``gymnasium.make("gyrover:gyrover/Balance-v0")`` (which imports gyrover). The full
-robot (:mod:`gyrover.full`) has no environment yet: its runs end by its own checks
-(lift-off, slip, tilt range), which :class:`gyrover.engine.step.BatchStep`, the engine of
-these environments, does not run yet (it refuses such a robot with a ValueError).
+``gymnasium.make("gyrover:gyrover/Balance-v0")`` (which imports gyrover). Every
+environment is stepped by :class:`gyrover.engine.step.BatchStep`, the engine's plant step
+(for the full robot with its own end checks: lift-off, slip, tilt range, tilt rate).
 
-Specification (for every environment)
--------------------------------------
+Specification (the disk: Balance, Position, Line)
+-------------------------------------------------
 **Plant.** The rolling disk of Ou & Xu, eq. (1) (``Balance``: torques) or eq. (18)
 (``Position``, ``Line``: rate commands), on the robot of ``realism`` (``"ideal"``: exact
 state, instant actuators; ``"paper"``: the Sec. 7 hardware of :mod:`gyrover.hardware`:
@@ -85,6 +85,78 @@ compiled call (:class:`gyrover.engine.step.BatchStep`: the engine's plant step, 
 kernels as :func:`gyrover.engine.simulate_batch`) steps all environments; autoreset in
 next-step mode (the step after a termination or truncation resets that env and returns
 its first observation, reward 0, not terminated, not truncated).
+
+Specification of ``gyrover/Stand-v0`` (the full robot standing)
+---------------------------------------------------------------
+**Plant.** The full robot of :mod:`gyrover.full` (wheel, internal mechanism swinging by
+theta, flywheel tilting by beta_a on its gimbal and spinning; parameters
+:class:`gyrover.full.params.FullParams`), ideal (exact state, no joint friction), task
+``stand``: stay upright at rest. The flywheel's spin motor is the robot's own speed servo
+(to ``flywheel_rate``, 500 rad/s); the agent drives the two other motors. One env step is
+one control period, default ``control_period = 0.002`` s (:data:`STAND_CONTROL_PERIOD`),
+the torques held while RK4 integrates at ``max_step`` (default 2.5e-4 s: the gimbal's
+nutation is fast), exactly as :func:`gyrover.full.run.simulate_full` does.
+
+**Action space** ``Box(-a_max, a_max, (2,), float64)``, clipped to the box
+(:data:`STAND_ACTION_NAMES`):
+
+=====  =========  =============================================  ==========================
+index  name       torque                                         bound (FullParams default)
+=====  =========  =============================================  ==========================
+0      ``tau_d``  drive motor, between wheel and mechanism       ``drive_torque_max`` (2)
+1      ``tau_t``  tilt motor, between mechanism and gimbal       ``tilt_torque_max`` (5)
+=====  =========  =============================================  ==========================
+
+in N m.
+
+**Observation** ``Box(-inf, inf, (14,), float64)``, ``obs="state"`` only (the full
+robot's sensors and estimator are not wired into this environment: ``obs="sensors"`` or
+``"estimate"`` and ``realism`` other than ideal raise ``ValueError``): the true mechanical
+state, :data:`STAND_OBS_NAMES` (:data:`gyrover.full.model.FULL_STATE_NAMES`):
+
+=======  =======================================  ===============================  =====
+index    name                                     meaning                          unit
+=======  =======================================  ===============================  =====
+0, 1     ``x, y``                                 contact point A                  m
+2        ``alpha``                                heading                          rad
+3        ``beta``                                 lean (pi/2 upright)              rad
+4        ``gamma``                                wheel rolling angle              rad
+5, 6, 7  ``alpha_dot, beta_dot, gamma_dot``       their rates                      rad/s
+8        ``theta``                                swing of the mechanism           rad
+9        ``beta_a``                               flywheel tilt (gimbal angle)     rad
+10       ``gamma_a``                              flywheel spin (to the gimbal)    rad
+11-13    ``theta_dot, beta_a_dot, gamma_a_dot``   their rates                      rad/s
+=======  =======================================  ===============================  =====
+
+**Reward** (each step, on the state after it and the clipped action; ``e = beta -
+pi/2``, ``e_max = pi/2 - beta_min``): ``r = 1 - (e / e_max)^2 - 0.1 ((beta_a - beta_a0) /
+tilt_max)^2 - 0.01 ((tau_d / tau_d_max)^2 + (tau_t / tau_t_max)^2)``.
+
+**Start state.** The scenario's (``gyrover keys stand --robot full``: beta0 = pi/2 + 0.05,
+at rest, flywheel at its rate, tilt ``beta_a0``), ``beta0`` and ``beta_dot0`` perturbed by
+uniform noise of ``+-start_noise`` (0.05 rad, rad/s) drawn from the env's ``np_random``.
+
+**Termination**: a fall (beta leaves ``(beta_min, pi - beta_min)``), a non-finite state,
+or one of the robot's own end checks (:data:`gyrover.full.robot.END_REASONS`): lift-off
+(normal force <= 0), slip (friction use > mu), tilt range (``|beta_a| > tilt_max``), tilt
+rate (``|beta_a_dot| > tilt_rate_max``). The robot's checks run at the sample, on the
+state with the new torques held, before it is integrated (as in the engine's rollout): a
+step they end does not advance the clock and its observation is that state. ``info``:
+``t``, ``fell``, ``non_finite``, ``end_reason`` (``""`` while running, else ``"fell"``,
+``"non_finite"`` or the robot's reason), ``applied_action``. **Truncation**: ``duration``
+(20 s). Zero torques end by "tilt rate" within a second (the free gimbal precesses).
+
+**Arguments**: ``obs``, ``start_noise``, and every scenario key of the full robot's
+``stand`` (its model keys: the fields of FullParams; ``duration control_period max_step
+beta_min``; the ``*0`` start keys with ``theta0``, ``theta_dot0``, ``beta_a_dot0``),
+except gains, ``h_comp`` and ``inner_loop`` (they configure laws and loops the agent
+replaces). Seeding, vector env and autoreset as above.
+
+**A policy**: :class:`StandLQRPolicy`, the standstill LQR of :mod:`gyrover.full.control`
+on the observation; under it the env reproduces ``gyrover run stand --controller lqr
+--robot full`` bit for bit, and the robot stands. That LQR is a continuous-time design:
+sampled at 10 ms it ends by "tilt rate" within 0.1 s, at 5 ms it settles into a limit
+cycle on the tilt torque limit, at 2 ms it settles (tests/test_gym_stand.py).
 """
 
 from __future__ import annotations
