@@ -74,3 +74,48 @@ def test_bad_arguments_are_refused():
     for bad in (0.0, -1e-3, math.nan, math.inf):
         with pytest.raises(ValueError, match="control_period"):
             PlantStages(robot, control_period=bad)
+
+
+@pytest.mark.parametrize("engine,duration,lean,tilt,expect", [
+    ("numba", 0.35, -0.6, -1.0, "tilt range"),  # ends at 0.329 s
+    ("numba", 0.05, 0.5, 0.0, "tilt rate"),  # at 5 ms
+    ("numpy", 0.03, 0.5, 0.0, "tilt rate"),
+    ("numpy", 0.03, 0.2, 0.0, "running"),
+])
+def test_the_full_robots_end_check_by_hand_equals_its_rollout(engine, duration, lean, tilt,
+                                                              expect):
+    """PlantStages.check, called after the hold as the rollout does, ends a run of the full
+    robot (stand/lqr: the on-board LQR balances, the law's command is zero) at the sample
+    and with the reason of gyrover.full's rollout, its state bit for bit."""
+    from gyrover.full.robot import S_BA, build_full_robot
+    from gyrover.full.run import load_full_scenario, simulate_full
+
+    sc = load_full_scenario("stand", "lqr")
+    f = sc.full
+    rb = build_full_robot(f.params, f.onboard, kind="torque", K=f.K, period=1e-3)
+    s0 = sc.s0.copy()
+    s0[3], s0[S_BA] = math.pi / 2 + lean, tilt
+    ref = simulate_full(sc.controller, rb, s0, ctrl_params=sc.params.as_array(),
+                        duration=duration, max_step=2.5e-4, record_period=None, engine=engine)
+    assert ref.reason == [expect]
+    plant = PlantStages(rb, max_step=2.5e-4, engine=engine)
+    pp, hp = sc.params.as_array(), np.array(rb.hp)
+    s, em, sh, u = s0.copy(), np.zeros(rb.n_em), np.zeros(8), np.zeros(2)
+    code, t = R_DURATION, 0.0
+    for k in range(round(duration / 1e-3)):
+        t = k * 1e-3
+        plant.observe(t, k, s, hp, np.uint64(0), em, sh)
+        plant.hold(t, s, u, hp)
+        code = plant.check(t, s, u, pp, hp)
+        if code:
+            break
+        sn = s.copy()
+        code = plant.advance(t, sn, u, pp, hp)
+        if code:
+            break
+        s = sn
+    else:
+        t = duration
+    assert (plant.reasons[code] if code else "running") == expect
+    assert t == ref.t_end[0]
+    np.testing.assert_array_equal(s, ref.final_state[0])

@@ -7,7 +7,10 @@ They call the very kernels :func:`gyrover.engine.loop.bind` gives the engine's d
 
 * :class:`PlantStages` of a robot: ``observe`` (sensors, estimator), ``hold`` (the
   robot's ``on_sample`` latch of a command) and ``advance`` (RK4 sub-steps,
-  disturbances in ``[t, t + Tc)``, end check) of :func:`gyrover.engine.loop.bind_plant`;
+  disturbances in ``[t, t + Tc)``, end check) of :func:`gyrover.engine.loop.bind_plant`,
+  and ``check``, the robot's own end check (its ``outputs`` and ``check`` kernels: the
+  full robot's lift-off, slip, tilt range, tilt rate), which the rollout runs after the
+  hold;
 * :class:`ControlStages` of a controller: ``control`` (init when ``first``, then the
   law) of :func:`gyrover.engine.loop.bind_control`.
 
@@ -19,6 +22,7 @@ when called in the rollout's order (tests/test_engine_stages.py)::
 
     observe(t, k, s, hp, seed, em, sh); control(t, k == 0, sh, ...u)   # controller step
     hold(t, s, u, hp)                                                   # plant step ...
+    status = check(t, s, u, pp, hp)           # the robot's own ends: if non-zero, stop
     sn = s.copy(); status = advance(t, sn, u, pp, hp)  # ... s = sn only if status == 0
 """
 
@@ -37,7 +41,7 @@ from .cache import enable_cache, source_hash
 from .compiled import _ref
 from .entry import _call
 from .loop import bind_control, bind_plant, unique_names
-from .spec import DEFAULT_BETA_MIN
+from .spec import DEFAULT_BETA_MIN, R_ROBOT, reasons_of
 
 __all__ = ["PlantStages", "ControlStages", "ENGINES"]
 
@@ -70,6 +74,8 @@ def _compiled(tag: str, kernels: tuple, build: Callable) -> tuple:
 def _build_plant(robot: Robot) -> tuple:
     plant = bind_plant(robot.deriv, robot.on_sample, robot.disturb)
     hold, advance, observe = plant.hold, plant.advance, robot.observe
+    outputs, check = robot.outputs, robot.check
+    has_check, has_out = bool(robot.end_reasons), bool(robot.output_names)
 
     @njit(nogil=True, error_model="numpy")
     def observe_1(t, k, s, hp, seed, em, sh):
@@ -83,7 +89,15 @@ def _build_plant(robot: Robot) -> tuple:
     def advance_1(t, s, u, pp, hp, n_sub, h, Tc, beta_min, K, tmp):
         return advance(t, s, u, pp, hp, n_sub, h, Tc, beta_min, K, tmp)
 
-    return observe_1, hold_1, advance_1
+    @njit(nogil=True, error_model="numpy")
+    def check_1(t, s, u, pp, hp, ds, out):
+        if has_check:
+            if has_out:
+                outputs(pp, hp, s, u, ds, out)
+            return check(t, s, u, hp, out)
+        return 0
+
+    return observe_1, hold_1, advance_1, check_1
 
 
 def _build_control(law: Callable, init: Callable) -> tuple:
@@ -126,13 +140,21 @@ class PlantStages:
         self.beta_min = float(beta_min)
         self._plant = bind_plant(robot.deriv, robot.on_sample, robot.disturb)
         ns = robot.n_state
+        #: end reasons by code (:func:`gyrover.engine.spec.reasons_of`): what
+        #: :meth:`advance` and :meth:`check` return
+        self.reasons = reasons_of(robot)
+        n_o = max(len(robot.output_names), 1)
         if engine == "numba":
-            self._fn = _compiled("plant", (robot.deriv, robot.on_sample, robot.observe,
-                                           robot.disturb), lambda: _build_plant(robot))
+            kernels = (robot.deriv, robot.on_sample, robot.observe, robot.disturb)
+            if robot.end_reasons:
+                kernels += (robot.outputs, robot.check)
+            self._fn = _compiled("plant", kernels, lambda: _build_plant(robot))
             self._K, self._tmp = np.zeros((self._plant.stages, ns)), np.zeros(ns)
+            self._out = np.zeros(n_o)
         else:
             self._fn = None
             self._K, self._tmp = np.zeros((self._plant.stages, ns, 1)), np.zeros((ns, 1))
+            self._out = np.zeros((n_o, 1))
 
     def observe(self, t: float, k: int, s: np.ndarray, hp: np.ndarray, seed: np.uint64,
                 em: np.ndarray, sh: np.ndarray) -> None:
@@ -166,6 +188,26 @@ class PlantStages:
                                      self.n_sub, self.h, self.control_period, self.beta_min,
                                      self._K, self._tmp)
         return int(np.asarray(st).reshape(-1)[0])
+
+    def check(self, t: float, s: np.ndarray, u: np.ndarray, pp: np.ndarray,
+              hp: np.ndarray) -> int:
+        """The robot's own end check at time ``t``, on the held state ``s`` and command
+        ``u`` (after :meth:`hold`, before :meth:`advance`, as the rollout runs it): its
+        ``outputs``, then ``check``. Returns 0 to go on, else the end code ``R_ROBOT + k``
+        of its ``k``-th end reason (name: ``reasons[code]``); the run then ends at ``t``,
+        not advanced. Always 0 for a robot that declares no end reasons."""
+        if not self.robot.end_reasons:
+            return 0
+        with np.errstate(all="ignore"):
+            if self._fn is not None:
+                code = int(_call(self._fn[3], float(t), s, u, pp, hp, self._tmp, self._out))
+            else:
+                out = self._out
+                if self.robot.output_names:
+                    self.robot.outputs(_col(pp), _col(hp), _col(s), _col(u), self._tmp, out)
+                code = int(np.asarray(self.robot.check(float(t), _col(s), _col(u), _col(hp),
+                                                       out)).reshape(-1)[0])
+        return R_ROBOT + code if code else 0
 
 
 class ControlStages:
