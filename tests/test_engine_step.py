@@ -214,16 +214,16 @@ def test_lane_step_equals_the_per_run_step_bit_for_bit(n):
         BatchStep("velocity", plant_params=P.as_array(), n=2, lanes=True)
 
 
-def _stand_robot():
+def _stand_robot(**keys):
     """The full robot of ``gyrover run stand --controller lqr --robot full``: the on-board
     LQR balances it (the outer law's command is zero)."""
     from gyrover.full.robot import build_full_robot
     from gyrover.full.run import load_full_scenario
 
-    sc = load_full_scenario("stand", "lqr")
+    sc = load_full_scenario("stand", "lqr", overrides=keys)
     f = sc.full
     rb = build_full_robot(f.params, f.onboard, kind=sc.controller.plant, K=f.K,
-                          period=sc.sim.control_period)
+                          period=sc.sim.control_period, realism=f.realism, sensors=f.sensors)
     return sc, rb
 
 
@@ -275,3 +275,42 @@ def test_the_full_robot_in_batchstep_equals_its_rollout_bit_for_bit(engine, dura
     state2, _, status2 = env.step(np.ones((n, 2)))
     np.testing.assert_array_equal(state2[ended], state[ended])
     np.testing.assert_array_equal(status2, status)
+
+
+@pytest.mark.parametrize("engine,duration", [("numba", 0.3), ("numpy", 0.02)])
+def test_the_full_robot_with_sensors_in_batchstep_equals_its_rollout(engine, duration):
+    """realism = paper: the full robot's observe writes its estimates into the state (the
+    on-board LQR reads them at the hold); the step keeps them there on both engines, with
+    each run's noise seed, and gives the rollout's bits."""
+    from gyrover.full.robot import S_EST0
+    from gyrover.full.run import simulate_full
+
+    sc, rb = _stand_robot(realism="paper")
+    rows = [(0.2, 0.0), (0.5, 0.0), (-0.1, 0.5)]
+    s0 = _stand_starts(sc, rows)
+    n = len(rows)
+    seeds = np.array([7, 8, 9], dtype=np.uint64)
+    ref = simulate_full(sc.controller, rb, s0, ctrl_params=sc.params.as_array(),
+                        duration=duration, max_step=2.5e-4, record_period=None,
+                        engine=engine, seeds=seeds)
+    assert ref.reason == ["running", "tilt rate", "running"]
+    env = BatchStep(rb, plant_params=sc.params.as_array(), n=n, max_step=2.5e-4,
+                    engine=engine, seeds=seeds)
+    env.reset(s0)
+    steps = round(duration / 1e-3)
+    for _ in range(steps):
+        state, _, _ = env.step(np.zeros((n, 2)))
+    assert [r or "running" for r in env.end_reason] == ref.reason
+    # the mechanism, motors and loop states: the rollout's bits
+    np.testing.assert_array_equal(state[:, :S_EST0], ref.final_state[:, :S_EST0])
+    # the estimate registers: a running run has been observed at its new sample (the
+    # observation the next action is computed from), which a rollout ending there never
+    # makes: they are those of the rollout one sample longer; the run its robot ended
+    # keeps those of its last sample, as the rollout does
+    longer = simulate_full(sc.controller, rb, s0, ctrl_params=sc.params.as_array(),
+                           duration=(steps + 1) * 1e-3, max_step=2.5e-4, record_period=None,
+                           engine=engine, seeds=seeds)
+    run = env.status == 0
+    np.testing.assert_array_equal(state[run, S_EST0:], longer.final_state[run, S_EST0:])
+    np.testing.assert_array_equal(state[~run], ref.final_state[~run])
+    assert not np.array_equal(state[run, S_EST0:], ref.final_state[run, S_EST0:])

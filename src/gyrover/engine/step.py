@@ -338,17 +338,25 @@ class BatchStep:
                 self._run(self._fn[1], self.state, self.hp, self.seed, self.em, self.obs, m,
                           self.k, self.control_period)
             return
-        self._observe_numpy(self.state, m)
+        self._observe_numpy(m)
 
-    def _observe_numpy(self, states: np.ndarray, m: np.ndarray) -> None:
+    def _observe_numpy(self, m: np.ndarray, fell: np.ndarray | None = None) -> None:
+        # as observe_range and step_range: a run is observed in its state, one that fell
+        # in its end state, and what observe writes into the state (the full robot's
+        # estimate registers) stays there
+        f_all = np.zeros(self.n, dtype=bool) if fell is None else fell
         for k in np.unique(self.k[m]):  # the kernels take one sample time per call
             i = np.flatnonzero(m & (self.k == k))
-            S, HP, EM, SH = (np.ascontiguousarray(a[i].T)
-                             for a in (states, self.hp, self.em, self.obs))
+            f = f_all[i]
+            states = np.where(f[:, None], self.end_state[i], self.state[i])
+            S, HP, EM, SH = (np.ascontiguousarray(a.T)
+                             for a in (states, self.hp[i], self.em[i], self.obs[i]))
             with np.errstate(all="ignore"):
                 self.robot.observe(k * self.control_period, int(k), S, HP, self.seed[i], EM,
                                    SH)
             self.em[i], self.obs[i] = EM.T, SH.T
+            self.state[i[~f]] = S.T[~f]
+            self.end_state[i[f]] = S.T[f]
 
     def step(self, actions: np.ndarray, mask: np.ndarray | None = None
              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -425,8 +433,7 @@ class BatchStep:
             m[go[st != R_NON_FINITE]] = True  # running or fell: observed (not non_finite)
             fell = np.zeros(self.n, dtype=bool)
             fell[go[st == R_FELL]] = True
-            obs_from = np.where(fell[:, None], self.end_state, self.state)
-            self._observe_numpy(obs_from, m)
+            self._observe_numpy(m, fell)
 
     def close(self) -> None:
         """Stop the step's threads (later steps run on the calling thread)."""

@@ -437,27 +437,15 @@ class _StandCore:
     def __init__(self, task: str, controller: str, n: int, *, obs: str = "state",
                  start_noise: float = 0.05, threads: int | None = None, **keys: Any) -> None:
         from ..engine.step import BatchStep
-        from ..full.robot import (
-            END_REASONS,
-            OUTPUT_NAMES,
-            S_BA,
-            check_full,
-            deriv_full,
-            deriv_full_locked,
-            hp_vector,
-            observe_full,
-            outputs_full,
-            outputs_full_locked,
-        )
-        from ..full.robot import N_STATE as N_FULL
+        from ..full import robot as FR
         from ..full.run import load_full_scenario
         from ..model import SG
         from ..robot import Robot
 
-        if obs != "state":
-            raise ValueError(f"obs: gyrover/Stand-v0 observes the true state only "
-                             f"(obs='state'), got {obs!r} (the full robot's sensors and "
-                             "estimator are not wired into this environment)")
+        if obs not in ("state", "estimate"):
+            raise ValueError(f"obs: gyrover/Stand-v0 observes 'state' or 'estimate', got "
+                             f"{obs!r} (the full robot's raw sensor readings are not wired "
+                             "into this environment)")
         if isinstance(start_noise, bool) or not isinstance(start_noise, int | float) or not (
                 math.isfinite(start_noise) and start_noise >= 0):
             raise ValueError(f"start_noise must be a finite number >= 0, got {start_noise!r}")
@@ -468,31 +456,39 @@ class _StandCore:
                              "the motor torques, no on-board loop realises a disk law)")
         keys.setdefault("control_period", STAND_CONTROL_PERIOD)
         sc = load_full_scenario(task, controller, overrides=keys)
-        if sc.full.realism is not None:
-            raise ValueError("realism: gyrover/Stand-v0 has the ideal full robot only "
-                             f"(got realism {sc.values.get('realism')!r}): its sensors, "
-                             "estimator and friction are not wired into this environment")
-        fp = sc.full.params
+        fp, real = sc.full.params, sc.full.realism
         s = sc.sim
         self.sc, self.task, self.n, self.obs_kind = sc, task, int(n), obs
-        self.fp = fp
+        self.fp, self.hardware = fp, real is not None
         self.Tc = s.control_period
         self.n_ctrl = int(round(s.duration / s.control_period))
         self.beta_min = s.beta_min
         self.e_max = 0.5 * math.pi - s.beta_min
-        self.tilt0, self.tilt_max, self.s_ba = fp.beta_a0, fp.tilt_max, S_BA
+        self.tilt0, self.tilt_max = fp.beta_a0, fp.tilt_max
         self.noise = float(start_noise)
         self.a_max = np.array([fp.drive_torque_max, fp.tilt_torque_max])
         self.n_obs = N_MECH
-        hp = hp_vector(fp, spin_on=True, tilt_servo=False, gamma_ref=float(sc.s0[SG]),
-                       period=self.Tc)
+        hp = FR.hp_vector(fp, spin_on=True, tilt_servo=False, gamma_ref=float(sc.s0[SG]),
+                          period=self.Tc, realism=real, sensors=sc.full.sensors)
         locked = fp.tilt_locked
-        self.robot = Robot("full/agent", "torque",
-                           deriv_full_locked if locked else deriv_full,
-                           on_sample=hold_motor_torques, observe=observe_full, hp=hp,
-                           n_state=N_FULL, continuous_ok=False, output_names=OUTPUT_NAMES,
-                           outputs=outputs_full_locked if locked else outputs_full,
-                           end_reasons=END_REASONS, check=check_full)
+        if real is None:  # exact state, no joint friction
+            deriv = FR.deriv_full_locked if locked else FR.deriv_full
+            outputs = FR.outputs_full_locked if locked else FR.outputs_full
+            observe, n_em, name = FR.observe_full, 1, "full/agent"
+        else:  # the disk's sensors and estimator, eq. (29) friction, its own encoders
+            deriv = FR.deriv_full_locked_hw if locked else FR.deriv_full_hw
+            outputs = FR.outputs_full_locked_hw if locked else FR.outputs_full_hw
+            observe, n_em = FR.observe_full_hw, FR.N_EM
+            name = f"full/agent/{real.label()}"
+        self.robot = Robot(name, "torque", deriv, on_sample=hold_motor_torques,
+                           observe=observe, hp=hp, n_state=FR.N_STATE, n_em=n_em,
+                           continuous_ok=False, output_names=FR.OUTPUT_NAMES, outputs=outputs,
+                           end_reasons=FR.END_REASONS, check=FR.check_full)
+        # where the estimate observation reads: the estimator's registers of the full
+        # state (gyrover.full.robot.EST_STATES), the flywheel encoder's last reading
+        est = {n: FR.S_EST0 + j for j, n in enumerate(FR.EST_STATES)}
+        self._est_cols = [est[n] for n in STAND_OBS_NAMES[8:] if n in est]
+        self._e_fly = FR.E_FLY_COUNT
         # the plant half of the closed loop with the robot's end checks, in one call
         self.bs = BatchStep(self.robot, plant_params=sc.params.as_array(), n=self.n,
                             control_period=self.Tc, max_step=s.max_step,
@@ -504,19 +500,21 @@ class _StandCore:
             if sd is not None:
                 self.rngs[i] = seeding.np_random(int(sd))[0]
 
-    def _start(self, i: int) -> np.ndarray:
+    def _start(self, i: int) -> tuple[np.ndarray, np.uint64]:
         v = self.sc.s0.copy()  # the full robot's initial state (gyrover.full.robot)
-        d = self.rngs[i].uniform(-1.0, 1.0, size=2)
+        rng = self.rngs[i]
+        d = rng.uniform(-1.0, 1.0, size=2)
         v[3] += self.noise * d[0]
         v[6] += self.noise * d[1]
         v[3] = min(max(v[3], self.beta_min + 1e-9), math.pi - self.beta_min - 1e-9)
-        return v
+        return v, np.uint64(rng.integers(0, 2**63))
 
     def reset(self, mask: np.ndarray) -> None:
         s0 = np.zeros_like(self.bs.state)
+        seeds = np.zeros(self.n, dtype=np.uint64)
         for i in np.flatnonzero(mask):
-            s0[i] = self._start(int(i))
-        self.bs.reset(s0, mask)
+            s0[i], seeds[i] = self._start(int(i))
+        self.bs.reset(s0, mask, seeds=seeds)
 
     @property
     def S(self) -> np.ndarray:
@@ -531,7 +529,7 @@ class _StandCore:
         self.bs.step(np.where(active[:, None], a, 0.0), active)
         s = self.S
         e = s[:, 3] - 0.5 * math.pi
-        tilt = (s[:, self.s_ba] - self.tilt0) / self.tilt_max
+        tilt = (s[:, STAND_OBS_NAMES.index("beta_a")] - self.tilt0) / self.tilt_max
         r = 1.0 - (e / self.e_max) ** 2 - 0.1 * tilt ** 2 \
             - 0.01 * np.sum((a / self.a_max) ** 2, axis=1)
         term = (self.bs.status != R_DURATION) & active  # a fall, the robot's end, non-finite
@@ -540,7 +538,16 @@ class _StandCore:
         return r, term, trunc
 
     def observations(self) -> np.ndarray:
-        return self.S[:, :N_MECH].copy()
+        S = self.S
+        if self.obs_kind == "state" or not self.hardware:  # the ideal robot: exact
+            return S[:, :N_MECH].copy()
+        out = np.empty((self.n, N_MECH))
+        out[:, :8] = self.bs.obs  # the disk's estimator (gyrover.hardware)
+        c = self._est_cols  # theta, beta_a, then (gamma_a) the rates
+        out[:, 8:10] = S[:, c[:2]]
+        out[:, 10] = self.bs.em[:, self._e_fly]  # gamma_a: the flywheel encoder's reading
+        out[:, 11:] = S[:, c[2:]]
+        return out
 
     def infos(self) -> dict[str, np.ndarray]:
         st = self.bs.status
