@@ -16,6 +16,7 @@ from gyrover.full.params import FullParams
 from gyrover.interop.gym_env import (
     STAND_ACTION_NAMES,
     STAND_CONTROL_PERIOD,
+    STAND_CONTROL_PERIOD_HW,
     STAND_OBS_NAMES,
     GyroverVectorEnv,
     StandLQRPolicy,
@@ -41,6 +42,30 @@ def test_check_env_and_the_spaces():
     env.close()
 
 
+@pytest.mark.parametrize("kw", [dict(obs="estimate"), dict(realism="paper", obs="estimate"),
+                                dict(realism="paper", obs="state")])
+def test_check_env_with_sensors_and_estimates(kw):
+    env = gym.make(ID, duration=0.05, **kw)
+    check_env(env.unwrapped, skip_render_check=True)
+    assert env.unwrapped._core.Tc == (STAND_CONTROL_PERIOD_HW if "realism" in kw
+                                      else STAND_CONTROL_PERIOD)
+    env.close()
+
+
+def test_the_estimate_is_the_state_on_the_ideal_robot_and_near_it_on_paper():
+    o_state, _ = gym.make(ID, obs="state").reset(seed=4)
+    o_est, _ = gym.make(ID, obs="estimate").reset(seed=4)
+    np.testing.assert_array_equal(o_est, o_state)
+    env = gym.make(ID, realism="paper", obs="estimate").unwrapped
+    env.reset(seed=4)
+    for _ in range(50):
+        o, *_ = env.step(np.array([0.0, 0.2]))
+    true = env._core.S[0, :14]
+    assert not np.array_equal(o, true)  # noise, quantisation, estimator lag
+    i = [STAND_OBS_NAMES.index(n) for n in ("beta", "theta", "beta_a")]
+    np.testing.assert_allclose(o[i], true[i], atol=0.02)
+
+
 def _episodes_single(seeds, actions, **kw):
     """N single envs with next-step autoreset done by hand, as the vector env does."""
     out = []
@@ -62,9 +87,12 @@ def _episodes_single(seeds, actions, **kw):
     return out
 
 
-def test_vector_env_equals_single_envs_bit_for_bit():
+@pytest.mark.parametrize("kw", [
+    dict(duration=0.04),  # 20 steps: truncations and autoresets
+    dict(duration=0.02, realism="paper", obs="estimate"),  # per-episode noise seeds
+])
+def test_vector_env_equals_single_envs_bit_for_bit(kw):
     n, steps, seed = 4, 60, 5
-    kw = dict(duration=0.04)  # 20 steps: truncations and autoresets
     rng = np.random.default_rng(2)
     venv = gym.make_vec(ID, num_envs=n, vectorization_mode=VEC, **kw)
     assert isinstance(venv.unwrapped, GyroverVectorEnv)
@@ -166,13 +194,36 @@ def test_the_lqr_sampled_at_10_ms_or_5_ms_does_not_stand():
     assert np.max(np.abs(beta - math.pi / 2)) > 5e-3  # not settled
 
 
+def test_the_lqr_on_the_paper_hardware():
+    """realism = paper at its 1 ms default: the LQR stands on the true state and on the
+    estimate. At 2 ms the full robot's joint trackers diverge (a finding kept as a test:
+    third order, triple pole at 300 rad/s, w dt = 0.6): the theta and beta_a estimates
+    overflow and the run ends non-finite within 4 s, while the true state still stands."""
+    for obs in ("state", "estimate"):
+        env = gym.make(ID, realism="paper", obs=obs, start_noise=0.0, duration=2.0)
+        _, _, te, tr, info = _lqr_episode(env.unwrapped, StandLQRPolicy())
+        assert tr and not te, (obs, info)
+    env = gym.make(ID, realism="paper", start_noise=0.0, duration=5.0, control_period=0.002)
+    obs, _, te, tr, info = _lqr_episode(env.unwrapped, StandLQRPolicy())
+    assert te and info["end_reason"] == "non_finite" and info["t"] < 4.0
+    assert np.all(np.isfinite(obs))  # the mechanism is fine; its estimates are not
+    assert np.max(np.abs(obs[:, STAND_OBS_NAMES.index("beta")] - math.pi / 2)) < 0.1
+    from gyrover.full.robot import EST_STATES, S_EST0
+
+    est = env.unwrapped._core.bs.end_state[0, S_EST0:]
+    bad = {n for n, v in zip(EST_STATES, est, strict=True) if not np.isfinite(v)}
+    assert bad and bad <= {"theta", "beta_a", "theta_dot", "beta_a_dot"}
+
+
 def test_bad_arguments():
-    with pytest.raises(ValueError, match="obs='state'"):
-        gym.make(ID, obs="sensors")
-    with pytest.raises(ValueError, match="obs='state'"):
-        gym.make(ID, obs="estimate")
-    with pytest.raises(ValueError, match="realism"):
-        gym.make(ID, realism="paper")
+    with pytest.raises(ValueError, match="obs"):
+        gym.make(ID, obs="sensors")  # raw readings: not for the full robot
+    with pytest.raises(ValueError, match="obs"):
+        gym.make(ID, obs="pixels")
+    with pytest.raises(ScenarioError, match="does not apply to the full robot"):
+        gym.make(ID, realism="paper", act_drive_torque_max=1.0)  # the disk's actuators
+    with pytest.raises(ScenarioError, match="realism"):
+        gym.make(ID, realism="gold")
     with pytest.raises(ValueError, match="inner_loop"):
         gym.make(ID, inner_loop="direct")
     with pytest.raises(ScenarioError, match="unknown key 'q_lean'"):

@@ -90,12 +90,18 @@ Specification of ``gyrover/Stand-v0`` (the full robot standing)
 ---------------------------------------------------------------
 **Plant.** The full robot of :mod:`gyrover.full` (wheel, internal mechanism swinging by
 theta, flywheel tilting by beta_a on its gimbal and spinning; parameters
-:class:`gyrover.full.params.FullParams`), ideal (exact state, no joint friction), task
-``stand``: stay upright at rest. The flywheel's spin motor is the robot's own speed servo
-(to ``flywheel_rate``, 500 rad/s); the agent drives the two other motors. One env step is
-one control period, default ``control_period = 0.002`` s (:data:`STAND_CONTROL_PERIOD`),
-the torques held while RK4 integrates at ``max_step`` (default 2.5e-4 s: the gimbal's
-nutation is fast), exactly as :func:`gyrover.full.run.simulate_full` does.
+:class:`gyrover.full.params.FullParams`), task ``stand``: stay upright at rest, on the
+robot of ``realism`` (``"ideal"``: exact state, no joint friction; otherwise the disk's
+sensors and estimator of :mod:`gyrover.hardware` on its 8 states, the full robot's own
+swing, gimbal and flywheel encoders and joint trackers, eq. (29) friction at the drive
+joint and the contact: :func:`gyrover.full.robot.observe_full_hw`, ``deriv_full_hw``; the
+disk's actuator keys do not apply). The flywheel's spin motor is the robot's own speed
+servo (to ``flywheel_rate``, 500 rad/s); the agent drives the two other motors, with no
+friction compensation. One env step is one control period, default ``control_period =
+0.002`` s (:data:`STAND_CONTROL_PERIOD`), 0.001 s with a realism
+(:data:`STAND_CONTROL_PERIOD_HW`: the joint trackers diverge at 2 ms), the torques held
+while RK4 integrates at ``max_step`` (default 2.5e-4 s: the gimbal's nutation is fast),
+exactly as :func:`gyrover.full.run.simulate_full` does.
 
 **Action space** ``Box(-a_max, a_max, (2,), float64)``, clipped to the box
 (:data:`STAND_ACTION_NAMES`):
@@ -109,10 +115,13 @@ index  name       torque                                         bound (FullPara
 
 in N m.
 
-**Observation** ``Box(-inf, inf, (14,), float64)``, ``obs="state"`` only (the full
-robot's sensors and estimator are not wired into this environment: ``obs="sensors"`` or
-``"estimate"`` and ``realism`` other than ideal raise ``ValueError``): the true mechanical
-state, :data:`STAND_OBS_NAMES` (:data:`gyrover.full.model.FULL_STATE_NAMES`):
+**Observation** ``Box(-inf, inf, (14,), float64)``, the mechanical state
+:data:`STAND_OBS_NAMES` (:data:`gyrover.full.model.FULL_STATE_NAMES`), chosen by ``obs``:
+``"state"`` (default) the true one; ``"estimate"`` the robot's estimate of it (the disk's
+estimator for the first 8, the joint trackers for theta, beta_a and their rates, the
+flywheel encoder's last reading for gamma_a and its count rate for gamma_a_dot; the true
+state on the ideal robot). ``obs="sensors"`` (raw readings) is not available for the full
+robot and raises ``ValueError``.
 
 =======  =======================================  ===============================  =====
 index    name                                     meaning                          unit
@@ -134,7 +143,8 @@ tilt_max)^2 - 0.01 ((tau_d / tau_d_max)^2 + (tau_t / tau_t_max)^2)``.
 
 **Start state.** The scenario's (``gyrover keys stand --robot full``: beta0 = pi/2 + 0.05,
 at rest, flywheel at its rate, tilt ``beta_a0``), ``beta0`` and ``beta_dot0`` perturbed by
-uniform noise of ``+-start_noise`` (0.05 rad, rad/s) drawn from the env's ``np_random``.
+uniform noise of ``+-start_noise`` (0.05 rad, rad/s) drawn from the env's ``np_random``,
+and the episode's sensor-noise seed too.
 
 **Termination**: a fall (beta leaves ``(beta_min, pi - beta_min)``), a non-finite state,
 or one of the robot's own end checks (:data:`gyrover.full.robot.END_REASONS`): lift-off
@@ -147,16 +157,19 @@ step they end does not advance the clock and its observation is that state. ``in
 (20 s). Zero torques end by "tilt rate" within a second (the free gimbal precesses).
 
 **Arguments**: ``obs``, ``start_noise``, and every scenario key of the full robot's
-``stand`` (its model keys: the fields of FullParams; ``duration control_period max_step
-beta_min``; the ``*0`` start keys with ``theta0``, ``theta_dot0``, ``beta_a_dot0``),
-except gains, ``h_comp`` and ``inner_loop`` (they configure laws and loops the agent
-replaces). Seeding, vector env and autoreset as above.
+``stand`` (its model keys: the fields of FullParams; ``realism`` and the settings that
+apply to the full robot, with its encoders' ``enc_swing_cpr``, ``enc_gimbal_cpr``,
+``est_joint_bandwidth``; ``duration control_period max_step beta_min``; the ``*0`` start
+keys with ``theta0``, ``theta_dot0``, ``beta_a_dot0``), except gains, ``h_comp`` and
+``inner_loop`` (they configure laws and loops the agent replaces). Seeding, vector env and
+autoreset as above.
 
 **A policy**: :class:`StandLQRPolicy`, the standstill LQR of :mod:`gyrover.full.control`
 on the observation; under it the env reproduces ``gyrover run stand --controller lqr
 --robot full`` bit for bit, and the robot stands. That LQR is a continuous-time design:
 sampled at 10 ms it ends by "tilt rate" within 0.1 s, at 5 ms it settles into a limit
-cycle on the tilt torque limit, at 2 ms it settles (tests/test_gym_stand.py).
+cycle on the tilt torque limit, at 2 ms it settles; with realism = paper at 1 ms it
+stands on the true state and on the estimate (tests/test_gym_stand.py).
 """
 
 from __future__ import annotations
@@ -183,7 +196,8 @@ from ._registry import register_envs
 __all__ = ["GyroverEnv", "GyroverVectorEnv", "BalanceEnv", "PositionEnv", "LineEnv",
            "StandEnv", "BalanceVectorEnv", "PositionVectorEnv", "LineVectorEnv",
            "StandVectorEnv", "ENVS", "register_envs", "SENSOR_NAMES", "ControllerPolicy",
-           "StandLQRPolicy", "STAND_OBS_NAMES", "STAND_ACTION_NAMES", "hold_motor_torques"]
+           "StandLQRPolicy", "STAND_OBS_NAMES", "STAND_ACTION_NAMES", "hold_motor_torques",
+           "STAND_CONTROL_PERIOD", "STAND_CONTROL_PERIOD_HW"]
 
 SENSOR_NAMES: tuple[str, ...] = ("gyro_yaw", "gyro_roll", "gyro_pitch", "tilt_lean",
                                  "enc_wheel", "camera_x", "camera_y", "in_view")
@@ -197,6 +211,10 @@ ENV_CONTROL_PERIOD = 0.01
 #: design) sampled at 10 ms ends by "tilt rate" within 0.1 s, at 5 ms it falls into a
 #: limit cycle on the tilt torque limit, at 2 ms it settles (tests/test_gym_stand.py).
 STAND_CONTROL_PERIOD = 0.002
+#: ... and with a realism (sensors and estimator): the full robot's joint trackers (third
+#: order, ``est_joint_bandwidth`` 300 rad/s) diverge at a 2 ms sample period
+#: (tests/test_gym_stand.py), at 1 ms they are stable.
+STAND_CONTROL_PERIOD_HW = 0.001
 #: Stand-v0's observation (obs="state"): the full robot's 14 mechanical states.
 STAND_OBS_NAMES: tuple[str, ...] = FULL_STATE_NAMES
 #: Stand-v0's action: the drive and tilt motor torques [N m] (the spin motor is the robot's
@@ -454,8 +472,12 @@ class _StandCore:
         if bad:
             raise ValueError(f"{bad[0]}: does not apply to gyrover/Stand-v0 (the agent gives "
                              "the motor torques, no on-board loop realises a disk law)")
+        given = "control_period" in keys
         keys.setdefault("control_period", STAND_CONTROL_PERIOD)
         sc = load_full_scenario(task, controller, overrides=keys)
+        if sc.full.realism is not None and not given:
+            keys["control_period"] = STAND_CONTROL_PERIOD_HW
+            sc = load_full_scenario(task, controller, overrides=keys)
         fp, real = sc.full.params, sc.full.realism
         s = sc.sim
         self.sc, self.task, self.n, self.obs_kind = sc, task, int(n), obs
