@@ -5,7 +5,7 @@
     python benchmarks/gym_vector.py --id gyrover/Stand-v0   # the full robot's rows only
 
 An *env-step* is one environment advancing one control period (10 ms for the disk's envs,
-2 ms and 10 ms for the full robot's Stand-v0: the action held
+2 ms and 10 ms for the full robot's Stand-v0, 1 ms with realism = paper: the action held
 while the plant is integrated by RK4 sub-steps of at most ``max_step``), with its
 observation, reward, termination and truncation, and next-step autoreset; the actions are
 random (a Balance env falls and is reset now and then; a Stand env under random tilt
@@ -89,6 +89,8 @@ def main() -> None:
         # the full robot at its defaults (2 ms env step, RK4 at 0.25 ms), and at 10 ms
         ("gyrover/Stand-v0", dict(control_period=2e-3, max_step=2.5e-4)),
         ("gyrover/Stand-v0", dict(control_period=1e-2, max_step=2.5e-4)),
+        ("gyrover/Stand-v0", dict(control_period=1e-3, max_step=2.5e-4, realism="paper",
+                                  obs="estimate")),
     ]
     load0 = os.getloadavg()[0]
     for env_id, kw in cases:
