@@ -314,3 +314,34 @@ def test_the_full_robot_with_sensors_in_batchstep_equals_its_rollout(engine, dur
     np.testing.assert_array_equal(state[run, S_EST0:], longer.final_state[run, S_EST0:])
     np.testing.assert_array_equal(state[~run], ref.final_state[~run])
     assert not np.array_equal(state[run, S_EST0:], ref.final_state[run, S_EST0:])
+
+
+@pytest.mark.parametrize("engine", ["numba", "numpy"])
+def test_a_fall_on_the_velocity_robot_keeps_the_held_state_as_the_rollout(engine):
+    """The rate servo's hold (eq. 18: the rates are the commands) is part of the run's
+    state at its last sample: a run that falls keeps that held state, as the rollout does
+    (BatchStep kept the state before the hold until the full robot's checks came in: 0.053
+    rad/s off in the rates of these falls)."""
+    c = get_controller("position", "paper")
+    n = 6
+    rng = np.random.default_rng(1)
+    s0 = np.zeros((n, 8))
+    s0[:, 0], s0[:, 1] = rng.uniform(-2, 2, n), rng.uniform(-2, 2, n)
+    s0[:, 3] = math.pi / 2 + rng.uniform(-0.35, 0.35, n)
+    s0[:, 6] = rng.uniform(-4, 4, n)
+    goal = np.array([0.0, 0.0])
+    env = BatchStep("velocity", plant_params=P.as_array(), n=n, engine=engine, beta_min=1.2)
+    obs = env.reset(s0)
+    pc = np.repeat(P.as_array()[:, None], n, 1)
+    g = np.repeat(c.gain_vector()[:, None], n, 1)
+    ref = np.repeat(goal[:, None], n, 1)
+    cs, u = np.zeros((c.n_memory, n)), np.zeros((2, n))
+    c.init(np.ascontiguousarray(obs.T), pc, g, ref, cs)
+    for k in range(500):
+        c.law(k * 1e-3, np.ascontiguousarray(obs.T), pc, g, ref, cs, u)
+        state, obs, status = env.step(u.T)
+    r = simulate_batch(c, s0, engine=engine, plant_params=P.as_array(), ref=goal,
+                       duration=0.5, beta_min=1.2)
+    assert 0 < (status == 1).sum() < n
+    np.testing.assert_array_equal(state, r.final_state)
+    np.testing.assert_array_equal(env.t, r.t_end)
