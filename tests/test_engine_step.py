@@ -320,8 +320,9 @@ def test_the_full_robot_with_sensors_in_batchstep_equals_its_rollout(engine, dur
 def test_a_fall_on_the_velocity_robot_keeps_the_held_state_as_the_rollout(engine):
     """The rate servo's hold (eq. 18: the rates are the commands) is part of the run's
     state at its last sample: a run that falls keeps that held state, as the rollout does
-    (BatchStep kept the state before the hold until the full robot's checks came in: 0.053
-    rad/s off in the rates of these falls)."""
+    (BatchStep kept the state before the hold until the full robot's checks came in: off
+    by 0.053 rad/s in the rates of these falls, measured once by hand on the step.py of
+    commit ac1d0d2)."""
     c = get_controller("position", "paper")
     n = 6
     rng = np.random.default_rng(1)
