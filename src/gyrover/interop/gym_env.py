@@ -443,9 +443,10 @@ class _Core:
 class _StandCore:
     """N environments of the full robot standing (``gyrover/Stand-v0``), stepped together.
 
-    The robot is the full robot of :mod:`gyrover.full.robot` (ideal: exact state, spin
-    servo on) with :func:`hold_motor_torques` as its on-board loop: the agent gives the
-    motor torques. Same interface as :class:`_Core`.
+    The robot is the full robot of :mod:`gyrover.full.robot` (spin servo on; ideal, or
+    with the realism's sensors, estimator and friction) with :func:`hold_motor_torques` as
+    its on-board loop: the agent gives the motor torques. Same interface as
+    :class:`_Core`.
     """
 
     #: scenario keys of the full robot that do not apply: they configure the on-board loop
