@@ -214,12 +214,135 @@ def test_lane_step_equals_the_per_run_step_bit_for_bit(n):
         BatchStep("velocity", plant_params=P.as_array(), n=2, lanes=True)
 
 
-def test_a_robot_with_its_own_end_reasons_is_refused():
-    # the full robot's lift-off, slip and tilt ends are checked in the rollout only: a
-    # stepper that ignored them would step a robot off the ground
-    from gyrover.full.params import FullParams
+def _stand_robot(**keys):
+    """The full robot of ``gyrover run stand --controller lqr --robot full``: the on-board
+    LQR balances it (the outer law's command is zero)."""
     from gyrover.full.robot import build_full_robot
+    from gyrover.full.run import load_full_scenario
 
-    fp = FullParams()
-    with pytest.raises(ValueError, match="end reasons"):
-        BatchStep(build_full_robot(fp, "none"), plant_params=fp.disk_params().as_array(), n=2)
+    sc = load_full_scenario("stand", "lqr", overrides=keys)
+    f = sc.full
+    rb = build_full_robot(f.params, f.onboard, kind=sc.controller.plant, K=f.K,
+                          period=sc.sim.control_period, realism=f.realism, sensors=f.sensors)
+    return sc, rb
+
+
+def _stand_starts(sc, rows):
+    from gyrover.full.robot import S_BA
+
+    s0 = np.repeat(sc.s0[None], len(rows), 0)
+    for i, (lean, tilt) in enumerate(rows):
+        s0[i, 3] = math.pi / 2 + lean
+        s0[i, S_BA] = tilt
+    return s0
+
+
+@pytest.mark.parametrize("engine,duration,rows,expect", [
+    # numba: a tilt range end mid-way (0.329 s), a tilt rate end at 5 ms, two that stand
+    ("numba", 0.35, [(-0.6, -1.0), (0.2, 0.0), (0.5, 0.0), (-0.1, 0.5)],
+     ["tilt range", "running", "tilt rate", "running"]),
+    # numpy (slow on the full robot: a short run): the tilt rate end and two that stand
+    ("numpy", 0.03, [(0.5, 0.0), (0.2, 0.0), (-0.1, 0.5)],
+     ["tilt rate", "running", "running"]),
+])
+def test_the_full_robot_in_batchstep_equals_its_rollout_bit_for_bit(engine, duration, rows,
+                                                                     expect):
+    """The full robot's own end checks (lift-off, slip, tilt range, tilt rate) run in the
+    step as in the rollout: same kernel, after the hold, on the held state. Stepped with
+    the outer law's (zero) command, BatchStep gives the states, end reasons and end times
+    of gyrover.full's rollout (simulate_full: the engine's simulate_batch), bit for bit."""
+    from gyrover.full.run import simulate_full
+
+    sc, rb = _stand_robot()
+    s0 = _stand_starts(sc, rows)
+    n = len(rows)
+    ref = simulate_full(sc.controller, rb, s0, ctrl_params=sc.params.as_array(),
+                        duration=duration, max_step=2.5e-4, record_period=None,
+                        engine=engine)
+    assert ref.reason == expect
+    env = BatchStep(rb, plant_params=sc.params.as_array(), n=n, max_step=2.5e-4,
+                    engine=engine, seeds=np.zeros(n, dtype=np.uint64))
+    assert env.reasons[4:] == ("lift-off", "slip", "tilt range", "tilt rate")
+    env.reset(s0)
+    for _ in range(round(duration / 1e-3)):
+        state, _, status = env.step(np.zeros((n, 2)))
+    np.testing.assert_array_equal(state, ref.final_state)
+    assert [r or "running" for r in env.end_reason] == ref.reason
+    np.testing.assert_array_equal(env.t, ref.t_end)  # a robot's end: at its sample
+    ended = status != 0
+    np.testing.assert_array_equal(env.end_state[ended], state[ended])
+    # an ended run stays ended, its state frozen
+    state2, _, status2 = env.step(np.ones((n, 2)))
+    np.testing.assert_array_equal(state2[ended], state[ended])
+    np.testing.assert_array_equal(status2, status)
+
+
+@pytest.mark.parametrize("engine,duration", [("numba", 0.3), ("numpy", 0.02)])
+def test_the_full_robot_with_sensors_in_batchstep_equals_its_rollout(engine, duration):
+    """realism = paper: the full robot's observe writes its estimates into the state (the
+    on-board LQR reads them at the hold); the step keeps them there on both engines, with
+    each run's noise seed, and gives the rollout's bits."""
+    from gyrover.full.robot import S_EST0
+    from gyrover.full.run import simulate_full
+
+    sc, rb = _stand_robot(realism="paper")
+    rows = [(0.2, 0.0), (0.5, 0.0), (-0.1, 0.5)]
+    s0 = _stand_starts(sc, rows)
+    n = len(rows)
+    seeds = np.array([7, 8, 9], dtype=np.uint64)
+    ref = simulate_full(sc.controller, rb, s0, ctrl_params=sc.params.as_array(),
+                        duration=duration, max_step=2.5e-4, record_period=None,
+                        engine=engine, seeds=seeds)
+    assert ref.reason == ["running", "tilt rate", "running"]
+    env = BatchStep(rb, plant_params=sc.params.as_array(), n=n, max_step=2.5e-4,
+                    engine=engine, seeds=seeds)
+    env.reset(s0)
+    steps = round(duration / 1e-3)
+    for _ in range(steps):
+        state, _, _ = env.step(np.zeros((n, 2)))
+    assert [r or "running" for r in env.end_reason] == ref.reason
+    # the mechanism, motors and loop states: the rollout's bits
+    np.testing.assert_array_equal(state[:, :S_EST0], ref.final_state[:, :S_EST0])
+    # the estimate registers: a running run has been observed at its new sample (the
+    # observation the next action is computed from), which a rollout ending there never
+    # makes: they are those of the rollout one sample longer; the run its robot ended
+    # keeps those of its last sample, as the rollout does
+    longer = simulate_full(sc.controller, rb, s0, ctrl_params=sc.params.as_array(),
+                           duration=(steps + 1) * 1e-3, max_step=2.5e-4, record_period=None,
+                           engine=engine, seeds=seeds)
+    run = env.status == 0
+    np.testing.assert_array_equal(state[run, S_EST0:], longer.final_state[run, S_EST0:])
+    np.testing.assert_array_equal(state[~run], ref.final_state[~run])
+    assert not np.array_equal(state[run, S_EST0:], ref.final_state[run, S_EST0:])
+
+
+@pytest.mark.parametrize("engine", ["numba", "numpy"])
+def test_a_fall_on_the_velocity_robot_keeps_the_held_state_as_the_rollout(engine):
+    """The rate servo's hold (eq. 18: the rates are the commands) is part of the run's
+    state at its last sample: a run that falls keeps that held state, as the rollout does
+    (BatchStep kept the state before the hold until the full robot's checks came in: off
+    by 0.053 rad/s in the rates of these falls, measured once by hand on the step.py of
+    commit ac1d0d2)."""
+    c = get_controller("position", "paper")
+    n = 6
+    rng = np.random.default_rng(1)
+    s0 = np.zeros((n, 8))
+    s0[:, 0], s0[:, 1] = rng.uniform(-2, 2, n), rng.uniform(-2, 2, n)
+    s0[:, 3] = math.pi / 2 + rng.uniform(-0.35, 0.35, n)
+    s0[:, 6] = rng.uniform(-4, 4, n)
+    goal = np.array([0.0, 0.0])
+    env = BatchStep("velocity", plant_params=P.as_array(), n=n, engine=engine, beta_min=1.2)
+    obs = env.reset(s0)
+    pc = np.repeat(P.as_array()[:, None], n, 1)
+    g = np.repeat(c.gain_vector()[:, None], n, 1)
+    ref = np.repeat(goal[:, None], n, 1)
+    cs, u = np.zeros((c.n_memory, n)), np.zeros((2, n))
+    c.init(np.ascontiguousarray(obs.T), pc, g, ref, cs)
+    for k in range(500):
+        c.law(k * 1e-3, np.ascontiguousarray(obs.T), pc, g, ref, cs, u)
+        state, obs, status = env.step(u.T)
+    r = simulate_batch(c, s0, engine=engine, plant_params=P.as_array(), ref=goal,
+                       duration=0.5, beta_min=1.2)
+    assert 0 < (status == 1).sum() < n
+    np.testing.assert_array_equal(state, r.final_state)
+    np.testing.assert_array_equal(env.t, r.t_end)
