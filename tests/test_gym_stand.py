@@ -217,23 +217,16 @@ def test_the_lqr_sampled_at_10_ms_or_5_ms_does_not_stand():
 
 def test_the_lqr_on_the_paper_hardware():
     """realism = paper at its 1 ms default: the LQR stands on the true state and on the
-    estimate. At 2 ms the full robot's joint trackers diverge (a finding kept as a test:
-    third order, triple pole at 300 rad/s, w dt = 0.6): the theta and beta_a estimates
-    overflow and the run ends non-finite within 4 s, while the true state still stands."""
+    estimate. At 2 ms the full robot's joint trackers diverge (third order, triple pole at
+    300 rad/s, w dt = 0.6: the theta and beta_a estimates overflowed and the run ended
+    non-finite within 4 s, while the true state still stood), so such an environment is
+    refused (tests/test_hardware.py, the tracker bound)."""
     for obs in ("state", "estimate"):
         env = gym.make(ID, realism="paper", obs=obs, start_noise=0.0, duration=2.0)
         _, _, te, tr, info = _lqr_episode(env.unwrapped, StandLQRPolicy())
         assert tr and not te, (obs, info)
-    env = gym.make(ID, realism="paper", start_noise=0.0, duration=5.0, control_period=0.002)
-    obs, _, te, tr, info = _lqr_episode(env.unwrapped, StandLQRPolicy())
-    assert te and info["end_reason"] == "non_finite" and info["t"] < 4.0
-    assert np.all(np.isfinite(obs))  # the mechanism is fine; its estimates are not
-    assert np.max(np.abs(obs[:, STAND_OBS_NAMES.index("beta")] - math.pi / 2)) < 0.1
-    from gyrover.full.robot import EST_STATES, S_EST0
-
-    est = env.unwrapped._core.bs.end_state[0, S_EST0:]
-    bad = {n for n, v in zip(EST_STATES, est, strict=True) if not np.isfinite(v)}
-    assert bad and bad <= {"theta", "beta_a", "theta_dot", "beta_a_dot"}
+    with pytest.raises(ScenarioError, match="est_joint_bandwidth .* unstable"):
+        gym.make(ID, realism="paper", start_noise=0.0, duration=5.0, control_period=0.002)
 
 
 def test_bad_arguments():

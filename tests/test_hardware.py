@@ -466,3 +466,41 @@ def test_slope_forces_conserve_energy():
     # heading across the slope with the spin axis pointing downhill: the plane normal
     # leans downhill, so the spin axis is th below the horizontal
     assert rd["tilt_lean"] == pytest.approx(H + th, abs=1e-12)
+
+
+def _tracker_radius(wdt: float) -> float:
+    # the error dynamics of the kernel itself, column by column (z = 0, dt = 1 ms), in the
+    # scaled state (q, dt qd, dt^2 qdd), where they depend on w dt alone
+    dt = 1e-3
+    w = wdt / dt
+    cols = []
+    for e in np.eye(3):
+        q, qd, qdd = K.tracker3_k(0.0, e[0], e[1] / dt, e[2] / dt**2, dt, 3 * w, 3 * w**2,
+                                  w**3, False, 0.0)
+        cols.append([float(q), float(qd) * dt, float(qdd) * dt**2])
+    return float(max(abs(np.linalg.eigvals(np.array(cols).T))))
+
+
+def test_the_tracker_bound_is_where_its_error_dynamics_turn_unstable():
+    from gyrover.hardware.settings import TRACKER3_MAX_WDT
+
+    assert _tracker_radius(0.3) < 0.85  # the default encoder tracker at 3 ms
+    assert _tracker_radius(TRACKER3_MAX_WDT) < 1.0 < _tracker_radius(TRACKER3_MAX_WDT + 1e-3)
+
+
+@pytest.mark.parametrize("args,key", [
+    (["run", "balance", "--set", "realism=paper", "--set", "control_period=0.006"],
+     "est_enc_bandwidth"),
+    (["run", "balance", "--set", "realism=paper", "--set", "est_enc_bandwidth=200",
+      "--set", "control_period=0.003"], "est_enc_bandwidth"),
+    (["run", "stand", "--robot", "full", "--set", "realism=paper", "--set",
+      "control_period=0.002"], "est_joint_bandwidth"),
+])
+def test_an_unstable_tracker_sampling_is_refused_with_one_line(args, key, capsys):
+    # found by the Stand-v0 environment: at w dt = 0.6 the full robot's joint trackers grew
+    # to 1e299; the disk's encoder tracker at 6 ms made balance/improved fall
+    from gyrover.cli import main
+
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert key in err and "unstable" in err and len(err.strip().splitlines()) == 1

@@ -314,6 +314,7 @@ def load_scenario(
                             "samples: control_period must be > 0")
     if full:
         realism, sensors, hw_values = _full_realism({k: raw[k] for k in hw_keys if k in raw})
+        _check_trackers(realism, sensors, sim.control_period)
         setup, s0 = _full_setup(fp, ctrl, controller, gains, sim, st, s0, extra, realism,
                                 sensors)
         values = {**st, **sim.model_dump(), **fp.model_dump(), **gains.model_dump(), **tvals,
@@ -324,9 +325,26 @@ def load_scenario(
                                         params)
     if sim.control_period == 0 and robot_ is not None:
         raise ScenarioError("control_period = 0 (continuous control) needs realism = ideal")
+    _check_trackers(realism, None, sim.control_period)
     values = {**st, **sim.model_dump(), **params.model_dump(), **gains.model_dump(), **tvals,
               **extra, **hw_values}
     return Scenario(tspec, ctrl, params, gains, sim, s0, ref, values, notes, robot_, realism)
+
+
+def _check_trackers(realism, sensors, period: float) -> None:
+    """The encoder trackers of the estimator must be stable at the control period."""
+    from .hardware.settings import check_tracker_sampling
+
+    if realism is None or not realism.estimator:
+        return
+    pairs = [("est_enc_bandwidth", realism.est_enc_bandwidth)]
+    if sensors is not None:
+        pairs.append(("est_joint_bandwidth", sensors.est_joint_bandwidth))
+    try:
+        for name, w in pairs:
+            check_tracker_sampling(name, w, period)
+    except ValueError as e:
+        raise ScenarioError(str(e)) from None
 
 
 def _full_params(given: dict):

@@ -38,6 +38,24 @@ SWITCHES: tuple[str, ...] = (
 _PAPER_ON = ("estimator", "enc", "gyro", "tilt", "accel", "camera", "actuators", "friction")
 
 
+#: bandwidth x sample period below which the third-order tracker
+#: (:func:`gyrover.hardware.kernels.tracker3_k`: gains 3 w, 3 w^2, w^3 discretised as in
+#: the kernel) has stable error dynamics (spectral radius < 1; the root is w dt = 0.52752;
+#: tests/test_hardware.py, test_the_tracker_bound_is_where_its_error_dynamics_turn_unstable)
+TRACKER3_MAX_WDT = 0.5275
+
+
+def check_tracker_sampling(name: str, bandwidth: float, period: float) -> None:
+    """Raise ``ValueError`` when a third-order tracker of ``bandwidth`` [rad/s] (the key
+    ``name``) sampled every ``period`` [s] diverges (``bandwidth * period >=``
+    :data:`TRACKER3_MAX_WDT`): its estimate would grow without bound and the robot fall."""
+    if period > 0 and bandwidth * period >= TRACKER3_MAX_WDT:
+        raise ValueError(
+            f"{name} * control_period = {bandwidth:g} * {period:g} = {bandwidth * period:.3g}: "
+            f"the tracker is unstable from {TRACKER3_MAX_WDT} on (at this control_period "
+            f"{name} must be < {TRACKER3_MAX_WDT / period:.4g} rad/s)")
+
+
 def _f(default, desc, **kw):
     return Field(default, description=desc, allow_inf_nan=False, **kw)
 

@@ -212,8 +212,9 @@ ENV_CONTROL_PERIOD = 0.01
 #: limit cycle on the tilt torque limit, at 2 ms it settles (tests/test_gym_stand.py).
 STAND_CONTROL_PERIOD = 0.002
 #: ... and with a realism (sensors and estimator): the full robot's joint trackers (third
-#: order, ``est_joint_bandwidth`` 300 rad/s) diverge at a 2 ms sample period
-#: (tests/test_gym_stand.py), at 1 ms they are stable.
+#: order, ``est_joint_bandwidth`` 300 rad/s) diverge at a 2 ms sample period (w dt = 0.6,
+#: beyond :data:`gyrover.hardware.settings.TRACKER3_MAX_WDT`: the scenario is refused), at
+#: 1 ms they are stable.
 STAND_CONTROL_PERIOD_HW = 0.001
 #: Stand-v0's observation (obs="state"): the full robot's 14 mechanical states.
 STAND_OBS_NAMES: tuple[str, ...] = FULL_STATE_NAMES
@@ -474,10 +475,12 @@ class _StandCore:
             raise ValueError(f"{bad[0]}: does not apply to gyrover/Stand-v0 (the agent gives "
                              "the motor torques, no on-board loop realises a disk law)")
         given = "control_period" in keys
-        keys.setdefault("control_period", STAND_CONTROL_PERIOD)
+        # first at the hardware's period, valid for every realism (the joint trackers are
+        # refused at 2 ms); the ideal robot then at its own
+        keys.setdefault("control_period", STAND_CONTROL_PERIOD_HW)
         sc = load_full_scenario(task, controller, overrides=keys)
-        if sc.full.realism is not None and not given:
-            keys["control_period"] = STAND_CONTROL_PERIOD_HW
+        if sc.full.realism is None and not given:
+            keys["control_period"] = STAND_CONTROL_PERIOD
             sc = load_full_scenario(task, controller, overrides=keys)
         fp, real = sc.full.params, sc.full.realism
         s = sc.sim
