@@ -504,3 +504,14 @@ def test_an_unstable_tracker_sampling_is_refused_with_one_line(args, key, capsys
     assert main(args) == 2
     err = capsys.readouterr().err
     assert key in err and "unstable" in err and len(err.strip().splitlines()) == 1
+
+
+def test_at_6_ms_a_stable_tracker_keeps_the_robot_up(capsys):
+    # the cause of the fall at 6 ms was the tracker: at 80 rad/s (w dt = 0.48) it stands
+    import json
+
+    from gyrover.cli import main
+
+    assert main(["run", "balance", "--set", "realism=paper", "--set", "control_period=0.006",
+                 "--set", "est_enc_bandwidth=80", "--set", "duration=5", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["end_reason"] == "duration"
