@@ -512,6 +512,7 @@ def test_at_6_ms_a_stable_tracker_keeps_the_robot_up(capsys):
 
     from gyrover.cli import main
 
-    assert main(["run", "balance", "--set", "realism=paper", "--set", "control_period=0.006",
+    assert main(["run", "balance", "--controller", "improved", "--set", "realism=paper",
+                 "--set", "control_period=0.006",
                  "--set", "est_enc_bandwidth=80", "--set", "duration=5", "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["end_reason"] == "duration"
