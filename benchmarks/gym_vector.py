@@ -5,7 +5,8 @@
     python benchmarks/gym_vector.py --id gyrover/Stand-v0   # the full robot's rows only
 
 An *env-step* is one environment advancing one control period (10 ms for the disk's envs,
-2 ms and 10 ms for the full robot's Stand-v0, 1 ms with realism = paper: the action held
+5 ms with realism = paper; 2 ms and 10 ms for the full robot's Stand-v0, 1 ms with
+realism = paper: the estimators' trackers diverge at longer periods; the action held
 while the plant is integrated by RK4 sub-steps of at most ``max_step``), with its
 observation, reward, termination and truncation, and next-step autoreset; the actions are
 random (a Balance env falls and is reset now and then; a Stand env under random tilt

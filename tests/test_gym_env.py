@@ -180,3 +180,26 @@ def test_import_gyrover_does_not_import_gymnasium():
                         "assert 'gymnasium' not in sys.modules and 'numba' not in sys.modules"],
                        capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
+
+
+def test_with_a_realism_the_estimate_stays_near_the_state():
+    # at the old 10 ms default the encoder tracker diverged (w dt = 1): the estimates reached
+    # 1e30 within 0.5 s; with a realism the default period is 5 ms, where it is stable
+    from gyrover.interop.gym_env import ENV_CONTROL_PERIOD_HW
+
+    est = gym.make("gyrover/Balance-v0", realism="paper", obs="estimate", duration=3.0)
+    core = est.unwrapped._core
+    assert core.Tc == ENV_CONTROL_PERIOD_HW
+    pol = ControllerPolicy("balance", "improved", control_period=core.Tc)
+    obs, _ = est.reset(seed=1)
+    worst = 0.0
+    for _ in range(int(3.0 / core.Tc)):
+        obs, _, te, tr, _ = est.step(pol(obs[None])[0])
+        true = core.S[0, :8]
+        worst = max(worst, abs(obs[7] - true[7]), abs(obs[3] - true[3]))
+        if te or tr:
+            break
+    assert tr and not te and np.all(np.isfinite(obs))
+    assert worst < 0.5  # gamma_dot [rad/s] and beta [rad] estimates against the truth
+    with pytest.raises(ScenarioError, match="est_enc_bandwidth .* unstable"):
+        gym.make("gyrover/Balance-v0", realism="paper", control_period=0.01)

@@ -14,7 +14,8 @@ Specification (the disk: Balance, Position, Line)
 (``Position``, ``Line``: rate commands), on the robot of ``realism`` (``"ideal"``: exact
 state, instant actuators; ``"paper"``: the Sec. 7 hardware of :mod:`gyrover.hardware`:
 sensors, estimator, motor limits and lag, friction). One env step is one control period
-``control_period`` (default here 0.01 s; the plant is integrated with RK4 at a step of at
+``control_period`` (default here 0.01 s, and 0.005 s with a realism: its encoder tracker
+diverges at 10 ms; the plant is integrated with RK4 at a step of at
 most ``max_step``, default 1 ms), exactly as :func:`gyrover.engine.simulate_batch` does
 (the same plant step): the action is held (zero-order hold) over the period.
 
@@ -197,7 +198,7 @@ __all__ = ["GyroverEnv", "GyroverVectorEnv", "BalanceEnv", "PositionEnv", "LineE
            "StandEnv", "BalanceVectorEnv", "PositionVectorEnv", "LineVectorEnv",
            "StandVectorEnv", "ENVS", "register_envs", "SENSOR_NAMES", "ControllerPolicy",
            "StandLQRPolicy", "STAND_OBS_NAMES", "STAND_ACTION_NAMES", "hold_motor_torques",
-           "STAND_CONTROL_PERIOD", "STAND_CONTROL_PERIOD_HW"]
+           "STAND_CONTROL_PERIOD", "STAND_CONTROL_PERIOD_HW", "ENV_CONTROL_PERIOD_HW"]
 
 SENSOR_NAMES: tuple[str, ...] = ("gyro_yaw", "gyro_roll", "gyro_pitch", "tilt_lean",
                                  "enc_wheel", "camera_x", "camera_y", "in_view")
@@ -207,6 +208,10 @@ ENV_KEYS = ("obs", "start_noise", "start_noise_xy", "start_noise_heading", "thre
             "render_mode")
 #: Default control period of the environments [s] (the engine's default is 1 ms).
 ENV_CONTROL_PERIOD = 0.01
+#: ... and with a realism: the estimator's encoder tracker (``est_enc_bandwidth`` 100 rad/s)
+#: diverges at 10 ms (w dt = 1, beyond :data:`gyrover.hardware.settings.TRACKER3_MAX_WDT`:
+#: the estimates reached 1e30 within 0.5 s); at 5 ms it is stable.
+ENV_CONTROL_PERIOD_HW = 0.005
 #: Default control period of ``Stand-v0`` [s]: the standstill LQR (a continuous-time
 #: design) sampled at 10 ms ends by "tilt rate" within 0.1 s, at 5 ms it falls into a
 #: limit cycle on the tilt torque limit, at 2 ms it settles (tests/test_gym_stand.py).
@@ -257,7 +262,38 @@ def _core(task: str, controller: str, n: int, **kwargs: Any):
     return (_StandCore if task == "stand" else _Core)(task, controller, n, **kwargs)
 
 
-class _Core:
+class _Cores:
+    """What the cores share: per-env generators, the masked reset through
+    ``_start(i) -> (state, noise seed)`` and the engine's BatchStep ``bs``."""
+
+    n: int
+    rngs: list
+    bs: Any
+
+    def seed(self, seeds: list[int | None]) -> None:
+        for i, sd in enumerate(seeds):
+            if sd is not None:
+                self.rngs[i] = seeding.np_random(int(sd))[0]
+
+    def _start(self, i: int) -> tuple[np.ndarray, np.uint64]:
+        raise NotImplementedError
+
+    def reset(self, mask: np.ndarray) -> None:
+        s0 = np.zeros_like(self.bs.state)
+        seeds = np.zeros(self.n, dtype=np.uint64)
+        for i in np.flatnonzero(mask):
+            s0[i], seeds[i] = self._start(int(i))
+        self.bs.reset(s0, mask, seeds=seeds)
+        self._after_reset(mask)
+
+    def _after_reset(self, mask: np.ndarray) -> None:
+        pass
+
+    def close(self) -> None:
+        self.bs.close()
+
+
+class _Core(_Cores):
     """N environments of one task, stepped together (shared by the single and vector env)."""
 
     def __init__(self, task: str, controller: str, n: int, *, obs: str = "state",
@@ -278,8 +314,14 @@ class _Core:
                     math.isfinite(v) and v >= 0):
                 raise ValueError(f"{name} must be a finite number >= 0, got {v!r}")
         keys = dict(keys)
-        keys.setdefault("control_period", ENV_CONTROL_PERIOD)
+        given = "control_period" in keys
+        # first at the hardware's period, valid for every realism (the encoder tracker is
+        # refused at 10 ms); the ideal robot then at its own
+        keys.setdefault("control_period", ENV_CONTROL_PERIOD_HW)
         sc = load_scenario(task, controller, overrides=keys)
+        if sc.robot is None and not given:
+            keys["control_period"] = ENV_CONTROL_PERIOD
+            sc = load_scenario(task, controller, overrides=keys)
         gain_keys = set(sc.controller.gains.model_fields) & set(keys)
         if gain_keys:
             raise ValueError(f"unknown key {sorted(gain_keys)[0]!r}: controller gains do not "
@@ -315,11 +357,6 @@ class _Core:
         self.n_obs = 8
 
     # -------------------------------------------------------------- episodes
-    def seed(self, seeds: list[int | None]) -> None:
-        for i, sd in enumerate(seeds):
-            if sd is not None:
-                self.rngs[i] = seeding.np_random(int(sd))[0]
-
     def _start(self, i: int) -> tuple[np.ndarray, np.uint64]:
         v = self.sc.s0.copy()
         rng = self.rngs[i]
@@ -338,12 +375,7 @@ class _Core:
         v[3] = min(max(v[3], self.beta_min + 1e-9), math.pi - self.beta_min - 1e-9)
         return self.robot.initial_state(v), np.uint64(rng.integers(0, 2**63))
 
-    def reset(self, mask: np.ndarray) -> None:
-        s0 = np.zeros_like(self.bs.state)
-        seeds = np.zeros(self.n, dtype=np.uint64)
-        for i in np.flatnonzero(mask):
-            s0[i], seeds[i] = self._start(int(i))
-        self.bs.reset(s0, mask, seeds=seeds)
+    def _after_reset(self, mask: np.ndarray) -> None:
         self.D[mask] = self._distance()[mask]
         self.start_xy[mask] = self.bs.state[mask, :2]
 
@@ -438,10 +470,8 @@ class _Core:
         return {"t": self.bs.t, "fell": st == R_FELL, "non_finite": st == R_NON_FINITE,
                 "distance_to_goal": self.D.copy(), "applied_action": self.bs.applied.copy()}
 
-    def close(self) -> None:
-        self.bs.close()
 
-class _StandCore:
+class _StandCore(_Cores):
     """N environments of the full robot standing (``gyrover/Stand-v0``), stepped together.
 
     The robot is the full robot of :mod:`gyrover.full.robot` (spin servo on; ideal, or
@@ -521,11 +551,6 @@ class _StandCore:
                             beta_min=self.beta_min, threads=threads)
         self.rngs = [seeding.np_random(None)[0] for _ in range(self.n)]
 
-    def seed(self, seeds: list[int | None]) -> None:
-        for i, sd in enumerate(seeds):
-            if sd is not None:
-                self.rngs[i] = seeding.np_random(int(sd))[0]
-
     def _start(self, i: int) -> tuple[np.ndarray, np.uint64]:
         v = self.sc.s0.copy()  # the full robot's initial state (gyrover.full.robot)
         rng = self.rngs[i]
@@ -534,13 +559,6 @@ class _StandCore:
         v[6] += self.noise * d[1]
         v[3] = min(max(v[3], self.beta_min + 1e-9), math.pi - self.beta_min - 1e-9)
         return v, np.uint64(rng.integers(0, 2**63))
-
-    def reset(self, mask: np.ndarray) -> None:
-        s0 = np.zeros_like(self.bs.state)
-        seeds = np.zeros(self.n, dtype=np.uint64)
-        for i in np.flatnonzero(mask):
-            s0[i], seeds[i] = self._start(int(i))
-        self.bs.reset(s0, mask, seeds=seeds)
 
     @property
     def S(self) -> np.ndarray:
@@ -580,8 +598,6 @@ class _StandCore:
         return {"t": self.bs.t, "fell": st == R_FELL, "non_finite": st == R_NON_FINITE,
                 "end_reason": self.bs.end_reason, "applied_action": self.bs.applied.copy()}
 
-    def close(self) -> None:
-        self.bs.close()
 
 
 def _spaces(core) -> tuple[spaces.Box, spaces.Box]:
