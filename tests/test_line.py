@@ -256,7 +256,7 @@ def test_improved_line_gains_add_turn_planning():
     assert names[i] == "turn_planning"
     assert names[:i] == list(ImprovedGains.model_fields)  # same indices as before
     plan = ln.plan_gains_k(v)
-    assert plan == tuple(float(getattr(g, k)) for k in names[i:i + 8])
+    assert plan == tuple(float(getattr(g, k)) for k in names[i:i + 10])
     off = get_controller("line", "improved").gain_vector(ln.ImprovedLineGains(turn_planning=0))
     assert ln.plan_gains_k(off)[0] == 0.0
     with pytest.raises(ValueError, match="v_turn_min"):

@@ -184,7 +184,7 @@ class ImprovedLineGains(ImprovedGains):
     join_band: float = Field(0.2, gt=0, allow_inf_nan=False,
                              description="width of the ramps at the edges of the joining zone "
                                          "[m]")
-    v_turn_min: float = Field(0.3, gt=0, allow_inf_nan=False,
+    v_turn_min: float = Field(0.2, gt=0, allow_inf_nan=False,
                               description="lowest speed of a planned turn [m/s] (v_min still "
                                           "applies near the goal)")
     join_zone: float = Field(1.2, gt=0, allow_inf_nan=False,
@@ -193,6 +193,14 @@ class ImprovedLineGains(ImprovedGains):
     join_turn: float = Field(0.5, gt=0, le=np.pi, allow_inf_nan=False,
                              description="heading error from which a turn in the joining zone "
                                          "runs at v_turn_min [rad]")
+
+    join_fraction: float = Field(0.2, ge=0, le=1.0, allow_inf_nan=False,
+                                 description="in the joining zone, aim no further along the "
+                                             "line than join_fraction * length - join_reserve "
+                                             "from its start (0: no such limit)")
+    join_reserve: float = Field(0.2, ge=0, allow_inf_nan=False,
+                                description="along-track travel a join is allowed for after "
+                                            "its aim point [m]")
 
     @model_validator(mode="after")
     def _plan_consistent(self):
@@ -216,6 +224,7 @@ GL_TURN_PLANNING, GL_CROSS_TOLERANCE, GL_TURN_MARGIN = (
 GL_LOOKAHEAD_MIN, GL_JOIN_BAND, GL_V_TURN_MIN = (
     GL["lookahead_min"], GL["join_band"], GL["v_turn_min"])
 GL_JOIN_ZONE, GL_JOIN_TURN = GL["join_zone"], GL["join_turn"]
+GL_JOIN_FRACTION, GL_JOIN_RESERVE = GL["join_fraction"], GL["join_reserve"]
 #: Memory of the improved line law: direction of travel (+1 towards P2), turn latch.
 C_DIR, C_LATCH = 0, 1
 
@@ -226,7 +235,7 @@ def plan_gains_k(g):
     entries of an :class:`ImprovedLineGains` gain vector."""
     return (g[GL_TURN_PLANNING], g[GL_CROSS_TOLERANCE], g[GL_TURN_MARGIN],
             g[GL_LOOKAHEAD_MIN], g[GL_JOIN_BAND], g[GL_V_TURN_MIN], g[GL_JOIN_ZONE],
-            g[GL_JOIN_TURN])
+            g[GL_JOIN_TURN], g[GL_JOIN_FRACTION], g[GL_JOIN_RESERVE])
 
 
 @kernel

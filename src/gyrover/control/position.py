@@ -41,7 +41,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from .._jit import kernel, where
-from ..elementary import atan_k, cos_k, hypot_k, sat_k, sin_k, sincos_k
+from ..elementary import atan2_k, atan_k, cos_k, hypot_k, sat_k, sin_k, sincos_k
 from ..elementary import tanh_k as _tanh
 from ..layout import field_index
 from ..model import SA, SB, SBD, SX, SY, UA, UG, reduced_coefficients_k
@@ -71,7 +71,7 @@ __all__ = [
 
 HALF_PI = 0.5 * np.pi
 #: ``plan_g`` of :func:`improved_inputs_k` that turns turn planning off
-NO_PLAN = (0.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0)
+NO_PLAN = (0.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 0.0, 0.0)
 
 
 # ------------------------------------------------------------- switching functions
@@ -426,7 +426,7 @@ def improved_inputs_k(s, pc, g, x1, y1, x2, y2, sd, latch, dist_extra, plan_g):
     look, k_h, w_max, lean_max = g[G_LOOKAHEAD], g[G_K_HEADING], g[G_TURN_RATE_MAX], g[G_LEAN_MAX]
     wn, zeta = g[G_LEAN_BANDWIDTH], g[G_LEAN_DAMPING]
     band, auth = g[G_LATCH_BAND], g[G_AUTHORITY]
-    plan, tol, margin, look_min, join_band, v_slow, join_zone, join_turn = plan_g
+    plan, tol, margin, look_min, join_band, v_slow, join_zone, join_turn, j_frac, j_res = plan_g
     R = pc[P_R]
     Gm, Im, Jm = reduced_coefficients_k(pc)
     x, y, alpha, beta, beta_dot = s[SX], s[SY], s[SA], s[SB], s[SBD]
@@ -446,7 +446,18 @@ def improved_inputs_k(s, pc, g, x1, y1, x2, y2, sd, latch, dist_extra, plan_g):
     # distance to go, down to look / 4)
     look_eff = np.minimum(np.maximum(-s_t, 0.25 * look), look)
     shrinking = (-s_t < look) & (-s_t > 0.25 * look)
-    alpha_d = phi_t - atan_k(lat_t / look_eff)
+    # planned turns, short lines: in the zone the aim point is no further along than
+    # j_frac * L - j_res from the segment's start (behind the robot if need be), so the
+    # join, and the side the robot turns round on, keep the along-track travel short.
+    # Only for the first join (travelling P1 -> P2, fading out over `look` past
+    # j_frac * L), not on the shuttle through P2.
+    u = s_t + L
+    a_cap = j_frac * L - j_res - u
+    w_cap = zone * np.minimum(np.maximum(1.0 - (u - j_frac * L) / look, 0.0), 1.0)
+    capped = on & (j_frac > 0.0) & (sd > 0.0) & (a_cap < look_eff) & (w_cap > 0.0)
+    aim = where(capped, look_eff + w_cap * (a_cap - look_eff), look_eff)
+    # (atan where not capped: the law without it, bit for bit)
+    alpha_d = phi_t - where(capped, atan2_k(lat_t, aim), atan_k(lat_t / look_eff))
     err = wrap_k(alpha_d - alpha)
     flip = (np.abs(err) >= np.pi - band) & (err * latch < 0.0)
     err_eff = where(flip, err + 2.0 * np.pi * latch, err)
@@ -473,7 +484,8 @@ def improved_inputs_k(s, pc, g, x1, y1, x2, y2, sd, latch, dist_extra, plan_g):
     # feed-forward: rate of alpha_d along the motion
     lat_dot = v * sin_k(alpha - phi_t)
     look_dot = where(shrinking, -v * cos_k(alpha - phi_t), 0.0 * v)
-    w_ff = -(look_eff * lat_dot - lat_t * look_dot) / (look_eff * look_eff + lat_t * lat_t)
+    aim_dot = where(capped, -w_cap * v * cos_k(alpha - phi_t), look_dot)
+    w_ff = -(aim * lat_dot - lat_t * aim_dot) / (aim * aim + lat_t * lat_t)
     w_g = sat_k(k_h * err_eff + w_ff, w_max)
     # lean reference for that turn, and the lean loop
     lean_ref = sat_k(atan_k(Jm * w_g * ug / (Gm + Im * w_g * w_g)), lean_max)
