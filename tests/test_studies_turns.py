@@ -116,3 +116,56 @@ def test_main_bad_arguments_one_line_exit_2(args, capsys):
     assert ts.main(args) == 2
     err = capsys.readouterr().err
     assert err.startswith("error:") and err.count("\n") == 1
+
+
+#: The law of issue 15 before the short-line plan: no aim cap, turns at 0.3 m/s.
+BEFORE_SHORT = {"join_fraction": 0.0, "v_turn_min": 0.3}
+#: Starts on short lines that the law before the short-line plan failed (measured with
+#: `python -m gyrover.studies.turns --line 2,0` and `--line 3,0` on it): (line end, offset
+#: [m], heading from the line's direction [deg]). 1 m off heading straight away and
+#: forward-away, 1 m off heading along the line, on P1 heading forward-away (2 m line);
+#: 1 m off heading forward-away (3 m line).
+SHORT = (((2.0, 0.0), 1.0, 90.0), ((2.0, 0.0), -1.0, 300.0), ((2.0, 0.0), -1.0, 0.0),
+         ((2.0, 0.0), 0.0, 60.0), ((3.0, 0.0), 1.0, 60.0))
+
+
+def _starts(line, items):
+    phi = math.atan2(line[1], line[0])
+    left = np.array([-math.sin(phi), math.cos(phi)])
+    return np.array([[*(o * left), phi + math.radians(h), np.pi / 2, 0, 0, 0, 0]
+                     for o, h in items])
+
+
+@pytest.mark.parametrize("line", [(2.0, 0.0), (3.0, 0.0)])
+def test_planned_turns_hold_on_short_lines(line):
+    """Issue 15 on the 2 m and 3 m lines: starts that the law before the short-line plan
+    (``BEFORE_SHORT``) leaves more than 0.15 m off the line after a fifth of it stay within
+    0.15 m with the default plan, reach P2 and do not fall."""
+    items = [(o, h) for ln, o, h in SHORT if ln == line]
+    s0 = _starts(line, items)
+    now = ts.run_starts(s0, line)
+    before = ts.run_starts(s0, line, gains=BEFORE_SHORT)
+    planned = 1
+    assert np.all(before["worst"][planned] > ts.CRITERION), before["worst"][planned]
+    assert np.all(now["worst"][planned] <= ts.CRITERION), now["worst"][planned]
+    assert not now["fell"].any()
+    assert np.all(np.isfinite(now["time_to_goal"][planned]))
+    assert np.all(now["max_lean"][planned] < 0.3)
+
+
+#: Full robot (``--robot full``, docs/full-robot.md), the issue's 4 m line: starts the law
+#: before issue 15 leaves more than 0.15 m off after a fifth of the line (1 m off heading
+#: along the line, 0.5 m off heading back and away, the issue's start).
+FULL = ((-1.0, 0.0), (0.5, 135.0), (0.4, math.degrees(0.5 + math.pi / 2)))
+
+
+def test_planned_turns_on_the_full_robot():
+    """Issue 15's "same for --robot full" on three of the study's starts (docs/full-robot.md,
+    "Planned turns"): with planned turns each stays within 0.15 m after a fifth of the line
+    and reaches P2 within 20 s; before, each is more than 0.15 m off; nothing ends early."""
+    r = ts.run_starts_full(_starts(ts.LINE, FULL), ts.LINE, duration=20.0)
+    before, planned = 0, 1
+    assert np.all(r["worst"][before] > ts.CRITERION), r["worst"][before]
+    assert np.all(r["worst"][planned] <= ts.CRITERION), r["worst"][planned]
+    assert not r["fell"].any()
+    assert np.all(np.isfinite(r["time_to_goal"][planned]))

@@ -26,14 +26,15 @@ from pathlib import Path
 import numpy as np
 
 from ..engine.spec import COLUMNS
-from ..model import SA, SB, STATE_NAMES, SX, SY
+from ..model import SA, SB, SG, STATE_NAMES, SX, SY
 from ..scenario import load_scenario
 from ..sim import simulate_batch
 from ..tasks import GOAL_TOLERANCE
 from .batch import batch_kwargs
 
 __all__ = ["TurnStudy", "turn_starts", "worst_after_fifth", "turn_study", "table_markdown",
-           "totals_markdown", "document", "figure", "save_svg", "run_starts", "write", "main",
+           "totals_markdown", "document", "figure", "save_svg", "run_starts", "run_starts_full",
+           "write", "main",
            "LAWS", "OFFSETS", "N_HEADINGS", "CRITERION"]
 
 #: The two laws compared: label -> value of ``turn_planning``.
@@ -127,6 +128,55 @@ def run_starts(s0: np.ndarray, line=LINE, duration: float = 40.0,
     w = worst_after_fifth(r.t, xy, r.time_to_goal, line)
     return {"worst": w.reshape(nl, n), "time_to_goal": r.time_to_goal.reshape(nl, n),
             "fell": r.fell.reshape(nl, n), "max_lean": r.max_abs_lean_error.reshape(nl, n)}
+
+
+def run_starts_full(s0: np.ndarray, line=LINE, duration: float = 20.0,
+                    record_period: float = 0.01, gains: dict | None = None) -> dict:
+    """:func:`run_starts` on the full robot (``--robot full``: wheel, mechanism and
+    flywheel, the disk laws through the default inner loop, ``inner_loop = model``; see
+    docs/full-robot.md). Ideal sensing, 1 ms control, the compiled engine, one batch.
+
+    ``s0`` (N, 8) are the disk's starts (:func:`turn_starts`): each becomes the full
+    robot's start through the scenario keys ``x0 y0 alpha0 beta0``. The runs last
+    ``duration`` (they are not stopped at P2: the full robot is about ten times slower
+    than the disk, so keep the set small). Returns arrays of shape (n_laws, N): ``worst``,
+    ``time_to_goal``, ``fell`` (ended early: fall, slip, lift-off, tilt limits) and
+    ``max_lean``.
+    """
+    from ..full.robot import build_full_robot
+    from ..full.run import COLUMNS as FULL_COLUMNS
+    from ..full.run import load_full_scenario, simulate_full
+
+    s0 = np.atleast_2d(np.asarray(s0, dtype=float))
+    base = {"line_x2": float(line[0]), "line_y2": float(line[1]), "control_period": 1e-3,
+            "duration": duration, "realism": "ideal", **(gains or {})}
+    scs = [load_full_scenario("line", "improved", overrides={
+        **base, "x0": float(s[SX]), "y0": float(s[SY]), "alpha0": float(s[SA]),
+        "beta0": float(s[SB])}) for s in s0]
+    sc = scs[0]
+    f = sc.full
+    rb = build_full_robot(f.params, f.onboard, kind=sc.controller.plant, h_comp=f.h_comp,
+                          K=f.K, gamma_ref=float(sc.s0[SG]), period=sc.sim.control_period,
+                          schedule=f.schedule, realism=f.realism, sensors=f.sensors)
+    gv = np.array([sc.controller.gain_vector(sc.gains.model_copy(update={"turn_planning": on}))
+                   for on in LAWS.values()])
+    nl, n = len(LAWS), len(s0)
+    full_s0 = np.array([c.s0 for c in scs])
+    r = simulate_full(sc.controller, rb, np.tile(full_s0, (nl, 1)),
+                      ctrl_params=sc.params.as_array(), gains=np.repeat(gv, n, axis=0),
+                      ref=sc.ref, duration=duration, control_period=sc.sim.control_period,
+                      max_step=sc.sim.max_step, beta_min=sc.sim.beta_min,
+                      record_period=record_period, distance=sc.task.distance,
+                      goal_tolerance=GOAL_TOLERANCE)
+    ix, iy = FULL_COLUMNS.index("x"), FULL_COLUMNS.index("y")
+    t = r.trajectory[:, 0, 0]
+    xy = r.trajectory[:, :, [ix, iy]].copy()
+    for i in range(xy.shape[1]):  # rows past a run's end are not its own
+        xy[r.n_rows[i]:, i] = xy[r.n_rows[i] - 1, i]
+    w = worst_after_fifth(t, xy, r.time_to_goal, line)
+    return {"worst": w.reshape(nl, n), "time_to_goal": r.time_to_goal.reshape(nl, n),
+            "fell": r.ended_early.reshape(nl, n),
+            "max_lean": r.max_abs_lean_error.reshape(nl, n)}
 
 
 def turn_study(offsets=OFFSETS, n_headings: int = N_HEADINGS, line=LINE,
