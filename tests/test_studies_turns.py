@@ -111,7 +111,8 @@ def test_main_rejects_an_unwritable_out(tmp_path, capsys):
                                   ["--line", "1,x"], ["--line", "0,0"], ["--line", "1"],
                                   ["--line", "inf,1"], ["--set", "k3=1"], ["--set", "join_band"],
                                   ["--set", "join_band=x"], ["--set", "join_band=-1"],
-                                  ["--set", "turn_planning=0"], ["--set", "v_turn_min=2"]])
+                                  ["--set", "turn_planning=0"], ["--set", "v_turn_min=2"],
+                                  ["--robot", "wheel"]])
 def test_main_bad_arguments_one_line_exit_2(args, capsys):
     assert ts.main(args) == 2
     err = capsys.readouterr().err

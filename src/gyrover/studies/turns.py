@@ -181,16 +181,19 @@ def run_starts_full(s0: np.ndarray, line=LINE, duration: float = 20.0,
 
 def turn_study(offsets=OFFSETS, n_headings: int = N_HEADINGS, line=LINE,
                duration: float = 40.0, record_period: float = 0.01,
-               gains: dict | None = None) -> TurnStudy:
-    """The study: :func:`run_starts` on :func:`turn_starts`, one batch per offset."""
+               gains: dict | None = None, robot: str = "disk") -> TurnStudy:
+    """The study: :func:`run_starts` (``robot = "disk"``) or :func:`run_starts_full`
+    (``"full"``) on :func:`turn_starts`, one batch per offset."""
+    if robot not in ("disk", "full"):
+        raise ValueError(f"robot must be 'disk' or 'full', got {robot!r}")
+    run = run_starts if robot == "disk" else run_starts_full
     nl, no = len(LAWS), len(offsets)
     shape = (nl, no, n_headings)
     out = {"worst": np.empty(shape), "time_to_goal": np.empty(shape),
            "fell": np.empty(shape, dtype=bool), "max_lean": np.empty(shape)}
     heads = turn_starts([0.0], n_headings, line)[1]
     for j, o in enumerate(offsets):
-        r = run_starts(turn_starts([o], n_headings, line)[0], line, duration, record_period,
-                       gains)
+        r = run(turn_starts([o], n_headings, line)[0], line, duration, record_period, gains)
         for k, v in r.items():
             out[k][:, j] = v
     return TurnStudy(tuple(float(v) for v in line), np.asarray(offsets, float), heads,
@@ -356,7 +359,8 @@ class _Parser(argparse.ArgumentParser):
 
 def main(argv: list[str] | None = None) -> int:
     """``python -m gyrover.studies.turns [--out DIR] [--quick] [--offsets N] [--headings N]
-    [--line X2,Y2] [--set GAIN=VALUE ...]``; returns the exit status (2 for bad input)."""
+    [--robot disk|full] [--line X2,Y2] [--set GAIN=VALUE ...]``; returns the exit status
+    (2 for bad input)."""
     import json
 
     ap = _Parser(prog="python -m gyrover.studies.turns", description=__doc__
@@ -369,6 +373,9 @@ def main(argv: list[str] | None = None) -> int:
                     help=f"N headings over 360 degrees (default {N_HEADINGS})")
     ap.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
                     help="a gain of the improved line law, for both laws (e.g. join_band=0.3)")
+    ap.add_argument("--robot", choices=("disk", "full"), default="disk",
+                    help="disk: the paper's model (default); full: wheel, mechanism and "
+                         "flywheel, 30 s runs not stopped at P2 (about ten times slower)")
     ap.add_argument("--line", metavar="X2,Y2", help="end point of the line from the origin "
                     f"(default {LINE[0]:g},{LINE[1]:g})")
     try:
@@ -402,7 +409,8 @@ def main(argv: list[str] | None = None) -> int:
         except OSError as e:
             print(f"error: cannot write to {a.out}: {e.strerror or e}", file=sys.stderr)
             return 2
-    st = turn_study(offsets, heads, line, gains=gains)
+    st = turn_study(offsets, heads, line, duration=40.0 if a.robot == "disk" else 30.0,
+                    gains=gains, robot=a.robot)
     print(table_markdown(st))
     print(json.dumps(summary(st), indent=1, allow_nan=False))
     if a.out is not None:
