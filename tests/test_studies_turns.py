@@ -170,3 +170,15 @@ def test_planned_turns_on_the_full_robot():
     assert np.all(r["worst"][planned] <= ts.CRITERION), r["worst"][planned]
     assert not r["fell"].any()
     assert np.all(np.isfinite(r["time_to_goal"][planned]))
+
+
+def test_join_along_by_hand():
+    """The along-track coordinate of the last sample more than 0.15 m off, up to P2."""
+    t = np.arange(6) * 1.0
+    along = np.array([0.0, 0.5, 0.8, 1.5, 3.0, 4.0])
+    lat = np.array([0.9, 0.7, 0.2, -0.1, 0.05, 0.0])
+    xy = np.stack([lat, -along], -1)[:, None, :]
+    assert ts.join_along(t, xy, np.array([4.0]), (0.0, -4.0))[0] == pytest.approx(0.8)
+    assert ts.join_along(t, xy, np.array([1.0]), (0.0, -4.0))[0] == pytest.approx(0.5)
+    inside = np.stack([0.1 * lat, -along], -1)[:, None, :]
+    assert ts.join_along(t, inside, np.array([np.nan]), (0.0, -4.0))[0] == -math.inf

@@ -32,7 +32,7 @@ from ..sim import simulate_batch
 from ..tasks import GOAL_TOLERANCE
 from .batch import batch_kwargs
 
-__all__ = ["TurnStudy", "turn_starts", "worst_after_fifth", "turn_study", "table_markdown",
+__all__ = ["TurnStudy", "turn_starts", "worst_after_fifth", "join_along", "turn_study", "table_markdown",
            "totals_markdown", "document", "figure", "save_svg", "run_starts", "run_starts_full",
            "write", "main",
            "LAWS", "OFFSETS", "N_HEADINGS", "CRITERION"]
@@ -61,6 +61,7 @@ class TurnStudy:
     time_to_goal: np.ndarray  #: first time within goal_tolerance of P2 [s] (nan: never)
     fell: np.ndarray  #: fell before the end of the run
     max_lean: np.ndarray  #: largest |beta - pi/2| [rad]
+    join_along: np.ndarray | None = None  #: :func:`join_along` [m]
 
 
 def turn_starts(offsets, n_headings: int, line=LINE) -> tuple[np.ndarray, np.ndarray]:
@@ -104,6 +105,23 @@ def worst_after_fifth(t: np.ndarray, xy: np.ndarray, time_to_goal: np.ndarray,
     return out
 
 
+def join_along(t: np.ndarray, xy: np.ndarray, time_to_goal: np.ndarray,
+               line=LINE) -> np.ndarray:
+    """Along-track coordinate from P1 [m] of the last sample, up to ``time_to_goal`` (the
+    whole record if never reached), more than :data:`CRITERION` off the line: the shortest
+    "fifth of the line" a run would pass with (``-inf`` if it never leaves the band).
+
+    ``t`` (T,), ``xy`` (T, N, 2), ``time_to_goal`` (N,), as :func:`worst_after_fifth`.
+    """
+    L = math.hypot(*line)
+    c, s = line[0] / L, line[1] / L
+    along = xy[..., 0] * c + xy[..., 1] * s
+    off = np.abs(-xy[..., 0] * s + xy[..., 1] * c) > CRITERION
+    end = np.where(np.isfinite(time_to_goal), time_to_goal, np.inf)
+    m = off & (t[:, None] <= end[None, :])
+    return np.where(m.any(0), np.where(m, along, -np.inf).max(0), -np.inf)
+
+
 def run_starts(s0: np.ndarray, line=LINE, duration: float = 40.0,
                record_period: float = 0.01, gains: dict | None = None) -> dict:
     """Run the starts ``s0`` (N, 8) on the line from the origin to ``line`` with both laws
@@ -126,8 +144,10 @@ def run_starts(s0: np.ndarray, line=LINE, duration: float = 40.0,
                        record_period=record_period, stop_at_goal=True, **kw)
     xy = r.trajectory[:, :, [COLUMNS.index("x"), COLUMNS.index("y")]]
     w = worst_after_fifth(r.t, xy, r.time_to_goal, line)
+    j = join_along(r.t, xy, r.time_to_goal, line)
     return {"worst": w.reshape(nl, n), "time_to_goal": r.time_to_goal.reshape(nl, n),
-            "fell": r.fell.reshape(nl, n), "max_lean": r.max_abs_lean_error.reshape(nl, n)}
+            "fell": r.fell.reshape(nl, n), "max_lean": r.max_abs_lean_error.reshape(nl, n),
+            "join_along": j.reshape(nl, n)}
 
 
 def run_starts_full(s0: np.ndarray, line=LINE, duration: float = 20.0,
@@ -174,9 +194,10 @@ def run_starts_full(s0: np.ndarray, line=LINE, duration: float = 20.0,
     for i in range(xy.shape[1]):  # rows past a run's end are not its own
         xy[r.n_rows[i]:, i] = xy[r.n_rows[i] - 1, i]
     w = worst_after_fifth(t, xy, r.time_to_goal, line)
+    j = join_along(t, xy, r.time_to_goal, line)
     return {"worst": w.reshape(nl, n), "time_to_goal": r.time_to_goal.reshape(nl, n),
             "fell": r.ended_early.reshape(nl, n),
-            "max_lean": r.max_abs_lean_error.reshape(nl, n)}
+            "max_lean": r.max_abs_lean_error.reshape(nl, n), "join_along": j.reshape(nl, n)}
 
 
 def turn_study(offsets=OFFSETS, n_headings: int = N_HEADINGS, line=LINE,
@@ -190,7 +211,8 @@ def turn_study(offsets=OFFSETS, n_headings: int = N_HEADINGS, line=LINE,
     nl, no = len(LAWS), len(offsets)
     shape = (nl, no, n_headings)
     out = {"worst": np.empty(shape), "time_to_goal": np.empty(shape),
-           "fell": np.empty(shape, dtype=bool), "max_lean": np.empty(shape)}
+           "fell": np.empty(shape, dtype=bool), "max_lean": np.empty(shape),
+           "join_along": np.empty(shape)}
     heads = turn_starts([0.0], n_headings, line)[1]
     for j, o in enumerate(offsets):
         r = run(turn_starts([o], n_headings, line)[0], line, duration, record_period, gains)
@@ -198,7 +220,7 @@ def turn_study(offsets=OFFSETS, n_headings: int = N_HEADINGS, line=LINE,
             out[k][:, j] = v
     return TurnStudy(tuple(float(v) for v in line), np.asarray(offsets, float), heads,
                      tuple(LAWS), out["worst"], out["time_to_goal"], out["fell"],
-                     out["max_lean"])
+                     out["max_lean"], out["join_along"])
 
 
 def _f(x: float, nd: int = 3) -> str:
@@ -248,6 +270,8 @@ def summary(st: TurnStudy) -> dict:
                     else None,
                     "time_to_goal_max": _num(np.max(t[reached])) if reached.any() else None,
                     "max_lean": float(np.max(st.max_lean[k]))}
+        if st.join_along is not None:  # the shortest fifth of the line all runs pass with
+            out[law]["join_along_max"] = max(0.0, float(np.max(st.join_along[k])))
     return out
 
 
