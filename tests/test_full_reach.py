@@ -83,8 +83,10 @@ def _reach(task, duration, **keys):
 # (task, scenario keys, how today's loop ends): starts and settings beyond the paper's
 # (rows of the map)
 CASES = [
-    # line start 0.5 m further from the line (y0 = -0.8 in place of -0.3), default limits
-    ("line", {"y0": -0.8}, "running"),
+    # line start 0.5 m further from the line (y0 = -0.8 in place of -0.3), default limits;
+    # the line law's plan as the map was measured (before the short-line aim cap and
+    # v_turn_min = 0.2 of issue 15: with those, today's loop reaches this goal at 13.4 s)
+    ("line", {"y0": -0.8, "join_fraction": 0.0, "v_turn_min": 0.3}, "running"),
     # the paper's position start at a yaw limit of 0.4 rad/s and a slew of 3 rad/s^2
     ("position", {"yaw_rate_max": 0.4, "yaw_accel_max": 3.0}, "running"),
     # the paper's line start at a yaw limit of 1.5 rad/s: the steady tilt torque
