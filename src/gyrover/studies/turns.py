@@ -13,6 +13,9 @@ controllers.turn_totals``, see :mod:`docs.gen.turns`); a study of other starts o
 runs from the command line::
 
     python -m gyrover.studies.turns --quick --set join_band=0.3
+
+``--robot full`` runs the same starts on the full robot (:func:`run_starts_full`; 30 s runs,
+about ten times slower than the disk's), e.g. ``--robot full --offsets 5 --headings 8``.
 """
 
 from __future__ import annotations
