@@ -35,8 +35,8 @@ from ..sim import simulate_batch
 from ..tasks import GOAL_TOLERANCE
 from .batch import batch_kwargs
 
-__all__ = ["TurnStudy", "turn_starts", "worst_after_fifth", "join_along", "turn_study", "table_markdown",
-           "totals_markdown", "document", "figure", "save_svg", "run_starts", "run_starts_full",
+__all__ = ["TurnStudy", "turn_starts", "worst_after_fifth", "join_along", "turn_study",
+           "table_markdown", "totals_markdown", "document", "figure", "save_svg", "run_starts", "run_starts_full",
            "write", "main",
            "LAWS", "OFFSETS", "N_HEADINGS", "CRITERION"]
 
