@@ -36,9 +36,8 @@ from ..tasks import GOAL_TOLERANCE
 from .batch import batch_kwargs
 
 __all__ = ["TurnStudy", "turn_starts", "worst_after_fifth", "join_along", "turn_study",
-           "table_markdown", "totals_markdown", "document", "figure", "save_svg", "run_starts", "run_starts_full",
-           "write", "main",
-           "LAWS", "OFFSETS", "N_HEADINGS", "CRITERION"]
+           "table_markdown", "totals_markdown", "document", "figure", "save_svg", "run_starts",
+           "run_starts_full", "write", "main", "LAWS", "OFFSETS", "N_HEADINGS", "CRITERION"]
 
 #: The two laws compared: label -> value of ``turn_planning``.
 LAWS: dict[str, bool] = {"before issue 15": False, "planned turns": True}
