@@ -322,3 +322,52 @@ def test_issue_15_example_from_the_command_line(capsys):
     assert out["0"][1] > 0.5  # the issue's 0.59 m
     assert not out["1"][2] and out["1"][0] is not None and out["1"][0] < 12.0
     assert out["1"][1] <= 0.15
+
+
+def test_aim_cap_aims_at_the_fixed_point_of_the_line():
+    """Planned turns, item 4 (docs/controllers.md): in the joining zone (0.25-1 m off at the
+    defaults), where the cap binds and before ``join_fraction L`` along the line, the law
+    aims at the point of the line ``join_fraction L - join_reserve`` from P1, whatever the
+    robot's along-track position (checked against the bearing to that point, from
+    geometry). Where the cap does
+    not bind (``a_cap >= lookahead``) the aim is the one without it, bit for bit; on the
+    shuttle back through P2 (``sd = -1``) the cap is off."""
+    from gyrover.control.position import improved_inputs_k
+
+    g = ln.ImprovedLineGains()
+    gv = get_controller("line", "improved").gain_vector(g)
+    ref = np.array([0.5, -0.2, 2.5, -0.2])  # a 2 m line along +x
+    L, phi = 2.0, 0.0
+    rng = np.random.default_rng(3)
+    n = 40
+    # along-track from P1, where the cap binds (a_cap < lookahead_min) and is not faded
+    u = rng.uniform(g.join_fraction * L - g.join_reserve - g.lookahead_min + 1e-3,
+                    g.join_fraction * L, n)
+    lat = rng.choice([-1.0, 1.0], n) * rng.uniform(0.3, 0.95, n)  # zone = 1 there
+    S = np.zeros((8, n))
+    S[0], S[1] = ref[0] + u, ref[1] + lat
+    S[2] = rng.uniform(-np.pi, np.pi, n)
+    S[3] = np.pi / 2
+    gb = np.repeat(gv[:, None], n, 1)
+    pcb = np.repeat(PP[:, None], n, 1)
+    plan = ln.plan_gains_k(gb)
+    ones = np.ones(n)
+    _, _, err, _ = improved_inputs_k(S, pcb, gb, *ref, ones, ones, 0.0, plan)
+    q = ref[0] + (g.join_fraction * L - g.join_reserve)  # the fixed aim point (q, y1)
+    bearing = np.arctan2(ref[1] - S[1], q - S[0])
+    np.testing.assert_allclose(geo.wrap_k(err + S[2] - bearing), 0.0, atol=1e-12)
+    # a long line: the cap is beyond the lookahead, so the aim is the law's without it
+    ref_long = np.array([0.5, -0.2, 10.5, -0.2])
+    no_cap = ln.plan_gains_k(np.repeat(get_controller("line", "improved").gain_vector(
+        g.model_copy(update={"join_fraction": 0.0}))[:, None], n, 1))
+    near = S.copy()
+    near[0] = ref[0] + rng.uniform(-0.5, 0.2, n)
+    a = improved_inputs_k(near, pcb, gb, *ref_long, ones, ones, 0.0, plan)
+    b = improved_inputs_k(near, pcb, gb, *ref_long, ones, ones, 0.0, no_cap)
+    for x, y in zip(a, b, strict=True):
+        np.testing.assert_array_equal(x, y)
+    # the shuttle (sd = -1): no cap
+    a = improved_inputs_k(S, pcb, gb, *ref, -ones, ones, 0.0, plan)
+    b = improved_inputs_k(S, pcb, gb, *ref, -ones, ones, 0.0, no_cap)
+    for x, y in zip(a, b, strict=True):
+        np.testing.assert_array_equal(x, y)
