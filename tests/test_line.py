@@ -337,7 +337,7 @@ def test_aim_cap_aims_at_the_fixed_point_of_the_line():
     g = ln.ImprovedLineGains()
     gv = get_controller("line", "improved").gain_vector(g)
     ref = np.array([0.5, -0.2, 2.5, -0.2])  # a 2 m line along +x
-    L, phi = 2.0, 0.0
+    L = 2.0
     rng = np.random.default_rng(3)
     n = 40
     # along-track from P1, where the cap binds (a_cap < lookahead_min) and is not faded
