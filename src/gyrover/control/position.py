@@ -448,7 +448,7 @@ def improved_inputs_k(s, pc, g, x1, y1, x2, y2, sd, latch, dist_extra, plan_g):
     shrinking = (-s_t < look) & (-s_t > 0.25 * look)
     # planned turns, short lines: in the zone the aim point is no further along than
     # j_frac * L - j_res from the segment's start (behind the robot if need be), so the
-    # join, and the side the robot turns round on, keep the along-track travel short.
+    # join keeps the along-track travel short on a short line.
     # Only for the first join (travelling P1 -> P2, fading out over `look` past
     # j_frac * L), not on the shuttle through P2.
     u = s_t + L
