@@ -13,6 +13,9 @@ controllers.turn_totals``, see :mod:`docs.gen.turns`); a study of other starts o
 runs from the command line::
 
     python -m gyrover.studies.turns --quick --set join_band=0.3
+
+``--robot full`` runs the same starts on the full robot (:func:`run_starts_full`; 30 s runs,
+about ten times slower than the disk's), e.g. ``--robot full --offsets 5 --headings 8``.
 """
 
 from __future__ import annotations
@@ -26,15 +29,15 @@ from pathlib import Path
 import numpy as np
 
 from ..engine.spec import COLUMNS
-from ..model import SA, SB, STATE_NAMES, SX, SY
+from ..model import SA, SB, SG, STATE_NAMES, SX, SY
 from ..scenario import load_scenario
 from ..sim import simulate_batch
 from ..tasks import GOAL_TOLERANCE
 from .batch import batch_kwargs
 
-__all__ = ["TurnStudy", "turn_starts", "worst_after_fifth", "turn_study", "table_markdown",
-           "totals_markdown", "document", "figure", "save_svg", "run_starts", "write", "main",
-           "LAWS", "OFFSETS", "N_HEADINGS", "CRITERION"]
+__all__ = ["TurnStudy", "turn_starts", "worst_after_fifth", "join_along", "turn_study",
+           "table_markdown", "totals_markdown", "document", "figure", "save_svg", "run_starts",
+           "run_starts_full", "write", "main", "LAWS", "OFFSETS", "N_HEADINGS", "CRITERION"]
 
 #: The two laws compared: label -> value of ``turn_planning``.
 LAWS: dict[str, bool] = {"before issue 15": False, "planned turns": True}
@@ -60,6 +63,7 @@ class TurnStudy:
     time_to_goal: np.ndarray  #: first time within goal_tolerance of P2 [s] (nan: never)
     fell: np.ndarray  #: fell before the end of the run
     max_lean: np.ndarray  #: largest |beta - pi/2| [rad]
+    join_along: np.ndarray | None = None  #: :func:`join_along` [m]
 
 
 def turn_starts(offsets, n_headings: int, line=LINE) -> tuple[np.ndarray, np.ndarray]:
@@ -103,6 +107,23 @@ def worst_after_fifth(t: np.ndarray, xy: np.ndarray, time_to_goal: np.ndarray,
     return out
 
 
+def join_along(t: np.ndarray, xy: np.ndarray, time_to_goal: np.ndarray,
+               line=LINE) -> np.ndarray:
+    """Along-track coordinate from P1 [m] of the last sample, up to ``time_to_goal`` (the
+    whole record if never reached), more than :data:`CRITERION` off the line: the shortest
+    "fifth of the line" a run would pass with (``-inf`` if it never leaves the band).
+
+    ``t`` (T,), ``xy`` (T, N, 2), ``time_to_goal`` (N,), as :func:`worst_after_fifth`.
+    """
+    L = math.hypot(*line)
+    c, s = line[0] / L, line[1] / L
+    along = xy[..., 0] * c + xy[..., 1] * s
+    off = np.abs(-xy[..., 0] * s + xy[..., 1] * c) > CRITERION
+    end = np.where(np.isfinite(time_to_goal), time_to_goal, np.inf)
+    m = off & (t[:, None] <= end[None, :])
+    return np.where(m.any(0), np.where(m, along, -np.inf).max(0), -np.inf)
+
+
 def run_starts(s0: np.ndarray, line=LINE, duration: float = 40.0,
                record_period: float = 0.01, gains: dict | None = None) -> dict:
     """Run the starts ``s0`` (N, 8) on the line from the origin to ``line`` with both laws
@@ -125,27 +146,83 @@ def run_starts(s0: np.ndarray, line=LINE, duration: float = 40.0,
                        record_period=record_period, stop_at_goal=True, **kw)
     xy = r.trajectory[:, :, [COLUMNS.index("x"), COLUMNS.index("y")]]
     w = worst_after_fifth(r.t, xy, r.time_to_goal, line)
+    j = join_along(r.t, xy, r.time_to_goal, line)
     return {"worst": w.reshape(nl, n), "time_to_goal": r.time_to_goal.reshape(nl, n),
-            "fell": r.fell.reshape(nl, n), "max_lean": r.max_abs_lean_error.reshape(nl, n)}
+            "fell": r.fell.reshape(nl, n), "max_lean": r.max_abs_lean_error.reshape(nl, n),
+            "join_along": j.reshape(nl, n)}
+
+
+def run_starts_full(s0: np.ndarray, line=LINE, duration: float = 20.0,
+                    record_period: float = 0.01, gains: dict | None = None) -> dict:
+    """:func:`run_starts` on the full robot (``--robot full``: wheel, mechanism and
+    flywheel, the disk laws through the default inner loop, ``inner_loop = model``; see
+    docs/full-robot.md). Ideal sensing, 1 ms control, the compiled engine, one batch.
+
+    ``s0`` (N, 8) are the disk's starts (:func:`turn_starts`): each becomes the full
+    robot's start through the scenario keys ``x0 y0 alpha0 beta0``. The runs last
+    ``duration`` (they are not stopped at P2: the full robot is about ten times slower
+    than the disk, so keep the set small). Returns arrays of shape (n_laws, N): ``worst``,
+    ``time_to_goal``, ``fell`` (ended early: fall, slip, lift-off, tilt limits) and
+    ``max_lean``.
+    """
+    from ..full.robot import build_full_robot
+    from ..full.run import COLUMNS as FULL_COLUMNS
+    from ..full.run import load_full_scenario, simulate_full
+
+    s0 = np.atleast_2d(np.asarray(s0, dtype=float))
+    base = {"line_x2": float(line[0]), "line_y2": float(line[1]), "control_period": 1e-3,
+            "duration": duration, "realism": "ideal", **(gains or {})}
+    scs = [load_full_scenario("line", "improved", overrides={
+        **base, "x0": float(s[SX]), "y0": float(s[SY]), "alpha0": float(s[SA]),
+        "beta0": float(s[SB])}) for s in s0]
+    sc = scs[0]
+    f = sc.full
+    rb = build_full_robot(f.params, f.onboard, kind=sc.controller.plant, h_comp=f.h_comp,
+                          K=f.K, gamma_ref=float(sc.s0[SG]), period=sc.sim.control_period,
+                          schedule=f.schedule, realism=f.realism, sensors=f.sensors)
+    gv = np.array([sc.controller.gain_vector(sc.gains.model_copy(update={"turn_planning": on}))
+                   for on in LAWS.values()])
+    nl, n = len(LAWS), len(s0)
+    full_s0 = np.array([c.s0 for c in scs])
+    r = simulate_full(sc.controller, rb, np.tile(full_s0, (nl, 1)),
+                      ctrl_params=sc.params.as_array(), gains=np.repeat(gv, n, axis=0),
+                      ref=sc.ref, duration=duration, control_period=sc.sim.control_period,
+                      max_step=sc.sim.max_step, beta_min=sc.sim.beta_min,
+                      record_period=record_period, distance=sc.task.distance,
+                      goal_tolerance=GOAL_TOLERANCE)
+    ix, iy = FULL_COLUMNS.index("x"), FULL_COLUMNS.index("y")
+    t = r.trajectory[:, 0, 0]
+    xy = r.trajectory[:, :, [ix, iy]].copy()
+    for i in range(xy.shape[1]):  # rows past a run's end are not its own
+        xy[r.n_rows[i]:, i] = xy[r.n_rows[i] - 1, i]
+    w = worst_after_fifth(t, xy, r.time_to_goal, line)
+    j = join_along(t, xy, r.time_to_goal, line)
+    return {"worst": w.reshape(nl, n), "time_to_goal": r.time_to_goal.reshape(nl, n),
+            "fell": r.ended_early.reshape(nl, n),
+            "max_lean": r.max_abs_lean_error.reshape(nl, n), "join_along": j.reshape(nl, n)}
 
 
 def turn_study(offsets=OFFSETS, n_headings: int = N_HEADINGS, line=LINE,
                duration: float = 40.0, record_period: float = 0.01,
-               gains: dict | None = None) -> TurnStudy:
-    """The study: :func:`run_starts` on :func:`turn_starts`, one batch per offset."""
+               gains: dict | None = None, robot: str = "disk") -> TurnStudy:
+    """The study: :func:`run_starts` (``robot = "disk"``) or :func:`run_starts_full`
+    (``"full"``) on :func:`turn_starts`, one batch per offset."""
+    if robot not in ("disk", "full"):
+        raise ValueError(f"robot must be 'disk' or 'full', got {robot!r}")
+    run = run_starts if robot == "disk" else run_starts_full
     nl, no = len(LAWS), len(offsets)
     shape = (nl, no, n_headings)
     out = {"worst": np.empty(shape), "time_to_goal": np.empty(shape),
-           "fell": np.empty(shape, dtype=bool), "max_lean": np.empty(shape)}
+           "fell": np.empty(shape, dtype=bool), "max_lean": np.empty(shape),
+           "join_along": np.empty(shape)}
     heads = turn_starts([0.0], n_headings, line)[1]
     for j, o in enumerate(offsets):
-        r = run_starts(turn_starts([o], n_headings, line)[0], line, duration, record_period,
-                       gains)
+        r = run(turn_starts([o], n_headings, line)[0], line, duration, record_period, gains)
         for k, v in r.items():
             out[k][:, j] = v
     return TurnStudy(tuple(float(v) for v in line), np.asarray(offsets, float), heads,
                      tuple(LAWS), out["worst"], out["time_to_goal"], out["fell"],
-                     out["max_lean"])
+                     out["max_lean"], out["join_along"])
 
 
 def _f(x: float, nd: int = 3) -> str:
@@ -195,6 +272,8 @@ def summary(st: TurnStudy) -> dict:
                     else None,
                     "time_to_goal_max": _num(np.max(t[reached])) if reached.any() else None,
                     "max_lean": float(np.max(st.max_lean[k]))}
+        if st.join_along is not None:  # the shortest fifth of the line all runs pass with
+            out[law]["join_along_max"] = max(0.0, float(np.max(st.join_along[k])))
     return out
 
 
@@ -306,7 +385,8 @@ class _Parser(argparse.ArgumentParser):
 
 def main(argv: list[str] | None = None) -> int:
     """``python -m gyrover.studies.turns [--out DIR] [--quick] [--offsets N] [--headings N]
-    [--line X2,Y2] [--set GAIN=VALUE ...]``; returns the exit status (2 for bad input)."""
+    [--robot disk|full] [--line X2,Y2] [--set GAIN=VALUE ...]``; returns the exit status
+    (2 for bad input)."""
     import json
 
     ap = _Parser(prog="python -m gyrover.studies.turns", description=__doc__
@@ -319,6 +399,9 @@ def main(argv: list[str] | None = None) -> int:
                     help=f"N headings over 360 degrees (default {N_HEADINGS})")
     ap.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
                     help="a gain of the improved line law, for both laws (e.g. join_band=0.3)")
+    ap.add_argument("--robot", choices=("disk", "full"), default="disk",
+                    help="disk: the paper's model (default); full: wheel, mechanism and "
+                         "flywheel, 30 s runs not stopped at P2 (about ten times slower)")
     ap.add_argument("--line", metavar="X2,Y2", help="end point of the line from the origin "
                     f"(default {LINE[0]:g},{LINE[1]:g})")
     try:
@@ -352,7 +435,8 @@ def main(argv: list[str] | None = None) -> int:
         except OSError as e:
             print(f"error: cannot write to {a.out}: {e.strerror or e}", file=sys.stderr)
             return 2
-    st = turn_study(offsets, heads, line, gains=gains)
+    st = turn_study(offsets, heads, line, duration=40.0 if a.robot == "disk" else 30.0,
+                    gains=gains, robot=a.robot)
     print(table_markdown(st))
     print(json.dumps(summary(st), indent=1, allow_nan=False))
     if a.out is not None:
