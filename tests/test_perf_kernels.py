@@ -12,6 +12,7 @@ import pytest
 from numba import njit
 
 from gyrover import Params, model
+from gyrover import elementary as el
 from gyrover.batch import LANES, compile_engine, lanes_cover, rollout_numba
 from gyrover.control import balance as bal
 from gyrover.control import get_controller
@@ -159,3 +160,50 @@ def test_lane_engine_only_for_what_it_covers():
     assert compile_engine(other).kind == "per-run"
     with pytest.raises(ValueError, match="lane driver"):
         compile_engine(other, lanes=True)
+
+
+@njit
+def _pow2_frexp_loop(a, x):
+    p = np.empty(a.size)
+    for i in range(a.size):
+        p[i] = el._pow2_k(a[i])
+    m, e = np.empty(x.size), np.empty(x.size)
+    for i in range(x.size):
+        m[i], e[i] = el._frexp_k(x[i])
+    return p, m, e
+
+
+def test_compiled_pow2_and_frexp_bit_casts_equal_the_exact_scalings():
+    # compiled on one run's floats, _pow2_k and _frexp_k read and write the bits of the
+    # double (exp_k, log_k: 10x fewer operations); numpy keeps the exact scalings. Both
+    # are exact, so every result must be the same bits, over the whole domain of each
+    a = np.arange(-1023.0, 1024.0)
+    rng = np.random.default_rng(5)
+    x = np.concatenate([
+        np.ldexp(rng.uniform(1, 2, 6000), rng.integers(-1074, 1024, 6000)),
+        5e-324 * np.arange(1, 2000.0),  # subnormals
+        [2.2250738585072014e-308, 2.225073858507201e-308, 1.7976931348623157e308, 1.0,
+         np.nextafter(1.0, 2.0), np.nextafter(1.0, 0.0), np.sqrt(2.0)],
+    ])
+    x = x[np.isfinite(x) & (x > 0)]
+    p, m, e = _pow2_frexp_loop(a, x)
+    np.testing.assert_array_equal(p, el._pow2_sq_k(a))
+    np.testing.assert_array_equal(p, np.ldexp(1.0, a.astype(int)))
+    mr, er = el._frexp_sc_k(x)
+    np.testing.assert_array_equal(m, mr)
+    np.testing.assert_array_equal(e, er)
+    # and the functions built on them, numba against numpy
+    xs = np.concatenate([rng.uniform(-745, 709, 20000), rng.uniform(-1, 1, 20000),
+                         rng.uniform(1e-300, 1, 5000)])
+    ys, ls = _exp_log_loop(xs)
+    np.testing.assert_array_equal(ys, el.exp_k(xs))
+    np.testing.assert_array_equal(ls, el.log_k(np.abs(xs)))
+
+
+@njit
+def _exp_log_loop(x):
+    y, lg = np.empty(x.size), np.empty(x.size)
+    for i in range(x.size):
+        y[i] = el.exp_k(x[i])
+        lg[i] = el.log_k(np.abs(x[i]))
+    return y, lg

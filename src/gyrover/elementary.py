@@ -24,6 +24,9 @@ in docs/numerics.md (``python benchmarks/ulp.py``).
 from __future__ import annotations
 
 import numpy as np
+from llvmlite import ir
+from numba import types
+from numba.extending import intrinsic, overload
 
 from ._jit import kernel, where
 
@@ -93,8 +96,18 @@ def _bit(n, f, c):
     return h, where(n - h - h != 0.0, f * c, f)
 
 
-@kernel
 def _pow2_k(a):
+    """2**a, exactly, for an integer-valued float with |a| <= 1023.
+
+    numpy: :func:`_pow2_sq_k` (square-and-multiply). Compiled on a float (one run): the
+    double's bits built from the integer (:func:`_pow2_nb`), 10x fewer operations; both
+    are exact, so they give the same bits (tests/test_perf_kernels.py checks every a).
+    """
+    return _pow2_sq_k(a)
+
+
+@kernel
+def _pow2_sq_k(a):
     """2**a, exactly, for an integer-valued float with |a| <= 1023 (square-and-multiply)."""
     n = np.abs(a)
     f = 1.0
@@ -132,8 +145,18 @@ def _frexp_step(x, e, c, ic, lo, d):
     return x * where(up, ic, where(dn, c, 1.0)), e + where(up, d, where(dn, -d, 0.0))
 
 
-@kernel
 def _frexp_k(x):
+    """(m, e) with x = m * 2**e, m in [1, 2), for finite x > 0.
+
+    numpy: :func:`_frexp_sc_k` (exact scalings). Compiled on a float: the exponent and
+    mantissa fields of the double's bits (:func:`_frexp_nb`); (m, e) is unique, so both
+    give the same bits (tests/test_perf_kernels.py).
+    """
+    return _frexp_sc_k(x)
+
+
+@kernel
+def _frexp_sc_k(x):
     """(m, e) with x = m * 2**e, m in [1, 2), for finite x > 0 (exact scalings)."""
     sub = x < 2.2250738585072014e-308  # subnormal: scale up first
     m = x * where(sub, 18014398509481984.0, 1.0)  # 2^54
@@ -159,6 +182,57 @@ def _frexp_k(x):
     m, e = _frexp_step(m, e, 2.0, 0.5,
                        1.0, 1.0)
     return m, e
+
+
+@intrinsic
+def _as_bits(typingctx, x):
+    """The int64 whose bits are those of the float64 ``x`` (a bit cast, no rounding)."""
+    def codegen(context, builder, signature, args):
+        return builder.bitcast(args[0], ir.IntType(64))
+
+    return types.int64(types.float64), codegen
+
+
+@intrinsic
+def _from_bits(typingctx, b):
+    """The float64 whose bits are those of the int64 ``b`` (a bit cast, no rounding)."""
+    def codegen(context, builder, signature, args):
+        return builder.bitcast(args[0], ir.DoubleType())
+
+    return types.float64(types.int64), codegen
+
+
+_EXP_BIAS = 1023
+_MANT_BITS = 52
+_MANT_MASK = (1 << 52) - 1
+
+
+@overload(_pow2_k)
+def _pow2_nb(a):
+    if isinstance(a, types.Float):
+        def impl(a):
+            n = np.int64(a)
+            # normal: biased exponent n + 1023 in [1, 2046]; a = -1023: the subnormal 2^-1023
+            b = where(n >= 1 - _EXP_BIAS, (n + _EXP_BIAS) << _MANT_BITS,
+                      np.int64(1) << np.int64(_MANT_BITS - 1))
+            return _from_bits(b)
+
+        return impl
+    return lambda a: _pow2_sq_k(a)
+
+
+@overload(_frexp_k)
+def _frexp_nb(x):
+    if isinstance(x, types.Float):
+        def impl(x):
+            sub = x < 2.2250738585072014e-308  # subnormal: scale up first (exact)
+            b = _as_bits(x * where(sub, 18014398509481984.0, 1.0))  # 2^54
+            e = np.float64((b >> _MANT_BITS) - _EXP_BIAS) + where(sub, -54.0, 0.0)
+            m = _from_bits((b & _MANT_MASK) | (np.int64(_EXP_BIAS) << _MANT_BITS))
+            return m, e
+
+        return impl
+    return lambda x: _frexp_sc_k(x)
 
 
 # --------------------------------------------------------------------------- exp, expm1
