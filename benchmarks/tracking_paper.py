@@ -194,16 +194,18 @@ def time_whole(n: int, duration: float, repeat: int, realism: str = "paper") -> 
     nt = numba.get_num_threads()
     numba.set_num_threads(1)
     try:
-        c_best, r = float("inf"), None
+        c_best, w_best, r = float("inf"), float("inf"), None
         for _ in range(repeat):
-            c0 = time.process_time()
+            c0, w0 = time.process_time(), time.perf_counter()
             r = rollout_compiled(spec)
             c_best = min(c_best, time.process_time() - c0)
+            w_best = min(w_best, time.perf_counter() - w0)
     finally:
         numba.set_num_threads(nt)
     steps = steps_taken(r, duration, spec.control_period)
     return {"runs": n, "duration_s": duration, "steps": steps, "cpu_s": c_best,
-            "ns_cpu_per_step": c_best / steps * 1e9,
+            "wall_s": w_best, "ns_cpu_per_step": c_best / steps * 1e9,
+            "ns_wall_per_step": w_best / steps * 1e9,
             "fell": int(np.sum(r.fell))}
 
 
@@ -214,9 +216,18 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--calls", type=int, default=100_000, help="calls per stage timing")
     ap.add_argument("--repeat", type=int, default=3, help="best of this many")
     ap.add_argument("--json", type=Path, help="write the figures to this JSON file")
+    ap.add_argument("--whole", action="store_true",
+                    help="only the whole-run row (CPU and wall time): for A/B comparisons")
     a = ap.parse_args(argv)
     load0 = os.getloadavg()[0]
     mach = machine()
+    if a.whole:
+        w = time_whole(a.runs, a.duration, a.repeat)
+        print(f"whole run: {w['ns_cpu_per_step']:.1f} CPU ns/step, "
+              f"{w['ns_wall_per_step']:.1f} wall ns/step ({w['runs']} runs x "
+              f"{w['duration_s']:g} s, 1 thread, best of {a.repeat}; load average "
+              f"{load0:.2f} -> {os.getloadavg()[0]:.2f}; {mach['cpu']})")
+        return 0
     print("timing stages ...", file=sys.stderr)
     stages = time_stages(scenario_spec(1, a.duration), a.calls, a.repeat)
     print("timing whole runs ...", file=sys.stderr)

@@ -33,6 +33,8 @@ Robot kernels (what :func:`gyrover.hardware.build_robot` puts in a
 from __future__ import annotations
 
 import numpy as np
+from numba import types
+from numba.extending import overload
 
 from .._jit import kernel, where
 from .._rng import normal_k
@@ -189,6 +191,30 @@ def noise_k(seed, k, channel):
     the same bit for bit in numpy and numba on every platform, and it vectorises.
     """
     return normal_k(seed, k, CH_BASE + channel)
+
+
+def noise_when_k(need, seed, k, channel):
+    """:func:`noise_k` where ``need``; elsewhere a number the caller discards.
+
+    A sensor draws noise only when it takes a reading, and the observer selects the
+    reading with ``where`` only then. numpy draws for every run (the rows not needed are
+    discarded); compiled on one run (``need`` a bool) the draw is skipped when not
+    needed (a tilt sensor at 100 Hz, a camera at 25 Hz, a 1 kHz loop: 90 % and 97.5 %
+    of the draws), and the selected values are the same bits.
+    """
+    return noise_k(seed, k, channel)
+
+
+@overload(noise_when_k)
+def _noise_when_nb(need, seed, k, channel):
+    if isinstance(need, types.Boolean):
+        def impl(need, seed, k, channel):
+            if need:
+                return noise_k(seed, k, channel)
+            return 0.0
+
+        return impl
+    return lambda need, seed, k, channel: noise_k(seed, k, channel)
 
 
 @kernel
@@ -386,9 +412,16 @@ def gyro_true_k(s):
 
 
 @kernel
+def reading_k(need, true, bias, noise, res, seed, k, channel):
+    """One reading of a gyro or tilt sensor: ``true`` + bias + noise, quantized to the
+    resolution; computed to be kept only where ``need`` (see :func:`noise_when_k`)."""
+    return quantize_k(true + bias + noise * noise_when_k(need, seed, k, channel), res)
+
+
+@kernel
 def gyro_reading_k(true_rate, bias, noise, res, seed, k, channel):
     """One gyro reading: true rate + bias + noise, quantized to the resolution."""
-    return quantize_k(true_rate + bias + noise * noise_k(seed, k, channel), res)
+    return reading_k(True, true_rate, bias, noise, res, seed, k, channel)
 
 
 @kernel
@@ -406,7 +439,7 @@ def tilt_true_k(s, slope, slope_dir):
 @kernel
 def tilt_reading_k(true_lean, bias, noise, res, seed, k, channel):
     """One tilt-sensor reading: lean + bias + noise, quantized to the resolution."""
-    return quantize_k(true_lean + bias + noise * noise_k(seed, k, channel), res)
+    return reading_k(True, true_lean, bias, noise, res, seed, k, channel)
 
 
 @kernel
@@ -422,10 +455,17 @@ def camera_reading_k(X, Y, hp, seed, k):
     """Calibrated overhead camera (Sec. 7.2): pixel of the wheel centre's ground
     projection (X, Y), with ``camera_noise`` px of centroid noise, mapped back to the
     ground at the pixel centre. Returns (x, y, in_view)."""
+    return camera_frame_k(True, X, Y, hp, seed, k)
+
+
+@kernel
+def camera_frame_k(need, X, Y, hp, seed, k):
+    """:func:`camera_reading_k`, to be kept only where ``need`` (an exposure; see
+    :func:`noise_when_k`)."""
     x0, y0, px, py = hp[H_CAM_X0], hp[H_CAM_Y0], hp[H_CAM_PX], hp[H_CAM_PY]
     nz = hp[H_CAM_NOISE]
-    ix = np.floor((X - x0) / px + nz * noise_k(seed, k, CH_CAM_X))
-    iy = np.floor((Y - y0) / py + nz * noise_k(seed, k, CH_CAM_Y))
+    ix = np.floor((X - x0) / px + nz * noise_when_k(need, seed, k, CH_CAM_X))
+    iy = np.floor((Y - y0) / py + nz * noise_when_k(need, seed, k, CH_CAM_Y))
     inside = (ix >= 0.0) & (ix < hp[H_CAM_NX]) & (iy >= 0.0) & (iy < hp[H_CAM_NY])
     return x0 + (ix + 0.5) * px, y0 + (iy + 0.5) * py, inside
 
@@ -481,12 +521,12 @@ def observe(t, k, s, hp, seed, em, sh):
     nz, res = hp[H_GYRO_NOISE], hp[H_GYRO_RES]
     g_fresh, g_idx = fresh_k(t, hp[H_GYRO_RATE], em[E_GIDX], first)
     em[E_GIDX] = g_idx
-    em[E_GZ] = where(g_fresh, gyro_reading_k(wz_t, hp[H_GYRO_BZ], nz, res, seed, k, CH_GYRO_YAW),
-                     em[E_GZ])
-    em[E_GX] = where(g_fresh, gyro_reading_k(wx_t, hp[H_GYRO_BX], nz, res, seed, k,
-                                             CH_GYRO_ROLL), em[E_GX])
-    em[E_GY] = where(g_fresh, gyro_reading_k(wy_t, hp[H_GYRO_BY], nz, res, seed, k,
-                                             CH_GYRO_PITCH), em[E_GY])
+    em[E_GZ] = where(g_fresh, reading_k(g_fresh, wz_t, hp[H_GYRO_BZ], nz, res, seed, k,
+                                        CH_GYRO_YAW), em[E_GZ])
+    em[E_GX] = where(g_fresh, reading_k(g_fresh, wx_t, hp[H_GYRO_BX], nz, res, seed, k,
+                                        CH_GYRO_ROLL), em[E_GX])
+    em[E_GY] = where(g_fresh, reading_k(g_fresh, wy_t, hp[H_GYRO_BY], nz, res, seed, k,
+                                        CH_GYRO_PITCH), em[E_GY])
     wz = where(g_on, em[E_GZ], wz_t)
     wx = where(g_on, em[E_GX], wx_t)
     wy = where(g_on, em[E_GY], wy_t)
@@ -495,8 +535,8 @@ def observe(t, k, s, hp, seed, em, sh):
     lean_t = tilt_true_k(s, hp[H_SLOPE], hp[H_SLOPE_DIR])
     t_fresh, t_idx = fresh_k(t, hp[H_TILT_RATE], em[E_TIDX], first)
     em[E_TIDX] = t_idx
-    em[E_TILT] = where(t_fresh, tilt_reading_k(lean_t, hp[H_TILT_BIAS], hp[H_TILT_NOISE],
-                                               hp[H_TILT_RES], seed, k, CH_TILT), em[E_TILT])
+    em[E_TILT] = where(t_fresh, reading_k(t_fresh, lean_t, hp[H_TILT_BIAS], hp[H_TILT_NOISE],
+                                          hp[H_TILT_RES], seed, k, CH_TILT), em[E_TILT])
     zb = where(hp[H_TILT] > 0.5, em[E_TILT], s[SB])
 
     # --- wheel encoder (every sample)
@@ -534,7 +574,7 @@ def observe(t, k, s, hp, seed, em, sh):
     cb_t = cos_k(s[SB])
     Xc = s[SX] + R * sin_k(s[SA]) * cb_t
     Yc = s[SY] - R * cos_k(s[SA]) * cb_t
-    zx, zy, inside = camera_reading_k(Xc, Yc, hp, seed, k)
+    zx, zy, inside = camera_frame_k(expose, Xc, Yc, hp, seed, k)
     cbe = cos_k(beta)
     zx = zx - R * sin_k(alpha) * cbe  # centre projection -> contact point (estimated pose)
     zy = zy + R * cos_k(alpha) * cbe
