@@ -51,14 +51,23 @@ from gyrover.scenario import load_scenario  # noqa: E402
 from gyrover.studies.batch import batch_kwargs, steps_taken  # noqa: E402
 from gyrover.studies.sweep import default_vary  # noqa: E402
 
+#: the start keys of --vary, in state order (x, y, alpha, beta, gamma and their rates)
+STATE_KEYS = ("x0", "y0", "alpha0", "beta0", "gamma0", "alpha_dot0", "beta_dot0",
+              "gamma_dot0")
 
-def scenario_spec(n: int, duration: float, realism: str = "paper"):
-    """The sweep's batch: ``n`` random starts of position/improved under ``realism``."""
-    sc = load_scenario("position", "improved", overrides={"realism": realism})
+
+LAW = ("position", "improved")
+
+
+def scenario_spec(n: int, duration: float, realism: str = "paper", law: tuple = LAW):
+    """The sweep's batch: ``n`` random starts of ``law`` (task, controller) under
+    ``realism`` (the task's default start ranges, as ``gyrover sweep`` draws them)."""
+    task, name = law
+    sc = load_scenario(task, name, overrides={"realism": realism})
     rng = np.random.default_rng(1)
     s0 = np.repeat(sc.s0[None], n, 0)
-    for k, (lo, hi) in default_vary("position", sc).items():
-        s0[:, ("x0", "y0", "alpha0").index(k)] = rng.uniform(lo, hi, n)
+    for k, (lo, hi) in default_vary(task, sc).items():
+        s0[:, STATE_KEYS.index(k)] = rng.uniform(lo, hi, n)
     return make_batch_spec(sc.controller, s0, **batch_kwargs(sc, duration))
 
 
@@ -186,11 +195,12 @@ def time_stages(spec, calls: int, repeat: int) -> dict:
     return out
 
 
-def time_whole(n: int, duration: float, repeat: int, realism: str = "paper") -> dict:
+def time_whole(n: int, duration: float, repeat: int, realism: str = "paper",
+               law: tuple = LAW) -> dict:
     import numba
 
-    spec = scenario_spec(n, duration, realism)
-    rollout_compiled(scenario_spec(2, 0.01, realism))  # compile or load
+    spec = scenario_spec(n, duration, realism, law)
+    rollout_compiled(scenario_spec(2, 0.01, realism, law))  # compile or load
     nt = numba.get_num_threads()
     numba.set_num_threads(1)
     try:
@@ -216,6 +226,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--calls", type=int, default=100_000, help="calls per stage timing")
     ap.add_argument("--repeat", type=int, default=3, help="best of this many")
     ap.add_argument("--json", type=Path, help="write the figures to this JSON file")
+    ap.add_argument("--laws", action="store_true",
+                    help="also the whole run of every tracking law with realism=paper")
     ap.add_argument("--whole", action="store_true",
                     help="only the whole-run row (CPU and wall time): for A/B comparisons")
     a = ap.parse_args(argv)
@@ -233,6 +245,14 @@ def main(argv: list[str] | None = None) -> int:
     print("timing whole runs ...", file=sys.stderr)
     whole = time_whole(a.runs, a.duration, a.repeat)
     ideal = time_whole(a.runs, a.duration, a.repeat, "ideal")
+    others = {}
+    if a.laws:
+        for law in (("position", "paper"), ("position", "paper-tanh"), ("line", "paper"),
+                    ("line", "paper-tanh"), ("line", "improved"), ("route", "improved")):
+            try:
+                others["/".join(law)] = time_whole(a.runs, a.duration, a.repeat, "paper", law)
+            except Exception as e:  # a law this task does not have: say so, go on
+                print(f"  {'/'.join(law)}: {type(e).__name__}: {e}", file=sys.stderr)
     load1 = os.getloadavg()[0]
     parts = ("observe", "law", "hold", "advance", "monitor")
     rest = whole["ns_cpu_per_step"] - sum(stages[p] for p in parts)
@@ -253,12 +273,15 @@ def main(argv: list[str] | None = None) -> int:
     print(f"| **whole run, per trajectory-step** ({whole['runs']} runs x "
           f"{whole['duration_s']:g} s, 1 thread) | **{w:.1f}** | 100 % |")
     print(f"| whole run, realism=ideal, per step | {ideal['ns_cpu_per_step']:.1f} | |")
+    for name, o in others.items():
+        print(f"| whole run, {name}, realism=paper, per step | {o['ns_cpu_per_step']:.1f} | |")
     print(f"\n2 idle cores at {w:.0f} ns/step: {2e3 / w:.2f} M trajectory-steps/s "
           f"(target 20 M: {20e3 / (2e3 / w) / 1e3:.1f}x short)")
     if a.json:
         a.json.write_text(json.dumps({"machine": mach, "load_avg_start": load0,
                                       "load_avg_end": load1, "stages_ns": stages,
-                                      "rest_ns": rest, "whole": whole, "ideal": ideal},
+                                      "rest_ns": rest, "whole": whole, "ideal": ideal,
+                                      "laws": others},
                                      indent=2, allow_nan=False))
     return 0
 

@@ -21,6 +21,7 @@ from collections.abc import Callable
 import numpy as np
 from numba import carray, njit, types
 from numba.extending import intrinsic
+from numba.np.unsafe.ndarray import to_fixed_tuple
 
 from .cache import enable_cache, source_hash
 from .entry import Engine, run_entry
@@ -29,6 +30,11 @@ from .loop import bind_run, unique_names
 from .spec import BatchResult, BatchSpec, batch_result
 
 __all__ = ["rollout_compiled", "compile_engine", "per_run_engine"]
+
+#: longest ``hp`` passed to the kernels as a tuple (the disk robots' 61 entries are); a
+#: longer one (the full robot's 571) stays an array: a tuple read at an index known only
+#: at run time (its gain schedule) compiles to a switch over every entry
+HP_TUPLE_MAX = 64
 
 _LOCK = threading.Lock()
 _ENGINES: dict[tuple, Engine] = {}
@@ -61,22 +67,27 @@ def _kernels(spec: BatchSpec) -> tuple:
 def per_run_engine(spec: BatchSpec) -> Engine:
     """The compiled per-run driver for the kernels of ``spec``."""
     kernels = _kernels(spec)
+    n_hp = spec.hp.shape[1]
     tag = hashlib.sha256(" ".join(map(_ref, kernels)).encode()).hexdigest()[:16]
+    tag += f"_{n_hp}" if n_hp <= HP_TUPLE_MAX else ""  # compiled for this length of hp
     key = ("per-run", tag)
     with _LOCK:
         if key in _ENGINES:
             return _ENGINES[key]
         loop = bind_run(spec.controller, spec.robot, spec.distance)
         eng = Engine(_build_per_run(loop.rollout, loop.stages,
-                                    len(spec.robot.output_names)))
+                                    len(spec.robot.output_names), n_hp))
         unique_names(kernels, eng.fn)
         enable_cache(eng.fn, source_hash(kernels), "run_" + tag)
         _ENGINES[key] = eng
         return eng
 
 
-def _build_per_run(rollout, n_stages: int, n_out: int):
+def _build_per_run(rollout, n_stages: int, n_out: int, n_hp: int):
     n_o = max(n_out, 1)  # the outputs' workspaces (one unused entry when there are none)
+    # a run's hp as a tuple of n_hp floats when n_hp <= HP_TUPLE_MAX, else the row
+    # itself (numba prunes the branch not taken: both are constants here)
+    hp_tuple = n_hp <= HP_TUPLE_MAX
 
     @njit(nogil=True, error_model="numpy")
     def run_range(i_lo, i_hi, S0, PP, PC, HP, G, REF, SEED, n_ctrl, n_sub, h, Tc, beta_min,
@@ -142,8 +153,16 @@ def _build_per_run(rollout, n_stages: int, n_out: int):
                 ref[j] = REF[i, j]
             # one run is active whenever its loop body runs (it stops when it ends), so
             # the sample's staging buffers are the state itself (s2 = s, ...)
+            # the settings as values, not memory: the compiler then knows that no store
+            # of the loop changes them (the workspace's views may alias, for all it
+            # knows) and computes what depends on them alone once (the tilt of a slope,
+            # with the held command the feed-forward friction of the RK stages)
+            if hp_tuple:
+                hpt = to_fixed_tuple(hp, n_hp)
+            else:
+                hpt = hp
             maxlean, dmin, tgoal, reason, t_end, nrec = rollout(
-                i, s, pp, pc, hp, g, ref, SEED[i], cs, em, sh, u, s, cs, em, u, sn, K, tmp,
+                i, s, pp, pc, hpt, g, ref, SEED[i], cs, em, sh, u, s, cs, em, u, sn, K, tmp,
                 out, omin, omax, n_ctrl, n_sub, h, Tc, beta_min, tol, stop, rec_every, o_traj)
             for j in range(ns):
                 o_final[i, j] = s[j]

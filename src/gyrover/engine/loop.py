@@ -47,7 +47,7 @@ import numpy as np
 
 from .._jit import kernel, where
 from ..model import SB, SX
-from .ops import any_k, commit_k, copy_k, extremes_k, full_k, record_k, record_out_k
+from .ops import any_k, commit_k, copy_k, extremes_k, full_k, held_k, record_k, record_out_k
 from .rk4 import RK4, Tableau, make_step
 from .spec import R_DURATION, R_FELL, R_GOAL, R_NON_FINITE, R_ROBOT
 
@@ -290,7 +290,7 @@ def bind(law: Callable, init: Callable, deriv: Callable, on_sample: Callable,
                     record_out_k(traj, nrec, run, active, out, n_out)
                 nrec = record_k(traj, nrec, run, active, t, s, u)
             copy_k(sn, s)
-            status = advance(t, sn, u, pp, hp, n_sub, h, Tc, beta_min, K, tmp)
+            status = advance(t, sn, held_k(u), pp, hp, n_sub, h, Tc, beta_min, K, tmp)
             ended = active & (status != R_DURATION)
             reason = where(ended, status, reason)
             t_end = where(ended, t + Tc, t_end)

@@ -18,7 +18,7 @@ from numba.extending import overload
 from ..model import N_STATE, UA, UG
 
 __all__ = ["TR_T", "TR_STATE", "TR_UA", "TR_UG", "TR_OUT",
-           "any_k", "full_k", "record_k", "record_out_k", "copy_k", "commit_k", "axpy_k",
+           "any_k", "full_k", "held_k", "record_k", "record_out_k", "copy_k", "commit_k", "axpy_k",
            "combine_k", "extremes_k"]
 
 
@@ -44,6 +44,21 @@ def _full_nb(like, value):
     if isinstance(like, types.Number):
         return lambda like, value: value
     return lambda like, value: np.full(like.shape, value)
+
+
+def held_k(u):
+    """The held command ``u`` as the plant step reads it: ``u`` itself (numpy), or, for
+    one run compiled, the tuple ``(u[UA], u[UG])``: values the compiler knows no store
+    in the step changes, so what the RK stages compute from them alone (the velocity
+    robot's feed-forward friction of eq. 29) is computed once per period."""
+    return u
+
+
+@overload(held_k)
+def _held_nb(u):
+    if isinstance(u, types.Array) and u.ndim == 1:
+        return lambda u: (u[UA], u[UG])
+    return lambda u: u
 
 
 def copy_k(dst, src):
