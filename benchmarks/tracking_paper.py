@@ -6,8 +6,9 @@
 
 Times, in CPU nanoseconds per call (``time.process_time()``, one thread, best of
 ``--repeat``), each stage of the loop of :mod:`gyrover.engine.loop` in isolation: small
-numba drivers (compiled with the engine's LLVM options) call one stage ``--calls``
-times on the scenario's start state, with the sample index advancing so that the
+numba drivers (compiled with the engine's LLVM options, given ``hp`` and the held
+command as the per-run driver gives them) call one stage ``--calls`` times on the
+scenario's start state, with the sample index advancing so that the
 sensors' sample-and-hold and the noise draws vary as in a run. The stages:
 
 * ``noise draw``: one :func:`gyrover._rng.normal_k` (Philox-4x32-10 + Box-Muller);
@@ -16,13 +17,16 @@ sensors' sample-and-hold and the noise draws vary as in a run. The stages:
 * ``hold``: the robot's ``on_sample`` (rate limits);
 * ``deriv``: one evaluation of the plant derivative (PI loops, motor lag, eq. 29
   friction, slope, eq. 1), and ``friction``: eq. 29 on the three joints alone;
-* ``advance``: one control period (n_sub RK4 sub-steps of deriv, pushes, end check);
+* ``advance``: one control period (n_sub RK4 sub-steps of deriv, pushes, end check),
+  chained (each from the previous one's state), as in a run;
 * ``monitor``: the lean and goal-distance monitors;
 
 and the whole run (the per-run driver of :mod:`gyrover.engine.compiled` on one thread,
 CPU ns per trajectory-step). ``rest`` = whole - (observe + law + hold + advance +
-monitor): the loop's copies, commits and recording. Prints the CPU model and the load
-average before and after.
+monitor): the loop's copies, commits and recording, less the overlap the CPU finds
+between stages (calls of one stage alone that do not depend on each other overlap too,
+so ``rest`` can come out below zero). Prints the CPU model and the load average before
+and after.
 """
 
 from __future__ import annotations
@@ -36,6 +40,7 @@ from pathlib import Path
 
 import numpy as np
 from numba import njit
+from numba.np.unsafe.ndarray import to_fixed_tuple
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
@@ -45,6 +50,7 @@ from gyrover._rng import normal_k  # noqa: E402
 from gyrover.engine.compiled import rollout_compiled  # noqa: E402
 from gyrover.engine.entry import _call  # noqa: E402
 from gyrover.engine.loop import bind_run  # noqa: E402
+from gyrover.engine.ops import held_k  # noqa: E402
 from gyrover.engine.spec import make_batch_spec  # noqa: E402
 from gyrover.hardware.kernels import joint_friction_k  # noqa: E402
 from gyrover.scenario import load_scenario  # noqa: E402
@@ -77,6 +83,7 @@ def stage_drivers(spec):
     rb, c = spec.robot, spec.controller
     observe, law, init, hold, advance = rb.observe, c.law, c.init, loop.hold, loop.advance
     monitor = loop.monitor
+    n_hp = spec.hp.shape[1]  # the engine hands the kernels hp as a tuple (compiled.py)
 
     @njit(nogil=True, error_model="numpy")
     def noise(n, seed):
@@ -87,9 +94,10 @@ def stage_drivers(spec):
 
     @njit(nogil=True, error_model="numpy")
     def observe_n(n, Tc, s, hp, seed, em, sh):
+        hpt = to_fixed_tuple(hp, n_hp)
         acc = 0.0
         for k in range(n):
-            observe(k * Tc, k, s, hp, seed, em, sh)
+            observe(k * Tc, k, s, hpt, seed, em, sh)
             acc += sh[0]
         return acc
 
@@ -104,10 +112,11 @@ def stage_drivers(spec):
 
     @njit(nogil=True, error_model="numpy")
     def hold_n(n, Tc, s, u, hp):
+        hpt = to_fixed_tuple(hp, n_hp)
         acc = 0.0
         for k in range(n):
             u[0] = 0.1 * (k & 7)
-            hold(k * Tc, s, u, hp)
+            hold(k * Tc, s, u, hpt)
             acc += u[0]
         return acc
 
@@ -115,30 +124,35 @@ def stage_drivers(spec):
 
     @njit(nogil=True, error_model="numpy")
     def deriv_n(n, pp, hp, s, u, ds):
+        hpt = to_fixed_tuple(hp, n_hp)
         acc = 0.0
         for k in range(n):
             s[5] = 0.01 * (k & 7)
-            deriv(pp, hp, s, u, ds)
+            deriv(pp, hpt, s, held_k(u), ds)
             acc += ds[6]
         return acc
 
     @njit(nogil=True, error_model="numpy")
     def friction_n(n, hp, s):
+        hpt = to_fixed_tuple(hp, n_hp)
         acc = 0.0
         for k in range(n):
-            fa, fb, fg = joint_friction_k(hp, s[5] + 0.01 * (k & 7), s[6], s[7])
+            fa, fb, fg = joint_friction_k(hpt, s[5] + 0.01 * (k & 7), s[6], s[7])
             acc += fa + fb + fg
         return acc
 
     @njit(nogil=True, error_model="numpy")
     def advance_n(n, s, u, pp, hp, n_sub, h, Tc, beta_min, K, tmp, sn):
+        # chained, as in a run: each period starts from the last one's state (the open
+        # loop under a fixed command, restarted every 0.5 s before it falls far)
+        hpt = to_fixed_tuple(hp, n_hp)
         acc = 0.0
         for k in range(n):
-            for j in range(s.shape[0]):
-                sn[j] = s[j]
-            acc += advance(k * Tc, sn, u, pp, hp, n_sub, h, Tc, beta_min, K, tmp)
-            acc += sn[3]
-        return acc
+            if k % 500 == 0:
+                for j in range(s.shape[0]):
+                    sn[j] = s[j]
+            acc += advance(k * Tc, sn, held_k(u), pp, hpt, n_sub, h, Tc, beta_min, K, tmp)
+        return acc + sn[3]
 
     @njit(nogil=True, error_model="numpy")
     def monitor_n(n, s, ref, Tc, tol):
