@@ -11,6 +11,8 @@ command as the per-run driver gives them) call one stage ``--calls`` times on th
 scenario's start state, with the sample index advancing so that the
 sensors' sample-and-hold and the noise draws vary as in a run. The stages:
 
+* ``exp``, ``log``: one :func:`gyrover.elementary.exp_k` (eq. 29 friction: five per
+  plant derivative) or ``log_k`` (one per noise draw);
 * ``noise draw``: one :func:`gyrover._rng.normal_k` (Philox-4x32-10 + Box-Muller);
 * ``observe``: sensors + noise + estimator + camera (:func:`gyrover.hardware.kernels.observe`);
 * ``law``: the controller step's law (position/improved, its ``init`` at k = 0 only);
@@ -47,6 +49,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from run import machine  # noqa: E402  (benchmarks/run.py)
 
 from gyrover._rng import normal_k  # noqa: E402
+from gyrover.elementary import exp_k, log_k  # noqa: E402
 from gyrover.engine.compiled import rollout_compiled  # noqa: E402
 from gyrover.engine.entry import _call  # noqa: E402
 from gyrover.engine.loop import bind_run  # noqa: E402
@@ -90,6 +93,20 @@ def stage_drivers(spec):
         acc = 0.0
         for k in range(n):
             acc += normal_k(seed, k, 3)
+        return acc
+
+    @njit(nogil=True, error_model="numpy")
+    def exp_n(n, seed):
+        acc = 0.0
+        for k in range(n):
+            acc += exp_k(-1e-5 * k)
+        return acc
+
+    @njit(nogil=True, error_model="numpy")
+    def log_n(n, seed):
+        acc = 0.0
+        for k in range(n):
+            acc += log_k(1e-5 * (k + 1))
         return acc
 
     @njit(nogil=True, error_model="numpy")
@@ -162,8 +179,8 @@ def stage_drivers(spec):
             maxlean, dmin, tgoal = monitor(s, ref, k * Tc, tol, maxlean, dmin, tgoal)
         return maxlean + dmin
 
-    return {"noise": noise, "observe": observe_n, "law": law_n, "hold": hold_n,
-            "deriv": deriv_n, "friction": friction_n, "advance": advance_n,
+    return {"exp": exp_n, "log": log_n, "noise": noise, "observe": observe_n, "law": law_n,
+            "hold": hold_n, "deriv": deriv_n, "friction": friction_n, "advance": advance_n,
             "monitor": monitor_n}
 
 
@@ -190,6 +207,8 @@ def time_stages(spec, calls: int, repeat: int) -> dict:
     d["observe"](1, Tc, s, hp, seed, em, sh)  # a real estimate for the law
     args = {
         "noise": (seed,),
+        "exp": (seed,),
+        "log": (seed,),
         "observe": (Tc, s, hp, seed, em, sh),
         "law": (Tc, sh.copy(), pc, g, ref, cs, u),
         "hold": (Tc, s.copy(), u.copy(), hp),
@@ -276,12 +295,13 @@ def main(argv: list[str] | None = None) -> int:
     print("| stage (position/improved, realism=paper) | CPU ns per call | share of a step |")
     print("|---|---:|---:|")
     w = whole["ns_cpu_per_step"]
-    for name in ("noise", "observe", "law", "hold", "deriv", "friction", "advance",
+    for name in ("exp", "log", "noise", "observe", "law", "hold", "deriv", "friction", "advance",
                  "monitor"):
-        sub = name in ("noise", "deriv", "friction")
+        sub = name in ("exp", "log", "noise", "deriv", "friction")
         share = "" if sub else f"{stages[name] / w * 100:.0f} %"
-        label = f"({name}, inside the next)" if name == "noise" else (
-            f"({name}, inside advance)" if sub else name)
+        label = {"exp": "(exp_k, in eq. 29 friction)", "log": "(log_k, in a noise draw)",
+                 "noise": "(noise draw, in observe)"}.get(
+            name, f"({name}, inside advance)" if sub else name)
         print(f"| {label} | {stages[name]:.1f} | {share} |")
     print(f"| rest (copies, commits, recording) | {rest:.1f} | {rest / w * 100:.0f} % |")
     print(f"| **whole run, per trajectory-step** ({whole['runs']} runs x "
