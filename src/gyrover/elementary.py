@@ -18,8 +18,9 @@ branch-free: every path is computed and the result selected with :func:`where`, 
 compiled loop over runs can use SIMD lanes. Where fdlibm reads or writes the exponent
 bits of a double, the numpy code scales by exact powers of two instead
 (:func:`_pow2_k`, :func:`_frexp_k`); compiled on one run's floats, those two read and
-write the bits (a bit cast: 10x fewer operations, exact as well, so the same results). Maximum errors in ulp, measured against mpmath, are
-in docs/numerics.md (``python benchmarks/ulp.py``).
+write the bits (a bit cast: 10x fewer operations, exact as well, so the same results).
+Maximum errors in ulp, measured against mpmath, are in docs/numerics.md
+(``python benchmarks/ulp.py``).
 """
 
 from __future__ import annotations

@@ -18,8 +18,8 @@ from numba.extending import overload
 from ..model import N_STATE, UA, UG
 
 __all__ = ["TR_T", "TR_STATE", "TR_UA", "TR_UG", "TR_OUT",
-           "any_k", "full_k", "held_k", "record_k", "record_out_k", "copy_k", "commit_k", "axpy_k",
-           "combine_k", "extremes_k"]
+           "any_k", "full_k", "held_k", "record_k", "record_out_k", "copy_k", "commit_k",
+           "axpy_k", "combine_k", "extremes_k"]
 
 
 def any_k(mask):
