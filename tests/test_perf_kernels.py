@@ -213,14 +213,16 @@ def test_per_run_driver_same_bits_with_hp_as_tuple_or_array():
     # the per-run driver hands the kernels hp as a tuple when it is short (compiled for
     # its length) and as the array row when longer than HP_TUPLE_MAX: the same bits
     from gyrover.engine.compiled import HP_TUPLE_MAX, per_run_engine, rollout_compiled
+    from gyrover.hardware import Realism, build_robot
 
     c = get_controller("balance", "paper")
+    robot = build_robot("torque", Realism.preset("paper"))  # reads 61 hp entries
     rng = np.random.default_rng(7)
     s0 = np.zeros((6, 8))
     s0[:, 3] = math.pi / 2 + rng.uniform(-0.3, 0.3, 6)
     s0[:, 5] = rng.uniform(0.2, 1.0, 6)
     s0[:, 7] = steady_turn_gamma_dot(P, s0[:, 3], s0[:, 5])
-    kw = dict(plant_params=P.as_array(), duration=0.5, record_period=0.01)
+    kw = dict(plant_params=P.as_array(), robot=robot, duration=0.5, record_period=0.01)
     short = make_batch_spec(c, s0, **kw)
     long_hp = np.concatenate([short.hp[0], np.zeros(HP_TUPLE_MAX + 1 - short.hp.shape[1])])
     long = make_batch_spec(c, s0, hw_params=long_hp, **kw)
