@@ -86,7 +86,9 @@ def main() -> None:
         ("gyrover/Balance-v0", dict(max_step=1e-2)),
         ("gyrover/Position-v0", dict(max_step=1e-3)),
         ("gyrover/Position-v0", dict(max_step=1e-2)),
-        ("gyrover/Balance-v0", dict(max_step=1e-3, realism="paper", obs="sensors")),
+        # realism = paper at its 5 ms default (its encoder tracker diverges at 10 ms)
+        ("gyrover/Balance-v0", dict(control_period=5e-3, max_step=1e-3, realism="paper",
+                                    obs="sensors")),
         # the full robot at its defaults (2 ms env step, RK4 at 0.25 ms), and at 10 ms
         ("gyrover/Stand-v0", dict(control_period=2e-3, max_step=2.5e-4)),
         ("gyrover/Stand-v0", dict(control_period=1e-2, max_step=2.5e-4)),
