@@ -195,7 +195,7 @@ def test_telemetry_is_the_run_at_50_hz_and_the_comm_server_takes_no_per_period_s
     d, _ = lockstep
     comm = json.loads((d / "run" / "comm.stats.json").read_text())
     assert "telemetry" in comm["subscriptions"]
-    assert not set(comm["subscriptions"]) & (LOSSY - {"status"})
+    assert not set(comm["subscriptions"]) & (LOSSY - {"status", "telemetry"})
     msgs = list(read_log(d / "run.mcap"))
     truth = {m.k: m for _, m, _ in msgs if isinstance(m, M.Truth)}
     frames = {m.k: m for _, m, _ in msgs if isinstance(m, M.SensorFrame)}

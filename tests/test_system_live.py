@@ -515,6 +515,11 @@ def test_sigterm_clean_stop_no_orphans(robot):
 
     with r1.open("rb") as f:
         assert make_reader(f).get_summary() is not None
+    # in real time neither the camera (25 Hz) nor comm takes a per-period stream
+    for name in ("camera", "comm"):
+        subs = json.loads((robot.run / f"{name}.stats.json").read_text())["subscriptions"]
+        assert "telemetry" in subs and not {"sim/truth", "sensor/frame",
+                                            "actuator/command"} & set(subs), (name, subs)
     msgs = _read(robot.d / "run.mcap")
     assert any(m.dropout for t, m, _ in msgs if t == "sensor/frame")
     assert any(not m.camera_ok for t, m, _ in msgs if t == "sensor/frame")

@@ -8,7 +8,7 @@ defaults would listen on ``tcp/[::]:0`` and send UDP multicast. The transmit que
 60,000 messages under load, 16 none).
 
 Quality of service: supervising commands, replies and events are reliable and block
-rather than drop; the per-period streams (sensor frames, actuator commands, truth, status)
+rather than drop; the streams (sensor frames, actuator commands, truth, status, telemetry)
 drop under congestion in real time (the receiver counts the gaps from ``seq``; a blocked
 publisher would stall the control loop behind the slowest subscriber), and block in
 lockstep (``--clock sim``), where nothing may be lost.
@@ -32,7 +32,7 @@ PROGRAMS: tuple[str, ...] = ("sensor", "controller", "comm", "camera", "recorder
 #: queue depth of every transmit priority
 TX_QUEUE = 16
 #: topics that may drop under congestion in real time
-LOSSY = frozenset({"sensor/frame", "sim/truth", "status", "actuator/command"})
+LOSSY = frozenset({"sensor/frame", "sim/truth", "status", "actuator/command", "telemetry"})
 
 
 def socket_path(sock_dir: str | Path, name: str) -> str:

@@ -2,7 +2,9 @@
 latency, sent to the operator station's side (the communication server relays them to the
 robot, as in the paper).
 
-It exposes frame j at the first true-state sample with ``t >= j / camera_rate``, computes
+It exposes frame j at the first true-state sample with ``t >= j / camera_rate`` (in real
+time the samples of the 50 Hz ``telemetry``, when the camera rate is at most that; else
+every period's ``sim/truth``), computes
 the pixel of the wheel centre's ground projection with the hardware layer's camera kernel
 (:func:`gyrover.hardware.kernels.camera_reading_k`: the same pixels, noise and seed the
 simulated estimator uses) and publishes the fix ``camera_latency`` later (simulation time
@@ -68,7 +70,17 @@ def main(argv: list[str] | None = None) -> int:
                     f.t = m.t
                     prog.bus.put("camera/fix", f)
 
-    prog.bus.subscribe("sim/truth", on_truth)
+    def on_telemetry(m) -> None:
+        if isinstance(m, M.Telemetry):
+            on_truth(m.truth)
+
+    if cfg.clock == "real" and rate <= M.TELEMETRY_HZ:
+        # the 50 Hz telemetry carries the truth of its periods: enough for the frames (at
+        # the default 25 Hz every exposure falls on one, the same fixes), and the 1 kHz
+        # truth stream would cost this process a tenth of a core (docs/system.md)
+        prog.bus.subscribe("telemetry", on_telemetry)
+    else:  # lockstep: the truth stream is also the camera's clock
+        prog.bus.subscribe("sim/truth", on_truth)
     prog.announce_ready(until=lambda: state["seen"])
     while not prog.wait(0.002):
         if cfg.clock != "real":
