@@ -87,14 +87,17 @@ def test_vector_env_equals_single_envs_bit_for_bit(env_id, kw):
     assert resets >= n  # every env was truncated (and autoreset) at least once
 
 
-def test_one_call_steps_all_envs():
+@pytest.mark.parametrize("env_id", ["gyrover/Balance-v0", "gyrover/Stand-v0"])
+def test_one_call_steps_all_envs(env_id):
     """Each vector step is one call of the engine's compiled step over all envs (on its
-    threads: disjoint ranges of the same call), not a loop over single envs."""
+    threads: disjoint ranges of the same call), not a loop over single envs; the full
+    robot (its own end checks) never in lanes."""
     from gyrover.engine.step import BatchStep
 
-    venv = gym.make_vec("gyrover/Balance-v0", num_envs=5, vectorization_mode=VEC)
+    venv = gym.make_vec(env_id, num_envs=5, vectorization_mode=VEC)
     bs = venv.unwrapped._core.bs
     assert isinstance(bs, BatchStep)
+    assert not (bs.lanes and env_id == "gyrover/Stand-v0")
     step_kernel = bs._lane_fn if bs.lanes else bs._fn[0]
     calls = []
     inner = bs._run

@@ -118,27 +118,6 @@ def test_vector_env_equals_single_envs_bit_for_bit(kw):
     assert {"tilt rate", "tilt range"} & set(ends)  # env 0 ended by the robot's check
 
 
-def test_one_call_steps_all_envs():
-    """Each vector step is one call of the engine's compiled step over all envs."""
-    from gyrover.engine.step import BatchStep
-
-    venv = gym.make_vec(ID, num_envs=5, vectorization_mode=VEC)
-    bs = venv.unwrapped._core.bs
-    assert isinstance(bs, BatchStep) and not bs.lanes
-    calls = []
-    inner = bs._run
-
-    def spy(fn, *a, **kw):
-        calls.append((fn is bs._fn[0], a[0].shape[0]))
-        inner(fn, *a, **kw)
-
-    bs._run = spy
-    venv.reset(seed=0)
-    for _ in range(3):
-        venv.step(np.zeros((5, 2)))
-    assert calls[1:] == [(True, 5)] * 3  # calls[0]: the observation at the reset
-
-
 def test_zero_torques_end_by_the_robots_own_check():
     """No tilt torque: the free gimbal precesses and the episode ends by the robot's
     tilt-rate limit (a fall or another end reason would also end it; which one is the
