@@ -257,6 +257,22 @@ def hold_motor_torques(t, s, u, hp):
     u[A_TAU_T] = s[S_TAU_T]
 
 
+def _at_default_period(load, has_hardware, task: str, controller: str, keys: dict,
+                       ideal: float, hardware: float):
+    """The scenario ``load(task, controller, overrides=keys)``; without a ``control_period``
+    in ``keys``, at the env's default (written into ``keys``): ``hardware`` with a realism
+    (the estimators' trackers are refused at the longer ``ideal``), else ``ideal``. The
+    first load is at ``hardware``, valid either way, since the realism is known only then."""
+    if "control_period" in keys:
+        return load(task, controller, overrides=keys)
+    keys["control_period"] = hardware
+    sc = load(task, controller, overrides=keys)
+    if has_hardware(sc):
+        return sc
+    keys["control_period"] = ideal
+    return load(task, controller, overrides=keys)
+
+
 def _core(task: str, controller: str, n: int, **kwargs: Any):
     """The shared core of ``n`` environments of ``task`` (single env: ``n = 1``)."""
     return (_StandCore if task == "stand" else _Core)(task, controller, n, **kwargs)
@@ -314,14 +330,8 @@ class _Core(_Cores):
                     math.isfinite(v) and v >= 0):
                 raise ValueError(f"{name} must be a finite number >= 0, got {v!r}")
         keys = dict(keys)
-        given = "control_period" in keys
-        # first at the hardware's period, valid for every realism (the encoder tracker is
-        # refused at 10 ms); the ideal robot then at its own
-        keys.setdefault("control_period", ENV_CONTROL_PERIOD_HW)
-        sc = load_scenario(task, controller, overrides=keys)
-        if sc.robot is None and not given:
-            keys["control_period"] = ENV_CONTROL_PERIOD
-            sc = load_scenario(task, controller, overrides=keys)
+        sc = _at_default_period(load_scenario, lambda sc: sc.robot is not None, task,
+                                controller, keys, ENV_CONTROL_PERIOD, ENV_CONTROL_PERIOD_HW)
         gain_keys = set(sc.controller.gains.model_fields) & set(keys)
         if gain_keys:
             raise ValueError(f"unknown key {sorted(gain_keys)[0]!r}: controller gains do not "
@@ -504,14 +514,9 @@ class _StandCore(_Cores):
         if bad:
             raise ValueError(f"{bad[0]}: does not apply to gyrover/Stand-v0 (the agent gives "
                              "the motor torques, no on-board loop realises a disk law)")
-        given = "control_period" in keys
-        # first at the hardware's period, valid for every realism (the joint trackers are
-        # refused at 2 ms); the ideal robot then at its own
-        keys.setdefault("control_period", STAND_CONTROL_PERIOD_HW)
-        sc = load_full_scenario(task, controller, overrides=keys)
-        if sc.full.realism is None and not given:
-            keys["control_period"] = STAND_CONTROL_PERIOD
-            sc = load_full_scenario(task, controller, overrides=keys)
+        sc = _at_default_period(load_full_scenario, lambda sc: sc.full.realism is not None,
+                                task, controller, keys, STAND_CONTROL_PERIOD,
+                                STAND_CONTROL_PERIOD_HW)
         fp, real = sc.full.params, sc.full.realism
         s = sc.sim
         self.sc, self.task, self.n, self.obs_kind = sc, task, int(n), obs
