@@ -57,7 +57,6 @@ STALE_S = 1.0
 PUBLIC = (("GET", "/api/health"), ("POST", "/api/session"))
 #: commands that only read or keep the link: anyone with a session may send them
 _READ_ONLY = (M.Heartbeat, M.ParamsGet, M.ParamsDescribe)
-TELEMETRY_HZ = M.TELEMETRY_HZ
 _JSON = msgspec.json.Encoder()
 
 
@@ -205,7 +204,7 @@ class Bridge:
 
     async def pump(self) -> None:
         while True:
-            await asyncio.sleep(1.0 / TELEMETRY_HZ)
+            await asyncio.sleep(1.0 / M.TELEMETRY_HZ)
             if not self.queues:
                 continue
             d = self.telemetry_dict()
