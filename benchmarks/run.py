@@ -162,12 +162,19 @@ from gyrover.engine.compiled import compile_engine, rollout_compiled
 P = Params(); c = get_controller("balance", "paper")
 s0 = np.repeat([[0, 0, 0, math.pi / 2 + 0.1, 0, 0.5, 0, -8.0]], 64, 0)
 spec = make_batch_spec(c, s0, plant_params=P.as_array(), duration=0.01)
-for lanes in (True, False):
-    rollout_compiled(spec, lanes=lanes)
-    asm = "\\n".join(compile_engine(spec, lanes=lanes).fn.inspect_asm().values())
+from gyrover.scenario import load_scenario
+from gyrover.studies.batch import batch_kwargs
+sc = load_scenario("position", "improved")
+track = make_batch_spec(sc.controller, np.repeat(sc.s0[None], 40, 0),
+                        **batch_kwargs(sc, 0.01))
+for name, sp, lanes in (("lanes", spec, True), ("per-run", spec, False),
+                        ("generic-lanes(position/improved)", track, True),
+                        ("per-run(position/improved)", track, False)):
+    rollout_compiled(sp, lanes=lanes)
+    asm = "\\n".join(compile_engine(sp, lanes=lanes).fn.inspect_asm().values())
     n = {w: len(re.findall(r"\\tv\\w+pd\\t[^\\n]*%" + w, asm)) for w in ("zmm", "ymm", "xmm")}
     fma = len(re.findall(r"\\tv?f(n)?m(add|sub)(132|213|231)?[sp][sd]\\t", asm))
-    print("lanes" if lanes else "per-run", n["zmm"], n["ymm"], n["xmm"], fma)
+    print(name, n["zmm"], n["ymm"], n["xmm"], fma)
 """
 
 
@@ -275,6 +282,20 @@ def main(argv: list[str] | None = None) -> int:
             continue
         add(f"position/improved, realism={realism}", 1000, T, steps, dt,
             "target >= 20 M/s" if realism == "paper" else "")
+    # the generic lane driver beside the per-run driver, ideal robot (every law:
+    # benchmarks/lanes.py)
+    import lanes as lane_bench  # benchmarks/lanes.py
+
+    from gyrover.engine.compiled import rollout_engine
+
+    T = 5.0 * q
+    for task, name in (("position", "improved"), ("line", "improved")):
+        spec = lane_bench.spec_of(task, name, "ideal", 1000, T)
+        warm = lane_bench.spec_of(task, name, "ideal", 40, 0.01)
+        for label, eng in lane_bench.engines(spec).items():
+            rollout_engine(eng, warm)
+            r, dt = timed(lambda eng=eng, spec=spec: rollout_engine(eng, spec))
+            add(f"{task}/{name}, realism=ideal, {label}", 1000, T, steps_taken(r, T, H), dt)
     base = rows[0]["steps_per_s"]
     jit = jit_times()
     isa = vector_width()

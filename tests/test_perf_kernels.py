@@ -142,24 +142,33 @@ def test_lane_engine_matches_numpy_reference():
 
 
 def test_lane_engine_only_for_what_it_covers():
+    import dataclasses
+
+    from gyrover.engine.lanes import prop1_lanes_cover
+
     spec = _spec(3)
-    assert lanes_cover(spec)
+    assert lanes_cover(spec) and prop1_lanes_cover(spec)
     from gyrover.tasks import get_task
 
     c = get_controller("position", "paper")
     other = make_batch_spec(c, np.zeros((2, 8)) + [0, 0, 0, math.pi / 2, 0, 0, 0, 0],
                             plant_params=P.as_array(), duration=0.1,
                             distance=get_task("position").distance, ref=[0.0, 0.0])
-    assert not lanes_cover(other)
+    # declared lanes, not Prop. 1's shapes: the generic lane driver
+    assert lanes_cover(other) and not prop1_lanes_cover(other)
     with_goal = make_batch_spec(spec.controller, spec.s0, plant_params=P.as_array(),
                                 duration=0.1, distance=get_task("position").distance,
                                 ref=[0.0, 0.0])
-    assert not lanes_cover(with_goal)
+    assert lanes_cover(with_goal) and not prop1_lanes_cover(with_goal)
+    undeclared = dataclasses.replace(other, controller=dataclasses.replace(c, lanes=False))
+    assert not lanes_cover(undeclared)
     assert compile_engine(spec).kind == "lanes"
     assert compile_engine(spec, lanes=False).kind == "per-run"
-    assert compile_engine(other).kind == "per-run"
+    assert compile_engine(other, lanes=True).kind == "lanes"  # the generic driver
+    assert compile_engine(other).kind == "per-run"  # not the default (not faster yet)
+    assert compile_engine(undeclared).kind == "per-run"
     with pytest.raises(ValueError, match="lane driver"):
-        compile_engine(other, lanes=True)
+        compile_engine(undeclared, lanes=True)
 
 
 @njit

@@ -157,7 +157,8 @@ class Robot:
 #: reference and compile once per process).
 _IDEAL = {
     "torque": Robot("ideal", "torque", _ideal_torque_deriv, lanes=True),
-    "velocity": Robot("ideal", "velocity", _ideal_velocity_deriv, on_sample=_hold_rates),
+    "velocity": Robot("ideal", "velocity", _ideal_velocity_deriv, on_sample=_hold_rates,
+                      lanes=True),
 }
 
 

@@ -165,6 +165,8 @@ PAPER = Controller(
     n_memory=1,
     describe="Prop. 1 (eqs. 8-9) with corrected h1..h3; Sec. 7.1 gain k1 (k1=1: Prop. 1)",
     lanes=True,
+    # a hand-specialised lane block of its own (gyrover.engine.lanes.prop1_lanes_cover)
+    extra={"lane_block": "prop1"},
 )
 
 

@@ -156,11 +156,13 @@ PAPER = Controller(
     task="line", name="paper", plant="velocity", gains=PaperLineGains,
     law=_paper_law, init=_no_init, n_memory=1,
     describe="Prop. 3 as published (eqs. 25-27, Sgn/Theta), velocity plant eq. (18)",
+    lanes=True,
 )
 PAPER_TANH = Controller(
     task="line", name="paper-tanh", plant="velocity", gains=PaperTanhLineGains,
     law=_paper_tanh_law, init=_no_init, n_memory=1,
     describe="Prop. 3 with Tanh (eq. 30, k6) and Uanh (eq. 31, k7), Sec. 7.2",
+    lanes=True,
 )
 
 
@@ -266,4 +268,5 @@ IMPROVED = Controller(
              "lean-inversion loop, shuttles through P2 after reaching it "
              "(docs/controllers.md)",
     extra={"stateful": True},
+    lanes=True,
 )

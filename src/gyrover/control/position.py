@@ -191,11 +191,13 @@ PAPER = Controller(
     task="position", name="paper", plant="velocity", gains=PaperPositionGains,
     law=_paper_law, init=_no_init, n_memory=1,
     describe="Prop. 2 as published (eqs. 20-22, Sgn of eq. 21), velocity plant eq. (18)",
+    lanes=True,
 )
 PAPER_TANH = Controller(
     task="position", name="paper-tanh", plant="velocity", gains=PaperTanhPositionGains,
     law=_paper_tanh_law, init=_no_init, n_memory=1,
     describe="Prop. 2 with Tanh (eq. 30, slope k6) in place of Sgn, Sec. 7.2",
+    lanes=True,
 )
 
 
@@ -530,4 +532,5 @@ IMPROVED = Controller(
     describe="line-of-sight guidance through the goal + lean-inversion loop, shuttles "
              "through the goal after reaching it (docs/controllers.md)",
     extra={"stateful": True},
+    lanes=True,
 )

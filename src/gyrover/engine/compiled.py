@@ -25,11 +25,11 @@ from numba.np.unsafe.ndarray import to_fixed_tuple
 
 from .cache import enable_cache, source_hash
 from .entry import Engine, run_entry
-from .lanes import lane_engine, lanes_cover
+from .lanes import generic_lane_engine, lane_engine, lanes_cover, prop1_lanes_cover
 from .loop import bind_run, unique_names
 from .spec import BatchResult, BatchSpec, batch_result
 
-__all__ = ["rollout_compiled", "compile_engine", "per_run_engine"]
+__all__ = ["rollout_compiled", "rollout_engine", "compile_engine", "per_run_engine"]
 
 #: longest ``hp`` passed to the kernels as a tuple (the disk robots' 61 entries are); a
 #: longer one (the full robot's 571) stays an array: a tuple read at an index known only
@@ -183,21 +183,32 @@ def _build_per_run(rollout, n_stages: int, n_out: int, n_hp: int):
 
 
 def compile_engine(spec: BatchSpec, lanes: bool | None = None) -> Engine:
-    """The compiled engine for ``spec``: the lane driver when ``lanes`` (default: both the
-    controller and the robot declare ``lanes = True`` and there is no goal distance),
-    else the per-run driver."""
+    """The compiled engine for ``spec``: a lane driver when ``lanes`` (the controller and
+    the robot must declare ``lanes = True``: Prop. 1 on the ideal torque robot without a
+    goal distance runs in its own block, any other pair in the generic lane driver), else
+    the per-run driver. Default: the Prop. 1 block where it applies, else the per-run
+    driver (the generic lane driver, same bits, is not faster yet: docs/performance.md)."""
     if lanes is None:
-        lanes = lanes_cover(spec)
+        # by default only the Prop. 1 block: the generic lane driver is not yet faster
+        # than the per-run driver (docs/performance.md, benchmarks/lanes.py)
+        lanes = prop1_lanes_cover(spec)
     elif lanes and not lanes_cover(spec):
         raise ValueError("the lane driver does not cover this controller and robot")
-    return lane_engine() if lanes else per_run_engine(spec)
+    if not lanes:
+        return per_run_engine(spec)
+    return lane_engine() if prop1_lanes_cover(spec) else generic_lane_engine(spec)
 
 
 def rollout_compiled(b: BatchSpec, lanes: bool | None = None) -> BatchResult:
     """Run a :class:`~gyrover.engine.spec.BatchSpec` with a compiled driver (see
     :func:`compile_engine` for ``lanes``)."""
+    return rollout_engine(compile_engine(b, lanes), b)
+
+
+def rollout_engine(eng: Engine, b: BatchSpec) -> BatchResult:
+    """Run ``b`` with the compiled engine ``eng`` (one built for the kernels of ``b``:
+    :func:`compile_engine`, or a driver chosen by hand, e.g. to compare two)."""
     n, ns = b.s0.shape
-    eng = compile_engine(b, lanes)
     o_final = np.zeros((n, ns))
     o_reason = np.zeros(n, dtype=np.int64)
     o_tend = np.zeros(n)

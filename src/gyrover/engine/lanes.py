@@ -1,11 +1,24 @@
-"""The SIMD lane driver: blocks of :data:`LANES` runs advance together.
+"""The SIMD lane drivers: blocks of runs advance together, one lane per run.
 
-Used when the controller and the robot both declare ``lanes = True`` (today: Prop. 1,
-``balance/paper``, on the ideal torque robot) and no goal distance is monitored. A
-block's state, parameters, gains and held command live in one workspace ``W`` laid out
-row-major as (quantity, lane), so that every lane loop reads and writes unit-stride rows
-at offsets LLVM can prove disjoint. Each lane loop calls the scalar kernels of the law
-(:func:`~gyrover.control.balance.balance_torques_s_k`) and the plant
+Used when the controller and the robot both declare ``lanes = True`` (:func:`lanes_cover`;
+today Prop. 1 on the ideal torque robot, and the position and line laws, published,
+Tanh and improved, on the ideal velocity robot). Two drivers:
+
+* the **generic lane driver** (:func:`generic_lane_engine`): the loop's own stage kernels
+  (:attr:`gyrover.engine.loop.Loop.sample`, ``record``, ``period``, ``finish``, the
+  sequence of ``rollout``) called lane by lane on views (:func:`lane_vec`,
+  :func:`lane_mat`: strided, no meminfo) of a (quantity, lane) workspace, compiled with
+  every shape a constant and without the reference-counting runtime; goal distances,
+  robot outputs and end checks included. Its results equal the per-run driver's bit
+  for bit (tests/test_engine_lanes.py): the same kernels, the same operations.
+* the **Prop. 1 block** (controllers declaring ``extra["lane_block"] = "prop1"``, without
+  a goal distance: :func:`prop1_lanes_cover`), hand-specialised as below, kept because it
+  is faster than the generic driver on that law (docs/performance.md).
+
+Prop. 1 block: a block's state, parameters, gains and held command live in one
+workspace ``W`` laid out row-major as (quantity, lane), so that every lane loop reads
+and writes unit-stride rows at offsets LLVM can prove disjoint. Each lane loop calls
+the scalar kernels of the law (:func:`~gyrover.control.balance.balance_torques_s_k`) and the plant
 (:func:`~gyrover.model.torque_rates_s_k`, stepped by :func:`rk4_torque`, the classical
 RK4 of :data:`gyrover.engine.rk4.RK4` with the state held in registers); compiled with
 the raised inlining threshold, they inline and the loop body becomes straight-line
@@ -24,10 +37,13 @@ and the results equal the per-run driver's bit for bit (tests/test_engine_lanes.
 
 from __future__ import annotations
 
+import hashlib
 import threading
 
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.core import cgutils
+from numba.extending import intrinsic
 
 from .._jit import kernel
 from ..control.balance import C_S0, balance_torques_s_k
@@ -35,11 +51,12 @@ from ..control.balance import _init as balance_init
 from ..model import N_STATE, UA, UG, torque_rates_s_k
 from .cache import enable_cache, source_hash
 from .entry import Engine
-from .loop import end_code_k
+from .loop import Loop, bind_run, end_code_k, unique_names
 from .ops import TR_STATE, TR_T, TR_UA, TR_UG
 from .spec import R_DURATION, R_NON_FINITE, BatchSpec
 
-__all__ = ["LANES", "lanes_cover", "lane_engine", "lane_step_engine", "rk4_torque"]
+__all__ = ["LANES", "GENERIC_LANES", "lanes_cover", "prop1_lanes_cover", "lane_engine",
+           "generic_lane_engine", "lane_step_engine", "rk4_torque", "lane_vec", "lane_mat"]
 
 #: Lanes per block: 4 AVX2 doubles x a few registers' worth of runs (16 is slower, 64 no
 #: faster on the 2-core development machine).
@@ -51,10 +68,21 @@ S_, SN_, PP_, PC_, G_, CS_, U_, AL_, RS_, TE_, ML_, NW = (
 
 
 def lanes_cover(spec: BatchSpec) -> bool:
-    """Whether the lane driver runs ``spec``: both parts declare ``lanes`` and the shapes
-    are those of Prop. 1 on the ideal torque robot."""
+    """Whether a lane driver runs ``spec``: the controller and the robot both declare
+    ``lanes`` (their kernels have a lane form). Prop. 1 on the ideal torque robot without
+    a goal distance runs in its hand-specialised block (:func:`prop1_lanes_cover`), every
+    other declared pair in the generic lane driver (:func:`generic_lane_engine`)."""
+    return bool(spec.controller.lanes and spec.robot.lanes)
+
+
+def prop1_lanes_cover(spec: BatchSpec) -> bool:
+    """Whether the hand-specialised Prop. 1 block runs ``spec``: :func:`lanes_cover`, the
+    controller declares that block (``extra["lane_block"] == "prop1"``), the shapes are
+    those of Prop. 1 on the ideal torque robot, and no goal distance is monitored."""
     c, rb = spec.controller, spec.robot
-    return bool(c.lanes and rb.lanes and spec.distance is None and rb.n_state == 8
+    return bool(lanes_cover(spec) and c.extra.get("lane_block") == "prop1"
+                and rb.kind == "torque"
+                and spec.distance is None and rb.n_state == 8
                 and not rb.output_names and not rb.end_reasons
                 and spec.g.shape[1] == 3 and spec.pp.shape[1] == 5 and spec.pc.shape[1] == 5)
 
@@ -337,3 +365,286 @@ def lane_step_engine() -> Engine:
         if not _STEP_ENGINE:
             _STEP_ENGINE.append(_build_step())
         return _STEP_ENGINE[0]
+
+
+# ----------------------------------------------------------------- the generic driver
+#: Lanes per block of the generic lane driver.
+GENERIC_LANES = 16
+
+
+@intrinsic
+def lane_vec(typingctx, arr, offset, n, stride):
+    """The 1-D view ``arr[offset], arr[offset + stride], ...`` (``n`` float64) of a 1-D
+    float64 array, without a meminfo (no reference counting: LLVM sees plain loads and
+    stores at constant strides once the block is inlined)."""
+    aty = types.Array(types.float64, 1, "A")
+    sig = aty(arr, types.intp, types.intp, types.intp)
+
+    def codegen(context, builder, signature, args):
+        a = context.make_array(signature.args[0])(context, builder, args[0])
+        out = context.make_array(aty)(context, builder)
+        isz = context.get_constant(types.intp, 8)
+        context.populate_array(out, data=builder.gep(a.data, [args[1]]),
+                               shape=cgutils.pack_array(builder, [args[2]]),
+                               strides=cgutils.pack_array(builder, [builder.mul(args[3], isz)]),
+                               itemsize=isz, meminfo=None)
+        return out._getvalue()
+
+    return sig, codegen
+
+
+@intrinsic
+def lane_mat(typingctx, arr, offset, n0, n1, stride):
+    """The 2-D view (``n0`` x ``n1``) of rows ``offset + (i n1 + j) stride`` of a 1-D
+    float64 array, without a meminfo (as :func:`lane_vec`)."""
+    aty = types.Array(types.float64, 2, "A")
+    sig = aty(arr, types.intp, types.intp, types.intp, types.intp)
+
+    def codegen(context, builder, signature, args):
+        a = context.make_array(signature.args[0])(context, builder, args[0])
+        out = context.make_array(aty)(context, builder)
+        isz = context.get_constant(types.intp, 8)
+        st = builder.mul(args[4], isz)
+        context.populate_array(out, data=builder.gep(a.data, [args[1]]),
+                               shape=cgutils.pack_array(builder, [args[2], args[3]]),
+                               strides=cgutils.pack_array(builder, [builder.mul(st, args[3]),
+                                                                    st]),
+                               itemsize=isz, meminfo=None)
+        return out._getvalue()
+
+    return sig, codegen
+
+
+def _make_generic_block(loop: Loop, L: int, dims: tuple):
+    """The compiled function advancing block ``b`` of ``L`` runs through the whole
+    rollout, by the loop's stage kernels (:attr:`Loop.sample`, :attr:`Loop.record`,
+    :attr:`Loop.period`, :attr:`Loop.finish`: the sequence of :attr:`Loop.rollout`), each
+    called once per lane on the lane's views of the block workspace ``W``.
+
+    ``dims`` (state, parameter, gain, reference, memory, estimator and output lengths
+    and the RK4 sub-steps per period) are compile-time constants, so that the kernels'
+    loops over components unroll and each loop over the lanes is an innermost loop; the
+    function is compiled without the reference-counting runtime (``_nrt=False``: the
+    views carry no meminfo, and nothing in it allocates), so no call is left in the
+    lane loops and LLVM can vectorise them.
+    """
+    sample, record, period, finish = loop.sample, loop.record, loop.period, loop.finish
+    ns, npp, npc, nhp, ng, nref, n_cs, n_em, n_o, n_sub = dims
+    n_st = loop.stages
+    # rows of the block workspace W (quantity, lane): each row holds the L lanes
+    r_s = 0
+    r_s2 = r_s + ns
+    r_sn = r_s2 + ns
+    r_tmp = r_sn + ns
+    r_K = r_tmp + ns
+    r_pp = r_K + n_st * ns
+    r_pc = r_pp + npp
+    r_hp = r_pc + npc
+    r_g = r_hp + nhp
+    r_ref = r_g + ng
+    r_cs = r_ref + nref
+    r_cs2 = r_cs + n_cs
+    r_em = r_cs2 + n_cs
+    r_em2 = r_em + n_em
+    r_sh = r_em2 + n_em
+    r_u = r_sh + 8
+    r_u2 = r_u + 2
+    r_out = r_u2 + 2
+    r_omin = r_out + n_o
+    r_omax = r_omin + n_o
+    # the per-run loop's scalars: active (1.0 / 0.0), reason code, t_end, the monitors
+    r_act = r_omax + n_o
+    r_rs = r_act + 1
+    r_te = r_rs + 1
+    r_ml = r_te + 1
+    r_dm = r_ml + 1
+    r_tg = r_dm + 1
+    n_rows = r_tg + 1
+
+    @njit(nogil=True, error_model="numpy", _nrt=False)
+    def core(b, W, SD, NR, S0, PP, PC, HP, G, REF, SEED, n_ctrl, h, Tc, beta_min, tol, stop,
+             rec_every, o_final, o_reason, o_tend, o_maxlean, o_dmin, o_tgoal, o_u, o_traj,
+             o_nrec, o_omin, o_omax):
+        n = S0.shape[0]
+        i0 = b * L
+        nl = min(L, n - i0)
+        for l in range(L):
+            i = i0 + (l if l < nl else 0)  # padding lanes copy the block's first run
+            for j in range(ns):
+                W[(r_s + j) * L + l] = S0[i, j]
+            for j in range(npp):
+                W[(r_pp + j) * L + l] = PP[i, j]
+            for j in range(npc):
+                W[(r_pc + j) * L + l] = PC[i, j]
+            for j in range(nhp):
+                W[(r_hp + j) * L + l] = HP[i, j]
+            for j in range(ng):
+                W[(r_g + j) * L + l] = G[i, j]
+            for j in range(nref):
+                W[(r_ref + j) * L + l] = REF[i, j]
+            for j in range(n_o):
+                W[(r_omin + j) * L + l] = np.inf
+                W[(r_omax + j) * L + l] = -np.inf
+            SD[l] = SEED[i]
+            NR[l] = 0
+            W[r_act * L + l] = 1.0  # padding lanes run too, never reported
+            W[r_rs * L + l] = 0.0
+            W[r_te * L + l] = n_ctrl * Tc
+            W[r_ml * L + l] = 0.0
+            W[r_dm * L + l] = np.nan
+            W[r_tg * L + l] = np.nan
+        for k in range(n_ctrl):
+            t = k * Tc
+            nact = 0
+            for l in range(L):
+                was = W[r_act * L + l] > 0.0
+                a, r, te, ml, dm, tg = sample(
+                    t, k, lane_vec(W, r_s * L + l, ns, L), lane_vec(W, r_pp * L + l, npp, L),
+                    lane_vec(W, r_pc * L + l, npc, L), lane_vec(W, r_hp * L + l, nhp, L),
+                    lane_vec(W, r_g * L + l, ng, L), lane_vec(W, r_ref * L + l, nref, L),
+                    SD[l], lane_vec(W, r_cs * L + l, n_cs, L),
+                    lane_vec(W, r_em * L + l, n_em, L), lane_vec(W, r_sh * L + l, 8, L),
+                    lane_vec(W, r_u * L + l, 2, L), lane_vec(W, r_s2 * L + l, ns, L),
+                    lane_vec(W, r_cs2 * L + l, n_cs, L), lane_vec(W, r_em2 * L + l, n_em, L),
+                    lane_vec(W, r_u2 * L + l, 2, L), lane_vec(W, r_tmp * L + l, ns, L),
+                    lane_vec(W, r_out * L + l, n_o, L), lane_vec(W, r_omin * L + l, n_o, L),
+                    lane_vec(W, r_omax * L + l, n_o, L), tol, stop, was,
+                    np.int64(W[r_rs * L + l]), W[r_te * L + l], W[r_ml * L + l],
+                    W[r_dm * L + l], W[r_tg * L + l])
+                # an ended run has left the per-run loop: its monitors stay as they were
+                W[r_act * L + l] = 1.0 if a else 0.0
+                W[r_rs * L + l] = r
+                W[r_te * L + l] = te
+                W[r_ml * L + l] = ml if was else W[r_ml * L + l]
+                W[r_dm * L + l] = dm if was else W[r_dm * L + l]
+                W[r_tg * L + l] = tg if was else W[r_tg * L + l]
+                nact += 1 if (a and l < nl) else 0
+            if nact == 0:
+                break
+            if rec_every > 0 and k % rec_every == 0:
+                for l in range(nl):
+                    NR[l] = record(o_traj, NR[l], i0 + l, W[r_act * L + l] > 0.0, t,
+                                   lane_vec(W, r_s * L + l, ns, L),
+                                   lane_vec(W, r_u * L + l, 2, L),
+                                   lane_vec(W, r_out * L + l, n_o, L))
+            nact = 0
+            for l in range(L):
+                a, r, te = period(t, lane_vec(W, r_s * L + l, ns, L),
+                                  lane_vec(W, r_u * L + l, 2, L),
+                                  lane_vec(W, r_pp * L + l, npp, L),
+                                  lane_vec(W, r_hp * L + l, nhp, L),
+                                  lane_vec(W, r_sn * L + l, ns, L),
+                                  lane_mat(W, r_K * L + l, n_st, ns, L),
+                                  lane_vec(W, r_tmp * L + l, ns, L), n_sub, h, Tc, beta_min,
+                                  W[r_act * L + l] > 0.0, np.int64(W[r_rs * L + l]),
+                                  W[r_te * L + l])
+                W[r_act * L + l] = 1.0 if a else 0.0
+                W[r_rs * L + l] = r
+                W[r_te * L + l] = te
+                nact += 1 if (a and l < nl) else 0
+            if nact == 0:
+                break
+        for l in range(nl):
+            i = i0 + l
+            s = lane_vec(W, r_s * L + l, ns, L)
+            u = lane_vec(W, r_u * L + l, 2, L)
+            out = lane_vec(W, r_out * L + l, n_o, L)
+            omin = lane_vec(W, r_omin * L + l, n_o, L)
+            omax = lane_vec(W, r_omax * L + l, n_o, L)
+            t_end = W[r_te * L + l]
+            ml, dm, tg = finish(s, lane_vec(W, r_pp * L + l, npp, L),
+                                lane_vec(W, r_hp * L + l, nhp, L), u,
+                                lane_vec(W, r_ref * L + l, nref, L),
+                                lane_vec(W, r_tmp * L + l, ns, L), out, omin, omax, tol, t_end,
+                                W[r_ml * L + l], W[r_dm * L + l], W[r_tg * L + l])
+            if rec_every > 0:
+                NR[l] = record(o_traj, NR[l], i, True, t_end, s, u, out)
+            for j in range(ns):
+                o_final[i, j] = s[j]
+            o_reason[i] = np.int64(W[r_rs * L + l])
+            o_tend[i] = t_end
+            o_maxlean[i] = ml
+            o_dmin[i] = dm
+            o_tgoal[i] = tg
+            o_u[i, 0] = u[0]
+            o_u[i, 1] = u[1]
+            o_nrec[i] = NR[l]
+            for j in range(n_o):
+                o_omin[i, j] = omin[j]
+                o_omax[i, j] = omax[j]
+
+    @kernel
+    def block(b, S0, PP, PC, HP, G, REF, SEED, n_ctrl, h, Tc, beta_min, tol, stop,
+              rec_every, o_final, o_reason, o_tend, o_maxlean, o_dmin, o_tgoal, o_u, o_traj,
+              o_nrec, o_omin, o_omax):
+        W = np.zeros(n_rows * L)
+        SD = np.zeros(L, dtype=np.uint64)
+        NR = np.zeros(L, dtype=np.int64)
+        core(b, W, SD, NR, S0, PP, PC, HP, G, REF, SEED, n_ctrl, h, Tc, beta_min, tol, stop,
+             rec_every, o_final, o_reason, o_tend, o_maxlean, o_dmin, o_tgoal, o_u, o_traj,
+             o_nrec, o_omin, o_omax)
+
+    return block, core
+
+
+def _build_generic(loop: Loop, dims: tuple) -> tuple:
+    block, core = _make_generic_block(loop, GENERIC_LANES, dims)
+    one, core1 = _make_generic_block(loop, 1, dims)
+
+    @njit(nogil=True, error_model="numpy")
+    def blocks(b_lo, b_hi, S0, PP, PC, HP, G, REF, SEED, n_ctrl, n_sub, h, Tc, beta_min,
+               tol, stop, rec_every, n_cs, n_em, o_final, o_reason, o_tend, o_maxlean,
+               o_dmin, o_tgoal, o_u, o_traj, o_nrec, o_omin, o_omax):
+        # n_sub, n_cs, n_em: compile-time constants of this engine (its key)
+        for b in range(b_lo, b_hi):
+            block(b, S0, PP, PC, HP, G, REF, SEED, n_ctrl, h, Tc, beta_min, tol, stop,
+                  rec_every, o_final, o_reason, o_tend, o_maxlean, o_dmin, o_tgoal, o_u,
+                  o_traj, o_nrec, o_omin, o_omax)
+
+    @njit(nogil=True, error_model="numpy")
+    def small(S0, PP, PC, HP, G, REF, SEED, n_ctrl, n_sub, h, Tc, beta_min, tol, stop,
+              rec_every, n_cs, n_em, o_final, o_reason, o_tend, o_maxlean, o_dmin, o_tgoal,
+              o_u, o_traj, o_nrec, o_omin, o_omax):
+        # fewer runs than a block: one lane per block, no padding
+        for b in range(S0.shape[0]):
+            one(b, S0, PP, PC, HP, G, REF, SEED, n_ctrl, h, Tc, beta_min, tol, stop,
+                rec_every, o_final, o_reason, o_tend, o_maxlean, o_dmin, o_tgoal, o_u,
+                o_traj, o_nrec, o_omin, o_omax)
+
+    return blocks, small, (core, core1)
+
+
+_GENERIC: dict[str, Engine] = {}
+
+
+def _ref(fn) -> str:
+    if "<locals>" in fn.__qualname__:
+        raise ValueError(f"kernel {fn.__qualname__} must be defined at module level")
+    return f"{fn.__module__}:{fn.__qualname__}"
+
+
+def generic_lane_engine(spec: BatchSpec) -> Engine:
+    """The generic lane driver for the kernels and shapes of ``spec`` (a controller and a
+    robot that declare ``lanes``), built on first use: blocks of :data:`GENERIC_LANES`
+    runs, each stage kernel of :func:`gyrover.engine.loop.bind_run` called lane by lane
+    on views of a (quantity, lane) workspace, so that LLVM can run the lanes as SIMD
+    code. The engine is specialised to the shapes of ``spec`` (state, parameter, gain,
+    reference, memory lengths; RK4 sub-steps per period): they are part of its key."""
+    c, rb = spec.controller, spec.robot
+    kernels = (c.law, c.init, rb.deriv, rb.on_sample, rb.observe, rb.disturb, rb.outputs,
+               rb.check) + ((spec.distance,) if spec.distance is not None else ())
+    n_out = len(rb.output_names)
+    dims = (spec.s0.shape[1], spec.pp.shape[1], spec.pc.shape[1], spec.hp.shape[1],
+            spec.g.shape[1], spec.ref.shape[1], int(c.n_memory), int(rb.n_em),
+            max(n_out, 1), int(spec.n_sub))
+    ref = " ".join(map(_ref, kernels)) + " " + " ".join(map(str, dims))
+    tag = hashlib.sha256(ref.encode()).hexdigest()[:16]
+    with _LOCK:
+        if tag not in _GENERIC:
+            blocks, small, cores = _build_generic(bind_run(c, rb, spec.distance), dims)
+            unique_names((*kernels, *dims), blocks, small, *cores)
+            key = source_hash(kernels)
+            enable_cache(blocks, key, f"glanes{GENERIC_LANES}_{tag}")
+            enable_cache(small, key, f"glanes1_{tag}")
+            _GENERIC[tag] = Engine(blocks, GENERIC_LANES, small, kind="lanes")
+        return _GENERIC[tag]

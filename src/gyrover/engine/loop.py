@@ -109,6 +109,22 @@ class Loop:
     check : ``(t, s, u, hp, out) -> code``
         The robot's end check (0: go on; else ``k``, 1-based, of its end reasons).
     rollout : see :func:`bind`.
+    sample : ``(t, k, s, pp, pc, hp, g, ref, seed, cs, em, sh, u, s2, cs2, em2, u2, tmp,
+        out, omin, omax, tol, stop, active, reason, t_end, maxlean, dmin, tgoal)
+        -> (active, reason, t_end, maxlean, dmin, tgoal)``
+        A sample up to its record: controller step and hold (committed for the active
+        runs), monitors, the robot's outputs and end check, the goal stop.
+    record : ``(traj, nrec, run, active, t, s, u, out) -> nrec``
+        A trajectory row for the active runs.
+    period : ``(t, s, u, pp, hp, sn, K, tmp, n_sub, h, Tc, beta_min, active, reason,
+        t_end) -> (active, reason, t_end)``
+        The control period: ``advance`` on a copy, committed while the run goes on.
+    finish : ``(s, pp, hp, u, ref, tmp, out, omin, omax, tol, t_end, maxlean, dmin,
+        tgoal) -> (maxlean, dmin, tgoal)``
+        The monitors and outputs of the final state.
+
+    ``rollout`` is ``sample``, ``record``, ``period`` per sample and ``finish`` at the end;
+    the lane driver (:mod:`gyrover.engine.lanes`) calls the same four over a block of runs.
     """
 
     controller_step: Callable
@@ -121,6 +137,10 @@ class Loop:
     stages: int
     signals: Callable
     check: Callable
+    sample: Callable
+    record: Callable
+    period: Callable
+    finish: Callable
 
 
 @dataclass(frozen=True)
@@ -244,6 +264,65 @@ def bind(law: Callable, init: Callable, deriv: Callable, on_sample: Callable,
         extremes_k(out, omin, omax, n_out)
 
     @kernel
+    def sample(t, k, s, pp, pc, hp, g, ref, seed, cs, em, sh, u, s2, cs2, em2, u2, tmp, out,
+               omin, omax, tol, stop, active, reason, t_end, maxlean, dmin, tgoal):
+        # the sample at t = k Tc up to the record: controller step and hold (on copies,
+        # committed for active runs), monitors, the robot's outputs and end check, the
+        # goal stop
+        copy_k(s2, s)
+        copy_k(cs2, cs)
+        copy_k(em2, em)
+        copy_k(u2, u)
+        controller_step(t, k, s2, pc, hp, g, ref, seed, cs2, em2, sh, u2)
+        hold(t, s2, u2, hp)
+        commit_k(active, s, s2)
+        commit_k(active, cs, cs2)
+        commit_k(active, em, em2)
+        commit_k(active, u, u2)
+        maxlean, dmin, tgoal = monitor(s, ref, t, tol, maxlean, dmin, tgoal)
+        if has_out:
+            signals(pp, hp, s, u, tmp, out, omin, omax)
+        if has_check:
+            code = robot_check(t, s, u, hp, out)
+            hit = active & (code != 0)
+            reason = where(hit, R_ROBOT + code, reason)
+            t_end = where(hit, t, t_end)
+            active = active & np.logical_not(hit)
+        if stop:
+            at_goal = active & np.logical_not(np.isnan(tgoal))
+            reason = where(at_goal, R_GOAL, reason)
+            t_end = where(at_goal, t, t_end)
+            active = active & np.logical_not(at_goal)
+        return active, reason, t_end, maxlean, dmin, tgoal
+
+    @kernel
+    def record(traj, nrec, run, active, t, s, u, out):
+        # a trajectory row for the active runs (the robot's outputs, then the rest)
+        if has_out:
+            record_out_k(traj, nrec, run, active, out, n_out)
+        return record_k(traj, nrec, run, active, t, s, u)
+
+    @kernel
+    def period(t, s, u, pp, hp, sn, K, tmp, n_sub, h, Tc, beta_min, active, reason, t_end):
+        # the control period from t: advance a copy, commit it if the run goes on
+        copy_k(sn, s)
+        status = advance(t, sn, held_k(u), pp, hp, n_sub, h, Tc, beta_min, K, tmp)
+        ended = active & (status != R_DURATION)
+        reason = where(ended, status, reason)
+        t_end = where(ended, t + Tc, t_end)
+        active = active & (status == R_DURATION)
+        commit_k(active, s, sn)
+        return active, reason, t_end
+
+    @kernel
+    def finish(s, pp, hp, u, ref, tmp, out, omin, omax, tol, t_end, maxlean, dmin, tgoal):
+        # after the last period: the monitors and the outputs of the final state
+        maxlean, dmin, tgoal = monitor(s, ref, t_end, tol, maxlean, dmin, tgoal)
+        if has_out:
+            signals(pp, hp, s, u, tmp, out, omin, omax)
+        return maxlean, dmin, tgoal
+
+    @kernel
     def rollout(run, s, pp, pc, hp, g, ref, seed, cs, em, sh, u, s2, cs2, em2, u2, sn, K,
                 tmp, out, omin, omax, n_ctrl, n_sub, h, Tc, beta_min, tol, stop, rec_every,
                 traj):
@@ -257,61 +336,29 @@ def bind(law: Callable, init: Callable, deriv: Callable, on_sample: Callable,
         nrec = full_k(row, 0)
         for k in range(n_ctrl):
             t = k * Tc
-            copy_k(s2, s)
-            copy_k(cs2, cs)
-            copy_k(em2, em)
-            copy_k(u2, u)
-            controller_step(t, k, s2, pc, hp, g, ref, seed, cs2, em2, sh, u2)
-            hold(t, s2, u2, hp)
-            commit_k(active, s, s2)
-            commit_k(active, cs, cs2)
-            commit_k(active, em, em2)
-            commit_k(active, u, u2)
-            maxlean, dmin, tgoal = monitor(s, ref, t, tol, maxlean, dmin, tgoal)
-            if has_out:
-                signals(pp, hp, s, u, tmp, out, omin, omax)
-            if has_check:
-                code = robot_check(t, s, u, hp, out)
-                hit = active & (code != 0)
-                reason = where(hit, R_ROBOT + code, reason)
-                t_end = where(hit, t, t_end)
-                active = active & np.logical_not(hit)
-                if not any_k(active):
-                    break
-            if stop:
-                at_goal = active & np.logical_not(np.isnan(tgoal))
-                reason = where(at_goal, R_GOAL, reason)
-                t_end = where(at_goal, t, t_end)
-                active = active & np.logical_not(at_goal)
-                if not any_k(active):
-                    break
-            if rec_every > 0 and k % rec_every == 0:
-                if has_out:
-                    record_out_k(traj, nrec, run, active, out, n_out)
-                nrec = record_k(traj, nrec, run, active, t, s, u)
-            copy_k(sn, s)
-            status = advance(t, sn, held_k(u), pp, hp, n_sub, h, Tc, beta_min, K, tmp)
-            ended = active & (status != R_DURATION)
-            reason = where(ended, status, reason)
-            t_end = where(ended, t + Tc, t_end)
-            active = active & (status == R_DURATION)
-            commit_k(active, s, sn)
+            active, reason, t_end, maxlean, dmin, tgoal = sample(
+                t, k, s, pp, pc, hp, g, ref, seed, cs, em, sh, u, s2, cs2, em2, u2, tmp,
+                out, omin, omax, tol, stop, active, reason, t_end, maxlean, dmin, tgoal)
             if not any_k(active):
                 break
-        maxlean, dmin, tgoal = monitor(s, ref, t_end, tol, maxlean, dmin, tgoal)
-        if has_out:
-            signals(pp, hp, s, u, tmp, out, omin, omax)
+            if rec_every > 0 and k % rec_every == 0:
+                nrec = record(traj, nrec, run, active, t, s, u, out)
+            active, reason, t_end = period(t, s, u, pp, hp, sn, K, tmp, n_sub, h, Tc,
+                                           beta_min, active, reason, t_end)
+            if not any_k(active):
+                break
+        maxlean, dmin, tgoal = finish(s, pp, hp, u, ref, tmp, out, omin, omax, tol, t_end,
+                                      maxlean, dmin, tgoal)
         if rec_every > 0:
-            every = full_k(row, True)
-            if has_out:
-                record_out_k(traj, nrec, run, every, out, n_out)
-            nrec = record_k(traj, nrec, run, every, t_end, s, u)
+            nrec = record(traj, nrec, run, full_k(row, True), t_end, s, u, out)
         return maxlean, dmin, tgoal, reason, t_end, nrec
 
     unique_names((law, init, deriv, on_sample, observe, disturb, distance, repr(tableau),
-                  outputs, n_out, check), controller_step, monitor, signals, rollout)
+                  outputs, n_out, check), controller_step, monitor, signals, sample, record,
+                 period, finish, rollout)
     return Loop(controller_step, hold, advance, plant.plant_step, monitor, rollout,
-                plant.rk_step, plant.stages, signals, robot_check)
+                plant.rk_step, plant.stages, signals, robot_check, sample, record, period,
+                finish)
 
 
 def bind_run(controller, robot, distance: Callable | None = None) -> Loop:

@@ -69,9 +69,10 @@ def copy_k(dst, src):
 @overload(copy_k)
 def _copy_nb(dst, src):
     def impl(dst, src):
-        if dst.ctypes.data != src.ctypes.data:  # a driver may alias them: nothing to do
-            for j in range(dst.shape[0]):
-                dst[j] = src[j]
+        # a driver may alias them (a copy onto itself); no test for it, which keeps the
+        # lane driver's loop over runs vectorisable
+        for j in range(dst.shape[0]):
+            dst[j] = src[j]
 
     return impl
 

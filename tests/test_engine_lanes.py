@@ -1,0 +1,113 @@
+"""The generic SIMD lane driver (gyrover.engine.lanes.generic_lane_engine) gives the per-run
+driver's results bit for bit: finals, reasons, end times, monitors, trajectories, for the
+tracking laws on the ideal velocity robot (runs ending by duration, goal and fall), through
+both entry points (blocks of GENERIC_LANES runs with padding; one lane per run below)."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from gyrover.engine import make_batch_spec
+from gyrover.engine.compiled import compile_engine, rollout_compiled
+from gyrover.engine.lanes import GENERIC_LANES, lanes_cover, prop1_lanes_cover
+from gyrover.scenario import load_scenario
+from gyrover.studies.batch import batch_kwargs
+
+FIELDS = ("final_state", "reason", "t_end", "max_abs_lean_error", "min_distance",
+          "time_to_goal", "final_input", "n_rows", "output_min", "output_max")
+
+
+def _tracking_spec(task: str, name: str, n: int, seed: int, duration: float = 3.0,
+                   stop: bool = False, record: float | None = 0.05, fall: bool = False):
+    sc = load_scenario(task, name)
+    rng = np.random.default_rng(seed)
+    s0 = np.repeat(sc.s0[None], n, 0)
+    s0[:, 0] += rng.uniform(-1.0, 1.0, n)
+    s0[:, 1] += rng.uniform(-1.0, 1.0, n)
+    s0[:, 2] = rng.uniform(-math.pi, math.pi, n)
+    s0[:, 6] = rng.uniform(-0.3, 0.3, n)
+    if fall:  # every other run starts leaning far and falling: some runs end by a fall
+        s0[::2, 3] = math.pi / 2 + rng.choice([-1.0, 1.0], s0[::2].shape[0]) * 1.1
+        s0[::2, 6] = rng.uniform(-2.0, 2.0, s0[::2].shape[0])
+    kw = batch_kwargs(sc, duration)
+    if stop:
+        kw["goal_tolerance"] = 0.3
+    return make_batch_spec(sc.controller, s0, **kw, stop_at_goal=stop, record_period=record)
+
+
+def _assert_same(a, b):
+    for f in FIELDS:
+        x, y = getattr(a, f), getattr(b, f)
+        if x is None or y is None:
+            assert x is None and y is None, f
+        else:
+            np.testing.assert_array_equal(x, y, err_msg=f)
+    if a.trajectory is not None:
+        np.testing.assert_array_equal(a.trajectory, b.trajectory)
+        np.testing.assert_array_equal(a.t, b.t)
+
+
+CASES = [("position", "paper"), ("position", "paper-tanh"), ("position", "improved"),
+         ("line", "paper"), ("line", "paper-tanh"), ("line", "improved")]
+
+
+@pytest.mark.parametrize("task, name", CASES)
+def test_tracking_laws_declare_lanes_and_run_in_the_generic_driver(task, name):
+    spec = _tracking_spec(task, name, 3, 0, duration=0.01)
+    assert lanes_cover(spec) and not prop1_lanes_cover(spec)
+    eng = compile_engine(spec, lanes=True)
+    assert eng.kind == "lanes" and eng.lanes == GENERIC_LANES
+    # the default stays the per-run driver until the generic lanes are faster
+    assert compile_engine(spec).kind == "per-run"
+    assert compile_engine(spec, lanes=False).kind == "per-run"
+
+
+@pytest.mark.parametrize("task, name", CASES)
+@pytest.mark.parametrize("seed", [1, 2])
+def test_generic_lanes_equal_the_per_run_driver_bit_for_bit(task, name, seed):
+    # 2 blocks and a padded third (n not a multiple of the block), runs that fall
+    spec = _tracking_spec(task, name, 2 * GENERIC_LANES + 5, seed, fall=(seed == 2))
+    a = rollout_compiled(spec, lanes=True)
+    b = rollout_compiled(spec, lanes=False)
+    _assert_same(a, b)
+    if seed == 2:
+        assert (a.reason == "fell").any() and not (a.reason == "fell").all()
+
+
+@pytest.mark.parametrize("task, name", [("position", "improved"), ("line", "improved")])
+def test_generic_lanes_stop_at_goal_bit_for_bit(task, name):
+    # (the published laws do not come within 0.3 m of the goal from these starts in 6 s;
+    # their goal distance monitors are compared in the test above)
+    spec = _tracking_spec(task, name, GENERIC_LANES + 3, 3, duration=6.0, stop=True)
+    a = rollout_compiled(spec, lanes=True)
+    b = rollout_compiled(spec, lanes=False)
+    _assert_same(a, b)
+    assert (a.reason == "goal").any()  # the goal stop is exercised
+    assert np.isfinite(a.min_distance).all()
+
+
+def test_generic_lanes_small_batches_one_lane_per_run():
+    spec = _tracking_spec("position", "improved", 5, 4)
+    assert spec.n < GENERIC_LANES
+    _assert_same(rollout_compiled(spec, lanes=True), rollout_compiled(spec, lanes=False))
+
+
+def test_generic_lanes_without_a_trajectory():
+    spec = _tracking_spec("line", "improved", GENERIC_LANES + 1, 5, record=None)
+    a = rollout_compiled(spec, lanes=True)
+    assert a.trajectory is None
+    _assert_same(a, rollout_compiled(spec, lanes=False))
+
+
+def test_lane_driver_refused_for_undeclared_parts():
+    spec = _tracking_spec("position", "improved", 3, 0, duration=0.01)
+    undeclared = dataclasses.replace(spec, controller=dataclasses.replace(spec.controller,
+                                                                          lanes=False))
+    assert not lanes_cover(undeclared)
+    assert compile_engine(undeclared).kind == "per-run"
+    with pytest.raises(ValueError, match="lane driver"):
+        compile_engine(undeclared, lanes=True)
