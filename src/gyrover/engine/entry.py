@@ -16,6 +16,17 @@ __all__ = ["Engine", "LLVM_OPTIONS", "run_entry"]
 #: Set only while an engine compiles; the last entry restores LLVM's -O3 default.
 LLVM_OPTIONS = ("-inline-threshold=10000", "-inline-threshold=250")
 
+#: (set, restore) pairs of LLVM options the generic lane engines add while they compile
+#: (:attr:`Engine.llvm_options`): no runtime unrolling. numba optimises every kernel on
+#: its own (-O3) before inlining it; a loop over a view's components, its trip count
+#: unknown there, is then runtime-unrolled and its remainder loop marked "unroll
+#: disable", so once inlined into a lane loop (trip count now a constant) it is not
+#: unrolled away and the lane loop, no longer innermost, is not vectorised (measured:
+#: 4 zmm instructions in the position/improved lane engine with it, 2,009 without). The
+#: restore value is LLVM's choice for x86 CPUs with a loop buffer (BasicTTI: runtime
+#: unrolling on); the option changes no result (no fast-math), only the code's shape.
+LANE_LLVM_OPTIONS = (("-unroll-runtime=false", "-unroll-runtime=true"),)
+
 _COMPILE_LOCK = threading.Lock()
 
 
@@ -29,11 +40,14 @@ class Engine:
     lanes: int = 1
     small: Callable | None = None
     kind: str = "per-run"
+    #: further (set, restore) LLVM option pairs while it compiles (:data:`LANE_LLVM_OPTIONS`)
+    llvm_options: tuple[tuple[str, str], ...] = ()
 
 
-def _call(fn, *args):
+def _call(fn, *args, options: tuple[tuple[str, str], ...] = ()):
     """Call a compiled function and return its result; the first call (which compiles it
-    or loads it from the cache) runs with :data:`LLVM_OPTIONS` set."""
+    or loads it from the cache) runs with :data:`LLVM_OPTIONS` (and ``options``, (set,
+    restore) pairs) set."""
     if fn.signatures:
         return fn(*args)
     import llvmlite.binding as llvm
@@ -42,21 +56,25 @@ def _call(fn, *args):
         try:
             for o in LLVM_OPTIONS[:-1]:
                 llvm.set_option("gyrover", o)
+            for o, _ in options:
+                llvm.set_option("gyrover", o)
             return fn(*args)
         finally:
             llvm.set_option("gyrover", LLVM_OPTIONS[-1])
+            for _, o in options:
+                llvm.set_option("gyrover", o)
 
 
 def run_entry(eng: Engine, n: int, args: tuple) -> None:
     """Run ``eng`` over ``n`` runs: ranges of its blocks (``eng.lanes`` runs each) on
     ``numba.get_num_threads()`` threads."""
     if eng.small is not None and n < eng.lanes:
-        _call(eng.small, *args)
+        _call(eng.small, *args, options=eng.llvm_options)
         return
     import numba
 
     nb = (n + eng.lanes - 1) // eng.lanes
-    _call(eng.fn, 0, 0, *args)  # compile (or load) only
+    _call(eng.fn, 0, 0, *args, options=eng.llvm_options)  # compile (or load) only
     nt = min(numba.get_num_threads(), nb)
     if nt <= 1:
         eng.fn(0, nb, *args)

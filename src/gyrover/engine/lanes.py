@@ -50,7 +50,7 @@ from ..control.balance import C_S0, balance_torques_s_k
 from ..control.balance import _init as balance_init
 from ..model import N_STATE, UA, UG, torque_rates_s_k
 from .cache import enable_cache, source_hash
-from .entry import Engine
+from .entry import LANE_LLVM_OPTIONS, Engine
 from .loop import Loop, bind_run, end_code_k, unique_names
 from .ops import TR_STATE, TR_T, TR_UA, TR_UG
 from .spec import R_DURATION, R_NON_FINITE, BatchSpec
@@ -646,5 +646,6 @@ def generic_lane_engine(spec: BatchSpec) -> Engine:
             key = source_hash(kernels)
             enable_cache(blocks, key, f"glanes{GENERIC_LANES}_{tag}")
             enable_cache(small, key, f"glanes1_{tag}")
-            _GENERIC[tag] = Engine(blocks, GENERIC_LANES, small, kind="lanes")
+            _GENERIC[tag] = Engine(blocks, GENERIC_LANES, small, kind="lanes",
+                                   llvm_options=LANE_LLVM_OPTIONS)
         return _GENERIC[tag]
