@@ -25,7 +25,10 @@ LLVM_OPTIONS = ("-inline-threshold=10000", "-inline-threshold=250")
 #: 4 zmm instructions in the position/improved lane engine with it, 2,009 without). The
 #: restore value is LLVM's choice for x86 CPUs with a loop buffer (BasicTTI: runtime
 #: unrolling on); the option changes no result (no fast-math), only the code's shape.
-LANE_LLVM_OPTIONS = (("-unroll-runtime=false", "-unroll-runtime=true"),)
+#: And a higher inlining threshold: the hardware robot's observe (sensors, Philox noise,
+#: estimator) stays a call at 10,000, and a lane loop with a call is not vectorised.
+LANE_LLVM_OPTIONS = (("-unroll-runtime=false", "-unroll-runtime=true"),
+                     ("-inline-threshold=100000", LLVM_OPTIONS[-1]))
 
 _COMPILE_LOCK = threading.Lock()
 

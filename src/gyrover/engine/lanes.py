@@ -52,7 +52,7 @@ from ..model import N_STATE, UA, UG, torque_rates_s_k
 from .cache import enable_cache, source_hash
 from .entry import LANE_LLVM_OPTIONS, Engine
 from .loop import Loop, bind_run, end_code_k, unique_names
-from .ops import TR_STATE, TR_T, TR_UA, TR_UG
+from .ops import TR_STATE, TR_T, TR_UA, TR_UG, copy_k, held_k
 from .spec import R_DURATION, R_NON_FINITE, BatchSpec
 
 __all__ = ["LANES", "GENERIC_LANES", "lanes_cover", "prop1_lanes_cover", "lane_engine",
@@ -428,7 +428,11 @@ def _make_generic_block(loop: Loop, L: int, dims: tuple):
     views carry no meminfo, and nothing in it allocates), so no call is left in the
     lane loops and LLVM can vectorise them.
     """
-    sample, record, period, finish = loop.sample, loop.record, loop.period, loop.finish
+    record, finish = loop.record, loop.finish
+    sample_copy, observe, control, hold = (loop.sample_copy, loop.observe, loop.control,
+                                           loop.hold)
+    sample_commit, sample_end = loop.sample_commit, loop.sample_end
+    rk_step, period_end = loop.rk_step, loop.period_end
     ns, npp, npc, nhp, ng, nref, n_cs, n_em, n_o, n_sub = dims
     n_st = loop.stages
     # rows of the block workspace W (quantity, lane): each row holds the L lanes
@@ -495,18 +499,49 @@ def _make_generic_block(loop: Loop, L: int, dims: tuple):
             W[r_tg * L + l] = np.nan
         for k in range(n_ctrl):
             t = k * Tc
+            # the sample: sample_copy, observe, control, hold, sample_commit, sample_end,
+            # each in a lane loop of its own (an innermost loop LLVM can vectorise)
+            for l in range(L):
+                sample_copy(lane_vec(W, r_s * L + l, ns, L), lane_vec(W, r_cs * L + l, n_cs, L),
+                            lane_vec(W, r_em * L + l, n_em, L), lane_vec(W, r_u * L + l, 2, L),
+                            lane_vec(W, r_s2 * L + l, ns, L),
+                            lane_vec(W, r_cs2 * L + l, n_cs, L),
+                            lane_vec(W, r_em2 * L + l, n_em, L),
+                            lane_vec(W, r_u2 * L + l, 2, L))
+            for l in range(L):
+                observe(t, k, lane_vec(W, r_s2 * L + l, ns, L),
+                        lane_vec(W, r_hp * L + l, nhp, L), SD[l],
+                        lane_vec(W, r_em2 * L + l, n_em, L), lane_vec(W, r_sh * L + l, 8, L))
+            if k == 0:  # the law's init: a constant of each lane loop
+                for l in range(L):
+                    control(t, True, lane_vec(W, r_sh * L + l, 8, L),
+                            lane_vec(W, r_pc * L + l, npc, L), lane_vec(W, r_g * L + l, ng, L),
+                            lane_vec(W, r_ref * L + l, nref, L),
+                            lane_vec(W, r_cs2 * L + l, n_cs, L), lane_vec(W, r_u2 * L + l, 2, L))
+            else:
+                for l in range(L):
+                    control(t, False, lane_vec(W, r_sh * L + l, 8, L),
+                            lane_vec(W, r_pc * L + l, npc, L), lane_vec(W, r_g * L + l, ng, L),
+                            lane_vec(W, r_ref * L + l, nref, L),
+                            lane_vec(W, r_cs2 * L + l, n_cs, L), lane_vec(W, r_u2 * L + l, 2, L))
+            for l in range(L):
+                hold(t, lane_vec(W, r_s2 * L + l, ns, L), lane_vec(W, r_u2 * L + l, 2, L),
+                     lane_vec(W, r_hp * L + l, nhp, L))
+            for l in range(L):
+                sample_commit(W[r_act * L + l] > 0.0, lane_vec(W, r_s * L + l, ns, L),
+                              lane_vec(W, r_cs * L + l, n_cs, L),
+                              lane_vec(W, r_em * L + l, n_em, L), lane_vec(W, r_u * L + l, 2, L),
+                              lane_vec(W, r_s2 * L + l, ns, L),
+                              lane_vec(W, r_cs2 * L + l, n_cs, L),
+                              lane_vec(W, r_em2 * L + l, n_em, L),
+                              lane_vec(W, r_u2 * L + l, 2, L))
             nact = 0
             for l in range(L):
                 was = W[r_act * L + l] > 0.0
-                a, r, te, ml, dm, tg = sample(
-                    t, k, lane_vec(W, r_s * L + l, ns, L), lane_vec(W, r_pp * L + l, npp, L),
-                    lane_vec(W, r_pc * L + l, npc, L), lane_vec(W, r_hp * L + l, nhp, L),
-                    lane_vec(W, r_g * L + l, ng, L), lane_vec(W, r_ref * L + l, nref, L),
-                    SD[l], lane_vec(W, r_cs * L + l, n_cs, L),
-                    lane_vec(W, r_em * L + l, n_em, L), lane_vec(W, r_sh * L + l, 8, L),
-                    lane_vec(W, r_u * L + l, 2, L), lane_vec(W, r_s2 * L + l, ns, L),
-                    lane_vec(W, r_cs2 * L + l, n_cs, L), lane_vec(W, r_em2 * L + l, n_em, L),
-                    lane_vec(W, r_u2 * L + l, 2, L), lane_vec(W, r_tmp * L + l, ns, L),
+                a, r, te, ml, dm, tg = sample_end(
+                    t, lane_vec(W, r_s * L + l, ns, L), lane_vec(W, r_pp * L + l, npp, L),
+                    lane_vec(W, r_hp * L + l, nhp, L), lane_vec(W, r_ref * L + l, nref, L),
+                    lane_vec(W, r_u * L + l, 2, L), lane_vec(W, r_tmp * L + l, ns, L),
                     lane_vec(W, r_out * L + l, n_o, L), lane_vec(W, r_omin * L + l, n_o, L),
                     lane_vec(W, r_omax * L + l, n_o, L), tol, stop, was,
                     np.int64(W[r_rs * L + l]), W[r_te * L + l], W[r_ml * L + l],
@@ -527,17 +562,23 @@ def _make_generic_block(loop: Loop, L: int, dims: tuple):
                                    lane_vec(W, r_s * L + l, ns, L),
                                    lane_vec(W, r_u * L + l, 2, L),
                                    lane_vec(W, r_out * L + l, n_o, L))
+            # the period: copy, n_sub RK sub-steps under the held command, period_end
+            for l in range(L):
+                copy_k(lane_vec(W, r_sn * L + l, ns, L), lane_vec(W, r_s * L + l, ns, L))
+            for _ in range(n_sub):
+                for l in range(L):
+                    rk_step(lane_vec(W, r_pp * L + l, npp, L), lane_vec(W, r_hp * L + l, nhp, L),
+                            lane_vec(W, r_sn * L + l, ns, L),
+                            held_k(lane_vec(W, r_u * L + l, 2, L)), h,
+                            lane_mat(W, r_K * L + l, n_st, ns, L),
+                            lane_vec(W, r_tmp * L + l, ns, L))
             nact = 0
             for l in range(L):
-                a, r, te = period(t, lane_vec(W, r_s * L + l, ns, L),
-                                  lane_vec(W, r_u * L + l, 2, L),
-                                  lane_vec(W, r_pp * L + l, npp, L),
-                                  lane_vec(W, r_hp * L + l, nhp, L),
-                                  lane_vec(W, r_sn * L + l, ns, L),
-                                  lane_mat(W, r_K * L + l, n_st, ns, L),
-                                  lane_vec(W, r_tmp * L + l, ns, L), n_sub, h, Tc, beta_min,
-                                  W[r_act * L + l] > 0.0, np.int64(W[r_rs * L + l]),
-                                  W[r_te * L + l])
+                a, r, te = period_end(t, lane_vec(W, r_s * L + l, ns, L),
+                                      lane_vec(W, r_sn * L + l, ns, L),
+                                      lane_vec(W, r_hp * L + l, nhp, L), Tc, beta_min,
+                                      W[r_act * L + l] > 0.0, np.int64(W[r_rs * L + l]),
+                                      W[r_te * L + l])
                 W[r_act * L + l] = 1.0 if a else 0.0
                 W[r_rs * L + l] = r
                 W[r_te * L + l] = te

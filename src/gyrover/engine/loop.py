@@ -123,8 +123,20 @@ class Loop:
         tgoal) -> (maxlean, dmin, tgoal)``
         The monitors and outputs of the final state.
 
+    observe : ``(t, k, s, hp, seed, em, sh)``
+        The robot's sensors and estimator (the first half of ``controller_step``).
+    control : ``(t, first, sh, pc, g, ref, cs, u)``
+        The law side of ``controller_step`` (:func:`bind_control`).
+    sample_copy, sample_commit, sample_end, period_end
+        The parts of ``sample`` (``sample_copy``; ``controller_step`` = ``observe``,
+        ``control``; ``hold``; ``sample_commit``; ``sample_end``) and of ``period``
+        (``copy_k``; ``n_sub`` times ``rk_step`` under the held command; ``period_end``:
+        disturbances, end check, commit), in that order.
+
     ``rollout`` is ``sample``, ``record``, ``period`` per sample and ``finish`` at the end;
-    the lane driver (:mod:`gyrover.engine.lanes`) calls the same four over a block of runs.
+    the lane driver (:mod:`gyrover.engine.lanes`) calls the same parts, in the same order
+    for each run, over a block of runs, one lane loop per part (each then an innermost
+    loop that LLVM can vectorise).
     """
 
     controller_step: Callable
@@ -141,6 +153,12 @@ class Loop:
     record: Callable
     period: Callable
     finish: Callable
+    observe: Callable
+    control: Callable
+    sample_copy: Callable
+    sample_commit: Callable
+    sample_end: Callable
+    period_end: Callable
 
 
 @dataclass(frozen=True)
@@ -240,7 +258,7 @@ def bind(law: Callable, init: Callable, deriv: Callable, on_sample: Callable,
     has_check = check is not None
     robot_check = check if has_check else _no_check
     plant = bind_plant(deriv, on_sample, disturb, tableau)
-    hold, advance = plant.hold, plant.advance
+    hold, advance, rk_step = plant.hold, plant.advance, plant.rk_step
     control = bind_control(law, init)
 
     @kernel
@@ -264,21 +282,24 @@ def bind(law: Callable, init: Callable, deriv: Callable, on_sample: Callable,
         extremes_k(out, omin, omax, n_out)
 
     @kernel
-    def sample(t, k, s, pp, pc, hp, g, ref, seed, cs, em, sh, u, s2, cs2, em2, u2, tmp, out,
-               omin, omax, tol, stop, active, reason, t_end, maxlean, dmin, tgoal):
-        # the sample at t = k Tc up to the record: controller step and hold (on copies,
-        # committed for active runs), monitors, the robot's outputs and end check, the
-        # goal stop
+    def sample_copy(s, cs, em, u, s2, cs2, em2, u2):
+        # the controller step and the hold act on copies (committed for active runs)
         copy_k(s2, s)
         copy_k(cs2, cs)
         copy_k(em2, em)
         copy_k(u2, u)
-        controller_step(t, k, s2, pc, hp, g, ref, seed, cs2, em2, sh, u2)
-        hold(t, s2, u2, hp)
+
+    @kernel
+    def sample_commit(active, s, cs, em, u, s2, cs2, em2, u2):
         commit_k(active, s, s2)
         commit_k(active, cs, cs2)
         commit_k(active, em, em2)
         commit_k(active, u, u2)
+
+    @kernel
+    def sample_end(t, s, pp, hp, ref, u, tmp, out, omin, omax, tol, stop, active, reason,
+                   t_end, maxlean, dmin, tgoal):
+        # after the commit: monitors, the robot's outputs and end check, the goal stop
         maxlean, dmin, tgoal = monitor(s, ref, t, tol, maxlean, dmin, tgoal)
         if has_out:
             signals(pp, hp, s, u, tmp, out, omin, omax)
@@ -296,6 +317,19 @@ def bind(law: Callable, init: Callable, deriv: Callable, on_sample: Callable,
         return active, reason, t_end, maxlean, dmin, tgoal
 
     @kernel
+    def sample(t, k, s, pp, pc, hp, g, ref, seed, cs, em, sh, u, s2, cs2, em2, u2, tmp, out,
+               omin, omax, tol, stop, active, reason, t_end, maxlean, dmin, tgoal):
+        # the sample at t = k Tc up to the record: controller step and hold (on copies,
+        # committed for active runs), monitors, the robot's outputs and end check, the
+        # goal stop (the lane driver calls these parts one lane loop each)
+        sample_copy(s, cs, em, u, s2, cs2, em2, u2)
+        controller_step(t, k, s2, pc, hp, g, ref, seed, cs2, em2, sh, u2)
+        hold(t, s2, u2, hp)
+        sample_commit(active, s, cs, em, u, s2, cs2, em2, u2)
+        return sample_end(t, s, pp, hp, ref, u, tmp, out, omin, omax, tol, stop, active,
+                          reason, t_end, maxlean, dmin, tgoal)
+
+    @kernel
     def record(traj, nrec, run, active, t, s, u, out):
         # a trajectory row for the active runs (the robot's outputs, then the rest)
         if has_out:
@@ -303,16 +337,27 @@ def bind(law: Callable, init: Callable, deriv: Callable, on_sample: Callable,
         return record_k(traj, nrec, run, active, t, s, u)
 
     @kernel
-    def period(t, s, u, pp, hp, sn, K, tmp, n_sub, h, Tc, beta_min, active, reason, t_end):
-        # the control period from t: advance a copy, commit it if the run goes on
-        copy_k(sn, s)
-        status = advance(t, sn, held_k(u), pp, hp, n_sub, h, Tc, beta_min, K, tmp)
+    def period_end(t, s, sn, hp, Tc, beta_min, active, reason, t_end):
+        # after the RK sub-steps of a copy sn of s: disturbances, end check, commit
+        disturb(t, t + Tc, sn, hp)
+        status = end_status_k(sn, beta_min)
         ended = active & (status != R_DURATION)
         reason = where(ended, status, reason)
         t_end = where(ended, t + Tc, t_end)
         active = active & (status == R_DURATION)
         commit_k(active, s, sn)
         return active, reason, t_end
+
+    @kernel
+    def period(t, s, u, pp, hp, sn, K, tmp, n_sub, h, Tc, beta_min, active, reason, t_end):
+        # the control period from t: advance a copy (the operations of `advance`), commit
+        # it if the run goes on (the lane driver calls the copy, the sub-steps and
+        # period_end one lane loop each)
+        copy_k(sn, s)
+        uh = held_k(u)
+        for _ in range(n_sub):
+            rk_step(pp, hp, sn, uh, h, K, tmp)
+        return period_end(t, s, sn, hp, Tc, beta_min, active, reason, t_end)
 
     @kernel
     def finish(s, pp, hp, u, ref, tmp, out, omin, omax, tol, t_end, maxlean, dmin, tgoal):
@@ -355,10 +400,10 @@ def bind(law: Callable, init: Callable, deriv: Callable, on_sample: Callable,
 
     unique_names((law, init, deriv, on_sample, observe, disturb, distance, repr(tableau),
                   outputs, n_out, check), controller_step, monitor, signals, sample, record,
-                 period, finish, rollout)
+                 period, finish, rollout, sample_copy, sample_commit, sample_end, period_end)
     return Loop(controller_step, hold, advance, plant.plant_step, monitor, rollout,
                 plant.rk_step, plant.stages, signals, robot_check, sample, record, period,
-                finish)
+                finish, observe, control, sample_copy, sample_commit, sample_end, period_end)
 
 
 def bind_run(controller, robot, distance: Callable | None = None) -> Loop:

@@ -55,15 +55,17 @@ def build_robot(kind: str, realism: Realism | None = None, params: Params | None
     if kind == "torque":
         return Robot(name, "torque", K.deriv_torque, on_sample=K.on_sample_torque,
                      observe=K.observe, disturb=K.disturb, hp=hp, n_state=10, n_em=N_EM,
-                     continuous_ok=False)
+                     continuous_ok=False, lanes=True)
     if kind == "velocity":
         if realism.actuators:
             return Robot(name, "velocity", K.deriv_velocity_pi,
                          on_sample=K.on_sample_velocity_pi, observe=K.observe,
-                         disturb=K.disturb, hp=hp, n_state=12, n_em=N_EM, continuous_ok=False)
+                         disturb=K.disturb, hp=hp, n_state=12, n_em=N_EM, continuous_ok=False,
+                         lanes=True)
         return Robot(name, "velocity", K.deriv_velocity_instant,
                      on_sample=K.on_sample_velocity_instant, observe=K.observe,
-                     disturb=K.disturb, hp=hp, n_state=8, n_em=N_EM, continuous_ok=False)
+                     disturb=K.disturb, hp=hp, n_state=8, n_em=N_EM, continuous_ok=False,
+                     lanes=True)
     raise ValueError(f"unknown plant kind {kind!r} (torque or velocity)")
 
 
