@@ -11,6 +11,7 @@ import math
 import numpy as np
 import pytest
 
+from gyrover._rng import seed_for
 from gyrover.engine import make_batch_spec
 from gyrover.engine.compiled import compile_engine, rollout_compiled
 from gyrover.engine.lanes import GENERIC_LANES, lanes_cover, prop1_lanes_cover
@@ -111,3 +112,54 @@ def test_lane_driver_refused_for_undeclared_parts():
     assert compile_engine(undeclared).kind == "per-run"
     with pytest.raises(ValueError, match="lane driver"):
         compile_engine(undeclared, lanes=True)
+
+
+# ------------------------------------------------ the hardware robot (realism=paper) in lanes
+def _paper_spec(task: str, name: str, n: int, seed: int, duration: float = 3.0,
+                fall: bool = False):
+    """``n`` runs under realism=paper (sensors with Philox noise, estimator, PI rate loops
+    or torque lag, eq. 29 friction, camera) from spread starts; ``seed`` both spreads the
+    starts and seeds the noise."""
+    sc = load_scenario(task, name, overrides={"realism": "paper"})
+    rng = np.random.default_rng(seed)
+    s0 = np.repeat(sc.s0[None], n, 0)
+    if task == "balance":
+        s0[:, 3] += rng.uniform(-0.15, 0.15, n)
+        s0[:, 6] += rng.uniform(-0.3, 0.3, n)
+    else:
+        s0[:, 0] += rng.uniform(-1.0, 1.0, n)
+        s0[:, 1] += rng.uniform(-1.0, 1.0, n)
+        s0[:, 2] = rng.uniform(-math.pi, math.pi, n)
+    if fall:  # every other run starts leaning far and falling
+        s0[::2, 3] = math.pi / 2 + rng.choice([-1.0, 1.0], s0[::2].shape[0]) * 1.1
+        s0[::2, 6] = rng.uniform(-2.0, 2.0, s0[::2].shape[0])
+    kw = {**batch_kwargs(sc, duration), "seeds": seed_for(seed, np.arange(n))}
+    return make_batch_spec(sc.controller, s0, **kw, record_period=0.05)
+
+
+PAPER_CASES = [("position", "improved"), ("line", "paper-tanh"), ("balance", "improved"),
+               ("route", "improved")]
+
+
+@pytest.mark.parametrize("task, name", PAPER_CASES)
+def test_hardware_robot_in_lanes_equals_the_per_run_driver_bit_for_bit(task, name):
+    # the sensors' Philox noise, the estimator, the actuators and eq. 29 friction run in
+    # lanes (every draw computed in every lane, the unneeded ones discarded: the per-run
+    # driver skips them, the same bits); two seeds, runs that fall, a padded block
+    for seed, fall in ((11, False), (12, True)):
+        spec = _paper_spec(task, name, GENERIC_LANES + 3, seed, fall=fall)
+        assert spec.robot.lanes and spec.robot.name == "paper" and lanes_cover(spec)
+        a = rollout_compiled(spec, lanes=True)
+        b = rollout_compiled(spec, lanes=False)
+        assert compile_engine(spec, lanes=True).kind == "lanes"
+        _assert_same(a, b)
+        # runs that end by a fall and runs that last the 3 s (the published laws on the
+        # hardware from random headings fall often: line/paper-tanh kept 2 of 19 up)
+        assert (a.reason == "duration").any()
+        if fall:
+            assert (a.reason == "fell").any()
+    # the noise is live: the same start under the two seeds' noise differs
+    spec = _paper_spec(task, name, 2, 11)
+    other = dataclasses.replace(spec, seed=spec.seed + np.uint64(1))
+    r1, r2 = rollout_compiled(spec, lanes=True), rollout_compiled(other, lanes=True)
+    assert not np.array_equal(r1.final_state, r2.final_state)

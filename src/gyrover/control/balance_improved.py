@@ -243,6 +243,7 @@ IMPROVED = Controller(
     describe="lean PD realised through alpha_dot*gamma_dot by a backstepped steering-rate "
              "loop; wheel rate relaxed to a floor; lean-offset (sensor bias) estimate",
     extra={"stateful": True},
+    lanes=True,
 )
 
 

@@ -218,6 +218,7 @@ IMPROVED = Controller(
     law=_improved_law, init=_improved_init, n_memory=3,
     describe="improved line law per segment, switching at each end point (Fig. 5)",
     extra={"stateful": True},
+    lanes=True,
 )
 
 
@@ -242,4 +243,5 @@ PAPER = Controller(
     law=_paper_law, init=_paper_init, n_memory=1,
     describe="Prop. 3 as published on each segment, switching within switch_radius",
     extra={"stateful": True},
+    lanes=True,
 )
