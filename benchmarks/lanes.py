@@ -4,6 +4,7 @@
     python benchmarks/lanes.py --quick         # shorter runs
     python benchmarks/lanes.py --isa           # also count the packed-double instructions
     python benchmarks/lanes.py --json FILE
+    python benchmarks/lanes.py --n 2000 --duration 1 --only paper
 
 Each figure is the process CPU time (``time.process_time``) of one ``rollout_engine``
 call on one numba thread, best of 3, divided by the trajectory-steps the runs took (runs
@@ -31,6 +32,8 @@ from pathlib import Path
 import numba
 import numpy as np
 
+import gyrover.engine  # noqa: F401  (before anything compiles: the vector width)
+
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from run import cpu_flags, machine  # noqa: E402  (benchmarks/run.py)
@@ -46,12 +49,14 @@ from gyrover.engine.lanes import (  # noqa: E402
 from gyrover.scenario import load_scenario  # noqa: E402
 from gyrover.studies.batch import batch_kwargs, steps_taken  # noqa: E402
 
-#: (task, controller, realism)
-CASES = [("balance", "paper", "ideal"), ("balance", "improved", "ideal"),
-         ("position", "paper", "ideal"), ("position", "paper-tanh", "ideal"),
-         ("position", "improved", "ideal"), ("line", "paper", "ideal"),
-         ("line", "paper-tanh", "ideal"), ("line", "improved", "ideal"),
-         ("position", "improved", "paper"), ("line", "improved", "paper")]
+#: (task, controller, realism): every law that declares lanes, on the ideal robot and on
+#: the hardware robot of realism=paper
+CASES = [(task, name, realism) for realism in ("ideal", "paper")
+         for task, name in (("balance", "paper"), ("balance", "improved"),
+                            ("position", "paper"), ("position", "paper-tanh"),
+                            ("position", "improved"), ("line", "paper"),
+                            ("line", "paper-tanh"), ("line", "improved"),
+                            ("route", "paper"), ("route", "improved"))]
 
 
 def spec_of(task: str, name: str, realism: str, n: int, duration: float):
@@ -126,9 +131,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--isa", action="store_true", help="count the vector instructions")
     ap.add_argument("--json", type=Path, help="write the figures to this JSON file")
     ap.add_argument("--only", help="run only cases whose 'task/name/realism' contains this")
+    ap.add_argument("--n", type=int, help="runs per case (default 512; --quick 256)")
+    ap.add_argument("--duration", type=float, help="run length [s] (default 2; --quick 0.5)")
     a = ap.parse_args(argv)
     numba.set_num_threads(1)
     n, duration = (256, 0.5) if a.quick else (512, 2.0)
+    n, duration = a.n or n, a.duration or duration
     rows = []
     for task, name, realism in CASES:
         label = f"{task}/{name} realism={realism}"
@@ -137,11 +145,14 @@ def main(argv: list[str] | None = None) -> int:
         spec = spec_of(task, name, realism, n, duration)
         warm = spec_of(task, name, realism, 40, 0.01)
         for eng_label, eng in engines(spec).items():
+            w0 = time.perf_counter()
             rollout_engine(eng, warm)  # compile or load
+            first = time.perf_counter() - w0
             ns, steps = cpu_ns_per_step(eng, spec)
             rows.append({"case": label, "engine": eng_label, "N": n, "duration_s": duration,
-                         "steps": steps, "cpu_ns_per_step": ns})
-            print(f"  {label:<40} {eng_label:<22} {ns:9.1f} ns/step", file=sys.stderr)
+                         "steps": steps, "cpu_ns_per_step": ns, "first_call_s": first})
+            print(f"  {label:<40} {eng_label:<22} {ns:9.1f} ns/step (first call {first:.1f} s)",
+                  file=sys.stderr)
     isa = {}
     if a.isa:
         for task, name, realism in CASES:
@@ -153,12 +164,14 @@ def main(argv: list[str] | None = None) -> int:
           f"average {mach['load_avg_1min']:.2f} at start, {os.getloadavg()[0]:.2f} at the end; "
           f"vector width setting {mach['vector_width']}; numba {mach['numba']}, 1 thread; "
           f"N = {n}, {duration:g} s runs, CPU time best of 3\n")
-    print("| case | engine | trajectory-steps | CPU ns/step | per-run / this |")
-    print("|---|---|---:|---:|---:|")
+    print("| case | engine | trajectory-steps | CPU ns/step | per-run / this | M steps/s "
+          "on 2 cores (ideal) | first call [s] |")
+    print("|---|---|---:|---:|---:|---:|---:|")
     base = {r["case"]: r["cpu_ns_per_step"] for r in rows if r["engine"] == "per-run"}
     for r in rows:
-        print(f"| {r['case']} | {r['engine']} | {r['steps']:,} | {r['cpu_ns_per_step']:.1f} | "
-              f"{base[r['case']] / r['cpu_ns_per_step']:.2f}x |")
+        ns = r["cpu_ns_per_step"]
+        print(f"| {r['case']} | {r['engine']} | {r['steps']:,} | {ns:.1f} | "
+              f"{base[r['case']] / ns:.2f}x | {2e3 / ns:.1f} | {r['first_call_s']:.1f} |")
     if isa:
         print("\nPacked-double instructions in the compiled code, by register width:\n")
         print("| case | engine | zmm (8 doubles) | ymm (4) | xmm (2) | widest | FMA |")

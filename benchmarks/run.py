@@ -125,6 +125,13 @@ _JIT_CASES = {
         "c=get_controller('balance','paper');"
         "s0=np.repeat([[0,0,0,math.pi/2+0.1,0,0.5,0,-8.0]], 1000, 0);"
         "simulate_batch(c, s0, engine='numba', plant_params=P.as_array(), duration=0.01)"),
+    # 10 runs: fewer than a generic lane block, the per-run driver; 100: the lane driver
+    "position/improved realism=paper, 10 runs": (
+        "from gyrover.scenario import load_scenario;"
+        "from gyrover.studies.batch import batch_kwargs;"
+        "sc=load_scenario('position','improved',overrides={'realism':'paper'});"
+        "kw={**batch_kwargs(sc, 0.01)};"
+        "simulate_batch(sc.controller, np.repeat(sc.s0[None], 10, 0), engine='numba', **kw)"),
     "position/improved realism=paper, 100 runs": (
         "from gyrover.scenario import load_scenario;"
         "from gyrover.studies.batch import batch_kwargs;"
@@ -136,7 +143,8 @@ _JIT_CASES = {
 
 def jit_times() -> dict:
     """Cold (empty cache) and warm (cached) time from a fresh process to the first result,
-    for the lane engine's two entries (one run; blocks) and one generic engine."""
+    for the Prop. 1 lane engine's two entries (one run; blocks), the per-run driver and
+    the generic lane driver on position/improved with realism=paper."""
     head = ("import time; t=time.perf_counter();"
             "import numpy as np, math;"
             "from gyrover import Params; from gyrover.control import get_controller;"
@@ -167,9 +175,13 @@ from gyrover.studies.batch import batch_kwargs
 sc = load_scenario("position", "improved")
 track = make_batch_spec(sc.controller, np.repeat(sc.s0[None], 40, 0),
                         **batch_kwargs(sc, 0.01))
+sc = load_scenario("position", "improved", overrides={"realism": "paper"})
+hw = make_batch_spec(sc.controller, np.repeat(sc.s0[None], 40, 0), **batch_kwargs(sc, 0.01))
 for name, sp, lanes in (("lanes", spec, True), ("per-run", spec, False),
                         ("generic-lanes(position/improved)", track, True),
-                        ("per-run(position/improved)", track, False)):
+                        ("per-run(position/improved)", track, False),
+                        ("generic-lanes(position/improved,paper)", hw, True),
+                        ("per-run(position/improved,paper)", hw, False)):
     rollout_compiled(sp, lanes=lanes)
     asm = "\\n".join(compile_engine(sp, lanes=lanes).fn.inspect_asm().values())
     n = {w: len(re.findall(r"\\tv\\w+pd\\t[^\\n]*%" + w, asm)) for w in ("zmm", "ymm", "xmm")}
@@ -282,20 +294,24 @@ def main(argv: list[str] | None = None) -> int:
             continue
         add(f"position/improved, realism={realism}", 1000, T, steps, dt,
             "target >= 20 M/s" if realism == "paper" else "")
-    # the generic lane driver beside the per-run driver, ideal robot (every law:
-    # benchmarks/lanes.py)
+    # the generic lane driver (the default for these laws) beside the per-run driver,
+    # ideal robot and realism=paper (every law, CPU time: benchmarks/lanes.py)
     import lanes as lane_bench  # benchmarks/lanes.py
 
     from gyrover.engine.compiled import rollout_engine
 
     T = 5.0 * q
-    for task, name in (("position", "improved"), ("line", "improved")):
-        spec = lane_bench.spec_of(task, name, "ideal", 1000, T)
-        warm = lane_bench.spec_of(task, name, "ideal", 40, 0.01)
+    for task, name, realism in (("position", "improved", "ideal"),
+                                ("line", "improved", "ideal"),
+                                ("position", "improved", "paper"),
+                                ("line", "improved", "paper")):
+        spec = lane_bench.spec_of(task, name, realism, 1000, T)
+        warm = lane_bench.spec_of(task, name, realism, 40, 0.01)
         for label, eng in lane_bench.engines(spec).items():
             rollout_engine(eng, warm)
             r, dt = timed(lambda eng=eng, spec=spec: rollout_engine(eng, spec))
-            add(f"{task}/{name}, realism=ideal, {label}", 1000, T, steps_taken(r, T, H), dt)
+            add(f"{task}/{name}, realism={realism}, {label}", 1000, T,
+                steps_taken(r, T, H), dt, "target >= 20 M/s" if realism == "paper" else "")
     base = rows[0]["steps_per_s"]
     jit = jit_times()
     isa = vector_width()

@@ -62,9 +62,11 @@ def test_tracking_laws_declare_lanes_and_run_in_the_generic_driver(task, name):
     assert lanes_cover(spec) and not prop1_lanes_cover(spec)
     eng = compile_engine(spec, lanes=True)
     assert eng.kind == "lanes" and eng.lanes == GENERIC_LANES
-    # the default stays the per-run driver until the generic lanes are faster
+    # by default: the per-run driver for fewer runs than a block, else the lanes
     assert compile_engine(spec).kind == "per-run"
     assert compile_engine(spec, lanes=False).kind == "per-run"
+    full = _tracking_spec(task, name, GENERIC_LANES, 0, duration=0.01)
+    assert compile_engine(full).kind == "lanes" and compile_engine(full).lanes == GENERIC_LANES
 
 
 @pytest.mark.parametrize("task, name", CASES)

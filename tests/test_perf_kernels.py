@@ -165,7 +165,7 @@ def test_lane_engine_only_for_what_it_covers():
     assert compile_engine(spec).kind == "lanes"
     assert compile_engine(spec, lanes=False).kind == "per-run"
     assert compile_engine(other, lanes=True).kind == "lanes"  # the generic driver
-    assert compile_engine(other).kind == "per-run"  # not the default (not faster yet)
+    assert compile_engine(other).kind == "per-run"  # fewer runs than a generic block
     assert compile_engine(undeclared).kind == "per-run"
     with pytest.raises(ValueError, match="lane driver"):
         compile_engine(undeclared, lanes=True)

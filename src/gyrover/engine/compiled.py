@@ -5,8 +5,9 @@
 runs runs ``i_lo .. i_hi - 1`` one after another, each in a private workspace;
 :func:`run_entry` runs disjoint ranges on ``numba.get_num_threads()`` threads (the
 compiled code releases the GIL; this compiles in half the time of a ``parallel=True``
-``prange``). When the controller and the robot both declare ``lanes = True``, the SIMD
-lane driver (:mod:`gyrover.engine.lanes`) is used instead; it gives the same bits.
+``prange``). When the controller and the robot both declare ``lanes = True``, a SIMD
+lane driver (:mod:`gyrover.engine.lanes`) is used instead (the generic one from a block
+of runs on: :func:`compile_engine`); it gives the same bits.
 
 Everything is compiled with a raised LLVM inlining threshold
 (:data:`gyrover.engine.entry.LLVM_OPTIONS`).
@@ -25,7 +26,13 @@ from numba.np.unsafe.ndarray import to_fixed_tuple
 
 from .cache import enable_cache, source_hash
 from .entry import Engine, run_entry
-from .lanes import generic_lane_engine, lane_engine, lanes_cover, prop1_lanes_cover
+from .lanes import (
+    GENERIC_LANES,
+    generic_lane_engine,
+    lane_engine,
+    lanes_cover,
+    prop1_lanes_cover,
+)
 from .loop import bind_run, unique_names
 from .spec import BatchResult, BatchSpec, batch_result
 
@@ -186,12 +193,14 @@ def compile_engine(spec: BatchSpec, lanes: bool | None = None) -> Engine:
     """The compiled engine for ``spec``: a lane driver when ``lanes`` (the controller and
     the robot must declare ``lanes = True``: Prop. 1 on the ideal torque robot without a
     goal distance runs in its own block, any other pair in the generic lane driver), else
-    the per-run driver. Default: the Prop. 1 block where it applies, else the per-run
-    driver (the generic lane driver, same bits, is not faster yet: docs/performance.md)."""
+    the per-run driver. Default (``None``): a lane driver wherever both declare ``lanes``
+    (they declare it where it is measured faster than the per-run driver:
+    docs/performance.md, benchmarks/lanes.py), except the generic one for fewer runs
+    than a block (:data:`gyrover.engine.lanes.GENERIC_LANES`), which run one at a time
+    in the per-run driver. Every choice gives the same bits."""
     if lanes is None:
-        # by default only the Prop. 1 block: the generic lane driver is not yet faster
-        # than the per-run driver (docs/performance.md, benchmarks/lanes.py)
-        lanes = prop1_lanes_cover(spec)
+        lanes = lanes_cover(spec) and (prop1_lanes_cover(spec)
+                                       or spec.s0.shape[0] >= GENERIC_LANES)
     elif lanes and not lanes_cover(spec):
         raise ValueError("the lane driver does not cover this controller and robot")
     if not lanes:

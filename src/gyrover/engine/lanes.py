@@ -1,16 +1,23 @@
 """The SIMD lane drivers: blocks of runs advance together, one lane per run.
 
 Used when the controller and the robot both declare ``lanes = True`` (:func:`lanes_cover`;
-today Prop. 1 on the ideal torque robot, and the position and line laws, published,
-Tanh and improved, on the ideal velocity robot). Two drivers:
+today every balance, position, line and route law but LQR, on the ideal robots and on
+the hardware robots of :func:`gyrover.hardware.build_robot`). Two drivers:
 
 * the **generic lane driver** (:func:`generic_lane_engine`): the loop's own stage kernels
-  (:attr:`gyrover.engine.loop.Loop.sample`, ``record``, ``period``, ``finish``, the
-  sequence of ``rollout``) called lane by lane on views (:func:`lane_vec`,
-  :func:`lane_mat`: strided, no meminfo) of a (quantity, lane) workspace, compiled with
-  every shape a constant and without the reference-counting runtime; goal distances,
-  robot outputs and end checks included. Its results equal the per-run driver's bit
-  for bit (tests/test_engine_lanes.py): the same kernels, the same operations.
+  (the parts of :attr:`gyrover.engine.loop.Loop.sample` and ``period``, then ``record``
+  and ``finish``, in the order of ``rollout``), each called in a lane loop of its own on
+  views (:func:`lane_vec`, :func:`lane_mat`: strided, no meminfo) of a (quantity, lane)
+  workspace, compiled with every shape a constant, without the reference-counting
+  runtime, and with :data:`gyrover.engine.entry.LANE_LLVM_OPTIONS` (no runtime
+  unrolling, a high inlining threshold), so that each lane loop is an innermost loop of
+  straight-line code and LLVM vectorises it (8 runs per zmm instruction on AVX-512);
+  goal distances, robot outputs and end checks included. Its results equal the per-run
+  driver's bit for bit (tests/test_engine_lanes.py): the same kernels, the same
+  operations in the same order for each run. The noise draws of the sensors
+  (:func:`gyrover.hardware.kernels.noise_when_k`) are computed in every lane and the
+  unneeded ones discarded by a select once vectorised (the per-run driver skips them;
+  the kept draws are the same bits).
 * the **Prop. 1 block** (controllers declaring ``extra["lane_block"] = "prop1"``, without
   a goal distance: :func:`prop1_lanes_cover`), hand-specialised as below, kept because it
   is faster than the generic driver on that law (docs/performance.md).
@@ -421,9 +428,9 @@ def _make_generic_block(loop: Loop, L: int, dims: tuple):
     :attr:`Loop.period`, :attr:`Loop.finish`: the sequence of :attr:`Loop.rollout`), each
     called once per lane on the lane's views of the block workspace ``W``.
 
-    ``dims`` (state, parameter, gain, reference, memory, estimator and output lengths
-    and the RK4 sub-steps per period) are compile-time constants, so that the kernels'
-    loops over components unroll and each loop over the lanes is an innermost loop; the
+    ``dims`` (state, parameter, gain, reference, memory, estimator and output lengths)
+    are compile-time constants, so that the kernels' loops over components unroll and
+    each loop over the lanes is an innermost loop; the
     function is compiled without the reference-counting runtime (``_nrt=False``: the
     views carry no meminfo, and nothing in it allocates), so no call is left in the
     lane loops and LLVM can vectorise them.
@@ -433,7 +440,7 @@ def _make_generic_block(loop: Loop, L: int, dims: tuple):
                                            loop.hold)
     sample_commit, sample_end = loop.sample_commit, loop.sample_end
     rk_step, period_end = loop.rk_step, loop.period_end
-    ns, npp, npc, nhp, ng, nref, n_cs, n_em, n_o, n_sub = dims
+    ns, npp, npc, nhp, ng, nref, n_cs, n_em, n_o = dims
     n_st = loop.stages
     # rows of the block workspace W (quantity, lane): each row holds the L lanes
     r_s = 0
@@ -466,7 +473,8 @@ def _make_generic_block(loop: Loop, L: int, dims: tuple):
     n_rows = r_tg + 1
 
     @njit(nogil=True, error_model="numpy", _nrt=False)
-    def core(b, W, SD, NR, S0, PP, PC, HP, G, REF, SEED, n_ctrl, h, Tc, beta_min, tol, stop,
+    def core(b, W, SD, NR, S0, PP, PC, HP, G, REF, SEED, n_ctrl, n_sub, h, Tc, beta_min, tol,
+             stop,
              rec_every, o_final, o_reason, o_tend, o_maxlean, o_dmin, o_tgoal, o_u, o_traj,
              o_nrec, o_omin, o_omax):
         n = S0.shape[0]
@@ -615,14 +623,14 @@ def _make_generic_block(loop: Loop, L: int, dims: tuple):
                 o_omax[i, j] = omax[j]
 
     @kernel
-    def block(b, S0, PP, PC, HP, G, REF, SEED, n_ctrl, h, Tc, beta_min, tol, stop,
+    def block(b, S0, PP, PC, HP, G, REF, SEED, n_ctrl, n_sub, h, Tc, beta_min, tol, stop,
               rec_every, o_final, o_reason, o_tend, o_maxlean, o_dmin, o_tgoal, o_u, o_traj,
               o_nrec, o_omin, o_omax):
         W = np.zeros(n_rows * L)
         SD = np.zeros(L, dtype=np.uint64)
         NR = np.zeros(L, dtype=np.int64)
-        core(b, W, SD, NR, S0, PP, PC, HP, G, REF, SEED, n_ctrl, h, Tc, beta_min, tol, stop,
-             rec_every, o_final, o_reason, o_tend, o_maxlean, o_dmin, o_tgoal, o_u, o_traj,
+        core(b, W, SD, NR, S0, PP, PC, HP, G, REF, SEED, n_ctrl, n_sub, h, Tc, beta_min, tol,
+             stop, rec_every, o_final, o_reason, o_tend, o_maxlean, o_dmin, o_tgoal, o_u, o_traj,
              o_nrec, o_omin, o_omax)
 
     return block, core
@@ -636,9 +644,9 @@ def _build_generic(loop: Loop, dims: tuple) -> tuple:
     def blocks(b_lo, b_hi, S0, PP, PC, HP, G, REF, SEED, n_ctrl, n_sub, h, Tc, beta_min,
                tol, stop, rec_every, n_cs, n_em, o_final, o_reason, o_tend, o_maxlean,
                o_dmin, o_tgoal, o_u, o_traj, o_nrec, o_omin, o_omax):
-        # n_sub, n_cs, n_em: compile-time constants of this engine (its key)
+        # n_cs, n_em: compile-time constants of this engine (its key)
         for b in range(b_lo, b_hi):
-            block(b, S0, PP, PC, HP, G, REF, SEED, n_ctrl, h, Tc, beta_min, tol, stop,
+            block(b, S0, PP, PC, HP, G, REF, SEED, n_ctrl, n_sub, h, Tc, beta_min, tol, stop,
                   rec_every, o_final, o_reason, o_tend, o_maxlean, o_dmin, o_tgoal, o_u,
                   o_traj, o_nrec, o_omin, o_omax)
 
@@ -648,7 +656,7 @@ def _build_generic(loop: Loop, dims: tuple) -> tuple:
               o_u, o_traj, o_nrec, o_omin, o_omax):
         # fewer runs than a block: one lane per block, no padding
         for b in range(S0.shape[0]):
-            one(b, S0, PP, PC, HP, G, REF, SEED, n_ctrl, h, Tc, beta_min, tol, stop,
+            one(b, S0, PP, PC, HP, G, REF, SEED, n_ctrl, n_sub, h, Tc, beta_min, tol, stop,
                 rec_every, o_final, o_reason, o_tend, o_maxlean, o_dmin, o_tgoal, o_u,
                 o_traj, o_nrec, o_omin, o_omax)
 
@@ -670,14 +678,14 @@ def generic_lane_engine(spec: BatchSpec) -> Engine:
     runs, each stage kernel of :func:`gyrover.engine.loop.bind_run` called lane by lane
     on views of a (quantity, lane) workspace, so that LLVM can run the lanes as SIMD
     code. The engine is specialised to the shapes of ``spec`` (state, parameter, gain,
-    reference, memory lengths; RK4 sub-steps per period): they are part of its key."""
+    reference, memory, estimator, output lengths): they are part of its key."""
     c, rb = spec.controller, spec.robot
     kernels = (c.law, c.init, rb.deriv, rb.on_sample, rb.observe, rb.disturb, rb.outputs,
                rb.check) + ((spec.distance,) if spec.distance is not None else ())
     n_out = len(rb.output_names)
     dims = (spec.s0.shape[1], spec.pp.shape[1], spec.pc.shape[1], spec.hp.shape[1],
             spec.g.shape[1], spec.ref.shape[1], int(c.n_memory), int(rb.n_em),
-            max(n_out, 1), int(spec.n_sub))
+            max(n_out, 1))
     ref = " ".join(map(_ref, kernels)) + " " + " ".join(map(str, dims))
     tag = hashlib.sha256(ref.encode()).hexdigest()[:16]
     with _LOCK:
