@@ -165,3 +165,39 @@ def test_hardware_robot_in_lanes_equals_the_per_run_driver_bit_for_bit(task, nam
     other = dataclasses.replace(spec, seed=spec.seed + np.uint64(1))
     r1, r2 = rollout_compiled(spec, lanes=True), rollout_compiled(other, lanes=True)
     assert not np.array_equal(r1.final_state, r2.final_state)
+
+
+_CACHE_PROBE = """
+import numpy as np
+from gyrover.engine import make_batch_spec
+from gyrover.engine.compiled import compile_engine, rollout_compiled
+from gyrover.engine.lanes import GENERIC_LANES
+from gyrover.scenario import load_scenario
+from gyrover.studies.batch import batch_kwargs
+sc = load_scenario("position", "paper")
+spec = make_batch_spec(sc.controller, np.repeat(sc.s0[None], GENERIC_LANES, 0),
+                       **batch_kwargs(sc, 0.01))
+eng = compile_engine(spec)
+assert eng.kind == "lanes" and eng.lanes == GENERIC_LANES
+r = rollout_compiled(spec)
+st = eng.fn.stats
+print(sum(st.cache_hits.values()), sum(st.cache_misses.values()), r.final_state[0, 0].hex())
+"""
+
+
+def test_a_fresh_process_loads_the_generic_lane_engine_from_the_cache(tmp_path):
+    # numba keys its cache by the pickled closure of the entry: a closure that pickles
+    # differently in each process (an intrinsic or a dispatcher carries a random uuid)
+    # would recompile in every process
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    env = {**os.environ, "GYROVER_CACHE_DIR": str(tmp_path),
+           "PYTHONPATH": str(Path(__file__).resolve().parents[1] / "src")}
+    runs = [subprocess.run([sys.executable, "-c", _CACHE_PROBE], env=env, capture_output=True,
+                           text=True, check=True).stdout.split() for _ in range(2)]
+    assert runs[0][:2] == ["0", "1"]  # cold: compiled
+    assert runs[1][:2] == ["1", "0"]  # warm: loaded, not compiled
+    assert runs[0][2] == runs[1][2]

@@ -380,7 +380,7 @@ GENERIC_LANES = 16
 
 
 @intrinsic
-def lane_vec(typingctx, arr, offset, n, stride):
+def _lane_vec(typingctx, arr, offset, n, stride):
     """The 1-D view ``arr[offset], arr[offset + stride], ...`` (``n`` float64) of a 1-D
     float64 array, without a meminfo (no reference counting: LLVM sees plain loads and
     stores at constant strides once the block is inlined)."""
@@ -401,9 +401,9 @@ def lane_vec(typingctx, arr, offset, n, stride):
 
 
 @intrinsic
-def lane_mat(typingctx, arr, offset, n0, n1, stride):
+def _lane_mat(typingctx, arr, offset, n0, n1, stride):
     """The 2-D view (``n0`` x ``n1``) of rows ``offset + (i n1 + j) stride`` of a 1-D
-    float64 array, without a meminfo (as :func:`lane_vec`)."""
+    float64 array, without a meminfo (as :func:`_lane_vec`)."""
     aty = types.Array(types.float64, 2, "A")
     sig = aty(arr, types.intp, types.intp, types.intp, types.intp)
 
@@ -422,6 +422,23 @@ def lane_mat(typingctx, arr, offset, n0, n1, stride):
     return sig, codegen
 
 
+@kernel
+def lane_vec(arr, offset, n, stride):
+    """The 1-D view ``arr[offset], arr[offset + stride], ...`` (``n`` float64) of a 1-D
+    float64 array, without a meminfo (:func:`_lane_vec`). A module-level kernel, so that
+    the lane engines' closures pickle by reference: numba keys its on-disk cache by the
+    pickled closure, and an intrinsic pickles with a random per-process uuid."""
+    return _lane_vec(arr, offset, n, stride)
+
+
+@kernel
+def lane_mat(arr, offset, n0, n1, stride):
+    """The 2-D view (``n0`` x ``n1``) of rows ``offset + (i n1 + j) stride`` of a 1-D
+    float64 array, without a meminfo (:func:`_lane_mat`; module level as
+    :func:`lane_vec`)."""
+    return _lane_mat(arr, offset, n0, n1, stride)
+
+
 def _make_generic_block(loop: Loop, L: int, dims: tuple):
     """The compiled function advancing block ``b`` of ``L`` runs through the whole
     rollout, by the loop's stage kernels (:attr:`Loop.sample`, :attr:`Loop.record`,
@@ -430,10 +447,12 @@ def _make_generic_block(loop: Loop, L: int, dims: tuple):
 
     ``dims`` (state, parameter, gain, reference, memory, estimator and output lengths)
     are compile-time constants, so that the kernels' loops over components unroll and
-    each loop over the lanes is an innermost loop; the
-    function is compiled without the reference-counting runtime (``_nrt=False``: the
-    views carry no meminfo, and nothing in it allocates), so no call is left in the
-    lane loops and LLVM can vectorise them.
+    each loop over the lanes is an innermost loop. The views carry no meminfo, so the
+    reference counting numba emits for them folds away once inlined and no call is left
+    in the lane loops: LLVM vectorises them (with :data:`LANE_LLVM_OPTIONS`). The block
+    and its core are kernels (module-level functions and closures over kernels and
+    numbers only), so that the engine's closure pickles the same in every process and
+    numba's on-disk cache finds it (tests/test_engine_lanes.py).
     """
     record, finish = loop.record, loop.finish
     sample_copy, observe, control, hold = (loop.sample_copy, loop.observe, loop.control,
@@ -472,7 +491,7 @@ def _make_generic_block(loop: Loop, L: int, dims: tuple):
     r_tg = r_dm + 1
     n_rows = r_tg + 1
 
-    @njit(nogil=True, error_model="numpy", _nrt=False)
+    @kernel
     def core(b, W, SD, NR, S0, PP, PC, HP, G, REF, SEED, n_ctrl, n_sub, h, Tc, beta_min, tol,
              stop,
              rec_every, o_final, o_reason, o_tend, o_maxlean, o_dmin, o_tgoal, o_u, o_traj,
