@@ -634,8 +634,8 @@ def _make_generic_block(loop: Loop, L: int, dims: tuple):
             o_maxlean[i] = ml
             o_dmin[i] = dm
             o_tgoal[i] = tg
-            o_u[i, 0] = u[0]
-            o_u[i, 1] = u[1]
+            o_u[i, UA] = u[UA]
+            o_u[i, UG] = u[UG]
             o_nrec[i] = NR[l]
             for j in range(n_o):
                 o_omin[i, j] = omin[j]
