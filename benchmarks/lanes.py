@@ -136,7 +136,7 @@ def _stage_fns(spec, L: int):
     tol = spec.goal_tolerance
 
     def jit(f):
-        return njit(nogil=True, error_model="numpy", _nrt=False)(f)
+        return njit(nogil=True, error_model="numpy")(f)
 
     @jit
     def f_observe(W, SD, reps):
