@@ -5,7 +5,7 @@
     python benchmarks/lanes.py --isa           # also count the packed-double instructions
     python benchmarks/lanes.py --json FILE
     python benchmarks/lanes.py --n 2000 --duration 1 --only paper
-    python benchmarks/lanes.py --stages --only position/improved/paper   # stage by stage
+    python benchmarks/lanes.py --stages --only position/improved/paper   # by difference
 
 Each figure is the process CPU time (``time.process_time``) of one ``rollout_engine``
 call on one numba thread, best of 3, divided by the trajectory-steps the runs took (runs
@@ -95,171 +95,32 @@ def cpu_ns_per_step(eng, spec, repeat: int = 3) -> tuple[float, int]:
     return best / steps * 1e9, steps
 
 
-#: lanes of the stage timer (the generic lane driver's block size)
-STAGE_REPS = 2000
+def stage_split(task: str, name: str, n: int, duration: float) -> list[dict]:
+    """The hardware robot's share of a step, by difference of whole engines (each part
+    of the lane loops vectorises only as compiled in the engine, so it is measured
+    there): realism=paper; the same robot with the ideal robot's exact ``observe`` (no
+    sensors, noise, estimator, camera); the ideal robot. CPU ns per step, per-run and
+    generic lane driver, best of 3."""
+    import dataclasses
 
+    from gyrover.robot import ideal_robot
 
-def _stage_fns(spec, L: int):
-    """One compiled function per stage of the loop (the parts the generic lane driver
-    calls), each running that stage's lane loop ``reps`` times over a block of ``L``
-    lanes of views into a (quantity, lane) workspace, as the driver does; the workspace
-    layout and its filling. Each part runs on the lanes' own data as in a run (the
-    state moves on under the RK sub-steps, the estimator's memory under observe)."""
-    from numba import njit
-
-    from gyrover.engine.lanes import lane_mat, lane_vec
-    from gyrover.engine.loop import bind_run
-    from gyrover.engine.ops import copy_k, held_k
-
-    c, rb = spec.controller, spec.robot
-    loop = bind_run(c, rb, spec.distance)
-    ns, npp, npc, nhp = spec.s0.shape[1], spec.pp.shape[1], spec.pc.shape[1], spec.hp.shape[1]
-    ng, nref, n_cs, n_em = spec.g.shape[1], spec.ref.shape[1], int(c.n_memory), int(rb.n_em)
-    n_o = max(len(rb.output_names), 1)
-    n_st = loop.stages
-    sizes = dict(s=ns, s2=ns, sn=ns, tmp=ns, K=n_st * ns, pp=npp, pc=npc, hp=nhp, g=ng,
-                 ref=nref, cs=n_cs, cs2=n_cs, em=n_em, em2=n_em, sh=8, u=2, u2=2, out=n_o,
-                 omin=n_o, omax=n_o)
-    r, row = {}, 0
-    for k, v in sizes.items():
-        r[k] = row
-        row += v
-    rs, rs2, rsn, rtmp, rK = r["s"], r["s2"], r["sn"], r["tmp"], r["K"]
-    rpp, rpc, rhp, rg, rref = r["pp"], r["pc"], r["hp"], r["g"], r["ref"]
-    rcs, rcs2, rem, rem2, rsh = r["cs"], r["cs2"], r["em"], r["em2"], r["sh"]
-    ru, ru2, rout, romin, romax = r["u"], r["u2"], r["out"], r["omin"], r["omax"]
-    observe, control, hold = loop.observe, loop.control, loop.hold
-    sample_copy, sample_commit, sample_end = loop.sample_copy, loop.sample_commit, \
-        loop.sample_end
-    rk_step, period_end = loop.rk_step, loop.period_end
-    Tc, h, beta_min = spec.control_period, spec.control_period / spec.n_sub, spec.beta_min
-    tol = spec.goal_tolerance
-
-    def jit(f):
-        return njit(nogil=True, error_model="numpy")(f)
-
-    @jit
-    def f_observe(W, SD, reps):
-        for k in range(1, reps + 1):
-            for l in range(L):
-                observe(k * Tc, k, lane_vec(W, rs2 * L + l, ns, L),
-                        lane_vec(W, rhp * L + l, nhp, L), SD[l],
-                        lane_vec(W, rem2 * L + l, n_em, L), lane_vec(W, rsh * L + l, 8, L))
-
-    @jit
-    def f_control(W, SD, reps):
-        for k in range(1, reps + 1):
-            for l in range(L):
-                control(k * Tc, False, lane_vec(W, rsh * L + l, 8, L),
-                        lane_vec(W, rpc * L + l, npc, L), lane_vec(W, rg * L + l, ng, L),
-                        lane_vec(W, rref * L + l, nref, L), lane_vec(W, rcs2 * L + l, n_cs, L),
-                        lane_vec(W, ru2 * L + l, 2, L))
-
-    @jit
-    def f_hold(W, SD, reps):
-        for k in range(1, reps + 1):
-            for l in range(L):
-                hold(k * Tc, lane_vec(W, rs2 * L + l, ns, L), lane_vec(W, ru2 * L + l, 2, L),
-                     lane_vec(W, rhp * L + l, nhp, L))
-
-    @jit
-    def f_copy_commit(W, SD, reps):
-        for _k in range(reps):
-            for l in range(L):
-                sample_copy(lane_vec(W, rs * L + l, ns, L), lane_vec(W, rcs * L + l, n_cs, L),
-                            lane_vec(W, rem * L + l, n_em, L), lane_vec(W, ru * L + l, 2, L),
-                            lane_vec(W, rs2 * L + l, ns, L), lane_vec(W, rcs2 * L + l, n_cs, L),
-                            lane_vec(W, rem2 * L + l, n_em, L), lane_vec(W, ru2 * L + l, 2, L))
-            for l in range(L):
-                sample_commit(True, lane_vec(W, rs * L + l, ns, L),
-                              lane_vec(W, rcs * L + l, n_cs, L),
-                              lane_vec(W, rem * L + l, n_em, L), lane_vec(W, ru * L + l, 2, L),
-                              lane_vec(W, rs2 * L + l, ns, L),
-                              lane_vec(W, rcs2 * L + l, n_cs, L),
-                              lane_vec(W, rem2 * L + l, n_em, L), lane_vec(W, ru2 * L + l, 2, L))
-
-    @jit
-    def f_sample_end(W, SD, reps):
-        for k in range(1, reps + 1):
-            for l in range(L):
-                a, rr, te, ml, dm, tg = sample_end(
-                    k * Tc, lane_vec(W, rs * L + l, ns, L), lane_vec(W, rpp * L + l, npp, L),
-                    lane_vec(W, rhp * L + l, nhp, L), lane_vec(W, rref * L + l, nref, L),
-                    lane_vec(W, ru * L + l, 2, L), lane_vec(W, rtmp * L + l, ns, L),
-                    lane_vec(W, rout * L + l, n_o, L), lane_vec(W, romin * L + l, n_o, L),
-                    lane_vec(W, romax * L + l, n_o, L), tol, False, True, 0, 10.0, 0.0,
-                    np.nan, np.nan)
-                W[rtmp * L + l] = ml + dm  # keeps the monitors computed
-
-    @jit
-    def f_rk_step(W, SD, reps):
-        for _k in range(reps):
-            for l in range(L):
-                rk_step(lane_vec(W, rpp * L + l, npp, L), lane_vec(W, rhp * L + l, nhp, L),
-                        lane_vec(W, rsn * L + l, ns, L), held_k(lane_vec(W, ru * L + l, 2, L)),
-                        h, lane_mat(W, rK * L + l, n_st, ns, L),
-                        lane_vec(W, rtmp * L + l, ns, L))
-
-    @jit
-    def f_period_end(W, SD, reps):
-        for k in range(1, reps + 1):
-            for l in range(L):
-                copy_k(lane_vec(W, rsn * L + l, ns, L), lane_vec(W, rs * L + l, ns, L))
-            for l in range(L):
-                a, rr, te = period_end(k * Tc, lane_vec(W, rs * L + l, ns, L),
-                                       lane_vec(W, rsn * L + l, ns, L),
-                                       lane_vec(W, rhp * L + l, nhp, L), Tc, beta_min, True,
-                                       0, 10.0)
-                W[rtmp * L + l] = te
-
-    def fill():
-        W = np.zeros(row * L)
-        for l in range(L):
-            i = l % spec.s0.shape[0]
-            for name, arr in (("s", spec.s0), ("s2", spec.s0), ("sn", spec.s0), ("pp", spec.pp),
-                              ("pc", spec.pc), ("hp", spec.hp), ("g", spec.g),
-                              ("ref", spec.ref), ("sh", spec.s0[:, :8])):
-                for j in range(arr.shape[1]):
-                    W[(r[name] + j) * L + l] = arr[i, j]
-            W[(ru + 1) * L + l] = spec.s0[i, 7]
-        SD = spec.seed[np.arange(L) % spec.seed.shape[0]].copy()
-        # the law's memory from its init at the start, as the rollout's k = 0
-        c0 = np.zeros((n_cs, L))
-        idx = np.arange(L) % spec.s0.shape[0]
-        c.init(spec.s0[idx, :8].T.copy(), spec.pc[idx].T.copy(), spec.g[idx].T.copy(),
-               spec.ref[idx].T.copy(), c0)
-        for j in range(n_cs):
-            W[(rcs + j) * L:(rcs + j + 1) * L] = c0[j]
-            W[(rcs2 + j) * L:(rcs2 + j + 1) * L] = c0[j]
-        return W, SD
-
-    per_step = {"observe": 1, "control (law)": 1, "hold": 1, "copy + commit": 1,
-                "sample_end (monitors, goal)": 1, "rk_step (one RK4 sub-step)": spec.n_sub,
-                "copy + period_end (pushes, end check)": 1}
-    fns = dict(zip(per_step, (f_observe, f_control, f_hold, f_copy_commit, f_sample_end,
-                              f_rk_step, f_period_end), strict=True))
-    return fns, per_step, fill
-
-
-def stage_ns(spec, L: int, reps: int = STAGE_REPS) -> list[dict]:
-    """CPU ns per run and call of each stage's lane loop (best of 3), and per
-    trajectory-step (times its calls per step)."""
-    from gyrover.engine.entry import LANE_LLVM_OPTIONS, _call
-
-    fns, per_step, fill = _stage_fns(spec, L)
+    paper = spec_of(task, name, "paper", n, duration)
+    exact = dataclasses.replace(paper, robot=dataclasses.replace(
+        paper.robot, observe=ideal_robot(paper.robot.kind).observe))
+    ideal = spec_of(task, name, "ideal", n, duration)
     out = []
-    for name, f in fns.items():
-        W, SD = fill()
-        _call(f, W, SD, 1, options=LANE_LLVM_OPTIONS)  # compile
-        best = math.inf
-        for _ in range(3):
-            W, SD = fill()
-            c0 = time.process_time()
-            f(W, SD, reps)
-            best = min(best, time.process_time() - c0)
-        ns = best / (reps * L) * 1e9
-        out.append({"stage": name, "ns_per_call": ns, "calls_per_step": per_step[name],
-                    "ns_per_step": ns * per_step[name]})
+    for label, spec in (("realism=paper", paper), ("paper, exact observe", exact),
+                        ("ideal robot", ideal)):
+        warm = dataclasses.replace(spec, s0=spec.s0[:40], pp=spec.pp[:40], pc=spec.pc[:40],
+                                   hp=spec.hp[:40], g=spec.g[:40], ref=spec.ref[:40],
+                                   seed=spec.seed[:40], n_ctrl=10)
+        row = {"variant": label}
+        for eng_label, eng in (("per-run", per_run_engine(spec)),
+                               ("generic lanes", generic_lane_engine(spec))):
+            rollout_engine(eng, warm)
+            row[eng_label] = cpu_ns_per_step(eng, spec)[0]
+        out.append(row)
     return out
 
 
@@ -303,7 +164,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--n", type=int, help="runs per case (default 512; --quick 256)")
     ap.add_argument("--duration", type=float, help="run length [s] (default 2; --quick 0.5)")
     ap.add_argument("--stages", action="store_true",
-                    help="also time each stage's lane loop alone (generic lane driver)")
+                    help="also the hardware robot's share by difference (realism=paper, "
+                         "exact observe, ideal robot)")
     a = ap.parse_args(argv)
     numba.set_num_threads(1)
     n, duration = (256, 0.5) if a.quick else (512, 2.0)
@@ -326,13 +188,10 @@ def main(argv: list[str] | None = None) -> int:
                   file=sys.stderr)
     stages = {}
     if a.stages:
-        from gyrover.engine.lanes import GENERIC_LANES
-
         for task, name, realism in CASES:
-            if a.only and a.only not in f"{task}/{name}/{realism}":
+            if realism != "paper" or (a.only and a.only not in f"{task}/{name}/{realism}"):
                 continue
-            spec = spec_of(task, name, realism, GENERIC_LANES, duration)
-            stages[f"{task}/{name} realism={realism}"] = stage_ns(spec, GENERIC_LANES)
+            stages[f"{task}/{name}"] = stage_split(task, name, n, duration)
     isa = {}
     if a.isa:
         for task, name, realism in CASES:
@@ -353,15 +212,14 @@ def main(argv: list[str] | None = None) -> int:
         print(f"| {r['case']} | {r['engine']} | {r['steps']:,} | {ns:.1f} | "
               f"{base[r['case']] / ns:.2f}x | {2e3 / ns:.1f} | {r['first_call_s']:.1f} |")
     if stages:
-        print(f"\nEach stage's lane loop alone ({STAGE_REPS} calls over a block of lanes, "
-              "CPU ns per run and call, best of 3):\n")
-        print("| case | stage | ns per call | calls per step | ns per step |")
-        print("|---|---|---:|---:|---:|")
+        print("\nThe hardware robot's share, by difference of whole engines (CPU ns per "
+              "step, best of 3):\n")
+        print("| case | variant | per-run | generic lanes |")
+        print("|---|---|---:|---:|")
         for case, per in stages.items():
             for v in per:
-                print(f"| {case} | {v['stage']} | {v['ns_per_call']:.1f} | "
-                      f"{v['calls_per_step']} | {v['ns_per_step']:.1f} |")
-            print(f"| {case} | **sum** | | | **{sum(v['ns_per_step'] for v in per):.1f}** |")
+                print(f"| {case} | {v['variant']} | {v['per-run']:.1f} | "
+                      f"{v['generic lanes']:.1f} |")
     if isa:
         print("\nPacked-double instructions in the compiled code, by register width:\n")
         print("| case | engine | zmm (8 doubles) | ymm (4) | xmm (2) | widest | FMA |")
