@@ -201,3 +201,41 @@ def test_a_fresh_process_loads_the_generic_lane_engine_from_the_cache(tmp_path):
     assert runs[0][:2] == ["0", "1"]  # cold: compiled
     assert runs[1][:2] == ["1", "0"]  # warm: loaded, not compiled
     assert runs[0][2] == runs[1][2]
+
+
+_ISA_PROBE = """
+import re
+import numpy as np
+from gyrover.engine import make_batch_spec
+from gyrover.engine.compiled import compile_engine, rollout_compiled
+from gyrover.engine.lanes import GENERIC_LANES
+from gyrover.scenario import load_scenario
+from gyrover.studies.batch import batch_kwargs
+sc = load_scenario("position", "paper")
+spec = make_batch_spec(sc.controller, np.repeat(sc.s0[None], GENERIC_LANES, 0),
+                       **batch_kwargs(sc, 0.01))
+for lanes in (True, False):
+    rollout_compiled(spec, lanes=lanes)
+    asm = "\\n".join(compile_engine(spec, lanes=lanes).fn.inspect_asm().values())
+    print(len(re.findall(r"\\tv?\\w+pd\\t", asm)))
+"""
+
+
+def test_the_generic_lane_engine_is_vector_code(tmp_path):
+    # the lanes' point: their loops over runs compile to packed-double instructions (of
+    # whatever width the CPU has); a change that keeps LLVM from vectorising them (a loop
+    # left inside a lane loop, a call: 689d8ae's driver had 346 against the per-run
+    # driver's 547 for position/improved) fails this. Measured on the Xeon for
+    # position/paper: 1,523 against 356. It does not see a partial loss (without
+    # -unroll-runtime=false: 1,404, though 33 % slower with realism=paper)
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    env = {**os.environ, "GYROVER_CACHE_DIR": str(tmp_path),  # empty: asm is shown
+           "PYTHONPATH": str(Path(__file__).resolve().parents[1] / "src")}
+    out = subprocess.run([sys.executable, "-c", _ISA_PROBE], env=env, capture_output=True,
+                         text=True, check=True).stdout.split()
+    lanes, per_run = int(out[0]), int(out[1])
+    assert lanes > 3 * per_run, (lanes, per_run)
