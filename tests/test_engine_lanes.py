@@ -224,8 +224,8 @@ for lanes in (True, False):
 def test_the_generic_lane_engine_is_vector_code(tmp_path):
     # the lanes' point: their loops over runs compile to packed-double instructions (of
     # whatever width the CPU has); a change that keeps LLVM from vectorising them (a loop
-    # left inside a lane loop, a call: 689d8ae's driver had 346 against the per-run
-    # driver's 547 for position/improved) fails this. Measured on the Xeon for
+    # left inside a lane loop, a call: 689d8ae's driver had 351 against the per-run
+    # driver's 535 for position/improved) fails this. Measured on the Xeon for
     # position/paper: 1,523 against 356. It does not see a partial loss (without
     # -unroll-runtime=false: 1,404, though 33 % slower with realism=paper)
     import os
