@@ -74,7 +74,7 @@ def machine() -> dict:
                 break
     except OSError:
         pass
-    from gyrover.engine import isa
+    from gyrover import _isa as isa
 
     return {"cpu": model, "cpu_flags": cpu_flags(), "cores": os.cpu_count(),
             "vector_width": isa.vector_width_setting(),

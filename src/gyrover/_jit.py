@@ -18,6 +18,10 @@ import numpy as np
 from numba import types
 from numba.extending import overload, register_jitable
 
+from ._isa import configure
+
+configure()  # before numba builds its code generator: the vector width (gyrover/_isa.py)
+
 __all__ = ["kernel", "where"]
 
 F = TypeVar("F", bound=Callable)

@@ -14,7 +14,6 @@ Layout (each module imports only those above it)::
     step.py          one control period for N runs under actions given from outside
                      (per-run clocks, reset/step masks; lanes where the robot has them):
                      what the Gymnasium envs step
-    isa.py           the vector width (512-bit on AVX-512 CPUs unless told otherwise)
     stages.py        the loop's stages for one run as entry points (observe, control,
                      hold, advance): the live system and the console's stand-in robot
     continuous.py    continuous control with solve_ivp
@@ -27,13 +26,9 @@ range, tilt rate) or, with ``stop_at_goal``, at its goal; its state then freezes
 reason is reported. A robot's ``output_names`` are further trajectory columns.
 """
 
-from . import isa
-
-isa.configure()  # before anything compiles: the lane driver's vector width (engine/isa.py)
-
-from ..robot import Robot, ideal_robot  # noqa: E402
-from .simulate import ENGINES, simulate, simulate_batch  # noqa: E402
-from .spec import (  # noqa: E402
+from ..robot import Robot, ideal_robot
+from .simulate import ENGINES, simulate, simulate_batch
+from .spec import (
     COLUMNS,
     DEFAULT_BETA_MIN,
     REASONS,

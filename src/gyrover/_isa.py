@@ -10,8 +10,11 @@ IEEE operations at any width (tests/test_perf_kernels.py compares the lane and p
 drivers bit for bit). A user's own ``NUMBA_CPU_FEATURES`` always wins.
 
 This sets numba's process-wide ``config.CPU_FEATURES`` (it has no per-function
-setting); it has an effect only if it runs before the first numba compilation in the
-process, which importing :mod:`gyrover.engine` does.
+setting); it has an effect only if it runs before numba builds its code generator, the
+first time anything compiles or a cached function is declared. So :mod:`gyrover._jit`,
+which every module with kernels imports, applies it on import: a module that declares a
+cached dispatcher at import time (:func:`gyrover.full.model.rhs_compiled`) would
+otherwise fix the features first (tests/test_isa.py imports every module and checks).
 """
 
 from __future__ import annotations
