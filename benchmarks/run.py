@@ -168,6 +168,15 @@ for lanes in (True, False):
     n = {w: len(re.findall(r"\\tv\\w+pd\\t[^\\n]*%" + w, asm)) for w in ("zmm", "ymm", "xmm")}
     fma = len(re.findall(r"\\tv?f(n)?m(add|sub)(132|213|231)?[sp][sd]\\t", asm))
     print("lanes" if lanes else "per-run", n["zmm"], n["ymm"], n["xmm"], fma)
+from gyrover.engine.lanes import lane_step_engine
+from gyrover.engine.step import BatchStep
+env = BatchStep("torque", plant_params=P.as_array(), n=64, control_period=0.01, max_step=1e-3,
+                threads=1, lanes=True)
+env.reset(s0); env.step(np.zeros((64, 2)))
+asm = "\\n".join(lane_step_engine().fn.inspect_asm().values())
+n = {w: len(re.findall(r"\\tv\\w+pd\\t[^\\n]*%" + w, asm)) for w in ("zmm", "ymm", "xmm")}
+fma = len(re.findall(r"\\tv?f(n)?m(add|sub)(132|213|231)?[sp][sd]\\t", asm))
+print("lane-step", n["zmm"], n["ymm"], n["xmm"], fma)
 """
 
 

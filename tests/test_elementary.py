@@ -233,6 +233,26 @@ def test_no_fastmath_anywhere():
     assert not hits, hits
 
 
+def test_every_compiled_entry_point_uses_numpys_error_model():
+    # Python's error model tests every division for zero to raise ZeroDivisionError; the
+    # branch makes results differ from the numpy engine's inf (and then non_finite) and
+    # keeps LLVM from vectorising a lane loop (the lane step had no SIMD code with it)
+    import ast
+
+    bad = []
+    for p in SRC.rglob("*.py"):
+        for node in ast.walk(ast.parse(p.read_text())):
+            if not (isinstance(node, ast.Call) and (
+                    getattr(node.func, "id", None) == "njit"
+                    or getattr(node.func, "attr", None) == "njit")):
+                continue
+            kw = {k.arg: k.value for k in node.keywords}
+            em = kw.get("error_model")
+            if not (isinstance(em, ast.Constant) and em.value == "numpy"):
+                bad.append(f"{p.relative_to(SRC)}:{node.lineno}")
+    assert not bad, bad
+
+
 _FMA = re.compile(r"\bv?f(n)?m(add|sub)(132|213|231)?[sp][sd]\b")
 
 

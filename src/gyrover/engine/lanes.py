@@ -309,12 +309,15 @@ def _build_step() -> Engine:
     block = _make_step_block(LANES)
     one = _make_step_block(1)
 
-    @njit(nogil=True)
+    # error_model="numpy": a division by zero gives inf (then the end check's
+    # non_finite), as in every other engine; Python's model raises instead, and the
+    # branch it needs in each division keeps LLVM from vectorising the lane loops
+    @njit(nogil=True, error_model="numpy")
     def blocks(b_lo, b_hi, S, U, PP, active, K, n_sub, h, beta_min, o_status, o_end, SH):
         for b in range(b_lo, b_hi):
             block(b, S, U, PP, active, K, n_sub, h, beta_min, o_status, o_end, SH)
 
-    @njit(nogil=True)
+    @njit(nogil=True, error_model="numpy")
     def small(b_lo, b_hi, S, U, PP, active, K, n_sub, h, beta_min, o_status, o_end, SH):
         for b in range(b_lo, b_hi):  # one run per block: fewer runs than LANES
             one(b, S, U, PP, active, K, n_sub, h, beta_min, o_status, o_end, SH)

@@ -202,7 +202,7 @@ def momentum(params: FullParams | np.ndarray, q: np.ndarray, u: np.ndarray) -> n
 
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def rhs_compiled(p, s, tau, locked):
     """ds/dt of one 14-state ``s`` under torques ``tau`` (3,), compiled (lazily, cached
     on disk): for adaptive integrators such as scipy's ``solve_ivp``."""
