@@ -74,9 +74,12 @@ def machine() -> dict:
                 break
     except OSError:
         pass
+    import llvmlite.binding as llvm
+
     from gyrover import _isa as isa
 
-    return {"cpu": model, "cpu_flags": cpu_flags(), "cores": os.cpu_count(),
+    return {"cpu": model, "llvm_cpu": llvm.get_host_cpu_name(), "cpu_flags": cpu_flags(),
+            "cores": os.cpu_count(),
             "vector_width": isa.vector_width_setting(),
             "load_avg_1min": os.getloadavg()[0],
             "python": platform.python_version(), "numpy": np.__version__,
@@ -289,7 +292,8 @@ def main(argv: list[str] | None = None) -> int:
     isa = vector_width()
     sweep = sweep_100k() if a.sweep else None
 
-    print(f"\nMachine: {mach['cpu']} ({' '.join(mach['cpu_flags'])}), {mach['cores']} cores, "
+    print(f"\nMachine: {mach['cpu']} (LLVM: {mach['llvm_cpu']}; {' '.join(mach['cpu_flags'])}), "
+          f"{mach['cores']} cores, "
           f"load average {mach['load_avg_1min']:.2f} at start, {os.getloadavg()[0]:.2f} at the "
           f"end; vector width setting {mach['vector_width']}; Python {mach['python']}, numpy "
           f"{mach['numpy']}, numba {mach['numba']} ({mach['numba_threads']} threads, "
