@@ -29,34 +29,38 @@ class Engine:
     lanes: int = 1
     small: Callable | None = None
     kind: str = "per-run"
+    #: further LLVM options while this engine compiles, as (set, reset) pairs
+    llvm_options: tuple[tuple[str, str], ...] = ()
 
 
-def _call(fn, *args):
+def _call(fn, *args, options: tuple[tuple[str, str], ...] = ()):
     """Call a compiled function and return its result; the first call (which compiles it
-    or loads it from the cache) runs with :data:`LLVM_OPTIONS` set."""
+    or loads it from the cache) runs with :data:`LLVM_OPTIONS` and ``options`` (pairs of
+    an option and the setting that restores LLVM's default) set."""
     if fn.signatures:
         return fn(*args)
     import llvmlite.binding as llvm
 
     with _COMPILE_LOCK:
         try:
-            for o in LLVM_OPTIONS[:-1]:
+            for o in LLVM_OPTIONS[:-1] + tuple(on for on, _ in options):
                 llvm.set_option("gyrover", o)
             return fn(*args)
         finally:
-            llvm.set_option("gyrover", LLVM_OPTIONS[-1])
+            for o in (LLVM_OPTIONS[-1],) + tuple(off for _, off in options):
+                llvm.set_option("gyrover", o)
 
 
 def run_entry(eng: Engine, n: int, args: tuple) -> None:
     """Run ``eng`` over ``n`` runs: ranges of its blocks (``eng.lanes`` runs each) on
     ``numba.get_num_threads()`` threads."""
     if eng.small is not None and n < eng.lanes:
-        _call(eng.small, *args)
+        _call(eng.small, *args, options=eng.llvm_options)
         return
     import numba
 
     nb = (n + eng.lanes - 1) // eng.lanes
-    _call(eng.fn, 0, 0, *args)  # compile (or load) only
+    _call(eng.fn, 0, 0, *args, options=eng.llvm_options)  # compile (or load) only
     nt = min(numba.get_num_threads(), nb)
     if nt <= 1:
         eng.fn(0, nb, *args)

@@ -42,8 +42,14 @@ from .spec import R_DURATION, R_NON_FINITE, BatchSpec
 __all__ = ["LANES", "lanes_cover", "lane_engine", "lane_step_engine", "rk4_torque"]
 
 #: Lanes per block: 4 AVX2 doubles x a few registers' worth of runs (16 is slower, 64 no
-#: faster on the 2-core development machine).
+#: faster on the 2-core development machine; on the AVX-512 Xeon 16, 32 and 64 are alike).
 LANES = 32
+
+#: LLVM options of the Prop. 1 lane engine: two vectors of lanes in flight per iteration
+#: (the law and RK4 are long dependency chains). Xeon, AVX-512, one thread, CPU time,
+#: five alternations: 22.1-25.6 ns per step (median 24.1) against 25.5-26.0 (median
+#: 26.0) without. It does not change what each lane computes, so not a bit.
+INTERLEAVE = (("-force-vector-interleave=2", "-force-vector-interleave=0"),)
 
 # rows of the block workspace W (each row holds the block's L lanes)
 S_, SN_, PP_, PC_, G_, CS_, U_, AL_, RS_, TE_, ML_, NW = (
@@ -238,7 +244,7 @@ def _build() -> Engine:
     key = source_hash()
     enable_cache(blocks, key, f"lanes{LANES}")
     enable_cache(small, key, "lanes1")
-    return Engine(blocks, LANES, small, kind="lanes")
+    return Engine(blocks, LANES, small, kind="lanes", llvm_options=INTERLEAVE)
 
 
 _LOCK = threading.Lock()
