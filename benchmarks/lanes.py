@@ -199,7 +199,8 @@ def main(argv: list[str] | None = None) -> int:
                 continue
             isa[f"{task}/{name} realism={realism}"] = isa_counts(task, name, realism)
     mach = machine()
-    print(f"\nMachine: {mach['cpu']} ({' '.join(cpu_flags())}), {mach['cores']} cores, load "
+    print(f"\nMachine: {mach['cpu']} (LLVM: {mach.get('llvm_cpu', '?')}; "
+          f"{' '.join(cpu_flags())}), {mach['cores']} cores, load "
           f"average {mach['load_avg_1min']:.2f} at start, {os.getloadavg()[0]:.2f} at the end; "
           f"vector width setting {mach['vector_width']}; numba {mach['numba']}, 1 thread; "
           f"N = {n}, {duration:g} s runs, CPU time best of 3\n")

@@ -74,9 +74,12 @@ def machine() -> dict:
                 break
     except OSError:
         pass
-    from gyrover.engine import isa
+    import llvmlite.binding as llvm
 
-    return {"cpu": model, "cpu_flags": cpu_flags(), "cores": os.cpu_count(),
+    from gyrover import _isa as isa
+
+    return {"cpu": model, "llvm_cpu": llvm.get_host_cpu_name(), "cpu_flags": cpu_flags(),
+            "cores": os.cpu_count(),
             "vector_width": isa.vector_width_setting(),
             "load_avg_1min": os.getloadavg()[0],
             "python": platform.python_version(), "numpy": np.__version__,
@@ -187,6 +190,15 @@ for name, sp, lanes in (("lanes", spec, True), ("per-run", spec, False),
     n = {w: len(re.findall(r"\\tv\\w+pd\\t[^\\n]*%" + w, asm)) for w in ("zmm", "ymm", "xmm")}
     fma = len(re.findall(r"\\tv?f(n)?m(add|sub)(132|213|231)?[sp][sd]\\t", asm))
     print(name, n["zmm"], n["ymm"], n["xmm"], fma)
+from gyrover.engine.lanes import lane_step_engine
+from gyrover.engine.step import BatchStep
+env = BatchStep("torque", plant_params=P.as_array(), n=64, control_period=0.01, max_step=1e-3,
+                threads=1, lanes=True)
+env.reset(s0); env.step(np.zeros((64, 2)))
+asm = "\\n".join(lane_step_engine().fn.inspect_asm().values())
+n = {w: len(re.findall(r"\\tv\\w+pd\\t[^\\n]*%" + w, asm)) for w in ("zmm", "ymm", "xmm")}
+fma = len(re.findall(r"\\tv?f(n)?m(add|sub)(132|213|231)?[sp][sd]\\t", asm))
+print("lane-step", n["zmm"], n["ymm"], n["xmm"], fma)
 """
 
 
@@ -317,7 +329,8 @@ def main(argv: list[str] | None = None) -> int:
     isa = vector_width()
     sweep = sweep_100k() if a.sweep else None
 
-    print(f"\nMachine: {mach['cpu']} ({' '.join(mach['cpu_flags'])}), {mach['cores']} cores, "
+    print(f"\nMachine: {mach['cpu']} (LLVM: {mach['llvm_cpu']}; {' '.join(mach['cpu_flags'])}), "
+          f"{mach['cores']} cores, "
           f"load average {mach['load_avg_1min']:.2f} at start, {os.getloadavg()[0]:.2f} at the "
           f"end; vector width setting {mach['vector_width']}; Python {mach['python']}, numpy "
           f"{mach['numpy']}, numba {mach['numba']} ({mach['numba_threads']} threads, "

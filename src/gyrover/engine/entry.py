@@ -8,7 +8,7 @@ from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
-__all__ = ["Engine", "LLVM_OPTIONS", "run_entry"]
+__all__ = ["Engine", "LLVM_OPTIONS", "LANE_LLVM_OPTIONS", "run_entry"]
 
 #: LLVM options the engines are compiled with: inline the kernels into the loops (numba's
 #: default threshold leaves the law and the plant as calls, and a loop with a call is not
@@ -22,7 +22,8 @@ LLVM_OPTIONS = ("-inline-threshold=10000", "-inline-threshold=250")
 #: unknown there, is then runtime-unrolled and its remainder loop marked "unroll
 #: disable", so once inlined into a lane loop (trip count now a constant) it is not
 #: unrolled away and the lane loop, no longer innermost, is not vectorised (measured:
-#: 4 zmm instructions in the position/improved lane engine with it, 2,009 without). The
+#: 4 zmm instructions in the position/improved lane engine with runtime unrolling,
+#: 2,009 without). The
 #: restore value is LLVM's choice for x86 CPUs with a loop buffer (BasicTTI: runtime
 #: unrolling on); the option changes no result (no fast-math), only the code's shape.
 #: And a higher inlining threshold: the hardware robot's observe (sensors, Philox noise,
@@ -43,28 +44,25 @@ class Engine:
     lanes: int = 1
     small: Callable | None = None
     kind: str = "per-run"
-    #: further (set, restore) LLVM option pairs while it compiles (:data:`LANE_LLVM_OPTIONS`)
+    #: further LLVM options while this engine compiles, as (set, reset) pairs
     llvm_options: tuple[tuple[str, str], ...] = ()
 
 
 def _call(fn, *args, options: tuple[tuple[str, str], ...] = ()):
     """Call a compiled function and return its result; the first call (which compiles it
-    or loads it from the cache) runs with :data:`LLVM_OPTIONS` (and ``options``, (set,
-    restore) pairs) set."""
+    or loads it from the cache) runs with :data:`LLVM_OPTIONS` and ``options`` (pairs of
+    an option and the setting that restores LLVM's default) set."""
     if fn.signatures:
         return fn(*args)
     import llvmlite.binding as llvm
 
     with _COMPILE_LOCK:
         try:
-            for o in LLVM_OPTIONS[:-1]:
-                llvm.set_option("gyrover", o)
-            for o, _ in options:
+            for o in LLVM_OPTIONS[:-1] + tuple(on for on, _ in options):
                 llvm.set_option("gyrover", o)
             return fn(*args)
         finally:
-            llvm.set_option("gyrover", LLVM_OPTIONS[-1])
-            for _, o in options:
+            for o in (LLVM_OPTIONS[-1],) + tuple(off for _, off in options):
                 llvm.set_option("gyrover", o)
 
 
