@@ -110,10 +110,13 @@ def run_tracking_batch(n: int, duration: float, realism: str):
     s0 = np.repeat(sc.s0[None], n, 0)
     for k, (lo, hi) in default_vary("position", sc).items():
         s0[:, ("x0", "y0", "alpha0").index(k)] = rng.uniform(lo, hi, n)
+    from gyrover.engine.lanes import GENERIC_LANES
     from gyrover.sim import simulate_batch
 
     kw = batch_kwargs(sc, duration)
-    simulate_batch(sc.controller, s0[:4], engine="numba", **{**kw, "duration": 0.01})
+    # compile (or load) outside the timing: a block of runs, so the driver of n runs
+    for m in (4, GENERIC_LANES):
+        simulate_batch(sc.controller, s0[:m], engine="numba", **{**kw, "duration": 0.01})
     r, dt = timed(lambda: simulate_batch(sc.controller, s0, engine="numba", **kw))
     return steps_taken(r, duration, H), dt
 
