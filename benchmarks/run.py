@@ -110,10 +110,13 @@ def run_tracking_batch(n: int, duration: float, realism: str):
     s0 = np.repeat(sc.s0[None], n, 0)
     for k, (lo, hi) in default_vary("position", sc).items():
         s0[:, ("x0", "y0", "alpha0").index(k)] = rng.uniform(lo, hi, n)
+    from gyrover.engine.lanes import GENERIC_LANES
     from gyrover.sim import simulate_batch
 
     kw = batch_kwargs(sc, duration)
-    simulate_batch(sc.controller, s0[:4], engine="numba", **{**kw, "duration": 0.01})
+    # compile (or load) outside the timing: a block of runs, so the driver of n runs
+    for m in (4, GENERIC_LANES):
+        simulate_batch(sc.controller, s0[:m], engine="numba", **{**kw, "duration": 0.01})
     r, dt = timed(lambda: simulate_batch(sc.controller, s0, engine="numba", **kw))
     return steps_taken(r, duration, H), dt
 
@@ -128,6 +131,13 @@ _JIT_CASES = {
         "c=get_controller('balance','paper');"
         "s0=np.repeat([[0,0,0,math.pi/2+0.1,0,0.5,0,-8.0]], 1000, 0);"
         "simulate_batch(c, s0, engine='numba', plant_params=P.as_array(), duration=0.01)"),
+    # 10 runs: fewer than a generic lane block, the per-run driver; 100: the lane driver
+    "position/improved realism=paper, 10 runs": (
+        "from gyrover.scenario import load_scenario;"
+        "from gyrover.studies.batch import batch_kwargs;"
+        "sc=load_scenario('position','improved',overrides={'realism':'paper'});"
+        "kw={**batch_kwargs(sc, 0.01)};"
+        "simulate_batch(sc.controller, np.repeat(sc.s0[None], 10, 0), engine='numba', **kw)"),
     "position/improved realism=paper, 100 runs": (
         "from gyrover.scenario import load_scenario;"
         "from gyrover.studies.batch import batch_kwargs;"
@@ -139,7 +149,8 @@ _JIT_CASES = {
 
 def jit_times() -> dict:
     """Cold (empty cache) and warm (cached) time from a fresh process to the first result,
-    for the lane engine's two entries (one run; blocks) and one generic engine."""
+    for the Prop. 1 lane engine's two entries (one run; blocks), the per-run driver and
+    the generic lane driver on position/improved with realism=paper."""
     head = ("import time; t=time.perf_counter();"
             "import numpy as np, math;"
             "from gyrover import Params; from gyrover.control import get_controller;"
@@ -165,12 +176,23 @@ from gyrover.engine.compiled import compile_engine, rollout_compiled
 P = Params(); c = get_controller("balance", "paper")
 s0 = np.repeat([[0, 0, 0, math.pi / 2 + 0.1, 0, 0.5, 0, -8.0]], 64, 0)
 spec = make_batch_spec(c, s0, plant_params=P.as_array(), duration=0.01)
-for lanes in (True, False):
-    rollout_compiled(spec, lanes=lanes)
-    asm = "\\n".join(compile_engine(spec, lanes=lanes).fn.inspect_asm().values())
+from gyrover.scenario import load_scenario
+from gyrover.studies.batch import batch_kwargs
+sc = load_scenario("position", "improved")
+track = make_batch_spec(sc.controller, np.repeat(sc.s0[None], 40, 0),
+                        **batch_kwargs(sc, 0.01))
+sc = load_scenario("position", "improved", overrides={"realism": "paper"})
+hw = make_batch_spec(sc.controller, np.repeat(sc.s0[None], 40, 0), **batch_kwargs(sc, 0.01))
+for name, sp, lanes in (("lanes", spec, True), ("per-run", spec, False),
+                        ("generic-lanes(position/improved)", track, True),
+                        ("per-run(position/improved)", track, False),
+                        ("generic-lanes(position/improved,paper)", hw, True),
+                        ("per-run(position/improved,paper)", hw, False)):
+    rollout_compiled(sp, lanes=lanes)
+    asm = "\\n".join(compile_engine(sp, lanes=lanes).fn.inspect_asm().values())
     n = {w: len(re.findall(r"\\tv\\w+pd\\t[^\\n]*%" + w, asm)) for w in ("zmm", "ymm", "xmm")}
     fma = len(re.findall(r"\\tv?f(n)?m(add|sub)(132|213|231)?[sp][sd]\\t", asm))
-    print("lanes" if lanes else "per-run", n["zmm"], n["ymm"], n["xmm"], fma)
+    print(name, n["zmm"], n["ymm"], n["xmm"], fma)
 from gyrover.engine.lanes import lane_step_engine
 from gyrover.engine.step import BatchStep
 env = BatchStep("torque", plant_params=P.as_array(), n=64, control_period=0.01, max_step=1e-3,
@@ -287,6 +309,24 @@ def main(argv: list[str] | None = None) -> int:
             continue
         add(f"position/improved, realism={realism}", 1000, T, steps, dt,
             "target >= 20 M/s" if realism == "paper" else "")
+    # the generic lane driver (the default for these laws) beside the per-run driver,
+    # ideal robot and realism=paper (every law, CPU time: benchmarks/lanes.py)
+    import lanes as lane_bench  # benchmarks/lanes.py
+
+    from gyrover.engine.compiled import rollout_engine
+
+    T = 5.0 * q
+    for task, name, realism in (("position", "improved", "ideal"),
+                                ("line", "improved", "ideal"),
+                                ("position", "improved", "paper"),
+                                ("line", "improved", "paper")):
+        spec = lane_bench.spec_of(task, name, realism, 1000, T)
+        warm = lane_bench.spec_of(task, name, realism, 40, 0.01)
+        for label, eng in lane_bench.engines(spec).items():
+            rollout_engine(eng, warm)
+            r, dt = timed(lambda eng=eng, spec=spec: rollout_engine(eng, spec))
+            add(f"{task}/{name}, realism={realism}, {label}", 1000, T,
+                steps_taken(r, T, H), dt, "target >= 20 M/s" if realism == "paper" else "")
     base = rows[0]["steps_per_s"]
     jit = jit_times()
     isa = vector_width()

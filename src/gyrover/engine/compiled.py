@@ -5,8 +5,9 @@
 runs runs ``i_lo .. i_hi - 1`` one after another, each in a private workspace;
 :func:`run_entry` runs disjoint ranges on ``numba.get_num_threads()`` threads (the
 compiled code releases the GIL; this compiles in half the time of a ``parallel=True``
-``prange``). When the controller and the robot both declare ``lanes = True``, the SIMD
-lane driver (:mod:`gyrover.engine.lanes`) is used instead; it gives the same bits.
+``prange``). When the controller and the robot both declare ``lanes = True``, a SIMD
+lane driver (:mod:`gyrover.engine.lanes`) is used instead (the generic one from a block
+of runs on: :func:`compile_engine`); it gives the same bits.
 
 Everything is compiled with a raised LLVM inlining threshold
 (:data:`gyrover.engine.entry.LLVM_OPTIONS`).
@@ -25,11 +26,17 @@ from numba.np.unsafe.ndarray import to_fixed_tuple
 
 from .cache import enable_cache, source_hash
 from .entry import Engine, run_entry
-from .lanes import lane_engine, lanes_cover
+from .lanes import (
+    GENERIC_LANES,
+    generic_lane_engine,
+    lane_engine,
+    lanes_cover,
+    prop1_lanes_cover,
+)
 from .loop import bind_run, unique_names
 from .spec import BatchResult, BatchSpec, batch_result
 
-__all__ = ["rollout_compiled", "compile_engine", "per_run_engine"]
+__all__ = ["rollout_compiled", "rollout_engine", "compile_engine", "per_run_engine"]
 
 #: longest ``hp`` passed to the kernels as a tuple (the disk robots' 61 entries are); a
 #: longer one (the full robot's 571) stays an array: a tuple read at an index known only
@@ -183,21 +190,34 @@ def _build_per_run(rollout, n_stages: int, n_out: int, n_hp: int):
 
 
 def compile_engine(spec: BatchSpec, lanes: bool | None = None) -> Engine:
-    """The compiled engine for ``spec``: the lane driver when ``lanes`` (default: both the
-    controller and the robot declare ``lanes = True`` and there is no goal distance),
-    else the per-run driver."""
+    """The compiled engine for ``spec``: a lane driver when ``lanes`` (the controller and
+    the robot must declare ``lanes = True``: Prop. 1 on the ideal torque robot without a
+    goal distance runs in its own block, any other pair in the generic lane driver), else
+    the per-run driver. Default (``None``): a lane driver wherever both declare ``lanes``
+    (they declare it where it is measured faster than the per-run driver:
+    docs/performance.md, benchmarks/lanes.py), except the generic one for fewer runs
+    than a block (:data:`gyrover.engine.lanes.GENERIC_LANES`), which run one at a time
+    in the per-run driver. Every choice gives the same bits."""
     if lanes is None:
-        lanes = lanes_cover(spec)
+        lanes = lanes_cover(spec) and (prop1_lanes_cover(spec)
+                                       or spec.s0.shape[0] >= GENERIC_LANES)
     elif lanes and not lanes_cover(spec):
         raise ValueError("the lane driver does not cover this controller and robot")
-    return lane_engine() if lanes else per_run_engine(spec)
+    if not lanes:
+        return per_run_engine(spec)
+    return lane_engine() if prop1_lanes_cover(spec) else generic_lane_engine(spec)
 
 
 def rollout_compiled(b: BatchSpec, lanes: bool | None = None) -> BatchResult:
     """Run a :class:`~gyrover.engine.spec.BatchSpec` with a compiled driver (see
     :func:`compile_engine` for ``lanes``)."""
+    return rollout_engine(compile_engine(b, lanes), b)
+
+
+def rollout_engine(eng: Engine, b: BatchSpec) -> BatchResult:
+    """Run ``b`` with the compiled engine ``eng`` (one built for the kernels of ``b``:
+    :func:`compile_engine`, or a driver chosen by hand, e.g. to compare two)."""
     n, ns = b.s0.shape
-    eng = compile_engine(b, lanes)
     o_final = np.zeros((n, ns))
     o_reason = np.zeros(n, dtype=np.int64)
     o_tend = np.zeros(n)

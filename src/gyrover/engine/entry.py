@@ -8,13 +8,28 @@ from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
-__all__ = ["Engine", "LLVM_OPTIONS", "run_entry"]
+__all__ = ["Engine", "LLVM_OPTIONS", "LANE_LLVM_OPTIONS", "run_entry"]
 
 #: LLVM options the engines are compiled with: inline the kernels into the loops (numba's
 #: default threshold leaves the law and the plant as calls, and a loop with a call is not
 #: vectorised; the per-run engines run 10-40 % faster too, for the same compile time).
 #: Set only while an engine compiles; the last entry restores LLVM's -O3 default.
 LLVM_OPTIONS = ("-inline-threshold=10000", "-inline-threshold=250")
+
+#: (set, restore) pairs of LLVM options the generic lane engines add while they compile
+#: (:attr:`Engine.llvm_options`): no runtime unrolling. numba optimises every kernel on
+#: its own (-O3) before inlining it; a loop over a view's components, its trip count
+#: unknown there, is then runtime-unrolled and its remainder loop marked "unroll
+#: disable", so once inlined into a lane loop (trip count now a constant) it is not
+#: unrolled away and the lane loop, no longer innermost, is not vectorised (measured:
+#: 4 zmm instructions in the position/improved lane engine with runtime unrolling,
+#: 2,009 without). The
+#: restore value is LLVM's choice for x86 CPUs with a loop buffer (BasicTTI: runtime
+#: unrolling on); the option changes no result (no fast-math), only the code's shape.
+#: And a higher inlining threshold: the hardware robot's observe (sensors, Philox noise,
+#: estimator) stays a call at 10,000, and a lane loop with a call is not vectorised.
+LANE_LLVM_OPTIONS = (("-unroll-runtime=false", "-unroll-runtime=true"),
+                     ("-inline-threshold=100000", LLVM_OPTIONS[-1]))
 
 _COMPILE_LOCK = threading.Lock()
 

@@ -1,0 +1,241 @@
+"""The generic SIMD lane driver (gyrover.engine.lanes.generic_lane_engine) gives the per-run
+driver's results bit for bit: finals, reasons, end times, monitors, trajectories, for the
+tracking laws on the ideal velocity robot (runs ending by duration, goal and fall), through
+both entry points (blocks of GENERIC_LANES runs with padding; one lane per run below)."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from gyrover._rng import seed_for
+from gyrover.engine import make_batch_spec
+from gyrover.engine.compiled import compile_engine, rollout_compiled
+from gyrover.engine.lanes import GENERIC_LANES, lanes_cover, prop1_lanes_cover
+from gyrover.scenario import load_scenario
+from gyrover.studies.batch import batch_kwargs
+
+FIELDS = ("final_state", "reason", "t_end", "max_abs_lean_error", "min_distance",
+          "time_to_goal", "final_input", "n_rows", "output_min", "output_max")
+
+
+def _tracking_spec(task: str, name: str, n: int, seed: int, duration: float = 3.0,
+                   stop: bool = False, record: float | None = 0.05, fall: bool = False):
+    sc = load_scenario(task, name)
+    rng = np.random.default_rng(seed)
+    s0 = np.repeat(sc.s0[None], n, 0)
+    s0[:, 0] += rng.uniform(-1.0, 1.0, n)
+    s0[:, 1] += rng.uniform(-1.0, 1.0, n)
+    s0[:, 2] = rng.uniform(-math.pi, math.pi, n)
+    s0[:, 6] = rng.uniform(-0.3, 0.3, n)
+    if fall:  # every other run starts leaning far and falling: some runs end by a fall
+        s0[::2, 3] = math.pi / 2 + rng.choice([-1.0, 1.0], s0[::2].shape[0]) * 1.1
+        s0[::2, 6] = rng.uniform(-2.0, 2.0, s0[::2].shape[0])
+    kw = batch_kwargs(sc, duration)
+    if stop:
+        kw["goal_tolerance"] = 0.3
+    return make_batch_spec(sc.controller, s0, **kw, stop_at_goal=stop, record_period=record)
+
+
+def _assert_same(a, b):
+    for f in FIELDS:
+        x, y = getattr(a, f), getattr(b, f)
+        if x is None or y is None:
+            assert x is None and y is None, f
+        else:
+            np.testing.assert_array_equal(x, y, err_msg=f)
+    if a.trajectory is not None:
+        np.testing.assert_array_equal(a.trajectory, b.trajectory)
+        np.testing.assert_array_equal(a.t, b.t)
+
+
+CASES = [("position", "paper"), ("position", "paper-tanh"), ("position", "improved"),
+         ("line", "paper"), ("line", "paper-tanh"), ("line", "improved")]
+
+
+@pytest.mark.parametrize("task, name", CASES)
+def test_tracking_laws_declare_lanes_and_run_in_the_generic_driver(task, name):
+    spec = _tracking_spec(task, name, 3, 0, duration=0.01)
+    assert lanes_cover(spec) and not prop1_lanes_cover(spec)
+    eng = compile_engine(spec, lanes=True)
+    assert eng.kind == "lanes" and eng.lanes == GENERIC_LANES
+    # by default: the per-run driver for fewer runs than a block, else the lanes
+    assert compile_engine(spec).kind == "per-run"
+    assert compile_engine(spec, lanes=False).kind == "per-run"
+    full = _tracking_spec(task, name, GENERIC_LANES, 0, duration=0.01)
+    assert compile_engine(full).kind == "lanes" and compile_engine(full).lanes == GENERIC_LANES
+
+
+@pytest.mark.parametrize("task, name", CASES)
+@pytest.mark.parametrize("seed", [1, 2])
+def test_generic_lanes_equal_the_per_run_driver_bit_for_bit(task, name, seed):
+    # 2 blocks and a padded third (n not a multiple of the block), runs that fall
+    spec = _tracking_spec(task, name, 2 * GENERIC_LANES + 5, seed, fall=(seed == 2))
+    a = rollout_compiled(spec, lanes=True)
+    b = rollout_compiled(spec, lanes=False)
+    _assert_same(a, b)
+    if seed == 2:
+        assert (a.reason == "fell").any() and not (a.reason == "fell").all()
+
+
+@pytest.mark.parametrize("task, name", [("position", "improved"), ("line", "improved")])
+def test_generic_lanes_stop_at_goal_bit_for_bit(task, name):
+    # (the published laws do not come within 0.3 m of the goal from these starts in 6 s;
+    # their goal distance monitors are compared in the test above)
+    spec = _tracking_spec(task, name, GENERIC_LANES + 3, 3, duration=6.0, stop=True)
+    a = rollout_compiled(spec, lanes=True)
+    b = rollout_compiled(spec, lanes=False)
+    _assert_same(a, b)
+    assert (a.reason == "goal").any()  # the goal stop is exercised
+    assert np.isfinite(a.min_distance).all()
+
+
+def test_generic_lanes_small_batches_one_lane_per_run():
+    spec = _tracking_spec("position", "improved", 5, 4)
+    assert spec.n < GENERIC_LANES
+    _assert_same(rollout_compiled(spec, lanes=True), rollout_compiled(spec, lanes=False))
+
+
+def test_generic_lanes_without_a_trajectory():
+    spec = _tracking_spec("line", "improved", GENERIC_LANES + 1, 5, record=None)
+    a = rollout_compiled(spec, lanes=True)
+    assert a.trajectory is None
+    _assert_same(a, rollout_compiled(spec, lanes=False))
+
+
+def test_lane_driver_refused_for_undeclared_parts():
+    spec = _tracking_spec("position", "improved", 3, 0, duration=0.01)
+    undeclared = dataclasses.replace(spec, controller=dataclasses.replace(spec.controller,
+                                                                          lanes=False))
+    assert not lanes_cover(undeclared)
+    assert compile_engine(undeclared).kind == "per-run"
+    with pytest.raises(ValueError, match="lane driver"):
+        compile_engine(undeclared, lanes=True)
+
+
+# ------------------------------------------------ the hardware robot (realism=paper) in lanes
+def _paper_spec(task: str, name: str, n: int, seed: int, duration: float = 3.0,
+                fall: bool = False):
+    """``n`` runs under realism=paper (sensors with Philox noise, estimator, PI rate loops
+    or torque lag, eq. 29 friction, camera) from spread starts; ``seed`` both spreads the
+    starts and seeds the noise."""
+    sc = load_scenario(task, name, overrides={"realism": "paper"})
+    rng = np.random.default_rng(seed)
+    s0 = np.repeat(sc.s0[None], n, 0)
+    if task == "balance":
+        s0[:, 3] += rng.uniform(-0.15, 0.15, n)
+        s0[:, 6] += rng.uniform(-0.3, 0.3, n)
+    else:
+        s0[:, 0] += rng.uniform(-1.0, 1.0, n)
+        s0[:, 1] += rng.uniform(-1.0, 1.0, n)
+        s0[:, 2] = rng.uniform(-math.pi, math.pi, n)
+    if fall:  # every other run starts leaning far and falling
+        s0[::2, 3] = math.pi / 2 + rng.choice([-1.0, 1.0], s0[::2].shape[0]) * 1.1
+        s0[::2, 6] = rng.uniform(-2.0, 2.0, s0[::2].shape[0])
+    kw = {**batch_kwargs(sc, duration), "seeds": seed_for(seed, np.arange(n))}
+    return make_batch_spec(sc.controller, s0, **kw, record_period=0.05)
+
+
+PAPER_CASES = [("position", "improved"), ("line", "paper-tanh"), ("balance", "improved"),
+               ("route", "improved")]
+
+
+@pytest.mark.parametrize("task, name", PAPER_CASES)
+def test_hardware_robot_in_lanes_equals_the_per_run_driver_bit_for_bit(task, name):
+    # the sensors' Philox noise, the estimator, the actuators and eq. 29 friction run in
+    # lanes (every draw computed in every lane, the unneeded ones discarded: the per-run
+    # driver skips them, the same bits); two seeds, runs that fall, a padded block
+    for seed, fall in ((11, False), (12, True)):
+        spec = _paper_spec(task, name, GENERIC_LANES + 3, seed, fall=fall)
+        assert spec.robot.lanes and spec.robot.name == "paper" and lanes_cover(spec)
+        a = rollout_compiled(spec, lanes=True)
+        b = rollout_compiled(spec, lanes=False)
+        assert compile_engine(spec, lanes=True).kind == "lanes"
+        _assert_same(a, b)
+        # runs that end by a fall and runs that last the 3 s (the published laws on the
+        # hardware from random headings fall often: line/paper-tanh kept 2 of 19 up)
+        assert (a.reason == "duration").any()
+        if fall:
+            assert (a.reason == "fell").any()
+    # the noise is live: the same start under the two seeds' noise differs
+    spec = _paper_spec(task, name, 2, 11)
+    other = dataclasses.replace(spec, seed=spec.seed + np.uint64(1))
+    r1, r2 = rollout_compiled(spec, lanes=True), rollout_compiled(other, lanes=True)
+    assert not np.array_equal(r1.final_state, r2.final_state)
+
+
+_CACHE_PROBE = """
+import numpy as np
+from gyrover.engine import make_batch_spec
+from gyrover.engine.compiled import compile_engine, rollout_compiled
+from gyrover.engine.lanes import GENERIC_LANES
+from gyrover.scenario import load_scenario
+from gyrover.studies.batch import batch_kwargs
+sc = load_scenario("position", "paper")
+spec = make_batch_spec(sc.controller, np.repeat(sc.s0[None], GENERIC_LANES, 0),
+                       **batch_kwargs(sc, 0.01))
+eng = compile_engine(spec)
+assert eng.kind == "lanes" and eng.lanes == GENERIC_LANES
+r = rollout_compiled(spec)
+st = eng.fn.stats
+print(sum(st.cache_hits.values()), sum(st.cache_misses.values()), r.final_state[0, 0].hex())
+"""
+
+
+def test_a_fresh_process_loads_the_generic_lane_engine_from_the_cache(tmp_path):
+    # numba keys its cache by the pickled closure of the entry: a closure that pickles
+    # differently in each process (an intrinsic or a dispatcher carries a random uuid)
+    # would recompile in every process
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    env = {**os.environ, "GYROVER_CACHE_DIR": str(tmp_path),
+           "PYTHONPATH": str(Path(__file__).resolve().parents[1] / "src")}
+    runs = [subprocess.run([sys.executable, "-c", _CACHE_PROBE], env=env, capture_output=True,
+                           text=True, check=True).stdout.split() for _ in range(2)]
+    assert runs[0][:2] == ["0", "1"]  # cold: compiled
+    assert runs[1][:2] == ["1", "0"]  # warm: loaded, not compiled
+    assert runs[0][2] == runs[1][2]
+
+
+_ISA_PROBE = """
+import re
+import numpy as np
+from gyrover.engine import make_batch_spec
+from gyrover.engine.compiled import compile_engine, rollout_compiled
+from gyrover.engine.lanes import GENERIC_LANES
+from gyrover.scenario import load_scenario
+from gyrover.studies.batch import batch_kwargs
+sc = load_scenario("position", "paper")
+spec = make_batch_spec(sc.controller, np.repeat(sc.s0[None], GENERIC_LANES, 0),
+                       **batch_kwargs(sc, 0.01))
+for lanes in (True, False):
+    rollout_compiled(spec, lanes=lanes)
+    asm = "\\n".join(compile_engine(spec, lanes=lanes).fn.inspect_asm().values())
+    print(len(re.findall(r"\\tv?\\w+pd\\t", asm)))
+"""
+
+
+def test_the_generic_lane_engine_is_vector_code(tmp_path):
+    # the lanes' point: their loops over runs compile to packed-double instructions (of
+    # whatever width the CPU has); a change that keeps LLVM from vectorising them (a loop
+    # left inside a lane loop, a call: 689d8ae's driver had 351 against the per-run
+    # driver's 535 for position/improved) fails this. Measured on the Xeon for
+    # position/paper: 1,523 against 356. It does not see a partial loss (without
+    # -unroll-runtime=false: 1,404, though 33 % slower with realism=paper)
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    env = {**os.environ, "GYROVER_CACHE_DIR": str(tmp_path),  # empty: asm is shown
+           "PYTHONPATH": str(Path(__file__).resolve().parents[1] / "src")}
+    out = subprocess.run([sys.executable, "-c", _ISA_PROBE], env=env, capture_output=True,
+                         text=True, check=True).stdout.split()
+    lanes, per_run = int(out[0]), int(out[1])
+    assert lanes > 3 * per_run, (lanes, per_run)
