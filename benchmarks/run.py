@@ -19,7 +19,6 @@ import json
 import math
 import os
 import platform
-import resource
 import subprocess
 import sys
 import tempfile
@@ -238,14 +237,20 @@ def sweep_100k() -> dict:
     """The acceptance sweep: 100,000 runs of Prop. 1, 10 s at 1 ms, through the CLI."""
     cmd = [sys.executable, "-m", "gyrover", "sweep", "balance", "--param", "k2=0.5:2:10",
            "--runs-per-point", "10000", "--duration", "10", "--json", "--no-progress"]
-    ru0 = resource.getrusage(resource.RUSAGE_CHILDREN)
-    t0 = time.perf_counter()
-    r = subprocess.run(cmd, capture_output=True, text=True, check=True)
-    wall = time.perf_counter() - t0
-    ru = resource.getrusage(resource.RUSAGE_CHILDREN)
+    # this child's own resource use (os.wait4): RUSAGE_CHILDREN's max RSS is the largest
+    # of all children so far, the JIT timings' compiler processes included
+    with tempfile.TemporaryFile("w+") as out:
+        t0 = time.perf_counter()
+        p = subprocess.Popen(cmd, stdout=out, stderr=subprocess.DEVNULL, text=True)
+        _, status, ru = os.wait4(p.pid, 0)
+        wall = time.perf_counter() - t0
+        p.returncode = os.waitstatus_to_exitcode(status)
+        if p.returncode:
+            raise subprocess.CalledProcessError(p.returncode, cmd)
+        out.seek(0)
+        s = json.loads(out.read())
     rss = ru.ru_maxrss / 1024  # KiB -> MiB
-    s = json.loads(r.stdout)
-    cpu = (ru.ru_utime + ru.ru_stime) - (ru0.ru_utime + ru0.ru_stime)
+    cpu = ru.ru_utime + ru.ru_stime
     return {"wall_s": wall, "cpu_s": cpu, "max_rss_mib": rss,
             "n_runs": s["n_runs"],
             "steps_per_s": s["trajectory_steps_per_s"], "success": s["success_rate_overall"]}
