@@ -24,9 +24,7 @@ import argparse
 import json
 import math
 import os
-import subprocess
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -37,7 +35,7 @@ import gyrover.engine  # noqa: F401  (before anything compiles: the vector width
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from run import cpu_flags, machine  # noqa: E402  (benchmarks/run.py)
+from run import cpu_flags, isa_probe, machine  # noqa: E402  (benchmarks/run.py)
 
 from gyrover.engine import make_batch_spec  # noqa: E402
 from gyrover.engine.compiled import per_run_engine, rollout_engine  # noqa: E402
@@ -142,17 +140,7 @@ for label, eng in engines(spec).items():
 def isa_counts(task: str, name: str, realism: str) -> dict:
     code = _ISA_PROBE.format(bench=str(Path(__file__).resolve().parent), task=task, name=name,
                              realism=realism)
-    with tempfile.TemporaryDirectory() as d:
-        env = {**os.environ, "GYROVER_CACHE_DIR": d}
-        r = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
-                           text=True, check=True)
-    out = {}
-    for line in r.stdout.strip().splitlines():
-        label, z, y, x, fma = line.split()
-        z, y, x = int(z), int(y), int(x)
-        out[label.replace("_", " ")] = {"zmm": z, "ymm": y, "xmm": x, "fma": int(fma),
-                                        "widest_doubles": 8 if z else 4 if y else 2 if x else 1}
-    return out
+    return {label.replace("_", " "): v for label, v in isa_probe(code).items()}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -208,9 +208,15 @@ def vector_width() -> dict:
     """Packed-double instructions in the compiled lane and per-run engines, by register
     width (zmm: 8 doubles, ymm: 4, xmm: 2), compiled in a fresh process with an empty
     cache (numba cannot show the assembly of code loaded from its cache)."""
+    return isa_probe(_ISA_PROBE)
+
+
+def isa_probe(code: str) -> dict:
+    """Run ``code`` in a fresh process with an empty cache; each line it prints, ``label
+    zmm ymm xmm fma`` (counts of packed-double and FMA instructions), by label."""
     with tempfile.TemporaryDirectory() as d:
         env = {**os.environ, "GYROVER_CACHE_DIR": d}
-        r = subprocess.run([sys.executable, "-c", _ISA_PROBE], env=env, capture_output=True,
+        r = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
                            text=True, check=True)
     out = {}
     for line in r.stdout.strip().splitlines():

@@ -448,6 +448,14 @@ def lane_mat(arr, offset, n0, n1, stride):
     return _lane_mat(arr, offset, n0, n1, stride)
 
 
+@kernel
+def _to_rows(W, row, L, lane, A, i, n):
+    """Run ``i``'s ``n`` entries of ``A`` into rows ``row ..`` of the block workspace, at
+    ``lane``."""
+    for j in range(n):
+        W[(row + j) * L + lane] = A[i, j]
+
+
 def _make_generic_block(loop: Loop, L: int, dims: tuple):
     """The compiled function advancing block ``b`` of ``L`` runs through the whole
     rollout, by the loop's stage kernels (:attr:`Loop.sample`, :attr:`Loop.record`,
@@ -510,18 +518,12 @@ def _make_generic_block(loop: Loop, L: int, dims: tuple):
         nl = min(L, n - i0)
         for l in range(L):
             i = i0 + (l if l < nl else 0)  # padding lanes copy the block's first run
-            for j in range(ns):
-                W[(r_s + j) * L + l] = S0[i, j]
-            for j in range(npp):
-                W[(r_pp + j) * L + l] = PP[i, j]
-            for j in range(npc):
-                W[(r_pc + j) * L + l] = PC[i, j]
-            for j in range(nhp):
-                W[(r_hp + j) * L + l] = HP[i, j]
-            for j in range(ng):
-                W[(r_g + j) * L + l] = G[i, j]
-            for j in range(nref):
-                W[(r_ref + j) * L + l] = REF[i, j]
+            _to_rows(W, r_s, L, l, S0, i, ns)
+            _to_rows(W, r_pp, L, l, PP, i, npp)
+            _to_rows(W, r_pc, L, l, PC, i, npc)
+            _to_rows(W, r_hp, L, l, HP, i, nhp)
+            _to_rows(W, r_g, L, l, G, i, ng)
+            _to_rows(W, r_ref, L, l, REF, i, nref)
             for j in range(n_o):
                 W[(r_omin + j) * L + l] = np.inf
                 W[(r_omax + j) * L + l] = -np.inf
