@@ -214,6 +214,31 @@ def test_lane_step_equals_the_per_run_step_bit_for_bit(n):
         BatchStep("velocity", plant_params=P.as_array(), n=2, lanes=True)
 
 
+def test_only_a_robot_declaring_the_lane_block_runs_in_it():
+    """The hand-written lane forms (BatchStep's lane step, the Prop. 1 block) integrate the
+    ideal torque plant; a robot of the same kind and state length that does not declare
+    ``lane_block`` (other dynamics, as the hardware robots' could be) is stepped by its
+    own kernels."""
+    import dataclasses
+
+    from gyrover.engine import make_batch_spec
+    from gyrover.engine.lanes import prop1_lanes_cover
+    from gyrover.robot import ideal_robot
+
+    ideal = ideal_robot("torque")
+    other = dataclasses.replace(ideal, lane_block="")
+    assert other.lanes and other.kind == "torque" and other.n_state == 8
+    assert BatchStep(ideal, plant_params=P.as_array(), n=40).lanes
+    assert not BatchStep(other, plant_params=P.as_array(), n=40).lanes
+    with pytest.raises(ValueError, match="lane_block"):
+        BatchStep(other, plant_params=P.as_array(), n=40, lanes=True)
+    c = get_controller("balance", "paper")
+    s0 = _starts(40, seed=1)
+    for rb, expect in ((ideal, True), (other, False)):
+        spec = make_batch_spec(c, s0, plant_params=P.as_array(), robot=rb, duration=0.01)
+        assert prop1_lanes_cover(spec) is expect
+
+
 _LANE_STEP_ASM = """
 import re, numpy as np
 from gyrover import Params

@@ -103,6 +103,13 @@ class Robot:
         Declares that these kernels have a SIMD lane implementation in the lane driver
         (:mod:`gyrover.engine.lanes`); the driver is used when the controller declares
         it too.
+    lane_block : str
+        Names a hand-written lane form of this robot's plant step in
+        :mod:`gyrover.engine.lanes`: ``"ideal_torque"``, the ideal torque plant's RK4 with
+        the state in registers (:func:`~gyrover.engine.lanes.rk4_torque`), which the
+        Prop. 1 block and BatchStep's lane step run; ``""`` (the default) none. Declared,
+        because a robot of the same kind and state length may have other dynamics (the
+        hardware robots declare ``lanes`` for the generic lane driver, not this).
     output_names : tuple of str
         Signals the robot adds to the trajectory (after ``t``, the 8 states, ``u1``,
         ``u2``), in the order ``outputs`` writes them.
@@ -129,6 +136,7 @@ class Robot:
     n_em: int = 1
     continuous_ok: bool = True
     lanes: bool = False
+    lane_block: str = ""
     output_names: tuple[str, ...] = ()
     outputs: Callable = _no_outputs
     end_reasons: tuple[str, ...] = ()
@@ -156,7 +164,8 @@ class Robot:
 #: The ideal robots, built once (their kernels are module-level, so they pickle by
 #: reference and compile once per process).
 _IDEAL = {
-    "torque": Robot("ideal", "torque", _ideal_torque_deriv, lanes=True),
+    "torque": Robot("ideal", "torque", _ideal_torque_deriv, lanes=True,
+                    lane_block="ideal_torque"),
     "velocity": Robot("ideal", "velocity", _ideal_velocity_deriv, on_sample=_hold_rates,
                       lanes=True),
 }

@@ -18,9 +18,10 @@ the hardware robots of :func:`gyrover.hardware.build_robot`). Two drivers:
   (:func:`gyrover.hardware.kernels.noise_when_k`) are computed in every lane and the
   unneeded ones discarded by a select once vectorised (the per-run driver skips them;
   the kept draws are the same bits).
-* the **Prop. 1 block** (controllers declaring ``extra["lane_block"] = "prop1"``, without
-  a goal distance: :func:`prop1_lanes_cover`), hand-specialised as below, kept because it
-  is faster than the generic driver on that law (docs/performance.md).
+* the **Prop. 1 block** (controllers declaring ``extra["lane_block"] = "prop1"`` on a
+  robot declaring ``lane_block = "ideal_torque"``, without a goal distance:
+  :func:`prop1_lanes_cover`), hand-specialised as below, kept because it is faster than
+  the generic driver on that law (docs/performance.md).
 
 Prop. 1 block: a block's state, parameters, gains and held command live in one
 workspace ``W`` laid out row-major as (quantity, lane), so that every lane loop reads
@@ -90,11 +91,12 @@ def lanes_cover(spec: BatchSpec) -> bool:
 
 def prop1_lanes_cover(spec: BatchSpec) -> bool:
     """Whether the hand-specialised Prop. 1 block runs ``spec``: :func:`lanes_cover`, the
-    controller declares that block (``extra["lane_block"] == "prop1"``), the shapes are
-    those of Prop. 1 on the ideal torque robot, and no goal distance is monitored."""
+    controller declares that block (``extra["lane_block"] == "prop1"``) and the robot
+    its plant's (``lane_block == "ideal_torque"``), the shapes are those of Prop. 1, and
+    no goal distance is monitored."""
     c, rb = spec.controller, spec.robot
     return bool(lanes_cover(spec) and c.extra.get("lane_block") == "prop1"
-                and rb.kind == "torque"
+                and rb.lane_block == "ideal_torque"
                 and spec.distance is None and rb.n_state == 8
                 and not rb.output_names and not rb.end_reasons
                 and spec.g.shape[1] == 3 and spec.pp.shape[1] == 5 and spec.pc.shape[1] == 5)

@@ -250,11 +250,12 @@ class BatchStep:
         if engine == "numpy":
             self._plant = bind_plant(self.robot.deriv, self.robot.on_sample,
                                      self.robot.disturb)
-        can_lanes = engine == "numba" and self.robot.lanes and self.robot.kind == "torque" \
+        can_lanes = engine == "numba" and self.robot.lane_block == "ideal_torque" \
             and self.robot.n_state == 8 and not self.robot.end_reasons
         if lanes and not can_lanes:
             raise ValueError("the lane step covers the numba engine on a robot declaring "
-                             "lanes (the ideal torque robot)")
+                             "its lane block (lane_block='ideal_torque': the ideal torque "
+                             "robot)")
         self.lanes = bool(can_lanes if lanes is None else lanes)
         if threads is None:
             import numba
