@@ -164,13 +164,16 @@ class Loop:
 @dataclass(frozen=True)
 class Plant:
     """The plant-side kernels of one robot (see :class:`Loop`): ``hold``, ``advance``,
-    ``plant_step``, the RK step and its number of stages."""
+    ``plant_step``, the RK step and its number of stages, and ``advance_end``
+    ``(t, s, hp, Tc, beta_min) -> status``: what ``advance`` does after its RK
+    sub-steps (disturbances in ``[t, t + Tc)``, :func:`end_status_k`)."""
 
     hold: Callable
     advance: Callable
     plant_step: Callable
     rk_step: Callable
     stages: int
+    advance_end: Callable
 
 
 def unique_names(kernels: tuple, *closures: Callable) -> None:
@@ -200,20 +203,24 @@ def bind_plant(deriv: Callable, on_sample: Callable, disturb: Callable,
         on_sample(t, s, u, hp)
 
     @kernel
+    def advance_end(t, s, hp, Tc, beta_min):
+        disturb(t, t + Tc, s, hp)
+        return end_status_k(s, beta_min)
+
+    @kernel
     def advance(t, s, u, pp, hp, n_sub, h, Tc, beta_min, K, tmp):
         for _ in range(n_sub):
             rk_step(pp, hp, s, u, h, K, tmp)
-        disturb(t, t + Tc, s, hp)
-        return end_status_k(s, beta_min)
+        return advance_end(t, s, hp, Tc, beta_min)
 
     @kernel
     def plant_step(t, s, u, pp, hp, n_sub, h, Tc, beta_min, K, tmp):
         hold(t, s, u, hp)
         return advance(t, s, u, pp, hp, n_sub, h, Tc, beta_min, K, tmp)
 
-    unique_names((deriv, on_sample, disturb, repr(tableau)), hold, advance, plant_step,
-                 rk_step)
-    return Plant(hold, advance, plant_step, rk_step, tableau.stages)
+    unique_names((deriv, on_sample, disturb, repr(tableau)), hold, advance_end, advance,
+                 plant_step, rk_step)
+    return Plant(hold, advance, plant_step, rk_step, tableau.stages, advance_end)
 
 
 def bind_control(law: Callable, init: Callable) -> Callable:
@@ -258,7 +265,7 @@ def bind(law: Callable, init: Callable, deriv: Callable, on_sample: Callable,
     has_check = check is not None
     robot_check = check if has_check else _no_check
     plant = bind_plant(deriv, on_sample, disturb, tableau)
-    hold, advance, rk_step = plant.hold, plant.advance, plant.rk_step
+    hold, rk_step, advance_end = plant.hold, plant.rk_step, plant.advance_end
     control = bind_control(law, init)
 
     @kernel
@@ -338,9 +345,8 @@ def bind(law: Callable, init: Callable, deriv: Callable, on_sample: Callable,
 
     @kernel
     def period_end(t, s, sn, hp, Tc, beta_min, active, reason, t_end):
-        # after the RK sub-steps of a copy sn of s: disturbances, end check, commit
-        disturb(t, t + Tc, sn, hp)
-        status = end_status_k(sn, beta_min)
+        # after the RK sub-steps of a copy sn of s: the end of advance, then the commit
+        status = advance_end(t, sn, hp, Tc, beta_min)
         ended = active & (status != R_DURATION)
         reason = where(ended, status, reason)
         t_end = where(ended, t + Tc, t_end)
@@ -401,7 +407,7 @@ def bind(law: Callable, init: Callable, deriv: Callable, on_sample: Callable,
     unique_names((law, init, deriv, on_sample, observe, disturb, distance, repr(tableau),
                   outputs, n_out, check), controller_step, monitor, signals, sample, record,
                  period, finish, rollout, sample_copy, sample_commit, sample_end, period_end)
-    return Loop(controller_step, hold, advance, plant.plant_step, monitor, rollout,
+    return Loop(controller_step, hold, plant.advance, plant.plant_step, monitor, rollout,
                 plant.rk_step, plant.stages, signals, robot_check, sample, record, period,
                 finish, observe, control, sample_copy, sample_commit, sample_end, period_end)
 
