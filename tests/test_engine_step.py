@@ -246,31 +246,32 @@ from gyrover.engine.lanes import lane_step_engine
 from gyrover.engine.step import BatchStep
 n = 64
 s0 = np.zeros((n, 8)); s0[:, 3] = np.pi / 2; s0[:, 7] = 10.0
-env = BatchStep("torque", plant_params=Params().as_array(), n=n, control_period=0.01,
-                max_step=1e-3, threads=1, lanes=True)
-env.reset(s0); env.step(np.zeros((n, 2)))
-asm = "\\n".join(lane_step_engine().fn.inspect_asm().values())
-print(len(re.findall(r"\\tv\\w+pd\\t[^\\n]*%[yz]mm", asm)))
+for lanes in (True, False):
+    env = BatchStep("torque", plant_params=Params().as_array(), n=n, control_period=0.01,
+                    max_step=1e-3, threads=1, lanes=lanes)
+    env.reset(s0); env.step(np.zeros((n, 2)))
+    fn = lane_step_engine().fn if lanes else env._fn[0]
+    asm = "\\n".join(fn.inspect_asm().values())
+    print(len(re.findall(r"\\tv?\\w+pd\\t", asm)))
 """
 
 
 def test_the_lane_step_is_simd_code(tmp_path):
-    """The lane step compiled afresh (numba cannot inspect cached code) has packed-double
-    instructions on 256- or 512-bit registers: 4 or 8 runs per instruction. Compiled
-    with Python's error model, each division's zero test kept LLVM from vectorising the
-    lane loops, and it had none (119 ns per RK4 sub-step per run instead of 45, Xeon)."""
+    """The lane step compiled afresh (numba cannot inspect cached code) is vector code:
+    packed-double instructions, of whatever width the CPU has, several times the per-run
+    step's. Compiled with Python's error model, each division's zero test kept LLVM from
+    vectorising the lane loops: 143 against the per-run step's count of about as many
+    (Xeon: 119 ns per RK4 sub-step per run instead of 45)."""
     import os
     import subprocess
     import sys
 
-    flags = open("/proc/cpuinfo").read() if os.path.exists("/proc/cpuinfo") else ""
-    if " avx2" not in flags:
-        pytest.skip("no AVX2: no 256-bit packed instructions to look for")
     env = dict(os.environ, GYROVER_CACHE_DIR=str(tmp_path))
     p = subprocess.run([sys.executable, "-c", _LANE_STEP_ASM], env=env, capture_output=True,
                        text=True, timeout=600)
     assert p.returncode == 0, p.stderr[-2000:]
-    assert int(p.stdout.split()[-1]) > 200
+    lanes, per_run = map(int, p.stdout.split()[-2:])
+    assert lanes > 3 * per_run, (lanes, per_run)
 
 
 def _stand_robot(**keys):
