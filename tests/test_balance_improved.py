@@ -142,6 +142,32 @@ def test_a_takeover_mid_run_starts_from_the_live_estimate():
             np.testing.assert_array_equal(a, b)
 
 
+def test_a_takeover_of_a_fast_wheel_keeps_its_direction():
+    """A takeover mid-run sees the robot rolling, nearly upright, with a small alpha_dot
+    that the estimator's noise makes either sign. The wheel's direction must not depend on
+    that noise. (It did: the sign rule took the steady turn's wheel rate at alpha_dot
+    itself, unbounded as alpha_dot -> 0; in the live system a switch from position to
+    balance at gamma_dot = 4.9 rad/s, alpha_dot = -0.09 rad/s reversed the wheel with
+    saturated torques and the robot fell 0.35 s later; its estimate is the first row.)"""
+    live = [1.4648, 0.5573, 3.4263, 1.5811529239392343, 55.968, -0.09002106441345693,
+            0.0906048056689661, 4.945188628015107]
+    rng = np.random.default_rng(11)
+    n = 64
+    S = np.zeros((n, 8))
+    S[:, 3] = H + rng.uniform(-0.02, 0.02, n)
+    S[:, 5] = rng.uniform(-0.2, 0.2, n)
+    S[:, 6] = rng.uniform(-0.15, 0.15, n)
+    S[:, 7] = rng.choice([-1.0, 1.0], n) * rng.uniform(2.0, 6.0, n)
+    S[0] = live
+    cs = np.zeros((IMPROVED.n_memory, n))
+    IMPROVED.init(S.T, P.as_array()[:, None], IMPROVED.gain_vector(), np.zeros(1), cs)
+    np.testing.assert_array_equal(cs[0], np.sign(S[:, 7]))  # the memory's wheel sign s_g
+    b = simulate_batch(IMPROVED, S, engine="numba", plant_params=P.as_array(), duration=5.0,
+                       control_period=5e-3)
+    assert not b.fell.any()
+    np.testing.assert_array_equal(np.sign(b.final_state[:, 7]), np.sign(S[:, 7]))
+
+
 def test_torques_realise_the_accelerations():
     """With the exact model the torques give alpha_ddot = u5 and gamma_ddot = u6 (eq. 1)."""
     rng = np.random.default_rng(0)

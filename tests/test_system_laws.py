@@ -145,3 +145,24 @@ def test_balance_with_circle_stays_in_the_camera_field():
     assert abs(rad.mean() - 1.5) < 0.3
     assert xy[:, 0].min() > -2 and xy[:, 0].max() < 6 and xy[:, 1].min() > -1 \
         and xy[:, 1].max() < 5  # the 8 m x 6 m field of the camera (realism defaults)
+
+
+def test_the_mode_it_is_in_keeps_the_law_running():
+    """A command for the mode, law and reference already running changes nothing: the
+    law keeps its memory (a new start would take the improved balance law's wheel-rate
+    floor as 0.3 of the present rate, cutting its authority at each repeat). Another
+    reference or another law starts afresh."""
+    mm = _machine()
+    mm.step(_frame(), M.now_ns())
+    runner = mm.runner
+    assert mm.submit(M.Mode(mode="balance")).ok
+    mm.step(_frame(1, 0.005), M.now_ns())
+    assert mm.runner is runner and mm.events[-1][1]["kept"] is True
+    mm.submit(M.Mode(mode="balance", controller="paper"))
+    mm.step(_frame(2, 0.010), M.now_ns())
+    assert mm.runner is not runner and mm.key == "balance/paper"
+    for goal in ([1.0, 2.0], [1.0, 2.0], [3.0, 2.0]):
+        mm.submit(M.Mode(mode="position", goal=goal))
+        before = mm.runner
+        mm.step(_frame(3, 0.015), M.now_ns())
+        assert (mm.runner is before) == (goal == [1.0, 2.0] and before.c.task == "position")

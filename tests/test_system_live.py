@@ -44,7 +44,7 @@ class Robot:
             assert time.monotonic() < t_end, "communication server did not start"
             time.sleep(0.2)
         self.url = json.loads((self.run / "comm.json").read_text())["url"].rstrip("/")
-        self.http = httpx.Client(base_url=self.url, timeout=10.0,
+        self.http = httpx.Client(base_url=self.url, timeout=10.0, transport=_Told(self),
                                  headers={"Authorization": f"Bearer {TOKEN}",
                                           "X-Gyrover-Client": "test"})
         while self.status()["frame"] is None:
@@ -58,6 +58,18 @@ class Robot:
         r = self.http.get("/api/status")
         assert r.status_code == 200, r.text
         return r.json()
+
+    def why_gone(self) -> str:
+        """The run's own account once its communication server has gone (the run ended)."""
+        f = self.run / "summary.json"
+        for _ in range(100):
+            if f.exists() or self.proc.poll() is not None:
+                break
+            time.sleep(0.1)
+        s = json.loads(f.read_text()) if f.exists() else {}
+        keep = {k: s.get(k) for k in ("ended", "fell", "t_end", "counters", "restarts",
+                                     "exit_codes")}
+        return f"the robot's run ended: {json.dumps(keep)}; events {s.get('events')}"
 
     def send(self, **msg):
         self.seq += 1
@@ -76,6 +88,20 @@ class Robot:
     def events(self):
         return [e for _, e, _ in _read(self.d / "run.mcap") if getattr(e, "type", "") == "event"
                 or _ == "event"]
+
+
+class _Told(httpx.HTTPTransport):
+    """Refused connections mean the run has ended: say how, not only "refused"."""
+
+    def __init__(self, robot):
+        super().__init__()
+        self.robot = robot
+
+    def handle_request(self, request):
+        try:
+            return super().handle_request(request)
+        except httpx.ConnectError:
+            raise AssertionError(self.robot.why_gone()) from None
 
 
 def _read(path):

@@ -33,8 +33,12 @@ Law (all quantities from the estimated state and the controller's model)
    wheel-rate noise from being rectified near the target.
    ``floor = max(gd_min, min(gd_floor, floor_frac |gd(0)|))``; ``s_g = sign(gd(0) +
    gd_turn / 2)``, ``gd_turn`` the rolling rate of the lean's steady turn (with the lean's
-   growing mode ``e + e'/sqrt(G_m)``): the wheel keeps its direction (it may roll
-   backwards) unless it barely rolls the other way.
+   growing mode ``e + e'/sqrt(G_m)``) at the steering rate ``max(|ad(0)|, ad_cap)`` in
+   ad(0)'s direction (``s_g = sign(gd(0))`` if ``ad(0) = 0``): the wheel keeps its
+   direction (it may roll backwards) unless it barely rolls the other way. (At the
+   steering rate ``ad(0)`` itself, ``gd_turn`` grows without bound as ``ad(0) -> 0``: a
+   takeover mid-run, whose ``ad`` is small and noisy, reversed a fast wheel; found live,
+   docs/system.md.)
 3. *Steering* (u5): the rate ``ad* = w* / g`` that realises the product with the present
    wheel rate ``g = gd`` (``g = s_g gd_min / 2`` while the wheel is slower than that or
    rolls the other way: never a division by a vanishing number; and never by more than
@@ -220,10 +224,14 @@ def _init(s, pc, g, ref, cs):
     cb = cos_k(beta)
     # product ad*gd the lean asks for (gravity, centripetal, and the lean's growing mode)
     P = -Gm * cb - Im * cb * sb * ad * ad + np.sqrt(Gm) * bd
-    # sign(gd0 + gd_turn / 2) times ad^2, gd_turn = P / (Jm sb ad): the rolling direction
-    # of the lean's turn unless the wheel already rolls the other way at least half as fast
-    X = gd0 * ad * ad * Jm * sb + 0.5 * P * ad
-    X = where(X == 0.0, gd0, X)
+    # sign(gd0 + gd_turn / 2) times ac^2, gd_turn = P / (Jm sb ac): the rolling direction
+    # of the lean's turn unless the wheel already rolls the other way at least half as
+    # fast. ac: the steering rate in alpha_dot's direction, at least ad_cap (the law steers
+    # that fast at once); with alpha_dot itself, gd_turn grew without bound as alpha_dot
+    # -> 0, and a takeover of a fast wheel with a small, noisy alpha_dot reversed it
+    ac = where(ad >= 0.0, np.maximum(ad, g[G_AD_CAP]), np.minimum(ad, -g[G_AD_CAP]))
+    X = gd0 * ac * ac * Jm * sb + 0.5 * P * ac
+    X = where((X == 0.0) | (ad == 0.0), gd0, X)
     cs[C_SG] = where(X >= 0.0, 1.0, -1.0)
     gd_floor, floor_frac, gd_min = g[G_GD_FLOOR], g[G_FLOOR_FRAC], g[G_GD_MIN]
     cs[C_FLOOR] = np.maximum(gd_min, np.minimum(gd_floor, floor_frac * np.abs(gd0)))

@@ -229,6 +229,14 @@ class ModeMachine:
         c = self._law_for(cmd.mode, cmd.controller) if cmd.mode != "idle" else None
         ref, info = self._ref_for(cmd, t)
         old = self.mode
+        if (c is not None and self.runner is not None and cmd.mode == old
+                and c is self.runner.c and np.array_equal(ref, self.runner.ref)):
+            # the mode it is in, same law and reference: nothing to change (a new start
+            # would reset the law's memory, e.g. the improved balance law's wheel-rate
+            # floor, which a start takes as 0.3 of the present rate)
+            self.events.append(("mode", {"from": old, "to": old, "law": self.key,
+                                         "kept": True, **info}))
+            return
         self.mode = cmd.mode
         self.ref_info = info
         if c is None:
