@@ -82,3 +82,30 @@ def test_camera_loss_means_dead_reckoning():
 
     with_cam, without = err(True), err(False)
     assert with_cam < 0.05 and without > 2 * with_cam, (with_cam, without)
+
+
+@pytest.mark.parametrize("gap", [0.05, 0.3])
+def test_a_sensor_dropout_leaves_the_robot_up(gap):
+    """The sensor server's dropout: no samples for ``gap`` seconds, the command held, as
+    the live system does (tests/test_system_live.py). The estimator's first update after
+    it restarts its filters from the readings (gyrover.hardware.kernels.observe); stepped
+    over the gap, the lean estimate was 0.056 rad off after a 0.3 s dropout in the start's
+    transient and the robot fell (0.05 s: 0.005 rad, no fall)."""
+    sc = load_scenario("balance", "improved",
+                       overrides={"realism": "paper", "seed": 3, "control_period": 0.005})
+    hw = SimulatedRobot.from_scenario(sc, engine="numba")
+    lr = LawRunner(sc.controller, sc.params.as_array(), sc.controller.gain_vector(sc.gains),
+                   sc.ref, "numba")
+    T = hw.control_period
+    k_gap, n_gap = 100, int(round(gap / T))
+    u, lean_err = None, []
+    for k in range(1600):  # 8 s; the dropout at 0.5 s, in the start's transient
+        t = k * T
+        if not k_gap <= k < k_gap + n_gap:
+            r = hw.sample(k, t)
+            u = lr.step(t, r.estimate)
+            if k_gap + n_gap <= k < k_gap + n_gap + 5:
+                lean_err.append(abs(r.estimate[3] - hw.truth()[3]))
+        hw.actuate(t, "torque", u)
+        assert hw.advance(t), f"fell at t = {t:.3f} s (dropout {gap} s at 0.5 s)"
+    assert max(lean_err) < 0.03, lean_err

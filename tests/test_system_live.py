@@ -467,9 +467,9 @@ def test_deadman_release_returns_to_balance(robot):
 
 
 def test_sensor_dropout_is_flagged_and_held(robot):
-    # short: after a long gap (0.3 s) the estimator's first update extrapolates over the
-    # whole gap and the robot falls (docs/system.md)
-    r = robot.send(type="fault", name="sensor_dropout", duration=0.05)
+    # 0.3 s: the estimator restarts its filters from the readings after the gap (stepped
+    # over it, they felled the robot: docs/system.md)
+    r = robot.send(type="fault", name="sensor_dropout", duration=0.3)
     assert r.status_code == 200, r.text
     robot.wait_for(lambda s: any(e["kind"] == "sensor_dropout" for e in s["events"]))
     robot.wait_for(lambda s: not s["frame"]["dropout"], timeout=5)

@@ -156,6 +156,7 @@ from .layout import (
     S_INT_G,
     S_TAU_A,
     S_TAU_G,
+    TRACKER3_MAX_WDT,
 )
 
 TWO_PI = 2.0 * np.pi
@@ -510,9 +511,21 @@ def observe(t, k, s, hp, seed, em, sh):
     * x, y: dead reckoning with eq. (17) (trapezoidal), corrected by each camera frame
       when it arrives (after the latency) with gain ``est_camera_gain``; the innovation
       is taken against the estimate at the frame's exposure time.
+    * A *gap* (the time since the last update at least the encoder tracker's stable
+      step, :data:`TRACKER3_MAX_WDT` / est_enc_bandwidth: samples were missed) restarts
+      the filters from the readings instead of stepping them over the gap: beta from the
+      tilt sensor (the roll-gyro bias estimate kept), gamma from the encoder and
+      gamma_dot as its mean rate over the gap. Stepped over 0.3 s, the complementary
+      filter had moved the lean estimate 0.08 rad past the truth and the robot fell
+      (docs/system.md). A scenario's control period is always below that step, so an
+      offline run never takes this branch.
     """
     first = k == 0
     dt = where(first, 0.0, t - em[E_TPREV])
+    # a gap: an update longer than the encoder tracker's stable step (samples missed, a
+    # sensor dropout; a scenario's control period is below it): the filters restart from
+    # the readings, not the truth (the gyro-bias estimate is kept)
+    gap = (k != 0) & (dt * hp[H_EST_L1] >= 3.0 * TRACKER3_MAX_WDT)
     R = hp[H_R]
 
     # --- gyros (yaw, roll, pitch), sampled at gyro_rate and held
@@ -546,13 +559,17 @@ def observe(t, k, s, hp, seed, em, sh):
     gd_prev = em[E_GAMD]
     gam, gamd, gdd = tracker3_k(zg, em[E_GAM], gd_prev, em[E_GAMDD], dt, hp[H_EST_L1],
                                 hp[H_EST_L2], hp[H_EST_L3], first, s[SGD])
+    dt_gap = where(gap, dt, 1.0)  # no division by zero where no gap
+    gamd = where(gap, (zg - em[E_GAM]) / dt_gap, gamd)  # the mean rate over the gap
+    gam = where(gap, zg, gam)
+    gdd = where(gap, 0.0 * gdd, gdd)
 
     # --- complementary filter: beta, beta_dot
     b_prev = em[E_BETA]
     bias = em[E_RBIAS]
     innov = zb - b_prev
-    beta = where(first, zb, b_prev + dt * (wx - bias + hp[H_EST_KP] * innov))
-    bias = where(first, 0.0 * bias, bias - dt * hp[H_EST_KI] * innov)
+    beta = where(first | gap, zb, b_prev + dt * (wx - bias + hp[H_EST_KP] * innov))
+    bias = where(first, 0.0 * bias, where(gap, bias, bias - dt * hp[H_EST_KI] * innov))
     bdot = wx - bias
 
     # --- heading rate and heading

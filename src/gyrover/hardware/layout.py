@@ -92,3 +92,10 @@ N_EM = E_CAM0 + CAM_BUF * CAM_SLOT
 CH_GYRO_YAW, CH_GYRO_ROLL, CH_GYRO_PITCH, CH_TILT, CH_CAM_X, CH_CAM_Y = 1, 2, 3, 4, 5, 6
 CH_ACCEL, CH_TILT_PITCH = 7, 8
 CH_BASE = 4096  #: offset of the hardware channels in the counter-based RNG
+
+#: bandwidth x sample period below which the third-order tracker
+#: (:func:`gyrover.hardware.kernels.tracker3_k`: gains 3 w, 3 w^2, w^3 discretised as in
+#: the kernel) has stable error dynamics (spectral radius < 1; the root is w dt = 0.52752;
+#: tests/test_hardware.py, test_the_tracker_bound_is_where_its_error_dynamics_turn_unstable).
+#: Scenarios keep the control period below it; the estimator treats a longer step as a gap.
+TRACKER3_MAX_WDT = 0.5275

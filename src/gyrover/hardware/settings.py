@@ -24,7 +24,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from ..params import Params
-from .layout import CAM_BUF, HP_NAMES, N_HP
+from .layout import CAM_BUF, HP_NAMES, N_HP, TRACKER3_MAX_WDT
 
 __all__ = ["Realism", "realism_keys", "hp_vector", "PRESETS", "SWITCHES"]
 
@@ -38,11 +38,6 @@ SWITCHES: tuple[str, ...] = (
 _PAPER_ON = ("estimator", "enc", "gyro", "tilt", "accel", "camera", "actuators", "friction")
 
 
-#: bandwidth x sample period below which the third-order tracker
-#: (:func:`gyrover.hardware.kernels.tracker3_k`: gains 3 w, 3 w^2, w^3 discretised as in
-#: the kernel) has stable error dynamics (spectral radius < 1; the root is w dt = 0.52752;
-#: tests/test_hardware.py, test_the_tracker_bound_is_where_its_error_dynamics_turn_unstable)
-TRACKER3_MAX_WDT = 0.5275
 
 
 def check_tracker_sampling(name: str, bandwidth: float, period: float) -> None:
