@@ -126,21 +126,22 @@ def _tracking_case(n: int = 12, seed: int = 5):
 
 
 def test_stop_at_goal_ends_runs_at_their_goal_sample():
+    # the compiled engine here; the numpy engine's stopped runs equal its bit for bit
+    # (test_stop_at_goal_numba_equals_numpy)
     c, s0, kw = _tracking_case()
-    full = simulate_batch(c, s0, engine="numpy", record_period=1e-3, **kw)
+    full = simulate_batch(c, s0, engine="numba", record_period=1e-3, **kw)
     reached = np.isfinite(full.time_to_goal)
     assert reached.sum() >= 3 and not reached.all()
-    for engine in ("numpy", "numba"):
-        st = simulate_batch(c, s0, engine=engine, stop_at_goal=True, **kw)
-        np.testing.assert_array_equal(st.time_to_goal, full.time_to_goal)
-        np.testing.assert_array_equal(st.fell, full.fell)
-        for i in np.flatnonzero(reached):
-            k = int(round(full.time_to_goal[i] / 1e-3))  # the sample at the goal
-            assert full.t[k] == full.time_to_goal[i]
-            np.testing.assert_array_equal(st.final_state[i, :8], full.trajectory[k, i, 1:9])
-            np.testing.assert_array_equal(st.final_input[i], full.trajectory[k, i, 9:11])
-        # the others run to the end exactly as without stopping
-        np.testing.assert_array_equal(st.final_state[~reached], full.final_state[~reached])
+    st = simulate_batch(c, s0, engine="numba", stop_at_goal=True, **kw)
+    np.testing.assert_array_equal(st.time_to_goal, full.time_to_goal)
+    np.testing.assert_array_equal(st.fell, full.fell)
+    for i in np.flatnonzero(reached):
+        k = int(round(full.time_to_goal[i] / 1e-3))  # the sample at the goal
+        assert full.t[k] == full.time_to_goal[i]
+        np.testing.assert_array_equal(st.final_state[i, :8], full.trajectory[k, i, 1:9])
+        np.testing.assert_array_equal(st.final_input[i], full.trajectory[k, i, 9:11])
+    # the others run to the end exactly as without stopping
+    np.testing.assert_array_equal(st.final_state[~reached], full.final_state[~reached])
 
 
 def test_stop_at_goal_numba_equals_numpy():
