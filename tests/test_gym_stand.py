@@ -18,6 +18,7 @@ from gyrover.interop.gym_env import (
     STAND_CONTROL_PERIOD,
     STAND_CONTROL_PERIOD_HW,
     STAND_OBS_NAMES,
+    STAND_SENSOR_NAMES,
     GyroverVectorEnv,
     StandLQRPolicy,
 )
@@ -43,7 +44,8 @@ def test_check_env_and_the_spaces():
 
 
 @pytest.mark.parametrize("kw", [dict(obs="estimate"), dict(realism="paper", obs="estimate"),
-                                dict(realism="paper", obs="state")])
+                                dict(realism="paper", obs="state"), dict(obs="sensors"),
+                                dict(realism="paper", obs="sensors")])
 def test_check_env_with_sensors_and_estimates(kw):
     env = gym.make(ID, duration=0.05, **kw)
     check_env(env.unwrapped, skip_render_check=True)
@@ -64,6 +66,38 @@ def test_the_estimate_is_the_state_on_the_ideal_robot_and_near_it_on_paper():
     assert not np.array_equal(o, true)  # noise, quantisation, estimator lag
     i = [STAND_OBS_NAMES.index(n) for n in ("beta", "theta", "beta_a")]
     np.testing.assert_allclose(o[i], true[i], atol=0.02)
+
+
+def test_the_raw_readings():
+    """obs="sensors": the disk's eight readings of Balance-v0, then the swing, gimbal and
+    flywheel encoders; exact on the ideal robot; on the paper hardware quantised to their
+    counts (one count of the truth), the gyros and tilt sensor near the rates and lean."""
+    from gyrover.hardware.kernels import gyro_true_k
+
+    assert STAND_SENSOR_NAMES[8:] == ("enc_swing", "enc_gimbal", "enc_flywheel")
+    env = gym.make(ID, obs="sensors").unwrapped
+    assert env.observation_space.shape == (11,)
+    o, _ = env.reset(seed=4)
+    for _ in range(20):
+        o, *_ = env.step(np.array([0.0, 0.2]))
+    s = env._core.S[0]
+    q = [STAND_OBS_NAMES.index(n) for n in ("theta", "beta_a", "gamma_a")]
+    np.testing.assert_array_equal(o[8:], s[q])
+    np.testing.assert_array_equal(o[:3], np.array(gyro_true_k(s[:8, None]))[:, 0])
+    np.testing.assert_array_equal(o[[4, 5, 6, 7]], [s[4], s[0], s[1], 1.0])
+
+    env = gym.make(ID, realism="paper", obs="sensors").unwrapped
+    env.reset(seed=4)
+    for _ in range(200):
+        o, *_ = env.step(np.array([0.0, 0.2]))
+    core = env._core
+    s = core.S[0]
+    for j, name in ((8, "theta"), (9, "beta_a"), (10, "gamma_a")):
+        count = 2 * math.pi / core.bs.hp[0, core._cpr[j - 8]]  # counts per revolution
+        assert o[j] / count == pytest.approx(round(o[j] / count), abs=1e-6), name
+        assert o[j] <= s[STAND_OBS_NAMES.index(name)] < o[j] + count, name  # the last count
+    assert abs(o[1] - s[STAND_OBS_NAMES.index("beta_dot")]) < 0.05  # the roll gyro
+    assert abs(o[3] - s[STAND_OBS_NAMES.index("beta")]) < 0.02  # the tilt sensor
 
 
 def _episodes_single(seeds, actions, **kw):
@@ -209,8 +243,6 @@ def test_the_lqr_on_the_paper_hardware():
 
 
 def test_bad_arguments():
-    with pytest.raises(ValueError, match="obs"):
-        gym.make(ID, obs="sensors")  # raw readings: not for the full robot
     with pytest.raises(ValueError, match="obs"):
         gym.make(ID, obs="pixels")
     with pytest.raises(ScenarioError, match="does not apply to the full robot"):

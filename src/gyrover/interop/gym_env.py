@@ -121,8 +121,12 @@ in N m.
 ``"state"`` (default) the true one; ``"estimate"`` the robot's estimate of it (the disk's
 estimator for the first 8, the joint trackers for theta, beta_a and their rates, the
 flywheel encoder's last reading for gamma_a and its count rate for gamma_a_dot; the true
-state on the ideal robot). ``obs="sensors"`` (raw readings) is not available for the full
-robot and raises ``ValueError``.
+state on the ideal robot). ``obs="sensors"``: ``Box(-inf, inf, (11,), float64)``, the raw
+readings :data:`STAND_SENSOR_NAMES`: the disk's eight of Balance-v0 (gyros, tilt sensor,
+wheel encoder, camera), then the swing (theta), gimbal (beta_a) and flywheel (gamma_a)
+encoders [rad], quantised to their counts (``enc_swing_cpr``, ``enc_gimbal_cpr``,
+``enc_fly_cpr``; the swing and gimbal encoders switched with ``enc``); on the ideal robot
+the exact values.
 
 =======  =======================================  ===============================  =====
 index    name                                     meaning                          unit
@@ -197,8 +201,9 @@ from ._registry import register_envs
 __all__ = ["GyroverEnv", "GyroverVectorEnv", "BalanceEnv", "PositionEnv", "LineEnv",
            "StandEnv", "BalanceVectorEnv", "PositionVectorEnv", "LineVectorEnv",
            "StandVectorEnv", "ENVS", "register_envs", "SENSOR_NAMES", "ControllerPolicy",
-           "StandLQRPolicy", "STAND_OBS_NAMES", "STAND_ACTION_NAMES", "hold_motor_torques",
-           "STAND_CONTROL_PERIOD", "STAND_CONTROL_PERIOD_HW", "ENV_CONTROL_PERIOD_HW"]
+           "StandLQRPolicy", "STAND_OBS_NAMES", "STAND_SENSOR_NAMES", "STAND_ACTION_NAMES",
+           "hold_motor_torques", "STAND_CONTROL_PERIOD", "STAND_CONTROL_PERIOD_HW",
+           "ENV_CONTROL_PERIOD_HW"]
 
 SENSOR_NAMES: tuple[str, ...] = ("gyro_yaw", "gyro_roll", "gyro_pitch", "tilt_lean",
                                  "enc_wheel", "camera_x", "camera_y", "in_view")
@@ -223,6 +228,10 @@ STAND_CONTROL_PERIOD = 0.002
 STAND_CONTROL_PERIOD_HW = 0.001
 #: Stand-v0's observation (obs="state"): the full robot's 14 mechanical states.
 STAND_OBS_NAMES: tuple[str, ...] = FULL_STATE_NAMES
+#: Stand-v0's observation with obs="sensors": the disk's readings, then the swing,
+#: gimbal and flywheel encoders [rad] (quantised to their counts).
+STAND_SENSOR_NAMES: tuple[str, ...] = (*SENSOR_NAMES, "enc_swing", "enc_gimbal",
+                                       "enc_flywheel")
 #: Stand-v0's action: the drive and tilt motor torques [N m] (the spin motor is the robot's
 #: own speed servo).
 STAND_ACTION_NAMES: tuple[str, ...] = ("tau_d", "tau_t")
@@ -276,6 +285,52 @@ def _at_default_period(load, has_hardware, task: str, controller: str, keys: dic
 def _core(task: str, controller: str, n: int, **kwargs: Any):
     """The shared core of ``n`` environments of ``task`` (single env: ``n = 1``)."""
     return (_StandCore if task == "stand" else _Core)(task, controller, n, **kwargs)
+
+
+def _disk_readings(S8: np.ndarray, hp: np.ndarray, em: np.ndarray, t: np.ndarray,
+                   start_xy: np.ndarray, hardware: bool) -> np.ndarray:
+    """The disk's raw readings (:data:`SENSOR_NAMES`), (n, 8), of n robots whose disk
+    states are ``S8`` (n, 8), hardware parameters ``hp`` and estimator memory ``em``
+    (rows; the layout of :mod:`gyrover.hardware.layout`) at times ``t``; ``start_xy``
+    is the camera reading before the first frame. Without hardware: the exact values."""
+    from ..hardware import kernels as hk
+    from ..hardware import layout as L
+
+    n = S8.shape[0]
+    S = np.ascontiguousarray(S8.T)
+    HP, EM = hp.T, em.T
+    wz, wx, wy = hk.gyro_true_k(S)
+    lean = hk.tilt_true_k(S, HP[L.H_SLOPE] if hardware else 0.0,
+                          HP[L.H_SLOPE_DIR] if hardware else 0.0)
+    out = np.empty((n, 8))
+    if not hardware:
+        out[:] = np.stack([wz, wx, wy, lean, S[4], S[0], S[1], np.ones(n)], -1)
+        return out
+    g_on, t_on = HP[L.H_GYRO] > 0.5, HP[L.H_TILT] > 0.5
+    enc = np.where(HP[L.H_ENC] > 0.5, hk.encoder_reading_k(S[4], HP[L.H_ENC_CPR]), S[4])
+    # the last camera frame delivered: not pending, exposure + latency passed
+    slots = np.arange(L.CAM_BUF)
+    base = L.E_CAM0 + L.CAM_SLOT * slots
+    zx, zy = EM[base], EM[base + 1]
+    t_exp, pending = EM[base + 4], EM[base + 5] > 0.5
+    # a slot never written holds zeros (the frame of sample 0 has t_exp = 0, not z = 0)
+    written = np.any(EM[base[:, None] + np.arange(4)[None, :]] != 0, axis=1)
+    delivered = (~pending) & written & (t_exp + HP[L.H_CAM_LAT] <= t + 1e-9)
+    last = np.where(delivered, t_exp, -np.inf)
+    j = np.argmax(last, axis=0)
+    have = np.isfinite(last[j, np.arange(n)])
+    cx = np.where(have, zx[j, np.arange(n)], start_xy[:, 0])
+    cy = np.where(have, zy[j, np.arange(n)], start_xy[:, 1])
+    c_on = HP[L.H_CAM] > 0.5
+    out[:, 0] = np.where(g_on, EM[L.E_GZ], wz)
+    out[:, 1] = np.where(g_on, EM[L.E_GX], wx)
+    out[:, 2] = np.where(g_on, EM[L.E_GY], wy)
+    out[:, 3] = np.where(t_on, EM[L.E_TILT], lean)
+    out[:, 4] = enc
+    out[:, 5] = np.where(c_on, cx, S[0])
+    out[:, 6] = np.where(c_on, cy, S[1])
+    out[:, 7] = np.where(c_on, have.astype(float), 1.0)
+    return out
 
 
 class _Cores:
@@ -436,44 +491,8 @@ class _Core(_Cores):
         return self._sensors()
 
     def _sensors(self) -> np.ndarray:
-        from ..hardware import kernels as hk
-        from ..hardware import layout as L
-
-        S = np.ascontiguousarray(self.S[:, :8].T)
-        HP, EM = self.bs.hp.T, self.bs.em.T
-        wz, wx, wy = hk.gyro_true_k(S)
-        lean = hk.tilt_true_k(S, HP[L.H_SLOPE] if self.hardware else 0.0,
-                              HP[L.H_SLOPE_DIR] if self.hardware else 0.0)
-        out = np.empty((self.n, 8))
-        if not self.hardware:
-            out[:] = np.stack([wz, wx, wy, lean, S[4], S[0], S[1], np.ones(self.n)], -1)
-            return out
-        g_on, t_on = HP[L.H_GYRO] > 0.5, HP[L.H_TILT] > 0.5
-        enc = np.where(HP[L.H_ENC] > 0.5, hk.encoder_reading_k(S[4], HP[L.H_ENC_CPR]), S[4])
-        # the last camera frame delivered: not pending, exposure + latency passed
-        t = self.bs.t
-        slots = np.arange(L.CAM_BUF)
-        base = L.E_CAM0 + L.CAM_SLOT * slots
-        zx, zy = EM[base], EM[base + 1]
-        t_exp, pending = EM[base + 4], EM[base + 5] > 0.5
-        # a slot never written holds zeros (the frame of sample 0 has t_exp = 0, not z = 0)
-        written = np.any(EM[base[:, None] + np.arange(4)[None, :]] != 0, axis=1)
-        delivered = (~pending) & written & (t_exp + HP[L.H_CAM_LAT] <= t + 1e-9)
-        last = np.where(delivered, t_exp, -np.inf)
-        j = np.argmax(last, axis=0)
-        have = np.isfinite(last[j, np.arange(self.n)])
-        cx = np.where(have, zx[j, np.arange(self.n)], self.start_xy[:, 0])
-        cy = np.where(have, zy[j, np.arange(self.n)], self.start_xy[:, 1])
-        c_on = HP[L.H_CAM] > 0.5
-        out[:, 0] = np.where(g_on, EM[L.E_GZ], wz)
-        out[:, 1] = np.where(g_on, EM[L.E_GX], wx)
-        out[:, 2] = np.where(g_on, EM[L.E_GY], wy)
-        out[:, 3] = np.where(t_on, EM[L.E_TILT], lean)
-        out[:, 4] = enc
-        out[:, 5] = np.where(c_on, cx, S[0])
-        out[:, 6] = np.where(c_on, cy, S[1])
-        out[:, 7] = np.where(c_on, have.astype(float), 1.0)
-        return out
+        return _disk_readings(self.S[:, :8], self.bs.hp, self.bs.em, self.bs.t,
+                              self.start_xy, self.hardware)
 
     def infos(self) -> dict[str, np.ndarray]:
         st = self.bs.status
@@ -502,10 +521,8 @@ class _StandCore(_Cores):
         from ..model import SG
         from ..robot import Robot
 
-        if obs not in ("state", "estimate"):
-            raise ValueError(f"obs: gyrover/Stand-v0 observes 'state' or 'estimate', got "
-                             f"{obs!r} (the full robot's raw sensor readings are not wired "
-                             "into this environment)")
+        if obs not in OBS_KINDS:
+            raise ValueError(f"obs must be one of {', '.join(OBS_KINDS)}, got {obs!r}")
         if isinstance(start_noise, bool) or not isinstance(start_noise, int | float) or not (
                 math.isfinite(start_noise) and start_noise >= 0):
             raise ValueError(f"start_noise must be a finite number >= 0, got {start_noise!r}")
@@ -528,7 +545,7 @@ class _StandCore(_Cores):
         self.tilt0, self.tilt_max = fp.beta_a0, fp.tilt_max
         self.noise = float(start_noise)
         self.a_max = np.array([fp.drive_torque_max, fp.tilt_torque_max])
-        self.n_obs = N_MECH
+        self.n_obs = len(STAND_SENSOR_NAMES) if obs == "sensors" else N_MECH
         hp = FR.hp_vector(fp, spin_on=True, tilt_servo=False, gamma_ref=float(sc.s0[SG]),
                           period=self.Tc, realism=real, sensors=sc.full.sensors)
         locked = fp.tilt_locked
@@ -550,6 +567,10 @@ class _StandCore(_Cores):
         est = {n: FR.S_EST0 + j for j, n in enumerate(FR.EST_STATES)}
         self._est_cols = [est[n] for n in STAND_OBS_NAMES[8:] if n in est]
         self._e_fly = FR.E_FLY_COUNT
+        # the raw readings: the disk's (its hardware slots), then the joint encoders
+        self._hw = slice(FR.H_HW, FR.H_HW + FR.N_HW)
+        self._cpr = (FR.H_SWING_CPR, FR.H_GIMBAL_CPR, FR.H_FLY_CPR)
+        self.start_xy = np.zeros((self.n, 2))  # the camera reading before the first frame
         # the plant half of the closed loop with the robot's end checks, in one call
         self.bs = BatchStep(self.robot, plant_params=sc.params.as_array(), n=self.n,
                             control_period=self.Tc, max_step=s.max_step,
@@ -586,8 +607,13 @@ class _StandCore(_Cores):
         r = np.where(active, r, 0.0)
         return r, term, trunc
 
+    def _after_reset(self, mask: np.ndarray) -> None:
+        self.start_xy[mask] = self.bs.state[mask, :2]
+
     def observations(self) -> np.ndarray:
         S = self.S
+        if self.obs_kind == "sensors":
+            return self._sensors(S)
         if self.obs_kind == "state" or not self.hardware:  # the ideal robot: exact
             return S[:, :N_MECH].copy()
         out = np.empty((self.n, N_MECH))
@@ -596,6 +622,25 @@ class _StandCore(_Cores):
         out[:, 8:10] = S[:, c[:2]]
         out[:, 10] = self.bs.em[:, self._e_fly]  # gamma_a: the flywheel encoder's reading
         out[:, 11:] = S[:, c[2:]]
+        return out
+
+    def _sensors(self, S: np.ndarray) -> np.ndarray:
+        from ..full.model import S_BA, S_GA, S_TH
+        from ..hardware import kernels as hk
+        from ..hardware import layout as L
+
+        hp = self.bs.hp
+        out = np.empty((self.n, len(STAND_SENSOR_NAMES)))
+        out[:, :8] = _disk_readings(S[:, :8], hp[:, self._hw], self.bs.em, self.bs.t,
+                                    self.start_xy, self.hardware)
+        q = S[:, [S_TH, S_BA, S_GA]]
+        if not self.hardware:
+            out[:, 8:] = q
+            return out
+        on = hp[:, self._hw][:, L.H_ENC] > 0.5  # the disk's encoder switch: the joints' too
+        for c, (col, cpr) in enumerate(zip((8, 9), self._cpr[:2], strict=True)):
+            out[:, col] = np.where(on, hk.encoder_reading_k(q[:, c], hp[:, cpr]), q[:, c])
+        out[:, 10] = self.bs.em[:, self._e_fly]  # the flywheel encoder: always counted
         return out
 
     def infos(self) -> dict[str, np.ndarray]:
