@@ -515,8 +515,8 @@ def observe(t, k, s, hp, seed, em, sh):
       step, :data:`TRACKER3_MAX_WDT` / est_enc_bandwidth: samples were missed) restarts
       the filters from the readings instead of stepping them over the gap: beta from the
       tilt sensor (the roll-gyro bias estimate kept), gamma from the encoder and
-      gamma_dot as its mean rate over the gap. Stepped over 0.3 s, the complementary
-      filter had moved the lean estimate 0.08 rad past the truth and the robot fell
+      gamma_dot as its mean rate over the gap. Stepped over a 0.3 s gap, the filter put
+      the live robot's lean estimate 0.15 rad off the truth and it fell
       (docs/system.md). A scenario's control period is always below that step, so an
       offline run never takes this branch.
     """

@@ -38,8 +38,6 @@ SWITCHES: tuple[str, ...] = (
 _PAPER_ON = ("estimator", "enc", "gyro", "tilt", "accel", "camera", "actuators", "friction")
 
 
-
-
 def check_tracker_sampling(name: str, bandwidth: float, period: float) -> None:
     """Raise ``ValueError`` when a third-order tracker of ``bandwidth`` [rad/s] (the key
     ``name``) sampled every ``period`` [s] diverges (``bandwidth * period >=``
