@@ -124,6 +124,7 @@ def _episodes_single(seeds, actions, **kw):
 @pytest.mark.parametrize("kw", [
     dict(duration=0.04),  # 20 steps: truncations and autoresets
     dict(duration=0.02, realism="paper", obs="estimate"),  # per-episode noise seeds
+    dict(duration=0.02, realism="paper", obs="sensors"),  # and the camera's start reading
 ])
 def test_vector_env_equals_single_envs_bit_for_bit(kw):
     n, steps, seed = 4, 60, 5
