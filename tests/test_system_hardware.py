@@ -90,7 +90,7 @@ def test_a_sensor_dropout_leaves_the_robot_up(gap):
     the live system does (tests/test_system_live.py). The estimator's first update after
     it restarts its filters from the readings (gyrover.hardware.kernels.observe); stepped
     over the gap, the lean estimate was 0.056 rad off after a 0.3 s dropout in the start's
-    transient and the robot fell (0.05 s: 0.005 rad, no fall)."""
+    transient and the robot fell (a 0.05 s dropout 3 s in: 0.005 rad, no fall)."""
     sc = load_scenario("balance", "improved",
                        overrides={"realism": "paper", "seed": 3, "control_period": 0.005})
     hw = SimulatedRobot.from_scenario(sc, engine="numba")
