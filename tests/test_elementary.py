@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from fresh_process import run_fresh
 from kernel_scan import kernel_functions, kernel_modules
 
 from gyrover import elementary as el
@@ -322,15 +323,6 @@ def test_no_fused_multiply_add_in_the_compiled_engines(tmp_path):
     """The engine entry points compiled afresh (numba cannot inspect cached code): the
     balance/improved and route/improved engines with the paper hardware cover every law
     kernel family, the plant, the hardware layer and the noise."""
-    import os
-    import subprocess
-    import sys
-
-    env = dict(os.environ, PYTHONPATH=str(ROOT / "src"), GYROVER_CACHE_DIR=str(tmp_path),
-               NUMBA_CACHE_DIR=str(tmp_path / "numba"))
-    p = subprocess.run([sys.executable, "-c", _ENGINE_ASM], env=env, capture_output=True,
-                       text=True, timeout=900)
-    assert p.returncode == 0, p.stderr[-2000:]
-    asm = p.stdout
+    asm = run_fresh(_ENGINE_ASM, tmp_path, NUMBA_CACHE_DIR=str(tmp_path / "numba"))
     assert len(asm) > 100_000 and re.search(r"\bv?mul[sp]d\b", asm)
     assert not _FMA.search(asm), _FMA.search(asm).group(0)

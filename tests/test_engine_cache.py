@@ -8,7 +8,8 @@ import subprocess
 import sys
 import textwrap
 import types
-from pathlib import Path
+
+from fresh_process import run_fresh
 
 from gyrover.engine.cache import source_hash, tree_hash
 
@@ -66,10 +67,7 @@ _PROBE = textwrap.dedent("""
 
 
 def test_a_fresh_process_loads_the_engine_from_the_cache(tmp_path):
-    env = {**os.environ, "GYROVER_CACHE_DIR": str(tmp_path),
-           "PYTHONPATH": str(Path(__file__).resolve().parents[1] / "src")}
-    runs = [subprocess.run([sys.executable, "-c", _PROBE], env=env, capture_output=True,
-                           text=True, check=True).stdout.split() for _ in range(2)]
+    runs = [run_fresh(_PROBE, tmp_path).split() for _ in range(2)]
     assert runs[0][:2] == ["0", "1"]  # cold: compiled
     assert runs[1][:2] == ["1", "0"]  # warm: loaded, not compiled
     assert runs[0][2] == runs[1][2]

@@ -10,6 +10,7 @@ import math
 
 import numpy as np
 import pytest
+from fresh_process import run_fresh
 
 from gyrover._rng import seed_for
 from gyrover.engine import make_batch_spec
@@ -189,15 +190,7 @@ def test_a_fresh_process_loads_the_generic_lane_engine_from_the_cache(tmp_path):
     # numba keys its cache by the pickled closure of the entry: a closure that pickles
     # differently in each process (an intrinsic or a dispatcher carries a random uuid)
     # would recompile in every process
-    import os
-    import subprocess
-    import sys
-    from pathlib import Path
-
-    env = {**os.environ, "GYROVER_CACHE_DIR": str(tmp_path),
-           "PYTHONPATH": str(Path(__file__).resolve().parents[1] / "src")}
-    runs = [subprocess.run([sys.executable, "-c", _CACHE_PROBE], env=env, capture_output=True,
-                           text=True, check=True).stdout.split() for _ in range(2)]
+    runs = [run_fresh(_CACHE_PROBE, tmp_path).split() for _ in range(2)]
     assert runs[0][:2] == ["0", "1"]  # cold: compiled
     assert runs[1][:2] == ["1", "0"]  # warm: loaded, not compiled
     assert runs[0][2] == runs[1][2]
@@ -228,14 +221,6 @@ def test_the_generic_lane_engine_is_vector_code(tmp_path):
     # driver's 535 for position/improved) fails this. Measured on the Xeon for
     # position/paper: 1,523 against 356. It does not see a partial loss (without
     # -unroll-runtime=false: 1,404, though 33 % slower with realism=paper)
-    import os
-    import subprocess
-    import sys
-    from pathlib import Path
-
-    env = {**os.environ, "GYROVER_CACHE_DIR": str(tmp_path),  # empty: asm is shown
-           "PYTHONPATH": str(Path(__file__).resolve().parents[1] / "src")}
-    out = subprocess.run([sys.executable, "-c", _ISA_PROBE], env=env, capture_output=True,
-                         text=True, check=True).stdout.split()
+    out = run_fresh(_ISA_PROBE, tmp_path).split()  # an empty cache: asm is shown
     lanes, per_run = int(out[0]), int(out[1])
     assert lanes > 3 * per_run, (lanes, per_run)

@@ -8,6 +8,7 @@ import math
 
 import numpy as np
 import pytest
+from fresh_process import run_fresh
 
 from gyrover import Params
 from gyrover.control import get_controller
@@ -262,15 +263,7 @@ def test_the_lane_step_is_simd_code(tmp_path):
     step's. Compiled with Python's error model, each division's zero test kept LLVM from
     vectorising the lane loops: 143 against the per-run step's count of about as many
     (Xeon: 119 ns per RK4 sub-step per run instead of 45)."""
-    import os
-    import subprocess
-    import sys
-
-    env = dict(os.environ, GYROVER_CACHE_DIR=str(tmp_path))
-    p = subprocess.run([sys.executable, "-c", _LANE_STEP_ASM], env=env, capture_output=True,
-                       text=True, timeout=600)
-    assert p.returncode == 0, p.stderr[-2000:]
-    lanes, per_run = map(int, p.stdout.split()[-2:])
+    lanes, per_run = map(int, run_fresh(_LANE_STEP_ASM, tmp_path, timeout=600).split()[-2:])
     assert lanes > 3 * per_run, (lanes, per_run)
 
 
