@@ -90,6 +90,8 @@ def test_exact_powers_of_two():
     np.testing.assert_array_equal(el._scale2_k(np.ones_like(k), k), np.ldexp(1.0, k.astype(int)))
     a = np.arange(-1023.0, 1024.0)
     np.testing.assert_array_equal(el._pow2_k(a), np.ldexp(1.0, a.astype(int)))
+    # the arrays' path under numba: square-and-multiply, no library call
+    np.testing.assert_array_equal(el._pow2_sq_k(a), np.ldexp(1.0, a.astype(int)))
     x = np.ldexp(
         np.random.default_rng(0).uniform(1, 2, 4000), np.arange(-1070, 1023, 0.5).astype(int)[:4000]
     )
@@ -97,6 +99,9 @@ def test_exact_powers_of_two():
     fm, fe = np.frexp(x)
     np.testing.assert_array_equal(m, 2 * fm)
     np.testing.assert_array_equal(e, fe - 1)
+    ms, es = el._frexp_sc_k(x)
+    np.testing.assert_array_equal(ms, m)
+    np.testing.assert_array_equal(es, e)
 
 
 def test_signed_zeros_and_identities():

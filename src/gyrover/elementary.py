@@ -101,11 +101,12 @@ def _bit(n, f, c):
 def _pow2_k(a):
     """2**a, exactly, for an integer-valued float with |a| <= 1023.
 
-    numpy: :func:`_pow2_sq_k` (square-and-multiply). Compiled on a float (one run): the
-    double's bits built from the integer (:func:`_pow2_nb`), 10x fewer operations; both
-    are exact, so they give the same bits (tests/test_perf_kernels.py checks every a).
+    numpy: ``np.ldexp(1, a)``, an exact scaling (IEEE 754 ``scaleB``). Compiled on a float
+    (one run): the double's bits built from the integer (:func:`_pow2_nb`); on arrays:
+    :func:`_pow2_sq_k` (square-and-multiply). All three are exact, so they give the same
+    bits (tests/test_elementary.py and tests/test_perf_kernels.py check every a).
     """
-    return _pow2_sq_k(a)
+    return np.ldexp(1.0, np.asarray(a).astype(np.int64))
 
 
 @kernel
@@ -150,11 +151,14 @@ def _frexp_step(x, e, c, ic, lo, d):
 def _frexp_k(x):
     """(m, e) with x = m * 2**e, m in [1, 2), for finite x > 0.
 
-    numpy: :func:`_frexp_sc_k` (exact scalings). Compiled on a float: the exponent and
-    mantissa fields of the double's bits (:func:`_frexp_nb`); (m, e) is unique, so both
-    give the same bits (tests/test_perf_kernels.py).
+    numpy: ``np.frexp`` (exact; subnormals scaled up first, as everywhere here). Compiled
+    on a float: the exponent and mantissa fields of the double's bits (:func:`_frexp_nb`);
+    on arrays: :func:`_frexp_sc_k` (exact scalings). (m, e) is unique, so all three give
+    the same bits (tests/test_elementary.py, tests/test_perf_kernels.py).
     """
-    return _frexp_sc_k(x)
+    sub = x < 2.2250738585072014e-308
+    m, e = np.frexp(x * where(sub, 18014398509481984.0, 1.0))  # 2^54; m in [0.5, 1)
+    return m + m, (e - 1).astype(np.float64) + where(sub, -54.0, 0.0)
 
 
 @kernel

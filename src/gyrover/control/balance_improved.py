@@ -78,7 +78,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from .._jit import kernel, where
-from ..elementary import cos_k, sin_k
+from ..elementary import cos_k, sincos_k
 from ..layout import field_index
 from ..model import (
     SAD,
@@ -149,8 +149,8 @@ def improved_accelerations_k(pc, s, g, sg, floor, b_hat):
     ad_cap, ad_max, u5_max, u6_max = g[G_AD_CAP], g[G_AD_MAX], g[G_U5_MAX], g[G_U6_MAX]
     beta, ad, bd, gd = s[SB] - b_hat, s[SAD], s[SBD], s[SGD]
     Gm, Im, Jm = reduced_coefficients_k(pc)
-    sb = np.maximum(sin_k(beta), SIN_BETA_MIN)
-    cb = cos_k(beta)
+    sb, cb = sincos_k(beta)
+    sb = np.maximum(sb, SIN_BETA_MIN)
     e = beta - 0.5 * np.pi
     edd = lean_acceleration_k(pc, beta, ad, gd)  # model lean acceleration, eq. (6)
     # 1. lean: assigned lean acceleration, and the product ad*gd giving it (eq. 6 solved)
@@ -220,8 +220,7 @@ def _law(t, s, pc, g, ref, cs, u):
 def _init(s, pc, g, ref, cs):
     beta, ad, bd, gd0 = s[SB], s[SAD], s[SBD], s[SGD]
     Gm, Im, Jm = reduced_coefficients_k(pc)
-    sb = sin_k(beta)
-    cb = cos_k(beta)
+    sb, cb = sincos_k(beta)
     # product ad*gd the lean asks for (gravity, centripetal, and the lean's growing mode)
     P = -Gm * cb - Im * cb * sb * ad * ad + np.sqrt(Gm) * bd
     # sign(gd0 + gd_turn / 2) times ac^2, gd_turn = P / (Jm sb ac): the rolling direction

@@ -55,7 +55,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._jit import kernel, where
-from ..elementary import atan2_k, cos_k, hypot_k, sin_k
+from ..elementary import atan2_k, cos_k, hypot_k, sin_k, sincos_k
 from ..model import N_STATE, SA, SX, SY, UA, UG
 
 __all__ = [
@@ -120,7 +120,8 @@ def line_error_k(x, y, alpha, x1, y1, x2, y2):
     phi = atan2_k(y2 - y1, x2 - x1)
     L = hypot_k(x2 - x1, y2 - y1)
     # n = r sin(phi - theta), written without theta so that it is exact at r = 0
-    n = ax * sin_k(phi) - ay * cos_k(phi)
+    sp, cp = sincos_k(phi)
+    n = ax * sp - ay * cp
     bx = x2 - x
     by = y2 - y
     d = hypot_k(bx, by)
@@ -138,8 +139,9 @@ def line_rates_k(R, r, theta, phi, n, d, chi, p, alpha, ua, ug):
     n_dot = v * sin_k(phi - alpha)
     e_dot = np.sign(n) * n_dot
     d_dot = p * v / d
-    p_dot = v - ua * d * sin_k(chi - alpha)
-    chi_dot = v * sin_k(chi - alpha) / d
+    s_chi = sin_k(chi - alpha)
+    p_dot = v - ua * d * s_chi
+    chi_dot = v * s_chi / d
     return r_dot, theta_dot, n_dot, e_dot, d_dot, p_dot, chi_dot
 
 
@@ -156,8 +158,7 @@ def segment_frame_k(x, y, x1, y1, x2, y2):
     ty = y2 - y1
     L = hypot_k(tx, ty)
     phi = atan2_k(ty, tx)
-    c = cos_k(phi)
-    sn = sin_k(phi)
+    sn, c = sincos_k(phi)
     s = (x - x2) * c + (y - y2) * sn
     lat = -(x - x2) * sn + (y - y2) * c
     return s, lat, phi, L

@@ -104,8 +104,7 @@ def paper_uk_k(pc, beta, sig, k3):
     """``u_k`` of eq. (22) as printed: ``|2 sigma + f1| / (J_m sin b k3)``,
     ``f1 = |G_m cos b + I_m cos b sin b k3^2|``."""
     Gm, Im, Jm = reduced_coefficients_k(pc)
-    cb = cos_k(beta)
-    sb = sin_k(beta)
+    sb, cb = sincos_k(beta)
     f1 = np.abs(Gm * cb + Im * cb * sb * k3 * k3)
     return np.abs(2.0 * sig + f1) / (Jm * sb * k3)
 
@@ -314,8 +313,7 @@ def lean_steering_k(pc, beta, beta_dot, ug, lean_ref, wn, zeta, ua_max):
 
 @kernel
 def _lean_steering_c(Gm, Im, Jm, beta, beta_dot, ug, lean_ref, wn, zeta, ua_max):
-    cb = cos_k(beta)
-    sb = sin_k(beta)
+    sb, cb = sincos_k(beta)
     bdd = -wn * wn * (beta - HALF_PI - lean_ref) - 2.0 * zeta * wn * beta_dot
     a = Im * cb * sb
     b = Jm * sb * ug
@@ -469,24 +467,27 @@ def improved_inputs_k(s, pc, g, x1, y1, x2, y2, sd, latch, dist_extra, plan_g):
     v_sched = v_min + (v_cruise - v_min) * np.minimum(dist / slow_radius, 1.0)
     psi = wrap_k(alpha - phi_t)
     v_turn = turn_plan_speed_k(pc, lat_t, psi, tol, margin, w_max, lean_max)
-    turning = np.minimum((1.0 - cos_k(err)) / (1.0 - cos_k(join_turn)), 1.0)
+    c_err = cos_k(err)
+    turning = np.minimum((1.0 - c_err) / (1.0 - cos_k(join_turn)), 1.0)
     v_join = v_cruise - (v_cruise - v_slow) * zone * turning
     v_floor = where(on, v_slow, v_min)
     v_plan = np.maximum(np.minimum(np.minimum(v_sched, v_turn), v_join), v_floor)
     v_sched = where(on, v_plan, v_sched)
     # and drops when the heading is wrong; then at least the speed the lean needs for
     # authority (|sin lean| grows -> faster)
-    align = 0.5 * (1.0 + cos_k(err))
+    align = 0.5 * (1.0 + c_err)
     v = v_floor + (v_sched - v_floor) * align * align
     ug = v / R
     lean = beta - HALF_PI
-    ug_lean = np.abs(Gm * sin_k(lean)) / (Jm * cos_k(lean) * auth * ua_max)
+    s_lean, c_lean = sincos_k(lean)
+    ug_lean = np.abs(Gm * s_lean) / (Jm * c_lean * auth * ua_max)
     ug = np.minimum(np.maximum(ug, ug_lean), ug_max)
     v = R * ug
     # feed-forward: rate of alpha_d along the motion
-    lat_dot = v * sin_k(alpha - phi_t)
-    look_dot = where(shrinking, -v * cos_k(alpha - phi_t), 0.0 * v)
-    aim_dot = where(capped, -w_cap * v * cos_k(alpha - phi_t), look_dot)
+    s_h, c_h = sincos_k(alpha - phi_t)
+    lat_dot = v * s_h
+    look_dot = where(shrinking, -v * c_h, 0.0 * v)
+    aim_dot = where(capped, -w_cap * v * c_h, look_dot)
     w_ff = -(aim * lat_dot - lat_t * aim_dot) / (aim * aim + lat_t * lat_t)
     w_g = sat_k(k_h * err_eff + w_ff, w_max)
     # lean reference for that turn, and the lean loop

@@ -38,7 +38,7 @@ from numba.extending import overload
 
 from .._jit import kernel, where
 from .._rng import normal_k
-from ..elementary import acos_k, cos_k, exp_k, sat_k, sin_k
+from ..elementary import acos_k, cos_k, exp_k, sat_k, sin_k, sincos_k
 from ..model import (
     SA,
     SAD,
@@ -250,13 +250,10 @@ def slope_forces_k(pp, alpha, beta, slope, slope_dir):
     """
     m, R, g = pp[P_M], pp[P_R], pp[P_G]
     mgR = m * g * R
-    st = sin_k(slope)
-    ct = cos_k(slope)
+    st, ct = sincos_k(slope)
     a = alpha - slope_dir
-    ca = cos_k(a)
-    sa = sin_k(a)
-    cb = cos_k(beta)
-    sb = sin_k(beta)
+    sa, ca = sincos_k(a)
+    sb, cb = sincos_k(beta)
     return -mgR * st * cb * ca, -mgR * (ct - 1.0) * cb + mgR * st * sb * sa, -mgR * st * ca
 
 
@@ -407,8 +404,7 @@ def gyro_true_k(s):
     reads ``alpha_dot sin b``, the pitch axis ``alpha_dot cos b``, and the roll gyro
     (mounted so that it reads +beta_dot) ``beta_dot``.
     """
-    sb = sin_k(s[SB])
-    cb = cos_k(s[SB])
+    sb, cb = sincos_k(s[SB])
     return s[SAD] * sb, s[SBD], s[SAD] * cb
 
 
@@ -432,7 +428,9 @@ def tilt_true_k(s, slope, slope_dir):
     On the flat this is beta; on a slope, ``arccos(cos th cos b - sin th sin b sin a)``
     with ``a = alpha - slope_dir`` (the sensor knows gravity, not the ground plane).
     """
-    c = cos_k(slope) * cos_k(s[SB]) - sin_k(slope) * sin_k(s[SB]) * sin_k(s[SA] - slope_dir)
+    st, ct = sincos_k(slope)
+    sb, cb = sincos_k(s[SB])
+    c = ct * cb - st * sb * sin_k(s[SA] - slope_dir)
     c = np.minimum(np.maximum(c, -1.0), 1.0)
     return where(slope != 0.0, acos_k(c), s[SB])
 
@@ -573,15 +571,18 @@ def observe(t, k, s, hp, seed, em, sh):
     bdot = wx - bias
 
     # --- heading rate and heading
-    adot = wz * sin_k(beta) + wy * cos_k(beta)
+    sbe, cbe = sincos_k(beta)
+    adot = wz * sbe + wy * cbe
     a_prev = em[E_ALPHA]
     alpha = where(first, s[SA], a_prev + 0.5 * dt * (em[E_ADOT] + adot))
 
     # --- dead reckoning of the contact point, eq. (17)
-    vx0 = R * gd_prev * cos_k(a_prev)
-    vy0 = R * gd_prev * sin_k(a_prev)
-    x = where(first, s[SX], em[E_X] + 0.5 * dt * (vx0 + R * gamd * cos_k(alpha)))
-    y = where(first, s[SY], em[E_Y] + 0.5 * dt * (vy0 + R * gamd * sin_k(alpha)))
+    sap, cap = sincos_k(a_prev)
+    sal, cal = sincos_k(alpha)
+    vx0 = R * gd_prev * cap
+    vy0 = R * gd_prev * sap
+    x = where(first, s[SX], em[E_X] + 0.5 * dt * (vx0 + R * gamd * cal))
+    y = where(first, s[SY], em[E_Y] + 0.5 * dt * (vy0 + R * gamd * sal))
 
     # --- camera: expose a frame at camera_rate, deliver it camera_latency later
     crate = hp[H_CAM_RATE]
@@ -589,12 +590,12 @@ def observe(t, k, s, hp, seed, em, sh):
     expose = (crate > 0.0) & (first | (c_idx > em[E_CIDX]))
     em[E_CIDX] = where(expose, c_idx, em[E_CIDX])
     cb_t = cos_k(s[SB])
-    Xc = s[SX] + R * sin_k(s[SA]) * cb_t
-    Yc = s[SY] - R * cos_k(s[SA]) * cb_t
+    sa_t, ca_t = sincos_k(s[SA])
+    Xc = s[SX] + R * sa_t * cb_t
+    Yc = s[SY] - R * ca_t * cb_t
     zx, zy, inside = camera_frame_k(expose, Xc, Yc, hp, seed, k)
-    cbe = cos_k(beta)
-    zx = zx - R * sin_k(alpha) * cbe  # centre projection -> contact point (estimated pose)
-    zy = zy + R * cos_k(alpha) * cbe
+    zx = zx - R * sal * cbe  # centre projection -> contact point (estimated pose)
+    zy = zy + R * cal * cbe
     slot = c_idx - CAM_BUF * np.floor(c_idx / CAM_BUF)
     cx, cy = em[E_CX], em[E_CY]
     for j in range(CAM_BUF):
@@ -654,8 +655,7 @@ def accelerometer_true_k(pp, s, slope, slope_dir):
     ``ad Z - bd A.x``: ``f_y = R bdd + R ad sb (ad cb + gd) + g (up . L.y)``, where bdd
     is the model's lean acceleration (it does not depend on the torques)."""
     R, g = pp[P_R], pp[P_G]
-    sb = sin_k(s[SB])
-    cb = cos_k(s[SB])
+    sb, cb = sincos_k(s[SB])
     qa, qb, qg = slope_forces_k(pp, s[SA], s[SB], slope, slope_dir)
     M22 = pp[P_IX] + pp[P_M] * pp[P_R] * pp[P_R]
     bdd = lean_acceleration_k(pp, s[SB], s[SAD], s[SGD]) + qb / M22
