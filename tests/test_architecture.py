@@ -4,6 +4,7 @@ imports one that imports it back (every import counts, those inside functions to
 Layers, from the bottom up (``gyrover/__init__.py``, the public facade, is left out)::
 
     0 model      params, model, derivation, kernels' support (_jit, _isa, _rng, _json, elementary),
+                 the on-disk cache (_store),
                  the full robot's model (full.params, full.derivation, full.kernels, ...)
     1 parts      control (laws), hardware and robots, tasks
     2 engine     sim, batch, engine, distributed
@@ -24,8 +25,8 @@ import gyrover
 SRC = Path(gyrover.__file__).parent
 
 LAYERS: dict[str, int] = {
-    "_jit": 0, "_isa": 0, "_rng": 0, "_json": 0, "params": 0, "model": 0, "derivation": 0,
-    "elementary": 0, "layout": 0,
+    "_jit": 0, "_isa": 0, "_rng": 0, "_json": 0, "_store": 0, "params": 0, "model": 0,
+    "derivation": 0, "elementary": 0, "layout": 0,
     "full.params": 0, "full.derivation": 0, "full.kernels": 0, "full.codegen": 0,
     "full.model": 0, "full.linearize": 0,
     "full.run": 3, "full.realism_study": 3, "full.compare": 4,

@@ -36,6 +36,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, computed_field
 
 from .._jit import kernel
+from .._store import stored_arrays
 from ..model import SAD, SB, SBD, SGD, SX, UA, UG
 from ..params import PHYS_NAMES, Params
 from .base import C_UNUSED, Controller
@@ -91,10 +92,18 @@ def _design_vector(g: LQRGains, params: Params) -> np.ndarray:
 
 @lru_cache(maxsize=64)
 def _design_cached(key: tuple, phys: tuple) -> np.ndarray:
+    # on disk too (gyrover._store): the design needs the symbolic model (sympy), seconds
+    # per process, and the CLI and each test worker are fresh processes
     qb, qa, qbd, qg, r1, r2, ad_ref, gd_ref = key
-    p = Params(**dict(zip(PHYS_NAMES, phys, strict=True)))
-    K, xr = lqr_design(p, ad_ref, gd_ref, np.diag([qb, qa, qbd, qg]), np.diag([r1, r2]))
-    return np.concatenate([K.ravel(), xr])
+
+    def design() -> tuple[np.ndarray]:
+        p = Params(**dict(zip(PHYS_NAMES, phys, strict=True)))
+        K, xr = lqr_design(p, ad_ref, gd_ref, np.diag([qb, qa, qbd, qg]), np.diag([r1, r2]))
+        return (np.concatenate([K.ravel(), xr]),)
+
+    text = " ".join(float(v).hex() for v in (*key, *phys))  # exact: the floats' bits
+    (v,) = stored_arrays("lqr", text, design)
+    return v
 
 
 def lqr_gain_vector(gains: LQRGains | None = None, params: Params | None = None) -> np.ndarray:

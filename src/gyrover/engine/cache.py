@@ -15,39 +15,17 @@ from __future__ import annotations
 import functools
 import hashlib
 import inspect
-import os
 import sys
 from collections.abc import Callable, Iterable
 from pathlib import Path
 
 from numba.core.caching import CompileResultCacheImpl, FunctionCache, _CacheLocator
 
+from .._store import cache_dir, package_hash, tree_hash
+
 __all__ = ["cache_dir", "source_hash", "tree_hash", "enable_cache"]
 
 _ROOT = Path(__file__).resolve().parent.parent  # the gyrover package
-
-
-def cache_dir() -> Path:
-    """Where compiled engines (numba's cache of them) live."""
-    base = os.environ.get("GYROVER_CACHE_DIR")
-    return Path(base) if base else Path.home() / ".cache" / "gyrover" / "jit"
-
-
-def tree_hash(root: Path) -> str:
-    """SHA-256 of every ``.py`` file under ``root``: relative paths and contents."""
-    h = hashlib.sha256()
-    for p in sorted(root.rglob("*.py")):
-        h.update(p.relative_to(root).as_posix().encode())
-        h.update(b"\0")
-        h.update(hashlib.sha256(p.read_bytes()).digest())
-    return h.hexdigest()
-
-
-@functools.cache
-def _package_hash() -> str:
-    # once per process: the engines compile the kernels as imported, so the files read at
-    # the first call are the ones that count
-    return tree_hash(_ROOT)
 
 
 @functools.cache
@@ -58,7 +36,7 @@ def _file_hash(path: str) -> str:
 def source_hash(kernels: Iterable[Callable] = ()) -> str:
     """Hash of the gyrover sources and of the module file of every kernel in ``kernels``
     defined outside gyrover (a user's own law)."""
-    h = hashlib.sha256(_package_hash().encode())
+    h = hashlib.sha256(package_hash().encode())
     for fn in kernels:
         mod = sys.modules.get(getattr(fn, "__module__", "") or "")
         f = inspect.getsourcefile(mod) if mod is not None else None
