@@ -204,13 +204,14 @@ from gyrover.engine.compiled import compile_engine, rollout_compiled
 from gyrover.engine.lanes import GENERIC_LANES
 from gyrover.scenario import load_scenario
 from gyrover.studies.batch import batch_kwargs
-sc = load_scenario("position", "paper")
-spec = make_batch_spec(sc.controller, np.repeat(sc.s0[None], GENERIC_LANES, 0),
-                       **batch_kwargs(sc, 0.01))
-for lanes in (True, False):
-    rollout_compiled(spec, lanes=lanes)
-    asm = "\\n".join(compile_engine(spec, lanes=lanes).fn.inspect_asm().values())
-    print(len(re.findall(r"\\tv?\\w+pd\\t", asm)))
+for task, law in (("position", "paper"), ("route", "improved")):
+    sc = load_scenario(task, law)
+    spec = make_batch_spec(sc.controller, np.repeat(sc.s0[None], GENERIC_LANES, 0),
+                           **batch_kwargs(sc, 0.01))
+    for lanes in (True, False):
+        rollout_compiled(spec, lanes=lanes)
+        asm = "\\n".join(compile_engine(spec, lanes=lanes).fn.inspect_asm().values())
+        print(len(re.findall(r"\\tv?\\w+pd\\t", asm)))
 """
 
 
@@ -220,7 +221,10 @@ def test_the_generic_lane_engine_is_vector_code(tmp_path):
     # left inside a lane loop, a call: 689d8ae's driver had 351 against the per-run
     # driver's 535 for position/improved) fails this. Measured on the Xeon for
     # position/paper: 1,523 against 356. It does not see a partial loss (without
-    # -unroll-runtime=false: 1,404, though 33 % slower with realism=paper)
+    # -unroll-runtime=false: 1,404, though 33 % slower with realism=paper). route/improved:
+    # its segment selection summed the 15 segments' lengths at every sample, a loop of
+    # square roots that left the law's lane loop scalar (1,518 against 634; 4,323 since
+    # route_ref stores the sums)
     out = run_fresh(_ISA_PROBE, tmp_path).split()  # an empty cache: asm is shown
-    lanes, per_run = int(out[0]), int(out[1])
-    assert lanes > 3 * per_run, (lanes, per_run)
+    for case, lanes, per_run in (("position/paper", *out[0:2]), ("route/improved", *out[2:4])):
+        assert int(lanes) > 3 * int(per_run), (case, lanes, per_run)

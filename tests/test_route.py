@@ -33,7 +33,11 @@ def test_route_ref_layout_and_round_trip():
     np.testing.assert_array_equal(ref[1:3], [0.0, 4.0])  # the last waypoint, repeated
     np.testing.assert_array_equal(ref[3:11], w.ravel())
     pad = np.tile(w[-1], (rt.MAX_WAYPOINTS - 4, 1))
-    np.testing.assert_array_equal(ref[11:].reshape(-1, 2), pad)
+    np.testing.assert_array_equal(ref[11:rt.RF_REST0].reshape(-1, 2), pad)
+    # the path length after each segment's end: 8 m, 4 m, then 0 from the last one on
+    rest = np.zeros(rt.MAX_WAYPOINTS - 1)
+    rest[:2] = [8.0, 4.0]
+    np.testing.assert_array_equal(ref[rt.RF_REST0:], rest)
     np.testing.assert_array_equal(rt.waypoints_of(ref), w)
     np.testing.assert_array_equal(rt.parse_waypoints("0,0 4,0 4,4 0,4"), w)
     np.testing.assert_array_equal(rt.parse_waypoints("0,0; 4, 0;4,4 ;0,4"), w)
@@ -46,6 +50,19 @@ def test_route_ref_layout_and_round_trip():
 def test_route_ref_rejects_bad_waypoints(bad):
     with pytest.raises(ValueError):
         rt.route_ref(rt.parse_waypoints(bad))
+
+
+def test_the_rest_of_the_route_is_the_sum_of_the_segments_after():
+    # against numpy's hypot and sums, on a random route of the largest size
+    w = np.random.default_rng(4).uniform(-5, 5, (rt.MAX_WAYPOINTS, 2))
+    ref = rt.route_ref(w)
+    lengths = np.hypot(*np.diff(w, axis=0).T)
+    want = [lengths[j + 1:].sum() for j in range(rt.MAX_WAYPOINTS - 1)]
+    np.testing.assert_allclose(ref[rt.RF_REST0:], want, rtol=1e-14, atol=1e-14)
+    # the law reads its segment's entry exactly
+    seg = np.arange(rt.MAX_WAYPOINTS - 1.0)
+    rest = rt._segment_k(ref[:, None], seg)[4]
+    np.testing.assert_array_equal(rest, ref[rt.RF_REST0:])
 
 
 def test_segment_selection():

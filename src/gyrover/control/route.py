@@ -7,11 +7,15 @@ The goal is the last waypoint.
 
 Reference layout (``ref``, length :data:`REF_LEN`)::
 
-    ref = [n, x_last, y_last, x_0, y_0, x_1, y_1, ..., x_{M-1}, y_{M-1}]
+    ref = [n, x_last, y_last, x_0, y_0, x_1, y_1, ..., x_{M-1}, y_{M-1},
+           rest_0, ..., rest_{M-2}]
 
 with ``n`` waypoints (``2 <= n <= M =`` :data:`MAX_WAYPOINTS`), the last one repeated
 in slots 1-2 (so the goal distance is cheap) and the unused slots padded with the last
-waypoint. Build it with :func:`route_ref`.
+waypoint; ``rest_j`` is the path length after the end point of segment j (0 from the
+last segment on), computed once here rather than at every sample by the law (a loop
+of square roots in the law kept its lane loop from vectorising). Build it with
+:func:`route_ref`.
 
 Controllers registered here (task ``"route"``):
 
@@ -58,10 +62,12 @@ __all__ = [
 #: Largest number of waypoints a route may have.
 MAX_WAYPOINTS = 16
 #: Route reference: the number of waypoints, the last waypoint (x, y), then the waypoints
-#: (x at RF_W0 + 2 i, y at RF_W0 + 2 i + 1).
+#: (x at RF_W0 + 2 i, y at RF_W0 + 2 i + 1), then the path length after the end of each
+#: segment j (at RF_REST0 + j).
 RF_N, RF_X_LAST, RF_Y_LAST, RF_W0 = 0, 1, 2, 3
+RF_REST0 = RF_W0 + 2 * MAX_WAYPOINTS
 #: Length of the route reference vector.
-REF_LEN = RF_W0 + 2 * MAX_WAYPOINTS
+REF_LEN = RF_REST0 + MAX_WAYPOINTS - 1
 #: The default route: three 4 m segments with two right-angle turns.
 DEFAULT_WAYPOINTS = "0,0 4,0 4,4 0,4"
 
@@ -137,7 +143,24 @@ def route_ref(waypoints: np.ndarray) -> np.ndarray:
         i = int(np.flatnonzero(seg == 0.0)[0])
         raise ValueError(f"waypoints {i} and {i + 1} coincide")
     pad = np.vstack([w, np.repeat(w[-1:], MAX_WAYPOINTS - n, axis=0)])
-    return np.concatenate([[float(n)], w[-1], pad.ravel()])
+    head = np.concatenate([[float(n)], w[-1], pad.ravel()])
+    return np.concatenate([head, _rest_after_k(head, np.arange(MAX_WAYPOINTS - 1.0))])
+
+
+@kernel
+def _rest_after_k(ref, seg):
+    """Path length after the end point of segment ``seg``: the segments' lengths
+    (:func:`~gyrover.elementary.hypot_k`) summed from ``seg + 1`` on, in that order."""
+    n = ref[RF_N]
+    rest = 0.0 * seg
+    for j in range(MAX_WAYPOINTS - 1):
+        ax = ref[RF_W0 + 2 * j]
+        ay = ref[RF_W0 + 1 + 2 * j]
+        bx = ref[RF_W0 + 2 + 2 * j]
+        by = ref[RF_W0 + 3 + 2 * j]
+        after = 1.0 * ((j > seg) & (j < n - 1.0))
+        rest = rest + after * hypot_k(bx - ax, by - ay)
+    return rest
 
 
 def waypoints_of(ref: np.ndarray) -> np.ndarray:
@@ -172,17 +195,12 @@ def _segment_k(ref, seg):
     y2 = 0.0 * seg
     rest = 0.0 * seg
     for j in range(MAX_WAYPOINTS - 1):
-        ax = ref[RF_W0 + 2 * j]
-        ay = ref[RF_W0 + 1 + 2 * j]
-        bx = ref[RF_W0 + 2 + 2 * j]
-        by = ref[RF_W0 + 3 + 2 * j]
         here = 1.0 * (seg == j)
-        x1 = x1 + here * ax
-        y1 = y1 + here * ay
-        x2 = x2 + here * bx
-        y2 = y2 + here * by
-        after = 1.0 * ((j > seg) & (j < n - 1.0))
-        rest = rest + after * hypot_k(bx - ax, by - ay)
+        x1 = x1 + here * ref[RF_W0 + 2 * j]
+        y1 = y1 + here * ref[RF_W0 + 1 + 2 * j]
+        x2 = x2 + here * ref[RF_W0 + 2 + 2 * j]
+        y2 = y2 + here * ref[RF_W0 + 3 + 2 * j]
+        rest = rest + here * ref[RF_REST0 + j]  # exactly rest_seg: the other terms are +0
     return x1, y1, x2, y2, rest, seg >= n - 2.0
 
 
