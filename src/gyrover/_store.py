@@ -65,13 +65,16 @@ def _library_versions() -> str:
 
 
 def _cpu_model() -> str:
+    # the model name and the feature flags (virtual machines often report a generic name)
+    found: dict[str, str] = {}
     try:
         for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith(("model name", "flags")):
-                return line.split(":", 1)[1].strip()
+            key = line.split(":", 1)[0].strip()
+            if key in ("model name", "flags", "Features") and key not in found:
+                found[key] = line.split(":", 1)[1].strip()
     except OSError:
         pass
-    return ""
+    return " | ".join(found[k] for k in sorted(found))
 
 
 def stored_arrays(kind: str, key: str, compute: Callable[[], tuple[np.ndarray, ...]]
