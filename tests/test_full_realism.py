@@ -110,6 +110,36 @@ def test_the_full_robots_encoders_read_their_last_count():
     np.testing.assert_allclose(r, np.round(r), atol=1e-6)
 
 
+@pytest.mark.parametrize("gap", [0.05, 0.3])
+def test_after_a_gap_the_joint_trackers_restart_from_the_readings(gap):
+    # samples missed for `gap` s (w dt = 15 and 90 at est_joint_bandwidth 300) while the
+    # swing and the gimbal accelerated: the trackers take the readings and their mean
+    # rates over the gap; stepped over it, a tracker is far outside its stable step
+    fs = FullSensors(enc_swing_cpr=4096, enc_gimbal_cpr=4096)
+    S0 = _states()
+    S1 = S0.copy()
+    for name, acc in (("theta", 2.0), ("beta_a", -3.0)):
+        v0 = S0[_FULL[name + "_dot"]]
+        S1[_FULL[name]] = S0[_FULL[name]] + v0 * gap + 0.5 * acc * gap * gap
+        S1[_FULL[name + "_dot"]] = v0 + acc * gap
+    (s0, _, _), (s1, _, _) = _observe(PAPER, [S0, S1], [0, 1], [0.0, gap], sensors=fs)
+    for name in ("theta", "beta_a"):
+        q = TWO_PI / 4096
+        z0 = np.floor(S0[_FULL[name]] / q) * q
+        z1 = np.floor(S1[_FULL[name]] / q) * q
+        np.testing.assert_array_equal(_est(s1, name), z1)
+        np.testing.assert_allclose(_est(s1, name + "_dot"), (z1 - z0) / gap, rtol=1e-12)
+        mean_rate = (S1[_FULL[name]] - S0[_FULL[name]]) / gap
+        assert np.all(np.abs(_est(s1, name + "_dot") - mean_rate) <= 2 * q / gap)
+    # one ordinary sample later the trackers run on from there (no second restart)
+    dt = 1e-3
+    S2 = S1.copy()
+    S2[_FULL["theta"]] += dt * S1[_FULL["theta_dot"]]
+    (_, _, _), (_, em1, _), (s2, _, _) = _observe(
+        PAPER, [S0, S1, S2], [0, 1, 2], [0.0, gap, gap + dt], sensors=fs)
+    assert np.all(np.abs(_est(s2, "theta") - S2[_FULL["theta"]]) < 0.01)
+
+
 def test_noise_statistics_and_seeds():
     # the roll gyro over 4000 seeded runs: std = gyro_noise, mean = bias, quantised
     n = 4000

@@ -754,9 +754,15 @@ def observe_full_hw(t, k, s, hp, seed, em, sh):
     and the camera; the swing (theta), gimbal (beta_a) and flywheel (gamma_a) encoders
     are read with :func:`gyrover.hardware.kernels.encoder_reading_k`, theta and beta_a
     tracked by :func:`gyrover.hardware.kernels.tracker3_k`, the flywheel rate taken as
-    the count change over the sample period. The estimates of :data:`EST_STATES` go to
-    the registers ``s[S_EST0 + j]`` for the on-board loop; the law sees ``sh`` with the
-    model-following and h_comp views of :func:`observe_full` applied to the estimate.
+    the count change over the sample period. After a gap (an update at least the joint
+    trackers' stable step, :data:`gyrover.hardware.layout.TRACKER3_MAX_WDT` /
+    est_joint_bandwidth: samples were missed), the trackers restart from the readings,
+    their rates the mean over the gap, as the disk's estimator does, instead of being
+    stepped over it. A scenario's control period is below that step
+    (``est_joint_bandwidth`` is checked against it), so an offline run never takes this
+    branch. The estimates of :data:`EST_STATES` go to the registers ``s[S_EST0 + j]``
+    for the on-board loop; the law sees ``sh`` with the model-following and h_comp views
+    of :func:`observe_full` applied to the estimate.
     """
     hw = hp[H_HW:H_HW + N_HW]
     first = k == 0
@@ -771,6 +777,14 @@ def observe_full_hw(t, k, s, hp, seed, em, sh):
                                   l3, first, s[S_THD])
     ba, bad, badd = HK.tracker3_k(zba, em[E_BA0], em[E_BA0 + 1], em[E_BA0 + 2], dt, l1, l2,
                                   l3, first, s[S_BAD])
+    gap = (k != 0) & (dt * l1 >= 3.0 * HL.TRACKER3_MAX_WDT)  # l1 = 3 w: w dt >= the bound
+    dtg = where(gap, dt, 1.0)  # no division by zero where no gap
+    thd = where(gap, (zth - em[E_TH0]) / dtg, thd)
+    bad = where(gap, (zba - em[E_BA0]) / dtg, bad)
+    th = where(gap, zth, th)
+    ba = where(gap, zba, ba)
+    thdd = where(gap, 0.0 * thdd, thdd)
+    badd = where(gap, 0.0 * badd, badd)
     dts = where(first, 1.0, dt)
     fly = where(first, s[S_GAD], (zfa - em[E_FLY_COUNT]) / dts)
     fly = where(enc, fly, s[S_GAD])
