@@ -16,9 +16,9 @@ The algorithms are those of fdlibm (Sun Microsystems, 1993: ``e_exp.c``, ``s_exp
 ``e_log.c``, ``s_tanh.c``, ``s_atan.c``, ``e_atan2.c``) with their coefficients, written
 branch-free: every path is computed and the result selected with :func:`where`, so a
 compiled loop over runs can use SIMD lanes. Where fdlibm reads or writes the exponent
-bits of a double, the numpy code scales by exact powers of two instead
-(:func:`_pow2_k`, :func:`_frexp_k`); compiled on one run's floats, those two read and
-write the bits (a bit cast: 10x fewer operations, exact as well, so the same results).
+bits of a double, :func:`_pow2_k` and :func:`_frexp_k` do it exactly: ``np.ldexp`` and
+``np.frexp`` in numpy, a bit cast compiled on one run's floats, square-and-multiply and
+exact scalings on arrays under numba (all exact, so the same results).
 Maximum errors in ulp, measured against mpmath, are in docs/numerics.md
 (``python benchmarks/ulp.py``).
 """
