@@ -223,8 +223,8 @@ def test_the_generic_lane_engine_is_vector_code(tmp_path):
     # position/paper: 1,523 against 356. It does not see a partial loss (without
     # -unroll-runtime=false: 1,404, though 33 % slower with realism=paper). route/improved:
     # its segment selection summed the 15 segments' lengths at every sample, a loop of
-    # square roots that left the law's lane loop scalar (1,518 against 634; 4,323 since
-    # route_ref stores the sums)
+    # square roots that left the law's lane loop scalar (1,518 against 646 before
+    # route_ref stored the sums)
     out = run_fresh(_ISA_PROBE, tmp_path).split()  # an empty cache: asm is shown
     for case, lanes, per_run in (("position/paper", *out[0:2]), ("route/improved", *out[2:4])):
         assert int(lanes) > 3 * int(per_run), (case, lanes, per_run)

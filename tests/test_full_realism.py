@@ -135,8 +135,8 @@ def test_after_a_gap_the_joint_trackers_restart_from_the_readings(gap):
     dt = 1e-3
     S2 = S1.copy()
     S2[_FULL["theta"]] += dt * S1[_FULL["theta_dot"]]
-    (_, _, _), (_, em1, _), (s2, _, _) = _observe(
-        PAPER, [S0, S1, S2], [0, 1, 2], [0.0, gap, gap + dt], sensors=fs)
+    *_, (s2, _, _) = _observe(PAPER, [S0, S1, S2], [0, 1, 2], [0.0, gap, gap + dt],
+                              sensors=fs)
     assert np.all(np.abs(_est(s2, "theta") - S2[_FULL["theta"]]) < 0.01)
 
 
