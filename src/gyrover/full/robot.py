@@ -777,14 +777,9 @@ def observe_full_hw(t, k, s, hp, seed, em, sh):
                                   l3, first, s[S_THD])
     ba, bad, badd = HK.tracker3_k(zba, em[E_BA0], em[E_BA0 + 1], em[E_BA0 + 2], dt, l1, l2,
                                   l3, first, s[S_BAD])
-    gap = (k != 0) & (dt * l1 >= 3.0 * HL.TRACKER3_MAX_WDT)  # l1 = 3 w: w dt >= the bound
-    dtg = where(gap, dt, 1.0)  # no division by zero where no gap
-    thd = where(gap, (zth - em[E_TH0]) / dtg, thd)
-    bad = where(gap, (zba - em[E_BA0]) / dtg, bad)
-    th = where(gap, zth, th)
-    ba = where(gap, zba, ba)
-    thdd = where(gap, 0.0 * thdd, thdd)
-    badd = where(gap, 0.0 * badd, badd)
+    gap = HK.tracker3_gap_k(k, dt, l1)
+    th, thd, thdd = HK.tracker3_restart_k(gap, zth, em[E_TH0], dt, th, thd, thdd)
+    ba, bad, badd = HK.tracker3_restart_k(gap, zba, em[E_BA0], dt, ba, bad, badd)
     dts = where(first, 1.0, dt)
     fly = where(first, s[S_GAD], (zfa - em[E_FLY_COUNT]) / dts)
     fly = where(enc, fly, s[S_GAD])

@@ -489,6 +489,23 @@ def tracker3_k(z, q, qd, qdd, dt, l1, l2, l3, first, qd0):
 
 
 @kernel
+def tracker3_gap_k(k, dt, l1):
+    """Whether an update ``dt`` after the last is a *gap* for a :func:`tracker3_k` of gain
+    ``l1 = 3 w``: at least its stable step (``w dt >=`` :data:`TRACKER3_MAX_WDT`: samples
+    were missed, a sensor dropout), never at the first sample."""
+    return (k != 0) & (dt * l1 >= 3.0 * TRACKER3_MAX_WDT)
+
+
+@kernel
+def tracker3_restart_k(gap, z, q_prev, dt, q, qd, qdd):
+    """(q, qd, qdd) of a tracker after a gap: the reading ``z``, the mean rate over the
+    gap from the previous estimate ``q_prev``, no acceleration; the tracker's own step
+    ``(q, qd, qdd)`` where there is no gap."""
+    dtg = where(gap, dt, 1.0)  # no division by zero where no gap
+    return where(gap, z, q), where(gap, (z - q_prev) / dtg, qd), where(gap, 0.0 * qdd, qdd)
+
+
+@kernel
 def observe(t, k, s, hp, seed, em, sh):
     """Sensors and state estimator at control sample ``k`` (time t).
 
@@ -523,7 +540,7 @@ def observe(t, k, s, hp, seed, em, sh):
     # a gap: an update longer than the encoder tracker's stable step (samples missed, a
     # sensor dropout; a scenario's control period is below it): the filters restart from
     # the readings, not the truth (the gyro-bias estimate is kept)
-    gap = (k != 0) & (dt * hp[H_EST_L1] >= 3.0 * TRACKER3_MAX_WDT)
+    gap = tracker3_gap_k(k, dt, hp[H_EST_L1])
     R = hp[H_R]
 
     # --- gyros (yaw, roll, pitch), sampled at gyro_rate and held
@@ -557,10 +574,7 @@ def observe(t, k, s, hp, seed, em, sh):
     gd_prev = em[E_GAMD]
     gam, gamd, gdd = tracker3_k(zg, em[E_GAM], gd_prev, em[E_GAMDD], dt, hp[H_EST_L1],
                                 hp[H_EST_L2], hp[H_EST_L3], first, s[SGD])
-    dt_gap = where(gap, dt, 1.0)  # no division by zero where no gap
-    gamd = where(gap, (zg - em[E_GAM]) / dt_gap, gamd)  # the mean rate over the gap
-    gam = where(gap, zg, gam)
-    gdd = where(gap, 0.0 * gdd, gdd)
+    gam, gamd, gdd = tracker3_restart_k(gap, zg, em[E_GAM], dt, gam, gamd, gdd)
 
     # --- complementary filter: beta, beta_dot
     b_prev = em[E_BETA]
