@@ -8,6 +8,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
+import numba
 import numpy as np
 import pytest
 from fresh_process import run_fresh
@@ -166,6 +167,39 @@ def test_hardware_robot_in_lanes_equals_the_per_run_driver_bit_for_bit(task, nam
     other = dataclasses.replace(spec, seed=spec.seed + np.uint64(1))
     r1, r2 = rollout_compiled(spec, lanes=True), rollout_compiled(other, lanes=True)
     assert not np.array_equal(r1.final_state, r2.final_state)
+
+
+def _one_range(spec):
+    """The lane driver's result with every block in one range (one thread): ended lanes
+    take the range's next runs (with two threads the ranges of a small batch are single
+    blocks)."""
+    n_threads = numba.get_num_threads()
+    numba.set_num_threads(1)
+    try:
+        return rollout_compiled(spec, lanes=True)
+    finally:
+        numba.set_num_threads(n_threads)
+
+
+@pytest.mark.parametrize("realism", ["ideal", "paper"])
+def test_ended_lanes_take_the_next_runs_bit_for_bit(realism):
+    # 3 blocks' worth of runs and a few in one range, every other one falling within a
+    # few samples: their lanes are refilled (the next run at its sample 0, its law's
+    # init beside lanes in mid-run), and the refilled runs' results are the per-run
+    # driver's; under realism=paper the noise streams too (they follow each run's seed
+    # and sample index, not its lane)
+    n = 3 * GENERIC_LANES + 5
+    if realism == "paper":
+        spec = _paper_spec("position", "improved", n, 13, duration=1.0, fall=True)
+    else:
+        spec = _tracking_spec("line", "improved", n, 13, duration=1.0, fall=True)
+    a = _one_range(spec)
+    b = rollout_compiled(spec, lanes=False)
+    _assert_same(a, b)
+    # the refill is exercised: runs (15 ideal, 27 paper) ending long before the others,
+    # while the range has runs waiting (at least those of the last block)
+    early = a.t_end[:n - GENERIC_LANES] < 0.5
+    assert early.sum() >= 8 and (a.reason == "duration").any()
 
 
 _CACHE_PROBE = """

@@ -459,10 +459,18 @@ def _to_rows(W, row, L, lane, A, i, n):
 
 
 def _make_generic_block(loop: Loop, L: int, dims: tuple):
-    """The compiled function advancing block ``b`` of ``L`` runs through the whole
-    rollout, by the loop's stage kernels (:attr:`Loop.sample`, :attr:`Loop.record`,
-    :attr:`Loop.period`, :attr:`Loop.finish`: the sequence of :attr:`Loop.rollout`), each
-    called once per lane on the lane's views of the block workspace ``W``.
+    """The compiled function advancing runs ``i_lo .. i_hi - 1`` through their whole
+    rollouts in ``L`` lanes, by the loop's stage kernels (:attr:`Loop.sample`,
+    :attr:`Loop.record`, :attr:`Loop.period`, :attr:`Loop.finish`: the sequence of
+    :attr:`Loop.rollout`), each called once per lane on the lane's views of the block
+    workspace ``W``.
+
+    Each lane runs one run at a time at its own sample index; a lane whose run has ended
+    (a fall, the goal, the duration) is refilled with the next run of the range at its
+    sample 0, so that a range in which runs end early does not compute ended runs until
+    its last run ends (lanes idle only when the range has no run left). A run's
+    operations do not depend on its lane or on when it starts: the same bits as the
+    per-run driver whatever the order (tests/test_engine_lanes.py).
 
     ``dims`` (state, parameter, gain, reference, memory, estimator and output lengths)
     are compile-time constants, so that the kernels' loops over components unroll and
@@ -508,39 +516,95 @@ def _make_generic_block(loop: Loop, L: int, dims: tuple):
     r_ml = r_te + 1
     r_dm = r_ml + 1
     r_tg = r_dm + 1
-    n_rows = r_tg + 1
+    # each lane's sample index k, as a float (exact below 2^53) in W: a lane loop that
+    # read it from an array of its own would need run-time alias checks against W's
+    # rows (too many: the loop is not vectorised)
+    r_k = r_tg + 1
+    n_rows = r_k + 1
 
     @kernel
-    def core(b, W, SD, NR, S0, PP, PC, HP, G, REF, SEED, n_ctrl, n_sub, h, Tc, beta_min, tol,
-             stop,
-             rec_every, o_final, o_reason, o_tend, o_maxlean, o_dmin, o_tgoal, o_u, o_traj,
-             o_nrec, o_omin, o_omax):
-        n = S0.shape[0]
-        i0 = b * L
-        nl = min(L, n - i0)
+    def load(l, i, W, SD, NR, RUN, S0, PP, PC, HP, G, REF, SEED, n_ctrl, Tc):
+        # run i into lane l at its sample 0, from a zero workspace as in the per-run
+        # driver (the lane's rows may hold the run it had before)
+        for j in range(n_rows):
+            W[j * L + l] = 0.0
+        _to_rows(W, r_s, L, l, S0, i, ns)
+        _to_rows(W, r_pp, L, l, PP, i, npp)
+        _to_rows(W, r_pc, L, l, PC, i, npc)
+        _to_rows(W, r_hp, L, l, HP, i, nhp)
+        _to_rows(W, r_g, L, l, G, i, ng)
+        _to_rows(W, r_ref, L, l, REF, i, nref)
+        for j in range(n_o):
+            W[(r_omin + j) * L + l] = np.inf
+            W[(r_omax + j) * L + l] = -np.inf
+        SD[l] = SEED[i]
+        NR[l] = 0
+        RUN[l] = i
+        W[r_act * L + l] = 1.0
+        W[r_rs * L + l] = 0.0
+        W[r_te * L + l] = n_ctrl * Tc
+        W[r_ml * L + l] = 0.0
+        W[r_dm * L + l] = np.nan
+        W[r_tg * L + l] = np.nan
+
+    @kernel
+    def unload(l, W, NR, RUN, tol, rec_every, o_final, o_reason, o_tend, o_maxlean, o_dmin,
+               o_tgoal, o_u, o_traj, o_nrec, o_omin, o_omax):
+        # the end of lane l's run: the loop's finish, its last record, the outputs
+        i = RUN[l]
+        s = lane_vec(W, r_s * L + l, ns, L)
+        u = lane_vec(W, r_u * L + l, 2, L)
+        out = lane_vec(W, r_out * L + l, n_o, L)
+        omin = lane_vec(W, r_omin * L + l, n_o, L)
+        omax = lane_vec(W, r_omax * L + l, n_o, L)
+        t_end = W[r_te * L + l]
+        ml, dm, tg = finish(s, lane_vec(W, r_pp * L + l, npp, L),
+                            lane_vec(W, r_hp * L + l, nhp, L), u,
+                            lane_vec(W, r_ref * L + l, nref, L),
+                            lane_vec(W, r_tmp * L + l, ns, L), out, omin, omax, tol, t_end,
+                            W[r_ml * L + l], W[r_dm * L + l], W[r_tg * L + l])
+        if rec_every > 0:
+            NR[l] = record(o_traj, NR[l], i, True, t_end, s, u, out)
+        for j in range(ns):
+            o_final[i, j] = s[j]
+        o_reason[i] = np.int64(W[r_rs * L + l])
+        o_tend[i] = t_end
+        o_maxlean[i] = ml
+        o_dmin[i] = dm
+        o_tgoal[i] = tg
+        o_u[i, UA] = u[UA]
+        o_u[i, UG] = u[UG]
+        o_nrec[i] = NR[l]
+        for j in range(n_o):
+            o_omin[i, j] = omin[j]
+            o_omax[i, j] = omax[j]
+
+    @kernel
+    def core(i_lo, i_hi, W, SD, NR, RUN, S0, PP, PC, HP, G, REF, SEED, n_ctrl, n_sub, h,
+             Tc, beta_min, tol, stop, rec_every, o_final, o_reason, o_tend, o_maxlean, o_dmin,
+             o_tgoal, o_u, o_traj, o_nrec, o_omin, o_omax):
+        if n_ctrl <= 0:  # no control period: each run reports its start
+            for i in range(i_lo, i_hi):
+                load(0, i, W, SD, NR, RUN, S0, PP, PC, HP, G, REF, SEED, n_ctrl, Tc)
+                unload(0, W, NR, RUN, tol, rec_every, o_final, o_reason, o_tend, o_maxlean,
+                       o_dmin, o_tgoal, o_u, o_traj, o_nrec, o_omin, o_omax)
+            return
+        nxt = i_lo
         for l in range(L):
-            i = i0 + (l if l < nl else 0)  # padding lanes copy the block's first run
-            _to_rows(W, r_s, L, l, S0, i, ns)
-            _to_rows(W, r_pp, L, l, PP, i, npp)
-            _to_rows(W, r_pc, L, l, PC, i, npc)
-            _to_rows(W, r_hp, L, l, HP, i, nhp)
-            _to_rows(W, r_g, L, l, G, i, ng)
-            _to_rows(W, r_ref, L, l, REF, i, nref)
-            for j in range(n_o):
-                W[(r_omin + j) * L + l] = np.inf
-                W[(r_omax + j) * L + l] = -np.inf
-            SD[l] = SEED[i]
-            NR[l] = 0
-            W[r_act * L + l] = 1.0  # padding lanes run too, never reported
-            W[r_rs * L + l] = 0.0
-            W[r_te * L + l] = n_ctrl * Tc
-            W[r_ml * L + l] = 0.0
-            W[r_dm * L + l] = np.nan
-            W[r_tg * L + l] = np.nan
-        for k in range(n_ctrl):
-            t = k * Tc
-            # the sample: sample_copy, observe, control, hold, sample_commit, sample_end,
-            # each in a lane loop of its own (an innermost loop LLVM can vectorise)
+            # lanes beyond the range's runs copy its first run, idle (RUN -1), unreported
+            load(l, nxt if nxt < i_hi else i_lo, W, SD, NR, RUN, S0, PP, PC, HP, G, REF,
+                 SEED, n_ctrl, Tc)
+            if nxt < i_hi:
+                nxt += 1
+            else:
+                RUN[l] = -1
+        busy = True
+        while busy:
+            # one control period of every lane, at its own sample k (row r_k; t = k Tc):
+            # the sample's parts (sample_copy, observe, control, hold, sample_commit,
+            # sample_end), the record, the period's parts (copy, n_sub RK sub-steps,
+            # period_end), each in a lane loop of its own (an innermost loop LLVM can
+            # vectorise)
             for l in range(L):
                 sample_copy(lane_vec(W, r_s * L + l, ns, L), lane_vec(W, r_cs * L + l, n_cs, L),
                             lane_vec(W, r_em * L + l, n_em, L), lane_vec(W, r_u * L + l, 2, L),
@@ -549,24 +613,29 @@ def _make_generic_block(loop: Loop, L: int, dims: tuple):
                             lane_vec(W, r_em2 * L + l, n_em, L),
                             lane_vec(W, r_u2 * L + l, 2, L))
             for l in range(L):
-                observe(t, k, lane_vec(W, r_s2 * L + l, ns, L),
+                kf = W[r_k * L + l]
+                observe(kf * Tc, np.int64(kf), lane_vec(W, r_s2 * L + l, ns, L),
                         lane_vec(W, r_hp * L + l, nhp, L), SD[l],
                         lane_vec(W, r_em2 * L + l, n_em, L), lane_vec(W, r_sh * L + l, 8, L))
-            if k == 0:  # the law's init: a constant of each lane loop
+            starts = False
+            for l in range(L):
+                starts = starts | (W[r_k * L + l] == 0.0)
+            if starts:  # some lane at its sample 0: the law's init there
                 for l in range(L):
-                    control(t, True, lane_vec(W, r_sh * L + l, 8, L),
+                    kf = W[r_k * L + l]
+                    control(kf * Tc, kf == 0.0, lane_vec(W, r_sh * L + l, 8, L),
                             lane_vec(W, r_pc * L + l, npc, L), lane_vec(W, r_g * L + l, ng, L),
                             lane_vec(W, r_ref * L + l, nref, L),
                             lane_vec(W, r_cs2 * L + l, n_cs, L), lane_vec(W, r_u2 * L + l, 2, L))
-            else:
+            else:  # no init: a constant of this lane loop
                 for l in range(L):
-                    control(t, False, lane_vec(W, r_sh * L + l, 8, L),
+                    control(W[r_k * L + l] * Tc, False, lane_vec(W, r_sh * L + l, 8, L),
                             lane_vec(W, r_pc * L + l, npc, L), lane_vec(W, r_g * L + l, ng, L),
                             lane_vec(W, r_ref * L + l, nref, L),
                             lane_vec(W, r_cs2 * L + l, n_cs, L), lane_vec(W, r_u2 * L + l, 2, L))
             for l in range(L):
-                hold(t, lane_vec(W, r_s2 * L + l, ns, L), lane_vec(W, r_u2 * L + l, 2, L),
-                     lane_vec(W, r_hp * L + l, nhp, L))
+                hold(W[r_k * L + l] * Tc, lane_vec(W, r_s2 * L + l, ns, L),
+                     lane_vec(W, r_u2 * L + l, 2, L), lane_vec(W, r_hp * L + l, nhp, L))
             for l in range(L):
                 sample_commit(W[r_act * L + l] > 0.0, lane_vec(W, r_s * L + l, ns, L),
                               lane_vec(W, r_cs * L + l, n_cs, L),
@@ -575,17 +644,16 @@ def _make_generic_block(loop: Loop, L: int, dims: tuple):
                               lane_vec(W, r_cs2 * L + l, n_cs, L),
                               lane_vec(W, r_em2 * L + l, n_em, L),
                               lane_vec(W, r_u2 * L + l, 2, L))
-            nact = 0
             for l in range(L):
                 was = W[r_act * L + l] > 0.0
                 a, r, te, ml, dm, tg = sample_end(
-                    t, lane_vec(W, r_s * L + l, ns, L), lane_vec(W, r_pp * L + l, npp, L),
-                    lane_vec(W, r_hp * L + l, nhp, L), lane_vec(W, r_ref * L + l, nref, L),
-                    lane_vec(W, r_u * L + l, 2, L), lane_vec(W, r_tmp * L + l, ns, L),
-                    lane_vec(W, r_out * L + l, n_o, L), lane_vec(W, r_omin * L + l, n_o, L),
-                    lane_vec(W, r_omax * L + l, n_o, L), tol, stop, was,
-                    np.int64(W[r_rs * L + l]), W[r_te * L + l], W[r_ml * L + l],
-                    W[r_dm * L + l], W[r_tg * L + l])
+                    W[r_k * L + l] * Tc, lane_vec(W, r_s * L + l, ns, L),
+                    lane_vec(W, r_pp * L + l, npp, L), lane_vec(W, r_hp * L + l, nhp, L),
+                    lane_vec(W, r_ref * L + l, nref, L), lane_vec(W, r_u * L + l, 2, L),
+                    lane_vec(W, r_tmp * L + l, ns, L), lane_vec(W, r_out * L + l, n_o, L),
+                    lane_vec(W, r_omin * L + l, n_o, L), lane_vec(W, r_omax * L + l, n_o, L),
+                    tol, stop, was, np.int64(W[r_rs * L + l]), W[r_te * L + l],
+                    W[r_ml * L + l], W[r_dm * L + l], W[r_tg * L + l])
                 # an ended run has left the per-run loop: its monitors stay as they were
                 W[r_act * L + l] = 1.0 if a else 0.0
                 W[r_rs * L + l] = r
@@ -593,16 +661,15 @@ def _make_generic_block(loop: Loop, L: int, dims: tuple):
                 W[r_ml * L + l] = ml if was else W[r_ml * L + l]
                 W[r_dm * L + l] = dm if was else W[r_dm * L + l]
                 W[r_tg * L + l] = tg if was else W[r_tg * L + l]
-                nact += 1 if (a and l < nl) else 0
-            if nact == 0:
-                break
-            if rec_every > 0 and k % rec_every == 0:
-                for l in range(nl):
-                    NR[l] = record(o_traj, NR[l], i0 + l, W[r_act * L + l] > 0.0, t,
-                                   lane_vec(W, r_s * L + l, ns, L),
-                                   lane_vec(W, r_u * L + l, 2, L),
-                                   lane_vec(W, r_out * L + l, n_o, L))
-            # the period: copy, n_sub RK sub-steps under the held command, period_end
+            if rec_every > 0:
+                for l in range(L):
+                    if RUN[l] >= 0 and np.int64(W[r_k * L + l]) % rec_every == 0:
+                        NR[l] = record(o_traj, NR[l], RUN[l], W[r_act * L + l] > 0.0,
+                                       W[r_k * L + l] * Tc, lane_vec(W, r_s * L + l, ns, L),
+                                       lane_vec(W, r_u * L + l, 2, L),
+                                       lane_vec(W, r_out * L + l, n_o, L))
+            # a run that ended at the sample skips its period (the per-run loop leaves
+            # then): for it, the period below changes nothing of what it reports
             for l in range(L):
                 copy_k(lane_vec(W, r_sn * L + l, ns, L), lane_vec(W, r_s * L + l, ns, L))
             for _ in range(n_sub):
@@ -612,9 +679,8 @@ def _make_generic_block(loop: Loop, L: int, dims: tuple):
                             held_k(lane_vec(W, r_u * L + l, 2, L)), h,
                             lane_mat(W, r_K * L + l, n_st, ns, L),
                             lane_vec(W, r_tmp * L + l, ns, L))
-            nact = 0
             for l in range(L):
-                a, r, te = period_end(t, lane_vec(W, r_s * L + l, ns, L),
+                a, r, te = period_end(W[r_k * L + l] * Tc, lane_vec(W, r_s * L + l, ns, L),
                                       lane_vec(W, r_sn * L + l, ns, L),
                                       lane_vec(W, r_hp * L + l, nhp, L), Tc, beta_min,
                                       W[r_act * L + l] > 0.0, np.int64(W[r_rs * L + l]),
@@ -622,48 +688,32 @@ def _make_generic_block(loop: Loop, L: int, dims: tuple):
                 W[r_act * L + l] = 1.0 if a else 0.0
                 W[r_rs * L + l] = r
                 W[r_te * L + l] = te
-                nact += 1 if (a and l < nl) else 0
-            if nact == 0:
-                break
-        for l in range(nl):
-            i = i0 + l
-            s = lane_vec(W, r_s * L + l, ns, L)
-            u = lane_vec(W, r_u * L + l, 2, L)
-            out = lane_vec(W, r_out * L + l, n_o, L)
-            omin = lane_vec(W, r_omin * L + l, n_o, L)
-            omax = lane_vec(W, r_omax * L + l, n_o, L)
-            t_end = W[r_te * L + l]
-            ml, dm, tg = finish(s, lane_vec(W, r_pp * L + l, npp, L),
-                                lane_vec(W, r_hp * L + l, nhp, L), u,
-                                lane_vec(W, r_ref * L + l, nref, L),
-                                lane_vec(W, r_tmp * L + l, ns, L), out, omin, omax, tol, t_end,
-                                W[r_ml * L + l], W[r_dm * L + l], W[r_tg * L + l])
-            if rec_every > 0:
-                NR[l] = record(o_traj, NR[l], i, True, t_end, s, u, out)
-            for j in range(ns):
-                o_final[i, j] = s[j]
-            o_reason[i] = np.int64(W[r_rs * L + l])
-            o_tend[i] = t_end
-            o_maxlean[i] = ml
-            o_dmin[i] = dm
-            o_tgoal[i] = tg
-            o_u[i, UA] = u[UA]
-            o_u[i, UG] = u[UG]
-            o_nrec[i] = NR[l]
-            for j in range(n_o):
-                o_omin[i, j] = omin[j]
-                o_omax[i, j] = omax[j]
+                W[r_k * L + l] += 1.0
+            # ended runs leave their lanes; the range's next runs take them
+            busy = False
+            for l in range(L):
+                if RUN[l] >= 0 and (W[r_act * L + l] == 0.0 or W[r_k * L + l] >= n_ctrl):
+                    unload(l, W, NR, RUN, tol, rec_every, o_final, o_reason, o_tend, o_maxlean,
+                           o_dmin, o_tgoal, o_u, o_traj, o_nrec, o_omin, o_omax)
+                    if nxt < i_hi:
+                        load(l, nxt, W, SD, NR, RUN, S0, PP, PC, HP, G, REF, SEED, n_ctrl,
+                             Tc)
+                        nxt += 1
+                    else:
+                        RUN[l] = -1
+                busy = busy | (RUN[l] >= 0)
 
     @kernel
-    def block(b, S0, PP, PC, HP, G, REF, SEED, n_ctrl, n_sub, h, Tc, beta_min, tol, stop,
-              rec_every, o_final, o_reason, o_tend, o_maxlean, o_dmin, o_tgoal, o_u, o_traj,
-              o_nrec, o_omin, o_omax):
+    def block(i_lo, i_hi, S0, PP, PC, HP, G, REF, SEED, n_ctrl, n_sub, h, Tc, beta_min, tol,
+              stop, rec_every, o_final, o_reason, o_tend, o_maxlean, o_dmin, o_tgoal, o_u,
+              o_traj, o_nrec, o_omin, o_omax):
         W = np.zeros(n_rows * L)
         SD = np.zeros(L, dtype=np.uint64)
         NR = np.zeros(L, dtype=np.int64)
-        core(b, W, SD, NR, S0, PP, PC, HP, G, REF, SEED, n_ctrl, n_sub, h, Tc, beta_min, tol,
-             stop, rec_every, o_final, o_reason, o_tend, o_maxlean, o_dmin, o_tgoal, o_u, o_traj,
-             o_nrec, o_omin, o_omax)
+        RUN = np.zeros(L, dtype=np.int64)  # the run in each lane, -1: none (idle)
+        core(i_lo, i_hi, W, SD, NR, RUN, S0, PP, PC, HP, G, REF, SEED, n_ctrl, n_sub, h,
+             Tc, beta_min, tol, stop, rec_every, o_final, o_reason, o_tend, o_maxlean, o_dmin,
+             o_tgoal, o_u, o_traj, o_nrec, o_omin, o_omax)
 
     return block, core
 
@@ -676,21 +726,22 @@ def _build_generic(loop: Loop, dims: tuple) -> tuple:
     def blocks(b_lo, b_hi, S0, PP, PC, HP, G, REF, SEED, n_ctrl, n_sub, h, Tc, beta_min,
                tol, stop, rec_every, n_cs, n_em, o_final, o_reason, o_tend, o_maxlean,
                o_dmin, o_tgoal, o_u, o_traj, o_nrec, o_omin, o_omax):
-        # n_cs, n_em: compile-time constants of this engine (its key)
-        for b in range(b_lo, b_hi):
-            block(b, S0, PP, PC, HP, G, REF, SEED, n_ctrl, n_sub, h, Tc, beta_min, tol, stop,
-                  rec_every, o_final, o_reason, o_tend, o_maxlean, o_dmin, o_tgoal, o_u,
-                  o_traj, o_nrec, o_omin, o_omax)
+        # n_cs, n_em: compile-time constants of this engine (its key); the blocks'
+        # runs are one range: ended lanes take its next runs
+        i_hi = min(b_hi * GENERIC_LANES, S0.shape[0])
+        if b_lo * GENERIC_LANES < i_hi:
+            block(b_lo * GENERIC_LANES, i_hi, S0, PP, PC, HP, G, REF, SEED, n_ctrl, n_sub, h,
+                  Tc, beta_min, tol, stop, rec_every, o_final, o_reason, o_tend, o_maxlean,
+                  o_dmin, o_tgoal, o_u, o_traj, o_nrec, o_omin, o_omax)
 
     @njit(nogil=True, error_model="numpy")
     def small(S0, PP, PC, HP, G, REF, SEED, n_ctrl, n_sub, h, Tc, beta_min, tol, stop,
               rec_every, n_cs, n_em, o_final, o_reason, o_tend, o_maxlean, o_dmin, o_tgoal,
               o_u, o_traj, o_nrec, o_omin, o_omax):
-        # fewer runs than a block: one lane per block, no padding
-        for b in range(S0.shape[0]):
-            one(b, S0, PP, PC, HP, G, REF, SEED, n_ctrl, n_sub, h, Tc, beta_min, tol, stop,
-                rec_every, o_final, o_reason, o_tend, o_maxlean, o_dmin, o_tgoal, o_u,
-                o_traj, o_nrec, o_omin, o_omax)
+        # fewer runs than a block: one lane, the runs one after another
+        one(0, S0.shape[0], S0, PP, PC, HP, G, REF, SEED, n_ctrl, n_sub, h, Tc, beta_min,
+            tol, stop, rec_every, o_final, o_reason, o_tend, o_maxlean, o_dmin, o_tgoal, o_u,
+            o_traj, o_nrec, o_omin, o_omax)
 
     return blocks, small, (core, core1)
 
