@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 import pytest
 from numba import njit
@@ -131,6 +132,27 @@ def test_lane_engine_equals_generic_bit_for_bit(n, record, max_step):
         np.testing.assert_array_equal(a.t, b.t)
     if n > 1:
         assert a.fell.any() and not a.fell.all()  # both branches exercised
+
+
+@pytest.mark.parametrize("record", [0.1, None])
+def test_lane_engine_refills_ended_lanes_bit_for_bit(record):
+    # all blocks in one range (one thread; with two, a small batch's ranges are single
+    # blocks): the lanes of runs that fall take the next runs at their sample 0
+    spec = _spec(3 * LANES + 5, record=record)
+    n_threads = numba.get_num_threads()
+    numba.set_num_threads(1)
+    try:
+        a = rollout_numba(spec, lanes=True)
+    finally:
+        numba.set_num_threads(n_threads)
+    b = rollout_numba(spec, lanes=False)
+    for f in FIELDS:
+        np.testing.assert_array_equal(getattr(a, f), getattr(b, f), err_msg=f)
+    if record:
+        np.testing.assert_array_equal(a.trajectory, b.trajectory)
+    # exercised: runs falling while the range has runs waiting (at least the last
+    # block's)
+    assert a.fell[:2 * LANES].sum() >= 8 and not a.fell.all()
 
 
 def test_lane_engine_matches_numpy_reference():

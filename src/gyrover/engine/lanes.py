@@ -30,8 +30,15 @@ the scalar kernels of the law (:func:`~gyrover.control.balance.balance_torques_s
 (:func:`~gyrover.model.torque_rates_s_k`, stepped by :func:`rk4_torque`, the classical
 RK4 of :data:`gyrover.engine.rk4.RK4` with the state held in registers); compiled with
 the raised inlining threshold, they inline and the loop body becomes straight-line
-SIMD code (the polynomial sin/cos of ``sincos_k`` needs no library call). Finished runs
-are masked, not branched on; a block stops when all its runs have ended.
+SIMD code (the polynomial sin/cos of ``sincos_k`` needs no library call). A finished
+run is masked, not branched on, until its lane takes the range's next run.
+
+In both drivers each lane has its own sample index: the runs of one call's range of
+blocks are a queue, and a lane whose run has ended (a fall, a goal, the duration) takes
+the next one at its sample 0, so that lanes do not compute ended runs while runs wait
+(balance/paper with realism=paper, where about half the runs fall: 280 -> 169 CPU ns per
+step taken, docs/performance.md). A run's operations do not depend on its lane or on
+when it starts, so the results do not either.
 
 :func:`lane_step_engine` is the same for one control period under actions given from
 outside (:class:`gyrover.engine.step.BatchStep` on a robot declaring ``lanes``): the
@@ -76,9 +83,11 @@ LANES = 32
 #: 26.0) without. It does not change what each lane computes, so not a bit.
 INTERLEAVE = (("-force-vector-interleave=2", "-force-vector-interleave=0"),)
 
-# rows of the block workspace W (each row holds the block's L lanes)
-S_, SN_, PP_, PC_, G_, CS_, U_, AL_, RS_, TE_, ML_, NW = (
-    0, 8, 16, 21, 26, 29, 30, 32, 33, 34, 35, 36)
+# rows of the block workspace W (each row holds the block's L lanes); K_: each lane's
+# sample index, a float (exact below 2^53) in W, so that the lane loops read it at an
+# offset LLVM can prove disjoint from the rows they store
+S_, SN_, PP_, PC_, G_, CS_, U_, AL_, RS_, TE_, ML_, K_, NW = (
+    0, 8, 16, 21, 26, 29, 30, 32, 33, 34, 35, 36, 37)
 
 
 def lanes_cover(spec: BatchSpec) -> bool:
@@ -145,34 +154,79 @@ def _record_lane(o_traj, r, i, t, W, off, stride, u0, u1):
 
 
 def _make_block(L: int):
-    """The kernel advancing block ``b0`` of ``L`` runs through the whole rollout."""
+    """The kernel advancing runs ``i_lo .. i_hi - 1`` through their whole rollouts in
+    ``L`` lanes; a lane whose run has ended takes the range's next run (at its sample 0),
+    as in the generic driver (:func:`_make_generic_block`)."""
 
     @kernel
-    def block(b0, S0, PP, PC, G, REF, n_ctrl, n_sub, h, Tc, beta_min, rec_every, o_final,
-              o_reason, o_tend, o_maxlean, o_u, o_traj, o_nrec):
-        n = S0.shape[0]
-        i0 = b0 * L
-        nl = min(L, n - i0)
+    def load(l, i, W, NR, RUN, S0, PP, PC, G, REF, n_ctrl, Tc, cs):
+        # run i into lane l at its sample 0 (a zero workspace, as the block's start)
+        for j in range(NW):
+            W[j * L + l] = 0.0
+        for j in range(8):
+            W[(S_ + j) * L + l] = S0[i, j]
+        for j in range(5):
+            W[(PP_ + j) * L + l] = PP[i, j]
+            W[(PC_ + j) * L + l] = PC[i, j]
+        for j in range(3):
+            W[(G_ + j) * L + l] = G[i, j]
+        balance_init(S0[i], PC[i], G[i], REF[i], cs)  # exact observation at t = 0
+        W[CS_ * L + l] = cs[C_S0]
+        W[AL_ * L + l] = 1.0
+        W[RS_ * L + l] = R_DURATION
+        W[TE_ * L + l] = n_ctrl * Tc
+        NR[l] = 0
+        RUN[l] = i
+
+    @kernel
+    def unload(l, W, NR, RUN, rec_every, o_final, o_reason, o_tend, o_maxlean, o_u, o_traj,
+               o_nrec):
+        # the end of lane l's run: the last monitor, its last record, the outputs
+        i = RUN[l]
+        t_end = W[TE_ * L + l]
+        lean = abs(W[(S_ + 3) * L + l] - 0.5 * np.pi)
+        ml = W[ML_ * L + l]
+        if lean > ml:
+            ml = lean
+        if rec_every > 0:
+            _record_lane(o_traj, NR[l], i, t_end, W, S_ * L + l, L, W[U_ * L + l],
+                         W[(U_ + 1) * L + l])
+            NR[l] += 1
+        for j in range(8):
+            o_final[i, j] = W[(S_ + j) * L + l]
+        o_reason[i] = int(W[RS_ * L + l])
+        o_tend[i] = t_end
+        o_maxlean[i] = ml
+        o_u[i, UA] = W[(U_ + UA) * L + l]
+        o_u[i, UG] = W[(U_ + UG) * L + l]
+        o_nrec[i] = NR[l]
+
+    @kernel
+    def block(i_lo, i_hi, S0, PP, PC, G, REF, n_ctrl, n_sub, h, Tc, beta_min, rec_every,
+              o_final, o_reason, o_tend, o_maxlean, o_u, o_traj, o_nrec):
         W = np.zeros(NW * L)
         NR = np.zeros(L, dtype=np.int64)
+        RUN = np.zeros(L, dtype=np.int64)  # the run in each lane, -1: none (idle)
         cs = np.zeros(1)
+        if n_ctrl <= 0:  # no control period: each run reports its start
+            for i in range(i_lo, i_hi):
+                load(0, i, W, NR, RUN, S0, PP, PC, G, REF, n_ctrl, Tc, cs)
+                unload(0, W, NR, RUN, rec_every, o_final, o_reason, o_tend, o_maxlean, o_u,
+                       o_traj, o_nrec)
+            return
+        nxt = i_lo
         for l in range(L):
-            i = i0 + (l if l < nl else 0)  # padding lanes copy the first run, never reported
-            for j in range(8):
-                W[(S_ + j) * L + l] = S0[i, j]
-            for j in range(5):
-                W[(PP_ + j) * L + l] = PP[i, j]
-                W[(PC_ + j) * L + l] = PC[i, j]
-            for j in range(3):
-                W[(G_ + j) * L + l] = G[i, j]
-            balance_init(S0[i], PC[i], G[i], REF[i], cs)  # exact observation at t = 0
-            W[CS_ * L + l] = cs[C_S0]
-            W[AL_ * L + l] = 1.0 if l < nl else 0.0
-            W[RS_ * L + l] = R_DURATION
-            W[TE_ * L + l] = n_ctrl * Tc
+            # lanes beyond the range's runs copy its first run, idle, never reported
+            load(l, nxt if nxt < i_hi else i_lo, W, NR, RUN, S0, PP, PC, G, REF, n_ctrl, Tc,
+                 cs)
+            if nxt < i_hi:
+                nxt += 1
+            else:
+                RUN[l] = -1
+                W[AL_ * L + l] = 0.0
         half_pi = 0.5 * np.pi
-        for k in range(n_ctrl):
-            t = k * Tc
+        busy = True
+        while busy:  # one control period of every lane, at its own sample (row K_)
             for l in range(L):  # sample: law, monitor, and the hold's first RK4 sub-step
                 alive = W[AL_ * L + l] > 0.0
                 x = W[S_ * L + l]
@@ -198,10 +252,11 @@ def _make_block(L: int):
                                 bd, gd, u1, u2, h)
                 for j in range(8):
                     W[(SN_ + j) * L + l] = sn[j]
-            if rec_every > 0 and k % rec_every == 0:
-                for l in range(nl):
-                    if W[AL_ * L + l] > 0.0:
-                        _record_lane(o_traj, NR[l], i0 + l, t, W, S_ * L + l, L,
+            if rec_every > 0:
+                for l in range(L):
+                    k = np.int64(W[K_ * L + l])
+                    if RUN[l] >= 0 and W[AL_ * L + l] > 0.0 and k % rec_every == 0:
+                        _record_lane(o_traj, NR[l], RUN[l], k * Tc, W, S_ * L + l, L,
                                      W[U_ * L + l], W[(U_ + 1) * L + l])
                         NR[l] += 1
             for _ in range(n_sub - 1):
@@ -216,7 +271,6 @@ def _make_block(L: int):
                                     W[(U_ + 1) * L + l], h)
                     for j in range(8):
                         W[(SN_ + j) * L + l] = sn[j]
-            nalive = 0
             for l in range(L):  # end check: an ended run keeps its last valid state
                 alive = W[AL_ * L + l] > 0.0
                 fin = np.isfinite(W[SN_ * L + l])
@@ -228,30 +282,22 @@ def _make_block(L: int):
                 for j in range(8):
                     W[(S_ + j) * L + l] = W[(SN_ + j) * L + l] if keep else W[(S_ + j) * L + l]
                 W[RS_ * L + l] = code if ended else W[RS_ * L + l]
-                W[TE_ * L + l] = t + Tc if ended else W[TE_ * L + l]
+                W[TE_ * L + l] = W[K_ * L + l] * Tc + Tc if ended else W[TE_ * L + l]
                 W[AL_ * L + l] = 1.0 if keep else 0.0
-                nalive += 1 if keep else 0
-            if nalive == 0:
-                break
-        for l in range(nl):
-            i = i0 + l
-            t_end = W[TE_ * L + l]
-            lean = abs(W[(S_ + 3) * L + l] - half_pi)
-            ml = W[ML_ * L + l]
-            if lean > ml:
-                ml = lean
-            if rec_every > 0:
-                _record_lane(o_traj, NR[l], i, t_end, W, S_ * L + l, L, W[U_ * L + l],
-                             W[(U_ + 1) * L + l])
-                NR[l] += 1
-            for j in range(8):
-                o_final[i, j] = W[(S_ + j) * L + l]
-            o_reason[i] = int(W[RS_ * L + l])
-            o_tend[i] = t_end
-            o_maxlean[i] = ml
-            o_u[i, UA] = W[(U_ + UA) * L + l]
-            o_u[i, UG] = W[(U_ + UG) * L + l]
-            o_nrec[i] = NR[l]
+                W[K_ * L + l] += 1.0
+            # ended runs leave their lanes; the range's next runs take them
+            busy = False
+            for l in range(L):
+                if RUN[l] >= 0 and (W[AL_ * L + l] == 0.0 or W[K_ * L + l] >= n_ctrl):
+                    unload(l, W, NR, RUN, rec_every, o_final, o_reason, o_tend, o_maxlean, o_u,
+                           o_traj, o_nrec)
+                    if nxt < i_hi:
+                        load(l, nxt, W, NR, RUN, S0, PP, PC, G, REF, n_ctrl, Tc, cs)
+                        nxt += 1
+                    else:
+                        RUN[l] = -1
+                        W[AL_ * L + l] = 0.0
+                busy = busy | (RUN[l] >= 0)
 
     return block
 
@@ -265,18 +311,19 @@ def _build() -> Engine:
                tol, stop, rec_every, n_cs, n_em, o_final, o_reason, o_tend, o_maxlean,
                o_dmin, o_tgoal, o_u, o_traj, o_nrec, o_omin, o_omax):
         # o_omin, o_omax: the robot outputs' extremes (a lane robot declares none)
-        for b in range(b_lo, b_hi):
-            block(b, S0, PP, PC, G, REF, n_ctrl, n_sub, h, Tc, beta_min, rec_every, o_final,
-                  o_reason, o_tend, o_maxlean, o_u, o_traj, o_nrec)
+        # the blocks' runs are one range: ended lanes take its next runs
+        i_hi = min(b_hi * LANES, S0.shape[0])
+        if b_lo * LANES < i_hi:
+            block(b_lo * LANES, i_hi, S0, PP, PC, G, REF, n_ctrl, n_sub, h, Tc, beta_min,
+                  rec_every, o_final, o_reason, o_tend, o_maxlean, o_u, o_traj, o_nrec)
 
     @njit(nogil=True, error_model="numpy")
     def small(S0, PP, PC, HP, G, REF, SEED, n_ctrl, n_sub, h, Tc, beta_min, tol, stop,
               rec_every, n_cs, n_em, o_final, o_reason, o_tend, o_maxlean, o_dmin, o_tgoal,
               o_u, o_traj, o_nrec, o_omin, o_omax):
-        # fewer runs than LANES (a single interactive run): one lane per block, no padding
-        for b in range(S0.shape[0]):
-            one(b, S0, PP, PC, G, REF, n_ctrl, n_sub, h, Tc, beta_min, rec_every, o_final,
-                o_reason, o_tend, o_maxlean, o_u, o_traj, o_nrec)
+        # fewer runs than LANES (a single interactive run): one lane, the runs in turn
+        one(0, S0.shape[0], S0, PP, PC, G, REF, n_ctrl, n_sub, h, Tc, beta_min, rec_every,
+            o_final, o_reason, o_tend, o_maxlean, o_u, o_traj, o_nrec)
 
     key = source_hash()
     enable_cache(blocks, key, f"lanes{LANES}")
