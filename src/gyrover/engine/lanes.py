@@ -112,6 +112,16 @@ def prop1_lanes_cover(spec: BatchSpec) -> bool:
 
 
 @kernel
+def zeros64(n):
+    """``n`` float64 zeros from a 64-byte boundary: a lane workspace whose rows of 8 or
+    more lanes start at cache lines, so that no zmm load or store splits one (numba
+    aligns its arrays to 32 bytes only; measured in docs/performance.md)."""
+    w = np.zeros(n + 8)
+    off = ((64 - w.ctypes.data % 64) % 64) // 8
+    return w[off:off + n]
+
+
+@kernel
 def rk4_torque(m, R, Ix, Iz, g, x, y, a, b, c, ad, bd, gd, u1, u2, h):
     """One classical RK4 step (:data:`gyrover.engine.rk4.RK4`) of the ideal torque plant
     (:func:`~gyrover.model.torque_deriv_k`) under held torques, state in scalars: the
@@ -204,7 +214,7 @@ def _make_block(L: int):
     @kernel
     def block(i_lo, i_hi, S0, PP, PC, G, REF, n_ctrl, n_sub, h, Tc, beta_min, rec_every,
               o_final, o_reason, o_tend, o_maxlean, o_u, o_traj, o_nrec):
-        W = np.zeros(NW * L)
+        W = zeros64(NW * L)
         NR = np.zeros(L, dtype=np.int64)
         RUN = np.zeros(L, dtype=np.int64)  # the run in each lane, -1: none (idle)
         cs = np.zeros(1)
@@ -215,6 +225,7 @@ def _make_block(L: int):
                        o_traj, o_nrec)
             return
         nxt = i_lo
+        n_idle = 0  # lanes without a run: inactive (AL_ 0), RUN -1
         for l in range(L):
             # lanes beyond the range's runs copy its first run, idle, never reported
             load(l, nxt if nxt < i_hi else i_lo, W, NR, RUN, S0, PP, PC, G, REF, n_ctrl, Tc,
@@ -224,9 +235,9 @@ def _make_block(L: int):
             else:
                 RUN[l] = -1
                 W[AL_ * L + l] = 0.0
+                n_idle += 1
         half_pi = 0.5 * np.pi
-        busy = True
-        while busy:  # one control period of every lane, at its own sample (row K_)
+        while n_idle < L:  # one control period of every lane, at its own sample (row K_)
             for l in range(L):  # sample: law, monitor, and the hold's first RK4 sub-step
                 alive = W[AL_ * L + l] > 0.0
                 x = W[S_ * L + l]
@@ -271,6 +282,7 @@ def _make_block(L: int):
                                     W[(U_ + 1) * L + l], h)
                     for j in range(8):
                         W[(SN_ + j) * L + l] = sn[j]
+            n_done = 0
             for l in range(L):  # end check: an ended run keeps its last valid state
                 alive = W[AL_ * L + l] > 0.0
                 fin = np.isfinite(W[SN_ * L + l])
@@ -284,20 +296,24 @@ def _make_block(L: int):
                 W[RS_ * L + l] = code if ended else W[RS_ * L + l]
                 W[TE_ * L + l] = W[K_ * L + l] * Tc + Tc if ended else W[TE_ * L + l]
                 W[AL_ * L + l] = 1.0 if keep else 0.0
-                W[K_ * L + l] += 1.0
-            # ended runs leave their lanes; the range's next runs take them
-            busy = False
-            for l in range(L):
-                if RUN[l] >= 0 and (W[AL_ * L + l] == 0.0 or W[K_ * L + l] >= n_ctrl):
-                    unload(l, W, NR, RUN, rec_every, o_final, o_reason, o_tend, o_maxlean, o_u,
-                           o_traj, o_nrec)
-                    if nxt < i_hi:
-                        load(l, nxt, W, NR, RUN, S0, PP, PC, G, REF, n_ctrl, Tc, cs)
-                        nxt += 1
-                    else:
-                        RUN[l] = -1
-                        W[AL_ * L + l] = 0.0
-                busy = busy | (RUN[l] >= 0)
+                kn = W[K_ * L + l] + 1.0
+                W[K_ * L + l] = kn
+                # lanes without a run going on (idle ones too): a vector reduction, so
+                # that the scalar pass below runs only at the periods where a run ended
+                n_done += 1 if (not keep or kn >= n_ctrl) else 0
+            # ended runs leave their lanes, the range's next runs take them
+            if n_done > n_idle:
+                for l in range(L):
+                    if RUN[l] >= 0 and (W[AL_ * L + l] == 0.0 or W[K_ * L + l] >= n_ctrl):
+                        unload(l, W, NR, RUN, rec_every, o_final, o_reason, o_tend, o_maxlean,
+                               o_u, o_traj, o_nrec)
+                        if nxt < i_hi:
+                            load(l, nxt, W, NR, RUN, S0, PP, PC, G, REF, n_ctrl, Tc, cs)
+                            nxt += 1
+                        else:
+                            RUN[l] = -1
+                            W[AL_ * L + l] = 0.0
+                            n_idle += 1
 
     return block
 
@@ -354,7 +370,7 @@ def _make_step_block(L: int):
         n = S.shape[0]
         i0 = b * L
         nl = min(L, n - i0)
-        W = np.zeros(15 * L)
+        W = zeros64(15 * L)
         for l in range(L):
             i = i0 + (l if l < nl else 0)  # padding lanes copy the first run, never stored
             for j in range(NS):
@@ -637,16 +653,18 @@ def _make_generic_block(loop: Loop, L: int, dims: tuple):
                        o_dmin, o_tgoal, o_u, o_traj, o_nrec, o_omin, o_omax)
             return
         nxt = i_lo
+        n_idle = 0  # lanes without a run: inactive (r_act 0), RUN -1
         for l in range(L):
-            # lanes beyond the range's runs copy its first run, idle (RUN -1), unreported
+            # lanes beyond the range's runs copy its first run, idle, never reported
             load(l, nxt if nxt < i_hi else i_lo, W, SD, NR, RUN, S0, PP, PC, HP, G, REF,
                  SEED, n_ctrl, Tc)
             if nxt < i_hi:
                 nxt += 1
             else:
                 RUN[l] = -1
-        busy = True
-        while busy:
+                W[r_act * L + l] = 0.0
+                n_idle += 1
+        while n_idle < L:
             # one control period of every lane, at its own sample k (row r_k; t = k Tc):
             # the sample's parts (sample_copy, observe, control, hold, sample_commit,
             # sample_end), the record, the period's parts (copy, n_sub RK sub-steps,
@@ -736,25 +754,30 @@ def _make_generic_block(loop: Loop, L: int, dims: tuple):
                 W[r_rs * L + l] = r
                 W[r_te * L + l] = te
                 W[r_k * L + l] += 1.0
-            # ended runs leave their lanes; the range's next runs take them
-            busy = False
+            # ended runs leave their lanes, the range's next runs take them (the count,
+            # a vector reduction, saves the scalar pass at the periods where none ended)
+            n_done = 0
             for l in range(L):
-                if RUN[l] >= 0 and (W[r_act * L + l] == 0.0 or W[r_k * L + l] >= n_ctrl):
-                    unload(l, W, NR, RUN, tol, rec_every, o_final, o_reason, o_tend, o_maxlean,
-                           o_dmin, o_tgoal, o_u, o_traj, o_nrec, o_omin, o_omax)
-                    if nxt < i_hi:
-                        load(l, nxt, W, SD, NR, RUN, S0, PP, PC, HP, G, REF, SEED, n_ctrl,
-                             Tc)
-                        nxt += 1
-                    else:
-                        RUN[l] = -1
-                busy = busy | (RUN[l] >= 0)
+                n_done += 1 if (W[r_act * L + l] == 0.0 or W[r_k * L + l] >= n_ctrl) else 0
+            if n_done > n_idle:
+                for l in range(L):
+                    if RUN[l] >= 0 and (W[r_act * L + l] == 0.0 or W[r_k * L + l] >= n_ctrl):
+                        unload(l, W, NR, RUN, tol, rec_every, o_final, o_reason, o_tend,
+                               o_maxlean, o_dmin, o_tgoal, o_u, o_traj, o_nrec, o_omin, o_omax)
+                        if nxt < i_hi:
+                            load(l, nxt, W, SD, NR, RUN, S0, PP, PC, HP, G, REF, SEED, n_ctrl,
+                                 Tc)
+                            nxt += 1
+                        else:
+                            RUN[l] = -1
+                            W[r_act * L + l] = 0.0
+                            n_idle += 1
 
     @kernel
     def block(i_lo, i_hi, S0, PP, PC, HP, G, REF, SEED, n_ctrl, n_sub, h, Tc, beta_min, tol,
               stop, rec_every, o_final, o_reason, o_tend, o_maxlean, o_dmin, o_tgoal, o_u,
               o_traj, o_nrec, o_omin, o_omax):
-        W = np.zeros(n_rows * L)
+        W = zeros64(n_rows * L)
         SD = np.zeros(L, dtype=np.uint64)
         NR = np.zeros(L, dtype=np.int64)
         RUN = np.zeros(L, dtype=np.int64)  # the run in each lane, -1: none (idle)
