@@ -8,8 +8,8 @@
     python benchmarks/lanes.py --stages --only position/improved/paper   # by difference
 
 Each figure is the process CPU time (``time.process_time``) of one ``rollout_engine``
-call on one numba thread, best of 3, divided by the trajectory-steps the runs took (runs
-that fall stop early). The engines are compiled (or loaded) by a warm-up call first.
+call on one numba thread, best of 3 (``--repeat``), divided by the trajectory-steps the
+runs took (runs that fall stop early). The engines are compiled (or loaded) by a warm-up call first.
 ``lanes`` is the driver :func:`gyrover.engine.compiled.compile_engine` picks when the
 controller and the robot declare ``lanes`` (for Prop. 1: its hand-specialised block;
 ``generic lanes`` is the generic lane driver on the same runs); ``per-run`` the scalar
@@ -151,6 +151,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--only", help="run only cases whose 'task/name/realism' contains this")
     ap.add_argument("--n", type=int, help="runs per case (default 512; --quick 256)")
     ap.add_argument("--duration", type=float, help="run length [s] (default 2; --quick 0.5)")
+    ap.add_argument("--repeat", type=int, default=3,
+                    help="timed calls per engine, the best kept (default 3)")
     ap.add_argument("--stages", action="store_true",
                     help="also the hardware robot's share by difference (realism=paper, "
                          "exact observe, ideal robot)")
@@ -169,7 +171,7 @@ def main(argv: list[str] | None = None) -> int:
             w0 = time.perf_counter()
             rollout_engine(eng, warm)  # compile or load
             first = time.perf_counter() - w0
-            ns, steps = cpu_ns_per_step(eng, spec)
+            ns, steps = cpu_ns_per_step(eng, spec, a.repeat)
             rows.append({"case": label, "engine": eng_label, "N": n, "duration_s": duration,
                          "steps": steps, "cpu_ns_per_step": ns, "first_call_s": first})
             print(f"  {label:<40} {eng_label:<22} {ns:9.1f} ns/step (first call {first:.1f} s)",
@@ -191,7 +193,7 @@ def main(argv: list[str] | None = None) -> int:
           f"{' '.join(cpu_flags())}), {mach['cores']} cores, load "
           f"average {mach['load_avg_1min']:.2f} at start, {os.getloadavg()[0]:.2f} at the end; "
           f"vector width setting {mach['vector_width']}; numba {mach['numba']}, 1 thread; "
-          f"N = {n}, {duration:g} s runs, CPU time best of 3\n")
+          f"N = {n}, {duration:g} s runs, CPU time best of {a.repeat}\n")
     print("| case | engine | trajectory-steps | CPU ns/step | per-run / this | M steps/s "
           "on 2 cores (ideal) | first call [s] |")
     print("|---|---|---:|---:|---:|---:|---:|")
