@@ -36,7 +36,7 @@ run is masked, not branched on, until its lane takes the range's next run.
 In both drivers each lane has its own sample index: the runs of one call's range of
 blocks are a queue, and a lane whose run has ended (a fall, a goal, the duration) takes
 the next one at its sample 0, so that lanes do not compute ended runs while runs wait
-(balance/paper with realism=paper, where about half the runs fall: 280 -> 169 CPU ns per
+(balance/paper with realism=paper, where about half the runs fall: 276 -> 161 CPU ns per
 step taken, docs/performance.md). A run's operations do not depend on its lane or on
 when it starts, so the results do not either.
 
