@@ -205,3 +205,16 @@ def test_full_robot_batch_through_rollout_numba():
         np.testing.assert_array_equal(one.column("normal_force"),
                                       rows[:, b.columns.index("normal_force")])
         np.testing.assert_array_equal(one.column("beta"), rows[:, b.columns.index("beta")])
+
+
+@pytest.mark.parametrize("engine", ["numpy", "numba"])
+@pytest.mark.parametrize("record", [None, 0.1])
+def test_a_batch_of_no_runs_gives_empty_results(engine, record):
+    # (the trajectory's row count was the maximum of an empty array: a ValueError)
+    r = simulate_batch(get_controller("balance", "paper"), np.zeros((0, 8)), engine=engine,
+                       plant_params=P.as_array(), duration=0.1, record_period=record)
+    assert r.final_state.shape == (0, 8) and r.t_end.shape == (0,)
+    if record is None:
+        assert r.trajectory is None
+    else:
+        assert r.trajectory.shape[:2] == (0, 0) and r.t.shape == (0,)

@@ -218,26 +218,36 @@ def _make_block(L: int):
         NR = np.zeros(L, dtype=np.int64)
         RUN = np.zeros(L, dtype=np.int64)  # the run in each lane, -1: none (idle)
         cs = np.zeros(1)
-        if n_ctrl <= 0:  # no control period: each run reports its start
-            for i in range(i_lo, i_hi):
-                load(0, i, W, NR, RUN, S0, PP, PC, G, REF, n_ctrl, Tc, cs)
-                unload(0, W, NR, RUN, rec_every, o_final, o_reason, o_tend, o_maxlean, o_u,
-                       o_traj, o_nrec)
+        if i_lo >= i_hi:
             return
+        for l in range(L):  # every lane idle, holding the range's first run (no NaN)
+            load(l, i_lo, W, NR, RUN, S0, PP, PC, G, REF, n_ctrl, Tc, cs)
+            RUN[l] = -1
+            W[AL_ * L + l] = 0.0
+        n_idle = L  # lanes without a run: inactive (AL_ 0), RUN -1
         nxt = i_lo
-        n_idle = 0  # lanes without a run: inactive (AL_ 0), RUN -1
-        for l in range(L):
-            # lanes beyond the range's runs copy its first run, idle, never reported
-            load(l, nxt if nxt < i_hi else i_lo, W, NR, RUN, S0, PP, PC, G, REF, n_ctrl, Tc,
-                 cs)
-            if nxt < i_hi:
-                nxt += 1
-            else:
-                RUN[l] = -1
-                W[AL_ * L + l] = 0.0
-                n_idle += 1
+        n_done = L + 1  # the first pass fills the lanes
         half_pi = 0.5 * np.pi
-        while n_idle < L:  # one control period of every lane, at its own sample (row K_)
+        while True:
+            if n_done > n_idle:
+                # lanes whose run has ended report it and take the range's next runs
+                # (a run without a control period, n_ctrl = 0, ends as it is loaded)
+                for l in range(L):
+                    while RUN[l] < 0 or W[AL_ * L + l] == 0.0 or W[K_ * L + l] >= n_ctrl:
+                        if RUN[l] >= 0:
+                            unload(l, W, NR, RUN, rec_every, o_final, o_reason, o_tend,
+                                   o_maxlean, o_u, o_traj, o_nrec)
+                            RUN[l] = -1
+                            W[AL_ * L + l] = 0.0
+                            n_idle += 1
+                        if nxt >= i_hi:
+                            break
+                        load(l, nxt, W, NR, RUN, S0, PP, PC, G, REF, n_ctrl, Tc, cs)
+                        nxt += 1
+                        n_idle -= 1
+            if n_idle == L:
+                break
+            # one control period of every lane, at its own sample (row K_)
             for l in range(L):  # sample: law, monitor, and the hold's first RK4 sub-step
                 alive = W[AL_ * L + l] > 0.0
                 x = W[S_ * L + l]
@@ -299,21 +309,8 @@ def _make_block(L: int):
                 kn = W[K_ * L + l] + 1.0
                 W[K_ * L + l] = kn
                 # lanes without a run going on (idle ones too): a vector reduction, so
-                # that the scalar pass below runs only at the periods where a run ended
+                # that the pass above runs only after the periods where a run ended
                 n_done += 1 if (not keep or kn >= n_ctrl) else 0
-            # ended runs leave their lanes, the range's next runs take them
-            if n_done > n_idle:
-                for l in range(L):
-                    if RUN[l] >= 0 and (W[AL_ * L + l] == 0.0 or W[K_ * L + l] >= n_ctrl):
-                        unload(l, W, NR, RUN, rec_every, o_final, o_reason, o_tend, o_maxlean,
-                               o_u, o_traj, o_nrec)
-                        if nxt < i_hi:
-                            load(l, nxt, W, NR, RUN, S0, PP, PC, G, REF, n_ctrl, Tc, cs)
-                            nxt += 1
-                        else:
-                            RUN[l] = -1
-                            W[AL_ * L + l] = 0.0
-                            n_idle += 1
 
     return block
 
@@ -526,7 +523,10 @@ def _make_generic_block(loop: Loop, L: int, dims: tuple):
     rollouts in ``L`` lanes, by the loop's stage kernels (:attr:`Loop.sample`,
     :attr:`Loop.record`, :attr:`Loop.period`, :attr:`Loop.finish`: the sequence of
     :attr:`Loop.rollout`), each called once per lane on the lane's views of the block
-    workspace ``W``.
+    workspace ``W``: the entry ``blocks(b_lo, b_hi, ...)`` allocates it and calls the
+    lanes' kernel, and nothing lies between them (numba re-optimises all the code inlined
+    into each level of compiled calls: a level more cost about 1.7 s of a cold compile,
+    docs/performance.md).
 
     Each lane runs one run at a time at its own sample index; a lane whose run has ended
     (a fall, the goal, the duration) is refilled with the next run of the range at its
@@ -539,10 +539,9 @@ def _make_generic_block(loop: Loop, L: int, dims: tuple):
     are compile-time constants, so that the kernels' loops over components unroll and
     each loop over the lanes is an innermost loop. The views carry no meminfo, so the
     reference counting numba emits for them folds away once inlined and no call is left
-    in the lane loops: LLVM vectorises them (with :data:`LANE_LLVM_OPTIONS`). The block
-    and its core are kernels (module-level functions and closures over kernels and
-    numbers only), so that the engine's closure pickles the same in every process and
-    numba's on-disk cache finds it (tests/test_engine_lanes.py).
+    in the lane loops: LLVM vectorises them (with :data:`LANE_LLVM_OPTIONS`). The entry is
+    a closure over kernels and numbers only, so that it pickles the same in every process
+    and numba's on-disk cache finds it (tests/test_engine_lanes.py).
     """
     record, finish = loop.record, loop.finish
     sample_copy, observe, control, hold = (loop.sample_copy, loop.observe, loop.control,
@@ -642,29 +641,57 @@ def _make_generic_block(loop: Loop, L: int, dims: tuple):
             o_omin[i, j] = omin[j]
             o_omax[i, j] = omax[j]
 
+    @njit(nogil=True, error_model="numpy")
+    def blocks(b_lo, b_hi, S0, PP, PC, HP, G, REF, SEED, n_ctrl, n_sub, h, Tc, beta_min,
+               tol, stop, rec_every, _n_cs, _n_em, o_final, o_reason, o_tend, o_maxlean,
+               o_dmin, o_tgoal, o_u, o_traj, o_nrec, o_omin, o_omax):
+        # the runs of blocks b_lo .. b_hi - 1 are one range: ended lanes take its next
+        # runs (_n_cs, _n_em: the engine's n_cs, n_em, constants here: its key)
+        i_lo = b_lo * L
+        i_hi = min(b_hi * L, S0.shape[0])
+        if i_lo < i_hi:
+            core(i_lo, i_hi, zeros64(n_rows * L), np.zeros(L, dtype=np.uint64),
+                 np.zeros(L, dtype=np.int64), np.zeros(L, dtype=np.int64), S0, PP, PC, HP, G,
+                 REF, SEED, n_ctrl, n_sub, h, Tc, beta_min, tol, stop, rec_every, o_final,
+                 o_reason, o_tend, o_maxlean, o_dmin, o_tgoal, o_u, o_traj, o_nrec, o_omin,
+                 o_omax)
+
     @kernel
-    def core(i_lo, i_hi, W, SD, NR, RUN, S0, PP, PC, HP, G, REF, SEED, n_ctrl, n_sub, h,
-             Tc, beta_min, tol, stop, rec_every, o_final, o_reason, o_tend, o_maxlean, o_dmin,
+    def core(i_lo, i_hi, W, SD, NR, RUN, S0, PP, PC, HP, G, REF, SEED, n_ctrl, n_sub, h, Tc,
+             beta_min, tol, stop, rec_every, o_final, o_reason, o_tend, o_maxlean, o_dmin,
              o_tgoal, o_u, o_traj, o_nrec, o_omin, o_omax):
-        if n_ctrl <= 0:  # no control period: each run reports its start
-            for i in range(i_lo, i_hi):
-                load(0, i, W, SD, NR, RUN, S0, PP, PC, HP, G, REF, SEED, n_ctrl, Tc)
-                unload(0, W, NR, RUN, tol, rec_every, o_final, o_reason, o_tend, o_maxlean,
-                       o_dmin, o_tgoal, o_u, o_traj, o_nrec, o_omin, o_omax)
-            return
+        # W: the lanes' workspace, SD their seeds, NR their trajectory rows, RUN the run
+        # in each lane (-1: none, idle). A kernel of its own: written in the entry, the
+        # lane loops kept the kernels as calls (not vectorised: 348 against 64 ns per
+        # step, position/improved, benchmarks/lanes.py)
+        for l in range(L):  # every lane idle, holding the range's first run (no NaN)
+            load(l, i_lo, W, SD, NR, RUN, S0, PP, PC, HP, G, REF, SEED, n_ctrl, Tc)
+            RUN[l] = -1
+            W[r_act * L + l] = 0.0
+        n_idle = L  # lanes without a run: inactive (r_act 0), RUN -1
         nxt = i_lo
-        n_idle = 0  # lanes without a run: inactive (r_act 0), RUN -1
-        for l in range(L):
-            # lanes beyond the range's runs copy its first run, idle, never reported
-            load(l, nxt if nxt < i_hi else i_lo, W, SD, NR, RUN, S0, PP, PC, HP, G, REF,
-                 SEED, n_ctrl, Tc)
-            if nxt < i_hi:
-                nxt += 1
-            else:
-                RUN[l] = -1
-                W[r_act * L + l] = 0.0
-                n_idle += 1
-        while n_idle < L:
+        n_done = L + 1  # the first pass fills the lanes
+        while True:
+            if n_done > n_idle:
+                # lanes whose run has ended report it and take the range's next runs
+                # (a run without a control period, n_ctrl = 0, ends as it is loaded)
+                for l in range(L):
+                    while RUN[l] < 0 or W[r_act * L + l] == 0.0 or W[r_k * L + l] >= n_ctrl:
+                        if RUN[l] >= 0:
+                            unload(l, W, NR, RUN, tol, rec_every, o_final, o_reason, o_tend,
+                                   o_maxlean, o_dmin, o_tgoal, o_u, o_traj, o_nrec, o_omin,
+                                   o_omax)
+                            RUN[l] = -1
+                            W[r_act * L + l] = 0.0
+                            n_idle += 1
+                        if nxt >= i_hi:
+                            break
+                        load(l, nxt, W, SD, NR, RUN, S0, PP, PC, HP, G, REF, SEED, n_ctrl,
+                             Tc)
+                        nxt += 1
+                        n_idle -= 1
+            if n_idle == L:
+                break
             # one control period of every lane, at its own sample k (row r_k; t = k Tc):
             # the sample's parts (sample_copy, observe, control, hold, sample_commit,
             # sample_end), the record, the period's parts (copy, n_sub RK sub-steps,
@@ -754,55 +781,18 @@ def _make_generic_block(loop: Loop, L: int, dims: tuple):
                 W[r_rs * L + l] = r
                 W[r_te * L + l] = te
                 W[r_k * L + l] += 1.0
-            # ended runs leave their lanes, the range's next runs take them (the count,
-            # a vector reduction, saves the scalar pass at the periods where none ended)
+            # lanes without a run going on (idle ones too): a vector reduction, so that
+            # the pass above runs only after the periods where a run ended
             n_done = 0
             for l in range(L):
                 n_done += 1 if (W[r_act * L + l] == 0.0 or W[r_k * L + l] >= n_ctrl) else 0
-            if n_done > n_idle:
-                for l in range(L):
-                    if RUN[l] >= 0 and (W[r_act * L + l] == 0.0 or W[r_k * L + l] >= n_ctrl):
-                        unload(l, W, NR, RUN, tol, rec_every, o_final, o_reason, o_tend,
-                               o_maxlean, o_dmin, o_tgoal, o_u, o_traj, o_nrec, o_omin, o_omax)
-                        if nxt < i_hi:
-                            load(l, nxt, W, SD, NR, RUN, S0, PP, PC, HP, G, REF, SEED, n_ctrl,
-                                 Tc)
-                            nxt += 1
-                        else:
-                            RUN[l] = -1
-                            W[r_act * L + l] = 0.0
-                            n_idle += 1
 
-    @kernel
-    def block(i_lo, i_hi, S0, PP, PC, HP, G, REF, SEED, n_ctrl, n_sub, h, Tc, beta_min, tol,
-              stop, rec_every, o_final, o_reason, o_tend, o_maxlean, o_dmin, o_tgoal, o_u,
-              o_traj, o_nrec, o_omin, o_omax):
-        W = zeros64(n_rows * L)
-        SD = np.zeros(L, dtype=np.uint64)
-        NR = np.zeros(L, dtype=np.int64)
-        RUN = np.zeros(L, dtype=np.int64)  # the run in each lane, -1: none (idle)
-        core(i_lo, i_hi, W, SD, NR, RUN, S0, PP, PC, HP, G, REF, SEED, n_ctrl, n_sub, h,
-             Tc, beta_min, tol, stop, rec_every, o_final, o_reason, o_tend, o_maxlean, o_dmin,
-             o_tgoal, o_u, o_traj, o_nrec, o_omin, o_omax)
-
-    return block, core
+    return blocks
 
 
 def _build_generic(loop: Loop, dims: tuple) -> tuple:
-    block, core = _make_generic_block(loop, GENERIC_LANES, dims)
-    one, core1 = _make_generic_block(loop, 1, dims)
-
-    @njit(nogil=True, error_model="numpy")
-    def blocks(b_lo, b_hi, S0, PP, PC, HP, G, REF, SEED, n_ctrl, n_sub, h, Tc, beta_min,
-               tol, stop, rec_every, n_cs, n_em, o_final, o_reason, o_tend, o_maxlean,
-               o_dmin, o_tgoal, o_u, o_traj, o_nrec, o_omin, o_omax):
-        # n_cs, n_em: compile-time constants of this engine (its key); the blocks'
-        # runs are one range: ended lanes take its next runs
-        i_hi = min(b_hi * GENERIC_LANES, S0.shape[0])
-        if b_lo * GENERIC_LANES < i_hi:
-            block(b_lo * GENERIC_LANES, i_hi, S0, PP, PC, HP, G, REF, SEED, n_ctrl, n_sub, h,
-                  Tc, beta_min, tol, stop, rec_every, o_final, o_reason, o_tend, o_maxlean,
-                  o_dmin, o_tgoal, o_u, o_traj, o_nrec, o_omin, o_omax)
+    blocks = _make_generic_block(loop, GENERIC_LANES, dims)
+    one = _make_generic_block(loop, 1, dims)
 
     @njit(nogil=True, error_model="numpy")
     def small(S0, PP, PC, HP, G, REF, SEED, n_ctrl, n_sub, h, Tc, beta_min, tol, stop,
@@ -810,10 +800,10 @@ def _build_generic(loop: Loop, dims: tuple) -> tuple:
               o_u, o_traj, o_nrec, o_omin, o_omax):
         # fewer runs than a block: one lane, the runs one after another
         one(0, S0.shape[0], S0, PP, PC, HP, G, REF, SEED, n_ctrl, n_sub, h, Tc, beta_min,
-            tol, stop, rec_every, o_final, o_reason, o_tend, o_maxlean, o_dmin, o_tgoal, o_u,
-            o_traj, o_nrec, o_omin, o_omax)
+            tol, stop, rec_every, n_cs, n_em, o_final, o_reason, o_tend, o_maxlean, o_dmin,
+            o_tgoal, o_u, o_traj, o_nrec, o_omin, o_omax)
 
-    return blocks, small, (core, core1)
+    return blocks, small, one
 
 
 _GENERIC: dict[str, Engine] = {}
@@ -843,8 +833,9 @@ def generic_lane_engine(spec: BatchSpec) -> Engine:
     tag = hashlib.sha256(ref.encode()).hexdigest()[:16]
     with _LOCK:
         if tag not in _GENERIC:
-            blocks, small, cores = _build_generic(bind_run(c, rb, spec.distance), dims)
-            unique_names((*kernels, *dims), blocks, small, *cores)
+            blocks, small, one = _build_generic(bind_run(c, rb, spec.distance), dims)
+            unique_names((*kernels, *dims), blocks, small)
+            unique_names((*kernels, *dims, "one lane"), one)  # not the blocks' name
             key = source_hash(kernels)
             enable_cache(blocks, key, f"glanes{GENERIC_LANES}_{tag}")
             enable_cache(small, key, f"glanes1_{tag}")

@@ -209,7 +209,9 @@ def batch_result(final: np.ndarray, reason: np.ndarray, t_end: np.ndarray,
     reason codes; ``traj`` (rows, N, len(columns_of(robot))) with ``nrec`` rows written
     per run, or None; ``omin``/``omax`` (N, >= n_out) the outputs' extremes)."""
     t = None
-    if traj is not None:
+    if traj is not None and nrec.size == 0:  # no runs: no rows
+        traj, t = traj[:0, :0], np.zeros(0)
+    elif traj is not None:
         traj = traj[:int(nrec.max())]
         t = traj[:, int(np.argmax(nrec)), 0].copy()  # the longest run (runs end early)
     reason = np.asarray(reason, dtype=np.int64)
