@@ -519,14 +519,14 @@ def _to_rows(W, row, L, lane, A, i, n):
 
 
 def _make_generic_block(loop: Loop, L: int, dims: tuple):
-    """The compiled function advancing runs ``i_lo .. i_hi - 1`` through their whole
-    rollouts in ``L`` lanes, by the loop's stage kernels (:attr:`Loop.sample`,
-    :attr:`Loop.record`, :attr:`Loop.period`, :attr:`Loop.finish`: the sequence of
-    :attr:`Loop.rollout`), each called once per lane on the lane's views of the block
-    workspace ``W``: the entry ``blocks(b_lo, b_hi, ...)`` allocates it and calls the
-    lanes' kernel, and nothing lies between them (numba re-optimises all the code inlined
-    into each level of compiled calls: a level more cost about 1.7 s of a cold compile,
-    docs/performance.md).
+    """The engine's entry ``blocks(b_lo, b_hi, ...)``: the runs of blocks ``b_lo ..
+    b_hi - 1`` (``L`` runs each, at most N) through their whole rollouts in ``L`` lanes,
+    by the loop's stage kernels (:attr:`Loop.sample`, :attr:`Loop.record`,
+    :attr:`Loop.period`, :attr:`Loop.finish`: the sequence of :attr:`Loop.rollout`), each
+    called once per lane on the lane's views of the block workspace ``W``. The entry
+    allocates it and calls the lanes' kernel, and nothing lies between them (numba
+    re-optimises all the code inlined into each level of compiled calls: a level more
+    cost about 1.7 s of a cold compile, docs/performance.md).
 
     Each lane runs one run at a time at its own sample index; a lane whose run has ended
     (a fall, the goal, the duration) is refilled with the next run of the range at its
