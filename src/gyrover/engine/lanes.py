@@ -526,7 +526,7 @@ def _make_generic_block(loop: Loop, L: int, dims: tuple):
     called once per lane on the lane's views of the block workspace ``W``. The entry
     allocates it and calls the lanes' kernel, and nothing lies between them (numba
     re-optimises all the code inlined into each level of compiled calls: a level more
-    cost about 1.7 s of a cold compile, docs/performance.md).
+    cost about 2 s of a cold compile, docs/performance.md).
 
     Each lane runs one run at a time at its own sample index; a lane whose run has ended
     (a fall, the goal, the duration) is refilled with the next run of the range at its
