@@ -183,8 +183,8 @@ def _one_range(spec):
 
 @pytest.mark.parametrize("realism", ["ideal", "paper"])
 def test_ended_lanes_take_the_next_runs_bit_for_bit(realism):
-    # 3 blocks' worth of runs and a few in one range, every other one falling within a
-    # few samples: their lanes are refilled (the next run at its sample 0, its law's
+    # 3 blocks' worth of runs and a few in one range, many of them falling early: their
+    # lanes are refilled (the next run at its sample 0, its law's
     # init beside lanes in mid-run), and the refilled runs' results are the per-run
     # driver's; under realism=paper the noise streams too (they follow each run's seed
     # and sample index, not its lane)
@@ -196,7 +196,8 @@ def test_ended_lanes_take_the_next_runs_bit_for_bit(realism):
     a = _one_range(spec)
     b = rollout_compiled(spec, lanes=False)
     _assert_same(a, b)
-    # the refill is exercised: runs (15 ideal, 27 paper) ending long before the others,
+    # the refill is exercised: runs (15 ideal, 27 paper of the 53) ending long before the
+    # others,
     # while the range has runs waiting (at least those of the last block)
     early = a.t_end[:n - GENERIC_LANES] < 0.5
     assert early.sum() >= 8 and (a.reason == "duration").any()
