@@ -184,10 +184,10 @@ def _one_range(spec):
 @pytest.mark.parametrize("realism", ["ideal", "paper"])
 def test_ended_lanes_take_the_next_runs_bit_for_bit(realism):
     # 3 blocks' worth of runs and a few in one range, many of them falling early: their
-    # lanes are refilled (the next run at its sample 0, its law's
-    # init beside lanes in mid-run), and the refilled runs' results are the per-run
-    # driver's; under realism=paper the noise streams too (they follow each run's seed
-    # and sample index, not its lane)
+    # lanes are refilled (the next run at its sample 0, its law's init beside lanes in
+    # mid-run), and the refilled runs' results are the per-run driver's; under
+    # realism=paper the noise streams too (they follow each run's seed and sample index,
+    # not its lane)
     n = 3 * GENERIC_LANES + 5
     if realism == "paper":
         spec = _paper_spec("position", "improved", n, 13, duration=1.0, fall=True)
@@ -197,8 +197,7 @@ def test_ended_lanes_take_the_next_runs_bit_for_bit(realism):
     b = rollout_compiled(spec, lanes=False)
     _assert_same(a, b)
     # the refill is exercised: runs (15 ideal, 27 paper of the 53) ending long before the
-    # others,
-    # while the range has runs waiting (at least those of the last block)
+    # others while the range has runs waiting (at least those of the last block)
     early = a.t_end[:n - GENERIC_LANES] < 0.5
     assert early.sum() >= 8 and (a.reason == "duration").any()
 
