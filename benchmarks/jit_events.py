@@ -4,11 +4,11 @@
     python benchmarks/jit_events.py --per-run  # the per-run driver (10 runs)
     python benchmarks/jit_events.py --top 40
 
-Compiles position/improved with realism=paper in a fresh process with an empty cache
-(as ``benchmarks/jit_cold.py`` does) while listening to numba's ``numba:compile``
-events, and prints each compiled function's own time (its compile minus the compiles it
-triggered: typing, lowering, and LLVM's optimisation and code generation of its module,
-into which numba links the code of everything it calls).
+Runs ``benchmarks/jit_cold.py``'s case (position/improved with realism=paper, a fresh
+process, an empty cache) while listening to numba's ``numba:compile`` events, and prints
+each compiled function's own time (its compile minus the compiles it triggered: typing,
+lowering, and LLVM's optimisation and code generation of its module, into which numba
+links the code of everything it calls).
 """
 
 from __future__ import annotations
@@ -18,21 +18,20 @@ import os
 import subprocess
 import sys
 import tempfile
+from pathlib import Path
 
-_PROBE = """
-import collections, time
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from jit_cold import _CASE  # noqa: E402  (the same case, timed to its first result)
+
+_LISTEN = """
 from numba.core import event
 rec = event.RecordingListener()
 event.register("numba:compile", rec)
-import numpy as np
-from gyrover.engine import simulate_batch
-from gyrover.scenario import load_scenario
-from gyrover.studies.batch import batch_kwargs
-sc = load_scenario("position", "improved", overrides={{"realism": "paper"}})
-t = time.perf_counter()
-simulate_batch(sc.controller, np.repeat(sc.s0[None], {n}, 0), engine="numba",
-               **batch_kwargs(sc, 0.01))
-total = time.perf_counter() - t
+"""
+
+_REPORT = """
+import collections
 own = collections.Counter()
 stack = []  # (name, start, time of the compiles it triggered)
 for ts, ev in rec.buffer:
@@ -45,7 +44,6 @@ for ts, ev in rec.buffer:
         own[name] += ts - t0 - inner
         if stack:
             stack[-1][2] += ts - t0
-print(f"{{total:.2f}}")
 for name, v in own.most_common({top}):
     print(f"{{v:.2f}} {{name}}")
 """
@@ -59,12 +57,13 @@ def main() -> None:
     n = 10 if a.per_run else 100
     with tempfile.TemporaryDirectory() as d:
         env = {**os.environ, "GYROVER_CACHE_DIR": d}
-        r = subprocess.run([sys.executable, "-c", _PROBE.format(n=n, top=a.top)], env=env,
-                           capture_output=True, text=True, check=True)
+        probe = _LISTEN + _CASE.format(n=n) + _REPORT.format(top=a.top)
+        r = subprocess.run([sys.executable, "-c", probe], env=env, capture_output=True,
+                           text=True, check=True)
     total, *rows = r.stdout.split("\n")
     engine = "per-run driver (10 runs)" if a.per_run else "generic lanes (100 runs)"
     print(f"load average {os.getloadavg()[0]:.2f}; position/improved realism=paper, "
-          f"{engine}: first call {float(total):.1f} s from an empty cache\n")
+          f"{engine}: {float(total):.1f} s to the first result from an empty cache\n")
     print("| own compile time [s] | function |")
     print("|---:|---|")
     for row in filter(None, rows):
