@@ -8,6 +8,11 @@ Each case is one controller under one realism (ideal or paper) for 3 s at a 1 ms
 period, from fixed random starts and seeds; the digest covers the recorded trajectory
 (every 10 ms; rows after a run's fall are blanked, since the engines stop recording a
 fallen run at different rows) and every per-run outcome, as little-endian float64 bytes.
+The disk's cases: every task with the paper law and the improved one, and the LQR
+baseline ``balance/lqr``; the full robot's (keys ``full/...``): the standstill LQR and
+the improved position law on the full robot, whose gains (the standstill LQR, the
+tracking loop's gain schedule) are designed at run time: their digests cover the
+designs' bits too.
 The same digests on another CPU mean the same bits (docs/numerics.md);
 tests/test_digests.py checks them on whatever machine runs the tests.
 """
@@ -47,7 +52,13 @@ CASES: list[tuple[str, str, str]] = [
     )
     for name in names
     for realism in ("ideal", "paper")
+] + [("balance", "lqr", realism) for realism in ("ideal", "paper")]
+#: the full robot's cases (task, controller, realism)
+FULL_CASES: list[tuple[str, str, str]] = [
+    (task, name, realism) for task, name in (("stand", "lqr"), ("position", "improved"))
+    for realism in ("ideal", "paper")
 ]
+N_FULL = 3
 
 
 def starts(task: str, n: int, rng: np.random.Generator) -> np.ndarray:
@@ -93,6 +104,31 @@ def run_case(
     return simulate_batch(c, starts(task, N_RUNS, rng), engine=engine, **kw)
 
 
+def run_full_case(task: str, name: str, realism: str, engine: str = "numba",
+                  case_seed: int = 0, duration: float = DURATION):
+    """One full-robot case: the scenario's start with the lean moved by -0.03, 0, 0.03 rad."""
+    from gyrover.full.run import simulate_scenario
+
+    sc = load_scenario(task, name, robot="full",
+                       overrides={} if realism == "ideal" else {"realism": realism})
+    s0 = np.repeat(sc.s0[None], N_FULL, 0)
+    s0[:, 3] += np.linspace(-0.03, 0.03, N_FULL)
+    return simulate_scenario(sc, engine, s0=s0, duration=duration,
+                             seeds=seed_for(177 + case_seed, np.arange(N_FULL)))
+
+
+def canonical_full(r) -> list[np.ndarray]:
+    """A full robot's result in a fixed layout (rows after a run's end blanked)."""
+    tr = np.array(r.trajectory, dtype="<f8")
+    for i, n in enumerate(r.n_rows):
+        tr[n:, i, :] = np.nan
+    out = [tr, np.asarray(r.final_state, "<f8"), np.asarray(r.status, "<f8"),
+           np.asarray(r.t_end, "<f8"), np.asarray(r.min_normal_force, "<f8"),
+           np.asarray(r.max_friction_use, "<f8"), np.asarray(r.min_distance, "<f8"),
+           np.asarray(r.time_to_goal, "<f8"), np.asarray(r.max_abs_lean_error, "<f8")]
+    return [np.where(np.isnan(a), np.float64("nan"), a).astype("<f8") for a in out]
+
+
 def canonical(r: BatchResult) -> list[np.ndarray]:
     """The result's arrays in a fixed layout: float64, little-endian, rows after a fall blanked."""
     tr = np.array(r.trajectory, dtype="<f8")
@@ -113,9 +149,9 @@ def canonical(r: BatchResult) -> list[np.ndarray]:
     return [np.where(np.isnan(a), np.float64("nan"), a).astype("<f8") for a in out]
 
 
-def digest(r: BatchResult) -> str:
+def digest(r) -> str:
     h = hashlib.sha256()
-    for a in canonical(r):
+    for a in (canonical(r) if isinstance(r, BatchResult) else canonical_full(r)):
         h.update(np.ascontiguousarray(a).tobytes())
     return h.hexdigest()
 
@@ -124,8 +160,16 @@ def key(task: str, name: str, realism: str) -> str:
     return f"{task}/{name}/{realism}"
 
 
+def full_key(task: str, name: str, realism: str) -> str:
+    return f"full/{task}/{name}/{realism}"
+
+
 def compute(engine: str = "numba") -> dict[str, str]:
-    return {key(*c): digest(run_case(*c, engine=engine, case_seed=i)) for i, c in enumerate(CASES)}
+    out = {key(*c): digest(run_case(*c, engine=engine, case_seed=i))
+           for i, c in enumerate(CASES)}
+    out |= {full_key(*c): digest(run_full_case(*c, engine=engine, case_seed=i))
+            for i, c in enumerate(FULL_CASES)}
+    return out
 
 
 def main(argv: list[str] | None = None) -> int:

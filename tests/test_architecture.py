@@ -28,7 +28,7 @@ LAYERS: dict[str, int] = {
     "_jit": 0, "_isa": 0, "_rng": 0, "_json": 0, "_store": 0, "params": 0, "model": 0,
     "derivation": 0, "elementary": 0, "layout": 0,
     "full.params": 0, "full.derivation": 0, "full.kernels": 0, "full.codegen": 0,
-    "full.model": 0, "full.linearize": 0,
+    "full.model": 0, "full.linearize": 0, "numerics": 0,
     "full.run": 3, "full.realism_study": 3, "full.compare": 4,
     "control": 1, "hardware": 1, "tasks": 1, "robot": 1, "full": 1,
     "sim": 2, "batch": 2, "engine": 2, "distributed": 2,
@@ -170,3 +170,109 @@ def test_the_live_system_compiles_nothing_of_its_own():
     assert not bad, "\n".join(bad)
     # and the check sees what it looks for
     assert _codegen_uses(SRC / "engine" / "stages.py")
+
+
+#: Third-party modules loaded before the fork (a fresh interpreter's gyrover import would
+#: load them too); gymnasium and control stay out: gyrover imports them lazily or on a hook.
+_PRELOAD = ("numpy", "scipy.optimize", "scipy.integrate", "numba", "llvmlite", "pydantic",
+            "click", "rich", "msgspec", "sympy", "sympy.physics.mechanics", "scipy.linalg")
+_PROBE = r"""
+import importlib, os, sys, traceback
+for m in sys.argv[2:]:
+    try:
+        importlib.import_module(m)
+    except Exception:
+        pass
+assert not any(k == "gyrover" or k.startswith("gyrover.") for k in sys.modules)
+bad = []
+for name in sys.argv[1].split(","):
+    r, w = os.pipe()
+    pid = os.fork()
+    if pid == 0:  # the child: the package's first import of this module
+        os.close(r)
+        try:
+            importlib.import_module(name)
+            code = 0
+        except BaseException:
+            os.write(w, traceback.format_exc().strip().splitlines()[-1].encode())
+            code = 1
+        os._exit(code)
+    os.close(w)
+    msg = os.read(r, 4000).decode()
+    os.close(r)
+    _, status = os.waitpid(pid, 0)
+    if status != 0:
+        bad.append(f"{name}: {msg}")
+print("\n".join(bad))
+"""
+
+
+def _fresh_import_failures(names: list[str]) -> str:
+    import subprocess
+    import sys
+
+    env = {k: v for k, v in __import__("os").environ.items() if k != "PYTHONPATH"}
+    env["PYTHONPATH"] = str(SRC.parent)
+    p = subprocess.run([sys.executable, "-c", _PROBE, ",".join(names), *_PRELOAD],
+                       env=env, capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0, p.stderr[-2000:]
+    return p.stdout.strip()
+
+
+def test_every_module_imports_first_in_a_fresh_interpreter():
+    # each module as a program's first import of the package (a forked child of an
+    # interpreter that has loaded only third-party libraries): an import order that
+    # meets a partially initialised module fails here (issue 23: gyrover.full.control)
+    # (gyrover.__main__ is the program `python -m gyrover`, not a module to import)
+    names = sorted(["gyrover"] + [f"gyrover.{m}" for m in MODULES if m != "__main__"])
+    bad = _fresh_import_failures(names)
+    assert not bad, bad
+
+
+def test_the_fresh_import_check_sees_a_cycle(tmp_path):
+    pkg = tmp_path / "cyc"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("from .a import A\n")
+    (pkg / "a.py").write_text("from .b import B\nA = 1\n")
+    (pkg / "b.py").write_text("from . import A as B\n")
+    import subprocess
+    import sys
+
+    p = subprocess.run([sys.executable, "-c", _PROBE, "cyc.b"], cwd=tmp_path,
+                       env={"PYTHONPATH": str(tmp_path), "PATH": "/usr/bin:/bin"},
+                       capture_output=True, text=True, timeout=60)
+    assert "cyc.b" in p.stdout and "ImportError" in p.stdout
+
+
+def _package_inits(target: str) -> set[str]:
+    parts = target.split(".")
+    return {".".join(parts[:i]) for i in range(1, len(parts)) if ".".join(parts[:i]) in MODULES}
+
+
+def test_no_import_cycles_through_package_inits():
+    # importing gyrover.a.b runs gyrover/a/__init__.py first: an edge to that package's
+    # __init__ (which may import its submodules); a module's own packages are left out
+    def edges(m):
+        out = set()
+        for t in GRAPH[m]:
+            out |= {t} | _package_inits(t)
+        return {t for t in out if not (m == t or m.startswith(t + "."))}
+
+    state: dict[str, int] = {}
+    stack: list[str] = []
+
+    def visit(m: str) -> None:
+        state[m] = 1
+        stack.append(m)
+        for t in sorted(edges(m)):
+            if state.get(t) == 1:
+                cycle = stack[stack.index(t):] + [t]
+                raise AssertionError("import cycle: " + " -> ".join(cycle))
+            if t not in state:
+                visit(t)
+        stack.pop()
+        state[m] = 2
+
+    for m in sorted(GRAPH):
+        if m not in state:
+            visit(m)

@@ -8,7 +8,7 @@ import pytest
 from gyrover.control import get_controller
 from gyrover.full.control import closed_loop_eigenvalues, lqr_gain
 from gyrover.full.params import FullParams
-from gyrover.full.robot import build_full_robot, initial_state
+from gyrover.full.robot import LQR_STATES, build_full_robot, initial_state
 from gyrover.full.run import simulate_full
 from gyrover.sim import simulate_batch
 
@@ -122,12 +122,15 @@ def test_lift_off_ends_a_run(K):
 
 def test_closed_loop_survives_yaw_friction(K):
     # Kelvin-Tait-Chetaev: yaw friction destroys the passive gyroscopic stability
-    # (tests/test_full_verification.py); an LQR designed with the friction in the model
-    # holds. The frictionless design is left with one slowly growing mode (the mode of
-    # the vertical angular momentum, no longer conserved): a finding, kept here
+    # (tests/test_full_verification.py). The frictionless design lets the conserved
+    # vertical momentum end in the flywheel's tilt (no beta_a term in K): with friction
+    # the tilted-gimbal upright stays an equilibrium (eigenvalue 0) and nothing grows
+    # (the design before, on the solver's rounding in that direction, left a mode growing
+    # at 2.5e-4 1/s). An LQR designed with the friction in the model centres the tilt too
     fp = P.replace(c_yaw=0.05)
-    ev0 = closed_loop_eigenvalues(fp, K)
-    assert 1e-5 < ev0.real.max() < 1e-3  # 2.5e-4 1/s: a drift over an hour, not a fall
+    assert np.all(K[:, LQR_STATES.index("beta_a")] == 0.0)
+    ev0 = np.sort(closed_loop_eigenvalues(fp, K).real)
+    assert abs(ev0[-1]) < 1e-12 and ev0[-2] < -0.5
     Kf = lqr_gain(fp)
     ev = closed_loop_eigenvalues(fp, Kf)
     assert ev.real.max() < -1e-3

@@ -67,7 +67,7 @@ def test_kernel_modules_are_found():
             "control/balance.py", "control/balance_improved.py", "control/lqr.py",
             "hardware/kernels.py", "full/kernels.py", "full/model.py", "system/laws.py",
             "tasks/position.py", "robot.py", "engine/loop.py", "engine/lanes.py",
-            "full/robot.py", "full/control.py"} <= found
+            "full/robot.py", "control/stand.py"} <= found
 
 
 @pytest.mark.parametrize("path", kernel_modules(), ids=_rel)

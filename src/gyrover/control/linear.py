@@ -25,7 +25,8 @@ Outputs: the states (C = I, D = 0), named like them.
 The Jacobians come from the independent Kane derivation (:mod:`gyrover.derivation`):
 with ``q_ddot = M^-1 F`` (F = N + B tau), ``d q_ddot / dz = M^-1 (dF/dz - dM/dz q_ddot)``,
 where ``dF/dz`` and ``dM/dbeta`` are differentiated symbolically once and evaluated
-numerically. Tests check them against finite differences of the simulator's kernels.
+numerically, as fixed sequences of IEEE operations (:mod:`gyrover.numerics`): the same
+bits on every CPU. Tests check them against finite differences of the simulator's kernels.
 """
 
 from __future__ import annotations
@@ -35,6 +36,9 @@ from functools import lru_cache
 
 import numpy as np
 
+from ..elementary import sincos_k
+from ..numerics.lambdify import lambdify_fixed
+from ..numerics.linalg import matmul, solve
 from ..params import Params
 
 __all__ = ["linear_model", "jacobians", "steady_beta", "SteadyMotionError", "REDUCED_STATES",
@@ -55,8 +59,6 @@ class SteadyMotionError(ValueError):
 @lru_cache(maxsize=1)
 def _jacobian_functions() -> dict:
     """Symbolic dM/dbeta and dF/dz (z = beta, ad, bd, gd, tau1, tau2), lambdified."""
-    import sympy as sp
-
     from ..derivation import derive
 
     d = derive()
@@ -67,10 +69,10 @@ def _jacobian_functions() -> dict:
     zs = (b, ad, bd, gd, t1, t2)
     M, F = d.mass_matrix, d.forcing
     return {
-        "M": sp.lambdify(args, M, "numpy"),
-        "F": sp.lambdify(args, F, "numpy"),
-        "dM_db": sp.lambdify(args, M.diff(b), "numpy"),
-        "dF": [sp.lambdify(args, F.diff(z), "numpy") for z in zs],
+        "M": lambdify_fixed(args, M),
+        "F": lambdify_fixed(args, F),
+        "dM_db": lambdify_fixed(args, M.diff(b)),
+        "dF": [lambdify_fixed(args, F.diff(z)) for z in zs],
     }
 
 
@@ -84,7 +86,7 @@ def _num(x: object, name: str) -> float:
 
 
 def _beta_residual(p: Params, beta: float, ad: float, gd: float) -> float:
-    sb, cb = math.sin(beta), math.cos(beta)
+    sb, cb = (float(v) for v in sincos_k(np.asarray(beta, dtype=float)))
     return -(p.Gm * cb + p.Im * cb * sb * ad * ad + p.Jm * sb * ad * gd)
 
 
@@ -161,14 +163,14 @@ def jacobians(params: Params, beta: float, alpha_dot: float, gamma_dot: float,
     args = (*params.as_array(), 0.0, beta, alpha_dot, beta_dot, gamma_dot, u1, u2)
     M = np.array(f["M"](*args), dtype=float)
     F = np.array(f["F"](*args), dtype=float).ravel()
-    qdd = np.linalg.solve(M, F)
+    qdd = solve(M, F)
     dM = np.array(f["dM_db"](*args), dtype=float)
     cols = []
     for j, dfz in enumerate(f["dF"]):
         rhs = np.array(dfz(*args), dtype=float).ravel() * np.ones(3)  # constant 0 rows
         if j == 0:
-            rhs = rhs - dM @ qdd
-        cols.append(np.linalg.solve(M, rhs))
+            rhs = rhs - matmul(dM, qdd[:, None])[:, 0]
+        cols.append(solve(M, rhs))
     return np.column_stack(cols), qdd
 
 

@@ -1,4 +1,4 @@
-"""LQR balance baseline (``control.lqr``) on the linearised disk: controller ``balance/lqr``.
+"""LQR balance baseline on the linearised disk: controller ``balance/lqr``.
 
 Specification
 -------------
@@ -12,7 +12,9 @@ the reduced state ``x = (beta, alpha_dot, beta_dot, gamma_dot)``. The law is
     u = -K (x - x_ref),   x_ref = (beta_ref, alpha_dot_ref, 0, gamma_dot_ref)
 
 with K minimising ``J = int x~^T Q x~ + u^T R u dt`` for the linearisation,
-``Q = diag(q_beta, q_alpha_dot, q_beta_dot, q_gamma_dot)``, ``R = diag(r_u1, r_u2)``.
+``Q = diag(q_beta, q_alpha_dot, q_beta_dot, q_gamma_dot)``, ``R = diag(r_u1, r_u2)``,
+designed by :func:`gyrover.numerics.lqr.lqr` (the same bits on every CPU, checked;
+``tests/test_lqr.py`` compares it with ``control.lqr``).
 
 What it optimises, against Prop. 1. LQR keeps the wheel rolling at ``gamma_dot_ref``:
 the lean is controllable only through the gyroscopic coupling (``J_m sin b ad gd`` in
@@ -38,6 +40,7 @@ from pydantic import BaseModel, ConfigDict, Field, computed_field
 from .._jit import kernel
 from .._store import stored_arrays
 from ..model import SAD, SB, SBD, SGD, SX, UA, UG
+from ..numerics.lqr import lqr
 from ..params import PHYS_NAMES, Params
 from .base import C_UNUSED, Controller
 
@@ -48,16 +51,18 @@ _N_DESIGN = 8  # design fields of LQRGains, then K (8, row-major 2 x 4) and x_re
 
 def lqr_design(params: Params, alpha_dot_ref: float, gamma_dot_ref: float,
                Q: np.ndarray, R: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(K (2, 4), x_ref (4,)) of the LQR about the steady motion (module docstring)."""
-    import control
+    """(K (2, 4), x_ref (4,)) of the LQR about the steady motion (module docstring).
 
+    Raises :class:`gyrover.numerics.lqr.LQRDesignError` (a ``ValueError``) when no
+    stabilising gain exists (e.g. gamma_dot_ref = 0: the lean is then uncontrollable).
+    """
     from .linear import linear_model
 
     A, B, _, _, op = linear_model(params, beta=None, alpha_dot=alpha_dot_ref,
                                   gamma_dot=gamma_dot_ref)
-    K, _, _ = control.lqr(A, B, Q, R)
-    return np.asarray(K, dtype=float), np.array([op["beta"], op["alpha_dot"], 0.0,
-                                                 op["gamma_dot"]])
+    K = lqr(A, B, Q, R, what=f"the disk's LQR at alpha_dot_ref = {alpha_dot_ref:g}, "
+                             f"gamma_dot_ref = {gamma_dot_ref:g} rad/s").K
+    return K, np.array([op["beta"], op["alpha_dot"], 0.0, op["gamma_dot"]])
 
 
 class LQRGains(BaseModel):
@@ -153,5 +158,5 @@ LQR = _LQRController(
     law=_law,
     init=_init,
     n_memory=1,
-    describe="LQR (control.lqr) about rolling at gamma_dot_ref (baseline; keeps rolling)",
+    describe="LQR about rolling at gamma_dot_ref (baseline; keeps rolling)",
 )

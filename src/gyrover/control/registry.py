@@ -6,8 +6,7 @@ registers itself on import.
 
 from __future__ import annotations
 
-from ..full import control as full_control
-from . import balance, balance_improved, line, lqr, position, route
+from . import balance, balance_improved, line, lqr, position, route, stand
 from .base import Controller, UnknownControllerError
 
 __all__ = ["CONTROLLERS", "get_controller", "list_controllers"]
@@ -20,7 +19,7 @@ CONTROLLERS: dict[tuple[str, str], Controller] = {
         position.PAPER, position.PAPER_TANH, position.IMPROVED,
         line.PAPER, line.PAPER_TANH, line.IMPROVED,
         route.PAPER, route.IMPROVED,
-        *full_control.CONTROLLERS,
+        *stand.CONTROLLERS,
     )
 }
 

@@ -10,6 +10,9 @@ point (x, y) is left out. Examples: standing still upright with the flywheel spi
 With ``a = M^-1 F`` the Jacobians are ``da/dz = M^-1 (dF/dz - (dM/dz) a)``, from the
 symbolic derivation (:mod:`gyrover.full.derivation`), differentiated once and evaluated
 numerically; tests check them against finite differences of the generated kernels.
+The evaluation and the solves are fixed sequences of IEEE operations
+(:func:`gyrover.numerics.lambdify.lambdify_fixed`, :func:`gyrover.numerics.linalg.solve`):
+the matrices, and the gains designed on them, have the same bits on every CPU.
 
 ``locked`` coordinates (e.g. ``("beta_a",)`` for a rigid tilt joint) are removed with
 their rates and their equations (a lock is a constraint whose reaction acts on that
@@ -24,6 +27,8 @@ from functools import lru_cache
 
 import numpy as np
 
+from ..numerics.lambdify import lambdify_fixed
+from ..numerics.linalg import matmul, solve
 from .derivation import Q_NAMES, TAU_NAMES, U_NAMES
 from .params import FullParams
 
@@ -40,8 +45,6 @@ class SteadyMotionError(ValueError):
 
 @lru_cache(maxsize=1)
 def _functions() -> dict:
-    import sympy as sp
-
     from .derivation import derive
 
     d = derive()
@@ -49,12 +52,12 @@ def _functions() -> dict:
     M, F = d.mass_matrix, d.forcing
     zq = [d.q[i] for i in (1, 3, 4)]  # only beta, theta, beta_a appear
     return {
-        "M": sp.lambdify(args, M, "numpy", cse=True),
-        "F": sp.lambdify(args, F, "numpy", cse=True),
-        "dMq": {str(z): sp.lambdify(args, M.diff(z), "numpy", cse=True) for z in zq},
-        "dFq": {str(z): sp.lambdify(args, F.diff(z), "numpy", cse=True) for z in zq},
-        "dFu": sp.lambdify(args, F.jacobian(d.u), "numpy", cse=True),
-        "dFt": sp.lambdify(args, F.jacobian(d.tau), "numpy", cse=True),
+        "M": lambdify_fixed(args, M),
+        "F": lambdify_fixed(args, F),
+        "dMq": {str(z): lambdify_fixed(args, M.diff(z)) for z in zq},
+        "dFq": {str(z): lambdify_fixed(args, F.diff(z)) for z in zq},
+        "dFu": lambdify_fixed(args, F.jacobian(d.u)),
+        "dFt": lambdify_fixed(args, F.jacobian(d.tau)),
     }
 
 
@@ -89,15 +92,15 @@ def jacobians(params: FullParams, x: Mapping[str, float], tau=(0.0, 0.0, 0.0),
     args = (*params.vector(), *q, *u, *[float(t) for t in tau])
     M = np.array(f["M"](*args), float)
     Mk = M[ix]
-    a = np.linalg.solve(Mk, np.array(f["F"](*args), float).ravel()[keep])
+    a = solve(Mk, np.array(f["F"](*args), float).ravel()[keep])
     dq = np.zeros((len(keep), 6))
     for name in ("beta", "theta", "beta_a"):
         j = Q_NAMES.index(name)
         rhs = np.array(f["dFq"][name](*args), float).ravel()[keep]
-        rhs -= np.array(f["dMq"][name](*args), float)[ix] @ a
-        dq[:, j] = np.linalg.solve(Mk, rhs)
-    du = np.linalg.solve(Mk, np.array(f["dFu"](*args), float)[keep])
-    dt = np.linalg.solve(Mk, np.array(f["dFt"](*args), float)[keep])
+        rhs -= matmul(np.array(f["dMq"][name](*args), float)[ix], a[:, None])[:, 0]
+        dq[:, j] = solve(Mk, rhs)
+    du = solve(Mk, np.array(f["dFu"](*args), float)[keep])
+    dt = solve(Mk, np.array(f["dFt"](*args), float)[keep])
     return a, dq, du, dt
 
 

@@ -170,21 +170,27 @@ def simulate_full(
                        goal_tolerance=goal_tolerance, record_period=record_period)
     return full_result(b, {"control_period": control_period, "robot": robot.name})
 
-def simulate_scenario(sc: Scenario, engine: str = "numba") -> FullResult:
+def simulate_scenario(sc: Scenario, engine: str = "numba", *, s0: np.ndarray | None = None,
+                      seeds: np.ndarray | None = None,
+                      duration: float | None = None) -> FullResult:
     """Run a resolved full-robot scenario in the engine (``engine``: ``numba``, the
-    compiled per-run driver, or ``numpy``, the reference: the same bits)."""
+    compiled per-run driver, or ``numpy``, the reference: the same bits).
+
+    ``s0`` (N, n_state) and ``seeds`` (N,) run N starts of the same robot (default: the
+    scenario's start and seed); ``duration`` overrides the scenario's."""
     f = _setup(sc)
     rb = build_full_robot(f.params, f.onboard, kind=sc.controller.plant, h_comp=f.h_comp,
                           K=f.K, gamma_ref=float(sc.s0[SG]), period=sc.sim.control_period,
                           schedule=f.schedule, realism=f.realism, sensors=f.sensors)
     s = sc.sim
     return simulate_full(
-        sc.controller, rb, sc.s0, ctrl_params=sc.params.as_array(),
-        gains=sc.controller.gain_vector(sc.gains), ref=sc.ref, duration=s.duration,
+        sc.controller, rb, sc.s0 if s0 is None else s0, ctrl_params=sc.params.as_array(),
+        gains=sc.controller.gain_vector(sc.gains), ref=sc.ref,
+        duration=s.duration if duration is None else duration,
         control_period=s.control_period, max_step=s.max_step, beta_min=s.beta_min,
         record_period=s.record_period, distance=sc.task.distance,
         goal_tolerance=float(sc.values.get("goal_tolerance") or GOAL_TOLERANCE), engine=engine,
-        seeds=seed_for(s.seed, 0)[None],
+        seeds=seed_for(s.seed, 0)[None] if seeds is None else seeds,
     )
 
 
