@@ -1,10 +1,12 @@
 """The same bits on every CPU: SHA-256 digests of a fixed set of runs (every task, the
-paper and the improved law, realism ideal and paper; scripts/make_digests.py) committed
-in tests/data/digests.json, checked here on whatever machine runs the tests; and results
+paper and the improved law, the disk's LQR baseline, the full robot's standstill LQR and
+improved position law, realism ideal and paper; scripts/make_digests.py) committed in
+tests/data/digests.json, checked here on whatever machine runs the tests; and results
 that do not depend on the thread count or on how the runs are split into chunks."""
 
 from __future__ import annotations
 
+import hashlib
 import importlib.util
 import json
 from pathlib import Path
@@ -35,14 +37,26 @@ COMMITTED = json.loads((ROOT / "tests" / "data" / "digests.json").read_text())
 
 
 def test_the_committed_set_is_the_scripts_set():
-    assert sorted(COMMITTED) == sorted(MD.key(*c) for c in MD.CASES)
-    assert len(COMMITTED) == 16
+    assert sorted(COMMITTED) == sorted([MD.key(*c) for c in MD.CASES]
+                                       + [MD.full_key(*c) for c in MD.FULL_CASES])
+    assert len(COMMITTED) == 22
+    assert {"balance/lqr/ideal", "full/stand/lqr/paper", "full/position/improved/ideal"} \
+        <= set(COMMITTED)
 
 
 @pytest.mark.parametrize("i", range(len(MD.CASES)), ids=[MD.key(*c) for c in MD.CASES])
 def test_digest_of_the_numba_engine(i):
     c = MD.CASES[i]
     assert MD.digest(MD.run_case(*c, engine="numba", case_seed=i)) == COMMITTED[MD.key(*c)]
+
+
+@pytest.mark.parametrize("i", range(len(MD.FULL_CASES)),
+                         ids=[MD.full_key(*c) for c in MD.FULL_CASES])
+def test_digest_of_the_full_robot(i):
+    # the gains are designed in the run (gyrover.numerics): the digest covers their bits
+    c = MD.FULL_CASES[i]
+    assert MD.digest(MD.run_full_case(*c, engine="numba", case_seed=i)) \
+        == COMMITTED[MD.full_key(*c)]
 
 
 def test_a_digest_sees_one_ulp():
@@ -119,24 +133,34 @@ for a in (el.exp_k(x), el.tanh_k(x), el.atan2_k(x, x[::-1]), el.sincos_k(x)[0],
           el.hypot_k(x, x[::-1]), el.log_k(np.abs(x)), el.expm1_k(x), el.acos_k(x / 20)):
     h.update(a.tobytes())
 r = md.run_case("position", "improved", "paper", engine="numpy", case_seed=0, duration=0.3)
-print(h.hexdigest(), md.digest(r))
+from gyrover.control.lqr import lqr_gain_vector
+from gyrover.control.stand import lqr_gain, tracking_schedule
+from gyrover.full.params import FullParams
+d = hashlib.sha256()
+for a in (lqr_gain_vector(), lqr_gain(FullParams()), tracking_schedule(FullParams()),
+          lqr_gain(FullParams(flywheel_rate=100.0))):
+    d.update(np.ascontiguousarray(a, dtype="<f8").tobytes())
+print(h.hexdigest(), md.digest(r), d.hexdigest())
 """
 
 #: numpy's SIMD dispatch restricted as on an AVX2-only CPU (Zen 1) and on an SSE4.2 one
 DISPATCH = ["", "X86_V4 AVX512_ICL AVX512_SPR", "X86_V3 X86_V4 AVX512_ICL AVX512_SPR"]
 
 
-def test_same_bits_whatever_simd_numpy_dispatches_to():
+def test_same_bits_whatever_simd_numpy_dispatches_to(tmp_path):
     """numpy picks its ufunc loops by CPU; restricting the dispatch emulates another CPU
     (np.exp's own bits change on an AVX-512 machine when AVX-512 is disabled, np.tanh's
-    when AVX2 is). gyrover's functions and a numpy-engine run with noise do not change."""
+    when AVX2 is). gyrover's functions, a numpy-engine run with noise and the LQR designs
+    (the disk's, the full robot's standstill gain and gain schedule; designed afresh:
+    an empty design store) do not change."""
     import os
     import subprocess
     import sys
 
     env = dict(os.environ, PYTHONPATH=str(ROOT / "src"))
     outs = []
-    for feats in DISPATCH:
+    for k, feats in enumerate(DISPATCH):
+        env["GYROVER_CACHE_DIR"] = str(tmp_path / f"cache{k}")
         env["NPY_DISABLE_CPU_FEATURES"] = feats
         p = subprocess.run([sys.executable, "-c", _PROBE, str(ROOT / "scripts")], env=env,
                            capture_output=True, text=True, timeout=600, check=True)
@@ -144,3 +168,12 @@ def test_same_bits_whatever_simd_numpy_dispatches_to():
     assert all(o == outs[0] for o in outs), outs
     r = MD.run_case("position", "improved", "paper", engine="numba", case_seed=0, duration=0.3)
     assert outs[0][1] == MD.digest(r)  # and the numba engine's bits
+    from gyrover.control.lqr import lqr_gain_vector
+    from gyrover.control.stand import lqr_gain, tracking_schedule
+    from gyrover.full.params import FullParams
+
+    d = hashlib.sha256()
+    for a in (lqr_gain_vector(), lqr_gain(FullParams()), tracking_schedule(FullParams()),
+              lqr_gain(FullParams(flywheel_rate=100.0))):
+        d.update(np.ascontiguousarray(a, dtype="<f8").tobytes())
+    assert outs[0][2] == d.hexdigest()  # and this process's designs

@@ -39,8 +39,16 @@ def _printer_class():
                 raise UnsupportedExpressionError(f"no fixed-bits evaluation of {name}()")
             return f"{self._FUNCS[name]}({', '.join(self._print(a) for a in expr.args)})"
 
-        _print_sin = _print_cos = _print_exp = _print_log = _print_tanh = \
-            _print_atan2 = _print_Function
+        def _print(self, expr, **kw):
+            import sympy as sp
+
+            # every function through _print_Function, those PythonCodePrinter knows too
+            if isinstance(expr, sp.Function) and not isinstance(expr, sp.Abs):
+                return self._print_Function(expr)
+            return super()._print(expr, **kw)
+
+        def _print_Abs(self, expr):
+            return f"abs({self._print(expr.args[0])})"  # exact
 
         def _print_Pow(self, expr, rational=False):
             base, e = expr.as_base_exp()
@@ -88,7 +96,7 @@ def lambdify_fixed(args: Sequence, expr, *, cse: bool = True) -> Callable:
     ``lambdify``'s ``"math"`` module; wrap them in ``np.array``.
 
     Raises :class:`UnsupportedExpressionError` for a function other than sin, cos, exp,
-    log, tanh, atan2, or a power other than an integer or +-1/2.
+    log, tanh, atan2, abs, or a power other than an integer or +-1/2.
     """
     import sympy as sp
 

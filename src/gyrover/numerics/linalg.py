@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = ["SingularMatrixError", "matmul", "solve", "solve_min_norm", "inv", "lyap",
-           "cholesky_ok", "null_space", "orthonormal_complement", "max_abs", "eye"]
+           "cholesky_ok", "null_space", "norm_fro", "orthonormal_complement", "max_abs", "eye"]
 
 
 class SingularMatrixError(ValueError):
@@ -150,7 +150,7 @@ def null_space(m, rtol: float = 1e-10) -> np.ndarray:
         v[perm[f]] = 1.0
         for p in range(rank):
             v[perm[p]] = -a[p, f]
-        basis[:, f - rank] = v / _norm(v)
+        basis[:, f - rank] = v / norm_fro(v)
     return basis
 
 
@@ -194,9 +194,10 @@ def solve_min_norm(a, b, rtol: float = 1e-10) -> np.ndarray:
     return x
 
 
-def _norm(v: np.ndarray) -> float:
+def norm_fro(a) -> float:
+    """The Frobenius (or Euclidean) norm, its squares summed in index order."""
     s = 0.0
-    for x in v:  # a sum in index order
+    for x in np.asarray(a, dtype=float).ravel():
         s += float(x) * float(x)
     return float(np.sqrt(s))
 
@@ -219,11 +220,11 @@ def orthonormal_complement(w) -> tuple[np.ndarray, np.ndarray]:
 
     def add(v: np.ndarray) -> bool:
         v = v.copy()
-        n0 = _norm(v)
+        n0 = norm_fro(v)
         for _ in range(2):
             for q in basis:
                 v = v - _dot(q, v) * q
-        nv = _norm(v)
+        nv = norm_fro(v)
         if nv <= 1e-8 * max(n0, 1e-300):
             return False
         basis.append(v / nv)

@@ -37,6 +37,7 @@ from .linalg import (
     lyap,
     matmul,
     max_abs,
+    norm_fro,
     null_space,
     orthonormal_complement,
     solve,
@@ -121,22 +122,15 @@ def _sign_function(H: np.ndarray) -> np.ndarray:
         except SingularMatrixError:
             raise LQRDesignError("the Hamiltonian matrix has an eigenvalue on the imaginary "
                                  "axis (a mode on the axis that no input reaches)") from None
-        c = float(np.sqrt(_norm(Zi) / _norm(Z)))
+        c = float(np.sqrt(norm_fro(Zi) / norm_fro(Z)))
         Z_new = 0.5 * (c * Z + Zi / c)
-        change = _norm(Z_new - Z) / _norm(Z_new)
+        change = norm_fro(Z_new - Z) / norm_fro(Z_new)
         Z = Z_new
         if change <= 1e-13 or (change < 1e-8 and change >= last):
             return Z
         last = change
     raise LQRDesignError("the sign iteration of the Hamiltonian did not converge: an "
                          "eigenvalue on or near the imaginary axis")
-
-
-def _norm(a: np.ndarray) -> float:
-    s = 0.0
-    for v in np.asarray(a, dtype=float).ravel():  # in index order
-        s += float(v) * float(v)
-    return float(np.sqrt(s))
 
 
 def care(A, B, Q, R) -> tuple[np.ndarray, np.ndarray, int]:
