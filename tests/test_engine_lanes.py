@@ -7,11 +7,14 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
+import subprocess
+import sys
 
 import numba
 import numpy as np
 import pytest
-from fresh_process import run_fresh
+from fresh_process import SRC, run_fresh
 
 from gyrover._rng import seed_for
 from gyrover.engine import make_batch_spec
@@ -231,34 +234,72 @@ def test_a_fresh_process_loads_the_generic_lane_engine_from_the_cache(tmp_path):
 
 
 _ISA_PROBE = """
-import re
+import re, sys
 import numpy as np
+import gyrover.engine.compiled as C
 from gyrover.engine import make_batch_spec
-from gyrover.engine.compiled import compile_engine, rollout_compiled
+from gyrover.engine.entry import compile_entry
 from gyrover.engine.lanes import GENERIC_LANES
 from gyrover.scenario import load_scenario
 from gyrover.studies.batch import batch_kwargs
-for task, law in (("position", "paper"), ("route", "improved")):
+C.run_entry = compile_entry  # compiled, never run: the code is for another CPU
+ARITH = r"(?:add|sub|mul|div|sqrt|min|max)"
+for case in sys.argv[1:]:
+    task, law, kind = case.split("/")
     sc = load_scenario(task, law)
     spec = make_batch_spec(sc.controller, np.repeat(sc.s0[None], GENERIC_LANES, 0),
                            **batch_kwargs(sc, 0.01))
-    for lanes in (True, False):
-        rollout_compiled(spec, lanes=lanes)
-        asm = "\\n".join(compile_engine(spec, lanes=lanes).fn.inspect_asm().values())
-        print(len(re.findall(r"\\tv?\\w+pd\\t", asm)))
+    C.rollout_compiled(spec, lanes=kind == "lanes")
+    asm = "\\n".join(C.compile_engine(spec, lanes=kind == "lanes").fn.inspect_asm().values())
+    packed = len(re.findall(rf"\\tv?{ARITH}pd\\t", asm))
+    scalar = len(re.findall(rf"\\tv?{ARITH}sd\\t", asm))
+    print(case, packed, scalar)
 """
+
+_AVX2 = ("+64bit,+avx,+avx2,+bmi,+bmi2,+cmov,+cx16,+cx8,+f16c,+fma,+fxsr,+lzcnt,+mmx,+movbe,"
+         "+pclmul,+popcnt,+sse,+sse2,+sse3,+sse4.1,+sse4.2,+ssse3,+xsave")
+#: x86-64 code generation by family, for any machine (the code is compiled, not run):
+#: (LLVM CPU name, features as gyrover._isa gives numba on such a CPU, cases)
+_ISA_TARGETS = [
+    ("znver1", _AVX2 + ",-avx512f", ("position/paper/lanes", "route/improved/lanes")),
+    ("znver3", _AVX2 + ",-avx512f", ("route/improved/lanes", "position/paper/per-run")),
+    ("skylake-avx512", _AVX2 + ",+avx512f,+avx512dq,+avx512cd,+avx512bw,+avx512vl,"
+     "-prefer-256-bit", ("position/paper/lanes", "route/improved/lanes")),
+]
 
 
 def test_the_generic_lane_engine_is_vector_code(tmp_path):
-    # the lanes' point: their loops over runs compile to packed-double instructions (of
-    # whatever width the CPU has); a change that keeps LLVM from vectorising them (a loop
-    # left inside a lane loop, a call: 689d8ae's driver had 351 against the per-run
-    # driver's 535 for position/improved) fails this. Measured on the Xeon for
-    # position/paper: 1,523 against 356. It does not see a partial loss (without
-    # -unroll-runtime=false: 1,404, though 33 % slower with realism=paper). route/improved:
-    # its segment selection summed the 15 segments' lengths at every sample, a loop of
-    # square roots that left the law's lane loop scalar (1,518 against 646 before
-    # route_ref stored the sums)
-    out = run_fresh(_ISA_PROBE, tmp_path).split()  # an empty cache: asm is shown
-    for case, lanes, per_run in (("position/paper", *out[0:2]), ("route/improved", *out[2:4])):
-        assert int(lanes) > 3 * int(per_run), (case, lanes, per_run)
+    # the lanes' point: their loops over runs compile to packed-double arithmetic (of
+    # whatever width the CPU has). Guarded for each x86-64 family's code generation,
+    # whatever machine runs the test (NUMBA_CPU_NAME/FEATURES; compiled, not run): the
+    # share of packed among the double-precision arithmetic instructions (add, sub, mul,
+    # div, sqrt, min, max; pd against sd), which depends on how much of the loop LLVM
+    # vectorised, not on how it unrolled or which moves it chose (a count of all "pd"
+    # instructions against the per-run driver's did: 2.9x on a Zen 3, 4.3x on a Xeon).
+    # Measured, 2026-12: position/paper 0.76 on znver1, znver3 and skylake-avx512;
+    # route/improved 0.99 on znver3 and skylake-avx512 but 0.21 on znver1, whose cost
+    # model leaves part of the law's lane loop scalar (a finding, docs/performance.md);
+    # the per-run driver 0.06-0.08. A loop left inside a lane loop, or a call, makes the
+    # lane loop scalar (route/improved, when its segment selection summed the segments'
+    # lengths at every sample: a loop of square roots)
+    procs = []
+    for k, (cpu, feats, cases) in enumerate(_ISA_TARGETS):
+        env = {**os.environ, "PYTHONPATH": SRC, "GYROVER_CACHE_DIR": str(tmp_path / str(k)),
+               "NUMBA_CPU_NAME": cpu, "NUMBA_CPU_FEATURES": feats}
+        procs.append(subprocess.Popen([sys.executable, "-c", _ISA_PROBE, *cases], env=env,
+                                      stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                      text=True))
+    share = {}
+    for (cpu, _, _), p in zip(_ISA_TARGETS, procs, strict=True):
+        out, err = p.communicate(timeout=900)
+        assert p.returncode == 0, err[-2000:]
+        for line in out.splitlines():
+            case, packed, scalar = line.split()
+            share[(cpu, case)] = int(packed) / (int(packed) + int(scalar))
+    for (cpu, case), f in share.items():
+        if case.endswith("per-run"):
+            assert f < 0.2, (cpu, case, f)  # the measure sees scalar code as scalar
+        elif (cpu, case) == ("znver1", "route/improved/lanes"):
+            assert f > 0.15, (cpu, case, f)
+        else:
+            assert f > 0.5, (cpu, case, f)

@@ -8,7 +8,7 @@ from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
-__all__ = ["Engine", "LLVM_OPTIONS", "LANE_LLVM_OPTIONS", "run_entry"]
+__all__ = ["Engine", "LLVM_OPTIONS", "LANE_LLVM_OPTIONS", "run_entry", "compile_entry"]
 
 #: LLVM options the engines are compiled with: inline the kernels into the loops (numba's
 #: default threshold leaves the law and the plant as calls, and a loop with a call is not
@@ -46,6 +46,25 @@ class Engine:
     kind: str = "per-run"
     #: further LLVM options while this engine compiles, as (set, reset) pairs
     llvm_options: tuple[tuple[str, str], ...] = ()
+
+
+def compile_entry(eng: Engine, n: int, args: tuple) -> None:
+    """Compile ``eng``'s entry for ``args`` (as :func:`run_entry` would) without running
+    it: for code generated for another CPU than this one (its machine code inspected,
+    never executed; ``NUMBA_CPU_NAME`` and ``NUMBA_CPU_FEATURES``)."""
+    import llvmlite.binding as llvm
+    import numba
+
+    fn = eng.small if eng.small is not None and n < eng.lanes else eng.fn
+    full = args if fn is eng.small else (0, 0, *args)
+    with _COMPILE_LOCK:
+        try:
+            for o in LLVM_OPTIONS[:-1] + tuple(on for on, _ in eng.llvm_options):
+                llvm.set_option("gyrover", o)
+            fn.compile(tuple(numba.typeof(a) for a in full))
+        finally:
+            for o in (LLVM_OPTIONS[-1],) + tuple(off for _, off in eng.llvm_options):
+                llvm.set_option("gyrover", o)
 
 
 def _call(fn, *args, options: tuple[tuple[str, str], ...] = ()):
