@@ -82,11 +82,12 @@ def _reach(task, duration, **keys):
 
 # (task, scenario keys, how today's loop ends): starts and settings beyond the paper's
 # (rows of the map)
+#: line start 0.5 m further from the line (y0 = -0.8 in place of -0.3), default limits;
+#: the line law's plan as the map was measured (before the short-line aim cap and
+#: v_turn_min = 0.2 of issue 15)
+FAR_LINE = {"y0": -0.8, "join_fraction": 0.0, "v_turn_min": 0.3}
 CASES = [
-    # line start 0.5 m further from the line (y0 = -0.8 in place of -0.3), default limits;
-    # the line law's plan as the map was measured (before the short-line aim cap and
-    # v_turn_min = 0.2 of issue 15: with those, today's loop reaches this goal at 13.4 s)
-    ("line", {"y0": -0.8, "join_fraction": 0.0, "v_turn_min": 0.3}, "running"),
+    ("line", FAR_LINE, "running"),
     # the paper's position start at a yaw limit of 0.4 rad/s and a slew of 3 rad/s^2
     ("position", {"yaw_rate_max": 0.4, "yaw_accel_max": 3.0}, "running"),
     # the paper's line start at a yaw limit of 1.5 rad/s: the steady tilt torque
@@ -95,7 +96,15 @@ CASES = [
 ]
 
 
-@pytest.mark.parametrize("task, keys, end", CASES)
+def test_the_far_line_start_is_reached_since_the_well_posed_design():
+    # the first row of the map: today's loop missed it with the tracking design of
+    # before (a yaw friction of 0.01 in its model, a tilt-centring term); on the
+    # frictionless design without the conserved momentum (issue 23) it reaches it
+    s = _reach("line", 20.0, **FAR_LINE, **OLD)
+    assert s["end_reason"] == "running" and s["time_to_goal"] < 15.0
+
+
+@pytest.mark.parametrize("task, keys, end", CASES[1:])
 def test_todays_loop_misses(task, keys, end):
     s = _reach(task, 20.0, **keys, **OLD)
     assert s["end_reason"] == end and s["time_to_goal"] is None

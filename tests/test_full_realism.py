@@ -321,15 +321,22 @@ def test_prop1_balances_with_realism_paper():
     assert abs(r.final_state[0, 3] - math.pi / 2) < 0.02  # the task's goal
 
 
+#: (shaped loop: most seeds that reach the goal, largest miss distance [m]) by task
+_SHAPED = {"position": (0, 0.065), "line": (4, 0.045)}
+
+
 @pytest.mark.parametrize("task", ["position", "line"])
 def test_improved_laws_pass_their_goals_closely_with_realism_paper(task):
     # finding: with the paper's sensing, the model loop's reference shaping (the defaults
-    # curvature_hold = 1, yaw_tilt_share = 0.6) makes the robot pass the goal at 44-56 mm,
-    # at the 50 mm tolerance: position reaches it with 3 of the 4 seeds (seed 0 passes at
-    # 56 mm), line with all 4; the unshaped loop (curvature_hold = 0, yaw_tilt_share = 1)
-    # passes at 13-25 mm and reaches it with every seed (python -m
+    # curvature_hold = 1, yaw_tilt_share = 0.6) makes the robot pass the position goal
+    # at 55-64 mm, outside the 50 mm tolerance, with each of 4 seeds (the line's at
+    # 23-41 mm: reached with all 4); the unshaped loop (curvature_hold = 0,
+    # yaw_tilt_share = 1) passes at 7-25 mm and reaches both with every seed (python -m
     # gyrover.full.realism_study TASK improved 40 curvature_hold=0,yaw_tilt_share=1
-    # --seeds 0,1,2,3)
+    # --seeds 0,1,2,3). With the tracking design of before (a yaw friction of 0.01 in the
+    # design model, so a tilt-centring term that this well-posed frictionless design
+    # has not: issue 23) the shaped loop passed the position goal at 44-56 mm and reached
+    # it with 3 of 4 seeds
     shaped, unshaped, reached = [], [], 0
     for seed in range(4):
         r = realism_variants(task, "improved", 13.0,
@@ -340,5 +347,5 @@ def test_improved_laws_pass_their_goals_closely_with_realism_paper(task):
         reached += int(np.isfinite(r.time_to_goal[0]))
         assert np.isfinite(r.time_to_goal[1])
     assert max(unshaped) < 0.03
-    assert max(shaped) < 0.06
-    assert reached >= 3
+    most, far = _SHAPED[task]
+    assert max(shaped) < far and reached == most

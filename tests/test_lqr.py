@@ -17,11 +17,14 @@ from gyrover.sim import simulate
 
 
 def test_gain_is_control_lqr_of_the_linearisation():
+    # the design is gyrover.numerics.lqr (fixed-order arithmetic); python-control's
+    # (LAPACK, CPU-dependent last bits) agrees to a few hundred ulp of the largest gain
     g = LQRGains(q_beta=50.0, r_u2=2.0, gamma_dot_ref=8.0)
     sys = linearize(beta=math.pi / 2, gamma_dot=8.0)
     K, _, E = control.lqr(sys, np.diag([50.0, 1, 1, 1]), np.diag([1.0, 2.0]))
     v = get_controller("balance", "lqr").gain_vector(g)
-    np.testing.assert_array_equal(v[8:16], np.asarray(K).ravel())
+    K = np.asarray(K)
+    np.testing.assert_allclose(v[8:16], K.ravel(), rtol=1e-10, atol=1e-12 * np.abs(K).max())
     np.testing.assert_array_equal(v[16:], [math.pi / 2, 0.0, 0.0, 8.0])
     assert np.all(np.linalg.eigvals(sys.A - sys.B @ np.asarray(K)).real < 0)
     assert np.all(E.real < 0)

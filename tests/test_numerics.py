@@ -129,7 +129,7 @@ def test_a_conserved_quantity_is_found_and_removed():
     # imaginary axis (a solver's answer, if any, is its rounding)
     H = np.block([[A, -B @ B.T], [-np.eye(3), -A.T]])
     assert np.abs(np.linalg.eigvals(H).real).min() < 1e-7
-    res = lqr(A, B, np.eye(3), np.eye(1))
+    res = lqr(A, B, np.eye(3), np.eye(1), settle="orthogonal")
     ev = np.sort(np.linalg.eigvals(A - B @ res.K).real)
     assert abs(ev[-1]) < 1e-12 and ev[-2] < -0.1  # the conserved mode stays at 0
     # on the invariant subspace w x = 0 the gain is the LQR of the reduced model
@@ -144,8 +144,11 @@ def test_settle_puts_the_conserved_quantity_into_the_given_equilibrium():
     res = lqr(A, B, np.eye(3), np.eye(1), settle=xe)
     np.testing.assert_allclose(res.K @ xe, 0, atol=1e-15)
     # the gain on w x = 0 is the same whatever the settling direction
-    np.testing.assert_allclose(res.K @ res.T, lqr(A, B, np.eye(3), np.eye(1)).K @ res.T,
-                               rtol=1e-12)
+    ortho = lqr(A, B, np.eye(3), np.eye(1), settle="orthogonal")
+    np.testing.assert_allclose(res.K @ res.T, ortho.K @ res.T, rtol=1e-12)
+    assert abs(ortho.K @ xe)[0] > 0.1
+    # by default: the model's equilibrium that carries the conserved quantity (z alone)
+    np.testing.assert_array_equal(lqr(A, B, np.eye(3), np.eye(1)).K, res.K)
     with pytest.raises(ValueError, match="equilibria"):
         lqr(A, B, np.eye(3), np.eye(1), settle=np.array([1.0, 0.0, 0.0]))
 

@@ -51,30 +51,18 @@ def package_hash() -> str:
 
 @functools.cache
 def _library_versions() -> str:
-    # the numeric libraries a stored result may come from, and the CPU (LAPACK kernels
-    # are chosen per CPU, so their last bits may differ between machines)
+    # the libraries a stored result may come from (a sympy release may order a derived
+    # expression otherwise, and so round otherwise); not the CPU: the designs are fixed
+    # sequences of IEEE operations (gyrover.numerics), the same bits on every CPU
     from importlib.metadata import PackageNotFoundError, version
 
-    parts = [platform.machine(), platform.processor() or "", _cpu_model()]
+    parts = [platform.machine()]
     for lib in ("numpy", "scipy", "sympy", "control"):
         try:
             parts.append(f"{lib}={version(lib)}")
         except PackageNotFoundError:
             parts.append(f"{lib}=none")
     return ";".join(parts)
-
-
-def _cpu_model() -> str:
-    # the model name and the feature flags (virtual machines often report a generic name)
-    found: dict[str, str] = {}
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            key = line.split(":", 1)[0].strip()
-            if key in ("model name", "flags", "Features") and key not in found:
-                found[key] = line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return " | ".join(found[k] for k in sorted(found))
 
 
 def stored_arrays(kind: str, key: str, compute: Callable[[], tuple[np.ndarray, ...]]

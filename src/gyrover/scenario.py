@@ -27,6 +27,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from .control import Controller, get_controller
 from .model import STATE_NAMES
+from .numerics.lqr import LQRDesignError
 from .params import Params
 from .robot import Robot
 from .tasks import GOAL_TOLERANCE, TaskSpec, get_task
@@ -267,8 +268,12 @@ def load_scenario(
     try:
         gains = ctrl.gains(**{k: (_switch if ctrl.gains.model_fields[k].annotation is bool
                                   else _number)(k, raw[k]) for k in gain_keys if k in raw})
+        # a design the gains compute (balance/lqr's K): no stabilising gain is bad input
+        gains.model_dump()
     except ValidationError as e:
         raise ScenarioError(_validation_message(e)) from None
+    except LQRDesignError as e:
+        raise ScenarioError(str(e)) from None
     # task keys (strings allowed only where the default is a string)
     tvals = {}
     for k, default in task_keys.items():

@@ -14,9 +14,10 @@ same gain bits on every CPU) and a well-posed problem. Without yaw friction the
 vertical angular momentum is conserved (no internal torque changes it): an
 uncontrollable mode at eigenvalue 0, on which a Riccati solver's answer is its
 rounding. The design removes it (the subspace of zero momentum deviation) and lets a
-start's momentum end in the flywheel's tilt (``settle``: the upright at rest with the
-gimbal turned is an equilibrium), so K has no term on beta_a: a tilted flywheel is no
-error to the loop, because the momentum it carries cannot be undone by the robot.
+start's momentum end in the equilibrium that can carry it (``settle``'s default: with
+the flywheel spinning, the upright at rest with the gimbal turned; with no spin, a
+steady yaw), so K has no term on beta_a while the flywheel spins: a tilted flywheel is
+no error to the loop, because the momentum it carries cannot be undone by the robot.
 
 ``none`` (every task): no inputs at all (on the full robot: no motor torque, the spin
 servo off).
@@ -82,7 +83,6 @@ def lqr_design(fp: FullParams, gains: StandGains | None = None) -> LQRResult:
     A, B = _lateral_system(fp)
     q = [gains.q_lean, gains.q_wheel, gains.q_swing, gains.q_tilt] + [gains.q_rate] * 5
     return lqr(A, B, np.diag(q), np.diag([gains.r_drive, gains.r_tilt]),
-               settle=_unit(LQR_STATES, "beta_a"),
                what=f"standstill LQR at flywheel_rate = {fp.flywheel_rate:g} rad/s")
 
 
@@ -90,12 +90,6 @@ def lqr_gain(fp: FullParams, gains: StandGains | None = None) -> np.ndarray:
     """LQR gain K (2 x 9) on :data:`LQR_STATES` for (tau_d, tau_t) = -K dx
     (:func:`lqr_design`)."""
     return lqr_design(fp, gains).K
-
-
-def _unit(names: tuple[str, ...], name: str) -> np.ndarray:
-    e = np.zeros(len(names))
-    e[names.index(name)] = 1.0
-    return e
 
 
 def _lateral_system(fp: FullParams) -> tuple[np.ndarray, np.ndarray]:
@@ -150,7 +144,7 @@ def tracking_schedule(fp: FullParams, w: TrackGains | None = None) -> np.ndarray
         sys = linearize_full(design, {"gamma_dot": om}, inputs=("tau_d", "tau_t"))
         idx = [sys.state_labels.index(n) for n in TRACK_STATES]
         A, B = sys.A[np.ix_(idx, idx)], sys.B[idx]
-        K = lqr(A, B, Q, R, settle=_unit(TRACK_STATES, "beta_a"),
+        K = lqr(A, B, Q, R,
                 what=f"tracking loop's LQR at gamma_dot = {om:g} rad/s").K
         rows = [3, 4, 5, 6, 7]  # accelerations of alpha, beta, gamma, theta, beta_a
         Mss = np.column_stack([A[rows][:, 0], A[rows][:, 1], A[rows][:, 2], B[rows]])

@@ -182,18 +182,31 @@ def care(A, B, Q, R) -> tuple[np.ndarray, np.ndarray, int]:
 def _projection(A: np.ndarray, W: np.ndarray, settle) -> np.ndarray:
     """I - X_e (W X_e)^-1 W: the projection onto ``W x = 0`` along the columns of X_e."""
     n, k = A.shape[0], W.shape[0]
-    if settle is None or k == 0:
+    if k == 0:
+        return np.eye(n)
+    if isinstance(settle, str):
+        if settle != "orthogonal":
+            raise ValueError(f"settle: expected 'orthogonal' or directions, got {settle!r}")
         Xe = _t(W)
+    elif settle is None:
+        # the open-loop equilibria (A x = 0) along which the conserved quantities change
+        # most; none: the orthogonal directions
+        N = null_space(A, CONSERVED_RTOL)
+        WN = matmul(W, N)
+        Xe = matmul(N, _t(WN)) if N.shape[1] else _t(W)
+        if not N.shape[1] or max_abs(WN) <= 1e-8 * max(max_abs(W), 1e-300):
+            Xe = _t(W)
     else:
         Xe = np.array(settle, dtype=float).reshape(n, -1)
         if Xe.shape[1] != k:
             raise ValueError(f"settle must have {k} column(s), one per conserved quantity")
         if max_abs(matmul(A, Xe)) > 1e-9 * max(max_abs(A), 1.0) * max_abs(Xe):
             raise ValueError("settle must hold open-loop equilibria (A x_e = 0)")
-    WX = matmul(W, Xe)
     try:
-        M = solve(WX, W)
+        M = solve(matmul(W, Xe), W)
     except SingularMatrixError:
+        if settle is None:  # the equilibria hold only some of the quantities
+            return _projection(A, W, "orthogonal")
         raise ValueError("settle: the conserved quantities do not change along these "
                          "directions (W x_e is singular)") from None
     return np.eye(n) - matmul(Xe, M)
@@ -203,12 +216,14 @@ def lqr(A, B, Q, R, *, settle=None, what: str = "the model") -> LQRResult:
     """LQR gain of ``u = -K x`` (module docstring): conserved quantities removed, the
     Riccati equation solved in fixed-order arithmetic, the result checked.
 
-    ``settle`` (n x k, or n for one; default: along the conserved quantities' own
-    directions) are open-loop equilibria (``A x_e = 0``) in which the conserved
-    quantities end: a start with ``w x != 0`` cannot reach the origin, and the loop
-    takes it to the equilibrium ``x_e (w x) / (w x_e)`` instead. ``K`` is the design
-    subspace's gain composed with the projection along ``settle`` (``K x_e = 0``): the
-    gain on the subspace ``w x = 0``, where the design is optimal, does not depend on it.
+    ``settle`` (n x k, or n for one) are open-loop equilibria (``A x_e = 0``) in which
+    the conserved quantities end: a start with ``w x != 0`` cannot reach the origin, and
+    the loop takes it to the equilibrium ``x_e (w x) / (w x_e)`` instead. ``K`` is the
+    design subspace's gain composed with the projection along ``settle`` (``K x_e = 0``):
+    the gain on the subspace ``w x = 0``, where the design is optimal, does not depend on
+    it. Default (None): the equilibria of the model along which the conserved quantities
+    change most (the null space of A projected on W), or, if none carries them,
+    ``"orthogonal"``: the conserved quantities' own directions (``x_e = w^T``).
     ``what`` names the model in error messages (e.g. "the standstill model at
     flywheel_rate = 100").
 
