@@ -241,3 +241,8 @@ def test_the_design_scan_sees_each_form():
     kinds = [v.split(": ", 1)[1] for v in design_violations(src, "probe")]
     assert {"@", "np.linalg", "np.sum", "math.sin", "control.lqr", "np.dot",
             "from scipy.linalg"} <= set(kinds)
+
+
+def test_a_model_no_input_reaches_is_refused():
+    with pytest.raises(LQRDesignError, match="nothing to control"):
+        lqr(np.zeros((2, 2)), np.zeros((2, 1)), np.eye(2), np.eye(1))

@@ -85,6 +85,33 @@ def test_changes_apply_at_the_next_period_boundary():
     assert mm.params.get("balance/improved")["kp"] == 50.0
 
 
+def test_parameters_of_a_law_left_in_the_same_period_do_not_wedge_the_machine():
+    # issue 26, defect 1: Mode(position) then ParamsSet({'kp': 41}) (valid for the law
+    # in force, balance/improved) in one period; before, the set was validated again
+    # against the position law at the boundary, raised, and stayed queued: every later
+    # step raised and idle was never applied
+    mm = _machine()
+    assert mm.submit(M.Mode(mode="position", goal=[1.0, 2.0])).ok
+    assert mm.submit(M.ParamsSet(values={"kp": 41.0})).ok
+    mm.step(_frame(), M.now_ns())
+    assert mm.mode == "position" and not mm.pending
+    assert mm.params.get("balance/improved")["kp"] == 41.0  # the law it was meant for
+    assert mm.submit(M.Mode(mode="idle")).ok
+    mm.step(_frame(1, 0.001), M.now_ns())
+    assert mm.mode == "idle"
+
+
+def test_a_joystick_after_idle_in_the_same_period_does_not_reenter_manual():
+    # issue 26, defect 1: [idle, joystick] in one period re-entered manual
+    mm = _machine()
+    assert mm.submit(M.Mode(mode="idle")).ok
+    assert mm.submit(M.Joystick(speed=0.3, turn_rate=0.2)).ok  # valid while balancing
+    kind, _ = mm.step(_frame(), M.now_ns())
+    assert mm.mode == "idle" and kind == "off"
+    assert mm.counters["dropped"] == 1 and mm.events[-1][0] == "command_dropped"
+    assert not mm.pending
+
+
 def test_link_loss_and_deadman_fall_back_to_balance():
     mm = _machine(link_timeout=0.05)
     assert mm.submit(M.Joystick(speed=0.3, turn_rate=0.2)).ok

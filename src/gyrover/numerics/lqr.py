@@ -237,12 +237,12 @@ def lqr(A, B, Q, R, *, settle=None, what: str = "the model") -> LQRResult:
     A, B, Q, R = _check_inputs(A, B, Q, R)
     n = A.shape[0]
     W = conserved_quantities(A, B)
+    if n - W.shape[0] == 0:
+        raise LQRDesignError(f"{what}: no input changes any state; nothing to control")
     _, T = orthonormal_complement(_t(W))
     Tt = _t(T)
     Ar, Br, Qr = matmul(Tt, matmul(A, T)), matmul(Tt, B), matmul(Tt, matmul(Q, T))
     Qr = 0.5 * (Qr + _t(Qr))
-    if n - W.shape[0] == 0:
-        raise LQRDesignError(f"{what}: every state is conserved; nothing to control")
     try:
         X, Kr, its = care(Ar, Br, Qr, R)
     except LQRDesignError as e:

@@ -105,7 +105,7 @@ class ModeMachine:
         self.ref_info: dict = {}
         self.pending: list = []
         self.counters = {"rejected": 0, "accepted": 0, "frames": 0, "frame_gaps": 0,
-                         "link_lost": 0}
+                         "link_lost": 0, "dropped": 0}
         self.last_link_ns = M.now_ns()
         self.joystick = (0.0, 0.0)
         self.events: list[tuple[str, dict]] = []
@@ -222,7 +222,7 @@ class ModeMachine:
         self.counters["accepted"] += 1
         if isinstance(cmd, M.Joystick):
             self.last_link_ns = M.now_ns()
-        self.pending.append(cmd)
+        self.pending.append((cmd, self.key))  # the law it was validated for
         return M.Reply(id=cmd.id, ok=True, data={"applied": "next period"})
 
     def _switch(self, cmd: M.Mode, t: float) -> None:
@@ -249,26 +249,44 @@ class ModeMachine:
         self.events.append(("mode", {"from": old, "to": cmd.mode, "law": self.key, **info}))
 
     def apply_pending(self, t: float) -> None:
-        """Apply the commands accepted since the last period (at this boundary)."""
-        for cmd in self.pending:
-            if isinstance(cmd, M.Mode):
-                self._switch(cmd, t)
-            elif isinstance(cmd, M.Joystick):
-                if not cmd.deadman:
-                    if self.mode == "manual":
-                        self._switch(M.Mode(mode="balance"), t)
-                    continue
-                self.joystick = (cmd.speed, cmd.turn_rate)
-                if self.mode != "manual":
-                    self._switch(M.Mode(mode="manual"), t)
-                else:
-                    self.runner.set_ref(np.array(self.joystick))
-            elif isinstance(cmd, M.ParamsSet):
-                g = self.params.validate(self.key, cmd.values)
-                self.params.commit(self.key, g)
+        """Apply the commands accepted since the last period (at this boundary), in order.
+
+        The queue is emptied first: a command that can no longer be applied (a joystick
+        after an ``idle`` of the same period, parameters the store refuses) is dropped
+        with a ``command_dropped`` event, never left to fail at every later boundary.
+        Parameters go to the law they were validated for, which a mode change of the
+        same period does not change."""
+        pending, self.pending = self.pending, []
+        for cmd, key in pending:
+            try:
+                self._apply(cmd, key, t)
+            except (CommandError, ParamsError) as e:
+                self.counters["dropped"] += 1
+                self.events.append(("command_dropped", {"id": cmd.id, "error": str(e)}))
+
+    def _apply(self, cmd, key: str, t: float) -> None:
+        if isinstance(cmd, M.Mode):
+            self._switch(cmd, t)
+        elif isinstance(cmd, M.Joystick):
+            if not cmd.deadman:
+                if self.mode == "manual":
+                    self._switch(M.Mode(mode="balance"), t)
+                return
+            if self.mode in ("safe_stop", "idle") or self.down:
+                raise CommandError(f"no manual drive in mode {self.mode}")
+            self.joystick = (cmd.speed, cmd.turn_rate)
+            if self.mode != "manual":
+                self._switch(M.Mode(mode="manual"), t)
+            else:
+                self.runner.set_ref(np.array(self.joystick))
+        elif isinstance(cmd, M.ParamsSet):
+            if not key:
+                raise CommandError("no law to set parameters of (mode idle)")
+            g = self.params.validate(key, cmd.values)
+            self.params.commit(key, g)
+            if self.runner is not None and key == self.key:
                 self.runner.set_gains(self.runner.c.gain_vector(g))
-                self.events.append(("params_set", {"law": self.key, "values": cmd.values}))
-        self.pending.clear()
+            self.events.append(("params_set", {"law": key, "values": cmd.values}))
 
     def step(self, frame: M.SensorFrame, now_ns: int) -> tuple[str, np.ndarray]:
         """The command (kind, u) for one sensor frame, after the boundary's changes."""
