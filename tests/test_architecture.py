@@ -173,9 +173,12 @@ def test_the_live_system_compiles_nothing_of_its_own():
 
 
 #: Third-party modules loaded before the fork (a fresh interpreter's gyrover import would
-#: load them too); gymnasium and control stay out: gyrover imports them lazily or on a hook.
+#: load them too; loaded once, the children import only gyrover's own code); gymnasium
+#: stays out: gyrover registers its environments on an import hook when it comes.
 _PRELOAD = ("numpy", "scipy.optimize", "scipy.integrate", "numba", "llvmlite", "pydantic",
-            "click", "rich", "msgspec", "sympy", "sympy.physics.mechanics", "scipy.linalg")
+            "click", "rich", "msgspec", "sympy", "sympy.physics.mechanics", "scipy.linalg",
+            "scipy.interpolate", "scipy.stats", "matplotlib", "matplotlib.pyplot", "zenoh",
+            "starlette.applications", "uvicorn", "mcap.writer", "zstandard", "control")
 _PROBE = r"""
 import importlib, os, sys, traceback
 for m in sys.argv[2:]:

@@ -261,8 +261,9 @@ _AVX2 = ("+64bit,+avx,+avx2,+bmi,+bmi2,+cmov,+cx16,+cx8,+f16c,+fma,+fxsr,+lzcnt,
 #: x86-64 code generation by family, for any machine (the code is compiled, not run):
 #: (LLVM CPU name, features as gyrover._isa gives numba on such a CPU, cases)
 _ISA_TARGETS = [
-    ("znver1", _AVX2 + ",-avx512f", ("position/paper/lanes", "route/improved/lanes")),
-    ("znver3", _AVX2 + ",-avx512f", ("route/improved/lanes", "position/paper/per-run")),
+    ("znver1", _AVX2 + ",-avx512f", ("route/improved/lanes",)),
+    ("znver3", _AVX2 + ",-avx512f", ("position/paper/lanes", "route/improved/lanes",
+                                     "position/paper/per-run")),
     ("skylake-avx512", _AVX2 + ",+avx512f,+avx512dq,+avx512cd,+avx512bw,+avx512vl,"
      "-prefer-256-bit", ("position/paper/lanes", "route/improved/lanes")),
 ]
@@ -276,7 +277,8 @@ def test_the_generic_lane_engine_is_vector_code(tmp_path):
     # div, sqrt, min, max; pd against sd), which depends on how much of the loop LLVM
     # vectorised, not on how it unrolled or which moves it chose (a count of all "pd"
     # instructions against the per-run driver's did: 2.9x on a Zen 3, 4.3x on a Xeon).
-    # Measured, 2026-12: position/paper 0.76 on znver1, znver3 and skylake-avx512;
+    # Measured, 2026-12 (the probe with more cases): position/paper 0.76 on znver1,
+    # znver3 and skylake-avx512;
     # route/improved 0.99 on znver3 and skylake-avx512 but 0.21 on znver1, whose cost
     # model leaves part of the law's lane loop scalar (a finding, docs/performance.md);
     # the per-run driver 0.06-0.08. A loop left inside a lane loop, or a call, makes the
