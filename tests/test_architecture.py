@@ -102,11 +102,8 @@ def test_imports_run_downwards():
     assert not bad, "\n".join(bad)
 
 
-def test_no_import_cycles():
-    # a package's __init__ importing its own submodules is not a cycle back into it
-    def edges(m):
-        return {t for t in GRAPH[m] if not m.startswith(t + ".")}
-
+def _assert_no_cycle(edges) -> None:
+    """Depth-first search of the graph ``edges(module) -> modules``; a cycle fails."""
     state: dict[str, int] = {}
     stack: list[str] = []
 
@@ -125,6 +122,11 @@ def test_no_import_cycles():
     for m in sorted(GRAPH):
         if m not in state:
             visit(m)
+
+
+def test_no_import_cycles():
+    # a package's __init__ importing its own submodules is not a cycle back into it
+    _assert_no_cycle(lambda m: {t for t in GRAPH[m] if not m.startswith(t + ".")})
 
 
 def test_the_studies_do_not_import_the_report():
@@ -261,21 +263,4 @@ def test_no_import_cycles_through_package_inits():
             out |= {t} | _package_inits(t)
         return {t for t in out if not (m == t or m.startswith(t + "."))}
 
-    state: dict[str, int] = {}
-    stack: list[str] = []
-
-    def visit(m: str) -> None:
-        state[m] = 1
-        stack.append(m)
-        for t in sorted(edges(m)):
-            if state.get(t) == 1:
-                cycle = stack[stack.index(t):] + [t]
-                raise AssertionError("import cycle: " + " -> ".join(cycle))
-            if t not in state:
-                visit(t)
-        stack.pop()
-        state[m] = 2
-
-    for m in sorted(GRAPH):
-        if m not in state:
-            visit(m)
+    _assert_no_cycle(edges)

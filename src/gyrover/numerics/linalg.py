@@ -120,6 +120,30 @@ def cholesky_ok(a) -> bool:
     return True
 
 
+def _gauss_jordan(aug: np.ndarray, cols: int, rtol: float) -> tuple[list[int], int]:
+    """Gauss-Jordan elimination in place with complete pivoting over the first ``cols``
+    columns (the first largest |pivot|, row-major), until a pivot is below ``rtol`` times
+    the largest entry of those columns: (column permutation, rank)."""
+    rows = aug.shape[0]
+    perm = list(range(cols))
+    scale = max_abs(aug[:, :cols])
+    rank = 0
+    for k in range(min(rows, cols)):
+        sub = np.abs(aug[k:, k:cols])
+        i, j = divmod(int(np.argmax(sub)), sub.shape[1])
+        if scale == 0.0 or sub[i, j] <= rtol * scale:
+            break
+        i, j = i + k, j + k
+        aug[[k, i]] = aug[[i, k]]
+        aug[:, [k, j]] = aug[:, [j, k]]
+        perm[k], perm[j] = perm[j], perm[k]
+        aug[k] = aug[k] / aug[k, k]
+        others = [r for r in range(rows) if r != k]
+        aug[others] -= aug[others, k:k + 1] * aug[k]
+        rank = k + 1
+    return perm, rank
+
+
 def null_space(m, rtol: float = 1e-10) -> np.ndarray:
     """Basis (columns) of the null space of ``m``: Gauss-Jordan elimination with complete
     pivoting; a pivot below ``rtol`` times the largest entry of ``m`` ends it (the rank).
@@ -127,23 +151,8 @@ def null_space(m, rtol: float = 1e-10) -> np.ndarray:
     Returns an array of shape (m.shape[1], nullity), each column scaled to unit length.
     """
     a = _arr(m, "m")
-    rows, cols = a.shape
-    perm = list(range(cols))
-    scale = max_abs(a)
-    rank = 0
-    for k in range(min(rows, cols)):
-        sub = np.abs(a[k:, k:])
-        i, j = divmod(int(np.argmax(sub)), sub.shape[1])
-        if scale == 0.0 or sub[i, j] <= rtol * scale:
-            break
-        i, j = i + k, j + k
-        a[[k, i]] = a[[i, k]]
-        a[:, [k, j]] = a[:, [j, k]]
-        perm[k], perm[j] = perm[j], perm[k]
-        a[k] = a[k] / a[k, k]
-        others = [r for r in range(rows) if r != k]
-        a[others] -= a[others, k:k + 1] * a[k]
-        rank = k + 1
+    cols = a.shape[1]
+    perm, rank = _gauss_jordan(a, cols, rtol)
     basis = np.zeros((cols, cols - rank))
     for f in range(rank, cols):
         v = np.zeros(cols)
@@ -162,29 +171,14 @@ def solve_min_norm(a, b, rtol: float = 1e-10) -> np.ndarray:
     ``a x = b`` has no solution (to ``1e-9`` relative)."""
     a0 = _arr(a, "a")
     b0 = np.array(b, dtype=float).reshape(-1)
-    rows, cols = a0.shape
+    cols = a0.shape[1]
     aug = np.hstack([a0, b0[:, None]])
-    perm = list(range(cols))
-    scale = max_abs(a0)
-    rank = 0
-    for k in range(min(rows, cols)):
-        sub = np.abs(aug[k:, k:cols])
-        i, j = divmod(int(np.argmax(sub)), sub.shape[1])
-        if scale == 0.0 or sub[i, j] <= rtol * scale:
-            break
-        i, j = i + k, j + k
-        aug[[k, i]] = aug[[i, k]]
-        aug[:, [k, j]] = aug[:, [j, k]]
-        perm[k], perm[j] = perm[j], perm[k]
-        aug[k] = aug[k] / aug[k, k]
-        others = [r for r in range(rows) if r != k]
-        aug[others] -= aug[others, k:k + 1] * aug[k]
-        rank = k + 1
+    perm, rank = _gauss_jordan(aug, cols, rtol)
     x = np.zeros(cols)
     for p in range(rank):
         x[perm[p]] = aug[p, cols]
     resid = b0 - matmul(a0, x[:, None])[:, 0]
-    if max_abs(resid) > 1e-9 * max(max_abs(b0), scale * max_abs(x), 1e-300):
+    if max_abs(resid) > 1e-9 * max(max_abs(b0), max_abs(a0) * max_abs(x), 1e-300):
         raise SingularMatrixError("a x = b has no solution (a is singular and b is not in "
                                   "its range)")
     n = null_space(a0, rtol)
