@@ -69,6 +69,15 @@ def test_animate_mp4_and_html(run_dir, tmp_path, capsys):
     assert (tmp_path / "replay.html").is_file()
 
 
+@pytest.mark.skipif(shutil.which("ffmpeg") is not None, reason="ffmpeg is installed here")
+def test_mp4_without_ffmpeg_is_one_line_and_exit_2(run_dir, tmp_path, capsys):
+    # it was a FileNotFoundError traceback, exit 1 (issue 27)
+    code, out, err = run_cli(capsys, "animate", run_dir, "--out", tmp_path, "--format", "mp4",
+                             "--max-frames", "2")
+    assert code == 2 and "ffmpeg" in err and "Traceback" not in err
+    assert len(err.strip().splitlines()) == 1
+
+
 def test_html_replay_plays_in_headless_chromium(run_dir, tmp_path, capsys):
     from playwright.sync_api import sync_playwright
 

@@ -51,7 +51,7 @@ def animate(run_dir: Path, out: Path | None, fmt: str, fps: float, max_frames: i
         paths = [animate_run(run_dir, out, fps=fps, max_frames=max_frames, fmt=fmt)]
         if not no_html:
             paths.append(html_replay(run_dir, out))
-    except RunDirError as e:
+    except (RunDirError, ValueError) as e:  # ValueError: e.g. MP4 asked, no ffmpeg
         raise _fail(e) from None
     for p in paths:
         click.echo(str(p))

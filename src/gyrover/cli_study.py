@@ -195,7 +195,7 @@ def roa(task, beta0_offset, beta_dot0, alpha_dot0, x0_spec, y0_spec, alpha0_spec
 @cli.command()
 @click.argument("task", type=click.Choice(STUDY_TASKS))
 @click.option("--param", "params", multiple=True, metavar="NAME=LO:HI:N",
-              help="grid axis: a gain (k3=2.5:6:15) or a true plant parameter (m=6:8:5); "
+              help="grid axis: a gain (k3=2.5:3.9:15) or a true plant parameter (m=6:8:5); "
                    "also NAME=V or NAME=A,B,C")
 @click.option("--runs-per-point", "--runs", "runs", type=int, default=100, show_default=True,
               help="random starts per grid point")

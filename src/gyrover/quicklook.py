@@ -211,6 +211,9 @@ def animate_run(run_dir: str | Path, out: str | Path | None = None, *, fps: floa
         raise ValueError("fps must be positive and max_frames at least 2")
     if fmt == "auto":
         fmt = "mp4" if animation.writers.is_available("ffmpeg") else "gif"
+    elif fmt == "mp4" and not animation.writers.is_available("ffmpeg"):
+        raise ValueError("MP4 needs ffmpeg, which is not installed (install it, or use "
+                         "--format gif)")
     R = _radius(summary)
     idx = _frames(cols["t"], fps, max_frames)
     geo = wheel_geometry(R, *(cols[n][idx] for n in ("x", "y", "alpha", "beta", "gamma")))
