@@ -117,6 +117,8 @@ def test_log_info_export_replay(lockstep, tmp_path, capsys):
     (["robot", "--goal", "1,2"], "--goal goes with"),
     (["robot", "--mode", "position", "--goal", "1,x"], "--goal"),
     (["robot", "--mode", "line", "--line", "1,1,1,1"], "P1 and P2"),
+    # issue 26, defect 7: a short token crash-looped the communication server
+    (["robot", "--token", "short"], "at least 16 characters"),
     (["log", "info", "/nonexistent.mcap"], "cannot read"),
 ])
 # (the CLI in process: these fail before any program starts, so no process is needed)

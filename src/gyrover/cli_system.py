@@ -84,6 +84,9 @@ def robot(headless, mode, controller, goal, line_, waypoints, duration, clock, e
             or wp is not None and mode != "route":
         raise InputError("--goal goes with --mode position, --line with line, "
                          "--waypoints with route")
+    if token is not None and len(token) < 16:
+        # the communication server refuses it; said here, before any program starts
+        raise InputError("--token must have at least 16 characters")
     if open_console and run_dir is None:  # the console lists the runs beside this one
         import os
         import time
