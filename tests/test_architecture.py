@@ -25,15 +25,15 @@ import gyrover
 SRC = Path(gyrover.__file__).parent
 
 LAYERS: dict[str, int] = {
-    "_jit": 0, "_isa": 0, "_rng": 0, "_json": 0, "_store": 0, "params": 0, "model": 0,
+    "_jit": 0, "_isa": 0, "_rng": 0, "_json": 0, "_store": 0, "_hints": 0, "params": 0, "model": 0,
     "derivation": 0, "elementary": 0, "layout": 0,
-    "full.params": 0, "full.derivation": 0, "full.kernels": 0, "full.codegen": 0,
+    "full.params": 0, "full.names": 0, "full.derivation": 0, "full.kernels": 0, "full.codegen": 0,
     "full.model": 0, "full.linearize": 0, "numerics": 0,
     "full.run": 3, "full.realism_study": 3, "full.compare": 4,
     "control": 1, "hardware": 1, "tasks": 1, "robot": 1, "full": 1,
     "sim": 2, "batch": 2, "engine": 2, "distributed": 2,
     "scenario": 3, "keys": 3, "run": 3,
-    "studies": 4, "report": 4, "system": 4, "interop": 4, "quicklook": 4, "envs": 4,
+    "studies": 4, "report": 4, "system": 4, "interop": 4, "quicklook": 4,
     "cli": 5, "cli_study": 5, "__main__": 5,
 }
 

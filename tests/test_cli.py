@@ -65,6 +65,8 @@ def test_continuous_control_from_cli(capsys):
     "args, needle",
     [
         (["--set", "foo=1"], "unknown key 'foo'"),
+        (["--set", "beta=1"], "unknown key 'beta' (did you mean 'beta0'"),
+        (["--set", "gama0=1"], "did you mean 'gamma0'"),
         (["--set", "m=abc"], "m: expected a number"),
         (["--set", "m=-1"], "m"),
         (["--set", "R=0"], "R"),
@@ -88,6 +90,28 @@ def test_bad_input_one_line_exit_2(args, needle, capsys):
     assert code == 2
     assert err.count("\n") == 1 and needle in err
     assert "Traceback" not in err
+
+
+def test_an_unknown_key_is_one_short_line_with_a_suggestion(capsys):
+    code, _, err = run_cli(capsys, "run", "balance", "--set", "foo=1")
+    assert code == 2 and "did you mean" not in err  # nothing close: no guess
+    assert "gyrover keys" in err and len(err) < 120  # not the 1,160-character list of keys
+
+
+@pytest.mark.parametrize("task", ["position", "line"])
+def test_a_gain_outside_the_propositions_bounds_says_how_to_fix_it(task, capsys):
+    code, _, err = run_cli(capsys, "run", task, "--set", "k3=5")
+    assert code == 2 and err.count("\n") == 1
+    assert "k3 must be < alpha_dot_max = 4.0" in err and "raise alpha_dot_max above it" in err
+
+
+def test_did_you_mean():
+    from gyrover._hints import did_you_mean
+
+    assert (did_you_mean("beta", ["beta0", "beta_dot0", "m"])
+            == " (did you mean 'beta0' or 'beta_dot0'?)")
+    assert did_you_mean("k11", ["k1", "k2", "duration"]) == " (did you mean 'k1'?)"
+    assert did_you_mean("zzz", ["beta0", "m"]) == ""
 
 
 def test_bad_toml(tmp_path, capsys):
@@ -202,3 +226,60 @@ def test_switch_gain_from_toml_and_text(tmp_path, capsys):
     for text, want in (("TRUE", True), ("false", False), ("1", True), ("0", False)):
         sc = load_scenario("line", "improved", overrides={"turn_planning": text})
         assert sc.gains.turn_planning is want
+
+
+def test_the_cli_task_list_and_tolerance_are_the_tasks():
+    from gyrover import cli
+    from gyrover.tasks import LEAN_TOLERANCE, task_names
+
+    assert cli.TASKS == tuple(task_names())
+    assert cli.LEAN_TOLERANCE == LEAN_TOLERANCE
+
+
+def test_help_imports_no_simulator():
+    # `gyrover --help` and every command's --help load click, not numpy / numba / sympy
+    code = ("import sys\n"
+            "from gyrover.cli import main\n"
+            "for args in (['--help'], ['run', '--help'], ['robot', '--help'], ['sweep', '--help'],"
+            " ['log', 'info', '--help'], ['console', '--help'], ['animate', '--help']):\n"
+            "    assert main(args) == 0, args\n"
+            "heavy = sorted(m for m in ('numpy', 'numba', 'sympy', 'scipy', 'pydantic',"
+            " 'gyrover.scenario') if m in sys.modules)\n"
+            "assert not heavy, heavy\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr[-2000:]
+
+
+def test_the_cli_controller_lists_are_the_registry():
+    from gyrover import cli
+    from gyrover.control import list_controllers
+    from gyrover.scenario import load_scenario
+
+    for task, names in cli.CONTROLLER_NAMES.items():
+        assert sorted(names) == sorted(c.name for c in list_controllers(task)), task
+        # the first is the default of `gyrover run TASK`
+        robot = "full" if task == "stand" else None
+        assert load_scenario(task, names[0], robot=robot).controller.name == names[0]
+
+
+def test_help_cuts_no_command_and_every_option_has_help(capsys):
+    import click
+
+    from gyrover.cli import _register_extensions, cli
+
+    code, out, _ = run_cli(capsys, "--help")
+    assert code == 0
+    assert "experiments of Sec. 7 and write the report." in out
+    assert "programs of Sec. 7 and run the robot." in out
+    _register_extensions()
+
+    def walk(cmd, path):
+        if isinstance(cmd, click.Group):
+            for name, sub in cmd.commands.items():
+                yield from walk(sub, [*path, name])
+        else:
+            for p in cmd.params:
+                if isinstance(p, click.Option) and not p.help:
+                    yield " ".join(path) + " " + p.opts[0]
+
+    assert list(walk(cli, ["gyrover"])) == []

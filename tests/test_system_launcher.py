@@ -111,6 +111,29 @@ def test_log_info_export_replay(lockstep, tmp_path, capsys):
     assert rep["frames"] == 300 and rep["identical"] == 300
 
 
+def test_log_info_and_replay_print_a_table_without_json(lockstep, capsys):
+    d, _ = lockstep
+    for cmd, needle in (("info", "sensor/frame=300"), ("replay", "identical")):
+        r = _main(capsys, "log", cmd, str(d / "run.mcap"))
+        assert r.returncode == 0, r.stderr
+        assert needle in r.stdout and not r.stdout.lstrip().startswith("{")
+
+
+def test_the_config_with_the_token_is_private(lockstep):
+    d, _ = lockstep
+    assert (d / "run" / "config.json").stat().st_mode & 0o777 == 0o600
+
+
+def test_a_run_without_run_dir_leaves_nothing_behind(tmp_path):
+    # the temporary run folder holds config.json, with the token: removed after the run
+    env = {**os.environ, "TMPDIR": str(tmp_path)}
+    r = subprocess.run([*GYROVER, "robot", "--headless", "--duration", "0.1", "--json"],
+                       capture_output=True, text=True, timeout=200, env=env)
+    assert r.returncode == 0, r.stderr
+    assert json.loads(r.stdout)["ended"] == "duration"
+    assert list(tmp_path.iterdir()) == []
+
+
 @pytest.mark.parametrize("args,msg", [
     (["robot", "--set", "bogus=1"], "unknown key"),
     (["robot", "--set", "beta0=nan"], "finite"),
@@ -119,6 +142,7 @@ def test_log_info_export_replay(lockstep, tmp_path, capsys):
     (["robot", "--mode", "line", "--line", "1,1,1,1"], "P1 and P2"),
     # issue 26, defect 7: a short token crash-looped the communication server
     (["robot", "--token", "short"], "at least 16 characters"),
+    (["robot", "--headless", "--open"], "exclude each other"),
     (["log", "info", "/nonexistent.mcap"], "cannot read"),
 ])
 # (the CLI in process: these fail before any program starts, so no process is needed)

@@ -8,13 +8,16 @@ Modules follow the paper: :mod:`gyrover.model` (Sec. 3, eqs. 1-6, 16-18),
 :mod:`gyrover.interop` (python-control: ``gyrover.linearize``, ``gyrover.iosys``).
 """
 
-from .params import Params
-
 __version__ = "0.1.0"
 __all__ = ["Params", "__version__", "linearize", "iosys"]
 
 def __getattr__(name: str):
-    # python-control is imported only when these are used
+    # loaded when first used: ``gyrover --help`` and the Gymnasium hook import neither
+    # numpy nor python-control
+    if name == "Params":
+        from .params import Params
+
+        return Params
     if name == "linearize":
         from .interop.linearize import linearize
 

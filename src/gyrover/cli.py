@@ -11,14 +11,36 @@ from pathlib import Path
 
 import click
 
-from ._json import dumps
-from .scenario import ScenarioError, load_scenario, parse_sets
-from .tasks import task_names
-
 __all__ = ["cli", "main"]
 
-TASKS = task_names()
+# Written out so that ``gyrover --help`` imports no simulator (numba, sympy, the registry);
+# tests/test_cli.py checks them against gyrover.tasks.
+TASKS: tuple[str, ...] = ("balance", "position", "line", "route", "stand")
 DISK_TASKS = tuple(t for t in TASKS if t != "stand")  # the studies run the disk model
+LEAN_TOLERANCE = 0.02  # gyrover.tasks.LEAN_TOLERANCE [rad]
+#: The registry's controllers per task, the first one the default (gyrover.control).
+CONTROLLER_NAMES: dict[str, tuple[str, ...]] = {
+    "balance": ("paper", "improved", "lqr", "none"),
+    "position": ("paper", "paper-tanh", "improved", "none"),
+    "line": ("paper", "paper-tanh", "improved", "none"),
+    "route": ("paper", "improved", "none"),
+    "stand": ("lqr", "nonlinear", "none"),
+}
+
+
+def _controllers_help() -> str:
+    by: dict[tuple[str, ...], list[str]] = {}
+    for task, names in CONTROLLER_NAMES.items():
+        by.setdefault(names, []).append(task)
+    return "; ".join(f"{', '.join(tasks)}: {' | '.join(names)}" for names, tasks in by.items()) \
+        + " (the first is the default)"
+
+
+def dumps(obj) -> str:
+    """JSON text of a summary (``gyrover._json.dumps``: NaN and infinities as null)."""
+    from ._json import dumps as _dumps
+
+    return _dumps(obj)
 
 
 class InputError(click.ClickException):
@@ -36,9 +58,7 @@ def cli() -> None:
 @cli.command()
 @click.argument("task", type=click.Choice(TASKS))
 @click.option("--scenario", type=click.Path(path_type=Path), help="scenario file (TOML)")
-@click.option("--controller", default=None,
-              help="paper | paper-tanh | improved | none; stand: lqr | nonlinear | none "
-                   "(default: paper; stand: lqr)")
+@click.option("--controller", default=None, help=_controllers_help())
 @click.option("--robot", type=click.Choice(("disk", "full")), default=None,
               help="disk: the paper's model (Sec. 3); full: wheel, mechanism and flywheel "
                    "(default: the scenario's key robot, else disk)")
@@ -54,9 +74,10 @@ def run(task, scenario, controller, robot, duration, sets, seed, waypoints, out,
         as_json) -> None:
     """Simulate one run of TASK and summarise it."""
     from .run import run_scenario, write_outputs
+    from .scenario import ScenarioError, load_scenario
 
     if controller is None:
-        controller = "lqr" if task == "stand" else "paper"
+        controller = CONTROLLER_NAMES[task][0]
     try:
         overrides = _overrides(sets, duration, seed, waypoints)
         sc = load_scenario(task, controller, file=scenario, overrides=overrides, robot=robot)
@@ -81,6 +102,8 @@ def run(task, scenario, controller, robot, duration, sets, seed, waypoints, out,
 
 def _overrides(sets, duration, seed, waypoints) -> dict:
     """Scenario keys from --set and the options that stand for keys."""
+    from .scenario import parse_sets
+
     overrides: dict = parse_sets(list(sets))
     for key, value in (("duration", duration), ("seed", seed), ("waypoints", waypoints)):
         if value is not None:
@@ -88,13 +111,16 @@ def _overrides(sets, duration, seed, waypoints) -> dict:
     return overrides
 
 
-def _print_summary(s: dict) -> None:
+def _print_summary(s: dict, title: str | None = None) -> None:
+    """A summary as a two-column table (title: "task / controller" when it has them)."""
     from rich.console import Console
     from rich.table import Table
 
-    t = Table(title=f"{s['task']} / {s['controller']}", show_header=False)
+    if title is None and "task" in s and "controller" in s:
+        title = f"{s['task']} / {s['controller']}"
+    t = Table(title=title, show_header=False)
     for k, v in s.items():
-        if k in ("task", "controller"):
+        if title is not None and k in ("task", "controller"):
             continue
         if isinstance(v, dict):
             v = ", ".join(f"{a}={b:.4g}" if isinstance(b, float) else f"{a}={b}"
@@ -105,7 +131,7 @@ def _print_summary(s: dict) -> None:
     Console().print(t)
 
 
-@cli.command()
+@cli.command(short_help="Run the paper's experiments of Sec. 7 and write the report.")
 @click.option("--out", type=click.Path(path_type=Path), default=Path("report"),
               show_default=True, help="report directory")
 @click.option("--quick", is_flag=True, help="shorter runs (for tests)")
@@ -123,9 +149,11 @@ def reproduce(out: Path, quick: bool) -> None:
 
 @cli.command()
 @click.argument("task", type=click.Choice(DISK_TASKS))
-@click.option("--controller", default="improved", show_default=True)
-@click.option("--runs", type=click.IntRange(min=1), default=100, show_default=True)
-@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True)
+@click.option("--controller", default="improved", show_default=True, help="controller name")
+@click.option("--runs", type=click.IntRange(min=1), default=100, show_default=True,
+              help="number of seeded variations")
+@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True,
+              help="seed of the variations (run i uses a seed derived from it and i)")
 @click.option("--mismatch", type=click.FloatRange(0, 1, max_open=True), default=0.1,
               show_default=True, help="relative spread of m, R, Ix in the plant")
 @click.option("--set", "sets", multiple=True, metavar="KEY=VALUE",
@@ -133,6 +161,7 @@ def reproduce(out: Path, quick: bool) -> None:
 @click.option("--json", "as_json", is_flag=True, help="print the summary as JSON")
 def robustness(task, controller, runs, seed, mismatch, sets, as_json) -> None:
     """Monte Carlo robustness: N seeded variations (noise, +-10 % m, R, Ix, start)."""
+    from .scenario import parse_sets
     from .studies.robustness import robustness as _robustness
 
     try:

@@ -39,8 +39,10 @@ def plot(run_dir: Path, out: Path | None) -> None:
 @click.option("--out", type=click.Path(path_type=Path), help="output directory (default RUN_DIR)")
 @click.option("--format", "fmt", type=click.Choice(["auto", "mp4", "gif"]), default="auto",
               show_default=True, help="auto: MP4 if ffmpeg is available, else GIF")
-@click.option("--fps", type=click.FloatRange(min=1, max=120), default=20.0, show_default=True)
-@click.option("--max-frames", type=click.IntRange(min=2), default=300, show_default=True)
+@click.option("--fps", type=click.FloatRange(min=1, max=120), default=20.0, show_default=True,
+              help="frames per second of the video")
+@click.option("--max-frames", type=click.IntRange(min=2), default=300, show_default=True,
+              help="at most this many frames (the run is resampled)")
 @click.option("--no-html", is_flag=True, help="skip the self-contained HTML replay")
 def animate(run_dir: Path, out: Path | None, fmt: str, fps: float, max_frames: int,
             no_html: bool) -> None:

@@ -13,12 +13,11 @@ from pathlib import Path
 
 import click
 
-from .cli import InputError, cli, dumps
-from .tasks import LEAN_TOLERANCE, task_names
+from .cli import LEAN_TOLERANCE, TASKS, InputError, cli, dumps
 
 __all__ = ["roa", "sweep"]
 
-STUDY_TASKS = task_names()
+STUDY_TASKS = TASKS
 
 
 def _common(f):

@@ -10,8 +10,7 @@ from pathlib import Path
 
 import click
 
-from .cli import InputError, cli, dumps
-from .scenario import ScenarioError, parse_sets
+from .cli import InputError, cli
 
 __all__ = ["robot", "log"]
 
@@ -28,15 +27,18 @@ def _floats(text: str, n: int, what: str) -> tuple[float, ...]:
     return v
 
 
-@cli.command()
-@click.option("--headless", is_flag=True, help="no console (the default for now)")
-@click.option("--mode", type=click.Choice(MODES), default="balance", show_default=True)
+@cli.command(short_help="Start the on-board programs of Sec. 7 and run the robot.")
+@click.option("--headless", is_flag=True,
+              help="announce no operator console (the default; refused with --open)")
+@click.option("--mode", type=click.Choice(MODES), default="balance", show_default=True,
+              help="the supervisor's start mode (manual: the console's sticks drive)")
 @click.option("--controller", default="improved", show_default=True, help="law name")
 @click.option("--goal", help="position mode: x,y")
 @click.option("--line", "line_", help="line mode: x1,y1,x2,y2")
 @click.option("--waypoints", help='route mode: "x1,y1 x2,y2 ..."')
 @click.option("--duration", type=float, default=20.0, show_default=True, help="[s]")
-@click.option("--clock", type=click.Choice(("sim", "real")), default="sim", show_default=True)
+@click.option("--clock", type=click.Choice(("sim", "real")), default="sim", show_default=True,
+              help="real: the wall clock; sim: lockstep simulated time (bit-exact replays)")
 @click.option("--engine", type=click.Choice(("numpy", "numba")), default=None,
               help="kernel execution (default: numpy for sim, numba for real)")
 @click.option("--set", "sets", multiple=True, metavar="KEY=VALUE", help="scenario key")
@@ -45,8 +47,10 @@ def _floats(text: str, n: int, what: str) -> tuple[float, ...]:
 @click.option("--run-dir", type=click.Path(path_type=Path), help="run directory")
 @click.option("--port", type=click.IntRange(0, 65535), default=0, show_default=True,
               help="communication server port on 127.0.0.1 (0: any free)")
-@click.option("--token", help="access token (default: random)")
-@click.option("--truth-every", type=click.IntRange(min=1), default=1, show_default=True)
+@click.option("--token", envvar="GYROVER_TOKEN", show_envvar=True,
+              help="console access token, at least 16 characters (default: random)")
+@click.option("--truth-every", type=click.IntRange(min=1), default=1, show_default=True,
+              help="record the simulator's true state every N periods")
 @click.option("--circle", type=float, help="balance mode circles at the floor speed with "
               "this radius [m] (stays in the camera's view)")
 @click.option("--allow-faults", is_flag=True, help="accept fault injections (tests)")
@@ -62,6 +66,7 @@ def robot(headless, mode, controller, goal, line_, waypoints, duration, clock, e
 
     from pydantic import ValidationError
 
+    from .scenario import ScenarioError, parse_sets
     from .system.config import RunConfig, scenario_of
     from .system.launcher import Launcher
 
@@ -84,6 +89,8 @@ def robot(headless, mode, controller, goal, line_, waypoints, duration, clock, e
             or wp is not None and mode != "route":
         raise InputError("--goal goes with --mode position, --line with line, "
                          "--waypoints with route")
+    if headless and open_console:
+        raise InputError("--headless and --open exclude each other")
     if token is not None and len(token) < 16:
         # the communication server refuses it; said here, before any program starts
         raise InputError("--token must have at least 16 characters")
@@ -94,6 +101,8 @@ def robot(headless, mode, controller, goal, line_, waypoints, duration, clock, e
         run_dir = Path("runs") / time.strftime(f"%Y%m%d-%H%M%S-{os.getpid()}")
     if open_console and log_path is None:
         log_path = run_dir / "log.mcap"  # where the console serves it from
+    # without --run-dir the run's folder (its config holds the token) is removed at the end
+    temporary = run_dir is None
     rd = run_dir or Path(tempfile.mkdtemp(prefix="gyrover-run-"))
     if log_path is not None:
         log_path = log_path.resolve()
@@ -125,17 +134,26 @@ def robot(headless, mode, controller, goal, line_, waypoints, duration, clock, e
         raise InputError(f"{loc}: {err.get('msg', '')}") from None
     except ScenarioError as e:
         raise InputError(str(e)) from None
-    if not as_json:
+    if not as_json and not temporary:
         click.echo(f"run directory {cfg.run_dir}", err=True)
     if open_console:
         _announce_console(Path(cfg.run_dir), cfg.token)
     summary = Launcher(cfg).run()
+    if temporary:
+        if summary.get("ended") == "incomplete":  # the programs' logs say why: kept
+            click.echo(f"run directory kept: {cfg.run_dir}", err=True)
+        else:
+            import shutil
+
+            shutil.rmtree(cfg.run_dir, ignore_errors=True)
     if as_json:
         click.echo(json.dumps(summary, indent=2, allow_nan=False, default=str))
     else:
         keys = ("ended", "fell", "t_end", "max_abs_lean_error", "final_distance_to_goal",
                 "recorded_messages", "wall_s")
-        click.echo(dumps({k: summary.get(k) for k in keys if k in summary}))
+        from .cli import _print_summary
+
+        _print_summary({k: summary.get(k) for k in keys if k in summary}, title="robot")
     if summary.get("ended") in ("incomplete",):
         sys.exit(1)
 
@@ -178,7 +196,7 @@ def _read_all(path: Path):
 
 @log.command("info")
 @click.argument("file", type=click.Path(path_type=Path))
-@click.option("--json", "as_json", is_flag=True)
+@click.option("--json", "as_json", is_flag=True, help="print as JSON (default: a table)")
 def log_info(file: Path, as_json: bool) -> None:
     """Topics, message counts and the time span of a flight log."""
     msgs = _read_all(file)
@@ -188,12 +206,18 @@ def log_info(file: Path, as_json: bool) -> None:
         topics[tp] = topics.get(tp, 0) + 1
     info = {"file": str(file), "messages": len(msgs), "topics": topics,
             "t_first": min(t) if t else None, "t_last": max(t) if t else None}
-    click.echo(json.dumps(info, indent=2) if as_json else dumps(info))
+    if as_json:
+        click.echo(json.dumps(info, indent=2))
+    else:
+        from .cli import _print_summary
+
+        _print_summary(info, title=f"flight log {file}")
 
 
 @log.command("export")
 @click.argument("file", type=click.Path(path_type=Path))
-@click.option("--out", type=click.Path(path_type=Path), required=True)
+@click.option("--out", type=click.Path(path_type=Path), required=True,
+              help="directory for the CSV files (created)")
 def log_export(file: Path, out: Path) -> None:
     """trajectory.csv (gyrover run's columns, from the true state) and one CSV per topic."""
     from .system.export import export
@@ -208,7 +232,7 @@ def log_export(file: Path, out: Path) -> None:
 
 @log.command("replay")
 @click.argument("file", type=click.Path(path_type=Path))
-@click.option("--json", "as_json", is_flag=True)
+@click.option("--json", "as_json", is_flag=True, help="print as JSON (default: a table)")
 def log_replay(file: Path, as_json: bool) -> None:
     """Feed the recorded sensor frames to a controller; compare its commands."""
     from .system.export import replay
@@ -218,4 +242,9 @@ def log_replay(file: Path, as_json: bool) -> None:
         res = replay(msgs)
     except ValueError as e:
         raise InputError(str(e)) from None
-    click.echo(json.dumps(res, indent=2, allow_nan=False) if as_json else dumps(res))
+    if as_json:
+        click.echo(json.dumps(res, indent=2, allow_nan=False))
+    else:
+        from .cli import _print_summary
+
+        _print_summary(res, title=f"replay of {file}")

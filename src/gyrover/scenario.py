@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
+from ._hints import did_you_mean
 from .control import Controller, get_controller
 from .model import STATE_NAMES
 from .numerics.lqr import LQRDesignError
@@ -232,8 +233,8 @@ def load_scenario(
         if full:
             hint = " for the full robot" + (" (it has per-body masses and inertias)"
                                             if unknown[0] in PARAM_KEYS else "")
-        raise ScenarioError(f"unknown key {unknown[0]!r}{hint} "
-                            f"(known keys: {', '.join(sorted(known))})")
+        raise ScenarioError(f"unknown key {unknown[0]!r}{hint}"
+                            f"{did_you_mean(unknown[0], known)}; `gyrover keys` lists every key")
 
     def num_or_none(k, v):
         return None if v is None else _number(k, v)

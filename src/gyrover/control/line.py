@@ -84,7 +84,8 @@ class PaperLineGains(BaseModel):
         if not self.k3 > 2.0:
             raise ValueError(f"k3 must be > 2 (Prop. 3 via eq. 22), got {self.k3}")
         if not self.k3 < self.alpha_dot_max:
-            raise ValueError(f"k3 must be < alpha_dot_max = {self.alpha_dot_max}, got {self.k3}")
+            raise ValueError(f"k3 must be < alpha_dot_max = {self.alpha_dot_max} (Prop. 3), got "
+                             f"{self.k3}: lower k3 or raise alpha_dot_max above it")
         if not 0.0 < self.k5 < self.gamma_dot_max:
             raise ValueError(
                 f"k5 must satisfy 0 < k5 < gamma_dot_max = {self.gamma_dot_max}, got {self.k5}"

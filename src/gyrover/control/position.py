@@ -114,7 +114,8 @@ def _check_k3_k4(k3: float, k4: float, alpha_dot_max: float) -> None:
     if not k3 > 2.0:
         raise ValueError(f"k3 must be > 2 (Prop. 2), got {k3}")
     if not k3 < alpha_dot_max:
-        raise ValueError(f"k3 must be < alpha_dot_max = {alpha_dot_max} (Prop. 2), got {k3}")
+        raise ValueError(f"k3 must be < alpha_dot_max = {alpha_dot_max} (Prop. 2), got {k3}: "
+                         "lower k3 or raise alpha_dot_max above it")
     if not 0.0 < k4 < k3 - 1.0:
         raise ValueError(f"k4 must satisfy 0 < k4 < k3 - 1 = {k3 - 1.0} (Prop. 2), got {k4}")
 

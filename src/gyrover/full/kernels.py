@@ -2,7 +2,7 @@
 
 Do not edit: regenerate. Kernels of the full Gyrover (wheel, mechanism, flywheel):
 ``p`` is the parameter vector in the order of
-:data:`gyrover.full.derivation.PARAM_SYMBOLS`, read by the names ``FP_*`` defined there
+:data:`gyrover.full.names.PARAM_SYMBOLS`, read by the names ``FP_*`` defined there
 (a reordering moves them with it); ``sb, cb, st, ct, sba, cba`` are sin/cos
 of beta, theta and beta_a; ``ad .. gad`` the six coordinate rates (alpha, beta, gamma,
 theta, beta_a, gamma_a); ``tau_d, tau_t, tau_s`` the drive, tilt and spin torques.
@@ -12,7 +12,7 @@ theta, beta_a, gamma_a); ``tau_d, tau_t, tau_s`` the drive, tilt and spin torque
 from __future__ import annotations
 
 from .._jit import kernel
-from .derivation import (  # the parameters' positions in p
+from .names import (  # the parameters' positions in p
     FP_C_YAW,
     FP_G,
     FP_IX_F,

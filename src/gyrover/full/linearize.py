@@ -29,7 +29,7 @@ import numpy as np
 
 from ..numerics.lambdify import lambdify_fixed
 from ..numerics.linalg import matmul, solve
-from .derivation import Q_NAMES, TAU_NAMES, U_NAMES
+from .names import Q_NAMES, TAU_NAMES, U_NAMES
 from .params import FullParams
 
 __all__ = ["linearize_full", "SteadyMotionError", "operating_point", "jacobians"]

@@ -13,8 +13,8 @@ import numpy as np
 
 from .._jit import kernel
 from ..model import N_STATE, SA, SAD, SB, SBD, SG, SGD, STATE_NAMES, SX, SY, sincos_k
-from .derivation import FP_R
 from .kernels import accelerations_k, accelerations_locked_k, contact_force_k, energy_k, momentum_k
+from .names import FP_R
 from .params import FullParams
 
 __all__ = [

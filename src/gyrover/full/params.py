@@ -14,7 +14,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from ..params import Params
-from .derivation import PARAM_SYMBOLS
+from .names import PARAM_SYMBOLS
 
 __all__ = ["FullParams"]
 
@@ -186,7 +186,7 @@ class FullParams(BaseModel):
         return self.g * (self.m * self.R - self.m_i * self.l_i - self.m_f * self.l_f)
 
     def vector(self) -> np.ndarray:
-        """Kernel parameter vector, order :data:`gyrover.full.derivation.PARAM_SYMBOLS`."""
+        """Kernel parameter vector, order :data:`gyrover.full.names.PARAM_SYMBOLS`."""
         return np.array([getattr(self, n) for n in PARAM_SYMBOLS], dtype=float)
 
     def disk_params(self) -> Params:

@@ -63,7 +63,6 @@ from ..model import (
     sincos_k,
 )
 from ..robot import Robot
-from .derivation import FP_C_YAW, PARAM_SYMBOLS
 from .model import (
     N_MECH,
     S_BA,
@@ -76,6 +75,7 @@ from .model import (
     mech_deriv_k,
     mech_deriv_locked_k,
 )
+from .names import FP_C_YAW, PARAM_SYMBOLS
 from .params import FullParams
 
 __all__ = ["HP_NAMES", "STATE_NAMES", "LQR_STATES", "build_full_robot", "hp_vector",

@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 from pydantic import ValidationError
 
+from .._hints import did_you_mean
 from .._rng import seed_for
 from ..control.balance import steady_turn_gamma_dot
 from ..distributed import run_batch
@@ -102,7 +103,8 @@ def sweep(
     gain_names = list(ctrl.gains.model_fields)
     for k, v in params.items():
         if k not in gain_names and k not in PARAM_KEYS:
-            raise ValueError(f"unknown parameter {k!r} for {task}/{controller} (gains: "
+            raise ValueError(f"unknown parameter {k!r} for {task}/{controller}"
+                             f"{did_you_mean(k, [*gain_names, *PARAM_KEYS])} (gains: "
                              f"{', '.join(gain_names)}; plant: {', '.join(PARAM_KEYS)})")
         if v.size == 0 or not np.all(np.isfinite(v)):
             raise ValueError(f"{k}: values must be finite")

@@ -46,6 +46,14 @@ def _pdeathsig() -> None:  # runs in the child before exec
         pass
 
 
+def _write_private(path: Path, text: str) -> None:
+    """Write ``text`` readable by the owner only (config.json holds the access token)."""
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+    os.fchmod(fd, 0o600)  # an older file keeps its mode through O_CREAT
+    with os.fdopen(fd, "w") as f:
+        f.write(text)
+
+
 class Launcher:
     """Start, supervise and stop the programs of one run (see the module docstring)."""
 
@@ -99,7 +107,7 @@ class Launcher:
     def run(self, timeout: float | None = None) -> dict:
         """Start everything, supervise until the run ends, stop everything; the summary."""
         self.run_dir.mkdir(parents=True, exist_ok=True)
-        (self.run_dir / "config.json").write_text(self.cfg.model_dump_json(indent=2))
+        _write_private(self.run_dir / "config.json", self.cfg.model_dump_json(indent=2))
         old = {s: signal.signal(s, self.request_stop) for s in (signal.SIGINT, signal.SIGTERM)}
         t_start = time.monotonic()
         try:

@@ -13,6 +13,8 @@ import math
 
 from pydantic import BaseModel, ValidationError
 
+from .._hints import did_you_mean
+
 __all__ = ["ParamsError", "ParamStore"]
 
 
@@ -58,7 +60,8 @@ class ParamStore:
         fields = type(g).model_fields
         for name, v in values.items():
             if name not in fields:
-                raise ParamsError(f"unknown parameter {name!r} (known: {', '.join(fields)})")
+                raise ParamsError(f"unknown parameter {name!r}{did_you_mean(name, fields)} "
+                                  f"(known: {', '.join(fields)})")
             if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
                 raise ParamsError(f"{name}: expected a finite number, got {v!r}")
         try:

@@ -35,7 +35,7 @@ import secrets
 import threading
 import time
 from collections.abc import Hashable
-from urllib.parse import parse_qsl, urlencode
+from urllib.parse import parse_qsl, quote, urlencode
 
 from starlette.datastructures import Headers
 from starlette.responses import PlainTextResponse, RedirectResponse
@@ -163,7 +163,7 @@ class Guard:
         bearer = self.bearer(headers)
         if ws and not own:
             return 403, "cross-origin WebSocket refused (Origin must be this server's)"
-        if method not in SAFE_METHODS and origin is not None and not own:
+        if method not in ("GET", "HEAD") and origin is not None and not own:
             return 403, "cross-origin request refused"
         if (method, scope["path"]) in self.public:
             return None
@@ -192,6 +192,8 @@ class Guard:
         loc = scope.get("root_path", "") + scope["path"]
         if not loc.startswith("/") or loc.startswith("//") or "\\" in loc:
             loc = "/"  # never a redirect to another site
+        # the decoded path, encoded again: "/runs/a%3Fb/" must not come back as "/runs/a?b/"
+        loc = quote(loc, safe="/:@!$&'()*+,;=")
         loc += f"?{rest}" if rest else ""
         r = RedirectResponse(loc, status_code=303, headers={"Cache-Control": "no-store",
                                                             "Referrer-Policy": "no-referrer"})

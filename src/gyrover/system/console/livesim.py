@@ -39,6 +39,7 @@ from pathlib import Path
 import numpy as np
 from pydantic import BaseModel, ValidationError
 
+from ..._hints import did_you_mean
 from ...control import get_controller
 from ...engine import DEFAULT_BETA_MIN, ideal_robot
 from ...engine.spec import R_DURATION
@@ -313,7 +314,9 @@ class LiveSim:
         unknown = sorted(k for k in left
                          if not any(k in type(g).model_fields for g in self._gains.values()))
         if unknown:
-            raise CommandError(f"unknown parameter {unknown[0]!r}")
+            every = [k for g in self._gains.values() for k in type(g).model_fields]
+            raise CommandError(f"unknown parameter {unknown[0]!r}"
+                               f"{did_you_mean(unknown[0], every)}")
         self._gains = new
         if self._c is not None and self.mode != "manual":
             self._g = self._c.gain_vector(self._gains[self._c.task]).astype(float)
