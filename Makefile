@@ -17,6 +17,7 @@ $(STAMP): pyproject.toml
 # run after it, alone: their robots run in real time and fall behind on a busy machine.
 LIVE_TESTS := $(wildcard tests/test_system_*.py tests/test_console_*.py)
 test: $(STAMP)
+	scripts/system-deps
 	$(BIN)/ruff check src tests benchmarks scripts examples docs/gen
 	$(BIN)/pytest -n 2 --dist loadfile $(addprefix --ignore=,$(LIVE_TESTS))
 	$(BIN)/pytest $(LIVE_TESTS)

@@ -15,9 +15,7 @@ import sys
 import time
 from pathlib import Path
 
-import pytest
-
-pytest.importorskip("distributed")
+import distributed  # noqa: F401  (a declared dev dependency: a broken install fails here)
 
 BIN = Path(sys.executable).parent
 #: Fields that report wall-clock time: the only ones allowed to differ.

@@ -124,14 +124,12 @@ def test_host_and_origin_are_checked(server):
     assert e.value.response.status_code == 403  # no cross-site WebSocket
 
 
-def test_a_wrong_token_gets_401_and_no_command_is_accepted(server):
-    for cookie in (None, "gyrover_session=forged-session-id"):
+def test_a_wrong_token_gets_401_before_any_message(server):
+    # refused in the handshake: no socket is opened, so no command can be sent on it
+    for cookie in (None, "gyrover_session=forged-session-id", session(server) + "x"):
         with pytest.raises(InvalidStatus) as e:
             ws_connect(server, cookie)
         assert e.value.response.status_code == 401
-    # the robot never saw an e-stop: it is still balancing
-    with ws_connect(server, session(server)) as ws:
-        assert recv_type(ws, "telemetry")["mode"] != "estop"
 
 
 @pytest.mark.parametrize("path", [

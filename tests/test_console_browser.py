@@ -1,7 +1,7 @@
 """The console in a real browser: Debian's Chromium, headless, driven by Playwright, against
 the real ``gyrover console`` process on 127.0.0.1.
 
-Without Chromium these tests fail when ``CI=true`` (and are skipped elsewhere). Set
+Without Chromium these tests fail (``make test`` installs it: scripts/system-deps). Set
 ``GYROVER_SCREENSHOTS=DIR`` to keep the screenshots they take.
 
 One server, one browser and one driving page serve the module (the tests that need their
@@ -19,6 +19,7 @@ import time
 from pathlib import Path
 
 import pytest
+from chromium import ARGS, chromium_path
 from console_proc import ConsoleProcess, log_msgs, wait_for
 
 from gyrover import Params
@@ -26,23 +27,17 @@ from gyrover.sim import COLUMNS
 from gyrover.system import messages as M
 from gyrover.tasks import GOAL_TOLERANCE
 
-CHROMIUM = "/usr/bin/chromium"
 #: deadlines: a page to load, the robot to do something (generous: a loaded machine)
 LOAD_S, ROBOT_S = 60.0, 90.0
-ARGS = ["--no-sandbox", "--headless", "--disable-gpu", "--disable-background-networking",
-        "--disable-component-update", "--disable-sync", "--no-first-run"]
 
 
 @pytest.fixture(scope="module")
 def browser():
-    if not Path(CHROMIUM).exists():
-        if os.environ.get("CI") == "true":
-            pytest.fail(f"{CHROMIUM} is missing (apt-get install -y chromium)")
-        pytest.skip(f"{CHROMIUM} is missing")
+    exe = chromium_path()
     from playwright.sync_api import sync_playwright
 
     with sync_playwright() as pw:
-        b = pw.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+        b = pw.chromium.launch(executable_path=exe, args=ARGS)
         yield b
         b.close()
 

@@ -28,7 +28,7 @@ def test_good_commands_parse_to_their_models():
 
 @pytest.mark.parametrize("msg, words", [
     ({"type": "launch_missiles"}, "unknown command type"),
-    ({"speed": 1}, ""),
+    ({"speed": 1}, "a command needs a 'type'"),
     ([1, 2], "JSON object"),
     ("estop", "JSON object"),
     ({"type": "drive", "speed": 1.5}, "speed"),

@@ -1,7 +1,7 @@
 """The console on the on-board system: ``gyrover robot --open`` (six processes; the console
 mounted at /console by the communication server), in headless Chromium.
 
-Without Chromium these fail when ``CI=true`` (and are skipped elsewhere)."""
+Without Chromium these fail (``make test`` installs it: scripts/system-deps)."""
 
 import os
 import re
@@ -12,13 +12,11 @@ import time
 from pathlib import Path
 
 import pytest
+from chromium import ARGS, chromium_path
 from console_proc import log_msgs, wait_for
 
 from gyrover.system import messages as M
 
-CHROMIUM = "/usr/bin/chromium"
-ARGS = ["--no-sandbox", "--headless", "--disable-gpu", "--disable-background-networking",
-        "--disable-component-update", "--disable-sync", "--no-first-run"]
 pytestmark = pytest.mark.timeout(400)
 
 
@@ -50,14 +48,11 @@ def robot(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def browser():
-    if not Path(CHROMIUM).exists():
-        if os.environ.get("CI") == "true":
-            pytest.fail(f"{CHROMIUM} is missing (apt-get install -y chromium)")
-        pytest.skip(f"{CHROMIUM} is missing")
+    exe = chromium_path()
     from playwright.sync_api import sync_playwright
 
     with sync_playwright() as pw:
-        b = pw.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+        b = pw.chromium.launch(executable_path=exe, args=ARGS)
         yield b
         b.close()
 
@@ -99,16 +94,16 @@ def test_console_drives_the_onboard_system(robot, browser, tmp_path):
     def ended() -> bool:
         return readout(pg, "ended-readout") != "-"
 
-    # the drive takes (manual), or the run ends (under load the robot can fall: docs/console.md)
+    # the drive takes (manual), or the run ends
     seen = wait_for(lambda: "manual" if readout(pg, "mode-readout") == "manual"
                     else "ended" if ended() else None, timeout=90)
     pg.screenshot(path=tmp_path / "console-robot.png")
     pg.mouse.up()
     if seen == "manual":  # the drive took; the let-go ends it
         wait_for(lambda: readout(pg, "mode-readout") == "balance" or ended(), timeout=90)
-    if ended():
-        print("on-board run ended during the drive:", readout(pg, "ended-readout"),
-              readout(pg, "status-message"))
+    # a fall is a failure (it passed before, printed); the run may only end by its duration
+    assert readout(pg, "ended-readout") not in ("fell", "down"), \
+        f"the on-board robot fell during the drive: {readout(pg, 'status-message')}"
 
     def drive_logged():  # the recorder writes in chunks: wait for the let-go's
         joy = [m for m in log_msgs(run / "log.mcap", "supervisor/command")

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 
+import distributed
 import numpy as np
 import pytest
 
@@ -61,7 +62,6 @@ def test_chunked_trajectories():
 
 
 def test_dask_local_cluster_equals_local_bit_for_bit():
-    distributed = pytest.importorskip("distributed")
     c, s0, kw = balance_inputs(40)
     local = run_batch(c, s0, **kw)  # also fills the on-disk JIT cache the workers load
     sweep_kw = dict(runs_per_point=5, duration=2.0)
@@ -70,8 +70,13 @@ def test_dask_local_cluster_equals_local_bit_for_bit():
                                   host="127.0.0.1", dashboard_address=None,
                                   protocol="tcp") as cluster, \
             distributed.Client(cluster) as client:
-        assert len(client.scheduler_info()["workers"]) == 2
-        remote = run_batch(c, s0, dask=client, chunk_size=6, **kw)
+        workers = set(client.scheduler_info()["workers"])
+        assert len(workers) == 2
+        with distributed.get_task_stream(client) as ts:
+            remote = run_batch(c, s0, dask=client, chunk_size=6, **kw)
+        # the chunks ran on the cluster's workers: 40 runs in chunks of 6, at least 7 tasks
+        ran = [t["worker"] for t in ts.data]
+        assert len(ran) >= 7 and set(ran) <= workers
         # the same sweep through an address string (a client of its own)
         sweep_remote = sweep("balance", "paper", {"k2": [0.5, 2.0]},
                              dask=cluster.scheduler_address, chunk_size=3, **sweep_kw)

@@ -4,13 +4,13 @@ the HTML replay runs in real headless Chromium."""
 from __future__ import annotations
 
 import json
-import shutil
 import subprocess
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import numpy as np
 import pytest
+from chromium import chromium_path
 
 from gyrover.cli import main
 from gyrover.quicklook import RunDirError, _frames, load_run, wheel_geometry
@@ -56,7 +56,6 @@ def test_animate_gif_has_the_frames(run_dir, tmp_path, capsys):
     assert not (tmp_path / "replay.html").exists()
 
 
-@pytest.mark.skipif(shutil.which("ffprobe") is None, reason="needs ffmpeg (Debian package)")
 def test_animate_mp4_and_html(run_dir, tmp_path, capsys):
     code, out, err = run_cli(capsys, "animate", run_dir, "--out", tmp_path, "--max-frames", "8",
                              "--fps", "10")
@@ -69,9 +68,9 @@ def test_animate_mp4_and_html(run_dir, tmp_path, capsys):
     assert (tmp_path / "replay.html").is_file()
 
 
-@pytest.mark.skipif(shutil.which("ffmpeg") is not None, reason="ffmpeg is installed here")
-def test_mp4_without_ffmpeg_is_one_line_and_exit_2(run_dir, tmp_path, capsys):
-    # it was a FileNotFoundError traceback, exit 1 (issue 27)
+def test_mp4_without_ffmpeg_is_one_line_and_exit_2(run_dir, tmp_path, capsys, monkeypatch):
+    # it was a FileNotFoundError traceback, exit 1 (issue 27); ffmpeg hidden from PATH
+    monkeypatch.setenv("PATH", str(tmp_path / "nothing-here"))
     code, out, err = run_cli(capsys, "animate", run_dir, "--out", tmp_path, "--format", "mp4",
                              "--max-frames", "2")
     assert code == 2 and "ffmpeg" in err and "Traceback" not in err
@@ -86,7 +85,7 @@ def test_html_replay_plays_in_headless_chromium(run_dir, tmp_path, capsys):
     html = tmp_path / "replay.html"
     text = html.read_text()
     assert "src=" not in text and "href=" not in text  # self-contained: no resource loaded
-    exe = shutil.which("chromium") or shutil.which("chromium-browser")
+    exe = chromium_path()
     errors: list[str] = []
     with sync_playwright() as pw:
         b = pw.chromium.launch(headless=True, executable_path=exe)

@@ -3,8 +3,6 @@ what keeps a fresh process from redoing the LQR design's symbolic model."""
 
 from __future__ import annotations
 
-import os
-
 import numpy as np
 import pytest
 from fresh_process import run_fresh
@@ -57,17 +55,16 @@ def test_a_damaged_entry_is_computed_again(cache):
     assert len(calls) == 2
 
 
-@pytest.mark.skipif(hasattr(os, "geteuid") and os.geteuid() == 0,
-                    reason="root writes into read-only directories")
-def test_a_cache_that_cannot_be_written_is_skipped(cache):
-    cache.chmod(0o500)
-    try:
-        compute, calls = _counting([[3.0]])
-        assert _store.stored_arrays("t", "k", compute)[0][0] == 3.0
-        assert _store.stored_arrays("t", "k", compute)[0][0] == 3.0
-        assert len(calls) == 2
-    finally:
-        cache.chmod(0o700)
+def test_a_cache_that_cannot_be_written_is_skipped(tmp_path, monkeypatch):
+    # the cache "directory" is a file: no one, root included, can create folders in it
+    blocked = tmp_path / "a-file"
+    blocked.write_text("")
+    monkeypatch.setenv("GYROVER_CACHE_DIR", str(blocked))
+    compute, calls = _counting([[3.0]])
+    assert _store.stored_arrays("t", "k", compute)[0][0] == 3.0
+    assert _store.stored_arrays("t", "k", compute)[0][0] == 3.0
+    assert len(calls) == 2
+    assert blocked.read_text() == ""
 
 
 _LQR_PROBE = (

@@ -263,3 +263,48 @@ def test_lease_expires_after_lease_s_but_a_connection_holds():
     assert ops.take(w) and ops.role(w) == "driver"
     time.sleep(0.25)  # a connected driver has no lease to expire
     assert not ops.lease("k2") and ops.join() != w and ops.role(w) == "driver"
+
+
+def _post(guard, chunks, declared=None):
+    # POST /api/session with the body in `chunks`; -> (status, bytes the client sent that
+    # were read, the body the app saw or None)
+    hdrs = [(b"host", b"127.0.0.1:8000"), (b"origin", OWN.encode())]
+    if declared is not None:
+        hdrs.append((b"content-length", str(declared).encode()))
+    sc = {"type": "http", "method": "POST", "path": "/api/session", "root_path": "",
+          "query_string": b"", "server": ("127.0.0.1", 8000), "headers": hdrs}
+    read, msgs, seen = [0], [], []
+    todo = list(chunks)
+
+    async def receive():
+        if not todo:
+            return {"type": "http.disconnect"}
+        c = todo.pop(0)
+        read[0] += len(c)
+        return {"type": "http.request", "body": c, "more_body": bool(todo)}
+
+    async def send(m):
+        msgs.append(m)
+
+    async def app(scope, receive, send):
+        from starlette.requests import Request
+
+        seen.append(await Request(scope, receive).body())
+        await PlainTextResponse("ok")(scope, receive, send)
+
+    g = Guard(app, sessions=Sessions(TOKEN), public=PUBLIC, on_deny=guard.append,
+              max_body=1000)
+    asyncio.run(g(sc, receive, send))
+    return msgs[0]["status"], read[0], seen[0] if seen else None
+
+
+def test_a_body_over_the_limit_is_refused_before_it_is_read():
+    denied: list = []
+    # declared too large: refused with nothing read
+    assert _post(denied, [b"x" * 500] * 10, declared=5000) == (413, 0, None)
+    # chunked, no length: refused as soon as it passes the limit (3 chunks of 10)
+    assert _post(denied, [b"x" * 500] * 10) == (413, 1500, None)
+    assert denied == [413, 413]
+    # within the limit, in chunks: the app reads it whole
+    assert _post(denied, [b'{"token": ', b'"t"}']) == (200, 14, b'{"token": "t"}')
+    assert security.MAX_BODY == 64 * 1024

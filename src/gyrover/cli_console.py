@@ -54,7 +54,7 @@ def serve(backend, *, host: str, port: int, runs_root: Path, tls_cert: Path | No
     import uvicorn
 
     from .system.console.app import create_console_app
-    from .system.security import new_token
+    from .system.security import MAX_BODY, new_token
 
     tls = tls_cert is not None
     sock = _bind(host, port)
@@ -63,7 +63,8 @@ def serve(backend, *, host: str, port: int, runs_root: Path, tls_cert: Path | No
     app = create_console_app(backend, token=token, host=host, tls=tls,
                              runs_root=runs_root)
     config = uvicorn.Config(app, log_level="warning", ssl_certfile=tls_cert, ssl_keyfile=tls_key,
-                            ws="websockets-sansio", lifespan="off", access_log=False)
+                            ws="websockets-sansio", lifespan="off", access_log=False,
+                            ws_max_size=MAX_BODY)
     server = uvicorn.Server(config)
 
     def stop(*_a) -> None:

@@ -48,7 +48,7 @@ from starlette.websockets import WebSocket, WebSocketDisconnect
 from . import messages as M
 from .config import RunConfig, load_config
 from .runtime import Program
-from .security import COOKIE, Guard, Operators, Sessions, new_token
+from .security import COOKIE, MAX_BODY, Guard, Operators, Sessions, new_token
 
 __all__ = ["Bridge", "create_app", "main", "STALE_S", "COOKIE", "PUBLIC"]
 
@@ -86,7 +86,7 @@ class Bridge:
                              "camera": None}
         self.counters = {"accepted": 0, "rejected": 0, "unauthorized": 0, "rate_limited": 0,
                          "replayed": 0, "stale": 0, "malformed": 0, "fault_refused": 0,
-                         "not_driver": 0, "forbidden": 0, "misdirected": 0,
+                         "not_driver": 0, "forbidden": 0, "misdirected": 0, "too_large": 0,
                          "camera_relayed": 0}
         self.operators = Operators()
         self.clients: dict[str, dict] = {}
@@ -224,7 +224,7 @@ def create_app(bridge: Bridge, routes: list | None = None) -> Guard:
     A run without a token (``cfg.token`` empty) gets a random one nobody knows: locked.
     """
     sessions = Sessions(bridge.cfg.token or new_token())
-    counter = {401: "unauthorized", 403: "forbidden", 421: "misdirected"}
+    counter = {401: "unauthorized", 403: "forbidden", 413: "too_large", 421: "misdirected"}
 
     def denied(status: int) -> None:
         bridge.counters[counter.get(status, "forbidden")] += 1
@@ -320,7 +320,7 @@ def main(argv: list[str] | None = None) -> int:
         prog.close()
         return 2
     config = uvicorn.Config(app, host=cfg.host, port=cfg.port, log_level="warning",
-                            lifespan="off", ws="websockets-sansio")
+                            lifespan="off", ws="websockets-sansio", ws_max_size=MAX_BODY)
     server = uvicorn.Server(config)
     server.install_signal_handlers = lambda: None  # the Program handles SIGTERM/SIGINT
 

@@ -42,11 +42,13 @@ from starlette.responses import PlainTextResponse, RedirectResponse
 from starlette.websockets import WebSocket
 
 __all__ = ["new_token", "Sessions", "Guard", "Operators", "host_names", "COOKIE",
-           "SAFE_METHODS"]
+           "SAFE_METHODS", "MAX_BODY"]
 
 #: the session cookie (a random id; the server keeps the ids it issued)
 COOKIE = "gyrover_session"
 SAFE_METHODS = ("GET", "HEAD", "OPTIONS")
+#: Largest HTTP request body [bytes]: commands and the token are a few hundred bytes.
+MAX_BODY = 64 * 1024
 
 
 def new_token() -> str:
@@ -122,11 +124,15 @@ class Guard:
         Routes that need no session (still Host- and Origin-checked).
     on_deny : callable, optional
         Called with the status of every refusal (counters).
+    max_body : int
+        Largest HTTP request body [bytes]; a larger one gets 413 before the app reads it
+        (a declared Content-Length at once, a chunked body as soon as it passes the limit).
     """
 
     def __init__(self, app, *, sessions: Sessions, host: str = "127.0.0.1", tls: bool = False,
-                 public=(), on_deny=None):
+                 public=(), on_deny=None, max_body: int = MAX_BODY):
         self.app, self.sessions, self.tls = app, sessions, tls
+        self.max_body = max_body
         self.names = host_names(host)
         self.scheme = "https" if tls else "http"
         self.public = frozenset(public)
@@ -212,7 +218,12 @@ class Guard:
                     self.on_deny(401)
                 return await r(scope, receive, send)
         if deny is None:
-            return await self.app(scope, receive, send)
+            if scope["type"] == "http":
+                receive = await self._bounded_body(scope, receive)
+                if receive is None:
+                    deny = 413, f"request body over {self.max_body} bytes"
+            if deny is None:
+                return await self.app(scope, receive, send)
         if self.on_deny is not None:
             self.on_deny(deny[0])
         resp = PlainTextResponse(deny[1] + "\n", status_code=deny[0],
@@ -222,6 +233,35 @@ class Guard:
             await WebSocket(scope, receive, send).send_denial_response(resp)
         else:
             await resp(scope, receive, send)
+
+
+    async def _bounded_body(self, scope, receive):
+        """A ``receive`` that replays the request's body, read up to ``max_body``; None if
+        the body is larger (nothing more is read)."""
+        declared = Headers(scope=scope).get("content-length")
+        if declared is not None and (not declared.isdigit() or int(declared) > self.max_body):
+            return None
+        chunks, n = [], 0
+        while True:
+            msg = await receive()
+            if msg["type"] != "http.request":  # the client went away
+                return receive
+            n += len(msg.get("body", b""))
+            if n > self.max_body:
+                return None
+            chunks.append(msg.get("body", b""))
+            if not msg.get("more_body", False):
+                break
+        body, done = b"".join(chunks), False
+
+        async def replay():
+            nonlocal done
+            if done:
+                return await receive()  # the disconnect, when the app waits for it
+            done = True
+            return {"type": "http.request", "body": body, "more_body": False}
+
+        return replay
 
 
 class Operators:

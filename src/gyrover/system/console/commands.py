@@ -150,4 +150,7 @@ def parse_command(obj: object) -> BaseModel:
         if err.get("type") == "union_tag_invalid":
             msg = f"unknown command type {obj.get('type')!r}"
             where = ""
+        elif err.get("type") == "union_tag_not_found":
+            msg = "a command needs a 'type'"
+            where = ""
         raise CommandError(f"{where}: {msg}" if where else msg) from None
