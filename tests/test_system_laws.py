@@ -112,6 +112,20 @@ def test_a_joystick_after_idle_in_the_same_period_does_not_reenter_manual():
     assert not mm.pending
 
 
+def test_parameter_requests_in_idle_answer_at_once():
+    # issue 26, defect 8: in idle no law runs; get and describe raised in the controller,
+    # no reply was sent, and the requester timed out after 2 s
+    mm = _machine()
+    assert mm.submit(M.Mode(mode="idle")).ok
+    mm.step(_frame(), M.now_ns())
+    assert mm.mode == "idle"
+    for req in (M.ParamsGet(), M.ParamsDescribe()):
+        r = mm.submit(req)
+        assert r.ok and r.data["law"] == "" and r.data.get("values", {}) == {}
+    r = mm.submit(M.ParamsSet(values={"kp": 41.0}))
+    assert not r.ok and "mode idle" in r.error
+
+
 def test_link_loss_and_deadman_fall_back_to_balance():
     mm = _machine(link_timeout=0.05)
     assert mm.submit(M.Joystick(speed=0.3, turn_rate=0.2)).ok

@@ -195,6 +195,8 @@ class ModeMachine:
             if self.mode in ("safe_stop", "idle") or self.down:
                 raise CommandError(f"no manual drive in mode {self.mode}")
         elif isinstance(cmd, M.ParamsSet):
+            if not self.key:
+                raise CommandError(f"no law to set parameters of (mode {self.mode})")
             try:
                 self.params.validate(self.key, cmd.values)
             except ParamsError as e:
@@ -207,10 +209,13 @@ class ModeMachine:
             self.last_link_ns = M.now_ns()
             return M.Reply(id=cmd.id, ok=True, data={"station_ns": cmd.station_ns,
                                                      "robot_ns": M.now_ns()})
-        if isinstance(cmd, M.ParamsGet):
-            return M.Reply(id=cmd.id, ok=True, data={"law": self.key,
-                                                     "values": self.params.get(self.key)})
-        if isinstance(cmd, M.ParamsDescribe):
+        if isinstance(cmd, M.ParamsGet | M.ParamsDescribe):
+            if not self.key:  # idle: no law runs (this raised, and the request timed out)
+                return M.Reply(id=cmd.id, ok=True, data={"law": "", "values": {},
+                                                         "params": {}})
+            if isinstance(cmd, M.ParamsGet):
+                return M.Reply(id=cmd.id, ok=True, data={"law": self.key,
+                                                         "values": self.params.get(self.key)})
             return M.Reply(id=cmd.id, ok=True, data={"law": self.key,
                                                      "params": self.params.describe(self.key)})
         try:
