@@ -141,6 +141,19 @@ def test_link_loss_and_deadman_fall_back_to_balance():
     assert mm.mode == "balance"
 
 
+def test_heartbeats_do_not_keep_manual_mode():
+    # issue 26, defect 2: any client's heartbeat fed the manual link watchdog, so the last
+    # stick command held as long as any console tab (a watcher's too) was open
+    mm = _machine(link_timeout=0.05)
+    assert mm.submit(M.Joystick(speed=0.3, turn_rate=0.2)).ok
+    mm.step(_frame(), M.now_ns())
+    assert mm.mode == "manual"
+    for _ in range(3):
+        assert mm.submit(M.Heartbeat(station_ns=M.now_ns())).ok
+    mm.step(_frame(1, 0.001), M.now_ns() + 10**8)  # 0.1 s without a stick command
+    assert mm.mode == "balance" and mm.counters["link_lost"] == 1
+
+
 def test_safe_stop_lays_it_down_as_an_ending():
     sc = load_scenario("balance", "improved", overrides={"realism": "paper"})
     mm = _machine(sets={"realism": "paper"}, engine="numba")

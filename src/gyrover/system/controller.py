@@ -206,7 +206,8 @@ class ModeMachine:
     def submit(self, cmd) -> M.Reply:
         """Validate now; queue for the next period boundary. The reply says which."""
         if isinstance(cmd, M.Heartbeat):
-            self.last_link_ns = M.now_ns()
+            # not the manual watchdog's food: every tab, watchers too, sends heartbeats;
+            # only the driver's joystick commands keep manual mode
             return M.Reply(id=cmd.id, ok=True, data={"station_ns": cmd.station_ns,
                                                      "robot_ns": M.now_ns()})
         if isinstance(cmd, M.ParamsGet | M.ParamsDescribe):

@@ -138,7 +138,8 @@ class Joystick(_Cmd, tag="joystick", kw_only=True):
 
 
 class Heartbeat(_Cmd, tag="heartbeat", kw_only=True):
-    """Operator station -> robot, for the link watchdog and the clock-offset estimate."""
+    """Operator station -> robot, for the clock-offset estimate (the manual link watchdog
+    is fed by :class:`Joystick` commands only: every tab sends heartbeats)."""
 
     station_ns: int = 0  #: the station's clock at send [ns]
 

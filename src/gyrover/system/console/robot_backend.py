@@ -22,7 +22,7 @@ preset             the paper's experiment as a mode (Sec. 7.1 balance, 7.2 goal
                    (0, 0), 7.3 the 5 m line from the robot's position along +x);
                    a real robot is not put back at a start
 reset              refused: a real robot is not reset from the console
-heartbeat          ``heartbeat`` (the link watchdog)
+heartbeat          ``heartbeat`` (the clock offset; not the link watchdog)
 =================  ==========================================================
 
 Telemetry: the true state (``sim/truth``, simulated robot) or the estimate
