@@ -25,8 +25,8 @@ import gyrover
 SRC = Path(gyrover.__file__).parent
 
 LAYERS: dict[str, int] = {
-    "_jit": 0, "_isa": 0, "_rng": 0, "_json": 0, "_store": 0, "_hints": 0, "params": 0, "model": 0,
-    "derivation": 0, "elementary": 0, "layout": 0,
+    "_jit": 0, "_isa": 0, "_rng": 0, "_json": 0, "_store": 0, "_hints": 0, "errors": 0,
+    "params": 0, "model": 0, "derivation": 0, "elementary": 0, "layout": 0,
     "full.params": 0, "full.names": 0, "full.derivation": 0, "full.kernels": 0, "full.codegen": 0,
     "full.model": 0, "full.linearize": 0, "numerics": 0,
     "full.run": 3, "full.realism_study": 3, "full.compare": 4,
@@ -264,3 +264,13 @@ def test_no_import_cycles_through_package_inits():
         return {t for t in out if not (m == t or m.startswith(t + "."))}
 
     _assert_no_cycle(edges)
+
+
+def test_one_steady_motion_error_importable_from_gyrover():
+    # there were two classes of that name, neither importable from gyrover (issue 27)
+    import gyrover
+    from gyrover.control.linear import SteadyMotionError as disk
+    from gyrover.full.linearize import SteadyMotionError as full
+
+    assert disk is full is gyrover.SteadyMotionError
+    assert issubclass(gyrover.SteadyMotionError, ValueError)

@@ -9,7 +9,7 @@ Modules follow the paper: :mod:`gyrover.model` (Sec. 3, eqs. 1-6, 16-18),
 """
 
 __version__ = "0.1.0"
-__all__ = ["Params", "__version__", "linearize", "iosys"]
+__all__ = ["Params", "SteadyMotionError", "__version__", "linearize", "iosys"]
 
 def __getattr__(name: str):
     # loaded when first used: ``gyrover --help`` and the Gymnasium hook import neither
@@ -18,6 +18,10 @@ def __getattr__(name: str):
         from .params import Params
 
         return Params
+    if name == "SteadyMotionError":
+        from .errors import SteadyMotionError
+
+        return SteadyMotionError
     if name == "linearize":
         from .interop.linearize import linearize
 

@@ -37,6 +37,7 @@ from functools import lru_cache
 import numpy as np
 
 from ..elementary import sincos_k
+from ..errors import SteadyMotionError
 from ..numerics.lambdify import lambdify_fixed
 from ..numerics.linalg import matmul, solve
 from ..params import Params
@@ -50,10 +51,6 @@ TORQUE_INPUTS: tuple[str, ...] = ("u1", "u2")
 VELOCITY_INPUTS: tuple[str, ...] = ("u_alpha", "u_gamma")
 #: Relative tolerance on beta_ddot at the operating point (a steady motion has 0).
 STEADY_RTOL = 1e-9
-
-
-class SteadyMotionError(ValueError):
-    """The operating point is not a steady motion (or not a valid state)."""
 
 
 @lru_cache(maxsize=1)

@@ -27,6 +27,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from ..errors import SteadyMotionError
 from ..numerics.lambdify import lambdify_fixed
 from ..numerics.linalg import matmul, solve
 from .names import Q_NAMES, TAU_NAMES, U_NAMES
@@ -37,10 +38,6 @@ __all__ = ["linearize_full", "SteadyMotionError", "operating_point", "jacobians"
 #: Tolerance on the accelerations at the operating point [rad/s^2] (relative to g/R).
 STEADY_TOL = 1e-9
 _NONCYCLIC = ("beta", "theta", "beta_a")
-
-
-class SteadyMotionError(ValueError):
-    """The operating point is not a steady motion (or not a valid state)."""
 
 
 @lru_cache(maxsize=1)
