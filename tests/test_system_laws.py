@@ -141,6 +141,41 @@ def test_link_loss_and_deadman_fall_back_to_balance():
     assert mm.mode == "balance"
 
 
+def test_a_restarted_controller_resumes_mode_goal_and_gains():
+    # issue 26, defect 3: a restarted controller came back in the start-up mode with the
+    # start-up goal and gains
+    import json
+
+    mm = _machine()
+    assert mm.submit(M.ParamsSet(values={"kp": 41.0})).ok  # balance/improved's gains
+    mm.step(_frame(), M.now_ns())
+    assert mm.submit(M.Mode(mode="position", goal=[1.0, 2.0])).ok
+    mm.step(_frame(1, 0.001), M.now_ns())
+    key = mm.key
+    assert mm.submit(M.ParamsSet(values={"v_cruise": 0.7})).ok
+    mm.step(_frame(2, 0.002), M.now_ns())
+    snap = json.loads(json.dumps(mm.snapshot()))  # through the file's JSON
+    fresh = _machine()  # what the launcher starts: the start-up mode, balance
+    assert fresh.mode == "balance"
+    fresh.restore(snap)
+    assert fresh.mode == "position" and fresh.key == key
+    np.testing.assert_array_equal(fresh.runner.ref, mm.runner.ref)
+    assert fresh.params.get(key) == mm.params.get(key)
+    np.testing.assert_array_equal(fresh.runner.g, mm.runner.g)
+    assert fresh.params.get("balance/improved")["kp"] == 41.0
+    assert fresh.events[-1][0] == "resumed"
+
+
+def test_a_restarted_controller_does_not_resume_manual_drive():
+    mm = _machine()
+    assert mm.submit(M.Joystick(speed=0.3, turn_rate=0.2)).ok
+    mm.step(_frame(), M.now_ns())
+    assert mm.mode == "manual"
+    fresh = _machine(mode="position", goal=(3.0, 0.0))
+    fresh.restore(mm.snapshot())
+    assert fresh.mode == "balance"  # no operator's sticks in a new process
+
+
 def test_heartbeats_do_not_keep_manual_mode():
     # issue 26, defect 2: any client's heartbeat fed the manual link watchdog, so the last
     # stick command held as long as any console tab (a watcher's too) was open

@@ -506,6 +506,49 @@ def test_controller_killed_safety_law_then_takeover(robot):
     assert robot.status()["truth"]["fallen"] is False
 
 
+def test_a_killed_controller_comes_back_in_its_mode_with_its_goal(robot):
+    # issue 26, defect 3: it came back in the start-up mode with the start-up goal
+    r = robot.send(type="mode", mode="position", goal=[0.5, -0.5])
+    assert r.status_code == 200, r.text
+    robot.wait_for(lambda s: s["status"]["mode"] == "position")
+    pid = robot.procs()["controller"]["pid"]
+    os.kill(pid, signal.SIGKILL)
+    # the new controller says so (an event), and its status is the mode and goal it had
+    s = robot.wait_for(lambda s: any(e.get("source") == "controller" and e.get("kind")
+                                     == "resumed" for e in s["events"]), timeout=90)
+    resumed = [e for e in s["events"] if e.get("kind") == "resumed"][-1]
+    assert resumed["detail"]["mode"] == "position"
+    s = robot.wait_for(lambda s: not s["frame"]["safety"], timeout=10)
+    assert s["status"]["mode"] == "position" and s["status"]["goal"] == [0.5, -0.5]
+    robot.send(type="mode", mode="balance")
+    robot.wait_for(lambda s: s["status"]["mode"] == "balance")
+
+
+def test_a_killed_communication_server_comes_back_on_its_port_with_its_sessions(robot):
+    # issue 26, defect 10: kill -9 gave it a new port (the printed URL and every open
+    # console pointed at a dead port) and lost the sessions
+    r = robot.http.post("/api/session", content=json.dumps({"token": TOKEN}),
+                        headers={"Authorization": ""})
+    assert r.status_code == 200
+    sid = r.cookies["gyrover_session"]
+    port = json.loads((robot.run / "comm.json").read_text())["port"]
+    pid = robot.procs()["comm"]["pid"]
+    os.kill(pid, signal.SIGKILL)
+    t_end = time.monotonic() + 60
+    while True:  # refused while it is down: polled here, not through robot.status()
+        try:
+            st = httpx.get(robot.url + "/api/status", cookies={"gyrover_session": sid},
+                           timeout=2.0)
+            break
+        except httpx.HTTPError:
+            assert time.monotonic() < t_end, "the communication server did not come back"
+            time.sleep(0.2)
+    assert robot.procs()["comm"]["pid"] != pid
+    assert json.loads((robot.run / "comm.json").read_text())["port"] == port
+    assert st.status_code == 200 and st.json()["frame"] is not None  # the old session
+    assert (robot.run / "sessions.json").stat().st_mode & 0o777 == 0o600
+
+
 def test_recorder_killed_log_reads_back(robot):
     log = robot.d / "run.mcap"
     pid = robot.procs()["recorder"]["pid"]

@@ -308,3 +308,14 @@ def test_a_body_over_the_limit_is_refused_before_it_is_read():
     # within the limit, in chunks: the app reads it whole
     assert _post(denied, [b'{"token": ', b'"t"}']) == (200, 14, b'{"token": "t"}')
     assert security.MAX_BODY == 64 * 1024
+
+
+def test_sessions_kept_in_a_store_survive_a_restart(tmp_path):
+    store = tmp_path / "sessions.json"
+    a = Sessions(TOKEN, max_sessions=2, store=store)
+    first, second, third = a.issue(), a.issue(), a.issue()  # the first is evicted
+    assert store.stat().st_mode & 0o777 == 0o600
+    b = Sessions(TOKEN, max_sessions=2, store=store)  # the restarted server
+    assert b.valid(second) and b.valid(third) and not b.valid(first)
+    store.write_text("not json")
+    assert not Sessions(TOKEN, store=store).valid(second)  # a damaged store: none kept

@@ -35,16 +35,12 @@ def _is_loopback(host: str) -> bool:
 
 
 def _bind(host: str, port: int) -> socket.socket:
-    fam = socket.AF_INET6 if ":" in host else socket.AF_INET
-    s = socket.socket(fam, socket.SOCK_STREAM)
-    s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+    from .system.comm_server import listen_socket
+
     try:
-        s.bind((host, port))
+        return listen_socket(host, port)
     except OSError as e:
-        s.close()
         raise InputError(f"cannot listen on {host}:{port}: {e.strerror or e}") from None
-    s.listen(64)
-    return s
 
 
 def serve(backend, *, host: str, port: int, runs_root: Path, tls_cert: Path | None = None,

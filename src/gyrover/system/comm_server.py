@@ -32,6 +32,8 @@ from __future__ import annotations
 
 import asyncio
 import json
+import os
+import socket
 import sys
 import threading
 import time
@@ -223,7 +225,10 @@ def create_app(bridge: Bridge, routes: list | None = None) -> Guard:
     command, JSON; the reply), ``GET /api/params``, ``GET /api/params/describe``, ``WS /ws``.
     A run without a token (``cfg.token`` empty) gets a random one nobody knows: locked.
     """
-    sessions = Sessions(bridge.cfg.token or new_token())
+    # the sessions survive a restart of this program (the run directory's sessions.json)
+    sessions = Sessions(bridge.cfg.token or new_token(),
+                        store=Path(bridge.cfg.run_dir) / SESSIONS_FILE if bridge.cfg.token
+                        else None)
     counter = {401: "unauthorized", 403: "forbidden", 413: "too_large", 421: "misdirected"}
 
     def denied(status: int) -> None:
@@ -306,6 +311,24 @@ def create_app(bridge: Bridge, routes: list | None = None) -> Guard:
                  on_deny=denied)
 
 
+#: the session ids, kept in the run directory so that a restart keeps the consoles in
+SESSIONS_FILE = "sessions.json"
+
+
+def listen_socket(host: str, port: int) -> socket.socket:
+    """A listening TCP socket on ``host:port`` (0: any free port); raises OSError."""
+    fam = socket.AF_INET6 if ":" in host else socket.AF_INET
+    s = socket.socket(fam, socket.SOCK_STREAM)
+    s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)  # a restart after kill -9
+    try:
+        s.bind((host, port))
+    except OSError:
+        s.close()
+        raise
+    s.listen(64)
+    return s
+
+
 def main(argv: list[str] | None = None) -> int:
     import uvicorn
 
@@ -319,7 +342,23 @@ def main(argv: list[str] | None = None) -> int:
         prog.event("refused", {"host": cfg.host, "why": "only loopback without TLS"})
         prog.close()
         return 2
-    config = uvicorn.Config(app, host=cfg.host, port=cfg.port, log_level="warning",
+    port = cfg.port
+    info_file = Path(cfg.run_dir) / "comm.json"
+    if not port and os.environ.get("GYROVER_RESTARTED") and info_file.is_file():
+        try:  # restarted: the port the consoles already point at
+            port = int(json.loads(info_file.read_text())["port"])
+        except (OSError, ValueError, KeyError, TypeError):
+            port = 0
+    try:
+        sock = listen_socket(cfg.host, port)
+    except OSError as e:
+        if port == cfg.port:  # the port asked for: taken
+            prog.event("refused", {"port": port, "why": str(e)})
+            prog.close()
+            return 2
+        sock = listen_socket(cfg.host, cfg.port)  # the old port is taken: a new one
+        prog.event("port_changed", {"old": port, "why": str(e)})
+    config = uvicorn.Config(app, log_level="warning",
                             lifespan="off", ws="websockets-sansio", ws_max_size=MAX_BODY)
     server = uvicorn.Server(config)
     server.install_signal_handlers = lambda: None  # the Program handles SIGTERM/SIGINT
@@ -327,7 +366,7 @@ def main(argv: list[str] | None = None) -> int:
     async def serve() -> None:
         bridge.loop = asyncio.get_running_loop()
         pump = asyncio.create_task(bridge.pump())
-        st = asyncio.create_task(server.serve())
+        st = asyncio.create_task(server.serve(sockets=[sock]))
         while not server.started:
             await asyncio.sleep(0.01)
             if st.done():

@@ -10,12 +10,15 @@ answers them. ``python -m gyrover.system.controller CONFIG`` runs the program.
 
 from __future__ import annotations
 
+import json
 import math
+import os
 import queue
 import signal
 import sys
 import threading
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -103,6 +106,7 @@ class ModeMachine:
         self.runner: LawRunner | None = None
         self.kind = "off"
         self.ref_info: dict = {}
+        self.mode_cmd = M.Mode(mode="idle")
         self.pending: list = []
         self.counters = {"rejected": 0, "accepted": 0, "frames": 0, "frame_gaps": 0,
                          "link_lost": 0, "dropped": 0}
@@ -245,6 +249,7 @@ class ModeMachine:
             return
         self.mode = cmd.mode
         self.ref_info = info
+        self.mode_cmd = cmd
         if c is None:
             self.runner, self.kind, self.key = None, "off", ""
         else:
@@ -253,6 +258,33 @@ class ModeMachine:
             self.runner = LawRunner(c, self.pc, c.gain_vector(gains), ref, self.cfg.engine)
             self.kind = c.plant
         self.events.append(("mode", {"from": old, "to": cmd.mode, "law": self.key, **info}))
+
+    # ------------------------------------------------------------ resume on restart
+    def snapshot(self) -> dict:
+        """What a restarted controller needs to go on: the mode command in force (manual
+        becomes balance: a new process has no operator's sticks) and every law's gains."""
+        cmd = self.mode_cmd
+        mode = {"mode": "balance" if cmd.mode == "manual" else cmd.mode,
+                "controller": cmd.controller, "goal": cmd.goal, "line": cmd.line,
+                "waypoints": cmd.waypoints}
+        return {"mode": mode, "params": {k: self.params.get(k) for k in self.params.keys()}}
+
+    def restore(self, snap: dict, t: float = 0.0) -> None:
+        """Take up a :meth:`snapshot` of the controller this one replaces: its gains, then
+        its mode and reference (a route starts again from its first waypoint). Raises
+        CommandError, ParamsError or KeyError for a snapshot it cannot take."""
+        mode = M.Mode(**snap["mode"])
+        self.validate(mode)
+        for key, values in snap["params"].items():
+            if self.params.has(key):
+                self.params.commit(key, self.params.validate(key, values))
+            else:  # a law this process has not built yet: its gains when it is
+                self.params.preset(key, values)
+        self._switch(mode, t)
+        if self.runner is not None:  # the law kept by _switch gets the restored gains
+            self.runner.set_gains(self.runner.c.gain_vector(self.params.gains(
+                self.key, self.runner.c.gains)))
+        self.events.append(("resumed", {"mode": mode.mode, "law": self.key}))
 
     def apply_pending(self, t: float) -> None:
         """Apply the commands accepted since the last period (at this boundary), in order.
@@ -325,6 +357,20 @@ class ModeMachine:
                         counters=dict(self.counters), **self.ref_info)
 
 
+#: the file in the run directory that a restarted controller resumes from
+STATE_FILE = "controller.state.json"
+_STATE_CHANGES = ("mode", "params_set", "resumed")
+
+
+def _save_state(path: Path, mm: ModeMachine) -> None:
+    tmp = path.with_suffix(".tmp")
+    try:
+        tmp.write_text(json.dumps(mm.snapshot()))
+        os.replace(tmp, path)  # atomic: a restart reads the old state or the new one
+    except OSError:
+        pass
+
+
 def main(argv: list[str] | None = None) -> int:
     """The controller program (started by the launcher)."""
     from .config import load_config, scenario_of
@@ -334,6 +380,14 @@ def main(argv: list[str] | None = None) -> int:
     prog = Program("controller", cfg)
     sc = scenario_of(cfg)
     mm = ModeMachine(cfg, sc)
+    state_file = Path(cfg.run_dir) / STATE_FILE
+    if os.environ.get("GYROVER_RESTARTED") and state_file.is_file():
+        # the launcher restarted us: go on in the mode, reference and gains we had
+        try:
+            mm.restore(json.loads(state_file.read_text()))
+        except (OSError, ValueError, KeyError, TypeError, CommandError, ParamsError) as e:
+            mm.events.append(("resume_failed", {"error": str(e)}))
+    _save_state(state_file, mm)
     frames: queue.Queue = queue.Queue()
     lock = threading.Lock()
     lat = prog.samples("sensor_to_command")
@@ -351,6 +405,8 @@ def main(argv: list[str] | None = None) -> int:
         with lock:
             kind, u = mm.step(f, M.now_ns())
             events, mm.events = mm.events, []
+            if any(k in _STATE_CHANGES for k, _ in events):
+                _save_state(state_file, mm)  # rare (a change of mode or gains): a small file
         cmd = M.ActuatorCommand(k=f.k, t=f.t, kind=kind, u1=float(u[0]), u2=float(u[1]),
                                 mode=mm.mode, frame_mono_ns=f.mono_ns)
         prog.bus.put("actuator/command", cmd)

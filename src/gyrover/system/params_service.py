@@ -33,12 +33,30 @@ class ParamStore:
 
     def __init__(self) -> None:
         self._gains: dict[str, BaseModel] = {}
+        self._preset: dict[str, dict] = {}
 
     def gains(self, key: str, model: type[BaseModel], initial: BaseModel | None = None
               ) -> BaseModel:
         if key not in self._gains:
-            self._gains[key] = initial if initial is not None else model()
+            g = initial if initial is not None else model()
+            if key in self._preset:  # a restarted controller's gains for this law
+                try:
+                    g = type(g)(**{**g.model_dump(), **self._preset.pop(key)})
+                except ValidationError:
+                    pass
+            self._gains[key] = g
         return self._gains[key]
+
+    def preset(self, key: str, values: dict) -> None:
+        """Gains for a law not built yet, applied when :meth:`gains` first builds it."""
+        self._preset[key] = dict(values)
+
+    def keys(self) -> list[str]:
+        """The law keys with gains here."""
+        return list(self._gains)
+
+    def has(self, key: str) -> bool:
+        return key in self._gains
 
     def get(self, key: str) -> dict[str, float]:
         return {k: float(v) for k, v in self._gains[key].model_dump().items()}

@@ -31,10 +31,13 @@ Comparisons of secrets are constant-time (:func:`hmac.compare_digest`).
 from __future__ import annotations
 
 import hmac
+import json
+import os
 import secrets
 import threading
 import time
 from collections.abc import Hashable
+from pathlib import Path
 from urllib.parse import parse_qsl, quote, urlencode
 
 from starlette.datastructures import Headers
@@ -66,9 +69,13 @@ def host_names(host: str) -> frozenset[str]:
 
 
 class Sessions:
-    """The access token and the session ids issued for it (thread-safe)."""
+    """The access token and the session ids issued for it (thread-safe).
 
-    def __init__(self, token: str, max_sessions: int = 64):
+    With ``store`` (a file, readable by its owner only), the ids survive a restart of the
+    server: they are written there at every issue and read back at the start.
+    """
+
+    def __init__(self, token: str, max_sessions: int = 64, store: Path | None = None):
         if len(token) < 16:
             raise ValueError("the access token must have at least 16 characters")
         self._token = token
@@ -76,6 +83,28 @@ class Sessions:
         self._n = 0
         self._max = max_sessions
         self._lock = threading.Lock()
+        self._store = store
+        if store is not None:
+            try:
+                ids = json.loads(store.read_text())
+            except (OSError, ValueError):
+                ids = []
+            for sid in ids[-max_sessions:] if isinstance(ids, list) else []:
+                if isinstance(sid, str) and sid:
+                    self._n += 1
+                    self._ids[sid] = self._n
+
+    def _save(self) -> None:  # under the lock
+        if self._store is None:
+            return
+        tmp = self._store.with_suffix(".tmp")
+        try:
+            fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+            with os.fdopen(fd, "w") as f:
+                f.write(json.dumps(list(self._ids)))
+            os.replace(tmp, self._store)
+        except OSError:
+            pass  # the sessions still hold in this process
 
     def check_token(self, candidate: str | None) -> bool:
         return candidate is not None and hmac.compare_digest(candidate.encode(),
@@ -89,6 +118,7 @@ class Sessions:
             self._ids[sid] = self._n
             while len(self._ids) > self._max:
                 self._ids.pop(next(iter(self._ids)))
+            self._save()
         return sid
 
     def valid(self, sid: str | None) -> bool:
