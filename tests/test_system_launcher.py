@@ -241,3 +241,31 @@ def test_the_real_time_pair_runs_first(lockstep):
                                                              else 0),
                        ("recorder", 5), ("camera", 3), ("comm", 3)):
         assert json.loads((d / "run" / f"{name}.stats.json").read_text())["nice"] == nice, name
+
+
+def test_a_program_whose_beat_stops_is_hung_and_killed(tmp_path):
+    # issue 26, defect 10: a hung (SIGSTOPped) program was never detected
+    import time
+
+    from gyrover.system.config import RunConfig
+    from gyrover.system.launcher import HANG_S, Launcher
+    from gyrover.system.runtime import beat_path
+
+    L = Launcher(RunConfig(run_dir=str(tmp_path), sock_dir=str(tmp_path)))
+    p = subprocess.Popen(["sleep", "60"])
+    L.started_ns["controller"] = time.monotonic_ns() - int(10 * HANG_S * 1e9)
+
+    def beat(age_s):
+        with open(beat_path(str(tmp_path), "controller"), "wb") as f:
+            f.write(int(time.monotonic_ns() - age_s * 1e9).to_bytes(8, "little"))
+
+    try:
+        assert not L._hung("controller", p)  # no beat yet: starting
+        beat(0.1)
+        assert not L._hung("controller", p) and p.poll() is None
+        beat(HANG_S + 0.5)
+        assert L._hung("controller", p) and p.returncode == -9
+        assert L.events[-1]["kind"] == "hung_controller"
+    finally:
+        if p.poll() is None:
+            p.kill()

@@ -549,6 +549,23 @@ def test_a_killed_communication_server_comes_back_on_its_port_with_its_sessions(
     assert (robot.run / "sessions.json").stat().st_mode & 0o777 == 0o600
 
 
+def test_a_stopped_controller_is_found_hung_killed_and_restarted(robot):
+    # issue 26, defect 10: SIGSTOP of the controller for 15 s was never detected
+    robot.send(type="mode", mode="balance")
+    robot.wait_for(lambda s: s["status"]["mode"] == "balance")
+    pid = robot.procs()["controller"]["pid"]
+    os.kill(pid, signal.SIGSTOP)
+    try:
+        robot.wait_for(lambda s: s["frame"]["safety"], timeout=10)  # no commands: held
+        s = robot.wait_for(lambda s: robot.procs()["controller"]["pid"] != pid
+                           and not s["frame"]["safety"], timeout=60)
+    finally:
+        if psutil.pid_exists(pid):
+            os.kill(pid, signal.SIGCONT)
+    assert s["truth"]["fallen"] is False
+    assert not psutil.pid_exists(pid) or psutil.Process(pid).status() == psutil.STATUS_ZOMBIE
+
+
 def test_recorder_killed_log_reads_back(robot):
     log = robot.d / "run.mcap"
     pid = robot.procs()["recorder"]["pid"]

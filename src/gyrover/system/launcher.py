@@ -29,6 +29,7 @@ from pathlib import Path
 from . import messages as M
 from .bus import Bus
 from .config import RunConfig
+from .runtime import last_beat_ns
 
 __all__ = ["Launcher", "run", "MODULES", "MAX_RESTARTS", "STOP_TIMEOUT"]
 
@@ -36,6 +37,10 @@ MODULES = {"sensor": "sensor_server", "controller": "controller", "camera": "cam
            "comm": "comm_server", "recorder": "recorder"}
 MAX_RESTARTS = 5
 STOP_TIMEOUT = 5.0
+#: a program whose liveness beat is older than this [s] is hung: killed, then restarted
+HANG_S = 3.0
+#: the wait before restart n (1, 2, ...): RESTART_BACKOFF_S * 2**(n-1), at most 5 s
+RESTART_BACKOFF_S = 0.2
 STOP_ORDER = ("controller", "camera", "comm", "sensor", "recorder")
 
 
@@ -68,8 +73,11 @@ class Launcher:
         self.events: list[dict] = []
         self._stop_requested = False
         self.bus: Bus | None = None
+        self.started_ns: dict[str, int] = {}  # when each program's process started
+        self.due: dict[str, float] = {}  # program -> when it is restarted (backoff)
 
     def _start(self, name: str) -> None:
+        self.started_ns[name] = time.monotonic_ns()
         log = open(self.run_dir / f"{name}.log", "ab")  # noqa: SIM115 - owned by the child
         cmd = [sys.executable, "-m", f"gyrover.system.{MODULES[name]}",
                str(self.run_dir / "config.json")]
@@ -132,9 +140,29 @@ class Launcher:
             shutil.rmtree(self.cfg.sock_dir, ignore_errors=True)
         return self.summary(time.monotonic() - t_start)
 
+    def _hung(self, name: str, p: subprocess.Popen) -> bool:
+        """True (and the program killed) if its beat has stopped for HANG_S."""
+        beat = last_beat_ns(self.cfg.sock_dir, name)
+        started = self.started_ns.get(name, 0)
+        if beat is None or beat < started:  # no beat of this process yet (starting)
+            return False
+        if time.monotonic_ns() - beat < HANG_S * 1e9:
+            return False
+        p.kill()
+        p.wait()
+        self.events.append({"source": "launcher", "kind": f"hung_{name}", "t": 0.0})
+        return True
+
     def _supervise(self) -> None:
+        now = time.monotonic()
+        for name, when in list(self.due.items()):  # restarts after their backoff
+            if now >= when:
+                del self.due[name]
+                self._start(name)
         for name, p in list(self.procs.items()):
             rc = p.poll()
+            if rc is None and self._hung(name, p):
+                rc = p.returncode if p.returncode else -9
             if rc is None:
                 continue
             self.exits[name].append(rc)
@@ -151,7 +179,8 @@ class Launcher:
             if self.bus is not None:
                 self.bus.put("event", M.Event(source="launcher", kind="restart",
                                               detail={"program": name, "rc": rc}))
-            self._start(name)
+            del self.procs[name]
+            self.due[name] = now + min(RESTART_BACKOFF_S * 2 ** (self.restarts[name] - 1), 5.0)
 
     def _stop_all(self) -> None:
         for name in STOP_ORDER:

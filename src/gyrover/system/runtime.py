@@ -14,7 +14,26 @@ from .bus import Bus
 from .config import RunConfig
 from .timing import HIST_EDGES_MS, Samples
 
-__all__ = ["Program", "NICE"]
+__all__ = ["Program", "NICE", "BEAT_S", "beat_path", "last_beat_ns"]
+
+#: period of every program's liveness beat [s] (the launcher's HANG_S is many of them)
+BEAT_S = 0.1
+
+
+def beat_path(sock_dir: str, name: str) -> str:
+    """The file where program ``name`` writes its beat: the monotonic clock [ns]."""
+    return os.path.join(sock_dir, f"{name}.beat")
+
+
+def last_beat_ns(sock_dir: str, name: str) -> int | None:
+    """The last beat of program ``name`` (CLOCK_MONOTONIC, one clock for every process on
+    the host), or None before its first."""
+    try:
+        with open(beat_path(sock_dir, name), "rb") as f:
+            b = f.read(8)
+    except OSError:
+        return None
+    return int.from_bytes(b, "little") if len(b) == 8 else None
 
 #: scheduling priority: the real-time pair (sensor server, controller) first, where the
 #: user may raise priorities (root or CAP_SYS_NICE: as on a robot's computer; else they
@@ -42,6 +61,13 @@ class Program:
         self.got_first_frame = False
         self.stats: dict = {"name": name, "pid": os.getpid()}
         self._samples: dict[str, Samples] = {}
+        self._beat_fd = os.open(beat_path(cfg.sock_dir, name), os.O_RDWR | os.O_CREAT, 0o600)
+        threading.Thread(target=self._beat, name="beat", daemon=True).start()
+
+    def _beat(self) -> None:
+        # liveness for the launcher: a stopped (SIGSTOP) or frozen process stops beating
+        while not self._stop.wait(BEAT_S):
+            os.pwrite(self._beat_fd, time.monotonic_ns().to_bytes(8, "little"), 0)
 
     def _on_signal(self, signum, frame) -> None:
         self.stopping = True
