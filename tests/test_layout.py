@@ -68,7 +68,12 @@ def test_named_gain_indices_are_their_fields(module, prefix):
 
 def test_the_full_robots_parameter_names_are_its_symbols():
     from gyrover.full import derivation as d
+    from gyrover.full import names
 
-    for i, n in enumerate(d.PARAM_SYMBOLS):
-        assert getattr(d, "FP_" + n.upper()) == i
-    assert np.array_equal(sorted(d.PARAM_INDEX.values()), np.arange(len(d.PARAM_SYMBOLS)))
+    for i, n in enumerate(names.PARAM_SYMBOLS):
+        assert getattr(names, "FP_" + n.upper()) == i
+    assert np.array_equal(sorted(names.PARAM_INDEX.values()),
+                          np.arange(len(names.PARAM_SYMBOLS)))
+    # the derivation's symbols are these names, in this order
+    assert d.PARAM_SYMBOLS is names.PARAM_SYMBOLS
+    assert tuple(str(p) for p in d.derive().params) == names.PARAM_SYMBOLS

@@ -269,3 +269,57 @@ def test_a_program_whose_beat_stops_is_hung_and_killed(tmp_path):
     finally:
         if p.poll() is None:
             p.kill()
+
+
+def test_an_estop_from_a_watcher_under_a_flood_lays_the_robot_down(tmp_path):
+    # issue 26, defect 4: the e-stop was an ordinary command (watchers could not send it,
+    # a flood of heartbeats rate-limited it, it went through the controller, not latched)
+    import time
+
+    import httpx
+
+    token = "estop-test-token-0123456789"
+    run = tmp_path / "run"
+    p = subprocess.Popen(
+        [*GYROVER, "robot", "--headless", "--clock", "real", "--mode", "position", "--goal",
+         "0,0", "--set", "x0=3", "--duration", "60", "--set", "control_period=0.005",
+         "--token", token, "--run-dir", str(run), "--json"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        t_end = time.monotonic() + 120
+        while not (run / "comm.json").exists():
+            assert p.poll() is None and time.monotonic() < t_end, p.stderr.read()
+            time.sleep(0.2)
+        url = json.loads((run / "comm.json").read_text())["url"].rstrip("/")
+
+        def client(name):
+            return httpx.Client(base_url=url, timeout=10.0, headers={
+                "Authorization": f"Bearer {token}", "X-Gyrover-Client": name})
+
+        driver, watcher = client("driver"), client("watcher")
+        while driver.get("/api/status").json()["frame"] is None:
+            assert time.monotonic() < t_end
+            time.sleep(0.2)
+        seq = iter(range(1, 10_000))
+        assert driver.post("/api/command", content=json.dumps(
+            {"type": "mode", "mode": "position", "goal": [0, 0], "seq": next(seq)})).is_success
+        r = watcher.post("/api/command", content=json.dumps(
+            {"type": "mode", "mode": "balance", "seq": next(seq)}))
+        assert r.status_code == 400 and "watching only" in r.text  # a watcher: no driving
+        codes = [watcher.post("/api/command", content=json.dumps(
+            {"type": "heartbeat", "seq": next(seq)})).status_code for _ in range(120)]
+        assert 400 in codes  # the flood is rate limited
+        r = watcher.post("/api/command", content=json.dumps({"type": "estop", "seq": 1}))
+        assert r.status_code == 200 and r.json()["data"]["estop"] == "latched"
+        r = watcher.post("/api/command", content=json.dumps(
+            {"type": "estop", "reset": True, "seq": next(seq)}))
+        assert r.status_code == 400  # the reset is the driver's
+        out, err = p.communicate(timeout=120)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    assert p.returncode == 0, err
+    s = json.loads(out)
+    assert s["ended"] == "estop" and s["fell"] is False  # laid down, not fallen
+    assert s["counters"]["estop"] == 1 and s["comm_counters"]["estop"] == 1
+    assert s["t_end"] < 30  # it did not drive on to the goal or the end of the run

@@ -176,6 +176,21 @@ def test_a_restarted_controller_does_not_resume_manual_drive():
     assert fresh.mode == "balance"  # no operator's sticks in a new process
 
 
+def test_a_latched_estop_idles_the_controller_until_its_reset():
+    # issue 26, defect 4: the sensor server latches the e-stop and lays the robot down;
+    # the controller, told by the frames, goes idle and accepts no other mode until reset
+    mm = _machine()
+    mm.step(_frame(), M.now_ns())
+    assert mm.mode == "balance"
+    kind, _ = mm.step(_frame(1, 0.001, estop=True), M.now_ns())
+    assert mm.mode == "idle" and kind == "off"
+    assert any(k == "estop_seen" for k, _ in mm.events)
+    r = mm.submit(M.Mode(mode="balance"))
+    assert not r.ok and "e-stop is latched" in r.error
+    mm.step(_frame(2, 0.002), M.now_ns())  # reset: the frames say so
+    assert mm.submit(M.Mode(mode="balance")).ok
+
+
 def test_heartbeats_do_not_keep_manual_mode():
     # issue 26, defect 2: any client's heartbeat fed the manual link watchdog, so the last
     # stick command held as long as any console tab (a watcher's too) was open

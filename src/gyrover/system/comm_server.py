@@ -89,7 +89,7 @@ class Bridge:
         self.counters = {"accepted": 0, "rejected": 0, "unauthorized": 0, "rate_limited": 0,
                          "replayed": 0, "stale": 0, "malformed": 0, "fault_refused": 0,
                          "not_driver": 0, "forbidden": 0, "misdirected": 0, "too_large": 0,
-                         "camera_relayed": 0}
+                         "camera_relayed": 0, "estop": 0}
         self.operators = Operators()
         self.clients: dict[str, dict] = {}
         self.offsets: deque = deque(maxlen=20)
@@ -147,12 +147,22 @@ class Bridge:
         ``drives``: a callable that says whether this client may drive now (one operator
         at a time); None when the caller has checked that itself (the console)."""
         st = self.clients.setdefault(client, {"seq": 0, "bucket": _Bucket(self.cfg.rate_limit)})
-        if not st["bucket"].take():
-            return self._reject("rate_limited", "rate limit exceeded")
         try:
             msg = M.decode_supervisor(data)
         except M.MessageError as e:
+            if not st["bucket"].take():
+                return self._reject("rate_limited", "rate limit exceeded")
             return self._reject("malformed", f"malformed command: {e}")
+        if isinstance(msg, M.EStop) and not msg.reset:
+            # any authenticated client, a watcher too, at any rate, in any order: straight
+            # to the sensor server, which latches it
+            self._n += 1
+            msg.id = msg.id or f"c{self._n}"
+            self.prog.bus.put("safety/estop", msgspec.structs.replace(msg, mono_ns=0))
+            self.counters["estop"] += 1
+            return M.Reply(id=msg.id, ok=True, data={"estop": "latched"})
+        if not st["bucket"].take():
+            return self._reject("rate_limited", "rate limit exceeded")
         if isinstance(msg, M.Fault) and not self.cfg.allow_faults:
             return self._reject("fault_refused", "fault injection is off", msg.id)
         if drives is not None and not isinstance(msg, _READ_ONLY) and not drives():
@@ -175,6 +185,10 @@ class Bridge:
             self.prog.bus.put("fault", msg)
             self.counters["accepted"] += 1
             return M.Reply(id=msg.id, ok=True)
+        if isinstance(msg, M.EStop):  # the reset: the driver only (checked above)
+            self.prog.bus.put("safety/estop", msgspec.structs.replace(msg, mono_ns=0))
+            self.counters["accepted"] += 1
+            return M.Reply(id=msg.id, ok=True, data={"estop": "reset"})
         fut = self.loop.create_future()
         self.waiters[msg.id] = fut
         fwd = msgspec.structs.replace(msg, mono_ns=0)

@@ -114,6 +114,7 @@ class ModeMachine:
         self.joystick = (0.0, 0.0)
         self.events: list[tuple[str, dict]] = []
         self.down = False
+        self.estop = False  # the sensor server's e-stop is latched (from the frames)
         c = scenario.controller
         self.params.gains(f"{c.task}/{c.name}", c.gains, scenario.gains)
         mode = cfg.mode
@@ -187,6 +188,8 @@ class ModeMachine:
                 raise CommandError(f"unknown mode {cmd.mode!r} (choose from {', '.join(M.MODES)})")
             if self.down and cmd.mode != "idle":
                 raise CommandError("the robot lies on its side: only idle")
+            if self.estop and cmd.mode != "idle":
+                raise CommandError("the e-stop is latched: reset it first")
             if cmd.mode not in ("idle", "manual", "safe_stop"):
                 self._law_for(cmd.mode, cmd.controller)
             self._ref_for(cmd, 0.0)
@@ -330,6 +333,13 @@ class ModeMachine:
         """The command (kind, u) for one sensor frame, after the boundary's changes."""
         self.apply_pending(frame.t)
         self.down = frame.down
+        if frame.estop and not self.estop:
+            # the sensor server has latched an e-stop and lays the robot down: idle here,
+            # so that after its reset nothing drives until the operator chooses a mode
+            self.events.append(("estop_seen", {"mode": self.mode}))
+            if self.mode != "idle":
+                self._switch(M.Mode(mode="idle"), frame.t)
+        self.estop = frame.estop
         if self.mode == "manual" and now_ns - self.last_link_ns > self.cfg.link_timeout * 1e9:
             self.counters["link_lost"] += 1
             self.events.append(("link_lost", {"age_s": (now_ns - self.last_link_ns) * 1e-9}))

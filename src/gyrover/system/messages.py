@@ -21,7 +21,7 @@ import msgspec
 __all__ = [
     "SCHEMA_VERSION", "TOPICS", "Topic", "SensorFrame", "ActuatorCommand", "Truth", "CameraFix",
     "Mode", "Joystick", "Heartbeat", "ParamsGet", "ParamsSet", "ParamsDescribe", "Supervisor",
-    "Reply", "Fault", "Event", "Status", "Ready", "encode", "decode", "decode_supervisor",
+    "Reply", "Fault", "EStop", "Event", "Status", "Ready", "encode", "decode", "decode_supervisor",
     "json_schema", "now_ns", "STATE_FIELDS", "MODES", "MessageError", "Telemetry", "TELEMETRY_HZ",
 ]
 
@@ -70,6 +70,7 @@ class SensorFrame(_Msg, tag="sensor_frame", kw_only=True):
     camera_ok: bool = True  #: camera fixes arriving (False: dead reckoning)
     safety: bool = False  #: the sensor server's safety law is driving
     down: bool = False  #: the robot lies on its side (fallen or safe-stopped)
+    estop: bool = False  #: the e-stop is latched: the sensor server lays the robot down
 
 
 class ActuatorCommand(_Msg, tag="actuator_command", kw_only=True):
@@ -165,6 +166,15 @@ class Fault(_Cmd, tag="fault", kw_only=True):
     duration: float  #: [s] of simulation time
 
 
+class EStop(_Cmd, tag="estop", kw_only=True):
+    """Emergency stop (any authenticated client, a watcher too; never rate limited): goes
+    from the communication server straight to the sensor server (topic ``safety/estop``),
+    not through the controller, and is latched there until the driver sends
+    ``reset: true``. What it does: docs/system.md, "E-stop"."""
+
+    reset: bool = False
+
+
 Supervisor = Mode | Joystick | Heartbeat | ParamsGet | ParamsDescribe | ParamsSet
 
 
@@ -218,7 +228,8 @@ class Ready(_Msg, tag="ready", kw_only=True):
 
 
 Any_ = SensorFrame | ActuatorCommand | Truth | CameraFix | Mode | Joystick | Heartbeat \
-    | ParamsGet | ParamsDescribe | ParamsSet | Reply | Event | Status | Ready | Fault | Telemetry
+    | ParamsGet | ParamsDescribe | ParamsSet | Reply | Event | Status | Ready | Fault | Telemetry \
+    | EStop
 
 #: message type of each topic; key expressions under the run's prefix
 TOPICS: dict[str, type] = {
@@ -234,6 +245,7 @@ TOPICS: dict[str, type] = {
     "telemetry": Telemetry,  # sensor server -> communication server, TELEMETRY_HZ
     "ready": Ready,
     "fault": Fault,  # communication server -> sensor server (allow_faults only)
+    "safety/estop": EStop,  # communication server -> sensor server, straight
 }
 Topic = str
 
@@ -249,7 +261,7 @@ def _enc_hook(o):
 
 _ENC = msgspec.msgpack.Encoder(enc_hook=_enc_hook)
 _DEC = msgspec.msgpack.Decoder(Any_)
-_DEC_SUP = msgspec.json.Decoder(Supervisor | Fault)
+_DEC_SUP = msgspec.json.Decoder(Supervisor | Fault | EStop)
 
 
 def encode(msg: msgspec.Struct) -> bytes:
@@ -268,7 +280,7 @@ def decode(data: bytes) -> Any_:
     return m
 
 
-def decode_supervisor(data: bytes | str) -> Supervisor | Fault:
+def decode_supervisor(data: bytes | str) -> Supervisor | Fault | EStop:
     """A supervising command from the operator station's JSON; raises :class:`MessageError`."""
     try:
         m = _DEC_SUP.decode(data)

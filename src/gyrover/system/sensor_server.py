@@ -31,11 +31,13 @@ import time
 import numpy as np
 
 from ..control import get_controller
+from ..model import SB
 from ..tasks.base import GOAL_TOLERANCE
 from . import messages as M
 from .config import load_config, scenario_of
 from .controller import LawRunner
 from .hardware import SimulatedRobot
+from .laws import SAFE_STOP
 from .runtime import Program
 from .timing import sleep_until
 
@@ -70,8 +72,14 @@ def main(argv: list[str] | None = None) -> int:
     n_ctrl = int(round(cfg.duration / T))
     safety = LawRunner(get_controller(*SAFETY_LAW), sc.params.as_array(),
                        get_controller(*SAFETY_LAW).gain_vector(), np.zeros(1), cfg.engine)
+    # the e-stop's law: the safe-stop ramp (lay the robot onto its side), run here so
+    # that an e-stop needs no controller; then the motors off
+    estop_law = LawRunner(SAFE_STOP, sc.params.as_array(), SAFE_STOP.gain_vector(),
+                          np.zeros(1), cfg.engine)
+    estop_lean = SAFE_STOP.gains().lean_final
     hw.warm_up()
     safety.warm_up(sc.s0[:8])
+    estop_law.warm_up(sc.s0[:8])
     has_camera = sc.realism is not None and sc.realism.camera and sc.realism.camera_rate > 0
     cam_timeout = (3.0 / sc.realism.camera_rate + sc.realism.camera_latency) if has_camera \
         else math.inf
@@ -95,6 +103,10 @@ def main(argv: list[str] | None = None) -> int:
         if isinstance(m, M.CameraFix):
             box["cam_ns"] = M.now_ns()
 
+    def on_estop(m) -> None:
+        if isinstance(m, M.EStop):
+            box["estop_reset" if m.reset else "estop_press"] = True
+
     def on_fault(m) -> None:
         if isinstance(m, M.Fault) and cfg.allow_faults and m.name == "sensor_dropout":
             box["dropout_request"] = float(m.duration)
@@ -103,6 +115,7 @@ def main(argv: list[str] | None = None) -> int:
     prog.bus.subscribe("ready", on_ready)
     prog.bus.subscribe("robot/camera", on_cam)
     prog.bus.subscribe("fault", on_fault)
+    prog.bus.subscribe("safety/estop", on_estop)
     recorded = threading.Event()
     box["recorded_k"] = -1
 
@@ -130,13 +143,15 @@ def main(argv: list[str] | None = None) -> int:
                 "safety_periods": 0,
                 "safety_engaged": 0, "stalls": 0, "stall_periods": 0, "overruns": 0,
                 "overrun_periods": 0,
-                "dropout_periods": 0, "camera_lost_periods": 0, "camera_lost": 0}
+                "dropout_periods": 0, "camera_lost_periods": 0, "camera_lost": 0,
+                "estop": 0, "estop_periods": 0}
     period_err = prog.samples("sensor_period_error")
     stall_s = prog.samples("stall")
     kind, u = "off", np.zeros(2)
     since_cmd = 0
     last_k = -1  # the frame of the last command applied
     in_safety = False
+    estop = False  # latched by an EStop, until a reset
     estimate = None
     max_lean = 0.0
     cam_ok = True
@@ -207,6 +222,15 @@ def main(argv: list[str] | None = None) -> int:
         if "dropout_request" in box:
             box["dropout_until"] = t + box.pop("dropout_request")
             prog.event("sensor_dropout", {"until": box["dropout_until"]}, t=t)
+        if box.pop("estop_press", False) and not estop:
+            estop = True
+            counters["estop"] += 1
+            estop_law.started = False  # memory from the live estimate
+            estop_law.set_ref(np.array([t]))
+            prog.event("estop", {}, t=t)
+        if box.pop("estop_reset", False) and estop:
+            estop = False
+            prog.event("estop_reset", {}, t=t)
         dropout = t < box["dropout_until"] and estimate is not None
         if dropout:
             counters["dropout_periods"] += 1
@@ -217,7 +241,7 @@ def main(argv: list[str] | None = None) -> int:
         frame = M.SensorFrame(k=k, t=t, **dict(zip(M.STATE_FIELDS, map(float, estimate),
                                                    strict=True)),
                               **raw, dropout=dropout, camera_ok=cam_ok, safety=in_safety,
-                              down=hw.down)
+                              down=hw.down, estop=estop)
         prog.bus.put("sensor/frame", frame)
         counters["frames"] += 1
         # --- the command for this frame
@@ -260,7 +284,7 @@ def main(argv: list[str] | None = None) -> int:
         else:
             counters["missed_commands"] += 1
             since_cmd += 1
-            if since_cmd >= cfg.watchdog_periods and not hw.down:
+            if since_cmd >= cfg.watchdog_periods and not hw.down and not estop:
                 if not in_safety:
                     in_safety = True
                     counters["safety_engaged"] += 1
@@ -269,6 +293,12 @@ def main(argv: list[str] | None = None) -> int:
         if in_safety:
             counters["safety_periods"] += 1
             kind, u = "torque", safety.step(t, estimate)
+        if estop:  # latched: the controller's commands are not applied
+            counters["estop_periods"] += 1
+            if hw.down or abs(estimate[SB] - 0.5 * math.pi) >= estop_lean:
+                kind, u = "off", np.zeros(2)  # on its side (or nearly): motors off
+            else:
+                kind, u = "velocity", estop_law.step(t, estimate)
         try:
             applied = hw.actuate(t, kind, u)
         except Exception as e:  # noqa: BLE001 - a bad command never stops the robot
@@ -290,7 +320,8 @@ def main(argv: list[str] | None = None) -> int:
         ok = hw.advance(t)
         k += 1
         if not ok:
-            ended = "rested_on_side" if last_mode in ("safe_stop", "idle") else "fell"
+            ended = "estop" if estop else \
+                "rested_on_side" if last_mode in ("safe_stop", "idle") else "fell"
             break
     t_end = k * T
     final = truth_msg(k, t_end, applied)

@@ -45,7 +45,7 @@ from starlette.websockets import WebSocket, WebSocketDisconnect
 from ..messages import TELEMETRY_HZ
 from ..security import Guard, Operators, Sessions
 from .backend import ConsoleBackend
-from .commands import CommandError, Drive, Heartbeat, TakeControl, parse_command
+from .commands import CommandError, Drive, EStop, Heartbeat, TakeControl, parse_command
 
 __all__ = ["create_console_app", "TELEMETRY_HZ"]
 
@@ -53,7 +53,15 @@ STATIC = Path(__file__).parent / "static"
 _RUN_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,127}$")
 _TOPIC_NAME = re.compile(r"^[A-Za-z0-9_]{1,64}$")
 #: commands a watcher (not the driving operator) may send
-_WATCHER_OK = (Heartbeat, TakeControl)
+_WATCHER_OK = (Heartbeat, TakeControl, EStop)  # an e-stop: anyone who sees the robot
+
+
+def _is_estop(text: str) -> bool:
+    try:
+        obj = json.loads(text)
+    except ValueError:
+        return False
+    return isinstance(obj, dict) and obj.get("type") == "estop"
 
 
 def _dumps(obj) -> str:
@@ -271,9 +279,11 @@ def create_console_app(backend: ConsoleBackend, *, token: str | None = None,
                 t_budget = now
                 mid = None
                 try:
-                    if budget < 1.0:
+                    # an e-stop is never rate limited (a small message: looked at first)
+                    estop = len(text) < 256 and _is_estop(text)
+                    if budget < 1.0 and not estop:
                         raise CommandError("rate limit: too many commands")
-                    budget -= 1.0
+                    budget -= 0.0 if estop else 1.0
                     if len(text) > 65536:
                         raise CommandError("command too long")
                     try:

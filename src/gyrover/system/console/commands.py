@@ -82,7 +82,9 @@ class Route(_Cmd):
 
 
 class EStop(_Cmd):
-    """Emergency stop: motors off at once (the robot falls onto its side)."""
+    """Emergency stop: any operator, a watcher too, never rate limited. On board it is
+    latched by the sensor server, which lays the robot down (docs/system.md, "E-stop");
+    the stand-in switches the motors off."""
 
     type: Literal["estop"]
 

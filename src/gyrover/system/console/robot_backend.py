@@ -16,12 +16,14 @@ goto x, y          ``mode position``, goal [x, y]
 line               ``mode line`` [x1, y1, x2, y2]
 route              ``mode route`` waypoints
 safe_stop          ``mode safe_stop``
-estop              ``mode idle`` (motors off)
+estop              ``estop`` (any operator, a watcher too: straight to the
+                   sensor server, latched; docs/system.md, "E-stop")
 set values         ``params_set`` (the running law's gains)
 preset             the paper's experiment as a mode (Sec. 7.1 balance, 7.2 goal
                    (0, 0), 7.3 the 5 m line from the robot's position along +x);
                    a real robot is not put back at a start
-reset              refused: a real robot is not reset from the console
+reset              ``estop`` with ``reset: true`` (the driver): the e-stop
+                   unlatched (a real robot is not put back at a start)
 heartbeat          ``heartbeat`` (the clock offset; not the link watchdog)
 =================  ==========================================================
 
@@ -133,7 +135,7 @@ class BridgeBackend:
         if isinstance(cmd, SafeStop):
             return {"type": "mode", "mode": "safe_stop"}
         if isinstance(cmd, EStop):
-            return {"type": "mode", "mode": "idle"}
+            return {"type": "estop"}
         if isinstance(cmd, SetParams):
             return {"type": "params_set", "values": dict(cmd.values)}
         if isinstance(cmd, Preset):
@@ -144,8 +146,8 @@ class BridgeBackend:
             m = self.latest() or {"x": 0.0, "y": 0.0}
             return {"type": "mode", "mode": "line",
                     "line": [m["x"], m["y"], m["x"] + 5.0, m["y"]]}
-        if isinstance(cmd, Reset):
-            raise CommandError("reset: a live robot is not put back from the console")
+        if isinstance(cmd, Reset):  # a live robot is not put back: the e-stop's reset
+            return {"type": "estop", "reset": True}
         raise CommandError(f"{type(cmd).__name__}: not supported by the on-board system")
 
     async def _send(self, msg: dict):
