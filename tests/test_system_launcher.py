@@ -306,9 +306,13 @@ def test_an_estop_from_a_watcher_under_a_flood_lays_the_robot_down(tmp_path):
         r = watcher.post("/api/command", content=json.dumps(
             {"type": "mode", "mode": "balance", "seq": next(seq)}))
         assert r.status_code == 400 and "watching only" in r.text  # a watcher: no driving
-        codes = [watcher.post("/api/command", content=json.dumps(
-            {"type": "heartbeat", "seq": next(seq)})).status_code for _ in range(120)]
-        assert 400 in codes  # the flood is rate limited
+        from concurrent.futures import ThreadPoolExecutor
+
+        flood = [json.dumps({"type": "heartbeat", "seq": next(seq)}) for _ in range(300)]
+        with ThreadPoolExecutor(16) as ex:  # well over the 50 per second a client may send
+            codes = list(ex.map(lambda m: watcher.post("/api/command", content=m).status_code,
+                                flood))
+        assert codes.count(400) > 50  # refused: rate limited (or out of order), counted below
         r = watcher.post("/api/command", content=json.dumps({"type": "estop", "seq": 1}))
         assert r.status_code == 200 and r.json()["data"]["estop"] == "latched"
         r = watcher.post("/api/command", content=json.dumps(
@@ -322,4 +326,5 @@ def test_an_estop_from_a_watcher_under_a_flood_lays_the_robot_down(tmp_path):
     s = json.loads(out)
     assert s["ended"] == "estop" and s["fell"] is False  # laid down, not fallen
     assert s["counters"]["estop"] == 1 and s["comm_counters"]["estop"] == 1
+    assert s["comm_counters"]["rate_limited"] > 20  # the flood was rate limited; not the e-stop
     assert s["t_end"] < 30  # it did not drive on to the goal or the end of the run
