@@ -432,7 +432,11 @@ def test_rate_limit(robot):
     flood = httpx.Client(base_url=robot.url, timeout=10,
                          headers={"Authorization": f"Bearer {TOKEN}",
                                   "X-Gyrover-Client": "flood"})
-    codes = [flood.post("/api/command", content=b"x").json()["error"] for _ in range(300)]
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(16) as ex:  # faster than 50 a second on a loaded machine too
+        codes = list(ex.map(lambda _: flood.post("/api/command", content=b"x").json()["error"],
+                            range(400)))
     assert any("rate limit" in e for e in codes)
     assert robot.status()["counters"]["rate_limited"] > c0
 
@@ -512,11 +516,16 @@ def test_a_killed_controller_comes_back_in_its_mode_with_its_goal(robot):
     assert r.status_code == 200, r.text
     robot.wait_for(lambda s: s["status"]["mode"] == "position")
     pid = robot.procs()["controller"]["pid"]
+    t_kill = time.monotonic_ns()
     os.kill(pid, signal.SIGKILL)
     # the new controller says so (an event), and its status is the mode and goal it had
-    s = robot.wait_for(lambda s: any(e.get("source") == "controller" and e.get("kind")
-                                     == "resumed" for e in s["events"]), timeout=90)
-    resumed = [e for e in s["events"] if e.get("kind") == "resumed"][-1]
+
+    def resumed_events(s):  # this restart's (an earlier test's restart resumed balance)
+        return [e for e in s["events"] if e.get("source") == "controller"
+                and e.get("kind") == "resumed" and e.get("mono_ns", 0) > t_kill]
+
+    s = robot.wait_for(resumed_events, timeout=90)
+    resumed = resumed_events(s)[-1]
     assert resumed["detail"]["mode"] == "position"
     s = robot.wait_for(lambda s: not s["frame"]["safety"], timeout=10)
     assert s["status"]["mode"] == "position" and s["status"]["goal"] == [0.5, -0.5]
@@ -564,6 +573,25 @@ def test_a_stopped_controller_is_found_hung_killed_and_restarted(robot):
             os.kill(pid, signal.SIGCONT)
     assert s["truth"]["fallen"] is False
     assert not psutil.pid_exists(pid) or psutil.Process(pid).status() == psutil.STATUS_ZOMBIE
+
+
+def test_one_clients_clock_does_not_make_anothers_commands_stale(robot):
+    # issue 26, defect 6: one clock offset for every client; a client whose clock ran
+    # 10 s ahead made every other client's timed commands stale
+    def post(name, msg):
+        return robot.http.post("/api/command", content=json.dumps(msg),
+                               headers={"X-Gyrover-Client": name})
+
+    now = time.monotonic_ns()  # the robot's clock (this host's CLOCK_MONOTONIC)
+    for i in range(3):
+        assert post("clock-ahead", {"type": "heartbeat", "seq": i + 1,
+                                    "station_ns": now + 10 ** 10}).status_code == 200
+    r = post("clock-right", {"type": "params_get", "seq": 1, "mono_ns": time.monotonic_ns()})
+    assert r.status_code == 200, r.text
+    # the client with its clock 10 s ahead: its own command, stamped by the robot's clock,
+    # is 10 s old by its own offset
+    r = post("clock-ahead", {"type": "params_get", "seq": 4, "mono_ns": time.monotonic_ns()})
+    assert r.status_code == 400 and "stale" in r.text
 
 
 def test_recorder_killed_log_reads_back(robot):

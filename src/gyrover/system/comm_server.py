@@ -77,6 +77,10 @@ class _Bucket:
         return False
 
 
+def _median(xs) -> int | None:
+    return sorted(xs)[len(xs) // 2] if xs else None
+
+
 class Bridge:
     """The bus side of the communication server (thread-safe into asyncio)."""
 
@@ -92,7 +96,6 @@ class Bridge:
                          "camera_relayed": 0, "estop": 0}
         self.operators = Operators()
         self.clients: dict[str, dict] = {}
-        self.offsets: deque = deque(maxlen=20)
         self.queues: set[asyncio.Queue] = set()
         self.events: deque = deque(maxlen=200)
         self._n = 0
@@ -129,11 +132,17 @@ class Bridge:
             self.events.append(msgspec.to_builtins(m))
 
     # ----------------------------------------------------------------- commands
-    def offset_ns(self) -> int | None:
-        """Station clock minus robot clock, estimated from heartbeats (median)."""
-        if not self.offsets:
-            return None
-        return sorted(self.offsets)[len(self.offsets) // 2]
+    def client(self, name: str) -> dict:
+        """A client's state: its last seq, its rate bucket, its clock offsets."""
+        return self.clients.setdefault(name, {"seq": 0, "bucket": _Bucket(self.cfg.rate_limit),
+                                              "offsets": deque(maxlen=20)})
+
+    def offset_ns(self, client: str = "console") -> int | None:
+        """``client``'s clock minus the robot's, from its heartbeats (median; None before
+        its first). Each client has its own: one client's clock cannot make another's
+        commands stale."""
+        st = self.clients.get(client)
+        return None if st is None else _median(st["offsets"])
 
     def _reject(self, what: str, error: str, cid: str = "") -> M.Reply:
         self.counters[what] += 1
@@ -146,7 +155,7 @@ class Bridge:
 
         ``drives``: a callable that says whether this client may drive now (one operator
         at a time); None when the caller has checked that itself (the console)."""
-        st = self.clients.setdefault(client, {"seq": 0, "bucket": _Bucket(self.cfg.rate_limit)})
+        st = self.client(client)
         try:
             msg = M.decode_supervisor(data)
         except M.MessageError as e:
@@ -172,9 +181,9 @@ class Bridge:
             return self._reject("replayed", f"seq {msg.seq} not after {st['seq']} (replayed "
                                 "or out of order)", msg.id)
         now = M.now_ns()
-        if isinstance(msg, M.Heartbeat):
-            self.offsets.append(msg.station_ns - now)
-        off = self.offset_ns()
+        if isinstance(msg, M.Heartbeat):  # each client's clock is its own
+            st["offsets"].append(msg.station_ns - now)
+        off = _median(st["offsets"])
         if off is not None and msg.mono_ns and (now + off - msg.mono_ns) * 1e-9 > STALE_S:
             return self._reject("stale", f"stale command ({(now + off - msg.mono_ns) * 1e-9:.2f}"
                                 " s old)", msg.id)
@@ -189,18 +198,21 @@ class Bridge:
             self.prog.bus.put("safety/estop", msgspec.structs.replace(msg, mono_ns=0))
             self.counters["accepted"] += 1
             return M.Reply(id=msg.id, ok=True, data={"estop": "reset"})
+        # forwarded under an id of this server's: the reply goes to this request, whatever
+        # id another client chose; the client gets its own id back
+        sid = f"s{self._n}"
         fut = self.loop.create_future()
-        self.waiters[msg.id] = fut
-        fwd = msgspec.structs.replace(msg, mono_ns=0)
+        self.waiters[sid] = fut
+        fwd = msgspec.structs.replace(msg, id=sid, mono_ns=0)
         self.prog.bus.put("supervisor/command", fwd)
         try:
             r = await asyncio.wait_for(fut, 2.0)
         except TimeoutError:
-            r = M.Reply(id=msg.id, ok=False, error="no reply from the controller")
+            r = M.Reply(id=sid, ok=False, error="no reply from the controller")
         finally:
-            self.waiters.pop(msg.id, None)
+            self.waiters.pop(sid, None)
         self.counters["accepted" if r.ok else "rejected"] += 1
-        return r
+        return msgspec.structs.replace(r, id=msg.id)
 
     # ---------------------------------------------------------------- telemetry
     def telemetry_dict(self) -> dict:
@@ -279,8 +291,7 @@ def create_app(bridge: Bridge, routes: list | None = None) -> Guard:
         return JSONResponse(msgspec.to_builtins(r), status_code=200 if r.ok else 400)
 
     async def params(request: Request, kind: str) -> JSONResponse:
-        st = bridge.clients.setdefault("params", {"seq": 0,
-                                                   "bucket": _Bucket(bridge.cfg.rate_limit)})
+        st = bridge.client("params")
         body = json.dumps({"type": kind, "seq": st["seq"] + 1})
         r = await bridge.submit("params", body)
         return JSONResponse(msgspec.to_builtins(r), status_code=200 if r.ok else 400)
