@@ -26,3 +26,27 @@ def test_the_schema_is_built_once_per_channel_not_per_message(tmp_path, monkeypa
     assert [m.k for tp, m, _ in msgs if tp == "sim/truth"] == list(range(200))
     assert sum(tp == "status" for tp, _, _ in msgs) == 200
     assert sum(tp == "tf" for tp, _, _ in msgs) == 200  # the pose for Foxglove, each sample
+
+
+def test_a_log_reads_with_the_segments_of_its_restarted_recorders(tmp_path, capsys):
+    # issue 26, defect 9: the segments a restarted recorder wrote were not joined
+    from gyrover.cli import main
+    from gyrover.system.recorder import log_segments, read_run_log
+
+    for name, ks in (("log.mcap", range(0, 5)), ("log.r1.mcap", range(5, 9)),
+                     ("log.r2.mcap", range(9, 12))):
+        log = _Log(str(tmp_path / name), 0.17)
+        for k in ks:
+            log.add("sim/truth", _truth(k))
+        log.flush()  # a killed recorder leaves its last flushed chunk, no summary
+        if name != "log.r1.mcap":
+            log.close()
+    assert [p.name for p in log_segments(tmp_path / "log.mcap")] == [
+        "log.mcap", "log.r1.mcap", "log.r2.mcap"]
+    ks = [m.k for tp, m, _ in read_run_log(tmp_path / "log.mcap") if tp == "sim/truth"]
+    assert ks == list(range(12))
+    assert main(["log", "info", str(tmp_path / "log.mcap"), "--json"]) == 0
+    import json
+
+    info = json.loads(capsys.readouterr().out)
+    assert info["topics"]["sim/truth"] == 12 and len(info["segments"]) == 3

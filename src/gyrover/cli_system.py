@@ -186,10 +186,12 @@ def log() -> None:
 
 
 def _read_all(path: Path):
-    from .system.recorder import LogError, read_log
+    """The messages of a flight log and of the segments written after it by restarted
+    recorders (``<log>.r1.mcap``, ...), in order."""
+    from .system.recorder import LogError, read_run_log
 
     try:
-        return list(read_log(path))
+        return list(read_run_log(path))
     except LogError as e:
         raise InputError(str(e)) from None
 
@@ -204,7 +206,10 @@ def log_info(file: Path, as_json: bool) -> None:
     t = [m.t for tp, m, _ in msgs if tp != "tf" and hasattr(m, "t")]
     for tp, _, _ in msgs:
         topics[tp] = topics.get(tp, 0) + 1
-    info = {"file": str(file), "messages": len(msgs), "topics": topics,
+    from .system.recorder import log_segments
+
+    info = {"file": str(file), "segments": [str(p) for p in log_segments(file)],
+            "messages": len(msgs), "topics": topics,
             "t_first": min(t) if t else None, "t_last": max(t) if t else None}
     if as_json:
         click.echo(json.dumps(info, indent=2))

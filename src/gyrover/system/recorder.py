@@ -6,10 +6,14 @@ Channels: one per topic, JSON messages with the JSON Schema of their type
 from the heading alpha and the lean beta), so that Foxglove decodes and draws it. Log
 time is the recorder's CLOCK_MONOTONIC at receipt, publish time the sender's ``mono_ns``.
 
-Crash safety: the open chunk is closed and written (``Writer.flush``) every
-:data:`FLUSH_S`; after ``kill -9`` of any program (the recorder too) the file reads back to
+Crash safety: the open chunk is closed and written to the operating system
+(``Writer.flush``) every :data:`FLUSH_S`, and to the disk (``fsync``) every
+:data:`FSYNC_S`; after ``kill -9`` of any program (the recorder too) the file reads back to
 its last flushed chunk (:func:`read_log` tolerates the missing summary), so at most
-FLUSH_S of messages is lost. ``python -m gyrover.system.recorder CONFIG`` runs the program.
+FLUSH_S of messages is lost (FSYNC_S if the machine loses power). A restarted recorder
+writes the next segment, ``<log>.r1.mcap``, ``.r2`` ...; :func:`read_run_log` (and
+``gyrover log info|export|replay``) read a log with its segments, in order.
+``python -m gyrover.system.recorder CONFIG`` runs the program.
 """
 
 from __future__ import annotations
@@ -30,9 +34,12 @@ from . import messages as M
 from .config import load_config
 from .runtime import Program
 
-__all__ = ["main", "read_log", "FLUSH_S", "FRAME_TRANSFORM_SCHEMA", "LogError"]
+__all__ = ["main", "read_log", "read_run_log", "log_segments", "FLUSH_S", "FSYNC_S",
+           "FRAME_TRANSFORM_SCHEMA", "LogError"]
 
 FLUSH_S = 0.1
+#: the written chunks go to the disk (fsync) this often [s]
+FSYNC_S = 1.0
 
 #: foxglove.FrameTransform (JSON encoding), as Foxglove's schema describes it
 FRAME_TRANSFORM_SCHEMA = {
@@ -95,6 +102,7 @@ class _Log:
         self.R = R
         self.count = 0
         self.enc = msgspec.json.Encoder()
+        self.synced = time.monotonic()
 
     def channel(self, topic: str, schema_name: str, schema: dict) -> int:
         cid = self.channels.get(topic)
@@ -125,6 +133,11 @@ class _Log:
     def flush(self) -> None:
         with self.lock:
             self.w.flush()
+            self.f.flush()
+        now = time.monotonic()
+        if now - self.synced >= FSYNC_S:
+            os.fsync(self.f.fileno())  # outside the lock: the writers go on meanwhile
+            self.synced = now
 
     def close(self) -> None:
         with self.lock:
@@ -144,9 +157,9 @@ def main(argv: list[str] | None = None) -> int:
     path = cfg.log
     if os.environ.get("GYROVER_RESTARTED"):  # never overwrite what a killed recorder wrote
         n = 1
-        while Path(f"{path[:-5] if path.endswith('.mcap') else path}.r{n}.mcap").exists():
+        while _segment(path, n).exists():
             n += 1
-        path = f"{path[:-5] if path.endswith('.mcap') else path}.r{n}.mcap"
+        path = str(_segment(path, n))
     log = _Log(path, R)
     last = [time.monotonic()]
     seen = [False]
@@ -205,6 +218,26 @@ class _Closed:
 
     def close(self) -> None:
         pass
+
+
+def _segment(path: str | Path, n: int) -> Path:
+    p = str(path)
+    return Path(f"{p[:-5] if p.endswith('.mcap') else p}.r{n}.mcap")
+
+
+def log_segments(path: str | Path) -> list[Path]:
+    """A flight log and the segments its restarted recorders wrote after it, in order."""
+    out, n = [Path(path)], 1
+    while _segment(path, n).exists():
+        out.append(_segment(path, n))
+        n += 1
+    return out
+
+
+def read_run_log(path: str | Path) -> Iterator[tuple[str, object, int]]:
+    """:func:`read_log` over a log and its segments (:func:`log_segments`), in order."""
+    for p in log_segments(path):
+        yield from read_log(p)
 
 
 def read_log(path: str | Path) -> Iterator[tuple[str, object, int]]:
