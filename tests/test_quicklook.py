@@ -174,3 +174,29 @@ def test_missing_dir_and_plot_without_out(tmp_path, capsys):
 def test_summary_json_is_read(run_dir):
     _, s = load_run(run_dir)
     assert s == json.loads((run_dir / "summary.json").read_text())
+
+
+def test_the_full_robots_quicklook_plots_its_motor_torques(tmp_path):
+    # it plotted u1, u2 (zero for the full robot) and not tau_d, tau_t (issue 27)
+    from gyrover.full.run import COLUMNS as FULL
+    from gyrover.quicklook import quicklook_figure
+
+    t = np.linspace(0.0, 1.0, 11)
+    data = np.zeros((t.size, len(FULL)))
+    data[:, 0] = t
+    data[:, FULL.index("beta")] = np.pi / 2
+    data[:, FULL.index("tau_d")] = 0.3 * t
+    data[:, FULL.index("x")] = t
+    np.savetxt(tmp_path / "trajectory.csv", data, delimiter=",", header=",".join(FULL),
+               comments="")
+    (tmp_path / "summary.json").write_text(json.dumps({"task": "stand", "controller": "lqr"}))
+    cols, summary = load_run(tmp_path)
+    np.testing.assert_array_equal(cols["tau_d"], 0.3 * t)
+    fig = quicklook_figure(cols, summary)
+    inputs = fig.axes[2]
+    labels = [ln.get_label() for ln in inputs.get_lines()]
+    assert labels == ["τ_d drive", "τ_t flywheel tilt", "τ_s flywheel spin"]
+    assert inputs.get_ylabel() == "motor torques [N m]"
+    np.testing.assert_array_equal(inputs.get_lines()[0].get_ydata(), 0.3 * t)
+    path = fig.axes[3]
+    assert len(path.xaxis.get_major_locator()()) <= 6  # few ticks on the narrow panel

@@ -27,11 +27,13 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["RunDirError", "load_run", "plot_run", "animate_run", "html_replay",
-           "wheel_geometry"]
+__all__ = ["RunDirError", "load_run", "plot_run", "quicklook_figure", "animate_run",
+           "html_replay", "wheel_geometry"]
 
 COLUMNS = ("t", "x", "y", "alpha", "beta", "gamma", "alpha_dot", "beta_dot", "gamma_dot",
            "u1", "u2")
+#: the full robot's motor torques (drive, flywheel tilt, flywheel spin), read when present
+MOTOR_COLUMNS = ("tau_d", "tau_t", "tau_s")
 
 
 class RunDirError(ValueError):
@@ -77,7 +79,7 @@ def load_run(run_dir: str | Path) -> tuple[dict[str, np.ndarray], dict]:
         raise RunDirError(f"cannot read {str(js)!r}: {e}") from None
     if not isinstance(summary, dict):
         raise RunDirError(f"{str(js)!r} is not a gyrover run summary")
-    cols = {c: data[:, header.index(c)] for c in COLUMNS}
+    cols = {c: data[:, header.index(c)] for c in COLUMNS + MOTOR_COLUMNS if c in header}
     if np.any(np.diff(cols["t"]) <= 0):
         raise RunDirError(f"{str(csv)!r}: time is not increasing")
     return cols, summary
@@ -109,9 +111,24 @@ def plot_run(run_dir: str | Path, out: str | Path | None = None,
     """
     import matplotlib.pyplot as plt
 
+    cols, summary = load_run(run_dir)
+    fig = quicklook_figure(cols, summary)
+    o = _out_dir(Path(run_dir), out)
+    paths = [o / f"{name}.png", o / f"{name}.svg"]
+    for p in paths:
+        fig.savefig(p, bbox_inches="tight")
+    plt.close(fig)
+    return paths
+
+
+def quicklook_figure(cols: dict[str, np.ndarray], summary: dict):
+    """The quick-look figure of :func:`plot_run` (a matplotlib Figure): lean, rates, the
+    inputs (the full robot: its motor torques tau_d, tau_t, tau_s) and the path."""
+    import matplotlib.pyplot as plt
+    from matplotlib.ticker import MaxNLocator
+
     from .studies import figures  # noqa: F401  (Agg backend and the house style)
 
-    cols, summary = load_run(run_dir)
     t = cols["t"]
     torque = summary.get("plant", "torque") != "velocity"
     fig = plt.figure(figsize=(10.0, 6.4), layout="constrained")
@@ -128,9 +145,18 @@ def plot_run(run_dir: str | Path, out: str | Path | None = None,
         a1.plot(t, cols[n], lw=1.1, color=c, label=lab)
     a1.set_ylabel("rates [rad/s]")
     a1.legend(loc="upper right", ncol=3)
-    a2.plot(t, cols["u1"], lw=1.0, color="C3", label="u1 (steering)" if torque else "u_α")
-    a2.plot(t, cols["u2"], lw=1.0, color="C4", ls="--", label="u2 (drive)" if torque else "u_γ")
-    a2.set_ylabel("torques [N m]" if torque else "rate commands [rad/s]")
+    if "tau_d" in cols:  # the full robot: its motors (u1, u2 are the disk's inputs, zero)
+        for n, lab, c, ls in (("tau_d", "τ_d drive", "C4", "--"),
+                              ("tau_t", "τ_t flywheel tilt", "C3", "-"),
+                              ("tau_s", "τ_s flywheel spin", "C5", ":")):
+            if n in cols:
+                a2.plot(t, cols[n], lw=1.0, color=c, ls=ls, label=lab)
+        a2.set_ylabel("motor torques [N m]")
+    else:
+        a2.plot(t, cols["u1"], lw=1.0, color="C3", label="u1 (steering)" if torque else "u_α")
+        a2.plot(t, cols["u2"], lw=1.0, color="C4", ls="--",
+                label="u2 (drive)" if torque else "u_γ")
+        a2.set_ylabel("torques [N m]" if torque else "rate commands [rad/s]")
     a2.set_xlabel("time [s]")
     a2.legend(loc="upper right", ncol=2)
     a3.plot(cols["x"], cols["y"], lw=1.2, color="C0", label="contact point A")
@@ -140,17 +166,14 @@ def plot_run(run_dir: str | Path, out: str | Path | None = None,
     if all(isinstance(g, int | float) for g in goal):
         a3.plot(*goal, "k*", ms=11, label="goal")
     a3.set_aspect("equal", adjustable="datalim")
+    for axis in (a3.xaxis, a3.yaxis):  # a narrow panel: few ticks, no overlapping labels
+        axis.set_major_locator(MaxNLocator(nbins=4))
     a3.set_xlabel("x [m]")
     a3.set_ylabel("y [m]")
     a3.set_title("path")
     a3.legend(loc="best")
     fig.suptitle(_title(summary))
-    o = _out_dir(Path(run_dir), out)
-    paths = [o / f"{name}.png", o / f"{name}.svg"]
-    for p in paths:
-        fig.savefig(p, bbox_inches="tight")
-    plt.close(fig)
-    return paths
+    return fig
 
 
 def wheel_geometry(R: float, x: np.ndarray, y: np.ndarray, alpha: np.ndarray,
