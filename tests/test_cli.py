@@ -250,6 +250,16 @@ def test_help_imports_no_simulator():
     assert r.returncode == 0, r.stderr[-2000:]
 
 
+def test_the_cli_durations_are_the_scenarios():
+    from gyrover import cli
+    from gyrover.scenario import load_scenario
+
+    for task, d in cli.DURATIONS.items():
+        sc = load_scenario(task, cli.CONTROLLER_NAMES[task][0],
+                           robot="full" if task == "stand" else None)
+        assert sc.sim.duration == d, task
+
+
 def test_the_cli_controller_lists_are_the_registry():
     from gyrover import cli
     from gyrover.control import list_controllers

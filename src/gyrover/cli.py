@@ -28,6 +28,11 @@ CONTROLLER_NAMES: dict[str, tuple[str, ...]] = {
 }
 
 
+#: each task's default run length [s] (its scenario's ``duration``)
+DURATIONS: dict[str, float] = {"balance": 15.0, "position": 40.0, "line": 40.0,
+                               "route": 40.0, "stand": 20.0}
+
+
 def _controllers_help() -> str:
     by: dict[tuple[str, ...], list[str]] = {}
     for task, names in CONTROLLER_NAMES.items():
@@ -62,7 +67,9 @@ def cli() -> None:
 @click.option("--robot", type=click.Choice(("disk", "full")), default=None,
               help="disk: the paper's model (Sec. 3); full: wheel, mechanism and flywheel "
                    "(default: the scenario's key robot, else disk)")
-@click.option("--duration", type=float, help="run length [s]")
+@click.option("--duration", type=float,
+              help="run length [s] (default: "
+                   + ", ".join(f"{t} {d:g}" for t, d in DURATIONS.items()) + ")")
 @click.option("--set", "sets", multiple=True, metavar="KEY=VALUE", help="override a key")
 @click.option("--seed", type=int, help="random seed")
 @click.option("--waypoints", help='route waypoints "x1,y1 x2,y2 ..."')
