@@ -42,8 +42,9 @@ def _main(capsys, *args):
 @pytest.fixture(scope="module")
 def lockstep(tmp_path_factory):
     d = tmp_path_factory.mktemp("lockstep")
-    r = _cli("robot", "--headless", "--clock", "sim", "--mode", "balance", "--duration", "0.3",
-             "--log", str(d / "run.mcap"), "--run-dir", str(d / "run"), "--json", *SETS)
+    r = _cli("robot", "--headless", "--clock", "sim", "--engine", "numpy", "--mode", "balance",
+             "--duration", "0.3", "--log", str(d / "run.mcap"), "--run-dir", str(d / "run"),
+             "--json", *SETS)
     assert r.returncode == 0, r.stderr
     return d, json.loads(r.stdout)
 

@@ -37,10 +37,12 @@ def _floats(text: str, n: int, what: str) -> tuple[float, ...]:
 @click.option("--line", "line_", help="line mode: x1,y1,x2,y2")
 @click.option("--waypoints", help='route mode: "x1,y1 x2,y2 ..."')
 @click.option("--duration", type=float, default=20.0, show_default=True, help="[s]")
-@click.option("--clock", type=click.Choice(("sim", "real")), default="sim", show_default=True,
-              help="real: the wall clock; sim: lockstep simulated time (bit-exact replays)")
-@click.option("--engine", type=click.Choice(("numpy", "numba")), default=None,
-              help="kernel execution (default: numpy for sim, numba for real)")
+@click.option("--clock", type=click.Choice(("sim", "real")), default="real", show_default=True,
+              help="real: the wall clock, live; sim: lockstep, as fast as the machine "
+                   "goes, bit for bit the offline run")
+@click.option("--engine", type=click.Choice(("numpy", "numba")), default="numba",
+              show_default=True, help="kernel execution: compiled, or the numpy reference "
+                                      "(the same bits, several times slower)")
 @click.option("--set", "sets", multiple=True, metavar="KEY=VALUE", help="scenario key")
 @click.option("--seed", type=click.IntRange(min=0), help="random seed")
 @click.option("--log", "log_path", type=click.Path(path_type=Path), help="flight log (MCAP)")
@@ -120,8 +122,7 @@ def robot(headless, mode, controller, goal, line_, waypoints, duration, clock, e
             mode=mode, controller=controller,
             goal=_floats(goal, 2, "--goal") if goal else None,
             line=_floats(line_, 4, "--line") if line_ else None, waypoints=wp,
-            sets=overrides, clock=clock, engine=engine or ("numpy" if clock == "sim"
-                                                           else "numba"),
+            sets=overrides, clock=clock, engine=engine,
             duration=duration, run_dir=str(rd.resolve()),
             sock_dir=tempfile.mkdtemp(prefix="gyr-", dir="/tmp"),
             log=str(log_path) if log_path else None, port=port,
