@@ -144,6 +144,9 @@ def test_a_run_without_run_dir_leaves_nothing_behind(tmp_path):
     # issue 26, defect 7: a short token crash-looped the communication server
     (["robot", "--token", "short"], "at least 16 characters"),
     (["robot", "--headless", "--open"], "exclude each other"),
+    (["robot", "--hardware", "python:no_such_module:Driver"], "no_such_module"),
+    (["robot", "--hardware", "serial"], "hardware"),
+    (["robot", "--hardware", "python:gyrover.params:Params"], "not a Hardware driver"),
     (["log", "info", "/nonexistent.mcap"], "cannot read"),
 ])
 # (the CLI in process: these fail before any program starts, so no process is needed)
@@ -329,3 +332,26 @@ def test_an_estop_from_a_watcher_under_a_flood_lays_the_robot_down(tmp_path):
     assert s["counters"]["estop"] == 1 and s["comm_counters"]["estop"] == 1
     assert s["comm_counters"]["rate_limited"] > 20  # the flood was rate limited; not the e-stop
     assert s["t_end"] < 30  # it did not drive on to the goal or the end of the run
+
+
+def test_a_driver_without_the_true_state_runs_the_robot_and_is_disarmed(tmp_path):
+    # a real robot's driver returns no true state (truth() is None): the loop crashed on
+    # it (hw.truth()[3]); the driver's life cycle: open, arm, then disarm and close
+    from pathlib import Path
+
+    calls = tmp_path / "calls.txt"
+    env = {**os.environ, "GYROVER_TEST_DRIVER_LOG": str(calls),
+           "PYTHONPATH": os.pathsep.join([str(Path(__file__).parent),
+                                          os.environ.get("PYTHONPATH", "")])}
+    r = subprocess.run([*GYROVER, "robot", "--headless", "--clock", "sim", "--duration", "0.3",
+                        "--hardware", "python:drivers:BlindRobot", "--log",
+                        str(tmp_path / "run.mcap"), "--run-dir", str(tmp_path / "run"),
+                        "--json"], capture_output=True, text=True, timeout=200, env=env)
+    assert r.returncode == 0, r.stderr
+    s = json.loads(r.stdout)
+    assert s["ended"] == "duration" and s["state_from"] == "estimate"
+    assert s["hardware"] == "blind-simulated"
+    assert calls.read_text().split() == ["open", "arm", "disarm", "close"]
+    topics = {tp for tp, _, _ in read_log(tmp_path / "run.mcap")}
+    assert "sensor/frame" in topics and "actuator/command" in topics
+    assert "sim/truth" not in topics and "tf" not in topics

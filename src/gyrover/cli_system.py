@@ -44,6 +44,9 @@ def _floats(text: str, n: int, what: str) -> tuple[float, ...]:
               show_default=True, help="kernel execution: compiled, or the numpy reference "
                                       "(the same bits, several times slower)")
 @click.option("--set", "sets", multiple=True, metavar="KEY=VALUE", help="scenario key")
+@click.option("--hardware", default="inproc", show_default=True, metavar="inproc|python:MOD:CLASS",
+              help="the robot behind the sensor server: the simulated one, or a driver "
+                   "(a gyrover.system.hardware.Hardware subclass; docs/system.md)")
 @click.option("--seed", type=click.IntRange(min=0), help="random seed")
 @click.option("--log", "log_path", type=click.Path(path_type=Path), help="flight log (MCAP)")
 @click.option("--run-dir", type=click.Path(path_type=Path), help="run directory")
@@ -61,7 +64,7 @@ def _floats(text: str, n: int, what: str) -> tuple[float, ...]:
               help="print the operator console's URL with its token (run directory "
                    "runs/<time>, log <run>/log.mcap unless given)")
 def robot(headless, mode, controller, goal, line_, waypoints, duration, clock, engine, sets,
-          seed, log_path, run_dir, port, token, truth_every, circle, allow_faults,
+          hardware, seed, log_path, run_dir, port, token, truth_every, circle, allow_faults,
           as_json, open_console) -> None:
     """Start the on-board programs (Sec. 7) as separate processes and run them."""
     import tempfile
@@ -122,13 +125,19 @@ def robot(headless, mode, controller, goal, line_, waypoints, duration, clock, e
             mode=mode, controller=controller,
             goal=_floats(goal, 2, "--goal") if goal else None,
             line=_floats(line_, 4, "--line") if line_ else None, waypoints=wp,
-            sets=overrides, clock=clock, engine=engine,
+            sets=overrides, clock=clock, engine=engine, hardware=hardware,
             duration=duration, run_dir=str(rd.resolve()),
             sock_dir=tempfile.mkdtemp(prefix="gyr-", dir="/tmp"),
             log=str(log_path) if log_path else None, port=port,
             token=token or secrets.token_urlsafe(24), truth_every=truth_every,
             circle=circle, allow_faults=allow_faults)
         scenario_of(cfg)  # every key checked here, before any process starts
+        from .system.hardware import HardwareError, driver_class
+
+        try:
+            driver_class(cfg.hardware)  # importable, a driver; not connected here
+        except HardwareError as e:
+            raise InputError(str(e)) from None
     except ValidationError as e:
         err = e.errors()[0]
         loc = ".".join(str(p) for p in err.get("loc", ())) or "value"

@@ -30,6 +30,8 @@ class RunConfig(BaseModel):
     sets: dict[str, str | float | int] = Field(default_factory=dict)  #: scenario keys
     clock: Literal["sim", "real"] = "sim"
     engine: Literal["numpy", "numba"] = "numpy"
+    #: the robot behind the sensor server: "inproc" (simulated) or "python:MODULE:CLASS"
+    hardware: str = Field("inproc", pattern=r"^(inproc|python:[\w.]+:\w+)$")
     duration: float = Field(20.0, gt=0, allow_inf_nan=False)
     run_dir: str
     sock_dir: str

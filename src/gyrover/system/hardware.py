@@ -29,7 +29,8 @@ from ..engine.stages import PlantStages
 from ..hardware.layout import E_GX, E_GY, E_GZ, E_TILT, H_EST_CAMK
 from ..params import Params
 
-__all__ = ["Hardware", "Reading", "SimulatedRobot", "HardwareError", "KINDS"]
+__all__ = ["Hardware", "Reading", "SimulatedRobot", "HardwareError", "KINDS", "load_driver",
+           "driver_class"]
 
 KINDS = ("torque", "velocity")
 
@@ -51,12 +52,39 @@ class Reading:
 class Hardware(abc.ABC):
     """The robot as the sensor server sees it (real or simulated).
 
-    A driver for real hardware implements these five methods; the sensor server calls
-    them once per control period, in this order: :meth:`sample`, then (when a command
-    arrived or the safety law decided) :meth:`actuate`, then :meth:`advance`.
+    Life cycle (the sensor server calls these; docs/system.md, "Writing a driver"):
+    :meth:`open` (connect; motors off), :meth:`warm_up`, :meth:`arm` (motors enabled) just
+    before the first period; then once per control period :meth:`sample`,
+    :meth:`actuate`, :meth:`advance`; at the end, on an error and on a stop, always:
+    :meth:`disarm` (the safe state: both motors off, drive and steering/tilt torque
+    zero) and :meth:`close`. A driver raises :class:`HardwareError` for what it cannot do;
+    an error in ``actuate`` makes the sensor server apply ``"off"`` for that period.
+    A driver sets ``name`` and ``capabilities`` (which sensors exist, their rates).
     """
 
     control_period: float
+    #: the driver's name (in the run's start event)
+    name: str = "hardware"
+    #: which sensors exist and their rates [Hz] (in the run's start event)
+    capabilities: dict = {}
+    #: the command kind applied last ("torque", "velocity", "off")
+    kind: str = "off"
+
+    def open(self) -> None:  # noqa: B027 - optional
+        """Connect to the hardware (ports, boards); the motors stay off."""
+
+    def arm(self) -> None:  # noqa: B027 - optional
+        """Enable the motors; called once, just before the first period."""
+
+    def disarm(self) -> None:  # noqa: B027 - optional
+        """Enter the safe state: both motors off. Called at the end of every run, on an
+        error and on a stop; must be safe to call more than once."""
+
+    def close(self) -> None:  # noqa: B027 - optional
+        """Disconnect (after :meth:`disarm`)."""
+
+    def warm_up(self) -> None:  # noqa: B027 - optional
+        """Prepare before the first period (the simulator compiles its stages)."""
 
     @abc.abstractmethod
     def sample(self, k: int, t: float) -> Reading:
@@ -83,8 +111,16 @@ class Hardware(abc.ABC):
         """The robot lies on its side."""
         return False
 
+    @property
+    def fell(self) -> bool:
+        """It lies on its side because it fell (not laid down); a driver that cannot tell
+        says :attr:`down`."""
+        return self.down
+
 
 class SimulatedRobot(Hardware):
+    name = "simulated"
+
     """:class:`Hardware` over the simulated robot of :mod:`gyrover.hardware` (or the
     ideal robot), stepped by the engine's own stages
     (:class:`gyrover.engine.stages.PlantStages`: observe, hold, advance).
@@ -190,6 +226,9 @@ class SimulatedRobot(Hardware):
         self.u = u
         return u.copy()
 
+    def disarm(self) -> None:
+        self.kind, self.u = "off", np.zeros(2)
+
     def advance(self, t: float) -> bool:
         if self._down:
             return False
@@ -225,3 +264,33 @@ class SimulatedRobot(Hardware):
     @property
     def fell(self) -> bool:
         return self._fell
+
+
+def load_driver(spec: str, scenario, engine: str = "numpy") -> Hardware:
+    """The hardware of a run: ``"inproc"`` (the simulated robot, in the sensor server's
+    process) or ``"python:MODULE:CLASS"``, a :class:`Hardware` subclass built by its
+    ``from_scenario(scenario, engine=...)`` classmethod (a driver for a real robot, or a
+    test's). Raises :class:`HardwareError` (one line) for a spec it cannot load."""
+    return driver_class(spec).from_scenario(scenario, engine=engine)
+
+
+def driver_class(spec: str) -> type[Hardware]:
+    """The :class:`Hardware` class of a ``--hardware`` spec (see :func:`load_driver`),
+    imported and checked, not built (building one may connect to a robot)."""
+    if spec == "inproc":
+        return SimulatedRobot
+    kind, _, rest = spec.partition(":")
+    mod_name, _, cls_name = rest.partition(":")
+    if kind != "python" or not mod_name or not cls_name:
+        raise HardwareError(f"hardware {spec!r}: expected inproc or python:MODULE:CLASS")
+    import importlib
+
+    try:
+        cls = getattr(importlib.import_module(mod_name), cls_name)
+    except (ImportError, AttributeError) as e:
+        raise HardwareError(f"hardware {spec!r}: {e}") from None
+    if not (isinstance(cls, type) and issubclass(cls, Hardware)):
+        raise HardwareError(f"hardware {spec!r}: {cls_name} is not a Hardware driver")
+    if not callable(getattr(cls, "from_scenario", None)):
+        raise HardwareError(f"hardware {spec!r}: {cls_name} has no from_scenario classmethod")
+    return cls

@@ -217,7 +217,7 @@ class Telemetry(_Msg, tag="telemetry", kw_only=True):
 
     k: int  #: the period of the frame and the truth
     frame: SensorFrame
-    truth: Truth
+    truth: Truth | None = None  #: None on hardware that does not know its true state
     command: ActuatorCommand | None = None  #: the last command received (None before one)
 
 

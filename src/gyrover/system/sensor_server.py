@@ -36,7 +36,7 @@ from ..tasks.base import GOAL_TOLERANCE
 from . import messages as M
 from .config import load_config, scenario_of
 from .controller import LawRunner
-from .hardware import SimulatedRobot
+from .hardware import HardwareError, load_driver
 from .laws import SAFE_STOP
 from .runtime import Program
 from .timing import sleep_until
@@ -63,11 +63,34 @@ def is_late_answer(c: M.ActuatorCommand | None, k: int, last_k: int) -> bool:
     return c is not None and last_k < c.k < k
 
 
+def _safe_state(hw) -> None:
+    """Disarm (both motors off) and close the hardware, once."""
+    if getattr(hw, "_gyrover_closed", False):
+        return
+    hw._gyrover_closed = True
+    try:
+        hw.disarm()
+    finally:
+        hw.close()
+
+
+def _state(hw, estimate) -> np.ndarray:
+    """The true state where the hardware knows it (simulation), else the estimate."""
+    s = hw.truth()
+    return np.asarray(estimate if s is None else s, dtype=float)
+
+
 def main(argv: list[str] | None = None) -> int:
     cfg = load_config((argv or sys.argv[1:])[0])
     prog = Program("sensor", cfg)
     sc = scenario_of(cfg)
-    hw = SimulatedRobot.from_scenario(sc, engine=cfg.engine)
+    try:
+        hw = load_driver(cfg.hardware, sc, engine=cfg.engine)
+        hw.open()
+    except HardwareError as e:
+        prog.event("hardware_error", {"error": str(e)})
+        prog.close()
+        return 2
     T = hw.control_period
     n_ctrl = int(round(cfg.duration / T))
     safety = LawRunner(get_controller(*SAFETY_LAW), sc.params.as_array(),
@@ -137,7 +160,12 @@ def main(argv: list[str] | None = None) -> int:
     if missing:
         prog.event("start_incomplete", {"missing": sorted(missing)})
     prog.event("start", {"n_ctrl": n_ctrl, "control_period": T, "clock": cfg.clock,
+                        "hardware": hw.name, "capabilities": dict(hw.capabilities),
                         "config": cfg.model_dump(mode="json", exclude={"token"})})
+    import atexit
+
+    atexit.register(_safe_state, hw)  # an error ends the program: the motors off first
+    hw.arm()
 
     counters = {"frames": 0, "commands": 0, "late_commands": 0, "missed_commands": 0,
                 "safety_periods": 0,
@@ -164,8 +192,10 @@ def main(argv: list[str] | None = None) -> int:
     ended = "duration"
     last_mode = ""
 
-    def truth_msg(kk: int, tt: float, applied: np.ndarray) -> M.Truth:
+    def truth_msg(kk: int, tt: float, applied: np.ndarray) -> M.Truth | None:
         s = hw.truth()
+        if s is None:  # a real robot: no true state (the estimate is in the frames)
+            return None
         return M.Truth(k=kk, t=tt, **dict(zip(M.STATE_FIELDS, map(float, s), strict=True)),
                        u1=float(applied[0]), u2=float(applied[1]), kind=hw.kind,
                        safety=in_safety, fallen=hw.fell)
@@ -306,14 +336,15 @@ def main(argv: list[str] | None = None) -> int:
             applied = hw.actuate(t, "off", np.zeros(2))
         truth = truth_msg(k, t, applied) if k % cfg.truth_every == 0 or k % tele_every == 0 \
             else None
-        if k % cfg.truth_every == 0:
+        if k % cfg.truth_every == 0 and truth is not None:
             prog.bus.put("sim/truth", truth)
         if k % tele_every == 0:
             prog.bus.put("telemetry", M.Telemetry(k=k, t=t, frame=frame, truth=truth,
                                                   command=box["cmd"]))
-        max_lean = max(max_lean, abs(hw.truth()[3] - 0.5 * math.pi))
+        state = _state(hw, estimate)
+        max_lean = max(max_lean, abs(state[SB] - 0.5 * math.pi))
         if dist is not None:
-            d = float(dist(hw.truth()[:, None], ref)[0])
+            d = float(dist(state[:, None], ref)[0])
             d_min = min(d_min, d)
             if t_goal is None and d <= goal_tol:
                 t_goal = t
@@ -323,17 +354,21 @@ def main(argv: list[str] | None = None) -> int:
             ended = "estop" if estop else \
                 "rested_on_side" if last_mode in ("safe_stop", "idle") else "fell"
             break
+    _safe_state(hw)  # the run is over: motors off, the hardware closed
     t_end = k * T
     final = truth_msg(k, t_end, applied)
-    prog.bus.put("sim/truth", final)
-    s = hw.truth()
-    max_lean = max(max_lean, abs(s[3] - 0.5 * math.pi))
+    if final is not None:
+        prog.bus.put("sim/truth", final)
+    s = _state(hw, estimate)
+    max_lean = max(max_lean, abs(s[SB] - 0.5 * math.pi))
     summary = {
         "ended": ended if not prog.stopping else "stopped",
         "fell": ended == "fell",
         "t_end": t_end,
         "final_state": dict(zip(M.STATE_FIELDS, map(float, s), strict=True)),
         "max_abs_lean_error": max_lean,
+        "state_from": "truth" if hw.truth() is not None else "estimate",
+        "hardware": hw.name,
         "counters": counters,
         "wall_s": (M.now_ns() - start_ns) * 1e-9,
     }
@@ -345,7 +380,8 @@ def main(argv: list[str] | None = None) -> int:
     prog.stats.update(summary=summary)
     box["final_k"] = k
     prog.event("run_end", summary, t=t_end)
-    if cfg.clock == "sim" and cfg.log is not None and "recorder" in cfg.programs:
+    if cfg.clock == "sim" and cfg.log is not None and "recorder" in cfg.programs \
+            and final is not None:
         # lockstep loses nothing: the recorder confirms the final Truth (k) before this
         # session closes (in real time the per-period streams may drop, and are counted)
         if box["recorded_k"] < k and not recorded.wait(RECORDER_ACK_S):
