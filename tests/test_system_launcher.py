@@ -310,6 +310,9 @@ def test_an_estop_from_a_watcher_under_a_flood_lays_the_robot_down(tmp_path):
         r = watcher.post("/api/command", content=json.dumps(
             {"type": "mode", "mode": "balance", "seq": next(seq)}))
         assert r.status_code == 400 and "watching only" in r.text  # a watcher: no driving
+        r = watcher.post("/api/command", content=json.dumps(
+            {"type": "estop", "reset": True, "seq": next(seq)}))
+        assert r.status_code == 400 and "watching only" in r.text  # the reset: the driver's
         from concurrent.futures import ThreadPoolExecutor
 
         flood = [json.dumps({"type": "heartbeat", "seq": next(seq)}) for _ in range(300)]
@@ -319,9 +322,6 @@ def test_an_estop_from_a_watcher_under_a_flood_lays_the_robot_down(tmp_path):
         assert codes.count(400) > 50  # refused: rate limited (or out of order), counted below
         r = watcher.post("/api/command", content=json.dumps({"type": "estop", "seq": 1}))
         assert r.status_code == 200 and r.json()["data"]["estop"] == "latched"
-        r = watcher.post("/api/command", content=json.dumps(
-            {"type": "estop", "reset": True, "seq": next(seq)}))
-        assert r.status_code == 400  # the reset is the driver's
         out, err = p.communicate(timeout=120)
     finally:
         if p.poll() is None:

@@ -439,6 +439,22 @@ def test_rate_limit(robot):
                             range(400)))
     assert any("rate limit" in e for e in codes)
     assert robot.status()["counters"]["rate_limited"] > c0
+    time.sleep(2.5)  # the operator's budget refills before the next test's commands
+
+
+def test_the_rate_limit_is_the_operators_whatever_client_names_it_uses(robot):
+    # issue 26, defect 5: rate limits were keyed on the client-chosen X-Gyrover-Client
+    # header, so a new name was a new budget
+    from concurrent.futures import ThreadPoolExecutor
+
+    def post(i):
+        return robot.http.post("/api/command", content=b"x",
+                               headers={"X-Gyrover-Client": f"name-{i}"}).json()["error"]
+
+    with ThreadPoolExecutor(16) as ex:
+        errors = list(ex.map(post, range(400)))  # every request under a new name
+    assert sum("rate limit" in e for e in errors) > 100
+    time.sleep(2.5)
 
 
 def test_fuzz_left_the_robot_up(robot):

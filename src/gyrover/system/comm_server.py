@@ -77,6 +77,10 @@ class _Bucket:
         return False
 
 
+#: at most this many command_rejected events per second (all are counted)
+REJECT_EVENTS_PER_S = 10
+
+
 def _median(xs) -> int | None:
     return sorted(xs)[len(xs) // 2] if xs else None
 
@@ -96,6 +100,7 @@ class Bridge:
                          "camera_relayed": 0, "estop": 0}
         self.operators = Operators()
         self.clients: dict[str, dict] = {}
+        self._reject_window = [0.0, 0]  # (start of this second, events published in it)
         self.queues: set[asyncio.Queue] = set()
         self.events: deque = deque(maxlen=200)
         self._n = 0
@@ -147,19 +152,30 @@ class Bridge:
     def _reject(self, what: str, error: str, cid: str = "") -> M.Reply:
         self.counters[what] += 1
         self.counters["rejected"] += 1
-        self.prog.event("command_rejected", {"reason": what, "error": error})
+        # every rejection is counted; at most REJECT_EVENTS_PER_S of them become events (a
+        # flood must not flood the reliable, blocking event topic too)
+        now = time.monotonic()
+        if now - self._reject_window[0] >= 1.0:
+            self._reject_window = [now, 0]
+        if self._reject_window[1] < REJECT_EVENTS_PER_S:
+            self._reject_window[1] += 1
+            self.prog.event("command_rejected", {"reason": what, "error": error})
         return M.Reply(id=cid, ok=False, error=error)
 
-    async def submit(self, client: str, data: bytes | str, drives=None) -> M.Reply:
+    async def submit(self, client: str, data: bytes | str, drives=None,
+                     operator: str | None = None) -> M.Reply:
         """Check a station message (schema, rate, driver, sequence, age) and forward it.
 
         ``drives``: a callable that says whether this client may drive now (one operator
         at a time); None when the caller has checked that itself (the console)."""
         st = self.client(client)
+        # the rate limit is the operator's (its session or token), whatever client names it
+        # uses: a new X-Gyrover-Client header is a new sequence space, not a new budget
+        bucket = self.client(operator)["bucket"] if operator else st["bucket"]
         try:
             msg = M.decode_supervisor(data)
         except M.MessageError as e:
-            if not st["bucket"].take():
+            if not bucket.take():
                 return self._reject("rate_limited", "rate limit exceeded")
             return self._reject("malformed", f"malformed command: {e}")
         if isinstance(msg, M.EStop) and not msg.reset:
@@ -170,7 +186,7 @@ class Bridge:
             self.prog.bus.put("safety/estop", msgspec.structs.replace(msg, mono_ns=0))
             self.counters["estop"] += 1
             return M.Reply(id=msg.id, ok=True, data={"estop": "latched"})
-        if not st["bucket"].take():
+        if not bucket.take():
             return self._reject("rate_limited", "rate limit exceeded")
         if isinstance(msg, M.Fault) and not self.cfg.allow_faults:
             return self._reject("fault_refused", "fault injection is off", msg.id)
@@ -287,7 +303,8 @@ def create_app(bridge: Bridge, routes: list | None = None) -> Guard:
     async def command(request: Request) -> JSONResponse:
         op, name = client_of(request)
         r = await bridge.submit(f"http:{op}:{name}", await request.body(),
-                                drives=lambda: bridge.operators.lease((op, name)))
+                                drives=lambda: bridge.operators.lease((op, name)),
+                                operator=f"http:{op}")
         return JSONResponse(msgspec.to_builtins(r), status_code=200 if r.ok else 400)
 
     async def params(request: Request, kind: str) -> JSONResponse:

@@ -36,6 +36,8 @@ __all__ = ["Launcher", "run", "MODULES", "MAX_RESTARTS", "STOP_TIMEOUT"]
 MODULES = {"sensor": "sensor_server", "controller": "controller", "camera": "camera",
            "comm": "comm_server", "recorder": "recorder"}
 MAX_RESTARTS = 5
+#: the launcher keeps at most this many of the programs' events (the log has them all)
+MAX_EVENTS = 2000
 STOP_TIMEOUT = 5.0
 #: a program whose liveness beat is older than this [s] is hung: killed, then restarted
 HANG_S = 3.0
@@ -71,6 +73,7 @@ class Launcher:
         self.ended = threading.Event()
         self.end_summary: dict | None = None
         self.events: list[dict] = []
+        self.events_dropped = 0
         self._stop_requested = False
         self.bus: Bus | None = None
         self.started_ns: dict[str, int] = {}  # when each program's process started
@@ -102,6 +105,9 @@ class Launcher:
 
     def _on_event(self, m) -> None:
         if not isinstance(m, M.Event):
+            return
+        if len(self.events) >= MAX_EVENTS:  # bounded: a long run's events are in its log
+            self.events_dropped += 1
             return
         self.events.append({"source": m.source, "kind": m.kind, "t": m.t})
         if m.source == "sensor" and m.kind == "run_end":
@@ -222,6 +228,7 @@ class Launcher:
             "comm_counters": (stats.get("comm") or {}).get("counters"),
             "restarts": self.restarts, "exit_codes": self.exits,
             "events": [e for e in self.events if e["kind"] not in ("mode",)][:200],
+            "events_dropped": self.events_dropped,
             "run_dir": str(self.run_dir), "log": self.cfg.log,
             "recorded_messages": (stats.get("recorder") or {}).get("messages"),
             "wall_s": wall,
