@@ -13,9 +13,12 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 # Most of the suite is numba compiling, one core per engine: it runs on two pytest workers, a
-# file each at a time (module fixtures start once). The live system's and the console's tests
-# run after it, alone: their robots run in real time and fall behind on a busy machine.
-LIVE_TESTS := $(wildcard tests/test_system_*.py tests/test_console_*.py)
+# file each at a time (module fixtures start once). The tests that start the live programs or
+# the console (their robots run in real time and fall behind on a busy machine) run after it,
+# alone; the live system's in-process tests (mode machine, laws, messages, recorder, security)
+# run with the rest.
+LIVE_TESTS := tests/test_system_launcher.py tests/test_system_live.py tests/test_console_app.py \
+	tests/test_console_browser.py tests/test_console_livesim.py tests/test_console_robot.py
 test: $(STAMP)
 	scripts/system-deps
 	$(BIN)/ruff check src tests benchmarks scripts examples docs/gen
