@@ -355,3 +355,20 @@ def test_a_driver_without_the_true_state_runs_the_robot_and_is_disarmed(tmp_path
     topics = {tp for tp, _, _ in read_log(tmp_path / "run.mcap")}
     assert "sensor/frame" in topics and "actuator/command" in topics
     assert "sim/truth" not in topics and "tf" not in topics
+
+
+def test_rt_gives_the_real_time_pair_fifo_and_locked_memory_where_permitted(tmp_path):
+    # --rt (issue 26): SCHED_FIFO and mlockall for the sensor server and the controller;
+    # refused without the privilege, never fatal; the other programs unchanged
+    run = tmp_path / "run"
+    r = _cli("robot", "--headless", "--rt", "--duration", "0.5", "--run-dir", str(run), "--json")
+    assert r.returncode == 0, r.stderr
+    assert json.loads(r.stdout)["ended"] == "duration"
+    root = os.geteuid() == 0
+    for name in ("sensor", "controller"):
+        rt = json.loads((run / f"{name}.stats.json").read_text())["rt"]
+        if root:
+            assert rt == {"sched": "SCHED_FIFO 50", "mlockall": "locked"}, (name, rt)
+        else:
+            assert rt["sched"].startswith(("SCHED_FIFO", "refused")), (name, rt)
+    assert json.loads((run / "comm.stats.json").read_text())["rt"] == {}

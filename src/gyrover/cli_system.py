@@ -59,12 +59,14 @@ def _floats(text: str, n: int, what: str) -> tuple[float, ...]:
 @click.option("--circle", type=float, help="balance mode circles at the floor speed with "
               "this radius [m] (stays in the camera's view)")
 @click.option("--allow-faults", is_flag=True, help="accept fault injections (tests)")
+@click.option("--rt", is_flag=True, help="a dedicated machine: SCHED_FIFO for the sensor server "
+              "and the controller, their memory locked (where permitted; docs/system.md)")
 @click.option("--json", "as_json", is_flag=True, help="print the summary as JSON")
 @click.option("--open", "open_console", is_flag=True,
               help="print the operator console's URL with its token (run directory "
                    "runs/<time>, log <run>/log.mcap unless given)")
 def robot(headless, mode, controller, goal, line_, waypoints, duration, clock, engine, sets,
-          hardware, seed, log_path, run_dir, port, token, truth_every, circle, allow_faults,
+          hardware, seed, log_path, run_dir, port, token, truth_every, circle, allow_faults, rt,
           as_json, open_console) -> None:
     """Start the on-board programs (Sec. 7) as separate processes and run them."""
     import tempfile
@@ -130,7 +132,7 @@ def robot(headless, mode, controller, goal, line_, waypoints, duration, clock, e
             sock_dir=tempfile.mkdtemp(prefix="gyr-", dir="/tmp"),
             log=str(log_path) if log_path else None, port=port,
             token=token or secrets.token_urlsafe(24), truth_every=truth_every,
-            circle=circle, allow_faults=allow_faults)
+            circle=circle, allow_faults=allow_faults, rt=rt)
         scenario_of(cfg)  # every key checked here, before any process starts
         from .system.hardware import HardwareError, driver_class
 

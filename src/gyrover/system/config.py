@@ -43,6 +43,7 @@ class RunConfig(BaseModel):
     link_timeout: float = Field(0.5, gt=0)  #: operator link watchdog [s]
     truth_every: int = Field(1, ge=1)  #: publish the true state every N periods
     allow_faults: bool = False  #: accept fault injections (tests)
+    rt: bool = False  #: SCHED_FIFO, mlockall for the real-time pair where permitted
     circle: float | None = Field(None, gt=0, allow_inf_nan=False)  #: balance circles [m]
     programs: tuple[str, ...] = ("sensor", "controller", "camera", "comm", "recorder")
     rate_limit: float = Field(50.0, gt=0)  #: supervising commands per second per client

@@ -389,7 +389,8 @@ def main(argv: list[str] | None = None) -> int:
     cfg = load_config((argv or sys.argv[1:])[0])
     prog = Program("controller", cfg)
     sc = scenario_of(cfg)
-    mm = ModeMachine(cfg, sc)
+    mm = ModeMachine(cfg, sc)  # builds and warms up the laws
+    prog.lock_memory()  # --rt only: after the warm-up
     state_file = Path(cfg.run_dir) / STATE_FILE
     if os.environ.get("GYROVER_RESTARTED") and state_file.is_file():
         # the launcher restarted us: go on in the mode, reference and gains we had

@@ -53,6 +53,7 @@ class Program:
                 os.nice(NICE[name])
             except OSError:  # not permitted to raise it: the default priority
                 pass
+        self.rt = _real_time(name) if cfg.rt else {}
         self.stopping = False
         self._stop = threading.Event()
         signal.signal(signal.SIGTERM, self._on_signal)
@@ -95,6 +96,20 @@ class Program:
 
         threading.Thread(target=loop, daemon=True).start()
 
+    def lock_memory(self) -> None:
+        """``--rt``: lock the real-time pair's memory (mlockall: what is mapped now, the
+        warmed-up loop, and what is mapped later), so that no period waits for a page."""
+        if not self.cfg.rt or self.name not in RT_PRIORITY:
+            return
+        import ctypes
+
+        try:
+            libc = ctypes.CDLL("libc.so.6", use_errno=True)
+            ok = libc.mlockall(1 | 2) == 0  # MCL_CURRENT | MCL_FUTURE
+            self.rt["mlockall"] = "locked" if ok else f"refused: errno {ctypes.get_errno()}"
+        except OSError as e:
+            self.rt["mlockall"] = f"refused: {e}"
+
     def close(self) -> None:
         self.stats["timing"] = {k: v.summary() for k, v in self._samples.items()}
         self.stats["histograms"] = {k: v.histogram(HIST_EDGES_MS)
@@ -102,11 +117,35 @@ class Program:
         self.stats["decode_errors"] = self.bus.decode_errors
         self.stats["subscriptions"] = list(self.bus.topics)
         self.stats["nice"] = os.nice(0)
+        self.stats["rt"] = self.rt
         p = Path(self.cfg.run_dir) / f"{self.name}.stats.json"
         tmp = p.with_suffix(".tmp")
         tmp.write_text(json.dumps(self.stats, indent=2, allow_nan=False, default=_plain))
         os.replace(tmp, p)
         self.bus.close()
+
+
+#: --rt: SCHED_FIFO priority of the real-time pair (the others keep their nice levels).
+#: One priority for both: the sensor server's wait spins with sched_yield, which under
+#: SCHED_FIFO yields only to its own priority (measured: a controller at 49 beside a sensor
+#: server at 50 on one CPU never answered in time, 4998 periods of 4998)
+RT_PRIORITY = {"sensor": 50, "controller": 50}
+
+
+def _real_time(name: str) -> dict:
+    """For ``--rt`` (a dedicated machine): SCHED_FIFO for the real-time pair (its threads,
+    zenoh's too, inherit it). What the system refuses (no root or CAP_SYS_NICE) is said
+    in the result, never fatal; the pair's memory is locked after its warm-up
+    (:meth:`Program.lock_memory`). Tried and not kept (measured 2026-12-25, AMD EPYC Zen 3,
+    2 cores, a 5 s balance run at 1 kHz): pinning the pair to one CPU and the rest to the
+    other (2217 of 4999 periods missed)."""
+    if name not in RT_PRIORITY:
+        return {}
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(RT_PRIORITY[name]))
+        return {"sched": f"SCHED_FIFO {RT_PRIORITY[name]}"}
+    except (OSError, AttributeError) as e:
+        return {"sched": f"refused: {e}"}
 
 
 def _plain(o):

@@ -103,6 +103,7 @@ def main(argv: list[str] | None = None) -> int:
     hw.warm_up()
     safety.warm_up(sc.s0[:8])
     estop_law.warm_up(sc.s0[:8])
+    prog.lock_memory()  # --rt only: after the warm-up
     has_camera = sc.realism is not None and sc.realism.camera and sc.realism.camera_rate > 0
     cam_timeout = (3.0 / sc.realism.camera_rate + sc.realism.camera_latency) if has_camera \
         else math.inf
