@@ -610,6 +610,30 @@ def test_one_clients_clock_does_not_make_anothers_commands_stale(robot):
     assert r.status_code == 400 and "stale" in r.text
 
 
+def test_a_console_pages_stale_command_is_refused_by_its_own_clock(robot):
+    # issue 26, defect 6: console commands carried no time and were never checked for
+    # staleness; now each page's commands carry its clock (client_ms), each page its own
+    # offset (a page's clock is its performance.now(): any origin)
+    from websockets.sync.client import connect
+
+    def ask(conn, **cmd):
+        conn.send(json.dumps(cmd))
+        while True:
+            m = json.loads(conn.recv(timeout=10))
+            if m["type"] == "reply":
+                return m
+
+    with connect(f"ws://{_netloc(robot)}/console/ws", origin=own_origin(robot),
+                 additional_headers=BEARER, open_timeout=30, close_timeout=2) as page:
+        page_ms = 5_000_000.0  # this page's clock, far from the robot's
+        for i in range(3):
+            assert ask(page, type="heartbeat", client_ms=page_ms + i)["ok"]
+        r = ask(page, type="mode", mode="balance", client_ms=page_ms - 5000.0)  # 5 s old
+        assert not r["ok"] and "stale" in r["error"], r
+        r = ask(page, type="mode", mode="balance", client_ms=page_ms + 10.0)  # just sent
+        assert r["ok"] or "driving" in r["error"], r
+
+
 def test_recorder_killed_log_reads_back(robot):
     log = robot.d / "run.mcap"
     pid = robot.procs()["recorder"]["pid"]

@@ -301,7 +301,7 @@ def create_console_app(backend: ConsoleBackend, *, token: str | None = None,
                     elif ops.role(cid) != "driver" and not isinstance(cmd, _WATCHER_OK):
                         raise CommandError("watching only: another operator is driving")
                     else:
-                        reply = await _call(backend.submit, cmd)
+                        reply = await _call(backend.submit, cmd, f"page{cid}")
                     await ws.send_text(_dumps({"type": "reply", "id": mid, "ok": True,
                                                **reply}))
                 except CommandError as e:
@@ -314,7 +314,8 @@ def create_console_app(backend: ConsoleBackend, *, token: str | None = None,
             task.cancel()
             if ops.leave(cid):  # the driver is gone: dead-man
                 try:
-                    await _call(backend.submit, Drive(type="drive", speed=0.0, turn=0.0))
+                    await _call(backend.submit, Drive(type="drive", speed=0.0, turn=0.0),
+                                f"page{cid}")
                 except CommandError:
                     pass
 

@@ -40,8 +40,9 @@ class ConsoleBackend(Protocol):
         """
         ...
 
-    def submit(self, cmd: BaseModel) -> dict:
-        """Apply one validated command (:mod:`~gyrover.system.console.commands`); returns
+    def submit(self, cmd: BaseModel, client: str = "console") -> dict:
+        """Apply one validated command (:mod:`~gyrover.system.console.commands`) from the
+        page ``client`` (one name per open page: its clock and its sequence); returns
         a JSON-safe reply; raises :class:`~gyrover.system.console.commands.CommandError`
         when it is refused (then nothing changed)."""
         ...

@@ -35,6 +35,9 @@ class CommandError(ValueError):
 
 class _Cmd(BaseModel):
     model_config = ConfigDict(frozen=True, extra="forbid", strict=False)
+    #: the page's monotonic clock at send [ms] (performance.now()); with its heartbeats'
+    #: clock offset the on-board system refuses a command older than 1 s (stale)
+    client_ms: Finite | None = None
 
 
 class Drive(_Cmd):
@@ -125,7 +128,7 @@ class Heartbeat(_Cmd):
     """The page's heartbeat: its monotonic clock [ms] for the link's clock offset."""
 
     type: Literal["heartbeat"]
-    client_ms: Finite = 0.0
+    client_ms: Finite = 0.0  # required in effect: the heartbeat is the clock
 
 
 Command = Annotated[

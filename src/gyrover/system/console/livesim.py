@@ -195,7 +195,7 @@ class LiveSim:
                                       detail={"mode": self.mode, **detail}))
 
     # ------------------------------------------------------------------- the backend
-    def submit(self, cmd: BaseModel) -> dict:
+    def submit(self, cmd: BaseModel, client: str = "console") -> dict:  # one process, one clock
         """Apply one validated command; raises :class:`CommandError` (nothing changes)."""
         with self._lock:
             sup = None if isinstance(cmd, Drive | Heartbeat) else self._supervisor(cmd)

@@ -150,15 +150,18 @@ class BridgeBackend:
             return {"type": "estop", "reset": True}
         raise CommandError(f"{type(cmd).__name__}: not supported by the on-board system")
 
-    async def _send(self, msg: dict):
-        self._seq += 1
+    async def _send(self, msg: dict, client: str = "console", client_ms: float | None = None):
+        self._seq += 1  # one counter: increasing for every page's name too
         msg = {**msg, "seq": self._seq}
-        return await self.bridge.submit("console", json.dumps(msg, allow_nan=False))
+        if client_ms is not None:  # the page's clock: the bridge checks the command's age
+            msg["mono_ns"] = int(client_ms * 1e6)
+        return await self.bridge.submit(f"console:{client}", json.dumps(msg, allow_nan=False))
 
-    async def submit(self, cmd: BaseModel) -> dict:
-        """Forward one console command; raises :class:`CommandError` with the robot's
+    async def submit(self, cmd: BaseModel, client: str = "console") -> dict:
+        """Forward one console command of page ``client`` (its own clock offset, from its
+        heartbeats, and the command's age); raises :class:`CommandError` with the robot's
         reason when it is refused."""
-        r = await self._send(self._translate(cmd))
+        r = await self._send(self._translate(cmd), client, cmd.client_ms)
         if not r.ok:
             raise CommandError(r.error or "refused")
         return {"reply": msgspec.to_builtins(r.data)}

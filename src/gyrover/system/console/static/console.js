@@ -45,7 +45,7 @@ function connect() {
 function send(cmd) {
   if (!state.ws || state.ws.readyState !== WebSocket.OPEN) return null;
   const id = state.nextId++;
-  state.ws.send(JSON.stringify({ ...cmd, id }));
+  state.ws.send(JSON.stringify({ client_ms: performance.now(), ...cmd, id }));  // its age is checked on board
   return id;
 }
 function setRole(r) { state.role = r; $("role").textContent = r; $("take-control").disabled = r === "driver"; }
