@@ -372,3 +372,18 @@ def test_rt_gives_the_real_time_pair_fifo_and_locked_memory_where_permitted(tmp_
         else:
             assert rt["sched"].startswith(("SCHED_FIFO", "refused")), (name, rt)
     assert json.loads((run / "comm.stats.json").read_text())["rt"] == {}
+
+
+def test_the_launchers_event_list_is_bounded_and_the_run_end_always_heard(tmp_path):
+    # a flood of events (rejections) grew the launcher's list without bound; bounded, it
+    # must still hear the sensor server's run_end, or the run would wait for its timeout
+    from gyrover.system import messages as M
+    from gyrover.system.config import RunConfig
+    from gyrover.system.launcher import MAX_EVENTS, Launcher
+
+    L = Launcher(RunConfig(run_dir=str(tmp_path), sock_dir=str(tmp_path)))
+    for _ in range(MAX_EVENTS + 50):
+        L._on_event(M.Event(source="comm", kind="command_rejected"))
+    assert len(L.events) == MAX_EVENTS and L.events_dropped == 50
+    L._on_event(M.Event(source="sensor", kind="run_end", detail={"ended": "duration"}))
+    assert L.ended.is_set() and L.end_summary == {"ended": "duration"}

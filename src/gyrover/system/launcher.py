@@ -106,13 +106,13 @@ class Launcher:
     def _on_event(self, m) -> None:
         if not isinstance(m, M.Event):
             return
+        if m.source == "sensor" and m.kind == "run_end":  # whatever the list holds
+            self.end_summary = m.detail
+            self.ended.set()
         if len(self.events) >= MAX_EVENTS:  # bounded: a long run's events are in its log
             self.events_dropped += 1
             return
         self.events.append({"source": m.source, "kind": m.kind, "t": m.t})
-        if m.source == "sensor" and m.kind == "run_end":
-            self.end_summary = m.detail
-            self.ended.set()
 
     def request_stop(self, *_args) -> None:
         self._stop_requested = True
