@@ -10,7 +10,7 @@ from pathlib import Path
 
 import click
 
-from .cli import InputError, cli
+from .cli import InputError, _print_summary, cli
 
 __all__ = ["robot", "log"]
 
@@ -163,8 +163,6 @@ def robot(headless, mode, controller, goal, line_, waypoints, duration, clock, e
     else:
         keys = ("ended", "fell", "t_end", "max_abs_lean_error", "final_distance_to_goal",
                 "recorded_messages", "wall_s")
-        from .cli import _print_summary
-
         _print_summary({k: summary.get(k) for k in keys if k in summary}, title="robot")
     if summary.get("ended") in ("incomplete",):
         sys.exit(1)
@@ -226,8 +224,6 @@ def log_info(file: Path, as_json: bool) -> None:
     if as_json:
         click.echo(json.dumps(info, indent=2))
     else:
-        from .cli import _print_summary
-
         _print_summary(info, title=f"flight log {file}")
 
 
@@ -262,6 +258,4 @@ def log_replay(file: Path, as_json: bool) -> None:
     if as_json:
         click.echo(json.dumps(res, indent=2, allow_nan=False))
     else:
-        from .cli import _print_summary
-
         _print_summary(res, title=f"replay of {file}")

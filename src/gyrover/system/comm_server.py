@@ -49,6 +49,7 @@ from starlette.websockets import WebSocket, WebSocketDisconnect
 
 from . import messages as M
 from .config import RunConfig, load_config
+from .files import write_atomic
 from .runtime import Program
 from .security import COOKIE, MAX_BODY, Guard, Operators, Sessions, new_token
 
@@ -142,12 +143,10 @@ class Bridge:
         return self.clients.setdefault(name, {"seq": 0, "bucket": _Bucket(self.cfg.rate_limit),
                                               "offsets": deque(maxlen=20)})
 
-    def offset_ns(self, client: str = "console") -> int | None:
-        """``client``'s clock minus the robot's, from its heartbeats (median; None before
-        its first). Each client has its own: one client's clock cannot make another's
-        commands stale."""
-        st = self.clients.get(client)
-        return None if st is None else _median(st["offsets"])
+    def _estop(self, msg: M.EStop, what: str) -> M.Reply:
+        """Straight to the sensor server (``safety/estop``), which latches or resets it."""
+        self.prog.bus.put("safety/estop", msgspec.structs.replace(msg, mono_ns=0))
+        return M.Reply(id=msg.id, ok=True, data={"estop": what})
 
     def _reject(self, what: str, error: str, cid: str = "") -> M.Reply:
         self.counters[what] += 1
@@ -183,9 +182,8 @@ class Bridge:
             # to the sensor server, which latches it
             self._n += 1
             msg.id = msg.id or f"c{self._n}"
-            self.prog.bus.put("safety/estop", msgspec.structs.replace(msg, mono_ns=0))
             self.counters["estop"] += 1
-            return M.Reply(id=msg.id, ok=True, data={"estop": "latched"})
+            return self._estop(msg, "latched")
         if not bucket.take():
             return self._reject("rate_limited", "rate limit exceeded")
         if isinstance(msg, M.Fault) and not self.cfg.allow_faults:
@@ -211,9 +209,8 @@ class Bridge:
             self.counters["accepted"] += 1
             return M.Reply(id=msg.id, ok=True)
         if isinstance(msg, M.EStop):  # the reset: the driver only (checked above)
-            self.prog.bus.put("safety/estop", msgspec.structs.replace(msg, mono_ns=0))
             self.counters["accepted"] += 1
-            return M.Reply(id=msg.id, ok=True, data={"estop": "reset"})
+            return self._estop(msg, "reset")
         # forwarded under an id of this server's: the reply goes to this request, whatever
         # id another client chose; the client gets its own id back
         sid = f"s{self._n}"
@@ -233,7 +230,8 @@ class Bridge:
     # ---------------------------------------------------------------- telemetry
     def telemetry_dict(self) -> dict:
         L = self.latest
-        out: dict = {"type": "telemetry", "robot_ns": M.now_ns(), "offset_ns": self.offset_ns(),
+        # (no clock offset here: each client has its own, from its heartbeats)
+        out: dict = {"type": "telemetry", "robot_ns": M.now_ns(),
                      "counters": dict(self.counters), "events": list(self.events)[-20:]}
         for key in ("truth", "frame", "command", "status", "camera"):
             m = L[key]
@@ -415,9 +413,7 @@ def main(argv: list[str] | None = None) -> int:
                 return
         port = server.servers[0].sockets[0].getsockname()[1]
         info = {"url": f"http://{cfg.host}:{port}/", "port": port, "host": cfg.host}
-        p = Path(cfg.run_dir) / "comm.json"
-        p.with_suffix(".tmp").write_text(json.dumps(info))
-        p.with_suffix(".tmp").replace(p)
+        write_atomic(info_file, json.dumps(info))
         prog.announce_ready(until=lambda: prog.stopping or prog.got_first_frame)
         while not prog.stopping:
             await asyncio.sleep(0.05)

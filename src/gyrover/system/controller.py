@@ -27,6 +27,7 @@ from ..control.base import Controller
 from ..engine.stages import ControlStages
 from . import messages as M
 from .config import MODE_TASK, RunConfig
+from .files import write_atomic
 from .laws import MANUAL, SAFE_STOP
 from .params_service import ParamsError, ParamStore
 
@@ -373,10 +374,8 @@ _STATE_CHANGES = ("mode", "params_set", "resumed")
 
 
 def _save_state(path: Path, mm: ModeMachine) -> None:
-    tmp = path.with_suffix(".tmp")
-    try:
-        tmp.write_text(json.dumps(mm.snapshot()))
-        os.replace(tmp, path)  # atomic: a restart reads the old state or the new one
+    try:  # atomic: a restart reads the old state or the new one
+        write_atomic(path, json.dumps(mm.snapshot()))
     except OSError:
         pass
 

@@ -29,6 +29,7 @@ from pathlib import Path
 from . import messages as M
 from .bus import Bus
 from .config import RunConfig
+from .files import write_atomic
 from .runtime import last_beat_ns
 
 __all__ = ["Launcher", "run", "MODULES", "MAX_RESTARTS", "STOP_TIMEOUT"]
@@ -51,14 +52,6 @@ def _pdeathsig() -> None:  # runs in the child before exec
         ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
     except OSError:
         pass
-
-
-def _write_private(path: Path, text: str) -> None:
-    """Write ``text`` readable by the owner only (config.json holds the access token)."""
-    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
-    os.fchmod(fd, 0o600)  # an older file keeps its mode through O_CREAT
-    with os.fdopen(fd, "w") as f:
-        f.write(text)
 
 
 class Launcher:
@@ -99,9 +92,7 @@ class Launcher:
                        "module": f"gyrover.system.{MODULES[n]}"}
                    for n, p in self.procs.items()},
                 "sock_dir": self.cfg.sock_dir}
-        tmp = self.run_dir / "processes.json.tmp"
-        tmp.write_text(json.dumps(data, indent=2))
-        os.replace(tmp, self.run_dir / "processes.json")
+        write_atomic(self.run_dir / "processes.json", json.dumps(data, indent=2))
 
     def _on_event(self, m) -> None:
         if not isinstance(m, M.Event):
@@ -121,7 +112,9 @@ class Launcher:
     def run(self, timeout: float | None = None) -> dict:
         """Start everything, supervise until the run ends, stop everything; the summary."""
         self.run_dir.mkdir(parents=True, exist_ok=True)
-        _write_private(self.run_dir / "config.json", self.cfg.model_dump_json(indent=2))
+        # private: config.json holds the access token
+        write_atomic(self.run_dir / "config.json", self.cfg.model_dump_json(indent=2),
+                     private=True)
         old = {s: signal.signal(s, self.request_stop) for s in (signal.SIGINT, signal.SIGTERM)}
         t_start = time.monotonic()
         try:

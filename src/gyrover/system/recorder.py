@@ -156,10 +156,7 @@ def main(argv: list[str] | None = None) -> int:
     R = scenario_of(cfg).params.R
     path = cfg.log
     if os.environ.get("GYROVER_RESTARTED"):  # never overwrite what a killed recorder wrote
-        n = 1
-        while _segment(path, n).exists():
-            n += 1
-        path = str(_segment(path, n))
+        path = str(_segment(path, len(log_segments(path))))  # the next segment
     log = _Log(path, R)
     last = [time.monotonic()]
     seen = [False]

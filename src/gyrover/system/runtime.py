@@ -12,6 +12,7 @@ from pathlib import Path
 from . import messages as M
 from .bus import Bus
 from .config import RunConfig
+from .files import write_atomic
 from .timing import HIST_EDGES_MS, Samples
 
 __all__ = ["Program", "NICE", "BEAT_S", "beat_path", "last_beat_ns"]
@@ -118,10 +119,8 @@ class Program:
         self.stats["subscriptions"] = list(self.bus.topics)
         self.stats["nice"] = os.nice(0)
         self.stats["rt"] = self.rt
-        p = Path(self.cfg.run_dir) / f"{self.name}.stats.json"
-        tmp = p.with_suffix(".tmp")
-        tmp.write_text(json.dumps(self.stats, indent=2, allow_nan=False, default=_plain))
-        os.replace(tmp, p)
+        write_atomic(Path(self.cfg.run_dir) / f"{self.name}.stats.json",
+                     json.dumps(self.stats, indent=2, allow_nan=False, default=_plain))
         self.bus.close()
 
 

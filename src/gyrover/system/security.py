@@ -32,7 +32,6 @@ from __future__ import annotations
 
 import hmac
 import json
-import os
 import secrets
 import threading
 import time
@@ -43,6 +42,8 @@ from urllib.parse import parse_qsl, quote, urlencode
 from starlette.datastructures import Headers
 from starlette.responses import PlainTextResponse, RedirectResponse
 from starlette.websockets import WebSocket
+
+from .files import write_atomic
 
 __all__ = ["new_token", "Sessions", "Guard", "Operators", "host_names", "COOKIE",
            "SAFE_METHODS", "MAX_BODY"]
@@ -97,12 +98,8 @@ class Sessions:
     def _save(self) -> None:  # under the lock
         if self._store is None:
             return
-        tmp = self._store.with_suffix(".tmp")
         try:
-            fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
-            with os.fdopen(fd, "w") as f:
-                f.write(json.dumps(list(self._ids)))
-            os.replace(tmp, self._store)
+            write_atomic(self._store, json.dumps(list(self._ids)), private=True)
         except OSError:
             pass  # the sessions still hold in this process
 

@@ -279,11 +279,11 @@ def create_console_app(backend: ConsoleBackend, *, token: str | None = None,
                 t_budget = now
                 mid = None
                 try:
-                    # an e-stop is never rate limited (a small message: looked at first)
-                    estop = len(text) < 256 and _is_estop(text)
-                    if budget < 1.0 and not estop:
+                    if budget >= 1.0:
+                        budget -= 1.0
+                    elif not (len(text) < 256 and _is_estop(text)):
+                        # out of budget; an e-stop (a small message) is never refused
                         raise CommandError("rate limit: too many commands")
-                    budget -= 0.0 if estop else 1.0
                     if len(text) > 65536:
                         raise CommandError("command too long")
                     try:
