@@ -166,6 +166,22 @@ def test_a_restarted_controller_resumes_mode_goal_and_gains():
     assert fresh.events[-1][0] == "resumed"
 
 
+def test_a_second_restart_keeps_the_gains_of_a_law_not_built_since_the_first():
+    # restored gains of a law the restarted controller has not run yet wait as a preset;
+    # its own snapshot must carry them, or a second restart loses them
+    mm = _machine()
+    assert mm.submit(M.ParamsSet(values={"kp": 41.0})).ok  # balance/improved
+    mm.step(_frame(), M.now_ns())
+    first = _machine(mode="position", goal=(3.0, 0.0))  # runs position/improved only
+    first.restore({"mode": {"mode": "position", "goal": [3.0, 0.0]},
+                   "params": mm.snapshot()["params"]})
+    second = _machine(mode="position", goal=(3.0, 0.0))
+    second.restore(first.snapshot())
+    assert second.submit(M.Mode(mode="balance")).ok
+    second.step(_frame(), M.now_ns())
+    assert second.params.get("balance/improved")["kp"] == 41.0
+
+
 def test_a_restarted_controller_does_not_resume_manual_drive():
     mm = _machine()
     assert mm.submit(M.Joystick(speed=0.3, turn_rate=0.2)).ok

@@ -271,7 +271,7 @@ class ModeMachine:
         mode = {"mode": "balance" if cmd.mode == "manual" else cmd.mode,
                 "controller": cmd.controller, "goal": cmd.goal, "line": cmd.line,
                 "waypoints": cmd.waypoints}
-        return {"mode": mode, "params": {k: self.params.get(k) for k in self.params.keys()}}
+        return {"mode": mode, "params": self.params.all_values()}
 
     def restore(self, snap: dict, t: float = 0.0) -> None:
         """Take up a :meth:`snapshot` of the controller this one replaces: its gains, then

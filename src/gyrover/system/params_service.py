@@ -51,9 +51,10 @@ class ParamStore:
         """Gains for a law not built yet, applied when :meth:`gains` first builds it."""
         self._preset[key] = dict(values)
 
-    def keys(self) -> list[str]:
-        """The law keys with gains here."""
-        return list(self._gains)
+    def all_values(self) -> dict[str, dict[str, float]]:
+        """Every law's gains: of the laws built, and those preset for laws not built yet."""
+        return {**{k: dict(v) for k, v in self._preset.items()},
+                **{k: self.get(k) for k in self._gains}}
 
     def has(self, key: str) -> bool:
         return key in self._gains
